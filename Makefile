@@ -43,10 +43,10 @@ run: install
 	done
 
 test: install
-	$(BIN)/python -m pytest
+	$(BIN)/python -m pytest -n 2
 
 test-fast: install
-	$(BIN)/python -m pytest -m "not slow"
+	$(BIN)/python -m pytest -n 2 -m "not slow"
 
 bench: install
 	$(BIN)/python benchmarks/run.py --out $(OUT)/bench.json

@@ -28,10 +28,10 @@ sys.path.insert(0, str(ROOT / "benchmarks"))
 
 from timing import median_time  # noqa: E402
 
-from ocmsweep.config import load_config  # noqa: E402
-from ocmsweep.ocm import asymptotic_closed_loop, design_ocm  # noqa: E402
-from ocmsweep.sweep import build_region_task, evaluate_region_scenario  # noqa: E402
-from ocmsweep.linear_model import perturb  # noqa: E402
+from ocmsweep.config.spec import load_config  # noqa: E402
+from ocmsweep.core.ocm import asymptotic_closed_loop, design_ocm  # noqa: E402
+from ocmsweep.sweeps.region import build_region_task, evaluate_region_scenario  # noqa: E402
+from ocmsweep.models.linear_model import perturb  # noqa: E402
 
 CASES = {}
 
@@ -91,7 +91,7 @@ def _naive_delay_margin(loop, omega):
 
 
 def _delay_loops(design, plant, nu, at="both"):
-    from ocmsweep.delay import delayed_closed_loop
+    from ocmsweep.core.delay import delayed_closed_loop
     return [delayed_closed_loop(design, plant, 2.0 / v, at=at, include_reference=False) for v in nu]
 
 
@@ -99,7 +99,7 @@ def _delay_loops(design, plant, nu, at="both"):
 def delay_two_state_1000(repeat):
     """t_d at 1,000 nu values for the two-state config, both exact methods; naive: dense
     frequency grid (20,000 points per nu) on 20 of the nu values."""
-    from ocmsweep.delay import delay_margin_curve
+    from ocmsweep.core.delay import delay_margin_curve
     cfg = load_config(ROOT / "configs" / "two_state.yaml")
     task, *_ = build_region_task(cfg)
     w = task.weights
@@ -137,8 +137,8 @@ def delay_two_state_1000(repeat):
 def delay_random_128_states_4_inputs(repeat):
     """Frequency method at 50 nu values on a random 64-state, 4-input model (128 states in
     the delayed plant/observer loop); naive dense frequency grid on 3 of them."""
-    from ocmsweep.delay import delay_margin_curve
-    from ocmsweep.linear_model import LinearModel
+    from ocmsweep.core.delay import delay_margin_curve
+    from ocmsweep.models.linear_model import LinearModel
     rng = np.random.default_rng(128)
     n, m, p = 64, 4, 4
     A = rng.standard_normal((n, n)) / np.sqrt(n) - 1.2 * np.eye(n)
@@ -185,8 +185,8 @@ def ase_gtm_model_63_states(repeat):
 def flutter_map_40x40(repeat):
     """Open-loop flutter map of gtm_like over 40 Mach x 40 altitudes with exact boundary;
     2 jobs vs 1 job."""
-    from ocmsweep.config import parse_config
-    from ocmsweep.flutter_sweep import run_flutter
+    from ocmsweep.config.spec import parse_config
+    from ocmsweep.sweeps.flutter import run_flutter
     cfg = parse_config({"name": "b", "model": {"builtin": "gtm_like", "parameters": {"mach": 0.78}},
                         "flutter": {"altitude_ft": {"linear": [5000, 35000], "num": 40},
                                     "mach": {"linear": [0.5, 0.95], "num": 40}}})
@@ -199,7 +199,7 @@ def flutter_map_40x40(repeat):
 
 
 def _random_region_config(n, m=2, p=2, n_delta=1, seed=0):
-    from ocmsweep.config import parse_config
+    from ocmsweep.config.spec import parse_config
     rng = np.random.default_rng(seed)
     A = rng.standard_normal((n, n)) / np.sqrt(n) - 1.1 * np.eye(n)
     data = {"name": f"rand{n}", "model": {"A": A.tolist(), "B": rng.standard_normal((n, m)).tolist(),
@@ -215,7 +215,7 @@ def _random_region_config(n, m=2, p=2, n_delta=1, seed=0):
 def scaling_region_60_states(repeat):
     """Region sweep of a random 60-state, 2-input model over 21 delta_B x 201 nu (diagonal):
     2 local jobs vs 1 job; and the cost per scenario as the state count grows (O(n^3))."""
-    from ocmsweep.sweep import run_region
+    from ocmsweep.sweeps.region import run_region
     cfg = _random_region_config(60, n_delta=21)
     reps = max(1, repeat // 3)
     t2, runs2, res2 = median_time(lambda: run_region(cfg, jobs=2), reps)
@@ -239,7 +239,7 @@ def _solve_ivp_baseline(t_final=30.0, nu=0.1, gamma=1e4):
     """The Fig. 5 run as a script would write it: the whole adaptive loop (plant, observer,
     K_x, K_y of Eqs. 6-7) as one ODE for scipy's stiff-capable LSODA (rtol 1e-8)."""
     from scipy.integrate import solve_ivp
-    from ocmsweep.linear_model import LinearModel
+    from ocmsweep.models.linear_model import LinearModel
     Ac = np.array([[1, 2], [1, 0.5]])
     Bc, Cc = np.array([[1.0], [0.0]]), np.array([[0.0, 1.0]])
     m = LinearModel.from_matrices(Ac, Bc, Cc)

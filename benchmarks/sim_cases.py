@@ -21,7 +21,7 @@ __all__ = ["sim_two_state_30s", "transient_1000", "SIM_CASES"]
 
 
 def _cfg(extra):
-    from ocmsweep.config import parse_config
+    from ocmsweep.config.spec import parse_config
     import yaml
     d = yaml.safe_load((ROOT / "configs" / "two_state_sim.yaml").read_text())
     d.pop("verify", None)
@@ -31,7 +31,7 @@ def _cfg(extra):
 
 def sim_two_state_30s(repeat: int = 5) -> dict:
     """One 30 s two-state run with Γ = 1e4 (every step stored)."""
-    from ocmsweep.sim_sweep import resolve_cases, run_cases
+    from ocmsweep.sweeps.simulation import resolve_cases, run_cases
     cfg = _cfg({"simulation": {"defaults": {"gamma_x": 1e4, "gamma_y": 1e4, "x0": [10.0, -1.0],
                                             "t_final": 30.0, "record_every": 1},
                                "cases": [{"name": "ocm_nu_0.1", "nu": 0.1}]}})
@@ -44,7 +44,7 @@ def sim_two_state_30s(repeat: int = 5) -> dict:
 
 def transient_1000(repeat: int = 1, jobs: int = 2) -> dict:
     """A 1,000-point transient grid (10 ν × 10 Γ scale × 10 τ, 10 s runs) on ``jobs`` cores."""
-    from ocmsweep.sim_sweep import run_transient
+    from ocmsweep.sweeps.simulation import run_transient
     cfg = _cfg({"transient": {
         "run": {"gamma_x": 1e4, "gamma_y": 1e4, "x0": [10.0, -1.0], "t_final": 10.0},
         "nu": {"log": [0.01, 1.5], "num": 10}, "gamma_scale": {"log": [0.1, 3.0], "num": 10},

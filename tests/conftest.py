@@ -5,8 +5,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from ocmsweep.linear_model import LinearModel, perturb
-from ocmsweep.ocm import asymptotic_closed_loop, design_ocm
+from ocmsweep.models.linear_model import LinearModel, perturb
+from ocmsweep.core.ocm import asymptotic_closed_loop, design_ocm
 
 ROOT = Path(__file__).resolve().parent.parent
 CONFIGS = ROOT / "configs"

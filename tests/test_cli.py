@@ -76,8 +76,8 @@ def test_region_table_and_plot(tmp_path):
 
 
 def test_jobs_do_not_change_results(tmp_path):
-    from ocmsweep.config import load_config
-    from ocmsweep.sweep import run_region
+    from ocmsweep.config.spec import load_config
+    from ocmsweep.sweeps.region import run_region
     cfg = load_config(CONFIGS / "two_state_perturbations.yaml")
     a, b = run_region(cfg, jobs=1), run_region(cfg, jobs=2)
     np.testing.assert_array_equal(a.spectral_abscissa, b.spectral_abscissa)

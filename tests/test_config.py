@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 import yaml
 
-from ocmsweep.config import config_to_yaml, parse_config, resolve_axes, resolve_matrix
+from ocmsweep.config.spec import config_to_yaml, parse_config, resolve_axes, resolve_matrix
 from ocmsweep.errors import ConfigError
 
 

@@ -1,14 +1,14 @@
-"""Tests for ocmsweep.delay: delay margins of the asymptotic OCM loop (Eqs. 22-28)."""
+"""Tests for ocmsweep.core.delay: delay margins of the asymptotic OCM loop (Eqs. 22-28)."""
 
 import numpy as np
 import pytest
 
-from ocmsweep.delay import (DelayedLoop, delay_margin, delay_margin_curve, delay_margin_ocm,
+from ocmsweep.core.delay import (DelayedLoop, delay_margin, delay_margin_curve, delay_margin_ocm,
                             delayed_closed_loop, scalar_delay_margin)
 from ocmsweep.errors import DesignError
-from ocmsweep.linear_model import LinearModel, perturb
-from ocmsweep.lqg import lqr
-from ocmsweep.ocm import asymptotic_closed_loop, design_ocm
+from ocmsweep.models.linear_model import LinearModel, perturb
+from ocmsweep.core.lqg import lqr
+from ocmsweep.core.ocm import asymptotic_closed_loop, design_ocm
 
 # One tolerance per quantity.
 TAU_TOL = 1e-6        # delay margin [s], absolute (brief: literature cases and agreement)

@@ -4,9 +4,9 @@ import numpy as np
 import pytest
 from conftest import CONFIGS
 
-from ocmsweep.config import load_config
-from ocmsweep.delay import scalar_delay_margin
-from ocmsweep.delay_sweep import run_delay
+from ocmsweep.config.spec import load_config
+from ocmsweep.core.delay import scalar_delay_margin
+from ocmsweep.sweeps.delay import run_delay
 
 TOL_METHODS = 1e-6   # issue: the two exact methods agree to 1e-6
 

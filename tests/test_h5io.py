@@ -7,9 +7,9 @@ import xarray as xr
 import yaml
 from conftest import CONFIGS
 
-from ocmsweep.config import load_config
-from ocmsweep.h5io import atomic_path, write_region
-from ocmsweep.sweep import run_region
+from ocmsweep.config.spec import load_config
+from ocmsweep.io.hdf5 import atomic_path, write_region
+from ocmsweep.sweeps.region import run_region
 
 
 @pytest.fixture(scope="module")

@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from ocmsweep.errors import DesignError
-from ocmsweep.lqg import kalman, lqr, ltr_process_noise
+from ocmsweep.core.lqg import kalman, lqr, ltr_process_noise
 
 TOL_PRINTED_4DP = 5e-5   # the paper prints 4 decimals
 TOL_MATCH = 1e-9         # two solvers of the same Riccati equation

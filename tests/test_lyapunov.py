@@ -1,13 +1,13 @@
-"""Tests of the Lyapunov bounds of Eqs. (8)-(14) in ``ocmsweep.lyapunov``."""
+"""Tests of the Lyapunov bounds of Eqs. (8)-(14) in ``ocmsweep.core.lyapunov``."""
 
 import numpy as np
 import pytest
 
 from ocmsweep.errors import DesignError
-from ocmsweep.linear_model import LinearModel, perturb
-from ocmsweep.lyapunov import lyapunov_bounds
-from ocmsweep.ocm import asymptotic_closed_loop, design_ocm
-from ocmsweep.stability import nu_diagonal_intervals, stable_s_intervals
+from ocmsweep.models.linear_model import LinearModel, perturb
+from ocmsweep.core.lyapunov import lyapunov_bounds
+from ocmsweep.core.ocm import asymptotic_closed_loop, design_ocm
+from ocmsweep.core.stability import nu_diagonal_intervals, stable_s_intervals
 
 SCALAR = LinearModel.from_matrices([[1.0]], [[-3.0]], [[1.0]])                     # Eqs. (19)-(20)
 TWO_STATE = LinearModel.from_matrices([[1, 2], [1, 0.5]], [[1], [0]], [[0, 1]])   # Eq. (29)

@@ -1,4 +1,4 @@
-"""Tests of the H_σ-2 norm (Eq. 30) in ``ocmsweep.norms``."""
+"""Tests of the H_σ-2 norm (Eq. 30) in ``ocmsweep.core.norms``."""
 
 import control
 import numpy as np
@@ -6,8 +6,8 @@ import pytest
 from scipy.integrate import quad
 
 from ocmsweep.errors import DesignError
-from ocmsweep.linear_model import LinearModel, perturb
-from ocmsweep.norms import (DEFAULT_SIGMA_MARGIN, default_sigma, difference_model,
+from ocmsweep.models.linear_model import LinearModel, perturb
+from ocmsweep.core.norms import (DEFAULT_SIGMA_MARGIN, default_sigma, difference_model,
                             mismatch_norm, sigma_h2_norm)
 
 TWO_STATE = LinearModel.from_matrices([[1, 2], [1, 0.5]], [[1], [0]], [[0, 1]])  # Eq. (29)

@@ -5,9 +5,9 @@ import pytest
 from conftest import unit_design
 
 from ocmsweep.errors import DesignError
-from ocmsweep.linear_model import LinearModel, perturb
-from ocmsweep.ocm import asymptotic_closed_loop, design_ocm, s_from_nu
-from ocmsweep.stability import spectral_abscissa
+from ocmsweep.models.linear_model import LinearModel, perturb
+from ocmsweep.core.ocm import asymptotic_closed_loop, design_ocm, s_from_nu
+from ocmsweep.core.stability import spectral_abscissa
 
 TOL = 1e-10   # identical algebra by two routes
 

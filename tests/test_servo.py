@@ -1,4 +1,4 @@
-"""Aeroservoelastic flutter suppression on gtm_like (Sections IV.B-E, V; ocmsweep.servo).
+"""Aeroservoelastic flutter suppression on gtm_like (Sections IV.B-E, V; ocmsweep.flutter.servo).
 
 Reference values: the paper prints numbers for its proprietary GTM model (0.1848 ± 39.69j,
 stable for nu_x > 32); gtm_like is a different model, so those are not asserted.  The
@@ -12,11 +12,11 @@ import numpy as np
 import pytest
 import scipy.linalg
 
-from ocmsweep import servo as S
+from ocmsweep.flutter import servo as S
 from ocmsweep.errors import DesignError
 from ocmsweep.models.ase.aircraft import gtm_like, gtm_structural_eigenvalues
-from ocmsweep.simulate import eq33_limits
-from ocmsweep.stability import spectral_abscissa
+from ocmsweep.core.simulate import eq33_limits
+from ocmsweep.core.stability import spectral_abscissa
 
 RTOL_DC = 1e-8          # DC gain of gamma_c -> gamma (exactly 1 with integral action)
 NU_B_GTM = 2.96         # gtm_like stable nu_x lower bound (this design; paper model: 32)
@@ -216,7 +216,7 @@ def test_eq33_limits_are_applied_to_the_plant_input():
 def test_nominal_loop_is_stable_with_eq33_limits(setup):
     """Γ_x = 0 (nominal tracking + flutter LQG only), 2° doublet, Eq. (33) limits on the plant:
     bounded and settling (docs/flutter_suppression.md: only δ₂ saturates)."""
-    from ocmsweep.simulate import eq33_limits
+    from ocmsweep.core.simulate import eq33_limits
     d, ref, plant = setup["design"], setup["ref"], setup["plant"]
     lim = eq33_limits(5, (1, 2, 3, 4), absolute=np.radians(35.0), relative=np.radians(2.0))
     run = S.simulate_adaptive(d, ref, plant, nu_x=35.0, gamma_x=np.zeros(64),
@@ -232,7 +232,7 @@ def test_nominal_loop_is_stable_with_eq33_limits(setup):
 def test_adaptive_run_with_eq33_limits_at_larger_nu(setup):
     """With the paper's Γ_x but ν_x = 3500 (inside the exact stable set ν_x > 2.96; the paper's
     ν_x = 35 is tuned to its own state scaling), the limited adaptive loop stays bounded."""
-    from ocmsweep.simulate import eq33_limits
+    from ocmsweep.core.simulate import eq33_limits
     d, ref, plant = setup["design"], setup["ref"], setup["plant"]
     lim = eq33_limits(5, (1, 2, 3, 4), absolute=np.radians(35.0), relative=np.radians(2.0))
     g = np.zeros(64)

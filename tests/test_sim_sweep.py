@@ -1,4 +1,4 @@
-"""Orchestration of the time-domain commands (ocmsweep.sim_sweep).
+"""Orchestration of the time-domain commands (ocmsweep.sweeps.simulation).
 
 Reference values and their sources:
 
@@ -16,13 +16,13 @@ import numpy as np
 import pytest
 import yaml
 
-from ocmsweep.config import parse_config
+from ocmsweep.config.spec import parse_config
 from ocmsweep.errors import ConfigError, DesignError
-from ocmsweep.ocm import asymptotic_closed_loop
-from ocmsweep.simconfig import SearchSpec
-from ocmsweep.sim_sweep import (_search, frozen_delay_margin, resolve_cases, run_cases,
+from ocmsweep.core.ocm import asymptotic_closed_loop
+from ocmsweep.config.simulation import SearchSpec
+from ocmsweep.sweeps.simulation import (_search, frozen_delay_margin, resolve_cases, run_cases,
                                 run_transient, run_verify)
-from ocmsweep.stability import spectral_abscissa
+from ocmsweep.core.stability import spectral_abscissa
 
 TWO = {"name": "t2", "model": {"A": [[1, 2], [1, 0.5]], "B": [[1], [0]], "C": [[0, 1]]},
        "plant": {"perturbation": {"delta_A": 0.05, "delta_B": -0.05, "delta_C": -0.05}}}

@@ -1,10 +1,10 @@
-"""Tests of the OCM time simulator (ocmsweep.simulate).
+"""Tests of the OCM time simulator (ocmsweep.core.simulate).
 
 Reference values and their sources:
 
 * Fig. 5 / Eq. (29) two-state case (paper Section III.B): nu = 0.01 decays fast,
   nu = 1.175 is (nearly) neutral, nu = 1.5 grows.  The quantitative prediction is the
-  spectral abscissa of A_cl∞ (Eq. 18) from ``ocmsweep.ocm.asymptotic_closed_loop``;
+  spectral abscissa of A_cl∞ (Eq. 18) from ``ocmsweep.core.ocm.asymptotic_closed_loop``;
   its exact critical value is nu ≈ 1.1767 (Brent's method below; the paper prints 1.175).
 * Baseline LQG of the perturbed plant: unstable without LTR (Fig. 3), stable with
   LTR rho = 1e-4 (Fig. 8), observer gains [8.3, 4.7] and [117, 16] (REFERENCE.md); the
@@ -18,9 +18,9 @@ import pytest
 from scipy.optimize import brentq
 
 from ocmsweep.errors import DesignError
-from ocmsweep.linear_model import LinearModel, perturb
-from ocmsweep.ocm import asymptotic_closed_loop, design_ocm
-from ocmsweep.simulate import (Command, InputLimits, RelativeChain, eq33_limits,
+from ocmsweep.models.linear_model import LinearModel, perturb
+from ocmsweep.core.ocm import asymptotic_closed_loop, design_ocm
+from ocmsweep.core.simulate import (Command, InputLimits, RelativeChain, eq33_limits,
                                frozen_gain_closed_loop, growth_rate, simulate)
 
 I2, I1 = np.eye(2), np.eye(1)

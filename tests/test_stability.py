@@ -4,9 +4,9 @@ import numpy as np
 import pytest
 from conftest import unit_design
 
-from ocmsweep.linear_model import perturb
-from ocmsweep.ocm import asymptotic_closed_loop, s_from_nu
-from ocmsweep.stability import (boundary_curve, in_intervals, nu_critical, nu_diagonal_intervals,
+from ocmsweep.models.linear_model import perturb
+from ocmsweep.core.ocm import asymptotic_closed_loop, s_from_nu
+from ocmsweep.core.stability import (boundary_curve, in_intervals, nu_critical, nu_diagonal_intervals,
                                 spectral_abscissa, spectral_abscissa_of_s, stable_s_intervals)
 
 REL_BOUNDARY = 1e-9     # the precision target for exact boundaries

@@ -7,8 +7,9 @@ from conftest import CONFIGS
 from typer.testing import CliRunner
 
 from ocmsweep.cli import app
-from ocmsweep.config import load_config
-from ocmsweep.sweep import Backend, make_chunks, run_region
+from ocmsweep.config.spec import load_config
+from ocmsweep.sweeps.engine import Backend, make_chunks
+from ocmsweep.sweeps.region import run_region
 from ocmsweep.workflows.region import region
 
 runner = CliRunner()

@@ -11,8 +11,8 @@ from conftest import CONFIGS
 from typer.testing import CliRunner
 
 from ocmsweep.cli import app
-from ocmsweep.config import parse_config
-from ocmsweep.flutter_sweep import run_flutter
+from ocmsweep.config.spec import parse_config
+from ocmsweep.sweeps.flutter import run_flutter
 from ocmsweep.models.ase.aircraft import flutter_mach
 
 runner = CliRunner()

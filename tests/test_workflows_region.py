@@ -5,8 +5,8 @@ import numpy as np
 import pytest
 from conftest import CONFIGS
 
-from ocmsweep.config import load_config, parse_config
-from ocmsweep.sweep import run_region
+from ocmsweep.config.spec import load_config, parse_config
+from ocmsweep.sweeps.region import run_region
 from ocmsweep.workflows.region import region, region_summary
 
 

@@ -16,8 +16,8 @@ from conftest import CONFIGS
 from typer.testing import CliRunner
 
 from ocmsweep.cli import app
-from ocmsweep.config import load_config
-from ocmsweep.sim_sweep import run_verify
+from ocmsweep.config.spec import load_config
+from ocmsweep.sweeps.simulation import run_verify
 
 runner = CliRunner()
 

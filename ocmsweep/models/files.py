@@ -21,7 +21,7 @@ import numpy as np
 import scipy.io
 
 from ..errors import ConfigError
-from ..linear_model import LinearModel
+from .linear_model import LinearModel
 
 __all__ = ["NamedModel", "read_arrays", "load_model", "select_trim", "resolve_groups",
            "write_model"]

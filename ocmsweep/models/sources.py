@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import ConfigError
-from ..linear_model import LinearModel
+from .linear_model import LinearModel
 from .files import NamedModel, load_model, resolve_groups, select_trim
 
 __all__ = ["build_named_model", "build_wing", "select_channels", "names_to_mask"]

@@ -8,11 +8,11 @@ from typing import Callable, Optional
 
 import numpy as np
 
-from ..config import Config, config_to_yaml, load_config, resolve_axes
-from ..delay_sweep import DelayResult, run_delay
-from ..h5io import config_hash, ensure_out_dir, write_delay
-from ..sweep import scenario_grid
-from ._resumable import make_backend, run_resumable, write_then_summary
+from ..config.spec import Config, config_to_yaml, load_config, resolve_axes
+from ..sweeps.delay import DelayResult, run_delay
+from ..io.hdf5 import config_hash, ensure_out_dir, write_delay
+from ..sweeps.region import scenario_grid
+from ..sweeps.resumable import make_backend, run_resumable, write_then_summary
 
 __all__ = ["DelayRun", "delay_margin", "delay_summary"]
 
@@ -72,7 +72,7 @@ def delay_margin(*, config, nu: Optional[list] = None, out_dir="results", jobs: 
         return DelayRun(result=None, summary=summary, h5_path=h5)
     pngs = []
     if plot and len(result.nu_axes) == 1:
-        from ..plots import delay_figure, save_figure
+        from ..plots.figures import delay_figure, save_figure
         pngs.append(save_figure(delay_figure(result, tau_bounds=cfg.delay.tau_bounds),
                                 out / f"{cfg.name}_delay.png"))
     return DelayRun(result=result, summary=summary, h5_path=h5, png_paths=pngs)

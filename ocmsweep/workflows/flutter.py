@@ -8,10 +8,10 @@ from typing import Callable, Optional
 
 import numpy as np
 
-from ..config import Config, RangeAxis, config_to_yaml, load_config
-from ..flutter_sweep import AircraftFlutterResult, run_flutter
-from ..h5io import config_hash, ensure_out_dir, write_flutter
-from ._resumable import make_backend, run_resumable, write_then_summary
+from ..config.spec import Config, RangeAxis, config_to_yaml, load_config
+from ..sweeps.flutter import AircraftFlutterResult, run_flutter
+from ..io.hdf5 import config_hash, ensure_out_dir, write_flutter
+from ..sweeps.resumable import make_backend, run_resumable, write_then_summary
 
 __all__ = ["FlutterRun", "flutter", "flutter_summary"]
 
@@ -53,7 +53,7 @@ def flutter(*, config, out_dir="results", jobs: int = 2, plot: bool = True,
         return FlutterRun(result=None, summary=summary, h5_path=h5)
     pngs = []
     if plot:
-        from ..plots import flutter_figure, save_figure
+        from ..plots.figures import flutter_figure, save_figure
         pngs.append(save_figure(flutter_figure(result), out / f"{cfg.name}_flutter.png"))
     return FlutterRun(result=result, summary=summary, h5_path=h5, png_paths=pngs)
 

@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..config import Config, RangeAxis, load_config
-from ..sweep import RegionResult, run_region
+from ..config.spec import Config, RangeAxis, load_config
+from ..sweeps.region import RegionResult, run_region
 
 __all__ = ["lyapunov", "lyapunov_summary"]
 

@@ -4,10 +4,10 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from ..config import Config, load_config, resolve_named_models
+from ..config.spec import Config, load_config, resolve_named_models
 from ..errors import ConfigError
-from ..h5io import atomic_path, ensure_out_dir
-from ..linear_model import perturb
+from ..io.hdf5 import atomic_path, ensure_out_dir
+from ..models.linear_model import perturb
 from ..models.files import NamedModel, write_model
 
 __all__ = ["model_export"]

@@ -8,11 +8,11 @@ from typing import Callable, Optional
 
 import numpy as np
 
-from ..config import EXTRA_AXES, PERTURBATION_AXES, Config, config_to_yaml, load_config, resolve_axes
+from ..config.spec import EXTRA_AXES, PERTURBATION_AXES, Config, config_to_yaml, load_config, resolve_axes
 from ..errors import ConfigError
-from ..h5io import config_hash, ensure_out_dir, write_region
-from ..sweep import RegionResult, run_region, scenario_grid, validate_region
-from ._resumable import Interrupted, make_backend, run_resumable, write_then_summary
+from ..io.hdf5 import config_hash, ensure_out_dir, write_region
+from ..sweeps.region import RegionResult, run_region, scenario_grid, validate_region
+from ..sweeps.resumable import Interrupted, make_backend, run_resumable, write_then_summary
 
 __all__ = ["RegionRun", "Interrupted", "region", "region_summary"]
 
@@ -82,7 +82,7 @@ def region(*, config, out_dir="results", jobs: int = 2, plot: bool = True,
         return RegionRun(result=None, summary=summary, h5_path=h5)
     pngs = []
     if plot:
-        from ..plots import ltr_trend_figure, max_nu_vs_norm_figure, region_figure, save_figure
+        from ..plots.figures import ltr_trend_figure, max_nu_vs_norm_figure, region_figure, save_figure
         pngs.append(save_figure(region_figure(result), out / f"{cfg.name}_region.png"))
         if want_norm_curve:
             pngs.append(save_figure(max_nu_vs_norm_figure(result),

@@ -9,13 +9,13 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable, Optional
 
-from ..config import Config, config_to_yaml, load_config
-from ..h5io import config_hash, ensure_out_dir
-from ..sim_sweep import (SimulationDiverged, TransientResult, VerifyResult, _num, case_summary,
+from ..config.spec import Config, config_to_yaml, load_config
+from ..io.hdf5 import config_hash, ensure_out_dir
+from ..sweeps.simulation import (SimulationDiverged, TransientResult, VerifyResult, _num, case_summary,
                          count_transient_batches, resolve_cases, run_cases, run_transient,
                          run_verify)
-from ..sim_io import write_transient
-from ._resumable import make_backend, run_resumable, write_then_summary
+from ..io.simulation import write_transient
+from ..sweeps.resumable import make_backend, run_resumable, write_then_summary
 
 __all__ = ["SimulateRun", "VerifyRun", "TransientRun", "simulate_cases", "verify",
            "transient", "verify_summary", "transient_summary"]
@@ -93,11 +93,11 @@ def simulate_cases(*, config, out_dir="results", nu: Optional[float] = None,
     summary = {"name": cfg.name, "cases": [case_summary(r, s) for r, s in zip(runs, results)]}
     h5, pngs = None, []
     if out is not None:
-        from ..sim_io import write_simulation
+        from ..io.simulation import write_simulation
         h5 = write_simulation(cfg.name, config_to_yaml(cfg), runs, results,
                               out / f"{cfg.name}_sim.h5", summary=summary)
         if plot:
-            from ..sim_plots import case_figure, cases_figure, save_figure
+            from ..plots.simulation import case_figure, cases_figure, save_figure
             pngs.append(save_figure(cases_figure(cfg.name, runs, results),
                                     out / f"{cfg.name}_sim.png"))
             for r, s in zip(runs, results):
@@ -151,7 +151,7 @@ def transient(*, config, out_dir="results", jobs: int = 2, plot: bool = True,
         return TransientRun(result=None, summary=summary, h5_path=h5, png_paths=[])
     pngs = []
     if plot:
-        from ..sim_plots import save_figure, transient_figure
+        from ..plots.simulation import save_figure, transient_figure
         pngs.append(save_figure(transient_figure(res), out / f"{cfg.name}_transient.png"))
     return TransientRun(result=res, summary=summary, h5_path=h5, png_paths=pngs)
 

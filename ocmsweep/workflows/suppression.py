@@ -8,9 +8,9 @@ from pathlib import Path
 
 import numpy as np
 
-from ..config import Config, RangeAxis, config_to_yaml, load_config
+from ..config.spec import Config, RangeAxis, config_to_yaml, load_config
 from ..errors import ConfigError
-from ..h5io import ensure_out_dir, write_suppression
+from ..io.hdf5 import ensure_out_dir, write_suppression
 
 __all__ = ["SuppressionRun", "flutter_suppression"]
 
@@ -33,7 +33,7 @@ def flutter_suppression(*, config, out_dir="results", write: bool = True) -> Sup
     is Hurwitz, the exact stable ``nu_x`` intervals (Eq. 50 with G_x on x_int and the elastic
     positions) and, on the ``suppression.nu_x`` axis, the spectral abscissa of A_cl∞.
     """
-    from .. import servo as S
+    from ..flutter import servo as S
 
     cfg = config if isinstance(config, Config) else load_config(config)
     sp = cfg.suppression

@@ -38,7 +38,7 @@ import numpy as np
 import scipy.optimize
 
 from ...errors import ConfigError
-from ...linear_model import LinearModel
+from ..linear_model import LinearModel
 from .aero import prandtl_glauert
 from .atmosphere import FT, isa_ft
 from .beam import BeamProperties, PointMass

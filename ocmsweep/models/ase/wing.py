@@ -27,7 +27,7 @@ import numpy as np
 import scipy.optimize
 
 from ...errors import ConfigError
-from ...linear_model import LinearModel
+from ..linear_model import LinearModel
 from .aero import JONES_A, JONES_B, flap_t_functions, prandtl_glauert
 from .beam import BeamModes, BeamProperties, beam_modes, uniform_beam
 

@@ -23,10 +23,10 @@ from typing import Iterator
 import h5py
 import numpy as np
 
-from .errors import ConfigError
-from .delay_sweep import STATUS_CODES, DelayResult
-from .flutter_sweep import AircraftFlutterResult
-from .sweep import RegionResult
+from ..errors import ConfigError
+from ..sweeps.delay import STATUS_CODES, DelayResult
+from ..sweeps.flutter import AircraftFlutterResult
+from ..sweeps.region import RegionResult
 
 __all__ = ["atomic_path", "config_hash", "ensure_out_dir", "package_versions", "write_region",
            "write_delay", "write_flutter", "write_suppression"]

@@ -17,8 +17,8 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 from matplotlib.colors import LogNorm  # noqa: E402
 
-from .plots import save_figure  # noqa: E402,F401  (re-exported for the workflows)
-from .sim_sweep import TransientResult  # noqa: E402
+from .figures import save_figure  # noqa: E402,F401  (re-exported for the workflows)
+from ..sweeps.simulation import TransientResult  # noqa: E402
 
 __all__ = ["cases_figure", "case_figure", "transient_figure", "save_figure"]
 

@@ -21,10 +21,10 @@ import yaml
 from pydantic import (Field, PrivateAttr, ValidationError, field_validator,
                       model_validator)
 
-from .errors import ConfigError
-from .schema import Perturbation, RangeAxis, Strict
-from .linear_model import LinearModel
-from .simconfig import SimulationSpec, TransientSpec, VerifySpec
+from ..errors import ConfigError
+from .base import Perturbation, RangeAxis, Strict
+from ..models.linear_model import LinearModel
+from .simulation import SimulationSpec, TransientSpec, VerifySpec
 
 __all__ = [
     "Config",
@@ -401,8 +401,8 @@ def resolve_named_models(cfg: Config):
 
     ``channels`` selects inputs/outputs of both.  Checks that they match (n_c ≤ n_p).
     """
-    from .models.files import NamedModel
-    from .models.sources import build_named_model, select_channels
+    from ..models.files import NamedModel
+    from ..models.sources import build_named_model, select_channels
 
     base = cfg._base_dir
     m = cfg.model

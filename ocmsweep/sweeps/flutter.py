@@ -18,9 +18,9 @@ from typing import Callable, Optional
 import numpy as np
 import scipy.optimize
 
-from .config import Config, ResolvedAxis, config_to_yaml
-from .errors import ConfigError
-from .sweep import Backend, run_chunks
+from ..config.spec import Config, ResolvedAxis, config_to_yaml
+from ..errors import ConfigError
+from .engine import Backend, run_chunks
 
 __all__ = ["AircraftFlutterTask", "AircraftFlutterResult", "WingFlutterResult", "run_flutter"]
 
@@ -117,7 +117,7 @@ def run_flutter(cfg: Config, *, jobs: int = 2, backend: Optional[Backend] = None
 
 def _altitude_column(task: AircraftFlutterTask, point: dict, probe: bool = False):
     """Growth on the Mach grid and the exact flutter Mach, at one altitude, per mode count."""
-    from .models.ase.aircraft import gtm_like, gtm_structural_eigenvalues
+    from ..models.ase.aircraft import gtm_like, gtm_structural_eigenvalues
     h = point["altitude_ft"]
     growth = np.empty((len(task.n_modes), task.mach.size))
     fm = np.full(len(task.n_modes), np.nan)
@@ -142,8 +142,8 @@ def _altitude_column(task: AircraftFlutterTask, point: dict, probe: bool = False
 
 
 def _wing(cfg):
-    from .models.ase.wing import flutter_speed, structural_eigenvalues, wing_modal, wing_model
-    from .models.sources import build_wing
+    from ..models.ase.wing import flutter_speed, structural_eigenvalues, wing_modal, wing_model
+    from ..models.sources import build_wing
     fl = cfg.flutter
     p = dict(cfg.model.parameters)
     if fl.density is None or fl.speed is None:
@@ -167,7 +167,7 @@ def _wing(cfg):
 
 
 def _axis(name, spec, units, long_name):
-    from .config import RangeAxis
+    from ..config.spec import RangeAxis
     vals = spec.values() if isinstance(spec, RangeAxis) else np.array(spec, dtype=float)
     if vals.size == 0 or not np.all(np.isfinite(vals)):
         raise ConfigError("values must be finite numbers", key=f"flutter.{name}")

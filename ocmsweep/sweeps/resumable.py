@@ -5,9 +5,9 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Callable, Optional
 
-from ..chunkstore import ChunkStore, check_complete_result
+from .chunkstore import ChunkStore, check_complete_result
 from ..errors import ConfigError, OcmSweepError
-from ..sweep import Backend, make_chunks
+from .engine import Backend, make_chunks
 
 __all__ = ["Interrupted", "make_backend", "run_resumable", "write_then_summary"]
 

@@ -22,8 +22,8 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.linalg as sla
 
-from .errors import DesignError
-from .linear_model import LinearModel
+from ..errors import DesignError
+from ..models.linear_model import LinearModel
 from .lqg import kalman, lqr, ltr_process_noise
 
 __all__ = [

@@ -31,13 +31,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .errors import DesignError
-from .linear_model import LinearModel
-from .lqg import kalman, lqr, ltr_process_noise
-from .models.ase.aircraft import gtm_like
-from .ocm import asymptotic_gain, lyapunov_P
-from .simulate import InputLimits
-from .stability import StableIntervals, stable_s_intervals
+from ..errors import DesignError
+from ..models.linear_model import LinearModel
+from ..core.lqg import kalman, lqr, ltr_process_noise
+from ..models.ase.aircraft import gtm_like
+from ..core.ocm import asymptotic_gain, lyapunov_P
+from ..core.simulate import InputLimits
+from ..core.stability import StableIntervals, stable_s_intervals
 
 __all__ = [
     "N_RIGID",

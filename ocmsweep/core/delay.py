@@ -46,8 +46,8 @@ import numpy as np
 import scipy.linalg as sla
 from scipy.optimize import brentq, linear_sum_assignment
 
-from .errors import DesignError
-from .linear_model import LinearModel
+from ..errors import DesignError
+from ..models.linear_model import LinearModel
 from .ocm import OcmDesign, asymptotic_closed_loop, s_from_nu
 
 __all__ = [

@@ -23,9 +23,9 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 from matplotlib.colors import ListedColormap  # noqa: E402
 
-from .h5io import atomic_path  # noqa: E402
-from .delay_sweep import DelayResult  # noqa: E402
-from .sweep import RegionResult  # noqa: E402
+from ..io.hdf5 import atomic_path  # noqa: E402
+from ..sweeps.delay import DelayResult  # noqa: E402
+from ..sweeps.region import RegionResult  # noqa: E402
 
 __all__ = ["region_figure", "max_nu_vs_norm_figure", "ltr_trend_figure", "delay_figure",
            "flutter_figure", "save_figure"]

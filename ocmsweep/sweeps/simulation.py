@@ -26,16 +26,17 @@ from typing import Callable, Optional
 
 import numpy as np
 
-from .config import Config, config_to_yaml
-from .delay import delay_margin, delay_margin_ocm
-from .errors import ConfigError, DesignError, OcmSweepError
-from .linear_model import LinearModel, perturb
-from .ocm import OcmDesign, asymptotic_closed_loop, design_ocm, s_from_nu
-from .simconfig import RangeAxisSpec, TransientSpec, VerifySpec, merge_runs
-from .simulate import (Command, InputLimits, RelativeChain, SimulationResult, _learning_rate,
+from ..config.spec import Config, config_to_yaml
+from ..core.delay import delay_margin, delay_margin_ocm
+from ..errors import ConfigError, DesignError, OcmSweepError
+from ..models.linear_model import LinearModel, perturb
+from ..core.ocm import OcmDesign, asymptotic_closed_loop, design_ocm, s_from_nu
+from ..config.simulation import RangeAxisSpec, TransientSpec, VerifySpec, merge_runs
+from ..core.simulate import (Command, InputLimits, RelativeChain, SimulationResult, _learning_rate,
                        eq33_limits, simulate)
-from .stability import in_intervals, nu_critical, spectral_abscissa, stable_s_intervals
-from .sweep import Backend, build_region_task, iter_chunks, run_chunks
+from ..core.stability import in_intervals, nu_critical, spectral_abscissa, stable_s_intervals
+from .engine import Backend, iter_chunks, run_chunks
+from .region import build_region_task
 
 __all__ = [
     "SimulationDiverged",

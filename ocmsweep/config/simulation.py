@@ -18,7 +18,7 @@ from typing import Literal, Optional, Union
 import numpy as np
 from pydantic import Field, field_validator, model_validator
 
-from .schema import Perturbation, RangeAxis, Strict
+from .base import Perturbation, RangeAxis, Strict
 
 __all__ = [
     "RunSpec",

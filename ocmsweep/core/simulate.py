@@ -45,8 +45,8 @@ from typing import Sequence
 
 import numpy as np
 
-from .errors import DesignError
-from .linear_model import LinearModel
+from ..errors import DesignError
+from ..models.linear_model import LinearModel
 from .ocm import OcmDesign
 
 __all__ = [

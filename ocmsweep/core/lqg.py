@@ -12,7 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.linalg as sla
 
-from .errors import DesignError
+from ..errors import DesignError
 
 __all__ = ["LqrResult", "KalmanResult", "lqr", "kalman", "ltr_process_noise"]
 

@@ -60,8 +60,8 @@ from typing import Mapping
 import numpy as np
 import scipy.linalg as sla
 
-from .errors import DesignError
-from .linear_model import LinearModel
+from ..errors import DesignError
+from ..models.linear_model import LinearModel
 from .ocm import OcmDesign
 
 __all__ = [

@@ -20,7 +20,7 @@ from pathlib import Path
 
 import h5py
 
-from .errors import ConfigError
+from ..errors import ConfigError
 
 __all__ = ["ChunkStore", "check_complete_result"]
 

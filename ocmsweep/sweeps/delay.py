@@ -12,12 +12,13 @@ from typing import Callable, Optional
 
 import numpy as np
 
-from .config import Config, ResolvedAxis, config_to_yaml
-from .delay import delay_margin_curve
-from .errors import ConfigError, OcmSweepError
-from .linear_model import perturb
-from .ocm import design_ocm
-from .sweep import Backend, RegionTask, _perturbation, build_region_task, run_chunks, scenario_grid
+from ..config.spec import Config, ResolvedAxis, config_to_yaml
+from ..core.delay import delay_margin_curve
+from ..errors import ConfigError, OcmSweepError
+from ..models.linear_model import perturb
+from ..core.ocm import design_ocm
+from .engine import Backend, run_chunks
+from .region import RegionTask, _perturbation, build_region_task, scenario_grid
 
 __all__ = ["DelayTask", "DelayScenarioResult", "DelayResult", "STATUS_CODES", "run_delay"]
 

@@ -19,9 +19,9 @@ from pathlib import Path
 import h5py
 import numpy as np
 
-from .h5io import _common_attrs, _data, _scale, atomic_path
-from .sim_sweep import TRANSIENT_METRICS, ResolvedRun, TransientResult
-from .simulate import SimulationResult
+from .hdf5 import _common_attrs, _data, _scale, atomic_path
+from ..sweeps.simulation import TRANSIENT_METRICS, ResolvedRun, TransientResult
+from ..core.simulate import SimulationResult
 
 __all__ = ["write_simulation", "write_transient"]
 
