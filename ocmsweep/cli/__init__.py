@@ -6,6 +6,8 @@ User errors (:class:`ocmsweep.errors.OcmSweepError`) are printed as one line
 
 from __future__ import annotations
 
+import os
+
 import typer
 
 __all__ = ["app", "main"]
@@ -21,7 +23,8 @@ def _root() -> None:
 
 
 def main() -> None:
-    """Console-script entry point."""
+    """Console-script entry point (figures are drawn off-screen: a non-interactive backend)."""
+    os.environ.setdefault("MPLBACKEND", "Agg")
     app(prog_name="ocmsweep")
 
 

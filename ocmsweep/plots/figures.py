@@ -16,16 +16,13 @@ from __future__ import annotations
 import math
 from pathlib import Path
 
-import matplotlib
+import matplotlib.pyplot as plt
+import numpy as np
+from matplotlib.colors import ListedColormap
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-from matplotlib.colors import ListedColormap  # noqa: E402
-
-from ..io.hdf5 import atomic_path  # noqa: E402
-from ..sweeps.delay import DelayResult  # noqa: E402
-from ..sweeps.region import RegionResult  # noqa: E402
+from ..io.hdf5 import atomic_path
+from ..sweeps.delay import DelayResult
+from ..sweeps.region import RegionResult
 
 __all__ = ["region_figure", "max_nu_vs_norm_figure", "ltr_trend_figure", "delay_figure",
            "flutter_figure", "save_figure"]

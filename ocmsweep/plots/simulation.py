@@ -10,15 +10,12 @@
 
 from __future__ import annotations
 
-import matplotlib
+import matplotlib.pyplot as plt
+import numpy as np
+from matplotlib.colors import LogNorm
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-from matplotlib.colors import LogNorm  # noqa: E402
-
-from .figures import save_figure  # noqa: E402,F401  (re-exported for the workflows)
-from ..sweeps.simulation import TransientResult  # noqa: E402
+from .figures import save_figure,F401  (re-exported for the workflows)
+from ..sweeps.simulation import TransientResult
 
 __all__ = ["cases_figure", "case_figure", "transient_figure", "save_figure"]
 
