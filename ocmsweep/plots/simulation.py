@@ -14,7 +14,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 from matplotlib.colors import LogNorm
 
-from .figures import save_figure,F401  (re-exported for the workflows)
+from .figures import save_figure  # noqa: F401  (re-exported for the workflows)
 from ..sweeps.simulation import TransientResult
 
 __all__ = ["cases_figure", "case_figure", "transient_figure", "save_figure"]
