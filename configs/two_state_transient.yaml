@@ -1,7 +1,7 @@
 # Transient metrics of the Fig. 5 case (Eq. 29, delta_A = 0.05, delta_B = delta_C = -0.05,
 # x(0) = [10, -1], Gamma_x = 1e4 I, Gamma_y = 1e4 at gamma_scale 1) over nu, Gamma scale, tau.
 # The paper names this map as future work (Section VI).
-name: two_state_fig5
+name: two_state_transient
 description: "Eq. (29) Fig. 5 case: peak |u|, |y|, settling, activity > 10 Hz, final gains"
 model:
   A: [[1, 2], [1, 0.5]]

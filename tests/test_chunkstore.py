@@ -103,7 +103,7 @@ def test_resume_refuses_a_different_config(tmp_path):
 def test_resume_refuses_bad_result_files(tmp_path, kind):
     out = tmp_path / "out"
     out.mkdir()
-    target = out / "two_state_fig6b.h5"
+    target = out / "two_state.h5"
     if kind == "corrupt":
         target.write_bytes(b"\x89HDF\r\n\x1a\n garbage")
     elif kind == "foreign":
@@ -123,10 +123,10 @@ def test_resume_refuses_bad_result_files(tmp_path, kind):
 def test_resume_of_a_complete_file_computes_nothing(tmp_path):
     args = ["region", str(CONFIGS / "two_state.yaml"), "--out", str(tmp_path), "--json", "--no-plot"]
     first = runner.invoke(app, args)
-    mtime = os.stat(tmp_path / "two_state_fig6b.h5").st_mtime_ns
+    mtime = os.stat(tmp_path / "two_state.h5").st_mtime_ns
     again = runner.invoke(app, args + ["--resume"])
     assert again.exit_code == 0 and again.stdout == first.stdout
-    assert os.stat(tmp_path / "two_state_fig6b.h5").st_mtime_ns == mtime
+    assert os.stat(tmp_path / "two_state.h5").st_mtime_ns == mtime
 
 
 def test_read_only_output_directory(tmp_path):

@@ -70,7 +70,7 @@ def test_unreachable_scheduler_fails_fast(tmp_path):
     assert res.exit_code == 2
     assert res.stderr.startswith("error: --scheduler: cannot reach the dask scheduler at tcp://127.0.0.1:9")
     assert time.perf_counter() - t0 < 15
-    assert not (tmp_path / "two_state_fig6b.h5").exists()
+    assert not (tmp_path / "two_state.h5").exists()
 
 
 def test_dask_without_scheduler_is_an_error(tmp_path):

@@ -130,7 +130,7 @@ def test_model_export_mat(tmp_path):
     res = runner.invoke(app, ["model", "export", str(CONFIGS / "two_state.yaml"), "--format", "mat",
                               "--out", str(tmp_path)])
     assert res.exit_code == 0, res.output
-    mat = scipy.io.loadmat(tmp_path / "two_state_fig6b_models.mat")
+    mat = scipy.io.loadmat(tmp_path / "two_state_models.mat")
     A = np.array([[1, 2], [1, 0.5]])
     np.testing.assert_allclose(mat["model_A"], A)
     np.testing.assert_allclose(mat["plant_A"], 1.05 * A)          # delta_A = 0.05 (Fig. 5)
