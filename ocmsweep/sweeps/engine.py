@@ -7,15 +7,18 @@ travels in its ``task`` argument), so results are identical on any backend.
 
 from __future__ import annotations
 
+import numbers
+import re
 from dataclasses import dataclass
 from typing import Callable, Optional
 
-from joblib import Parallel, delayed, parallel_config
+from joblib import Parallel, cpu_count, delayed, parallel_config
 from threadpoolctl import threadpool_limits
 
 from ..errors import ConfigError
 
-__all__ = ["Backend", "make_chunks", "run_chunks", "iter_chunks"]
+__all__ = ["Backend", "check_scheduler", "make_chunks", "n_workers", "run_chunks",
+           "iter_chunks"]
 
 
 @dataclass(frozen=True)
@@ -36,6 +39,66 @@ class Backend:
     kind: str = "loky"
     jobs: int = 2
     scheduler: Optional[str] = None
+
+    def __post_init__(self):
+        if self.kind not in ("loky", "dask"):
+            raise ConfigError(f"must be 'loky' or 'dask', got {self.kind!r}", key="--backend")
+        if isinstance(self.jobs, bool) or not isinstance(self.jobs, numbers.Integral) \
+                or self.jobs < 1:
+            raise ConfigError(f"must be an integer >= 1, got {self.jobs!r}", key="--jobs")
+        if self.kind == "dask" and not self.scheduler:
+            raise ConfigError("the dask backend needs --scheduler tcp://HOST:PORT",
+                              key="--scheduler")
+        if self.scheduler is not None:
+            if self.kind != "dask":
+                raise ConfigError("is only used with --backend dask", key="--scheduler")
+            check_scheduler(self.scheduler)
+
+
+def check_scheduler(address: str) -> str:
+    """Validate a dask scheduler address ``tcp://HOST:PORT`` (or ``tls://``) before any use.
+
+    Parameters
+    ----------
+    address : str
+        The ``--scheduler`` value.
+
+    Returns
+    -------
+    str
+        ``address`` unchanged.
+
+    Raises
+    ------
+    ConfigError
+        If it is not ``tcp://HOST:PORT`` / ``tls://HOST:PORT`` with a port in 1..65535
+        (key ``--scheduler``).
+
+    Examples
+    --------
+    >>> check_scheduler("tcp://127.0.0.1:8786")
+    'tcp://127.0.0.1:8786'
+    """
+    m = _SCHEDULER.fullmatch(address) if isinstance(address, str) else None
+    if m is None or not 1 <= int(m["port"]) <= 65535:
+        shown = address if isinstance(address, str) and len(address) <= 80 else "the value"
+        raise ConfigError(f"expected tcp://HOST:PORT (port 1-65535), got {shown!r}",
+                          key="--scheduler")
+    return address
+
+
+def n_workers(backend: Backend, n_pending: int) -> int:
+    """Local worker processes actually started for ``n_pending`` chunks.
+
+    Never more than the chunks to run, the CPUs available to this process
+    (:func:`joblib.cpu_count`, which honours affinity and cgroup limits) or ``backend.jobs``.
+
+    Examples
+    --------
+    >>> n_workers(Backend("loky", jobs=64), 1)
+    1
+    """
+    return max(1, min(backend.jobs, n_pending, cpu_count()))
 
 
 def make_chunks(n: int, *, chunk_size: Optional[int] = None, workers: int = 2) -> list[list[int]]:
@@ -93,17 +156,23 @@ def iter_chunks(fn, task, scenarios, chunks, pending, backend: Backend):
             with parallel_config(backend="dask", client=client):
                 yield from Parallel(n_jobs=-1, return_as="generator_unordered")(calls)
         finally:
-            client.close()
-    elif backend.jobs == 1 or len(pending) == 1:
+            _close_quietly(client)
+    elif n_workers(backend, len(pending)) == 1:
         for cid in pending:
             yield _eval_chunk(fn, task, cid, [scenarios[i] for i in chunks[cid]])
     else:
-        yield from Parallel(n_jobs=backend.jobs, return_as="generator_unordered")(calls)
+        yield from Parallel(n_jobs=n_workers(backend, len(pending)),
+                            return_as="generator_unordered")(calls)
+
+
+_SCHEDULER = re.compile(r"(tcp|tls)://(?P<host>\[[0-9A-Fa-f:.]+\]|[A-Za-z0-9_.-]{1,253}):"
+                        r"(?P<port>[0-9]{1,5})")
 
 
 def _dask_client(address):
     if not address:
         raise ConfigError("the dask backend needs --scheduler tcp://HOST:PORT", key="--scheduler")
+    check_scheduler(address)
     try:
         from dask.distributed import Client
     except ImportError:
@@ -111,9 +180,17 @@ def _dask_client(address):
                           "(pip install 'ocmsweep[cluster]')", key="--backend") from None
     try:
         return Client(address, timeout="5s", set_as_default=False)
-    except (OSError, TimeoutError) as exc:
-        raise ConfigError(f"cannot reach the dask scheduler at {address}: {exc}".splitlines()[0],
+    except Exception as exc:          # OSError, TimeoutError, or dask's own connection errors
+        why = (str(exc).strip().splitlines() or [type(exc).__name__])[0]
+        raise ConfigError(f"cannot reach the dask scheduler at {address}: {why}",
                           key="--scheduler") from None
+
+
+def _close_quietly(client):
+    try:
+        client.close(timeout=5)
+    except Exception:                 # a lost scheduler must not hide the real outcome
+        pass
 
 
 def _eval_chunk(fn, task, cid, chunk):
