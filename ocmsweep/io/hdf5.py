@@ -12,9 +12,12 @@ from __future__ import annotations
 
 import contextlib
 import datetime as _dt
+import glob
 import hashlib
 import json
 import os
+import re
+import secrets
 import tempfile
 from importlib import metadata
 from pathlib import Path
@@ -28,14 +31,27 @@ from ..sweeps.delay import STATUS_CODES, DelayResult
 from ..sweeps.flutter import AircraftFlutterResult
 from ..sweeps.region import RegionResult
 
-__all__ = ["atomic_path", "config_hash", "ensure_out_dir", "package_versions", "write_region",
-           "write_delay", "write_flutter", "write_suppression"]
+__all__ = ["atomic_path", "check_targets", "config_hash", "ensure_out_dir", "package_versions",
+           "remove_stale_temps", "write_region", "write_delay", "write_flutter",
+           "write_suppression"]
 
+_TEMP_NAME = re.compile(r"\.(?P<stem>.*)\.tmp-(?P<pid>[0-9]{1,10})-[0-9a-f]{8}(?P<suffix>.*)")
 _PACKAGES = ("ocmsweep", "numpy", "scipy", "control", "h5py", "joblib", "pydantic")
 
 
 def ensure_out_dir(out_dir, key: str = "--out") -> Path:
-    """Create ``out_dir`` (and parents) or raise a one-line :class:`ConfigError`."""
+    """Create ``out_dir`` (and parents) or raise a one-line :class:`ConfigError`.
+
+    Call it only after the config is validated, so bad input never leaves a new empty
+    directory behind.  Directories are created with the process umask.
+
+    Examples
+    --------
+    >>> import tempfile, pathlib
+    >>> d = pathlib.Path(tempfile.mkdtemp()) / "results"
+    >>> ensure_out_dir(d).is_dir()
+    True
+    """
     out = Path(out_dir)
     try:
         out.mkdir(parents=True, exist_ok=True)
@@ -52,19 +68,115 @@ def ensure_out_dir(out_dir, key: str = "--out") -> Path:
     return out
 
 
+def check_targets(paths=(), *, partial_dirs=(), key: str = "--out") -> None:
+    """Refuse, before any work, output paths that could not be written at the end.
+
+    Parameters
+    ----------
+    paths : iterable of path
+        Result and plot files (``<name>.h5``, ``<name>_region.png``): each must not exist, or
+        be a regular file (it is then replaced).
+    partial_dirs : iterable of path
+        ``<name>.h5.partial`` folders of resumable runs: each must not exist, or be a directory.
+    key : str
+        Error key (``--out``).
+
+    Raises
+    ------
+    ConfigError
+        Naming the first offending path.
+
+    Examples
+    --------
+    >>> import tempfile, pathlib
+    >>> d = pathlib.Path(tempfile.mkdtemp())
+    >>> check_targets([d / "x.h5"], partial_dirs=[d / "x.h5.partial"])
+    """
+    for p in map(Path, paths):
+        if p.exists() and not p.is_file():
+            what = "a directory" if p.is_dir() else "not a regular file"
+            raise ConfigError(f"{str(p)!r} is {what}; remove it or choose another name or "
+                              "output directory", key=key)
+    for p in map(Path, partial_dirs):
+        if p.exists() and not p.is_dir():
+            raise ConfigError(f"{str(p)!r} should be the partial-results folder of an "
+                              "interrupted run but is a file; remove it", key=key)
+
+
 @contextlib.contextmanager
 def atomic_path(path) -> Iterator[Path]:
-    """Yield a temporary path beside ``path``; rename it onto ``path`` on success."""
+    """Yield a temporary path beside ``path``; rename it onto ``path`` on success.
+
+    The temporary file is ``.<stem>.tmp-<pid>-<8 hex><suffix>`` in the target's directory
+    (same file system, so the rename is atomic; same suffix, so writers that choose a format
+    by extension work).  It is created with mode ``0o666`` and the process umask applies, so
+    results get the same permissions as any file the user creates (not ``tempfile``'s 0600).
+    Temporary files of the same target left by a process that no longer runs (a ``kill -9``
+    during the final write) are removed first.  On an error the temporary file is removed and
+    ``path`` is untouched.
+
+    Raises
+    ------
+    ConfigError
+        If ``path`` is a directory or cannot be replaced (key ``--out``).
+
+    Examples
+    --------
+    >>> import tempfile, pathlib
+    >>> d = pathlib.Path(tempfile.mkdtemp())
+    >>> with atomic_path(d / "a.txt") as tmp:
+    ...     _ = tmp.write_text("done")
+    >>> (d / "a.txt").read_text(), [p.name for p in d.iterdir()]
+    ('done', ['a.txt'])
+    """
     path = Path(path)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    os.close(fd)
-    tmp = Path(tmp)
+    check_targets([path])
+    remove_stale_temps(path)
+    tmp = _create_temp(path)
     try:
         yield tmp
-        os.replace(tmp, path)
+        try:
+            os.replace(tmp, path)
+        except OSError as exc:
+            raise ConfigError(f"cannot write {str(path)!r}: {exc.strerror}", key="--out") from None
     finally:
-        if tmp.exists():
+        with contextlib.suppress(FileNotFoundError):
             tmp.unlink()
+
+
+def remove_stale_temps(path) -> list:
+    """Remove temporary files of ``path`` (see :func:`atomic_path`) whose process is gone.
+
+    A temporary file is stale when the pid in its name is not a running process on this
+    machine; files of running processes (including this one) are left alone.
+
+    Returns
+    -------
+    list of Path
+        The files removed.
+
+    Examples
+    --------
+    >>> import tempfile, pathlib
+    >>> d = pathlib.Path(tempfile.mkdtemp())
+    >>> remove_stale_temps(d / "r.h5")
+    []
+    """
+    path = Path(path)
+    removed = []
+    pattern = f".{glob.escape(path.stem)}.tmp-*-*{glob.escape(path.suffix)}"
+    for p in path.parent.glob(pattern):
+        m = _TEMP_NAME.fullmatch(p.name)
+        if m is None or m["stem"] != path.stem or m["suffix"] != path.suffix:
+            continue
+        if _pid_alive(int(m["pid"])):
+            continue
+        try:
+            p.unlink()
+            removed.append(p)
+        except OSError:
+            pass
+    return removed
 
 
 def config_hash(config_yaml: str) -> str:
@@ -296,3 +408,30 @@ def _data(f, name, values, dims, units, long_name, **attrs):
     for i, d in enumerate(dims):
         ds.dims[i].attach_scale(f[d])
     return ds
+
+
+def _create_temp(path: Path) -> Path:
+    for _ in range(100):
+        tmp = path.with_name(f".{path.stem}.tmp-{os.getpid()}-{secrets.token_hex(4)}{path.suffix}")
+        try:
+            fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666)   # umask applies
+        except FileExistsError:
+            continue
+        except OSError as exc:
+            raise ConfigError(f"cannot write in {str(path.parent)!r}: {exc.strerror}",
+                              key="--out") from None
+        os.close(fd)
+        return tmp
+    raise ConfigError(f"cannot create a temporary file beside {str(path)!r}", key="--out")
+
+
+def _pid_alive(pid: int) -> bool:
+    if pid == os.getpid():
+        return True
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except (PermissionError, OverflowError, ValueError, OSError):
+        return True           # exists (another user's) or cannot tell: leave the file alone
+    return True
