@@ -1,0 +1,16 @@
+"""The public Python API (re-exported by :mod:`ocmsweep`).
+
+:mod:`.studies` — ``region``, ``delay_margin``, ``simulate``, ``flutter`` (models in, typed
+results out); :mod:`.results` — the result classes with ``to_xarray``/``plot``/``save``;
+:mod:`.commands` — ``lyapunov``, ``verify``, ``transient``, ``flutter_suppression``,
+``model_export`` taking a config; :mod:`.configure` — keyword arguments → ``Config``.
+"""
+
+from .commands import flutter_suppression, lyapunov, model_export, transient, verify
+from .configure import build_config
+from .results import DelayStudy, FlutterStudy, RegionStudy, SimulationStudy
+from .studies import delay_margin, flutter, region, simulate
+
+__all__ = ["region", "delay_margin", "simulate", "flutter", "lyapunov", "verify", "transient",
+           "flutter_suppression", "model_export", "build_config", "RegionStudy", "DelayStudy",
+           "SimulationStudy", "FlutterStudy"]

@@ -1,0 +1,150 @@
+"""The remaining commands as public functions taking a config first (``ocm.verify(cfg)``).
+
+Thin shells over :mod:`ocmsweep.workflows` (the functions the CLI calls): each accepts a
+:class:`~ocmsweep.config.Config` or a YAML path as its first argument and, unless said
+otherwise, writes nothing.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Callable, Optional
+
+__all__ = ["lyapunov", "verify", "transient", "flutter_suppression", "model_export"]
+
+
+def lyapunov(config, *, jobs: int = 1):
+    """Lyapunov bounds (Eqs. 8-14) beside the exact asymptotic intervals, per scenario.
+
+    Parameters
+    ----------
+    config : Config, str or Path
+        A config (or YAML path); its ``lyapunov`` section sets ``R`` and the ideal gains.
+    jobs : int
+        Worker processes for the scenarios (1: this process).
+
+    Returns
+    -------
+    RegionResult
+        ``scenarios[i].lyapunov`` holds the bounds, ``scenarios[i].nu_diagonal_stable`` the
+        exact intervals (the (nu_x, nu_y) grid is not evaluated).
+
+    Examples
+    --------
+    >>> import ocmsweep as ocm
+    >>> res = ocm.lyapunov("configs/scalar.yaml")
+    >>> res.scenarios[0].lyapunov["corrected"]["feasible"]
+    True
+    """
+    from ..workflows.lyapunov import lyapunov as run
+    return run(config=config, jobs=jobs)
+
+
+def verify(config, *, jobs: int = 1, progress: Optional[Callable[[int, int], None]] = None):
+    """Simulate both sides of each predicted boundary and classify (``verify`` section).
+
+    Parameters
+    ----------
+    config : Config, str or Path
+        A config with a ``verify`` section.
+    jobs : int
+        Worker processes (1: this process).
+    progress : callable, optional
+        ``progress(done, total)`` callback.
+
+    Returns
+    -------
+    VerifyRun
+        ``result`` (cases, boundaries, ``n_failed``) and a JSON-ready ``summary``.
+
+    Examples
+    --------
+    >>> import ocmsweep as ocm
+    >>> run = ocm.verify("configs/scalar_sim.yaml")   # doctest: +SKIP
+    >>> run.result.n_failed                            # doctest: +SKIP
+    0
+    """
+    from ..workflows.simulate import verify as run
+    return run(config=config, jobs=jobs, progress=progress)
+
+
+def transient(config, *, jobs: int = 1, progress: Optional[Callable[[int, int], None]] = None):
+    """Transient metrics over the config's (tau, gamma_scale, nu) grid; nothing is written.
+
+    Parameters
+    ----------
+    config : Config, str or Path
+        A config with a ``transient`` section.
+    jobs : int
+        Worker processes for the simulation batches (1: this process).
+    progress : callable, optional
+        ``progress(done, total)`` callback.
+
+    Returns
+    -------
+    TransientRun
+        ``result`` (metrics over the grid) and a JSON-ready ``summary``.
+
+    Examples
+    --------
+    >>> import ocmsweep as ocm
+    >>> run = ocm.transient("configs/two_state_transient.yaml")   # doctest: +SKIP
+    >>> sorted(run.result.metrics)[:2]                             # doctest: +SKIP
+    ['control_activity', 'diverged']
+    """
+    from ..workflows.simulate import transient as run
+    return run(config=config, jobs=jobs, write=False, plot=False, progress=progress)
+
+
+def flutter_suppression(config, *, out_dir=None):
+    """Flutter suppression on ``gtm_like`` (Sections IV.B-V): designs and exact ``nu_x`` set.
+
+    Parameters
+    ----------
+    config : Config, str or Path
+        A config with a ``suppression`` section.
+    out_dir : str or Path, optional
+        Also write ``<name>_suppression.h5`` there (default: write nothing).
+
+    Returns
+    -------
+    SuppressionRun
+        JSON-ready ``summary`` and the written file (None when nothing was written).
+
+    Examples
+    --------
+    >>> import ocmsweep as ocm
+    >>> run = ocm.flutter_suppression("configs/gtm_suppression.yaml")   # doctest: +SKIP
+    >>> run.h5_path is None                                              # doctest: +SKIP
+    True
+    """
+    from ..workflows.suppression import flutter_suppression as run
+    if out_dir is None:
+        return run(config=config, write=False)
+    return run(config=config, out_dir=out_dir, write=True)
+
+
+def model_export(config, *, fmt: str = "mat", out_dir="results") -> Path:
+    """Write the config's model and (perturbed) plant as ``<out_dir>/<name>_models.<fmt>``.
+
+    Parameters
+    ----------
+    config : Config, str or Path
+        The config whose ``model`` and ``plant`` are written.
+    fmt : {"mat", "npz", "h5"}
+        File format (``mat`` is MATLAB v5).
+    out_dir : str or Path
+        Output directory (created if missing).
+
+    Returns
+    -------
+    Path
+
+    Examples
+    --------
+    >>> import ocmsweep as ocm, tempfile
+    >>> ocm.model_export("configs/scalar.yaml", fmt="npz", out_dir=tempfile.mkdtemp()).name
+    'scalar_models.npz'
+    """
+    from ..workflows.model_export import model_export as run
+    return run(config=config, fmt=fmt, out_dir=out_dir)

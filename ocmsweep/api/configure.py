@@ -1,0 +1,210 @@
+"""Keyword arguments of the public API → the validated :class:`~ocmsweep.config.Config`.
+
+Every API function builds the same config a YAML file would give (inline matrices for
+python-control / :class:`~ocmsweep.models.LinearModel` / tuple models, ``builtin:`` for the
+generators of :mod:`ocmsweep.models`) and runs the same sweep the CLI runs, so results are
+identical and bad input raises the same :class:`~ocmsweep.errors.ConfigError` with the YAML
+key path (``design.lqr.Q: ...``).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any, Optional
+
+import numpy as np
+
+from ..config.spec import Config, load_config, parse_config
+from ..errors import ConfigError
+from ..models.builtin import BuiltinModel
+from ..models.linear_model import as_linear_model
+
+__all__ = ["as_config", "build_config", "design_section", "model_section", "to_plain"]
+
+
+def as_config(source, given: dict) -> Optional[Config]:
+    """The config when ``source`` is a :class:`Config` or a YAML path, else ``None``.
+
+    Parameters
+    ----------
+    source : Config, str, Path or model
+        First positional argument of an API function.
+    given : dict
+        The function's model/design keyword arguments; with a config they must all be
+        ``None`` (the config already says everything).
+
+    Returns
+    -------
+    Config or None
+
+    Raises
+    ------
+    TypeError
+        When a config is combined with model or design keyword arguments.
+    ConfigError
+        For an unreadable or invalid YAML file.
+
+    Examples
+    --------
+    >>> as_config(([[-1.0]], [[1.0]], [[1.0]]), {}) is None
+    True
+    """
+    if isinstance(source, (str, Path)):
+        cfg = load_config(source)
+    elif isinstance(source, Config):
+        cfg = source
+    else:
+        return None
+    extra = sorted(k for k, v in given.items() if v is not None)
+    if extra:
+        raise TypeError(f"a config already defines the problem; do not also pass {extra} "
+                        "(edit the config, e.g. cfg.model_copy(update=...), instead)")
+    return cfg
+
+
+def build_config(*, name: str, model, plant=None, perturbation: Optional[dict] = None,
+                 design: Optional[dict] = None, sweep: Optional[dict] = None,
+                 **sections: Any) -> Config:
+    """Build and validate a config from Python objects.
+
+    Parameters
+    ----------
+    name : str
+        ``name`` of the config (used in file names and HDF5 titles).
+    model : LinearModel, control.StateSpace, tuple or BuiltinModel
+        The controller's model ``(A_c, B_c, C_c, D_c)``.
+    plant : same forms as ``model``, optional
+        The true plant ``(A_p, B_p, C_p, D_p)``; default: the model.
+    perturbation : dict, optional
+        ``plant.perturbation`` (``delta_A`` … ``delta_D``), applied to the plant.
+    design : dict, optional
+        The ``design`` section (``lqr``, ``kalman``, ``lyapunov_Q``, ...).
+    sweep : dict, optional
+        The ``sweep`` section (axes as lists, arrays or ``{log: [lo, hi], num: N}``).
+    **sections
+        Further top-level sections (``norm``, ``lyapunov``, ``delay``, ``flutter``,
+        ``simulation``, ``channels``, ...); ``None`` values are left out.
+
+    Returns
+    -------
+    Config
+        Relative file paths resolve against the working directory.
+
+    Raises
+    ------
+    ConfigError
+        With the YAML key path of the first problem.
+
+    Examples
+    --------
+    >>> cfg = build_config(name="toy", model=([[-1.0]], [[1.0]], [[1.0]]),
+    ...                    sweep={"nu_x": [0.1, 1.0]})
+    >>> cfg.design.lqr.Q
+    'identity'
+    """
+    data: dict[str, Any] = {"name": name, "model": model_section(model, key="model")}
+    plant_data = {} if plant is None else model_section(plant, key="plant")
+    if perturbation is not None:
+        plant_data["perturbation"] = to_plain(perturbation)
+    if plant_data:
+        data["plant"] = plant_data
+    if design:
+        data["design"] = to_plain(design)
+    if sweep:
+        data["sweep"] = to_plain(sweep)
+    data.update({k: to_plain(v) for k, v in sections.items() if v is not None})
+    return parse_config(data)
+
+
+def design_section(*, lqr=None, kalman=None, lyapunov_Q=None, reference_A=None,
+                   adapt_y: Optional[bool] = None, adapt_mask=None) -> dict:
+    """The ``design`` section from the API's design keywords (``None`` = schema default).
+
+    Parameters
+    ----------
+    lqr : dict, optional
+        ``{"Q": ..., "R": ...}`` LQR weights (default identity).
+    kalman : dict, optional
+        ``{"Q": ..., "R": ..., "rho": ...}`` Kalman weights and LTR ``rho`` (Eq. 31).
+    lyapunov_Q : array_like or str, optional
+        ``Q`` of the reference-model Lyapunov equation (default identity).
+    reference_A : array_like, optional
+        Explicit Hurwitz reference model ``A_ref`` (default ``A_c + B_c K_lqr``, Eq. 4).
+    adapt_y : bool, optional
+        ``False`` drops the ``K_y`` term (Eq. 50).
+    adapt_mask : list, optional
+        Diagonal of ``G_x`` (0/1 or state names, Eq. 50).
+
+    Returns
+    -------
+    dict
+
+    Examples
+    --------
+    >>> design_section(kalman={"rho": 1e-4}, adapt_y=False)
+    {'kalman': {'rho': 0.0001}, 'adapt_y': False}
+    """
+    items = (("lqr", lqr), ("kalman", kalman), ("lyapunov_Q", lyapunov_Q),
+             ("reference_A", reference_A), ("adapt_y", adapt_y), ("adapt_mask", adapt_mask))
+    return {k: to_plain(v) for k, v in items if v is not None}
+
+
+def model_section(model, *, key: str = "model") -> dict:
+    """The ``model`` (or ``plant``) section for a model object.
+
+    Parameters
+    ----------
+    model : LinearModel, control.StateSpace, tuple or BuiltinModel
+        Inline matrices are written for the first three, ``builtin:`` for the last.
+    key : str
+        Config key used in error messages (``model`` or ``plant``).
+
+    Returns
+    -------
+    dict
+
+    Raises
+    ------
+    ConfigError
+        For an object that is not a model.
+
+    Examples
+    --------
+    >>> model_section(([[-1.0]], [[2.0]], [[1.0]]))
+    {'A': [[-1.0]], 'B': [[2.0]], 'C': [[1.0]], 'D': [[0.0]]}
+    """
+    if isinstance(model, BuiltinModel):
+        return model.to_config()
+    if isinstance(model, (Config, str, Path)):
+        raise ConfigError("expected a model here, got a config", key=key)
+    m = as_linear_model(model, key=key)
+    return {k: getattr(m, k).tolist() for k in "ABCD"}
+
+
+def to_plain(value):
+    """Numpy arrays and scalars (nested in dicts/lists) as plain Python lists and numbers.
+
+    Parameters
+    ----------
+    value : object
+        Anything YAML-like, possibly holding numpy arrays or scalars.
+
+    Returns
+    -------
+    object
+        The same structure with ``ndarray → list`` and ``numpy scalar → float/int/bool``.
+
+    Examples
+    --------
+    >>> to_plain({"nu_x": np.array([1.0, 2.0]), "rho": [None, np.float64(1.0)]})
+    {'nu_x': [1.0, 2.0], 'rho': [None, 1.0]}
+    """
+    if isinstance(value, dict):
+        return {k: to_plain(v) for k, v in value.items()}
+    if isinstance(value, np.ndarray):
+        return value.tolist()
+    if isinstance(value, (list, tuple)):
+        return [to_plain(v) for v in value]
+    if isinstance(value, np.generic):
+        return value.item()
+    return value
