@@ -12,6 +12,7 @@ Matrix shorthands (wherever a matrix is expected): a nested list, ``identity``, 
 from __future__ import annotations
 
 import math
+import re
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Literal, Optional, Union
@@ -52,6 +53,9 @@ _AXIS_META = {
     "delta_D": ("1", "relative perturbation of D (D_p = (1 + delta_D) D_c)"),
     "rho": ("1", "LTR parameter rho of Eq. (31) (inf: no LTR)"),
 }
+
+NAME_MAX = 100                     # longest name / case name [characters]; file names stay < 255
+_STEM = re.compile(rf"[A-Za-z0-9_][A-Za-z0-9_.-]{{0,{NAME_MAX - 1}}}")
 
 Number = Union[float, int]
 MatrixSpec = Union[str, Number, list[list[Number]], list[Number], dict[str, Any]]
@@ -259,6 +263,20 @@ class SuppressionSpec(_Strict):
     weights: dict[str, Optional[float]] = Field(default_factory=dict)
     nu_x: AxisSpec = Field(default_factory=lambda: RangeAxis(log=(0.1, 1e3), num=41))
 
+    @field_validator("nu_x")
+    @classmethod
+    def _nu_positive(cls, v):
+        if isinstance(v, RangeAxis):
+            lo, hi = v.log if v.log is not None else v.linear
+            bad = [b for b in (lo, hi) if not b > 0]
+        else:
+            if len(v) == 0:
+                raise ValueError("must list at least one value")
+            bad = [b for b in v if b is None or not (math.isfinite(b) and b > 0)]
+        if bad:
+            raise ValueError(f"nu_x values must be finite numbers > 0, got {bad[0]}")
+        return v
+
 
 class ChannelSpec(_Strict):
     """Keep only these inputs/outputs (names, group names or indices) of model and plant."""
@@ -270,7 +288,7 @@ class ChannelSpec(_Strict):
 class Config(_Strict):
     """A complete ocmsweep scenario file."""
 
-    name: str = Field(pattern=r"^[A-Za-z0-9_.-]+$")
+    name: str
     description: str = ""
     model: ModelSpec
     _base_dir: Path = PrivateAttr(default_factory=Path.cwd)
@@ -287,6 +305,20 @@ class Config(_Strict):
     simulation: Optional[SimulationSpec] = None
     verify: Optional[VerifySpec] = None
     transient: Optional[TransientSpec] = None
+
+    @field_validator("name")
+    @classmethod
+    def _safe_stem(cls, v):
+        return _check_stem(v, "name")
+
+    @model_validator(mode="after")
+    def _case_names(self):
+        for i, case in enumerate(self.simulation.cases if self.simulation is not None else []):
+            try:
+                _check_stem(case.name, "case name")
+            except ValueError as exc:
+                raise ConfigError(str(exc), key=f"simulation.cases.{i}.name") from None
+        return self
 
 
 @dataclass(frozen=True)
@@ -490,6 +522,16 @@ def _axis(name, spec, positive) -> ResolvedAxis:
         raise ConfigError(f"nu must be > 0, got {vals[vals <= 0][0]}", key=key)
     units, long_name = _AXIS_META[name]
     return ResolvedAxis(name=name, values=vals, units=units, long_name=long_name)
+
+
+def _check_stem(v: str, what: str) -> str:
+    """A name that becomes part of output file names: a safe, bounded file stem."""
+    if not _STEM.fullmatch(v):
+        shown = v if len(v) <= 40 else f"{v[:40]}... ({len(v)} characters)"
+        raise ValueError(f"must be 1-{NAME_MAX} characters from A-Z a-z 0-9 _ . - starting "
+                         f"with a letter, digit or _ (the {what} names output files), "
+                         f"got {shown!r}")
+    return v
 
 
 def _model_from(A, B, C, D, key) -> LinearModel:
