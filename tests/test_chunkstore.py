@@ -40,7 +40,7 @@ def _start(cfg, out, *extra):
 def _wait_for_chunks(partial, n, proc, timeout=120):
     t0 = time.time()
     while time.time() - t0 < timeout:
-        if partial.exists() and len(list(partial.glob("chunk_*.pkl"))) >= n:
+        if partial.exists() and len(list(partial.glob("chunk_*.json"))) >= n:
             return
         if proc.poll() is not None:
             pytest.fail(f"sweep ended early: {proc.stderr.read()}")
@@ -59,7 +59,7 @@ def test_sigkill_then_resume_equals_uninterrupted(tmp_path):
     proc.send_signal(signal.SIGKILL)
     proc.wait()
     assert not result.exists()                       # never a half-written result file
-    saved = len(list(partial.glob("chunk_*.pkl")))
+    saved = len(list(partial.glob("chunk_*.json")))
     assert saved >= 3
     res = runner.invoke(app, ["region", str(cfg), "--out", str(out), "--jobs", "2", "--chunk-size",
                               "4", "--no-plot", "--resume", "--json"])
@@ -92,7 +92,7 @@ def test_resume_refuses_a_different_config(tmp_path):
     out = tmp_path / "out"
     partial = out / "diff.h5.partial"
     partial.mkdir(parents=True)
-    (partial / "manifest.json").write_text('{"format": "ocmsweep-chunks-1", "config_sha256": "x", "chunks": [[0]]}')
+    (partial / "manifest.json").write_text('{"format": "ocmsweep-chunks-2", "config_sha256": "x", "n_items": 144, "chunk_size": 4, "n_chunks": 36}')
     res = runner.invoke(app, ["region", str(cfg), "--out", str(out), "--resume"])
     assert res.exit_code == 2
     assert res.stderr.startswith("error: --resume: the partial results in") and "different config" in res.stderr

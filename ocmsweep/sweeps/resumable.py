@@ -8,6 +8,7 @@ from typing import Callable, Optional
 from .chunkstore import ChunkStore, check_complete_result
 from ..errors import ConfigError, OcmSweepError
 from .engine import Backend, make_chunks
+from .lock import result_lock
 
 __all__ = ["Interrupted", "make_backend", "run_resumable", "write_then_summary"]
 
@@ -37,7 +38,10 @@ def run_resumable(*, h5: Path, digest: str, n_items: int, backend: Backend,
     """Run ``compute(completed, on_chunk, chunk_size)`` with chunks saved beside ``h5``.
 
     ``finish(result)`` writes ``h5`` (atomically) and returns the summary; the partial
-    directory is removed only after it succeeded.
+    directory is removed only after it succeeded.  The whole run holds the exclusive lock
+    of ``h5`` (:func:`~ocmsweep.sweeps.lock.result_lock`): a second run with the same output
+    refuses at once instead of deleting this run's partial folder.  Saved chunks are
+    verified before anything in them is decoded (:class:`~ocmsweep.sweeps.chunkstore.ChunkStore`).
 
     Returns
     -------
@@ -45,25 +49,26 @@ def run_resumable(*, h5: Path, digest: str, n_items: int, backend: Backend,
         ``(None, summary stored in the file)`` when ``resume`` finds ``h5`` already complete
         for this config.
     """
-    partial = Path(str(h5) + ".partial")
-    if resume and not partial.exists() and h5.exists():
-        return None, check_complete_result(h5, digest)
-    chunks = make_chunks(n_items, chunk_size=chunk_size,
-                         workers=backend.jobs if backend.kind == "loky" else 4)
-    store = ChunkStore(h5, digest, chunks, resume=resume)
-    done = store.completed()
-    try:
-        result = compute(done, store.save, len(store.chunks[0]))
-    except OcmSweepError:
+    with result_lock(h5):
+        partial = Path(str(h5) + ".partial")
+        if resume and not partial.exists() and h5.exists():
+            return None, check_complete_result(h5, digest)
+        chunks = make_chunks(n_items, chunk_size=chunk_size,
+                             workers=backend.jobs if backend.kind == "loky" else 4)
+        store = ChunkStore(h5, digest, chunks, resume=resume)
+        done = store.completed()
+        try:
+            result = compute(done, store.save, len(store.chunks[0]))
+        except OcmSweepError:
+            store.remove()
+            raise
+        except KeyboardInterrupt:
+            raise Interrupted(f"interrupted; {store.n_saved()} of {len(store.chunks)} chunks "
+                              f"are saved in {store.dir}; run the same command with --resume "
+                              "to continue", key=command) from None
+        summary = finish(result)
         store.remove()
-        raise
-    except KeyboardInterrupt:
-        raise Interrupted(f"interrupted; {store.n_saved()} of {len(store.chunks)} chunks are "
-                          f"saved in {store.dir}; run the same command with --resume to "
-                          "continue", key=command) from None
-    summary = finish(result)
-    store.remove()
-    return result, summary
+        return result, summary
 
 
 def write_then_summary(writer, result, h5: Path, summary: dict) -> dict:
