@@ -85,22 +85,43 @@ def spectral_abscissa_of_s(F_0: np.ndarray, F_1: np.ndarray, s, *,
 
     Parameters
     ----------
-    method : {"auto", "eig", "continuation"}
+    method : {"auto", "eig", "continuation", "modal"}
         ``"eig"``: batched LAPACK eigenvalue problems (at most ``max_bytes`` of matrices per
         call).  ``"continuation"`` (rank-one ``F_1``, i.e. one input): LAPACK eigenvalues at
         every 16th sorted ``s`` seed vectorised Newton iterations on the exact characteristic
         polynomial ``p(λ) + s q(λ)`` at the other points; a point whose roots do not converge
-        to 1e-13 relative or are not well separated is recomputed with ``"eig"``.  ``"auto"``
-        uses continuation for one input, N ≤ 8 and many points, ``"eig"`` otherwise.
+        to 1e-13 relative or are not well separated is recomputed with ``"eig"``.
+        ``"modal"`` (low-rank ``F_1``, any N): the same idea for large models, reusing one
+        eigendecomposition of ``F_0`` for all ``s``: LAPACK at every 16th sorted ``s``,
+        Aberth iterations on all N roots of ``det(λI − F_0 − s F_1)`` (O(N² r²) per point
+        instead of O(N³)) started from the previous ``s``; unconverged or clustered points
+        are recomputed with ``"eig"``, and the whole call falls back to ``"eig"`` when the
+        eigenvectors of ``F_0`` are ill-conditioned (cond > 1e6) or the two evaluations
+        disagree at an anchor.  ``"auto"`` uses continuation for one input, N ≤ 8 and many
+        points; ``"modal"`` for N ≥ 40 and at least 32 distinct ``s``; ``"eig"`` otherwise.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> F_0, F_1 = -np.eye(2), np.array([[0.0, 1.0], [0.0, 0.0]])
+    >>> spectral_abscissa_of_s(F_0, F_1, [0.0, 1.0, 10.0])
+    array([-1., -1., -1.])
     """
     s = np.asarray(s, dtype=float)
     uniq, inverse = np.unique(s.ravel(), return_inverse=True)
     N = F_0.shape[0]
     if method == "auto":
-        rank_one = np.linalg.matrix_rank(F_1) == 1
-        method = "continuation" if (rank_one and N <= 8 and uniq.size >= 2048) else "eig"
+        if N >= 40 and uniq.size >= 32:
+            method = "modal"
+        else:
+            rank_one = np.linalg.matrix_rank(F_1) == 1
+            method = "continuation" if (rank_one and N <= 8 and uniq.size >= 2048) else "eig"
     if method == "continuation":
         out = _abscissa_continuation(F_0, F_1, uniq, max_bytes)
+    elif method == "modal":
+        out = _abscissa_modal(F_0, F_1, uniq)
+        if out is None:
+            out = _abscissa_eig(F_0, F_1, uniq, max_bytes)
     elif method == "eig":
         out = _abscissa_eig(F_0, F_1, uniq, max_bytes)
     else:
@@ -126,7 +147,8 @@ def crossing_candidates(F_0, U, Vt, *, method: str = "lowrank") -> np.ndarray:
 
 
 def stable_s_intervals(F_0, U, Vt, *, method: str = "auto", scan_per_decade: int = 4,
-                       scan_range: tuple[float, float] = (1e-8, 1e8)) -> StableIntervals:
+                       scan_range: tuple[float, float] = (1e-8, 1e8),
+                       abscissa_method: str = "auto") -> StableIntervals:
     """Exact stable intervals of ``s ≥ 0`` for ``F(s) = F_0 - s U Vt`` (to ~1e-12 relative).
 
     Parameters
@@ -140,6 +162,10 @@ def stable_s_intervals(F_0, U, Vt, *, method: str = "auto", scan_per_decade: int
     scan_per_decade : int
         Extra test points per decade of ``s`` over ``scan_range``: a safety net that can only
         add boundaries the algebra missed (counted in ``n_missed``); 0 disables it.
+    abscissa_method : str
+        How the spectral abscissa at the test points is evaluated (see
+        :func:`spectral_abscissa_of_s`); only its sign is used.  Each boundary is then
+        refined by Brent's method on LAPACK eigenvalues whatever this is.
 
     Returns
     -------
@@ -156,7 +182,7 @@ def stable_s_intervals(F_0, U, Vt, *, method: str = "auto", scan_per_decade: int
         lo, hi = np.log10(scan_range[0]), np.log10(scan_range[1])
         tests.append(np.logspace(lo, hi, int((hi - lo) * scan_per_decade) + 1))
     t = np.unique(np.concatenate(tests))
-    a = spectral_abscissa_of_s(F_0, F_1, t)
+    a = spectral_abscissa_of_s(F_0, F_1, t, method=abscissa_method)
     stable = a < 0
 
     def alpha(s):
@@ -261,6 +287,148 @@ def _abscissa_continuation(F_0, F_1, s, max_bytes, stride=16, iters=4):
         out[bad] = _abscissa_eig(F_0, F_1, s[bad], max_bytes)
     return out
 
+
+def _abscissa_modal(F_0, F_1, s, stride=16, iters=8):
+    """Low-rank ``F_1``: Aberth continuation on ``det(λI − F_0 − s F_1)`` in the eigenbasis of F_0.
+
+    With ``F_0 = X Λ X^-1`` and ``F_1 = W Z`` (rank ``r``), the characteristic polynomial is
+    ``P_s(λ) = Π_k (λ − λ_k) · det(I_r − s Z X (λI − Λ)^-1 X^-1 W)``, so ``P_s'/P_s`` at all N
+    roots costs O(N² r²) instead of the O(N³) of a QR iteration.  Every ``stride``-th sorted
+    ``s`` (``s`` ascending, distinct) is an anchor solved with LAPACK; each following point
+    starts from the previous point's roots moved along the tangent ``dλ/ds`` (one wavefront
+    over all segments at once).  A point is accepted only when all N roots converged (last
+    Aberth step below 1e-13 relative to ``|λ| + ||F(s)||_1``) and are pairwise separated by
+    more than 1e-8 of that; otherwise it is recomputed with LAPACK.  Returns None (the caller
+    then uses LAPACK everywhere) when the eigenvectors of F_0 are ill-conditioned or when, at
+    any anchor, one Aberth step from LAPACK's roots is not negligible (the two evaluations of
+    the spectrum disagree).
+    """
+    N = F_0.shape[0]
+    Wsv, sv, Zh = np.linalg.svd(F_1)
+    r = int(np.sum(sv > 1e-13 * max(sv.max(initial=0.0), np.finfo(float).tiny)))
+    if r == 0 or 4 * r > N:
+        return None
+    lam0, X = np.linalg.eig(F_0)
+    if not np.all(np.isfinite(lam0)) or np.linalg.cond(X) > 1e6:
+        return None
+    Ut = np.linalg.solve(X, Wsv[:, :r] * sv[:r])                  # (N, r): X^-1 W
+    Vh = Zh[:r] @ X                                                # (r, N): Z X
+    R = (Vh.T[:, :, None] * Ut[:, None, :]).reshape(N, r * r)      # row k: vec(Vh_k Ut_k^T)
+    nrm = np.linalg.norm(F_0, 1) + s * np.linalg.norm(F_1, 1)      # scale of F(s)
+    anchors = np.unique(np.concatenate([np.arange(0, s.size, stride), [s.size - 1]]))
+    roots = np.empty((s.size, N), dtype=complex)
+    slope = np.zeros((s.size, N), dtype=complex)                   # dλ/ds (predictor)
+    roots[anchors] = np.linalg.eigvals(F_0[None] + s[anchors, None, None] * F_1[None])
+    pos = anchors[s[anchors] > 0]          # at s = 0 the roots are the poles λ_k themselves
+    zp = roots[pos]
+    b, i = np.divmod(np.arange(zp.size), N)
+    step, tg, _, _ = _aberth_step(zp.ravel(), zp, b, i, lam0, R, s[pos], r)
+    if not np.all(np.abs(step) <= 1e-10 * (np.abs(zp.ravel()) + nrm[pos][b])):
+        return None
+    slope[pos] = np.where(np.isfinite(tg), tg, 0.0).reshape(zp.shape)
+    if s[0] == 0:
+        roots[0] = lam0
+        slope[0] = np.einsum("kp,pk->k", Ut, Vh)                  # dλ_k/ds = (X^-1 F_1 X)_kk
+    tracked = np.zeros(s.size, dtype=bool)     # roots[k] continued from roots[k − 1]
+    start, end = anchors[:-1], anchors[1:]
+    for j in range(1, stride):
+        idx = start + j
+        idx = idx[idx < end]
+        if idx.size == 0:
+            break
+        h = (s[idx] - s[idx - 1])[:, None]
+        z = roots[idx - 1] + h * slope[idx - 1]                    # tangent predictor
+        two = tracked[idx - 1]                                     # + curvature from k − 2
+        if two.any():
+            k = idx[two]
+            h2 = (s[k - 2] - s[k - 1])[:, None]
+            c = (roots[k - 2] - roots[k - 1] - h2 * slope[k - 1]) / h2 ** 2
+            z[two] += c * h[two] ** 2
+        ok, slope[idx] = _aberth(z, lam0, R, s[idx], nrm[idx], r, iters)
+        roots[idx] = z
+        tracked[idx] = ok
+        bad = idx[~ok]
+        if bad.size:             # LAPACK instead; no tangent (its root order is unrelated)
+            roots[bad] = np.linalg.eigvals(F_0[None] + s[bad, None, None] * F_1[None])
+            slope[bad] = 0.0
+    return roots.real.max(-1)
+
+
+def _aberth_step(zp, z, b, i, lam0, R, s, r):
+    """Aberth corrections and tangents ``dλ/ds`` for roots ``zp = z[b, i]`` of ``P_{s[b]}``.
+
+    ``w = P/P'`` is formed as ``det M / (det M · Σ_k 1/(z − λ_k) + adj(M) : M')`` so that it
+    stays finite (zero) at an exact root; the Aberth correction is
+    ``δ = w / (1 − w Σ_{j≠i} 1/(z_i − z_j))``.  Non-finite entries mark failures.  Also
+    returns ``Σ_j 1/|z_i − z_j|`` and ``max_j 1/|z_i − z_j|`` (error estimate, separation).
+    """
+    P = zp.size
+    block = max(1, 8192 // lam0.size)         # pairs per block: keeps (P, N) arrays in cache
+    if P > block:
+        parts = [_aberth_step(zp[k:k + block], z, b[k:k + block], i[k:k + block], lam0, R, s, r)
+                 for k in range(0, P, block)]
+        return tuple(np.concatenate(x) for x in zip(*parts))
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        D = 1.0 / (zp[:, None] - lam0[None, :])                          # (P, N)
+        G = (D @ R).reshape(P, r, r)                                      # Z X (z − Λ)^-1 X^-1 W
+        dG = ((D * D) @ R).reshape(P, r, r)                               # −dG/dz
+        sb = s[b][:, None, None]
+        M = np.eye(r) - sb * G
+        dM = sb * dG                                                       # dM/dz
+        if r == 1:
+            det, adj_dM, adj_G = M[:, 0, 0], dM[:, 0, 0], G[:, 0, 0]
+        elif r == 2:
+            det = M[:, 0, 0] * M[:, 1, 1] - M[:, 0, 1] * M[:, 1, 0]
+
+            def adj(B):
+                return (M[:, 1, 1] * B[:, 0, 0] - M[:, 0, 1] * B[:, 1, 0]
+                        - M[:, 1, 0] * B[:, 0, 1] + M[:, 0, 0] * B[:, 1, 1])
+            adj_dM, adj_G = adj(dM), adj(G)
+        else:
+            det = np.linalg.det(M)
+            Mi = np.linalg.inv(M)
+            adj_dM = det * np.einsum("pij,pji->p", Mi, dM)
+            adj_G = det * np.einsum("pij,pji->p", Mi, G)
+        den = det * D.sum(-1) + adj_dM
+        w = det / den
+        tangent = adj_G / den
+        E = 1.0 / (zp[:, None] - z[b])                                    # (P, N)
+        E[np.arange(P), i] = 0.0
+        step = w / (1.0 - w * E.sum(-1))
+        absE = np.abs(E)
+    return step, tangent, absE.sum(-1), absE.max(-1)
+
+
+def _aberth(z, lam0, R, s, nrm, r, iters):
+    """In-place Aberth iterations on ``z`` (n, N); returns (per point ok, dλ/ds).
+
+    A root counts as converged when its last correction ``δ`` is below 1e-13 of
+    ``|z| + ||F(s)||_1``, or when the Newton error estimate ``|δ|² Σ_j 1/|z_i − z_j|`` left
+    after applying it is below 1e-15 of that (Aberth iterations converge cubically).  Only
+    unconverged roots are iterated again (the others stay fixed).  A point is ok when all its
+    roots converged and are pairwise separated by more than 1e-8 of the scale.
+    """
+    n, N = z.shape
+    tangent = np.zeros(z.shape, dtype=complex)
+    done = np.zeros(z.shape, dtype=bool)
+    sep_ok = np.ones(z.shape, dtype=bool)
+    b, i = np.divmod(np.arange(n * N), N)
+    for _ in range(iters):
+        zp = z[b, i]
+        step, tg, sum_inv, max_inv = _aberth_step(zp, z, b, i, lam0, R, s, r)
+        fin = np.isfinite(step)
+        z[b, i] = np.where(fin, zp - step, zp)
+        tangent[b, i] = tg
+        scale = np.abs(zp) + nrm[b]
+        a = np.abs(step)
+        conv = fin & ((a <= 1e-13 * scale) | (a * a * sum_inv <= 1e-15 * scale))
+        sep_ok[b, i] = max_inv < 1e8 / scale
+        done[b[conv], i[conv]] = True
+        b, i = b[~conv], i[~conv]
+        if b.size == 0:
+            break
+    ok = np.all(done & sep_ok, axis=-1)
+    return ok, np.where(np.isfinite(tangent), tangent, 0.0)
 
 def _newton_block(z, cols, iters):
     """In-place Newton on monic polynomials (coefficient columns ``cols``) from seeds ``z``.

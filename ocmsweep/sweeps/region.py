@@ -9,6 +9,7 @@ evaluated by :func:`evaluate_region_scenario`, a pure function of an explicit
 
 from __future__ import annotations
 
+import dataclasses
 import itertools
 from dataclasses import dataclass, field
 from typing import Callable, Optional
@@ -24,8 +25,8 @@ from ..core.lyapunov import lyapunov_bounds
 from ..core.norms import default_sigma, mismatch_norm, spectral_abscissa_of_models
 from ..core.ocm import asymptotic_closed_loop, design_ocm, s_from_nu
 from .engine import Backend, run_chunks
-from ..core.stability import (boundary_curve, nu_critical, nu_diagonal_intervals, spectral_abscissa,
-                        spectral_abscissa_of_s, stable_s_intervals)
+from ..core.stability import (boundary_curve, in_intervals, nu_critical, nu_diagonal_intervals,
+                              spectral_abscissa, spectral_abscissa_of_s, stable_s_intervals)
 
 __all__ = [
     "DesignWeights",
@@ -57,7 +58,13 @@ class DesignWeights:
 
 @dataclass(frozen=True)
 class RegionTask:
-    """Everything one scenario evaluation needs, passed explicitly to workers."""
+    """Everything one scenario evaluation needs, passed explicitly to workers.
+
+    ``grid_abscissa=False`` skips the spectral-abscissa map (the stable mask, intervals and
+    boundaries come from the exact method anyway); ``abscissa_method`` is passed to
+    :func:`ocmsweep.core.stability.spectral_abscissa_of_s` (``"eig"``: LAPACK at every point,
+    the path before the modal continuation existed; kept as the benchmark baseline).
+    """
 
     model: LinearModel
     plant_base: LinearModel
@@ -68,6 +75,8 @@ class RegionTask:
     sigma: float
     lyapunov_R: np.ndarray
     lyapunov_ideal: str
+    grid_abscissa: bool = True
+    abscissa_method: str = "auto"
 
 
 @dataclass(frozen=True)
@@ -79,7 +88,8 @@ class ScenarioResult:
     params : dict
         Values of the extra axes (``rho`` ``inf`` means no LTR).
     spectral_abscissa : ndarray, shape (n_nu_x, n_nu_y) or (n_nu_x,) without K_y
-        Largest real part of the eigenvalues of A_cl∞ (Eq. 18) [1/s].
+        Largest real part of the eigenvalues of A_cl∞ (Eq. 18) [1/s]; None when the task
+        skipped it (``grid_abscissa=False``).
     s_stable : ndarray, shape (k, 2)
         Exact stable intervals of ``s = 1/nu_x + 1/nu_y``.
     s_boundaries : ndarray
@@ -103,6 +113,9 @@ class ScenarioResult:
     boundary_nu_y : ndarray, shape (n_boundaries, n_nu_x)
         Exact boundary curves ``1/nu_x + 1/nu_y = s_b`` sampled at the ``nu_x`` axis
         (NaN where the curve does not exist); empty without ``K_y``.
+    stable : ndarray of bool, same shape as ``spectral_abscissa``
+        Stable grid points from the exact intervals (``s`` inside ``s_stable``) and a
+        Hurwitz ``A_ref``; None only in results pickled before this field existed.
     """
 
     params: dict
@@ -119,6 +132,7 @@ class ScenarioResult:
     model_difference_norm: float
     lyapunov: Optional[dict]
     n_missed: int = 0
+    stable: Optional[np.ndarray] = None
 
     @property
     def max_stable_nu(self) -> float:
@@ -150,11 +164,17 @@ class RegionResult:
         return np.stack(items).reshape(self.shape + items[0].shape)
 
     @property
-    def spectral_abscissa(self) -> np.ndarray:
+    def spectral_abscissa(self) -> Optional[np.ndarray]:
+        """Stacked abscissa maps; None when the sweep skipped them."""
+        if any(s.spectral_abscissa is None for s in self.scenarios):
+            return None
         return self.stacked("spectral_abscissa")
 
     @property
     def stable(self) -> np.ndarray:
+        """Stable grid points from the exact intervals (Eq. 18 loop Hurwitz)."""
+        if all(s.stable is not None for s in self.scenarios):
+            return self.stacked("stable")
         return self.spectral_abscissa < 0
 
 
@@ -228,7 +248,9 @@ def evaluate_region_scenario(task: RegionTask, params: dict) -> ScenarioResult:
 def run_region(cfg: Config, *, jobs: int = 2, backend: Optional[Backend] = None,
                chunk_size: Optional[int] = None, completed: Optional[dict] = None,
                on_chunk: Optional[Callable[[int, list], None]] = None,
-               progress: Optional[Callable[[int, int], None]] = None) -> RegionResult:
+               progress: Optional[Callable[[int, int], None]] = None,
+               grid_abscissa: bool = True, abscissa_method: str = "auto",
+               config_yaml: Optional[str] = None) -> RegionResult:
     """Evaluate every scenario of a region config, chunk by chunk, on a backend.
 
     Parameters
@@ -247,21 +269,42 @@ def run_region(cfg: Config, *, jobs: int = 2, backend: Optional[Backend] = None,
         Called as ``on_chunk(chunk_id, results)`` in this process as each chunk arrives.
     progress : callable, optional
         Called as ``progress(done, total)`` (scenarios) after each chunk.
+    grid_abscissa : bool
+        Compute the spectral-abscissa map over the ``(nu_x, nu_y)`` grid (the HDF5
+        ``spectral_abscissa`` dataset).  ``False`` keeps only what the exact method gives
+        (intervals, boundaries, the ``stable`` mask), which is all a large model needs when
+        only the stable region is wanted.
+    abscissa_method : str
+        See :func:`ocmsweep.core.stability.spectral_abscissa_of_s` (``"eig"``: LAPACK at
+        every point, the reference path).
+    config_yaml : str, optional
+        ``config_to_yaml(cfg)`` when the caller already has it (the config is serialised
+        once per run, never per scenario or chunk).
 
     Notes
     -----
     Each scenario is a pure function of the task and its parameters, evaluated with BLAS
     limited to one thread, so results are bit-identical whatever the backend, the number of
     jobs or the chunking.
+
+    Examples
+    --------
+    >>> from ocmsweep.config.spec import load_config          # doctest: +SKIP
+    >>> r = run_region(load_config("configs/two_state.yaml"), jobs=1)   # doctest: +SKIP
+    >>> r.scenarios[0].nu_critical                            # doctest: +SKIP
+    array([1.17674...])
     """
     backend = backend or Backend("loky", jobs=jobs)
     task, extra, nu_x_axis, nu_y_axis = build_region_task(cfg)
+    task = dataclasses.replace(task, grid_abscissa=grid_abscissa, abscissa_method=abscissa_method)
     scenarios = scenario_grid(extra)
     _check_design(task, scenarios[0])      # fail fast, before any worker starts
     results = run_chunks(evaluate_region_scenario, task, scenarios, backend=backend,
                          chunk_size=chunk_size, completed=completed, on_chunk=on_chunk,
                          progress=progress)
-    return RegionResult(name=cfg.name, config_yaml=config_to_yaml(cfg), extra_axes=extra,
+    if config_yaml is None:
+        config_yaml = config_to_yaml(cfg)
+    return RegionResult(name=cfg.name, config_yaml=config_yaml, extra_axes=extra,
                         nu_x=nu_x_axis, nu_y=nu_y_axis, adapt_y=cfg.design.adapt_y,
                         sigma=task.sigma, scenarios=results)
 
@@ -296,15 +339,19 @@ def _evaluate(task: RegionTask, params: dict) -> ScenarioResult:
                         Q_lyap=w.Q_lyap, rho=rho, G_x=w.G_x, A_ref=w.A_ref)
     plant = perturb(task.plant_base, **pert)
     cl = asymptotic_closed_loop(design, plant)
-    si = stable_s_intervals(cl.F_0, cl.U, cl.Vt)
+    si = stable_s_intervals(cl.F_0, cl.U, cl.Vt, abscissa_method=task.abscissa_method)
     if task.nu_y is None:
         s_grid = s_from_nu(task.nu_x, task.nu_x, adapt_y=w.adapt_y)
     else:
         s_grid = s_from_nu(task.nu_x[:, None], task.nu_y[None, :])
-    alpha = spectral_abscissa_of_s(cl.F_0, cl.F_1, s_grid)
-    alpha = np.maximum(alpha, float(spectral_abscissa(design.A_ref)))
+    alpha_ref = float(spectral_abscissa(design.A_ref))
+    stable = in_intervals(s_grid, si.intervals) & (alpha_ref < 0)
+    alpha = None
+    if task.grid_abscissa:
+        alpha = spectral_abscissa_of_s(cl.F_0, cl.F_1, s_grid, method=task.abscissa_method)
+        alpha = np.maximum(alpha, alpha_ref)
     return ScenarioResult(
-        params=dict(params), spectral_abscissa=alpha, s_stable=si.intervals,
+        params=dict(params), spectral_abscissa=alpha, stable=stable, s_stable=si.intervals,
         s_boundaries=si.boundaries,
         nu_diagonal_stable=nu_diagonal_intervals(si.intervals, adapt_y=w.adapt_y),
         nu_critical=nu_critical(si.boundaries, adapt_y=w.adapt_y),
