@@ -89,11 +89,14 @@ def test_lyapunov_never_less_conservative_than_asymptotic(name):
 
 def test_json_summary_has_norm_and_sigma(tmp_path):
     run = region(config=CONFIGS / "two_state_fig7.yaml", out_dir=tmp_path, jobs=1)
-    sc = region_summary(run.result)["scenarios"][3]
-    assert sc["sigma"] == pytest.approx(run.result.sigma)
+    summary = region_summary(run.result)
+    sc = summary["scenarios"][3]
+    assert summary["sigma"] == pytest.approx(run.result.sigma)      # common to the sweep
     assert sc["model_difference_norm"] == pytest.approx(run.result.scenarios[3].model_difference_norm)
     names = sorted(p.name for p in run.png_paths)
-    assert names == ["two_state_fig7_max_nu_vs_norm.png", "two_state_fig7_region.png"]
+    # 21 scenarios: 12 panels a page, so the region figure has two pages (none dropped)
+    assert names == ["two_state_fig7_max_nu_vs_norm.png", "two_state_fig7_region.png",
+                     "two_state_fig7_region_page2.png"]
 
 
 def test_ltr_trend_plot_written(tmp_path):

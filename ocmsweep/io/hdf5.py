@@ -2,8 +2,11 @@
 
 Every grid axis is an h5py dimension scale with ``units`` and ``long_name``; ragged
 per-scenario lists (stable intervals, boundaries) are NaN-padded along their own scaled
-dimensions (``interval``, ``bound``, ``boundary``).  The resolved config is stored as a YAML
-string attribute.  Files open with ``xarray.open_dataset(path, engine="h5netcdf")``.
+dimensions (``interval``, ``bound`` = ``"lower"``/``"upper"``, ``boundary``).  ``long_name`` is
+a short label (xarray's automatic axis labels read "<long_name> [<units>]"); the explanation
+is in ``description``.  Integer axes are stored as integers; flag variables carry numeric
+``flag_values`` with ``flag_meanings``.  The resolved config is stored as a YAML string
+attribute.  Files open with ``xarray.open_dataset(path, engine="h5netcdf")``.
 Files are written to a temporary name in the target directory and renamed into place,
 so an interrupted run never leaves a half-written file.
 """
@@ -33,10 +36,21 @@ from ..sweeps.region import RegionResult
 
 __all__ = ["atomic_path", "check_targets", "config_hash", "ensure_out_dir", "package_versions",
            "remove_stale_temps", "write_region", "write_delay", "write_flutter",
-           "write_suppression"]
+           "write_suppression", "write_common_attrs", "write_scale", "write_variable",
+           "BOUND_LABELS"]
 
 _TEMP_NAME = re.compile(r"\.(?P<stem>.*)\.tmp-(?P<pid>[0-9]{1,10})-[0-9a-f]{8}(?P<suffix>.*)")
 _PACKAGES = ("ocmsweep", "numpy", "scipy", "control", "h5py", "joblib", "pydantic")
+
+#: Labels of the ``bound`` axis of interval datasets.
+BOUND_LABELS = ("lower", "upper")
+
+# short labels of the config axes (their explanations go to ``description``)
+_AXIS_LABELS = {"nu_x": "nu_x", "nu_y": "nu_y", "nu": "nu", "rho": "LTR rho",
+                "delta_A": "delta_A", "delta_B": "delta_B", "delta_C": "delta_C",
+                "delta_D": "delta_D", "mach": "Mach", "altitude_ft": "altitude",
+                "n_modes": "elastic modes", "speed": "speed", "tau": "delay tau",
+                "gamma_scale": "Gamma scale"}
 
 
 def ensure_out_dir(out_dir, key: str = "--out") -> Path:
@@ -230,13 +244,18 @@ def write_delay(result: DelayResult, path, *, summary: dict | None = None) -> Pa
             for a in list(result.extra_axes) + list(result.nu_axes):
                 _scale(f, a.name, a.values, a.units, a.long_name)
                 dims.append(a.name)
-            _data(f, "delay_margin", result.stacked("tau"), dims, "s",
-                  "time-delay margin t_d of A_cl_inf (Eq. 22); 0: unstable at tau = 0; inf: none")
-            _data(f, "omega", result.stacked("omega"), dims, "rad/s", "crossing frequency")
+            _data(f, "delay_margin", result.stacked("tau"), dims, "s", "delay margin t_d",
+                  description="time-delay margin t_d of A_cl_inf (Eq. 22); 0: unstable at "
+                              "tau = 0; inf: stable for every delay")
+            _data(f, "omega", result.stacked("omega"), dims, "rad/s", "crossing frequency",
+                  description="frequency of the imaginary-axis crossing that sets t_d "
+                              "(NaN where t_d is 0 or inf)")
             codes = np.vectorize(STATUS_CODES.__getitem__)(result.stacked("status"))
-            _data(f, "status", codes.astype(np.int8), dims, "1",
-                  "0 finite, 1 unstable without delay, 2 stable for every delay",
-                  flag_values="0 1 2", flag_meanings="finite unstable_at_zero delay_independent")
+            order = sorted(STATUS_CODES.items(), key=lambda kv: kv[1])
+            _data(f, "status", codes.astype(np.int8), dims, "1", "delay-margin status",
+                  description="0 finite, 1 unstable without delay, 2 stable for every delay",
+                  flag_values=np.array([v for _, v in order], dtype=np.int8),
+                  flag_meanings=" ".join(k for k, _ in order))
     return path
 
 
@@ -250,26 +269,32 @@ def write_flutter(result, path, *, summary: dict | None = None) -> Path:
                 f.attrs["summary_json"] = json.dumps(summary, allow_nan=False)
             if isinstance(result, AircraftFlutterResult):
                 f.attrs["fuel_fraction"] = result.fuel_fraction
-                for a in (result.n_modes, result.mach, result.altitude):
+                n_modes = np.asarray(result.n_modes.values)
+                _scale(f, "n_modes", np.rint(n_modes).astype(np.int64), result.n_modes.units,
+                       result.n_modes.long_name)
+                for a in (result.mach, result.altitude):
                     _scale(f, a.name, a.values, a.units, a.long_name)
                 dims = ["n_modes", "mach", "altitude_ft"]
-                _data(f, "growth_rate", result.growth, dims, "1/s",
-                      "largest real part of the elastic-mode eigenvalues")
-                _data(f, "stable", (result.growth < 0).astype(np.int8), dims, "1",
-                      "1 where every elastic mode is damped", flag_values="0 1",
+                _data(f, "growth_rate", result.growth, dims, "1/s", "elastic growth rate",
+                      description="largest real part of the elastic-mode eigenvalues")
+                _data(f, "stable", (result.growth < 0).astype(np.int8), dims, "1", "stable",
+                      description="1 where every elastic mode is damped",
+                      flag_values=np.array([0, 1], dtype=np.int8),
                       flag_meanings="flutter stable")
                 _data(f, "flutter_mach", result.flutter_mach, ["n_modes", "altitude_ft"], "1",
-                      "exact flutter Mach (NaN: none in the Mach range)")
+                      "flutter Mach",
+                      description="exact flutter Mach (NaN: none in the Mach range)")
                 _data(f, "flutter_omega", result.omega, ["n_modes", "altitude_ft"], "rad/s",
-                      "flutter frequency")
+                      "flutter frequency",
+                      description="frequency of the flutter mode at the flutter Mach")
             else:
                 f.attrs["density"] = result.density
                 for k in ("flutter_speed", "flutter_omega", "divergence_speed"):
                     v = getattr(result, k)
                     f.attrs[k] = np.nan if v is None else v
                 _scale(f, "speed", result.speed.values, result.speed.units, result.speed.long_name)
-                _data(f, "growth_rate", result.growth, ["speed"], "1/s",
-                      "largest real part of the elastic-mode eigenvalues")
+                _data(f, "growth_rate", result.growth, ["speed"], "1/s", "elastic growth rate",
+                      description="largest real part of the elastic-mode eigenvalues")
     return path
 
 
@@ -282,14 +307,29 @@ def write_suppression(path, *, name: str, config_yaml: str, nu_x, spectral_absci
         with h5py.File(tmp, "w") as f:
             _common_attrs(f, "flutter_suppression", name, config_yaml)
             f.attrs["summary_json"] = json.dumps(summary, allow_nan=False)
-            _scale(f, "nu_x", nu_x, "1", "OCM parameter nu_x (only K_x adapted, Eq. 49)")
-            _data(f, "spectral_abscissa", alpha, ["nu_x"], "1/s",
-                  "spectral abscissa of the closed loop with K_ad_inf (Eq. 50)")
-            _data(f, "stable", (alpha < 0).astype(np.int8), ["nu_x"], "1", "1 where stable")
+            _scale(f, "nu_x", nu_x, "1", "nu_x",
+                   description="OCM parameter nu_x (only K_x adapted, Eq. 49)")
+            _data(f, "spectral_abscissa", alpha, ["nu_x"], "1/s", "spectral abscissa",
+                  description="spectral abscissa of the closed loop with K_ad_inf (Eq. 50)")
+            _data(f, "stable", (alpha < 0).astype(np.int8), ["nu_x"], "1", "stable",
+                  description="1 where the asymptotic closed loop is stable",
+                  flag_values=np.array([0, 1], dtype=np.int8), flag_meanings="unstable stable")
     return path
 
 
-def _common_attrs(f, kind, name, config_yaml):
+def write_common_attrs(f, kind: str, name: str, config_yaml: str) -> None:
+    """Flat file attributes: title, name, kind, resolved config (YAML) and its SHA-256,
+    creation time (UTC) and ``version_<package>``.
+
+    Examples
+    --------
+    >>> import h5py, tempfile, os
+    >>> p = os.path.join(tempfile.mkdtemp(), "a.h5")
+    >>> with h5py.File(p, "w") as f:
+    ...     write_common_attrs(f, "region", "demo", "name: demo\n")
+    ...     str(f.attrs["kind"])
+    'region'
+    """
     f.attrs["title"] = f"ocmsweep {kind}: {name}"
     f.attrs["name"] = name
     f.attrs["kind"] = kind
@@ -315,16 +355,20 @@ def _write_region(f: h5py.File, r: RegionResult) -> None:
         _scale(f, "nu_y", r.nu_y.values, r.nu_y.units, r.nu_y.long_name)
 
     alpha = r.spectral_abscissa
-    _data(f, "spectral_abscissa", alpha, extra_dims + grid_dims, "1/s",
-          "spectral abscissa of A_cl_inf (Eq. 18)")
-    _data(f, "stable", (alpha < 0).astype(np.int8), extra_dims + grid_dims, "1",
-          "1 where A_cl_inf is Hurwitz", flag_values="0 1", flag_meanings="unstable stable")
+    _data(f, "spectral_abscissa", alpha, extra_dims + grid_dims, "1/s", "spectral abscissa",
+          description="largest real part of the eigenvalues of A_cl_inf (Eq. 18)")
+    _data(f, "stable", (alpha < 0).astype(np.int8), extra_dims + grid_dims, "1", "stable",
+          description="1 where A_cl_inf is Hurwitz",
+          flag_values=np.array([0, 1], dtype=np.int8), flag_meanings="unstable stable")
 
     k_int = max(1, max(s.s_stable.shape[0] for s in r.scenarios))
     k_bnd = max(1, max(s.s_boundaries.size for s in r.scenarios))
-    _scale(f, "interval", np.arange(k_int), "1", "index of a stable interval")
-    _scale(f, "bound", np.arange(2), "1", "0: lower bound, 1: upper bound")
-    _scale(f, "boundary", np.arange(k_bnd), "1", "index of a stability boundary")
+    _scale(f, "interval", np.arange(k_int), "1", "interval index",
+           description="index of a stable interval (intervals sorted, NaN padded)")
+    _scale(f, "bound", np.array(BOUND_LABELS), "1", "interval bound",
+           description="lower or upper end of an interval")
+    _scale(f, "boundary", np.arange(k_bnd), "1", "boundary index",
+           description="index of a stability boundary (sorted, NaN padded)")
     shape = r.shape
     s_iv = np.full(shape + (k_int, 2), np.nan)
     nu_iv = np.full(shape + (k_int, 2), np.nan)
@@ -336,31 +380,39 @@ def _write_region(f: h5py.File, r: RegionResult) -> None:
         nu_iv[idx][: sc.nu_diagonal_stable.shape[0]] = sc.nu_diagonal_stable
         s_b[idx][: sc.s_boundaries.size] = sc.s_boundaries
         nu_c[idx][: sc.nu_critical.size] = sc.nu_critical
-    _data(f, "s_stable", s_iv, extra_dims + ["interval", "bound"], "1",
-          "exact stable intervals of s = 1/nu_x + 1/nu_y (NaN padded)")
+    _data(f, "s_stable", s_iv, extra_dims + ["interval", "bound"], "1", "stable s interval",
+          description="exact stable intervals of s = 1/nu_x + 1/nu_y (NaN padded)")
     _data(f, "nu_diagonal_stable", nu_iv, extra_dims + ["interval", "bound"], "1",
-          "exact stable intervals of nu on nu_x = nu_y (NaN padded)")
-    _data(f, "s_boundaries", s_b, extra_dims + ["boundary"], "1",
-          "s at which stability changes (NaN padded)")
-    _data(f, "nu_critical", nu_c, extra_dims + ["boundary"], "1",
-          "diagonal nu at which stability changes (NaN padded)")
+          "stable diagonal nu interval",
+          description="exact stable intervals of nu on nu_x = nu_y (NaN padded; 0 and inf "
+                      "mean unbounded)")
+    _data(f, "s_boundaries", s_b, extra_dims + ["boundary"], "1", "boundary s",
+          description="s = 1/nu_x + 1/nu_y at which stability changes (NaN padded)")
+    _data(f, "nu_critical", nu_c, extra_dims + ["boundary"], "1", "critical diagonal nu",
+          description="nu on nu_x = nu_y at which stability changes (NaN padded)")
     if r.nu_y is not None:
         curves = np.full(shape + (k_bnd, r.nu_x.values.size), np.nan)
         for i, sc in enumerate(r.scenarios):
             idx = np.unravel_index(i, shape) if shape else ()
             curves[idx][: sc.boundary_nu_y.shape[0]] = sc.boundary_nu_y
         _data(f, "boundary_nu_y", curves, extra_dims + ["boundary", "nu_x"], "1",
-              "exact boundary curves: nu_y with 1/nu_x + 1/nu_y = s_boundary (NaN: none)")
+              "boundary nu_y",
+              description="exact boundary curves: nu_y with 1/nu_x + 1/nu_y = s_boundary "
+                          "(NaN: none at this nu_x)")
     _data(f, "observer_gain_norm", r.stacked("observer_gain_norm"), extra_dims, "1",
-          "2-norm of the Kalman gain L")
+          "||L||_2", description="2-norm of the Kalman gain L")
     _data(f, "baseline_stable", r.stacked("baseline_stable").astype(np.int8), extra_dims, "1",
-          "1 where the non-adaptive LQG loop is stable")
+          "baseline stable", description="1 where the non-adaptive LQG loop is stable",
+          flag_values=np.array([0, 1], dtype=np.int8), flag_meanings="unstable stable")
     f.attrs["sigma"] = float(r.sigma)
     _data(f, "model_difference_norm", r.stacked("model_difference_norm"), extra_dims, "1",
-          "H_sigma-2 norm of G_p - G_c (Eq. 30) at the file's sigma (inf: D_p != D_c)")
+          "||G_p - G_c||_sigma-2",
+          description="H_sigma-2 norm of G_p - G_c (Eq. 30) at the file's sigma "
+                      "(inf: D_p != D_c)")
     _write_lyapunov(f, r, extra_dims)
     _data(f, "n_intervals", np.array([s.s_stable.shape[0] for s in r.scenarios]).reshape(shape),
-          extra_dims, "1", "number of stable s-intervals")
+          extra_dims, "1", "stable s intervals",
+          description="number of stable s-intervals")
 
 
 def _write_lyapunov(f, r: RegionResult, extra_dims):
@@ -372,11 +424,16 @@ def _write_lyapunov(f, r: RegionResult, extra_dims):
     names = next(s for s in summaries if s is not None)["c"].keys()
     for name in names:
         vals = np.array([np.nan if s is None else s["c"][name] for s in summaries]).reshape(shape)
-        _data(f, f"lyapunov_{name}", vals, extra_dims, "1", f"Lyapunov constant {name} (Eq. 11)")
+        _data(f, f"lyapunov_{name}", vals, extra_dims, "1", f"Lyapunov {name}",
+              description=f"Lyapunov constant {name} (Eq. 11)")
     for reading in ("corrected", "literal"):
         feas = np.array([-1 if s is None else int(s[reading]["feasible"]) for s in summaries])
         _data(f, f"lyapunov_{reading}_feasible", feas.reshape(shape).astype(np.int8), extra_dims,
-              "1", f"1 where the {reading} reading of Eq. (14) is feasible (-1: not computed)")
+              "1", f"Eq. 14 feasible ({reading})",
+              description=f"1 where the {reading} reading of Eq. (14) is feasible "
+                          "(-1: not computed)",
+              flag_values=np.array([-1, 0, 1], dtype=np.int8),
+              flag_meanings="not_computed infeasible feasible")
         for axis in ("nu_x", "nu_y"):
             rng = np.full(shape + (2,), np.nan)
             for i, s in enumerate(summaries):
@@ -384,30 +441,81 @@ def _write_lyapunov(f, r: RegionResult, extra_dims):
                     idx = np.unravel_index(i, shape) if shape else ()
                     rng[idx] = s[reading][f"{axis}_range"]
             _data(f, f"lyapunov_{reading}_{axis}_range", rng, extra_dims + ["bound"], "1",
-                  f"{axis} range certified by the {reading} reading of Eq. (14) (NaN: none)")
+                  f"certified {axis} ({reading})",
+                  description=f"{axis} range certified by the {reading} reading of Eq. (14) "
+                              "(NaN: none)")
 
 
-def _scale(f, name, values, units, long_name):
-    ds = f.create_dataset(name, data=np.asarray(values, dtype=float if name not in
-                                                 ("interval", "bound", "boundary") else np.int64))
+def write_scale(f, name: str, values, units: str, long_name: str, *,
+                description: str | None = None):
+    """Create a dimension-scale dataset ``name`` with ``units``, ``long_name``, ``description``.
+
+    Integer values stay integers, strings are stored as variable-length UTF-8 (xarray reads
+    them as string coordinates), everything else as float64.  A long ``long_name`` of a
+    known config axis is replaced by its short label and kept as ``description``.
+
+    Examples
+    --------
+    >>> import h5py, tempfile, os
+    >>> with h5py.File(os.path.join(tempfile.mkdtemp(), "a.h5"), "w") as f:
+    ...     ds = write_scale(f, "input_channel", np.arange(2), "1", "input")
+    ...     ds.dtype.kind
+    'i'
+    """
+    v = np.asarray(values)
+    if v.dtype.kind in "USO":
+        data = np.array([str(x) for x in v.ravel()], dtype=h5py.string_dtype()).reshape(v.shape)
+    elif v.dtype.kind in "iub":
+        data = v.astype(np.int64)
+    else:
+        data = v.astype(float)
+    if description is None and name in _AXIS_LABELS and long_name != _AXIS_LABELS[name]:
+        long_name, description = _AXIS_LABELS[name], long_name
+    ds = f.create_dataset(name, data=data)
     ds.attrs["units"] = units
     ds.attrs["long_name"] = long_name
+    if description:
+        ds.attrs["description"] = description
     ds.make_scale(name)
     return ds
 
 
-def _data(f, name, values, dims, units, long_name, **attrs):
+def write_variable(f, name: str, values, dims, units: str, long_name: str, *,
+                   description: str | None = None, **attrs):
+    """Create dataset ``name`` over the scales ``dims`` with ``units``, a short ``long_name``
+    and an optional ``description``; further ``attrs`` (e.g. ``flag_values`` as numbers,
+    ``flag_meanings``) are stored as given.
+
+    Examples
+    --------
+    >>> import h5py, tempfile, os
+    >>> with h5py.File(os.path.join(tempfile.mkdtemp(), "a.h5"), "w") as f:
+    ...     _ = write_scale(f, "x", [1.0, 2.0], "1", "x")
+    ...     ds = write_variable(f, "y", [3.0, 4.0], ["x"], "s", "y", description="demo")
+    ...     str(ds.attrs["description"])
+    'demo'
+    """
     values = np.asarray(values)
     ds = f.create_dataset(name, data=values)
     ds.attrs["units"] = units
     ds.attrs["long_name"] = long_name
+    if description:
+        ds.attrs["description"] = description
     for k, v in attrs.items():
+        if k == "flag_values" and isinstance(v, str):      # "0 1" -> numbers
+            v = np.array([int(x) for x in v.split()], dtype=values.dtype)
         ds.attrs[k] = v
     if len(dims) != values.ndim:
         raise AssertionError(f"{name}: {len(dims)} dims for a {values.ndim}-D array")
     for i, d in enumerate(dims):
         ds.dims[i].attach_scale(f[d])
     return ds
+
+
+# the names used inside this package before they were public
+_scale = write_scale
+_data = write_variable
+_common_attrs = write_common_attrs
 
 
 def _create_temp(path: Path) -> Path:

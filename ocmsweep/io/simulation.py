@@ -1,7 +1,7 @@
 """HDF5 files of the time-domain commands (time series, verify tables, transient maps).
 
-Same conventions as :mod:`ocmsweep.h5io`: every axis is a dimension scale with ``units`` and
-``long_name``, flat attributes (``config_yaml``, ``version_<package>``, ``created_utc``), and
+Same conventions as :mod:`ocmsweep.io.hdf5`: every axis is a dimension scale with ``units``,
+a short ``long_name`` and a ``description``; integer axes are integers; flat attributes (``config_yaml``, ``version_<package>``, ``created_utc``), and
 atomic writes (temporary file renamed into place).
 
 * ``write_simulation``: one group per case, ``cases/<name>``, each with its own ``time``
@@ -19,7 +19,7 @@ from pathlib import Path
 import h5py
 import numpy as np
 
-from .hdf5 import _common_attrs, _data, _scale, atomic_path
+from .hdf5 import atomic_path, write_common_attrs, write_scale, write_variable
 from ..sweeps.simulation import TRANSIENT_METRICS, ResolvedRun, TransientResult
 from ..core.simulate import SimulationResult
 
@@ -32,7 +32,7 @@ def write_simulation(name: str, config_yaml: str, runs: list[ResolvedRun],
     path = Path(path)
     with atomic_path(path) as tmp:
         with h5py.File(tmp, "w") as f:
-            _common_attrs(f, "simulation", name, config_yaml)
+            write_common_attrs(f, "simulation", name, config_yaml)
             if summary is not None:
                 f.attrs["summary_json"] = json.dumps(summary, allow_nan=False)
             root = f.create_group("cases")
@@ -44,24 +44,33 @@ def write_simulation(name: str, config_yaml: str, runs: list[ResolvedRun],
 def _write_case(g, run: ResolvedRun, res: SimulationResult):
     n_p = res.x.shape[2]
     n, p, m = res.x_hat.shape[2], res.y.shape[2], res.u.shape[2]
-    _scale(g, "time", res.t, "s", "time")
-    _scale(g, "plant_state", np.arange(n_p), "1", "index of a plant state")
-    _scale(g, "model_state", np.arange(n), "1", "index of a controller-model state")
-    _scale(g, "output_channel", np.arange(p), "1", "index of an output")
-    _scale(g, "input_channel", np.arange(m), "1", "index of an input")
-    _data(g, "x", res.x[0], ["time", "plant_state"], "1", "plant state (Eq. 1)")
-    _data(g, "x_hat", res.x_hat[0], ["time", "model_state"], "1", "observer state (Eq. 2)")
-    _data(g, "x_ref", res.x_ref[0], ["time", "model_state"], "1", "reference-model state (Eq. 4)")
-    _data(g, "tracking_error", res.e[0], ["time", "model_state"], "1", "e = x_ref - x_hat")
-    _data(g, "output", res.y[0], ["time", "output_channel"], "1", "plant output y")
-    _data(g, "input", res.u[0], ["time", "input_channel"], "1", "commanded input u (Eq. 5)")
-    _data(g, "input_applied", res.u_applied[0], ["time", "input_channel"], "1",
-          "input reaching the plant, lim(u(t - tau))")
-    _data(g, "K_x", res.K_x[0], ["time", "input_channel", "model_state"], "1",
-          "adaptive gain K_x (Eq. 6)")
-    _data(g, "K_y", res.K_y[0], ["time", "input_channel", "output_channel"], "1",
-          "adaptive gain K_y (Eq. 7)")
-    _data(g, "state_norm", res.state_norm[0], ["time"], "1", "|[x; x_hat]|")
+    sc, var = write_scale, write_variable
+    sc(g, "time", res.t, "s", "time")
+    sc(g, "plant_state", np.arange(n_p), "1", "plant state", description="index of a plant state")
+    sc(g, "model_state", np.arange(n), "1", "model state",
+       description="index of a controller-model state")
+    sc(g, "output_channel", np.arange(p), "1", "output", description="index of an output")
+    sc(g, "input_channel", np.arange(m), "1", "input", description="index of an input")
+    var(g, "x", res.x[0], ["time", "plant_state"], "1", "plant state x",
+        description="plant state (Eq. 1)")
+    var(g, "x_hat", res.x_hat[0], ["time", "model_state"], "1", "observer state x_hat",
+        description="observer state (Eq. 2)")
+    var(g, "x_ref", res.x_ref[0], ["time", "model_state"], "1", "reference state x_ref",
+        description="reference-model state (Eq. 4)")
+    var(g, "tracking_error", res.e[0], ["time", "model_state"], "1", "tracking error e",
+        description="e = x_ref - x_hat")
+    var(g, "output", res.y[0], ["time", "output_channel"], "1", "output y",
+        description="plant output y")
+    var(g, "input", res.u[0], ["time", "input_channel"], "1", "input u",
+        description="commanded input u (Eq. 5)")
+    var(g, "input_applied", res.u_applied[0], ["time", "input_channel"], "1", "applied input",
+        description="input reaching the plant, lim(u(t - tau))")
+    var(g, "K_x", res.K_x[0], ["time", "input_channel", "model_state"], "1", "K_x",
+        description="adaptive gain K_x (Eq. 6)")
+    var(g, "K_y", res.K_y[0], ["time", "input_channel", "output_channel"], "1", "K_y",
+        description="adaptive gain K_y (Eq. 7)")
+    var(g, "state_norm", res.state_norm[0], ["time"], "1", "state norm",
+        description="|[x; x_hat]|")
     a = g.attrs
     for k in ("nu_x", "nu_y", "tau", "gamma_scale", "gamma_x_norm", "gamma_y_norm", "t_final"):
         a[k] = float(run.params[k])
@@ -85,19 +94,32 @@ def write_transient(result: TransientResult, path, *, summary: dict | None = Non
     path = Path(path)
     with atomic_path(path) as tmp:
         with h5py.File(tmp, "w") as f:
-            _common_attrs(f, "transient", result.name, result.config_yaml)
+            write_common_attrs(f, "transient", result.name, result.config_yaml)
             f.attrs["settling_fraction"] = result.settling_fraction
             f.attrs["activity_frequency_hz"] = result.activity_frequency
             f.attrs["n_batches"] = result.n_batches
             if summary is not None:
                 f.attrs["summary_json"] = json.dumps(summary, allow_nan=False)
-            _scale(f, "tau", result.tau, "s", "input delay tau at plant and observer inputs")
-            _scale(f, "gamma_scale", result.gamma_scale, "1", "factor on Gamma_x and Gamma_y")
-            _scale(f, "nu", result.nu, "1", "OCM parameter nu = nu_x = nu_y (0: MRAC)")
+            write_scale(f, "tau", result.tau, "s", "delay tau",
+                        description="input delay tau at plant and observer inputs")
+            write_scale(f, "gamma_scale", result.gamma_scale, "1", "Gamma scale",
+                        description="factor on Gamma_x and Gamma_y")
+            write_scale(f, "nu", result.nu, "1", "nu",
+                        description="OCM parameter nu = nu_x = nu_y (0: MRAC)")
             dims = ["tau", "gamma_scale", "nu"]
-            for k, (units, long_name) in TRANSIENT_METRICS.items():
+            for k, (units, text) in TRANSIENT_METRICS.items():
                 v = result.metrics[k]
+                extra = {}
                 if k == "diverged":
                     v = v.astype(np.int8)
-                _data(f, k, v, dims, units, long_name)
+                    extra = dict(flag_values=np.array([0, 1], dtype=np.int8),
+                                 flag_meanings="bounded diverged")
+                write_variable(f, k, v, dims, units, _METRIC_LABELS.get(k, k.replace("_", " ")),
+                               description=text, **extra)
     return path
+
+
+_METRIC_LABELS = {"peak_abs_u": "peak |u|", "peak_abs_y": "peak |y|",
+                  "settling_time": "settling time", "control_activity": "control activity",
+                  "final_gain_norm": "final gain norm", "growth_rate": "growth rate",
+                  "diverged": "diverged"}

@@ -1,131 +1,325 @@
 """Figures of the time-domain commands (paper style).  Functions take results, return figures.
 
-* :func:`cases_figure` — output, control input and adaptive-gain norm against time for all
-  cases of a config, overlaid (Figs. 2, 3, 4(a), 5(a), 8).
+* :func:`cases_figure` — output, control input and adaptive-gain norm against time for
+  several cases overlaid (Figs. 2, 3, 4(a), 5(a), 8); ``select`` picks the paper's groupings
+  (e.g. Fig. 3: the two baselines).  A case that diverges or grows is drawn until it leaves
+  the range of the settling cases and marked there, so it does not fill the panel.
 * :func:`case_figure` — one case: output, control input and every adaptive gain entry
-  against time (Figs. 4(b), 5(b)).
+  against time (Figs. 4(b), 5(b)); a baseline (Γ = 0) case has no gains panel; a diverged
+  case is drawn as magnitudes on log axes.
 * :func:`transient_figure` — heat maps of the transient metrics over (ν, Γ scale), one row
-  per τ.
+  per τ, diverged points masked.
 """
 
 from __future__ import annotations
 
 import matplotlib.pyplot as plt
 import numpy as np
-from matplotlib.colors import LogNorm
+from matplotlib.colors import LogNorm, Normalize
+from matplotlib.lines import Line2D
+from matplotlib.patches import Patch
+from matplotlib.ticker import LogFormatterSciNotation, LogLocator, MaxNLocator
 
-from .figures import save_figure  # noqa: F401  (re-exported for the workflows)
+from .common import fmt, save_figure
 from ..sweeps.simulation import TransientResult
 
-__all__ = ["cases_figure", "case_figure", "transient_figure", "save_figure"]
+__all__ = ["cases_figure", "case_figure", "transient_figure", "case_title", "is_baseline",
+           "save_figure"]
 
 
-def _ylim(ax, series, diverged):
-    """Limit the y-range to the settling cases when some diverge or grow (marked in the legend)."""
-    ok = [np.nanmax(np.abs(s)) for s, d in zip(series, diverged)
-          if not d and np.isfinite(s).any()]
-    if ok and any(diverged):
-        top = 3.0 * max(ok)
-        ax.set_ylim(-top, top)
+def is_baseline(run) -> bool:
+    """True for a non-adaptive (Γ_x = Γ_y = 0, or Γ scale 0) case.
+
+    Examples
+    --------
+    >>> from types import SimpleNamespace as NS
+    >>> is_baseline(NS(params={"gamma_x_norm": 0.0, "gamma_y_norm": 0.0, "gamma_scale": 1.0}))
+    True
+    """
+    p = run.params
+    return p.get("gamma_scale", 1.0) == 0 or (p.get("gamma_x_norm", 1.0) == 0
+                                                and p.get("gamma_y_norm", 1.0) == 0)
 
 
-def cases_figure(name: str, runs, results):
-    """Output y, input u and ‖K‖ against time, every case overlaid."""
-    fig, axes = plt.subplots(3, 1, figsize=(7.5, 7.5), sharex=True, layout="constrained")
-    ys, us, dv = [], [], []
-    for run, res in zip(runs, results):
-        grows = bool(res.diverged[0]) or not (res.growth_rate[0] < 0)
-        lab = run.name + (" (diverged)" if res.diverged[0] else " (grows)" if grows else "")
-        (line,) = axes[0].plot(res.t, res.y[0, :, 0], lw=1.0, label=lab)
-        axes[1].plot(res.t, res.u[0, :, 0], lw=1.0, color=line.get_color())
-        gn = np.sqrt((res.K_x[0] ** 2).sum((-2, -1)) + (res.K_y[0] ** 2).sum((-2, -1)))
-        axes[2].plot(res.t, gn, lw=1.0, color=line.get_color())
-        ys.append(res.y[0])
-        us.append(res.u[0])
-        dv.append(grows)
-    _ylim(axes[0], ys, dv)
-    _ylim(axes[1], us, dv)
+def case_title(run) -> str:
+    """What a case is: baseline LQG / MRAC / OCM ν, with ρ (LTR), τ and the perturbation.
+
+    Examples
+    --------
+    >>> from types import SimpleNamespace as NS
+    >>> case_title(NS(name="mrac", params={"nu_x": 0.0, "nu_y": 0.0, "tau": 0.0, "rho": None,
+    ...   "gamma_x_norm": 1e4, "gamma_y_norm": 1e4, "gamma_scale": 1.0, "perturbation": {}}))
+    'mrac: MRAC ($\\\\nu$ = 0), $\\\\|\\\\Gamma_x\\\\|$ = 1e+04'
+    """
+    p = run.params
+    if is_baseline(run):
+        parts = [r"baseline LQG ($\Gamma$ = 0)"]
+    elif p["nu_x"] == 0 and p["nu_y"] == 0:
+        parts = [r"MRAC ($\nu$ = 0)"]
+    elif p["nu_x"] == p["nu_y"]:
+        parts = [rf"OCM $\nu_x = \nu_y$ = {p['nu_x']:g}"]
+    else:
+        parts = [rf"OCM $\nu_x$ = {p['nu_x']:g}, $\nu_y$ = {p['nu_y']:g}"]
+    rho = p.get("rho")
+    if rho is not None and np.isfinite(rho):
+        parts.append(rf"LTR $\rho$ = {rho:g}")
+    if not is_baseline(run):
+        gx = p.get("gamma_x_norm", 0.0) * p.get("gamma_scale", 1.0)
+        parts.append(rf"$\|\Gamma_x\|$ = {gx:.3g}")
+    if p.get("tau", 0.0):
+        parts.append(rf"$\tau$ = {p['tau']:g} s")
+    pert = p.get("perturbation")
+    if isinstance(pert, dict):
+        nonzero = {k: v for k, v in pert.items() if isinstance(v, (int, float)) and v}
+        if nonzero:
+            parts.append(", ".join(rf"$\delta_{k[-1]}$ = {v:g}" for k, v in nonzero.items()))
+        else:
+            parts.append("unperturbed plant")
+    return f"{run.name}: " + ", ".join(parts)
+
+
+def cases_figure(name: str, runs, results, *, select=None, title=None):
+    """Output y, input u and ‖K‖ against time, cases overlaid.
+
+    Parameters
+    ----------
+    name : str
+        Config name (title).
+    runs, results : list
+        :class:`~ocmsweep.sweeps.simulation.ResolvedRun` and their
+        :class:`~ocmsweep.core.simulate.SimulationResult`.
+    select : list of str, optional
+        Names of the cases to draw, in this order (default: all).
+    title : str, optional
+        Figure title (default: ``name``).
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+
+    Examples
+    --------
+    >>> fig = cases_figure("two_state_sim", runs, results,
+    ...                    select=["baseline_unperturbed", "baseline_perturbed"])  # doctest: +SKIP
+    """
+    pairs = list(zip(runs, results))
+    if select is not None:
+        by_name = {r.name: (r, s) for r, s in pairs}
+        missing = [n for n in select if n not in by_name]
+        if missing:
+            raise KeyError(f"no case named {missing[0]!r}")
+        pairs = [by_name[n] for n in select]
+    adaptive = any(not is_baseline(r) for r, _ in pairs)
+    n_ax = 3 if adaptive else 2
+    fig, axes = plt.subplots(n_ax, 1, figsize=(8.6, 2.5 * n_ax + 0.6), sharex=True,
+                             layout="constrained")
+    grows = [bool(s.diverged[0]) or not (s.growth_rate[0] < 0) for _, s in pairs]
+    y_top = _settled_range([s.y[0] for _, s in pairs], grows)
+    u_top = _settled_range([s.u[0] for _, s in pairs], grows)
+    handles, labels = [], []
+    clipped = False
+    for (run, res), g in zip(pairs, grows):
+        tag = " (diverged)" if res.diverged[0] else " (grows)" if g else ""
+        desc = case_title(run).split(": ", 1)[1]
+        c1 = _clipped_plot(axes[0], res.t, res.y[0, :, 0], y_top if g else None)
+        color = c1[0].get_color()
+        c2 = _clipped_plot(axes[1], res.t, res.u[0, :, 0], u_top if g else None, color=color)
+        clipped |= c1[1] or c2[1]
+        if adaptive:
+            if is_baseline(run):
+                axes[2].plot([], [])
+            else:
+                gn = np.sqrt((res.K_x[0] ** 2).sum((-2, -1)) + (res.K_y[0] ** 2).sum((-2, -1)))
+                axes[2].plot(res.t, gn, lw=1.0, color=color)
+        handles.append(Line2D([], [], color=color, lw=1.4))
+        labels.append(f"{run.name}{tag}\n{desc}")
+    for ax, top in ((axes[0], y_top), (axes[1], u_top)):
+        if top is not None and any(grows):
+            ax.set_ylim(-top, top)
     axes[0].set_ylabel("output y")
     axes[1].set_ylabel("control input u")
-    axes[2].set_ylabel(r"$\sqrt{\|K_x\|_F^2 + \|K_y\|_F^2}$")
-    axes[2].set_yscale("log")
-    axes[2].set_xlabel("time [s]")
-    axes[0].legend(fontsize=7, loc="best")
+    if adaptive:
+        axes[2].set_ylabel(r"$\sqrt{\|K_x\|_F^2 + \|K_y\|_F^2}$")
+        axes[2].set_yscale("log")
+    axes[-1].set_xlabel("time [s]")
+    if clipped:
+        handles.append(Line2D([], [], color="0.3", marker="^", ls="", ms=6))
+        labels.append("leaves the plotted range\n(diverging case clipped)")
+    fig.legend(handles, labels, loc="outside right upper", fontsize=7, frameon=False)
     for ax in axes:
         ax.grid(alpha=0.3)
-    fig.suptitle(name, fontsize=10)
+    fig.suptitle(title or name, fontsize=10)
     return fig
 
 
 def case_figure(run, res):
-    """One case: output, control input (commanded and applied) and each gain entry."""
-    fig, axes = plt.subplots(3, 1, figsize=(7.0, 7.0), sharex=True, layout="constrained")
+    """One case: output, control input (commanded and applied) and each gain entry.
+
+    A baseline case (Γ = 0) has only the output and input panels; a diverged case is drawn
+    as magnitudes on log y axes so its growth and its early transient both stay readable.
+
+    Examples
+    --------
+    >>> fig = case_figure(runs[0], results[0])     # doctest: +SKIP
+    """
+    baseline = is_baseline(run)
+    n_ax = 2 if baseline else 3
+    fig, axes = plt.subplots(n_ax, 1, figsize=(8.2, 2.4 * n_ax + 0.7), sharex=True,
+                             layout="constrained")
     t = res.t
     for j in range(res.y.shape[2]):
-        axes[0].plot(t, res.y[0, :, j], lw=1.0, label=f"y{j + 1}")
+        axes[0].plot(t, res.y[0, :, j], lw=1.0, label=f"$y_{j + 1}$")
     for j in range(res.u.shape[2]):
-        axes[1].plot(t, res.u[0, :, j], lw=1.0, label=f"u{j + 1}")
+        axes[1].plot(t, res.u[0, :, j], lw=1.0, label=f"$u_{j + 1}$")
         if not np.allclose(res.u_applied[0, :, j], res.u[0, :, j], equal_nan=True):
-            axes[1].plot(t, res.u_applied[0, :, j], lw=0.8, ls="--", label=f"u{j + 1} applied")
-    m, n = res.K_x.shape[2:]
-    for i in range(m):
-        for j in range(n):
-            axes[2].plot(t, res.K_x[0, :, i, j], lw=1.0, label=f"K_x[{i + 1},{j + 1}]")
-        for j in range(res.K_y.shape[3]):
-            if np.any(res.K_y[0, :, i, j] != 0):
-                axes[2].plot(t, res.K_y[0, :, i, j], lw=1.0, ls="-.", label=f"K_y[{i + 1},{j + 1}]")
+            axes[1].plot(t, res.u_applied[0, :, j], lw=0.8, ls="--",
+                         label=f"$u_{j + 1}$ applied")
+    if not baseline:
+        m, n = res.K_x.shape[2:]
+        for i in range(m):
+            for j in range(n):
+                axes[2].plot(t, res.K_x[0, :, i, j], lw=1.0, label=f"$K_x[{i + 1},{j + 1}]$")
+            for j in range(res.K_y.shape[3]):
+                if np.any(res.K_y[0, :, i, j] != 0):
+                    axes[2].plot(t, res.K_y[0, :, i, j], lw=1.0, ls="-.",
+                                 label=f"$K_y[{i + 1},{j + 1}]$")
+        axes[2].set_ylabel("adaptive gains")
     axes[0].set_ylabel("output")
     axes[1].set_ylabel("control input")
-    axes[2].set_ylabel("adaptive gains")
-    axes[2].set_xlabel("time [s]")
+    axes[-1].set_xlabel("time [s]")
+    diverged = bool(res.diverged[0])
     for ax in axes:
         ax.grid(alpha=0.3)
+        if diverged:
+            _log_magnitude(ax)
         if ax.get_legend_handles_labels()[0]:
-            ax.legend(fontsize=7, loc="best")
-    p = run.params
-    title = f"{run.name}: ν_x={p['nu_x']:g}, ν_y={p['nu_y']:g}, τ={p['tau']:g} s"
-    if res.diverged[0]:
-        title += f" — diverged at t={res.diverged_time[0]:.4g} s"
+            ax.legend(fontsize=7, loc="center left", bbox_to_anchor=(1.01, 0.5), frameon=False)
+    title = case_title(run)
+    if diverged:
+        title += (f"\ndiverged at t = {res.diverged_time[0]:.4g} s "
+                  "(magnitudes on log axes)")
     fig.suptitle(title, fontsize=10)
     return fig
 
 
 _PLOTTED = ("peak_abs_u", "peak_abs_y", "settling_time", "control_activity", "final_gain_norm")
+_NICE = {"peak_abs_u": "peak |u|", "peak_abs_y": "peak |y|", "settling_time": "settling time [s]",
+         "control_activity": "control activity", "final_gain_norm": "final ‖K‖"}
 
 
 def transient_figure(result: TransientResult, *, max_rows: int = 4):
-    """Heat maps over (ν, Γ scale): one column per metric, one row per τ (up to ``max_rows``)."""
+    """Heat maps over (ν, Γ scale): one column per metric, one row per τ (up to ``max_rows``).
+
+    Diverged runs are masked (grey): their values (up to the divergence threshold) would
+    swamp the colour scale.  Undefined values of runs that did not diverge (e.g. a settling
+    time of a growing run) are marked ×.
+
+    Examples
+    --------
+    >>> fig = transient_figure(result)             # doctest: +SKIP
+    """
     n_tau = result.tau.size
     rows = np.unique(np.linspace(0, n_tau - 1, min(n_tau, max_rows)).round().astype(int))
     ncol = len(_PLOTTED)
-    fig, axes = plt.subplots(rows.size, ncol, figsize=(3.2 * ncol, 2.8 * rows.size),
+    fig, axes = plt.subplots(rows.size, ncol, figsize=(3.3 * ncol, 2.9 * rows.size + 0.8),
                              squeeze=False, layout="constrained")
     nu = result.nu
     gs = result.gamma_scale
     xi = np.arange(nu.size)
     yi = np.arange(gs.size)
+    any_div = any_undef = False
     for r, i_t in enumerate(rows):
+        div = np.asarray(result.metrics["diverged"][i_t]) > 0
+        any_div |= bool(div.any())
         for c, name in enumerate(_PLOTTED):
             ax = axes[r, c]
             v = np.array(result.metrics[name][i_t], dtype=float)
-            finite = v[np.isfinite(v) & (v > 0)]
-            norm = LogNorm(vmin=finite.min(), vmax=max(finite.max(), finite.min() * 1.0001)) \
-                if finite.size else None
-            img = np.where(np.isfinite(v), v, np.nan)
-            im = ax.imshow(img, origin="lower", aspect="auto", norm=norm, cmap="viridis",
+            undefined = ~np.isfinite(v) & ~div
+            any_undef |= bool(undefined.any())
+            img = np.ma.masked_array(v, mask=div | ~np.isfinite(v))
+            shown = img.compressed()
+            norm, log = _norm(shown)
+            cmap = plt.get_cmap("viridis").copy()
+            cmap.set_bad("0.82")
+            im = ax.imshow(img, origin="lower", aspect="auto", norm=norm, cmap=cmap,
                            interpolation="nearest")
-            bad = ~np.isfinite(v) | (result.metrics["diverged"][i_t] > 0)
-            for (gy, gx) in zip(*np.nonzero(bad)):
-                ax.text(gx, gy, "×", ha="center", va="center", color="red", fontsize=8)
-            fig.colorbar(im, ax=ax, shrink=0.85)
-            ax.set_xticks(xi, [f"{x:.3g}" for x in nu], rotation=90, fontsize=6)
-            ax.set_yticks(yi, [f"{g:.3g}" for g in gs], fontsize=6)
+            for (gy, gx) in zip(*np.nonzero(undefined)):
+                ax.text(gx, gy, "×", ha="center", va="center", color="crimson", fontsize=9)
+            if log:
+                cb = fig.colorbar(im, ax=ax, shrink=0.9,
+                                  ticks=LogLocator(numticks=5),
+                                  format=LogFormatterSciNotation())
+            else:
+                cb = fig.colorbar(im, ax=ax, shrink=0.9, ticks=MaxNLocator(4))
+            cb.ax.tick_params(labelsize=7)
+            cb.ax.minorticks_off()
+            ax.set_xticks(xi, [fmt(x, 3) for x in nu], rotation=90 if nu.size > 8 else 0,
+                          fontsize=7)
+            ax.set_yticks(yi, [fmt(g, 3) for g in gs], fontsize=7)
             if r == rows.size - 1:
-                ax.set_xlabel("ν = ν_x = ν_y")
+                ax.set_xlabel(r"$\nu = \nu_x = \nu_y$")
             if c == 0:
-                ax.set_ylabel(f"Γ scale (τ = {result.tau[i_t]:.4g} s)")
+                ax.set_ylabel(rf"$\Gamma$ scale ($\tau$ = {result.tau[i_t]:.4g} s)")
             if r == 0:
-                ax.set_title(name.replace("_", " "), fontsize=9)
-    fig.suptitle(f"{result.name}: transient metrics (× = unstable/diverged or undefined)",
-                 fontsize=10)
+                ax.set_title(_NICE.get(name, name.replace("_", " ")), fontsize=9)
+    handles = []
+    if any_div:
+        handles.append(Patch(facecolor="0.82", edgecolor="0.5",
+                             label="diverged (masked; values exceed the divergence threshold)"))
+    if any_undef:
+        handles.append(Line2D([], [], color="crimson", marker="x", ls="", ms=6,
+                              label="undefined (e.g. no settling: growing run)"))
+    if handles:
+        fig.legend(handles=handles, loc="outside lower center", ncol=len(handles), fontsize=8,
+                   frameon=False)
+    fig.suptitle(f"{result.name}: transient metrics", fontsize=10)
     return fig
+
+
+def _settled_range(series, grows):
+    """3 × the largest |value| of the cases that settle (None if none settles)."""
+    ok = [np.nanmax(np.abs(s)) for s, g in zip(series, grows) if not g and np.isfinite(s).any()]
+    return 3.0 * max(ok) if ok and max(ok) > 0 else None
+
+
+def _clipped_plot(ax, t, v, top, color=None):
+    """Plot ``v`` until it first leaves ±top; mark the exit.  Returns (line, clipped)."""
+    v = np.asarray(v, dtype=float)
+    if top is None:
+        (line,) = ax.plot(t, v, lw=1.0, color=color)
+        return line, False
+    out = ~(np.abs(v) <= top)
+    if not out.any():
+        (line,) = ax.plot(t, v, lw=1.0, color=color)
+        return line, False
+    k = int(np.argmax(out))
+    (line,) = ax.plot(t[:k + 1], np.clip(v[:k + 1], -top, top), lw=1.0, color=color)
+    sgn = 1.0 if (np.isfinite(v[k]) and v[k] > 0) or not np.isfinite(v[k]) else -1.0
+    ax.plot([t[k]], [sgn * top * 0.97], "^" if sgn > 0 else "v", color=line.get_color(), ms=7,
+            clip_on=False)
+    return line, True
+
+
+def _log_magnitude(ax):
+    """Redraw every line of ``ax`` as its magnitude on a log axis (diverged cases)."""
+    for line in ax.get_lines():
+        y = np.abs(np.asarray(line.get_ydata(), dtype=float))
+        line.set_ydata(np.where(y > 0, y, np.nan))
+    ax.relim()
+    ax.autoscale_view()
+    ax.set_yscale("log")
+    ax.set_ylabel("|" + ax.get_ylabel() + "|")
+
+
+def _norm(values):
+    """(norm, is_log): log colour scale over > 1.5 decades of positive values, else linear."""
+    v = np.asarray(values, dtype=float)
+    v = v[np.isfinite(v)]
+    if v.size == 0:
+        return Normalize(0, 1), False
+    lo, hi = float(v.min()), float(v.max())
+    if lo > 0 and hi / lo > 30:
+        return LogNorm(vmin=lo, vmax=hi), True
+    if hi == lo:
+        hi = lo + (abs(lo) * 1e-3 or 1.0)
+    return Normalize(vmin=lo, vmax=hi), False

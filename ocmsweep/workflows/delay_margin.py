@@ -9,8 +9,10 @@ from typing import Callable, Optional
 import numpy as np
 
 from ..config.spec import Config, config_to_yaml, load_config, resolve_axes
+from ..config.limits import check_config_size
 from ..sweeps.delay import DelayResult, run_delay
-from ..io.hdf5 import config_hash, ensure_out_dir, write_delay
+from ..io.jsonenc import optional, upper
+from ..io.hdf5 import check_targets, config_hash, ensure_out_dir, write_delay
 from ..sweeps.region import scenario_grid
 from ..sweeps.resumable import make_backend, run_resumable, write_then_summary
 
@@ -31,14 +33,16 @@ def delay_margin(*, config, nu: Optional[list] = None, out_dir="results", jobs: 
                  plot: bool = True, write: bool = True, method: Optional[str] = None,
                  backend: str = "loky", scheduler: Optional[str] = None,
                  chunk_size: Optional[int] = None, resume: bool = False,
-                 progress: Optional[Callable[[int, int], None]] = None) -> DelayRun:
+                 progress: Optional[Callable[[int, int], None]] = None,
+                 status: Optional[Callable[[str], None]] = None) -> DelayRun:
     """Delay margins t_d [s] and crossing frequencies ω [rad/s] over ν.
 
     Parameters
     ----------
     config : str, Path or Config
     nu : list of float, optional
-        Evaluate only these diagonal points (``--nu``); nothing is written then.
+        Evaluate only these diagonal points (``--nu``); they are written (with ``write``) to
+        ``<name>_delay_nu.h5``, so the full sweep's ``<name>_delay.h5`` is never replaced.
     out_dir : str or Path
         Output directory for ``<name>_delay.h5`` and ``<name>_delay.png``.
     jobs : int
@@ -47,39 +51,55 @@ def delay_margin(*, config, nu: Optional[list] = None, out_dir="results", jobs: 
         Write the plot / the HDF5 file.
     method : str, optional
         Overrides ``delay.method`` (``--method``).
-    backend, scheduler, chunk_size, resume
+    backend, scheduler, chunk_size, resume, progress, status
         As :func:`ocmsweep.workflows.region.region`.
     """
     cfg = config if isinstance(config, Config) else load_config(config)
+    check_config_size(cfg, "delay-margin")       # sizes bounded before any allocation
     be = make_backend(backend, jobs, scheduler, chunk_size)
     if nu is not None or not write:
         result = run_delay(cfg, nu=nu, backend=be, method=method, progress=progress)
-        return DelayRun(result=result, summary=delay_summary(result), h5_path=None)
-    out = ensure_out_dir(out_dir)
-    h5 = out / f"{cfg.name}_delay.h5"
+        summary, h5 = delay_summary(result), None
+        if write:
+            h5 = ensure_out_dir(out_dir) / f"{cfg.name}_delay_nu.h5"
+            _tell(status, f"writing {h5}")
+            write_delay(result, h5, summary=summary)
+        return DelayRun(result=result, summary=summary, h5_path=h5)
     n = len(scenario_grid(resolve_axes(cfg)[0]))
     cfg_m = cfg.model_copy(deep=True)
     if method is not None:
         cfg_m.delay.method = method            # part of the resolved config (and its hash)
+    h5 = Path(out_dir) / f"{cfg.name}_delay.h5"
+    check_targets([h5] + ([h5.with_suffix(".png")] if plot else []),
+                  partial_dirs=[Path(f"{h5}.partial")])
+    out = ensure_out_dir(out_dir)              # only once the config is known to be valid
     result, summary = run_resumable(
         h5=h5, digest=config_hash(config_to_yaml(cfg_m)), n_items=n, backend=be,
         chunk_size=chunk_size, resume=resume, command="delay-margin",
         compute=lambda done, save, size: run_delay(cfg_m, backend=be, method=method,
                                                    chunk_size=size, completed=done,
                                                    on_chunk=save, progress=progress),
-        finish=lambda r: write_then_summary(write_delay, r, h5, delay_summary(r)))
+        finish=lambda r: _tell(status, f"writing {h5}")
+        or write_then_summary(write_delay, r, h5, delay_summary(r)))
     if result is None:
         return DelayRun(result=None, summary=summary, h5_path=h5)
     pngs = []
     if plot and len(result.nu_axes) == 1:
-        from ..plots.figures import delay_figure, save_figure
+        _tell(status, "plotting")
+        from ..plots.common import save_figure
+        from ..plots.delay import delay_figure
         pngs.append(save_figure(delay_figure(result, tau_bounds=cfg.delay.tau_bounds),
                                 out / f"{cfg.name}_delay.png"))
     return DelayRun(result=result, summary=summary, h5_path=h5, png_paths=pngs)
 
 
 def delay_summary(result: DelayResult) -> dict:
-    """JSON-ready: one entry per (scenario, ν point); ``null`` stands for +inf."""
+    """JSON-ready (encoding :mod:`ocmsweep.io.jsonenc`, schema docs/json/delay-margin.schema.json).
+
+    One entry per (scenario, ν point).  ``nu_y`` ``null`` is +inf (no adaptation on y);
+    ``delay_margin`` is 0 when unstable without delay and ``null`` (+inf) when stable for every
+    delay (``status`` says which); ``omega`` is ``null`` where no crossing exists.
+    """
     points = []
     for sc in result.scenarios:
         if len(result.nu_axes) == 1:
@@ -91,14 +111,19 @@ def delay_summary(result: DelayResult) -> dict:
             NX, NY = np.meshgrid(result.nu_axes[0].values, result.nu_axes[1].values, indexing="ij")
             nxs, nys = NX.ravel(), NY.ravel()
         for nx, ny, tau, om, st in zip(nxs, nys, sc.tau.ravel(), sc.omega.ravel(), sc.status.ravel()):
-            points.append({"nu_x": _num(nx), "nu_y": _num(ny),
-                           "params": {k: _num(v) for k, v in sc.params.items()},
-                           "delay_margin": _num(tau), "omega": _num(om), "status": str(st)})
-    return {"name": result.name, "delay_at": result.at, "points": points}
+            points.append({"nu_x": upper(nx), "nu_y": upper(ny),
+                           "params": {k: _param(v) for k, v in sc.params.items()},
+                           "delay_margin": upper(tau), "omega": optional(om), "status": str(st)})
+    return {"name": result.name, "delay_at": result.at,
+            "axes": [a.name for a in result.extra_axes],
+            "method": ",".join(sorted({sc.method for sc in result.scenarios})), "points": points}
 
 
-def _num(v):
+def _param(v):
     v = float(v)
-    if np.isnan(v):
-        return None
-    return None if np.isinf(v) else v
+    return None if not np.isfinite(v) else v
+
+
+def _tell(status, text):
+    if status is not None:
+        status(text)

@@ -9,8 +9,11 @@ from typing import Callable, Optional
 import numpy as np
 
 from ..config.spec import Config, RangeAxis, config_to_yaml, load_config
-from ..sweeps.flutter import AircraftFlutterResult, run_flutter
-from ..io.hdf5 import config_hash, ensure_out_dir, write_flutter
+from ..config.limits import check_config_size
+from ..errors import ConfigError
+from ..sweeps.flutter import AircraftFlutterResult, run_flutter, validate_flutter
+from ..io.jsonenc import number
+from ..io.hdf5 import check_targets, config_hash, ensure_out_dir, write_flutter
 from ..sweeps.resumable import make_backend, run_resumable, write_then_summary
 
 __all__ = ["FlutterRun", "flutter", "flutter_summary"]
@@ -27,7 +30,8 @@ class FlutterRun:
 def flutter(*, config, out_dir="results", jobs: int = 2, plot: bool = True,
             backend: str = "loky", scheduler: Optional[str] = None,
             chunk_size: Optional[int] = None, resume: bool = False,
-            progress: Optional[Callable[[int, int], None]] = None) -> FlutterRun:
+            progress: Optional[Callable[[int, int], None]] = None,
+            status: Optional[Callable[[str], None]] = None) -> FlutterRun:
     """Flutter Mach per altitude (aircraft) or flutter speed (wing); writes
     ``<name>_flutter.h5`` and ``<name>_flutter.png``.
 
@@ -35,9 +39,16 @@ def flutter(*, config, out_dir="results", jobs: int = 2, plot: bool = True,
     :func:`ocmsweep.workflows.region.region` (the aircraft map runs one altitude per item).
     """
     cfg = config if isinstance(config, Config) else load_config(config)
+    check_config_size(cfg, "flutter")            # sizes bounded before any allocation
     be = make_backend(backend, jobs, scheduler, chunk_size)
-    out = ensure_out_dir(out_dir)
-    h5 = out / f"{cfg.name}_flutter.h5"
+    validate_flutter(cfg)                        # model.parameters as `model export` checks them
+    if cfg.model.builtin == "wing" and be.kind != "loky":
+        raise ConfigError("the wing flutter search runs in this process; --backend dask applies "
+                          "only to the aircraft map (model.builtin: gtm_like)", key="--backend")
+    h5 = Path(out_dir) / f"{cfg.name}_flutter.h5"
+    check_targets([h5] + ([h5.with_suffix(".png")] if plot else []),
+                  partial_dirs=[Path(f"{h5}.partial")])
+    out = ensure_out_dir(out_dir)                # only once the config is known to be valid
     n = 1
     if cfg.flutter is not None and cfg.flutter.altitude_ft is not None:
         alt = cfg.flutter.altitude_ft
@@ -48,30 +59,41 @@ def flutter(*, config, out_dir="results", jobs: int = 2, plot: bool = True,
         compute=lambda done, save, size: run_flutter(cfg, backend=be, chunk_size=size,
                                                      completed=done, on_chunk=save,
                                                      progress=progress),
-        finish=lambda r: write_then_summary(write_flutter, r, h5, flutter_summary(r)))
+        finish=lambda r: _tell(status, f"writing {h5}")
+        or write_then_summary(write_flutter, r, h5, flutter_summary(r)))
     if result is None:
         return FlutterRun(result=None, summary=summary, h5_path=h5)
     pngs = []
     if plot:
-        from ..plots.figures import flutter_figure, save_figure
+        _tell(status, "plotting")
+        from ..plots.common import save_figure
+        from ..plots.flutter import flutter_figure
         pngs.append(save_figure(flutter_figure(result), out / f"{cfg.name}_flutter.png"))
     return FlutterRun(result=result, summary=summary, h5_path=h5, png_paths=pngs)
 
 
 def flutter_summary(result) -> dict:
-    """JSON-ready summary; ``null`` where no flutter/divergence lies in the searched range."""
+    """JSON-ready (encoding :mod:`ocmsweep.io.jsonenc`, schema docs/json/flutter.schema.json).
+
+    ``null`` (optional values) where no flutter/divergence lies in the searched range.
+    """
     if isinstance(result, AircraftFlutterResult):
         rows = []
         for k, n in enumerate(result.n_modes.values):
             for h, m, w in zip(result.altitude.values, result.flutter_mach[k], result.omega[k]):
-                rows.append({"altitude_ft": float(h), "flutter_mach": _num(m), "omega": _num(w),
-                             "n_modes": int(n)})
-        return {"name": result.name, "boundary": rows}
-    return {"name": result.name, "flutter_speed": result.flutter_speed,
-            "flutter_omega": result.flutter_omega, "divergence_speed": result.divergence_speed,
-            "density": result.density}
+                rows.append({"altitude_ft": number(h), "flutter_mach": _opt(m),
+                             "omega": _opt(w), "n_modes": int(n)})
+        return {"name": result.name, "kind": "aircraft", "boundary": rows}
+    return {"name": result.name, "kind": "wing", "flutter_speed": _opt(result.flutter_speed),
+            "flutter_omega": _opt(result.flutter_omega),
+            "divergence_speed": _opt(result.divergence_speed), "density": number(result.density)}
 
 
-def _num(v):
-    v = float(v)
-    return None if not np.isfinite(v) else v
+def _opt(v):
+    """None/NaN/inf (not found in the searched range) → ``None``."""
+    return None if v is None or not np.isfinite(float(v)) else number(v)
+
+
+def _tell(status, text):
+    if status is not None:
+        status(text)

@@ -9,8 +9,10 @@ from typing import Callable, Optional
 import numpy as np
 
 from ..config.spec import EXTRA_AXES, PERTURBATION_AXES, Config, config_to_yaml, load_config, resolve_axes
+from ..config.limits import check_config_size
 from ..errors import ConfigError
-from ..io.hdf5 import config_hash, ensure_out_dir, write_region
+from ..io.jsonenc import intervals, number, upper
+from ..io.hdf5 import check_targets, config_hash, ensure_out_dir, write_region
 from ..sweeps.region import RegionResult, run_region, scenario_grid, validate_region
 from ..sweeps.resumable import Interrupted, make_backend, run_resumable, write_then_summary
 
@@ -34,7 +36,8 @@ class RegionRun:
 def region(*, config, out_dir="results", jobs: int = 2, plot: bool = True,
            backend: str = "loky", scheduler: Optional[str] = None,
            chunk_size: Optional[int] = None, resume: bool = False,
-           progress: Optional[Callable[[int, int], None]] = None) -> RegionRun:
+           progress: Optional[Callable[[int, int], None]] = None,
+           status: Optional[Callable[[str], None]] = None) -> RegionRun:
     """Compute a region sweep and write ``<out_dir>/<name>.h5`` and PNG plots.
 
     Parameters
@@ -56,6 +59,8 @@ def region(*, config, out_dir="results", jobs: int = 2, plot: bool = True,
         Continue an interrupted run: reuse the saved chunks in ``<name>.h5.partial/``.
     progress : callable, optional
         ``progress(done, total)`` callback.
+    status : callable, optional
+        ``status(text)`` before writing and plotting ("writing x.h5").
 
     Raises
     ------
@@ -63,27 +68,36 @@ def region(*, config, out_dir="results", jobs: int = 2, plot: bool = True,
         For invalid input; nothing is written then.  :class:`Interrupted` on Ctrl-C.
     """
     cfg = config if isinstance(config, Config) else load_config(config)
+    check_config_size(cfg, "region")             # sizes bounded before any allocation
     be = make_backend(backend, jobs, scheduler, chunk_size)
     want_norm_curve = _curve_wanted(cfg, "max_nu_vs_norm", PERTURBATION_AXES,
                                     "a single perturbation axis (delta_A..delta_D)")
     want_ltr = _curve_wanted(cfg, "ltr_trend", ("rho",), "a single rho axis")
-    out = ensure_out_dir(out_dir)
-    h5 = out / f"{cfg.name}.h5"
     validate_region(cfg)
     n = len(scenario_grid(resolve_axes(cfg)[0]))
+    h5 = Path(out_dir) / f"{cfg.name}.h5"
+    plots = [f"{cfg.name}_region.png", f"{cfg.name}_max_nu_vs_norm.png",
+             f"{cfg.name}_ltr_trend.png"] if plot else []
+    check_targets([h5] + [h5.parent / p for p in plots], partial_dirs=[Path(f"{h5}.partial")])
+    out = ensure_out_dir(out_dir)              # only once the config is known to be valid
     result, summary = run_resumable(
         h5=h5, digest=config_hash(config_to_yaml(cfg)), n_items=n, backend=be,
         chunk_size=chunk_size, resume=resume, command="region",
         compute=lambda done, save, size: run_region(cfg, backend=be, chunk_size=size,
                                                     completed=done, on_chunk=save,
                                                     progress=progress),
-        finish=lambda r: write_then_summary(write_region, r, h5, region_summary(r)))
+        finish=lambda r: _tell(status, f"writing {h5}")
+        or write_then_summary(write_region, r, h5, region_summary(r)))
     if result is None:
         return RegionRun(result=None, summary=summary, h5_path=h5)
     pngs = []
     if plot:
-        from ..plots.figures import ltr_trend_figure, max_nu_vs_norm_figure, region_figure, save_figure
-        pngs.append(save_figure(region_figure(result), out / f"{cfg.name}_region.png"))
+        _tell(status, "plotting")
+        from ..plots.common import save_figure
+        from ..plots.region import ltr_trend_figure, max_nu_vs_norm_figure, region_figures
+        for k, fig in enumerate(region_figures(result)):     # 12 panels a page
+            suffix = "" if k == 0 else f"_page{k + 1}"
+            pngs.append(save_figure(fig, out / f"{cfg.name}_region{suffix}.png"))
         if want_norm_curve:
             pngs.append(save_figure(max_nu_vs_norm_figure(result),
                                     out / f"{cfg.name}_max_nu_vs_norm.png"))
@@ -93,20 +107,30 @@ def region(*, config, out_dir="results", jobs: int = 2, plot: bool = True,
 
 
 def region_summary(result: RegionResult) -> dict:
-    """JSON-ready summary: ``null`` stands for +inf (and for 0 as a lower nu bound)."""
+    """JSON-ready summary (encoding: :mod:`ocmsweep.io.jsonenc`, schema: docs/json/region).
+
+    ``sigma`` (common to the sweep) is at the top level; in intervals an upper bound ``null``
+    is +inf and a lower bound is a number (0 stays 0); a ``params`` value ``null`` is the axis
+    value ``none`` (no LTR); ``model_difference_norm`` ``null`` is +inf.
+
+    Examples
+    --------
+    >>> from ocmsweep.sweeps.region import run_region          # doctest: +SKIP
+    >>> region_summary(run_region(cfg))["sigma"]                # doctest: +SKIP
+    """
     return {
         "name": result.name,
+        "sigma": number(result.sigma),
+        "axes": [a.name for a in result.extra_axes],
         "scenarios": [
             {
-                "params": {k: _num(v) for k, v in sc.params.items()},
-                "s_stable": [[_num(lo), _num(hi)] for lo, hi in sc.s_stable],
-                "nu_diagonal_stable": [[None if lo == 0 else _num(lo), _num(hi)]
-                                       for lo, hi in sc.nu_diagonal_stable],
-                "nu_critical": [_num(v) for v in sc.nu_critical],
+                "params": {k: _param(v) for k, v in sc.params.items()},
+                "s_stable": intervals(sc.s_stable),
+                "nu_diagonal_stable": intervals(sc.nu_diagonal_stable),
+                "nu_critical": [number(v) for v in sc.nu_critical],
                 "baseline_stable": bool(sc.baseline_stable),
-                "observer_gain_norm": _num(sc.observer_gain_norm),
-                "model_difference_norm": _num(sc.model_difference_norm),
-                "sigma": _num(result.sigma),
+                "observer_gain_norm": number(sc.observer_gain_norm),
+                "model_difference_norm": upper(sc.model_difference_norm),
             }
             for sc in result.scenarios
         ],
@@ -131,6 +155,12 @@ def _curve_wanted(cfg: Config, key: str, axes: tuple, what: str) -> bool:
     return True
 
 
-def _num(v):
+def _param(v):
+    """A scenario-axis value: ``none`` (stored as inf or NaN) → ``None``."""
     v = float(v)
-    return None if np.isinf(v) else v
+    return None if not np.isfinite(v) else v
+
+
+def _tell(status, text):
+    if status is not None:
+        status(text)

@@ -1,0 +1,294 @@
+"""Figures of region sweeps: stable (nu_x, nu_y) regions (Figs. 6, 9), max stable nu against
+the model-difference norm (Fig. 7) and the LTR trend.  Functions take results, return figures.
+
+* :func:`region_figures` — every scenario, paged 12 panels to a figure; the stable shade is
+  the sampled grid (cells with geometric edges), the boundary is drawn exactly
+  (``1/nu_x + 1/nu_y = s_b`` for each exact boundary ``s_b``) over the whole axis.
+* :func:`region_figure` — one page of :func:`region_figures`.
+* :func:`max_nu_vs_norm_figure` — Fig. 7.
+* :func:`ltr_trend_figure` — max stable nu and ``||L||_2`` against the LTR ``rho``.
+"""
+
+from __future__ import annotations
+
+import math
+import string
+
+import matplotlib.pyplot as plt
+import numpy as np
+from matplotlib.lines import Line2D
+
+from .common import (BOUNDARY_COLOUR, CRITICAL_COLOUR, STABLE_CMAP, STABLE_COLOUR,
+                     common_and_varying, fmt, log_edges, scenario_label, stability_handles)
+from ..sweeps.region import RegionResult
+
+__all__ = ["region_figures", "region_figure", "max_nu_vs_norm_figure", "ltr_trend_figure",
+           "PANELS_PER_PAGE"]
+
+PANELS_PER_PAGE = 12
+
+
+def region_figures(result: RegionResult, *, per_page: int = PANELS_PER_PAGE) -> list:
+    """All scenarios of a region sweep as stable-region panels, ``per_page`` to a figure.
+
+    Parameters
+    ----------
+    result : RegionResult
+    per_page : int
+        Panels per figure; more scenarios go on further figures (none is dropped).
+
+    Returns
+    -------
+    list of matplotlib.figure.Figure
+        One figure per page, in scenario order.
+
+    Examples
+    --------
+    >>> figs = region_figures(result)            # doctest: +SKIP
+    >>> len(figs)                                # 21 scenarios -> 2 pages of 12
+    2
+    """
+    n = len(result.scenarios)
+    pages = max(1, math.ceil(n / per_page))
+    return [region_figure(result, indices=range(k * per_page, min(n, (k + 1) * per_page)),
+                          page=(k + 1, pages))
+            for k in range(pages)]
+
+
+def region_figure(result: RegionResult, *, indices=None, page=None):
+    """Stable-region panels of the scenarios ``indices`` of a region sweep (Figs. 6 and 9).
+
+    Parameters
+    ----------
+    result : RegionResult
+    indices : iterable of int, optional
+        Scenarios to draw (default: all; prefer :func:`region_figures` beyond 12).
+    page : (int, int), optional
+        ``(k, of)`` shown in the title when the scenarios are paged.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+
+    Examples
+    --------
+    >>> fig = region_figure(result, indices=[0])   # doctest: +SKIP
+    """
+    scen = result.scenarios
+    idx = list(range(len(scen)) if indices is None else indices)
+    n = len(idx)
+    ncol = min(n, 4)
+    nrow = math.ceil(n / ncol)
+    two_d = result.nu_y is not None
+    fig, axes = plt.subplots(nrow, ncol, figsize=(3.5 * ncol + 0.3, 3.3 * nrow + 0.9),
+                             squeeze=False, layout="constrained")
+    for ax in axes.ravel()[n:]:
+        ax.set_visible(False)
+    same_norm, norm = common_and_varying([sc.observer_gain_norm for sc in scen])
+    single_axes = {a.name for a in result.extra_axes if len(a.values) == 1}
+    for j, (ax, i) in enumerate(zip(axes.ravel(), idx)):
+        sc = scen[i]
+        (_panel_2d if two_d else _panel_1d)(ax, result, sc)
+        label = scenario_label(sc.params, None if same_norm else sc.observer_gain_norm,
+                               skip=single_axes)
+        letter = f"({_letter(i)})" if n > 1 or len(scen) > 1 else ""
+        ax.set_title(f"{letter} {label}".strip(), fontsize=9)
+    common = []
+    for a in result.extra_axes:
+        if a.name in single_axes:
+            common.append(scenario_label({a.name: float(a.values[0])}))
+    if same_norm:
+        common.append(rf"$\|L\|_2$ = {norm:.3g}")
+    title = result.name + (": " + ", ".join(common) if common else "")
+    if page is not None and page[1] > 1:
+        title += (f"\npage {page[0]} of {page[1]}: scenarios {idx[0] + 1}–{idx[-1] + 1} "
+                  f"of {len(scen)}")
+    fig.suptitle(title, fontsize=10)
+    handles = stability_handles(r"stable ($A_{cl}^\infty$ Hurwitz)", "unstable")
+    if two_d:
+        handles += [Line2D([], [], color=BOUNDARY_COLOUR, lw=1.2,
+                           label=r"exact boundary $1/\nu_x + 1/\nu_y = s_b$"),
+                    Line2D([], [], color="0.4", lw=0.8, ls="--", label=r"$\nu_x = \nu_y$"),
+                    Line2D([], [], color=CRITICAL_COLOUR, marker="o", ls="", ms=4,
+                           label=r"critical $\nu$ on the diagonal")]
+    else:
+        handles += [Line2D([], [], color="k", lw=1.2, label="spectral abscissa"),
+                    Line2D([], [], color=CRITICAL_COLOUR, lw=0.8, label=r"critical $\nu_x$")]
+    fig.legend(handles=handles, loc="outside lower center",
+               ncol=min(len(handles), {1: 2, 2: 3, 3: 3}.get(ncol, 5)),
+               fontsize=8, frameon=False)
+    return fig
+
+
+def max_nu_vs_norm_figure(result: RegionResult):
+    """Max stable diagonal ``nu`` against the model-difference norm (Fig. 7).
+
+    ``result`` must have exactly one extra (perturbation) axis.  Scenarios stable for every
+    ``nu`` are drawn at the top edge with an upward marker; those stable for none are marked
+    at the bottom edge.
+
+    Examples
+    --------
+    >>> fig = max_nu_vs_norm_figure(result)        # doctest: +SKIP
+    """
+    axis = result.extra_axes[0]
+    norm = np.array([sc.model_difference_norm for sc in result.scenarios])
+    nu_max = np.array([sc.max_stable_nu for sc in result.scenarios])
+    fig, ax = plt.subplots(figsize=(5.4, 4.0), layout="constrained")
+    finite = np.isfinite(nu_max)
+    ax.plot(norm[finite], nu_max[finite], "o-", color="#1f4e79", ms=4,
+            label=r"max stable $\nu$")
+    ax.set_yscale("log")
+    every = np.isinf(nu_max)
+    if every.any():
+        lo, hi = ax.get_ylim()                   # headroom: the markers sit above the data
+        ax.set_ylim(lo, hi * (hi / lo) ** 0.15)
+        ax.plot(norm[every], np.full(every.sum(), 0.97), "^", color="#1f4e79",
+                transform=ax.get_xaxis_transform(), label=r"stable for every $\nu$")
+    none = np.isnan(nu_max)
+    if none.any():
+        ax.plot(norm[none], np.full(none.sum(), 0.03), "v", color="0.5",
+                transform=ax.get_xaxis_transform(), label=r"no stable $\nu$")
+    ax.legend(fontsize=8)
+    ax.grid(alpha=0.3, which="both")
+    ax.set_xlabel(rf"$\|G_p - G_c\|_{{\sigma-2}}$   ($\sigma$ = {result.sigma:.4g})")
+    ax.set_ylabel(r"max stable $\nu$ ($\nu_x = \nu_y$)")
+    sym = scenario_label({axis.name: 0.0}).split(" =")[0]
+    ax.set_title(f"{result.name}: {sym} from {axis.values[0]:g} to {axis.values[-1]:g}",
+                 fontsize=10)
+    return fig
+
+
+def ltr_trend_figure(result: RegionResult):
+    """Max stable diagonal ``nu`` (top) and ``||L||_2`` (bottom) against the LTR ``rho``.
+
+    ``rho = inf`` (no LTR) has no place on a log axis and is written in the title instead.
+
+    Examples
+    --------
+    >>> fig = ltr_trend_figure(result)             # doctest: +SKIP
+    """
+    rho = np.asarray(result.extra_axes[0].values, dtype=float)
+    crit = np.array([sc.max_stable_nu for sc in result.scenarios])
+    gain = np.array([sc.observer_gain_norm for sc in result.scenarios])
+    finite_rho = np.isfinite(rho)
+    fig, (ax, ax2) = plt.subplots(2, 1, figsize=(5.4, 5.4), sharex=True, layout="constrained",
+                                  height_ratios=[3, 2])
+    ok = finite_rho & np.isfinite(crit)
+    ax.plot(rho[ok], crit[ok], "o-", color="#1f4e79", label=r"max stable $\nu$ (diagonal)")
+    ax.set_yscale("log")
+    every = finite_rho & np.isinf(crit)
+    if every.any():
+        lo, hi = ax.get_ylim()
+        ax.set_ylim(lo, hi * (hi / lo) ** 0.15)
+        ax.plot(rho[every], np.full(every.sum(), 0.95), "^", color="#1f4e79", ms=8,
+                transform=ax.get_xaxis_transform(), clip_on=False,
+                label=r"stable for every $\nu$")
+    none = finite_rho & np.isnan(crit)
+    if none.any():
+        ax.plot(rho[none], np.full(none.sum(), 0.05), "x", color="0.3", ms=8,
+                transform=ax.get_xaxis_transform(), label=r"no stable $\nu$")
+    ax.set_yscale("log")
+    ax.set_ylabel(r"max stable $\nu$")
+    ax.legend(fontsize=8, loc="center left")
+    ax.grid(alpha=0.3, which="both")
+    ax2.plot(rho[finite_rho], gain[finite_rho], "s--", color="crimson", ms=5)
+    ax2.set_xscale("log")
+    ax2.set_yscale("log")
+    ax2.invert_xaxis()
+    ax2.set_xlabel(r"LTR $\rho$ (decreasing $\rightarrow$)")
+    ax2.set_ylabel(r"$\|L\|_2$")
+    ax2.grid(alpha=0.3, which="both")
+    title = f"{result.name}: LTR trend"
+    if (~finite_rho).any():
+        k = int(np.flatnonzero(~finite_rho)[0])
+        title += (rf" (no LTR: max stable $\nu$ = {_nu_text(crit[k])}, "
+                  rf"$\|L\|_2$ = {gain[k]:.3g})")
+    ax.set_title(title, fontsize=9)
+    return fig
+
+
+def _panel_2d(ax, result, sc):
+    nx, ny = result.nu_x.values, result.nu_y.values
+    alpha = np.asarray(sc.spectral_abscissa, dtype=float)
+    stable = np.where(np.isfinite(alpha), alpha < 0, False).astype(float)
+    ax.pcolormesh(log_edges(nx), log_edges(ny), stable.T, cmap=STABLE_CMAP, vmin=0, vmax=1,
+                  shading="flat", rasterized=True)
+    lo_x, hi_x, lo_y, hi_y = nx.min(), nx.max(), ny.min(), ny.max()
+    for s_b in np.asarray(sc.s_boundaries, dtype=float):
+        cx, cy = _boundary_curve(s_b, lo_x, hi_x, lo_y, hi_y)
+        if cx.size:
+            ax.plot(cx, cy, color=BOUNDARY_COLOUR, lw=1.2)
+    lo, hi = min(lo_x, lo_y), max(hi_x, hi_y)
+    ax.plot([lo, hi], [lo, hi], color="0.4", lw=0.8, ls="--")
+    for nu in sc.nu_critical:
+        if lo <= nu <= hi:
+            ax.plot([nu], [nu], "o", color=CRITICAL_COLOUR, ms=4, zorder=5)
+            # the boundary crosses the diagonal with slope -1 (log-log): put the label off
+            # the curve, along the diagonal, on a white box
+            ax.annotate(rf"$\nu$ = {nu:.4g}", (nu, nu), xytext=(-9, -9),
+                        textcoords="offset points", ha="right", va="top", fontsize=8,
+                        color=CRITICAL_COLOUR, zorder=6,
+                        bbox=dict(boxstyle="round,pad=0.15", fc="white", ec="none", alpha=0.85))
+    if not stable.any() and np.asarray(sc.s_stable).size == 0:
+        _note(ax, r"no stable $\nu$")
+    elif stable.all() and np.asarray(sc.s_boundaries).size == 0:
+        _note(ax, r"stable for every $\nu$", fc=STABLE_COLOUR)
+    ax.set_xscale("log")
+    ax.set_yscale("log")
+    ax.set_xlim(lo_x, hi_x)
+    ax.set_ylim(lo_y, hi_y)
+    ax.set_xlabel(r"$\nu_x$")
+    ax.set_ylabel(r"$\nu_y$")
+
+
+def _panel_1d(ax, result, sc):
+    nx = result.nu_x.values
+    a = sc.spectral_abscissa
+    ax.plot(nx, a, color="k", lw=1.2)
+    ax.fill_between(nx, 0, 1, where=a < 0, transform=ax.get_xaxis_transform(),
+                    color=STABLE_COLOUR, alpha=0.8, step="mid")
+    ax.axhline(0, color="0.4", lw=0.8)
+    for nu in sc.nu_critical:
+        ax.axvline(nu, color=CRITICAL_COLOUR, lw=0.8)
+        ax.annotate(rf"$\nu_x$ = {nu:.4g}", (nu, 0), xytext=(4, 6), textcoords="offset points",
+                    fontsize=8, color=CRITICAL_COLOUR)
+    if not np.any(a < 0) and np.asarray(sc.nu_diagonal_stable).size == 0:
+        _note(ax, r"no stable $\nu_x$")
+    ax.set_xscale("log")
+    ax.set_xlabel(r"$\nu_x$")
+    ax.set_ylabel("spectral abscissa [1/s]")
+
+
+def _boundary_curve(s_b, lo_x, hi_x, lo_y, hi_y, n=400):
+    """Points of 1/nu_x + 1/nu_y = s_b inside the box, dense on both branches."""
+    if not (np.isfinite(s_b) and s_b > 0):
+        return np.empty(0), np.empty(0)
+    x1 = np.geomspace(lo_x, hi_x, n)
+    x1 = x1[x1 > 1.0 / s_b]
+    y1 = 1.0 / (s_b - 1.0 / x1)
+    y2 = np.geomspace(lo_y, hi_y, n)
+    y2 = y2[y2 > 1.0 / s_b]
+    x2 = 1.0 / (s_b - 1.0 / y2)
+    x = np.concatenate([x1, x2])
+    y = np.concatenate([y1, y2])
+    keep = (x >= lo_x / 1.5) & (x <= hi_x * 1.5) & (y >= lo_y / 1.5) & (y <= hi_y * 1.5)
+    x, y = x[keep], y[keep]
+    order = np.argsort(x)
+    return x[order], y[order]
+
+
+def _note(ax, text, fc="white"):
+    ax.text(0.5, 0.5, text, transform=ax.transAxes, ha="center", va="center", fontsize=10,
+            color="0.25", bbox=dict(boxstyle="round,pad=0.4", fc=fc, ec="0.6"))
+
+
+def _letter(i):
+    letters = string.ascii_lowercase
+    return letters[i] if i < 26 else letters[i // 26 - 1] + letters[i % 26]
+
+
+def _nu_text(v):
+    if np.isnan(v):
+        return "none"
+    return fmt(v)
