@@ -314,7 +314,8 @@ def _abscissa_modal(F_0, F_1, s, stride=16, iters=8):
     Ut = np.linalg.solve(X, Wsv[:, :r] * sv[:r])                  # (N, r): X^-1 W
     Vh = Zh[:r] @ X                                                # (r, N): Z X
     R = (Vh.T[:, :, None] * Ut[:, None, :]).reshape(N, r * r)      # row k: vec(Vh_k Ut_k^T)
-    nrm = np.linalg.norm(F_0, 1) + s * np.linalg.norm(F_1, 1)      # scale of F(s)
+    nrm0 = np.linalg.norm(F_0, 1)
+    nrm = nrm0 + s * np.linalg.norm(F_1, 1)                        # scale of F(s)
     anchors = np.unique(np.concatenate([np.arange(0, s.size, stride), [s.size - 1]]))
     roots = np.empty((s.size, N), dtype=complex)
     slope = np.zeros((s.size, N), dtype=complex)                   # dλ/ds (predictor)
@@ -344,7 +345,7 @@ def _abscissa_modal(F_0, F_1, s, stride=16, iters=8):
             h2 = (s[k - 2] - s[k - 1])[:, None]
             c = (roots[k - 2] - roots[k - 1] - h2 * slope[k - 1]) / h2 ** 2
             z[two] += c * h[two] ** 2
-        ok, slope[idx] = _aberth(z, lam0, R, s[idx], nrm[idx], r, iters)
+        ok, slope[idx] = _aberth(z, lam0, R, s[idx], nrm[idx], nrm0, r, iters)
         roots[idx] = z
         tracked[idx] = ok
         bad = idx[~ok]
@@ -399,14 +400,16 @@ def _aberth_step(zp, z, b, i, lam0, R, s, r):
     return step, tangent, absE.sum(-1), absE.max(-1)
 
 
-def _aberth(z, lam0, R, s, nrm, r, iters):
+def _aberth(z, lam0, R, s, nrm, nrm0, r, iters):
     """In-place Aberth iterations on ``z`` (n, N); returns (per point ok, dλ/ds).
 
     A root counts as converged when its last correction ``δ`` is below 1e-13 of
     ``|z| + ||F(s)||_1``, or when the Newton error estimate ``|δ|² Σ_j 1/|z_i − z_j|`` left
     after applying it is below 1e-15 of that (Aberth iterations converge cubically).  Only
     unconverged roots are iterated again (the others stay fixed).  A point is ok when all its
-    roots converged and are pairwise separated by more than 1e-8 of the scale.
+    roots converged and each is separated from the others by more than 1e-8 of
+    ``|z| + ||F_0||_1`` (``nrm0``: at large ``s`` the finite roots stay finite while
+    ``||F(s)||`` grows).
     """
     n, N = z.shape
     tangent = np.zeros(z.shape, dtype=complex)
@@ -422,7 +425,7 @@ def _aberth(z, lam0, R, s, nrm, r, iters):
         scale = np.abs(zp) + nrm[b]
         a = np.abs(step)
         conv = fin & ((a <= 1e-13 * scale) | (a * a * sum_inv <= 1e-15 * scale))
-        sep_ok[b, i] = max_inv < 1e8 / scale
+        sep_ok[b, i] = max_inv < 1e8 / (np.abs(zp) + nrm0)
         done[b[conv], i[conv]] = True
         b, i = b[~conv], i[~conv]
         if b.size == 0:
