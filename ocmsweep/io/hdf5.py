@@ -401,6 +401,20 @@ def _write_region(f: h5py.File, r: RegionResult) -> None:
                           "(NaN: none at this nu_x)")
     _data(f, "observer_gain_norm", r.stacked("observer_gain_norm"), extra_dims, "1",
           "||L||_2", description="2-norm of the Kalman gain L")
+    L0, K0 = np.asarray(r.scenarios[0].L), np.asarray(r.scenarios[0].K_lqr)
+    if all(np.shape(sc.L) == L0.shape and np.shape(sc.K_lqr) == K0.shape for sc in r.scenarios):
+        _scale(f, "model_state", np.arange(L0.shape[0]), "1", "model state",
+               description="index of a controller-model state")
+        _scale(f, "output_channel", np.arange(L0.shape[1]), "1", "output",
+               description="index of an output")
+        _scale(f, "input_channel", np.arange(K0.shape[0]), "1", "input",
+               description="index of an input")
+        _data(f, "L", np.stack([sc.L for sc in r.scenarios]).reshape(shape + L0.shape),
+              extra_dims + ["model_state", "output_channel"], "1", "Kalman gain L",
+              description="observer gain L of the scenario's design (LTR rho applied)")
+        _data(f, "K_lqr", np.stack([sc.K_lqr for sc in r.scenarios]).reshape(shape + K0.shape),
+              extra_dims + ["input_channel", "model_state"], "1", "LQR gain K_lqr",
+              description="state feedback u = K_lqr x_hat (K = -R^-1 B^T P)")
     _data(f, "baseline_stable", r.stacked("baseline_stable").astype(np.int8), extra_dims, "1",
           "baseline stable", description="1 where the non-adaptive LQG loop is stable",
           flag_values=np.array([0, 1], dtype=np.int8), flag_meanings="unstable stable")
@@ -429,7 +443,7 @@ def _write_lyapunov(f, r: RegionResult, extra_dims):
     for reading in ("corrected", "literal"):
         feas = np.array([-1 if s is None else int(s[reading]["feasible"]) for s in summaries])
         _data(f, f"lyapunov_{reading}_feasible", feas.reshape(shape).astype(np.int8), extra_dims,
-              "1", f"Eq. 14 feasible ({reading})",
+              "1", f"{reading} Eq. 14 feasible",
               description=f"1 where the {reading} reading of Eq. (14) is feasible "
                           "(-1: not computed)",
               flag_values=np.array([-1, 0, 1], dtype=np.int8),
@@ -441,7 +455,7 @@ def _write_lyapunov(f, r: RegionResult, extra_dims):
                     idx = np.unravel_index(i, shape) if shape else ()
                     rng[idx] = s[reading][f"{axis}_range"]
             _data(f, f"lyapunov_{reading}_{axis}_range", rng, extra_dims + ["bound"], "1",
-                  f"certified {axis} ({reading})",
+                  f"{reading} certified {axis}",
                   description=f"{axis} range certified by the {reading} reading of Eq. (14) "
                               "(NaN: none)")
 
