@@ -239,8 +239,7 @@ def transient_figure(result: TransientResult, *, max_rows: int = 4):
             img = np.ma.masked_array(v, mask=div | ~np.isfinite(v))
             shown = img.compressed()
             norm, log = _norm(shown)
-            cmap = plt.get_cmap("viridis").copy()
-            cmap.set_bad("0.82")
+            cmap = plt.get_cmap("viridis").with_extremes(bad="0.82")
             im = ax.imshow(img, origin="lower", aspect="auto", norm=norm, cmap=cmap,
                            interpolation="nearest")
             for (gy, gx) in zip(*np.nonzero(undefined)):
