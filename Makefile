@@ -10,7 +10,7 @@ DELAY_CONFIGS := configs/scalar.yaml configs/two_state.yaml
 FLUTTER_CONFIGS := configs/goland.yaml configs/gtm_flutter.yaml
 SIM_CONFIGS := configs/scalar_sim.yaml configs/two_state_sim.yaml
 
-.PHONY: run test test-fast bench install clean
+.PHONY: run test test-fast bench install clean paper
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
@@ -50,6 +50,10 @@ test-fast: install
 
 bench: install
 	$(BIN)/python benchmarks/run.py --out $(OUT)/bench.json
+
+# every figure of the paper (1-14) into $(OUT)/paper/ with README.md (see docs/figures.md)
+paper: install
+	$(BIN)/python -m ocmsweep.paper --out $(OUT)/paper --jobs $(JOBS)
 
 clean:
 	rm -rf $(VENV) $(OUT)/*.h5 $(OUT)/*.png $(OUT)/bench.json
