@@ -15,13 +15,40 @@ Layers (each imports only from those below; docs/architecture.md): ``core`` (num
 
 __version__ = "0.1.0"
 
-from . import flutter as _flutter_package  # noqa: F401  (bind the subpackage before the function)
-from . import models
-from .api import (DelayStudy, FlutterStudy, RegionStudy, SimulationStudy, delay_margin, flutter,
-                  flutter_suppression, lyapunov, model_export, region, simulate, transient, verify)
-from .config import Config, load_config, parse_config
-from .errors import ConfigError, DesignError, OcmSweepError
-from .models import LinearModel, perturb
+import importlib
+import sys
+import types
+
+# The names below load on first use (PEP 562), so ``import ocmsweep`` and the command line's
+# ``--help`` do not pay for numpy/scipy/control.  ``flutter`` is both a subpackage and an API
+# function: the module class keeps the function when the import system binds the subpackage.
+_LAZY = {
+    **{n: ".api" for n in ("DelayStudy", "FlutterStudy", "RegionStudy", "SimulationStudy",
+                           "delay_margin", "flutter", "flutter_suppression", "lyapunov",
+                           "model_export", "region", "simulate", "transient", "verify")},
+    **{n: ".config" for n in ("Config", "load_config", "parse_config")},
+    **{n: ".models" for n in ("LinearModel", "perturb")},
+    "models": ".models",
+}
+from .errors import ConfigError, DesignError, OcmSweepError  # noqa: E402  (light)
+
+
+class _Package(types.ModuleType):
+    def __getattr__(self, name):
+        if name not in _LAZY:
+            raise AttributeError(f"module 'ocmsweep' has no attribute {name!r}")
+        mod = importlib.import_module(_LAZY[name], __name__)
+        value = mod if name == "models" else getattr(mod, name)
+        types.ModuleType.__setattr__(self, name, value)
+        return value
+
+    def __setattr__(self, name, value):
+        if name == "flutter" and isinstance(value, types.ModuleType):
+            return                          # the subpackage; ``ocmsweep.flutter`` is the API
+        types.ModuleType.__setattr__(self, name, value)
+
+
+sys.modules[__name__].__class__ = _Package
 
 __all__ = ["region", "delay_margin", "simulate", "flutter", "perturb", "load_config",
            "parse_config", "Config", "LinearModel", "models", "lyapunov", "verify", "transient",

@@ -59,7 +59,7 @@ def test_region_json(tmp_path):
     out = json.loads(res.stdout)
     sc = out["scenarios"][0]
     assert out["name"] == "t"
-    assert sc["nu_diagonal_stable"][0][0] is None               # 0 as lower nu bound → null
+    assert sc["nu_diagonal_stable"][0][0] == 0                  # a lower bound of 0 is 0
     assert sc["s_stable"][0][1] is None                         # +inf → null
     assert sc["nu_critical"][0] == pytest.approx(1.17674, abs=1e-5)   # exact, see test_stability
     assert sc["observer_gain_norm"] == pytest.approx(np.hypot(8.28228, 4.72073), rel=1e-5)
@@ -71,7 +71,9 @@ def test_region_table_and_plot(tmp_path):
     res = runner.invoke(app, ["region", str(CONFIGS / "two_state_ltr.yaml"), "--out", str(tmp_path),
                               "--jobs", "2", "--no-progress"])
     assert res.exit_code == 0, res.output
-    assert "1.17674" not in res.stdout and "rho=0.01" in res.stdout
+    rows = [line.split("│")[1:-1] for line in res.stdout.splitlines() if line.startswith("│")]
+    assert [r[0].strip() for r in rows] == ["none", "1", "0.1", "0.01", "0.001"]   # the rho axis
+    assert not any("1.17674" in c for r in rows for c in r)   # LTR changes nu_crit (Fig. 9)
     assert (tmp_path / "two_state_ltr_region.png").stat().st_size > 10_000
 
 
@@ -148,7 +150,7 @@ def test_real_subprocess(tmp_path):
                            "--out", str(tmp_path), "--json"], capture_output=True, text=True, timeout=120)
     assert proc.returncode == 0, proc.stderr
     out = json.loads(proc.stdout)
-    assert out["scenarios"][0]["nu_diagonal_stable"] == [[None, None]]   # Section III.A: all nu
+    assert out["scenarios"][0]["nu_diagonal_stable"] == [[0, None]]   # Section III.A: all nu
     bad = _write(tmp_path, "name: x\nfoo: 1\nmodel: {A: [[1]], B: [[1]], C: [[1]]}\n", "bad.yaml")
     proc = subprocess.run([sys.executable, "-m", "ocmsweep", "region", str(bad), "--out", str(tmp_path)],
                           capture_output=True, text=True, timeout=120)

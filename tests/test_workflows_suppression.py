@@ -21,7 +21,7 @@ def test_shipped_config_json(tmp_path):
     s = json.loads(res.stdout)
     # Tracking LQG alone leaves the plant's flutter pair unstable near 39 rad/s (Fig. 12 pattern;
     # the open-loop pair of gtm_like at Mach 0.80 is 1.636 ± 38.70j, tests/test_servo.py).
-    re, im = s["elastic_poles_tracking_only"][0]
+    re, im = s["elastic_poles_tracking_only"][0]["re"], s["elastic_poles_tracking_only"][0]["im"]
     assert re > 0 and 35 < im < 43
     assert s["nominal_abscissa"] < 0 and s["reference_abscissa"] < 0   # Fig. 13; Section V.B
     (lo, hi), = s["nu_x_stable"]

@@ -13,13 +13,27 @@ import typer
 __all__ = ["app", "main"]
 
 app = typer.Typer(add_completion=False, no_args_is_help=True, pretty_exceptions_enable=False,
-                  rich_markup_mode=None,
+                  rich_markup_mode="rich", context_settings={"help_option_names": ["-h", "--help"]},
                   help="Analyse Optimal Control Modification (OCM) adaptive control.")
 
 
+def _version(value: bool) -> None:
+    if value:
+        from .. import __version__
+
+        typer.echo(f"ocmsweep {__version__}")
+        raise typer.Exit()
+
+
 @app.callback()
-def _root() -> None:
-    """Analyse Optimal Control Modification (OCM) adaptive control."""
+def _root(version: bool = typer.Option(False, "--version", "-V", is_eager=True,
+                                       callback=_version, help="Print the version and exit.")
+          ) -> None:
+    """Analyse Optimal Control Modification (OCM) adaptive control.
+
+    Every command reads a YAML config, writes its results under --out and prints a table,
+    CSV or JSON (--format).  See docs/cli.md.
+    """
 
 
 def main() -> None:
@@ -34,3 +48,4 @@ from . import lyapunov as _lyapunov  # noqa: E402,F401
 from . import region as _region  # noqa: E402,F401
 from . import flutter as _flutter  # noqa: E402,F401
 from . import suppression as _suppression  # noqa: E402,F401
+from . import export as _export  # noqa: E402,F401

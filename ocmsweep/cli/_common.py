@@ -1,78 +1,164 @@
-"""Shared CLI helpers: JSON printing, progress bars."""
+"""Shared CLI pieces: the options every command declares the same way, user errors.
+
+Every option that means the same thing on several commands is declared once here as an
+``Annotated`` alias (same name, same help, same default constant), so ``--jobs`` defaults to
+:data:`JOBS` everywhere, ``--out`` to :data:`OUT` and so on.  Output rendering lives in
+:mod:`._output`, progress in :mod:`._progress`.  Nothing heavy is imported here (``--help``
+must stay fast): numpy, scipy and the sweeps are imported inside the commands.
+"""
 
 from __future__ import annotations
 
 import contextlib
-import json
-import sys
+from enum import Enum
+from pathlib import Path
+from typing import Annotated, Optional
 
 import typer
-from rich.console import Console
 
 from ..errors import OcmSweepError
-from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 
-__all__ = ["BACKEND", "CHUNK_SIZE", "RESUME", "SCHEDULER", "fmt_interval", "print_json",
-           "progress_bar", "stdout", "user_errors"]
+__all__ = ["BackendName", "DelayMethod", "OutputFormat", "ModelFormat", "ExportFormat",
+           "OUT", "JOBS", "ConfigArg", "OutOpt", "JobsOpt", "JsonOpt", "FormatOpt",
+           "ProgressOpt", "NoPlotOpt", "BackendOpt", "SchedulerOpt", "ChunkSizeOpt", "ResumeOpt",
+           "BACKEND", "CHUNK_SIZE", "RESUME", "SCHEDULER", "fmt_interval", "print_json",
+           "progress_bar", "user_errors"]
 
-stdout = Console()
 
-# Options shared by every sweeping command (issue 7).
+class BackendName(str, Enum):
+    """Where sweep chunks run."""
+
+    loky = "loky"
+    dask = "dask"
+
+
+class DelayMethod(str, Enum):
+    """How delay margins are computed (``delay.method``)."""
+
+    auto = "auto"
+    pencil = "pencil"
+    frequency = "frequency"
+
+
+class OutputFormat(str, Enum):
+    """What a command prints on stdout."""
+
+    table = "table"
+    csv = "csv"
+    json = "json"
+
+
+class ModelFormat(str, Enum):
+    """File formats of ``model export``."""
+
+    mat = "mat"
+    npz = "npz"
+    h5 = "h5"
+
+
+class ExportFormat(str, Enum):
+    """File formats of ``export`` (a result file converted)."""
+
+    mat = "mat"
+
+
+#: Default output directory and worker count of every command.
+OUT = Path("results")
+JOBS = 2
+
+_SWEEP = "Sweep execution"
+_OUTPUT = "Output"
+
+ConfigArg = Annotated[Path, typer.Argument(help="YAML scenario file.", show_default=False)]
+OutOpt = Annotated[Path, typer.Option("--out", "-o", help="Output directory (created if missing).",
+                                      rich_help_panel=_OUTPUT)]
+JobsOpt = Annotated[int, typer.Option("--jobs", "-j", min=1, help="Parallel worker processes.",
+                                      rich_help_panel=_SWEEP)]
+JsonOpt = Annotated[bool, typer.Option("--json", help="Print the JSON summary (= --format json).",
+                                       rich_help_panel=_OUTPUT)]
+FormatOpt = Annotated[Optional[OutputFormat], typer.Option(
+    "--format", "-f", case_sensitive=False, rich_help_panel=_OUTPUT, show_default="table",
+    help="stdout: table (full width when piped), csv or json.")]
+ProgressOpt = Annotated[bool, typer.Option(
+    "--progress/--no-progress", rich_help_panel=_OUTPUT,
+    help="Progress on stderr: a bar with ETA on a terminal, else a line every 10 s.")]
+NoPlotOpt = Annotated[bool, typer.Option("--no-plot", help="Do not write PNG figures.",
+                                         rich_help_panel=_OUTPUT)]
+BackendOpt = Annotated[BackendName, typer.Option(
+    "--backend", case_sensitive=False, rich_help_panel=_SWEEP,
+    help="loky: local processes; dask: a dask.distributed cluster (--scheduler).")]
+SchedulerOpt = Annotated[Optional[str], typer.Option(
+    "--scheduler", rich_help_panel=_SWEEP, help="Dask scheduler address, tcp://HOST:PORT.")]
+ChunkSizeOpt = Annotated[Optional[int], typer.Option(
+    "--chunk-size", min=1, rich_help_panel=_SWEEP, help="Items per saved chunk (the resume unit).")]
+ResumeOpt = Annotated[bool, typer.Option("--resume", rich_help_panel=_SWEEP,
+                                         help="Continue an interrupted sweep.")]
+
+# Older spellings (typer.Option defaults), kept for code that still uses them.
 BACKEND = typer.Option("loky", "--backend", help="loky (local processes) or dask.")
 SCHEDULER = typer.Option(None, "--scheduler", help="Dask scheduler, tcp://HOST:PORT.")
 CHUNK_SIZE = typer.Option(None, "--chunk-size", help="Items per saved chunk (resume unit).")
 RESUME = typer.Option(False, "--resume", help="Continue an interrupted sweep.")
 
 
-def print_json(obj) -> None:
-    """Print ``obj`` as strict JSON (no NaN/Infinity) on stdout."""
-    sys.stdout.write(json.dumps(obj, indent=2, allow_nan=False) + "\n")
-
-
-@contextlib.contextmanager
-def progress_bar(label: str, enabled: bool, min_total: int = 4):
-    """A rich progress bar on stderr, yielding a ``callback(done, total)`` or ``None``.
-
-    Shown only on a terminal and only once a sweep has at least ``min_total`` items; it is
-    transient, so nothing is left on stderr (an error stays the only line there).
-    """
-    if not (enabled and sys.stderr.isatty()):
-        yield None
-        return
-    state = {}
-
-    def callback(done, total):
-        if "prog" not in state:
-            if total < min_total:
-                return
-            prog = Progress(TextColumn("{task.description}"), BarColumn(),
-                            TextColumn("{task.completed}/{task.total}"), TimeElapsedColumn(),
-                            console=Console(stderr=True), transient=True)
-            prog.start()
-            state["prog"], state["task"] = prog, prog.add_task(label, total=total)
-        state["prog"].update(state["task"], completed=done, total=total)
-
-    try:
-        yield callback
-    finally:
-        if "prog" in state:
-            state["prog"].stop()
-
-
 @contextlib.contextmanager
 def user_errors():
-    """Turn :class:`OcmSweepError` into ``error: key: message`` on stderr and exit status 2."""
+    """Turn :class:`OcmSweepError` into ``error: key: message`` on stderr and exit status 2.
+
+    The message is always one line.  An operating-system error (disk full, permission denied
+    on a file the workflow opens) and running out of memory are reported the same way:
+    ``error: <file>: <reason>`` / ``error: memory: ...``, exit status 2.
+    """
     try:
         yield
     except OcmSweepError as exc:
-        typer.echo(f"error: {exc}", err=True)
+        typer.echo(f"error: {_one_line(str(exc))}", err=True)
         raise typer.Exit(code=exc.exit_code) from None
+    except MemoryError:
+        typer.echo("error: memory: out of memory; use a smaller grid or fewer points",
+                   err=True)
+        raise typer.Exit(code=2) from None
+    except OSError as exc:
+        where = exc.filename if exc.filename is not None else "io"
+        typer.echo(f"error: {where}: {_one_line(exc.strerror or str(exc))}", err=True)
+        raise typer.Exit(code=2) from None
     except KeyboardInterrupt:
         typer.echo("error: interrupted", err=True)
         raise typer.Exit(code=130) from None
 
 
 def fmt_interval(iv) -> str:
-    """``(lo, hi)`` with ``None`` shown as 0 (lower) and ∞ (upper)."""
+    """``(lo, hi)`` with ``hi`` ``None`` shown as ∞ (and a ``None`` lower bound as 0)."""
     lo, hi = iv
     return f"({'0' if lo is None else f'{lo:.6g}'}, {'∞' if hi is None else f'{hi:.6g}'})"
+
+
+def print_json(obj) -> None:
+    """Print ``obj`` on stdout in the encoding of :mod:`ocmsweep.io.jsonenc`."""
+    import sys
+
+    from ..io.jsonenc import dumps
+
+    sys.stdout.write(dumps(obj) + "\n")
+
+
+@contextlib.contextmanager
+def progress_bar(label: str, enabled: bool, min_total: int = 1):
+    """A :class:`._progress.Reporter` (kept for older commands; ``min_total`` is ignored)."""
+    from ._progress import reporter
+
+    with reporter(label, enabled=enabled) as rep:
+        yield rep
+
+
+def __getattr__(name):
+    # ``stdout`` (a rich Console) for commands not yet moved to :mod:`._output`; built lazily.
+    if name == "stdout":
+        from rich.console import Console
+
+        return Console()
+    raise AttributeError(name)
+
+
+def _one_line(msg: str) -> str:
+    return "; ".join(line.strip() for line in msg.splitlines() if line.strip())

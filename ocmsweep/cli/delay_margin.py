@@ -2,60 +2,75 @@
 
 from __future__ import annotations
 
-from pathlib import Path
-from typing import List, Optional
+from typing import Annotated, List, Optional
 
 import typer
-from rich.table import Table
 
-from ..workflows.delay_margin import delay_margin
 from . import app
-from ._common import (BACKEND, CHUNK_SIZE, RESUME, SCHEDULER, print_json,
-                      progress_bar, stdout, user_errors)
+from ._common import (JOBS, OUT, BackendName, BackendOpt, ChunkSizeOpt, ConfigArg, DelayMethod,
+                      FormatOpt, JobsOpt, JsonOpt, NoPlotOpt, OutOpt, ProgressOpt, ResumeOpt,
+                      SchedulerOpt, user_errors)
 
-__all__ = ["delay_margin_cli"]
+__all__ = ["delay_margin_cli", "delay_tables"]
+
+_MAX_ROWS = 40
 
 
-@app.command("delay-margin")
+@app.command("delay-margin", short_help="Time-delay margins t_d of A_cl∞ versus ν (Eqs. 22-27, Fig. 1).")
 def delay_margin_cli(
-    config: Path = typer.Argument(..., help="YAML scenario file."),
-    nu: Optional[List[float]] = typer.Option(None, "--nu", help="Evaluate only nu_x = nu_y = V (repeatable)."),
-    out: Path = typer.Option(Path("results"), "--out", help="Output directory."),
-    jobs: int = typer.Option(2, "--jobs", help="Parallel worker processes."),
-    json_out: bool = typer.Option(False, "--json", help="Print JSON instead of a table."),
-    no_plot: bool = typer.Option(False, "--no-plot", help="Do not write the plot."),
-    backend: str = BACKEND,
-    scheduler: str = SCHEDULER,
-    chunk_size: int = CHUNK_SIZE,
-    resume: bool = RESUME,
-    method: str = typer.Option(None, "--method", help="auto, pencil or frequency (overrides delay.method)."),
+    config: ConfigArg,
+    nu: Annotated[Optional[List[float]], typer.Option(
+        "--nu", help="Evaluate only ν_x = ν_y = V (repeatable); written to NAME_delay_nu.h5.")] = None,
+    out: OutOpt = OUT, jobs: JobsOpt = JOBS, json_out: JsonOpt = False, fmt: FormatOpt = None,
+    no_plot: NoPlotOpt = False, progress: ProgressOpt = True,
+    backend: BackendOpt = BackendName.loky, scheduler: SchedulerOpt = None,
+    chunk_size: ChunkSizeOpt = None, resume: ResumeOpt = False,
+    method: Annotated[Optional[DelayMethod], typer.Option(
+        "--method", case_sensitive=False, show_default="delay.method of the config",
+        help="Delay-margin algorithm.")] = None,
 ) -> None:
-    """Time-delay margins t_d of A_cl∞ versus nu (Eqs. 22-27, Fig. 1)."""
-    with user_errors(), progress_bar("delay-margin", enabled=not json_out) as cb:
-        run = delay_margin(config=config, nu=nu or None, out_dir=out, jobs=jobs,
-                           plot=not no_plot, method=method, backend=backend, scheduler=scheduler,
-                           chunk_size=chunk_size, resume=resume, progress=cb)
-    if json_out:
-        print_json(run.summary)
-        return
-    pts = run.summary["points"]
-    title = f"{run.summary['name']}: delay at {run.summary['delay_at']}"
-    if run.h5_path:
-        title += f" → {run.h5_path}"
-    table = Table(title=title)
-    for col in ("scenario", "ν_x", "ν_y", r"t_d \[s]", r"ω \[rad/s]"):
-        table.add_column(col)
-    shown = pts if len(pts) <= 40 else pts[:: max(1, len(pts) // 40)]
-    for p in shown:
-        params = ", ".join(f"{k}={'none' if v is None else f'{v:g}'}" for k, v in p["params"].items())
-        td = {"unstable_at_zero": "0 (unstable)", "delay_independent": "∞"}.get(
-            p["status"], f"{p['delay_margin']:.6g}")
-        table.add_row(params or "—", _f(p["nu_x"]), _f(p["nu_y"]), td,
-                      "—" if p["omega"] is None else f"{p['omega']:.6g}")
-    stdout.print(table)
+    """Time-delay margins t_d (s) of A_cl∞ and crossing frequencies ω (rad/s) versus ν.
+
+    Eqs. 22-27, Fig. 1.  Writes NAME_delay.h5 and NAME_delay.png (with --nu:
+    NAME_delay_nu.h5 only, the full sweep's file is left alone).  The table shows at most
+    40 evenly spaced points; --format csv/json and the HDF5 file hold all.
+    """
+    from ._output import emit, resolve_format
+    from ._progress import reporter
+
+    with user_errors():
+        f = resolve_format(fmt, json_out)
+        from ..workflows.delay_margin import delay_margin
+
+        with reporter("delay-margin", enabled=progress) as rep:
+            run = delay_margin(config=config, nu=nu or None, out_dir=out, jobs=jobs,
+                               plot=not no_plot, method=None if method is None else method.value,
+                               backend=backend.value, scheduler=scheduler, chunk_size=chunk_size,
+                               resume=resume, progress=rep, status=rep.status)
+        tables, notes = delay_tables(run.summary, limit=_MAX_ROWS if f.value == "table" else None)
+        emit(f, summary=run.summary, tables=tables, notes=notes,
+             files=[run.h5_path, *run.png_paths])
+
+
+def delay_tables(s: dict, limit: Optional[int] = None):
+    """The delay summary as one table (every point, or about ``limit`` evenly spaced)."""
+    from ._output import Column, TableData, num_text, scenario_columns
+
+    pts = s["points"]
+    shown = pts if limit is None or len(pts) <= limit else pts[:: max(1, len(pts) // limit)]
+    scols, scells = scenario_columns([p["params"] for p in shown])
+    td = {"unstable_at_zero": "unstable at τ = 0", "delay_independent": "stable for every τ"}
+    cols = scols + [Column("ν_x", "nu_x", lambda v: num_text(v, ".4g") if v is not None else "∞"),
+                    Column("ν_y", "nu_y", lambda v: num_text(v, ".4g") if v is not None else "∞"),
+                    Column("t_d [s]", "delay_margin",
+                           lambda v: "∞" if v is None else num_text(v)),
+                    Column("ω [rad/s]", "omega"), Column("status", "status", lambda v: td.get(v, v))]
+    rows = [cells + [p["nu_x"], p["nu_y"], p["delay_margin"], p["omega"],
+                     p["status"]]
+            for cells, p in zip(scells, shown)]
+    notes = []
     if len(shown) < len(pts):
-        stdout.print(f"({len(shown)} of {len(pts)} points shown; all are in the HDF5 file and --json)")
-
-
-def _f(v):
-    return "∞" if v is None else f"{v:.4g}"
+        notes.append(f"({len(shown)} of {len(pts)} points shown; --format csv or json and the "
+                     "HDF5 file hold all)")
+    return [TableData(f"{s['name']}: delay margins at {s['delay_at']} ({s['method']})", cols,
+                      rows)], notes

@@ -2,66 +2,83 @@
 
 from __future__ import annotations
 
-from pathlib import Path
+from typing import Annotated
 
 import typer
-from rich.table import Table
 
-from ..workflows.flutter import flutter
-from ..workflows.model_export import model_export
 from . import app
-from ._common import (BACKEND, CHUNK_SIZE, RESUME, SCHEDULER, print_json,
-                      progress_bar, stdout, user_errors)
+from ._common import (JOBS, OUT, BackendName, BackendOpt, ChunkSizeOpt, ConfigArg, FormatOpt,
+                      JobsOpt, JsonOpt, ModelFormat, NoPlotOpt, OutOpt, ProgressOpt, ResumeOpt,
+                      SchedulerOpt, user_errors)
 
-__all__ = ["flutter_cli", "model_export_cli"]
+__all__ = ["flutter_cli", "model_export_cli", "flutter_tables"]
 
 model_app = typer.Typer(help="Model utilities.", no_args_is_help=True)
-app.add_typer(model_app, name="model")
+app.add_typer(model_app, name="model", short_help="Model utilities (export).")
 
 
-@app.command("flutter")
-def flutter_cli(
-    config: Path = typer.Argument(..., help="YAML scenario file (model.builtin: gtm_like or wing)."),
-    out: Path = typer.Option(Path("results"), "--out", help="Output directory."),
-    jobs: int = typer.Option(2, "--jobs", help="Parallel worker processes."),
-    json_out: bool = typer.Option(False, "--json", help="Print JSON instead of a table."),
-    no_plot: bool = typer.Option(False, "--no-plot", help="Do not write the plot."),
-    backend: str = BACKEND,
-    scheduler: str = SCHEDULER,
-    chunk_size: int = CHUNK_SIZE,
-    resume: bool = RESUME,
-) -> None:
-    """Open-loop flutter boundary (Fig. 11) or a wing's flutter speed."""
-    with user_errors(), progress_bar("flutter", enabled=not json_out) as cb:
-        run = flutter(config=config, out_dir=out, jobs=jobs, plot=not no_plot, backend=backend,
-                      scheduler=scheduler, chunk_size=chunk_size, resume=resume, progress=cb)
-    s = run.summary
-    if json_out:
-        print_json(s)
-        return
-    if "boundary" in s:
-        table = Table(title=f"{s['name']}: flutter boundary → {run.h5_path}")
-        for col in ("modes", "altitude [ft]", "flutter Mach", "ω [rad/s]"):
-            table.add_column(col.replace("[", r"\["))
-        for r in s["boundary"]:
-            table.add_row(str(r["n_modes"]), f"{r['altitude_ft']:.0f}",
-                          "none in range" if r["flutter_mach"] is None else f"{r['flutter_mach']:.5f}",
-                          "—" if r["omega"] is None else f"{r['omega']:.4g}")
-        stdout.print(table)
-    else:
-        fmt = lambda v, u: "none in range" if v is None else f"{v:.5g} {u}"  # noqa: E731
-        stdout.print(f"{s['name']} (ρ = {s['density']:g} kg/m³): flutter {fmt(s['flutter_speed'], 'm/s')} "
-                     f"at {fmt(s['flutter_omega'], 'rad/s')}; divergence {fmt(s['divergence_speed'], 'm/s')}"
-                     f" → {run.h5_path}")
+@app.command("flutter", short_help="Open-loop flutter boundary (Fig. 11) or a wing's flutter speed.")
+def flutter_cli(config: ConfigArg, out: OutOpt = OUT, jobs: JobsOpt = JOBS,
+                json_out: JsonOpt = False, fmt: FormatOpt = None, no_plot: NoPlotOpt = False,
+                progress: ProgressOpt = True, backend: BackendOpt = BackendName.loky,
+                scheduler: SchedulerOpt = None, chunk_size: ChunkSizeOpt = None,
+                resume: ResumeOpt = False) -> None:
+    """Open-loop flutter boundary of gtm_like (Fig. 11) or a wing's flutter speed.
 
+    model.builtin must be gtm_like or wing.  Writes NAME_flutter.h5 and NAME_flutter.png.
+    """
+    from ._output import emit, resolve_format
+    from ._progress import reporter
 
-@model_app.command("export")
-def model_export_cli(
-    config: Path = typer.Argument(..., help="YAML scenario file."),
-    fmt: str = typer.Option("mat", "--format", help="mat, npz or h5."),
-    out: Path = typer.Option(Path("results"), "--out", help="Output directory."),
-) -> None:
-    """Write the resolved controller model and plant (MATLAB, NumPy or HDF5)."""
     with user_errors():
-        path = model_export(config=config, fmt=fmt, out_dir=out)
-    stdout.print(f"wrote {path}")
+        f = resolve_format(fmt, json_out)
+        from ..workflows.flutter import flutter
+
+        with reporter("flutter", enabled=progress) as rep:
+            run = flutter(config=config, out_dir=out, jobs=jobs, plot=not no_plot,
+                          backend=backend.value, scheduler=scheduler, chunk_size=chunk_size,
+                          resume=resume, progress=rep, status=rep.status)
+        emit(f, summary=run.summary, tables=flutter_tables(run.summary),
+             files=[run.h5_path, *run.png_paths])
+
+
+def flutter_tables(s: dict) -> list:
+    """Aircraft: one row per (modes, altitude); wing: one row."""
+    from ._output import Column, TableData, num_text
+
+    none = lambda spec: (lambda v: "none in range" if v is None else num_text(v, spec))  # noqa: E731
+    if "boundary" in s:
+        cols = [Column("modes", "n_modes", str), Column("altitude [ft]", "altitude_ft",
+                                                         lambda v: f"{v:.0f}"),
+                Column("flutter Mach", "flutter_mach", none(".5f")),
+                Column("ω [rad/s]", "omega", lambda v: num_text(v, ".4g"))]
+        rows = [[r["n_modes"], r["altitude_ft"], r["flutter_mach"], r["omega"]]
+                for r in s["boundary"]]
+        return [TableData(f"{s['name']}: open-loop flutter boundary", cols, rows)]
+    cols = [Column("ρ [kg/m³]", "density", lambda v: f"{v:g}"),
+            Column("flutter speed [m/s]", "flutter_speed", none(".5g")),
+            Column("flutter ω [rad/s]", "flutter_omega", none(".5g")),
+            Column("divergence speed [m/s]", "divergence_speed", none(".5g"))]
+    rows = [[s["density"], s["flutter_speed"], s["flutter_omega"], s["divergence_speed"]]]
+    return [TableData(f"{s['name']}: flutter and divergence", cols, rows)]
+
+
+@model_app.command("export", short_help="Write the resolved model, plant and design (.mat/.npz/.h5).")
+def model_export_cli(
+    config: ConfigArg,
+    fmt: Annotated[ModelFormat, typer.Option("--format", "-f", case_sensitive=False,
+                                             help="File format (mat: MATLAB v5).")] = ModelFormat.mat,
+    out: OutOpt = OUT,
+    design: Annotated[bool, typer.Option("--design/--no-design",
+                                         help="Include the OCM design (K_lqr, L, P, A_ref, …).")] = True,
+) -> None:
+    """Write NAME_models.FORMAT: the controller model, the perturbed plant and the design.
+
+    Variables model_A …, plant_A … and, for a linear model config, the OCM design
+    (K_lqr, L, P, A_ref, K_ad_inf, A_0, A_1 of A_cl∞; see docs/cli.md).
+    """
+    with user_errors():
+        from ..workflows.model_export import model_export
+
+        path = model_export(config=config, fmt=fmt.value, out_dir=out, design=design)
+    typer.echo(f"wrote {path}")

@@ -4,46 +4,61 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import typer
-from rich.table import Table
-
-from ..workflows.lyapunov import lyapunov, lyapunov_summary
 from . import app
-from ._common import fmt_interval, print_json, stdout, user_errors
+from ._common import (JOBS, OUT, ConfigArg, FormatOpt, JobsOpt, JsonOpt, OutOpt, ProgressOpt,
+                      fmt_interval, user_errors)
 
-__all__ = ["lyapunov_cli"]
+__all__ = ["lyapunov_cli", "lyapunov_tables"]
 
 
-@app.command("lyapunov")
-def lyapunov_cli(
-    config: Path = typer.Argument(..., help="YAML scenario file."),
-    json_out: bool = typer.Option(False, "--json", help="Print JSON instead of a table."),
-    jobs: int = typer.Option(1, "--jobs", help="Parallel worker processes."),
-) -> None:
-    """Lyapunov bounds on nu (Eqs. 8-14) beside the exact asymptotic intervals."""
+@app.command("lyapunov", short_help="Lyapunov bounds on ν (Eqs. 8-14) beside the exact intervals.")
+def lyapunov_cli(config: ConfigArg, out: OutOpt = OUT, jobs: JobsOpt = JOBS,
+                 json_out: JsonOpt = False, fmt: FormatOpt = None,
+                 progress: ProgressOpt = True) -> None:
+    """Lyapunov bounds on ν (corrected reading of Eq. 14) beside the exact asymptotic intervals.
+
+    Writes NAME_lyapunov.json (the summary) under --out.
+    """
+    from ._output import emit, resolve_format
+    from ._progress import reporter
+
     with user_errors():
-        result = lyapunov(config=config, jobs=jobs)
-    summary = lyapunov_summary(result)
-    if json_out:
-        print_json(summary)
-        return
-    table = Table(title=f"{summary['name']}: Lyapunov bounds (corrected reading of Eq. 14) vs A_cl∞")
-    for col in ("scenario", "Lyapunov ν_x", "Lyapunov ν_y", "paper's Eq. 14", "asymptotic ν (diag.)"):
-        table.add_column(col)
-    reasons = []
-    for sc in summary["scenarios"]:
-        params = ", ".join(f"{k}={'none' if v is None else f'{v:g}'}" for k, v in sc["params"].items())
-        if sc["feasible"] is None:
-            lx = ly = lit = "not computed"
-            reasons.append(f"{params or 'scenario'}: {sc['reason']}")
-        elif not sc["feasible"]:
-            lx = ly = lit = "infeasible"
-            reasons.append(f"{params or 'scenario'}: {sc['reason']}")
-        else:
-            lx, ly = fmt_interval(sc["nu_x_range"]), fmt_interval(sc["nu_y_range"])
-            lit = "feasible" if sc["literal"]["feasible"] else "infeasible"
-        asym = " ∪ ".join(fmt_interval(iv) for iv in sc["asymptotic_nu_diagonal_stable"]) or "none"
-        table.add_row(params or "—", lx, ly, lit, asym)
-    stdout.print(table)
-    for line in reasons:
-        stdout.print(f"infeasible — {line}")
+        f = resolve_format(fmt, json_out)
+        from ..io.hdf5 import atomic_path, ensure_out_dir
+        from ..io.jsonenc import dumps
+        from ..workflows.lyapunov import lyapunov, lyapunov_summary
+
+        with reporter("lyapunov", enabled=progress) as rep:
+            rep.status("computing")
+            summary = lyapunov_summary(lyapunov(config=config, jobs=jobs))
+            path = ensure_out_dir(out) / f"{summary['name']}_lyapunov.json"
+            rep.status(f"writing {path}")
+            with atomic_path(path) as tmp:
+                Path(tmp).write_text(dumps(summary) + "\n")
+        tables, notes = lyapunov_tables(summary)
+        emit(f, summary=summary, tables=tables, notes=notes, files=[path])
+
+
+def lyapunov_tables(s: dict):
+    """One row per scenario (raw values; CSV keeps full precision); reasons as notes."""
+    from ._output import Column, TableData, scenario_columns
+
+    feas = lambda v: "not computed" if v is None else ("feasible" if v else "infeasible")  # noqa: E731
+    rng = lambda v: "—" if v is None else fmt_interval(v)  # noqa: E731
+    ivs = lambda v: " ∪ ".join(fmt_interval(iv) for iv in v) or "none"  # noqa: E731
+    scols, scells = scenario_columns([sc["params"] for sc in s["scenarios"]])
+    cols = scols + [Column("corrected Eq. 14", "feasible", feas),
+                    Column("Lyapunov ν_x", "nu_x_range", rng),
+                    Column("Lyapunov ν_y", "nu_y_range", rng),
+                    Column("paper's Eq. 14", "literal_feasible", feas),
+                    Column("asymptotic ν (diag.)", "asymptotic_nu_diagonal_stable", ivs)]
+    rows, notes = [], []
+    for cells, sc in zip(scells, s["scenarios"]):
+        where = ", ".join(f"{c.header}={c.fmt(v)}" for c, v in zip(scols, cells)) or "scenario"
+        if not sc["feasible"]:
+            notes.append(f"{feas(sc['feasible'])} — {where}: {sc['reason']}")
+        lit = sc.get("literal", {}).get("feasible") if sc.get("literal") else None
+        rows.append(cells + [sc["feasible"], sc["nu_x_range"], sc["nu_y_range"], lit,
+                             sc["asymptotic_nu_diagonal_stable"]])
+    title = f"{s['name']}: Lyapunov bounds (corrected reading of Eq. 14) vs A_cl∞"
+    return [TableData(title, cols, rows)], notes

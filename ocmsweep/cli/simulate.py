@@ -2,136 +2,180 @@
 
 from __future__ import annotations
 
-from pathlib import Path
-from typing import Optional
+from typing import Annotated, Optional
 
 import typer
-from rich.table import Table
 
-from ..workflows.simulate import simulate_cases, transient, verify
 from . import app
-from ._common import (BACKEND, CHUNK_SIZE, RESUME, SCHEDULER, print_json,
-                      progress_bar, stdout, user_errors)
+from ._common import (JOBS, OUT, BackendName, BackendOpt, ChunkSizeOpt, ConfigArg, FormatOpt,
+                      JobsOpt, JsonOpt, NoPlotOpt, OutOpt, ProgressOpt, ResumeOpt, SchedulerOpt,
+                      user_errors)
 
-__all__ = ["simulate_cli", "verify_cli", "transient_cli"]
-
-_JSON_KEYS = ("name", "growth_rate", "max_abs_output", "final_gain_norm", "diverged")
-
-
-def _g(v, fmt=".4g"):
-    return "—" if v is None else format(v, fmt)
+__all__ = ["simulate_cli", "verify_cli", "transient_cli", "simulate_tables", "verify_tables",
+           "transient_tables"]
 
 
-@app.command("simulate")
+@app.command("simulate", short_help="Simulate the OCM adaptive loop (Eqs. 1-7) for each case.")
 def simulate_cli(
-    config: Path = typer.Argument(..., help="YAML scenario file with a 'simulation' section."),
-    out: Path = typer.Option(Path("results"), "--out", help="Output directory."),
-    json_out: bool = typer.Option(False, "--json", help="Print JSON instead of a table."),
-    nu: Optional[float] = typer.Option(None, "--nu", help="Override nu_x = nu_y of every case."),
-    tau: Optional[float] = typer.Option(None, "--tau", help="Override the input delay [s]."),
-    gamma_scale: Optional[float] = typer.Option(None, "--gamma-scale",
-                                                help="Override the factor on Gamma_x, Gamma_y."),
-    no_plot: bool = typer.Option(False, "--no-plot", help="Do not write PNG plots."),
+    config: ConfigArg, out: OutOpt = OUT, jobs: JobsOpt = JOBS, json_out: JsonOpt = False,
+    fmt: FormatOpt = None, no_plot: NoPlotOpt = False, progress: ProgressOpt = True,
+    nu: Annotated[Optional[float], typer.Option("--nu", help="Override ν_x = ν_y of every case.")] = None,
+    tau: Annotated[Optional[float], typer.Option("--tau", help="Override the input delay τ (s).")] = None,
+    gamma_scale: Annotated[Optional[float], typer.Option(
+        "--gamma-scale", help="Override the factor on Γ_x, Γ_y.")] = None,
 ) -> None:
-    """Simulate the full OCM adaptive loop (Eqs. 1-7) for each case; HDF5 and plots."""
+    """Simulate the full OCM adaptive loop (Eqs. 1-7) for each case of the simulation section.
+
+    Writes NAME_sim.h5 and plots.  Exit status 3 when a case without allow_divergence blew up
+    (its computed part is kept).  The cases run one after another (--jobs is accepted for
+    uniformity; each case is a single time integration).
+    """
+    from ._output import emit, resolve_format
+    from ._progress import reporter
+
     with user_errors():
-        with progress_bar("simulate", enabled=not json_out) as cb:
+        f = resolve_format(fmt, json_out)
+        from ..workflows.simulate import simulate_cases
+
+        with reporter("simulate", enabled=progress) as rep:
             run = simulate_cases(config=config, out_dir=out, nu=nu, tau=tau,
-                                 gamma_scale=gamma_scale, plot=not no_plot, progress=cb)
-        if json_out:
-            print_json({"name": run.summary["name"], "cases": [
-                {**{k: c[k] for k in _JSON_KEYS},
-                 **{k: c[k] for k in c if k not in _JSON_KEYS}} for c in run.summary["cases"]]})
-        else:
-            table = Table(title=f"{run.summary['name']} → {run.h5_path}")
-            for col in ("case", "ν_x", "ν_y", r"τ \[s]", "Γ scale", r"growth \[1/s]",
-                        "max |y|", "‖K‖ final", "frozen α", "diverged"):
-                table.add_column(col)
-            for c in run.summary["cases"]:
-                div = (f"at {c['diverged_time']:.4g} s (‖·‖ {c['diverged_norm']:.3g})"
-                       if c["diverged"] else "no")
-                table.add_row(c["name"], f"{c['nu_x']:g}", f"{c['nu_y']:g}", f"{c['tau']:g}",
-                              f"{c['gamma_scale']:g}", _g(c["growth_rate"]),
-                              _g(c["max_abs_output"]), _g(c["final_gain_norm"]),
-                              _g(c["frozen_abscissa"]), div)
-            stdout.print(table)
+                                 gamma_scale=gamma_scale, plot=not no_plot, progress=rep,
+                                 status=rep.status)
+        emit(f, summary=run.summary, tables=simulate_tables(run.summary),
+             files=[run.h5_path, *run.png_paths])
         err = run.divergence_error()
         if err is not None:
             raise err
 
 
-@app.command("verify")
-def verify_cli(
-    config: Path = typer.Argument(..., help="YAML scenario file with a 'verify' section."),
-    json_out: bool = typer.Option(False, "--json", help="Print JSON instead of a table."),
-    jobs: int = typer.Option(2, "--jobs", help="Parallel worker processes (delay runs)."),
-) -> None:
-    """Simulate both sides of each predicted boundary (critical nu, delay margin) and classify.
+def simulate_tables(s: dict) -> list:
+    """One row per case."""
+    from ._output import Column, TableData, num_text
 
-    Exit status 1 when any comparison is 'failed' (unstable where stability is predicted).
+    g = lambda v: num_text(v, ".4g")  # noqa: E731
+    cols = [Column("case", "name", str), Column("ν_x", "nu_x", lambda v: f"{v:g}"),
+            Column("ν_y", "nu_y", lambda v: f"{v:g}"), Column("τ [s]", "tau", lambda v: f"{v:g}"),
+            Column("Γ scale", "gamma_scale", lambda v: f"{v:g}"),
+            Column("t_final [s]", "t_final", lambda v: f"{v:g}"),
+            Column("growth [1/s]", "growth_rate", g), Column("max |y|", "max_abs_output", g),
+            Column("‖K‖ final", "final_gain_norm", g), Column("frozen α", "frozen_abscissa", g),
+            Column("diverged at [s]", "diverged_time", lambda v: "no" if v is None else f"{v:.4g}")]
+    rows = [[c["name"], c["nu_x"], c["nu_y"], c["tau"], c["gamma_scale"], c["t_final"],
+             c["growth_rate"], c["max_abs_output"], c["final_gain_norm"], c["frozen_abscissa"],
+             c["diverged_time"] if c["diverged"] else None] for c in s["cases"]]
+    return [TableData(f"{s['name']}: adaptive-loop simulations", cols, rows)]
+
+
+@app.command("verify", short_help="Simulate both sides of each predicted boundary and classify.")
+def verify_cli(config: ConfigArg, out: OutOpt = OUT, jobs: JobsOpt = JOBS,
+               json_out: JsonOpt = False, fmt: FormatOpt = None,
+               progress: ProgressOpt = True) -> None:
+    """Simulate both sides of each predicted boundary (critical ν, delay margin) and classify.
+
+    Writes NAME_verify.json (the summary) under --out.  Exit status 1 when any comparison
+    is 'failed' (unstable where stability is predicted).
     """
-    with user_errors(), progress_bar("verify", enabled=not json_out, min_total=1) as cb:
-        run = verify(config=config, jobs=jobs, progress=cb)
-    s = run.summary
-    if json_out:
-        print_json(s)
-    else:
-        table = Table(title=f"{s['name']}: simulation vs asymptotic prediction")
-        for col in ("parameter", "boundary", "value", "amplitude", r"run \[s]", "predicted",
-                    r"growth \[1/s]", "frozen", "verdict"):
-            table.add_column(col)
-        for c in s["cases"]:
-            frozen = "—" if c["frozen_stable"] is None else ("stable" if c["frozen_stable"] else "unstable")
-            table.add_row(c["parameter"] + (f" (ν={c['nu']:g})" if c["parameter"] == "tau" else ""),
-                          f"{c['boundary']:.6g}", f"{c['value']:.6g}", f"{c['amplitude']:g}",
-                          f"{c['t_final']:g}", "stable" if c["predicted_stable"] else "unstable",
-                          _g(c["growth_rate"]), frozen, c["verdict"])
-        stdout.print(table)
-        if s["boundaries"]:
-            bt = Table(title="where the simulation becomes unstable")
-            for col in ("parameter", "predicted", "amplitude", "last stable", "first unstable",
-                        "ratio"):
-                bt.add_column(col)
-            for b in s["boundaries"]:
-                hi = b["ratio_upper"]
-                ratio = (f"{b['ratio_lower']:.4g}–{hi:.4g}" if hi is not None
-                         else f"> {b['ratio_lower']:.4g}")
-                bt.add_row(b["parameter"] + (f" (ν={b['nu']:g})" if "nu" in b else ""),
-                           f"{b['predicted']:.6g}", f"{b['amplitude']:g}",
-                           f"{b['simulated_last_stable']:.6g}",
-                           _g(b["simulated_first_unstable"], ".6g"), ratio)
-            stdout.print(bt)
-        for sk in s["skipped"]:
-            stdout.print(f"skipped tau at nu = {sk['nu']:g}: {sk['reason']}")
+    from pathlib import Path
+
+    from ._output import emit, resolve_format
+    from ._progress import reporter
+
+    with user_errors():
+        f = resolve_format(fmt, json_out)
+        from ..io.hdf5 import atomic_path, ensure_out_dir
+        from ..io.jsonenc import dumps
+        from ..workflows.simulate import verify
+
+        with reporter("verify", enabled=progress) as rep:
+            run = verify(config=config, jobs=jobs, progress=rep)
+            s = run.summary
+            path = ensure_out_dir(out) / f"{s['name']}_verify.json"
+            rep.status(f"writing {path}")
+            with atomic_path(path) as tmp:
+                Path(tmp).write_text(dumps(s) + "\n")
+        tables, notes = verify_tables(s)
+        emit(f, summary=s, tables=tables, notes=notes, files=[path])
     if s["n_failed"]:
         typer.echo(f"error: verify: {s['n_failed']} comparison(s) failed (unstable where "
                    "stability is predicted)", err=True)
         raise typer.Exit(code=1)
 
 
-@app.command("transient")
-def transient_cli(
-    config: Path = typer.Argument(..., help="YAML scenario file with a 'transient' section."),
-    out: Path = typer.Option(Path("results"), "--out", help="Output directory."),
-    jobs: int = typer.Option(2, "--jobs", help="Parallel worker processes."),
-    json_out: bool = typer.Option(False, "--json", help="Print JSON instead of a summary."),
-    no_plot: bool = typer.Option(False, "--no-plot", help="Do not write the heat maps."),
-    backend: str = BACKEND,
-    scheduler: str = SCHEDULER,
-    chunk_size: int = CHUNK_SIZE,
-    resume: bool = RESUME,
-) -> None:
-    """Map transient metrics (peak |u|, |y|, settling, activity, gains) over nu, Gamma, tau."""
-    with user_errors(), progress_bar("transient", enabled=not json_out) as cb:
-        run = transient(config=config, out_dir=out, jobs=jobs, plot=not no_plot, backend=backend,
-                        scheduler=scheduler, chunk_size=chunk_size, resume=resume, progress=cb)
-    if json_out or run.result is None:
-        print_json(run.summary)
-        return
-    r = run.result
-    stdout.print(f"{r.name}: {r.tau.size} τ × {r.gamma_scale.size} Γ scale × {r.nu.size} ν = "
-                 f"{r.tau.size * r.gamma_scale.size * r.nu.size} points in {r.n_batches} "
-                 f"batches → {run.h5_path}")
-    n_div = int(r.metrics["diverged"].sum())
-    stdout.print(f"diverged: {n_div}; unstable (growth ≥ 0): "
-                 f"{int((~(r.metrics['growth_rate'] < 0)).sum())}")
+def verify_tables(s: dict):
+    """The comparisons, and where the simulation becomes unstable."""
+    from ._output import Column, TableData, num_text
+
+    st = lambda v: "—" if v is None else ("stable" if v else "unstable")  # noqa: E731
+    cols = [Column("parameter", "parameter", str), Column("ν", "nu", lambda v: f"{v:g}"),
+            Column("boundary", "boundary"), Column("value", "value"),
+            Column("amplitude", "amplitude", lambda v: f"{v:g}"),
+            Column("run [s]", "t_final", lambda v: f"{v:g}"),
+            Column("predicted", "predicted_stable", st),
+            Column("growth [1/s]", "growth_rate", lambda v: num_text(v, ".4g")),
+            Column("frozen", "frozen_stable", st), Column("verdict", "verdict", str)]
+    rows = [[c["parameter"], c["nu"], c["boundary"], c["value"], c["amplitude"], c["t_final"],
+             c["predicted_stable"], c["growth_rate"], c.get("frozen_stable"), c["verdict"]]
+            for c in s["cases"]]
+    tables = [TableData(f"{s['name']}: simulation vs asymptotic prediction", cols, rows)]
+    if s["boundaries"]:
+        bcols = [Column("parameter", "parameter", str),
+                 Column("ν", "nu", lambda v: "—" if v is None else f"{v:g}"),
+                 Column("predicted", "predicted"),
+                 Column("amplitude", "amplitude", lambda v: f"{v:g}"),
+                 Column("last stable", "simulated_last_stable"),
+                 Column("first unstable", "simulated_first_unstable",
+                        lambda v: "not found" if v is None else num_text(v)),
+                 Column("ratio lower", "ratio_lower", lambda v: num_text(v, ".4g")),
+                 Column("ratio upper", "ratio_upper",
+                        lambda v: "not found" if v is None else num_text(v, ".4g"))]
+        brows = [[b["parameter"], b.get("nu"), b["predicted"], b["amplitude"],
+                  b["simulated_last_stable"], b["simulated_first_unstable"], b["ratio_lower"],
+                  b["ratio_upper"]] for b in s["boundaries"]]
+        tables.append(TableData("where the simulation becomes unstable", bcols, brows))
+    notes = [f"skipped tau at nu = {sk['nu']:g}: {sk['reason']}" for sk in s["skipped"]]
+    return tables, notes
+
+
+@app.command("transient", short_help="Map transient metrics over ν, Γ scale and τ.")
+def transient_cli(config: ConfigArg, out: OutOpt = OUT, jobs: JobsOpt = JOBS,
+                  json_out: JsonOpt = False, fmt: FormatOpt = None, no_plot: NoPlotOpt = False,
+                  progress: ProgressOpt = True, backend: BackendOpt = BackendName.loky,
+                  scheduler: SchedulerOpt = None, chunk_size: ChunkSizeOpt = None,
+                  resume: ResumeOpt = False) -> None:
+    """Map transient metrics (peak |u|, |y|, settling, activity, gains) over ν, Γ scale, τ.
+
+    Writes NAME_transient.h5 and NAME_transient.png; the table has one row per grid point.
+    """
+    from ._output import emit, resolve_format
+    from ._progress import reporter
+
+    with user_errors():
+        f = resolve_format(fmt, json_out)
+        from ..workflows.simulate import transient
+
+        with reporter("transient", enabled=progress) as rep:
+            run = transient(config=config, out_dir=out, jobs=jobs, plot=not no_plot,
+                            backend=backend.value, scheduler=scheduler, chunk_size=chunk_size,
+                            resume=resume, progress=rep, status=rep.status)
+        tables, notes = transient_tables(run.summary)
+        emit(f, summary=run.summary, tables=tables, notes=notes,
+             files=[run.h5_path, *run.png_paths])
+
+
+def transient_tables(s: dict):
+    """One row per (τ, Γ scale, ν) point; counts of diverged/unstable points as a note."""
+    from ._output import Column, TableData, num_text
+
+    pts = s["points"]
+    keys = [k for k in (pts[0] if pts else {}) if k not in ("tau", "gamma_scale", "nu")]
+    cols = ([Column("τ [s]", "tau", lambda v: f"{v:g}"),
+             Column("Γ scale", "gamma_scale", lambda v: f"{v:g}"),
+             Column("ν", "nu", lambda v: f"{v:g}")]
+            + [Column(k, k, lambda v: num_text(v, ".4g")) for k in keys])
+    rows = [[p["tau"], p["gamma_scale"], p["nu"], *[p[k] for k in keys]] for p in pts]
+    ax = s["axes"]
+    n_div = sum(1 for p in pts if p.get("diverged"))
+    n_uns = sum(1 for p in pts if p.get("growth_rate") is None or p["growth_rate"] >= 0)
+    notes = [f"{len(ax['tau'])} τ × {len(ax['gamma_scale'])} Γ scale × {len(ax['nu'])} ν = "
+             f"{len(pts)} points; diverged: {n_div}; unstable (growth ≥ 0 or diverged): {n_uns}"]
+    return [TableData(f"{s['name']}: transient metrics", cols, rows)], notes

@@ -4,13 +4,15 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..config.limits import check_config_size
 from ..config.spec import Config, RangeAxis, load_config
+from ..io.jsonenc import interval, intervals, optional
 from ..sweeps.region import RegionResult, run_region
 
 __all__ = ["lyapunov", "lyapunov_summary"]
 
 
-def lyapunov(*, config, jobs: int = 1) -> RegionResult:
+def lyapunov(*, config, jobs: int = 2) -> RegionResult:
     """Lyapunov bounds (Eqs. 8-14) and exact asymptotic intervals for every scenario.
 
     The (nu_x, nu_y) grid of the config is not evaluated (the bounds and the exact intervals
@@ -23,6 +25,7 @@ def lyapunov(*, config, jobs: int = 1) -> RegionResult:
         Worker processes for the scenarios.
     """
     cfg = config if isinstance(config, Config) else load_config(config)
+    check_config_size(cfg, "lyapunov")           # sizes bounded before any allocation
     cfg = cfg.model_copy(deep=True)
     cfg.sweep.nu_x = RangeAxis(log=(1.0, 1.0), num=1)
     cfg.sweep.nu_y = None
@@ -31,14 +34,16 @@ def lyapunov(*, config, jobs: int = 1) -> RegionResult:
 
 
 def lyapunov_summary(result: RegionResult) -> dict:
-    """JSON-ready: per scenario the corrected reading (``feasible``, ranges), ``c`` and more.
+    """JSON-ready (encoding :mod:`ocmsweep.io.jsonenc`, schema docs/json/lyapunov.schema.json).
 
-    ``null`` stands for +inf in ranges; a range is ``null`` when empty.
+    Per scenario the corrected reading (``feasible``, ranges), ``c`` and more.  In ranges and
+    intervals an upper bound ``null`` is +inf and a lower bound is a number; a range is
+    ``null`` when empty (infeasible); ``feasible`` is ``null`` when not computed.
     """
     out = []
     for sc in result.scenarios:
         lb = sc.lyapunov
-        entry = {"params": {k: _num(v) for k, v in sc.params.items()}}
+        entry = {"params": {k: _param(v) for k, v in sc.params.items()}}
         if lb is None:
             entry.update(feasible=None, nu_x_range=None, nu_y_range=None, c=None,
                          reason="not computed: the plant has more states than the model")
@@ -46,22 +51,21 @@ def lyapunov_summary(result: RegionResult) -> dict:
             cor = lb["corrected"]
             entry.update(feasible=cor["feasible"], nu_x_range=_rng(cor["nu_x_range"]),
                          nu_y_range=_rng(cor["nu_y_range"]), reason=cor["reason"],
-                         c={k: _num(v) for k, v in lb["c"].items()},
+                         c={k: optional(v) for k, v in lb["c"].items()},
                          literal={"feasible": lb["literal"]["feasible"],
                                   "nu_x_range": _rng(lb["literal"]["nu_x_range"]),
                                   "nu_y_range": _rng(lb["literal"]["nu_y_range"]),
                                   "reason": lb["literal"]["reason"]},
                          assumptions_hold=lb["assumptions_hold"], notes=lb["notes"])
-        entry["asymptotic_nu_diagonal_stable"] = [[None if lo == 0 else _num(lo), _num(hi)]
-                                                  for lo, hi in sc.nu_diagonal_stable]
+        entry["asymptotic_nu_diagonal_stable"] = intervals(sc.nu_diagonal_stable)
         out.append(entry)
-    return {"name": result.name, "scenarios": out}
+    return {"name": result.name, "axes": [a.name for a in result.extra_axes], "scenarios": out}
 
 
 def _rng(r):
-    return None if r is None else [_num(r[0]), _num(r[1])]
+    return None if r is None else interval(r[0], r[1])
 
 
-def _num(v):
+def _param(v):
     v = float(v)
-    return None if np.isinf(v) else v
+    return None if not np.isfinite(v) else v

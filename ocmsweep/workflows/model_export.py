@@ -1,8 +1,9 @@
-"""``ocmsweep model export``: the resolved models, for MATLAB and other tools."""
+"""``ocmsweep model export`` / ``ocmsweep export``: models, designs and results for MATLAB."""
 
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Optional
 
 from ..config.spec import Config, load_config, resolve_named_models
 from ..errors import ConfigError
@@ -10,28 +11,101 @@ from ..io.hdf5 import atomic_path, ensure_out_dir
 from ..models.linear_model import perturb
 from ..models.files import NamedModel, write_model
 
-__all__ = ["model_export"]
+__all__ = ["model_export", "config_design", "export_mat"]
 
 _SUFFIX = {"mat": ".mat", "npz": ".npz", "h5": ".h5"}
 
 
-def model_export(*, config, fmt: str = "mat", out_dir="results") -> Path:
-    """Write ``<out_dir>/<name>_models.<fmt>`` with ``model_*`` and ``plant_*`` variables.
+def model_export(*, config, fmt: str = "mat", out_dir="results", design: bool = True) -> Path:
+    """Write ``<out_dir>/<name>_models.<fmt>`` with ``model_*``, ``plant_*`` and ``design_*``.
 
     The plant is the config's plant with its ``plant.perturbation`` applied (sweep axes are
-    not applied).  ``mat`` is MATLAB v5 (``load`` reads it directly).
+    not applied).  ``mat`` is MATLAB v5 (``load`` reads it directly).  With ``design`` the OCM
+    design of the config is included (``design_K_lqr``, ``design_L``, ``design_P``,
+    ``design_A_ref``, ``design_K_ad_inf_unit``, ``design_G_x``, ``design_A_0``, ``design_A_1``,
+    ``design_rho``; see :data:`ocmsweep.io.matlab.DESIGN_VARIABLES`); in ``h5`` they form the
+    group ``design``.
+
+    Examples
+    --------
+    >>> model_export(config="configs/two_state.yaml", out_dir="results")   # doctest: +SKIP
+    PosixPath('results/two_state_models.mat')
     """
     cfg = config if isinstance(config, Config) else load_config(config)
     if fmt not in _SUFFIX:
         raise ConfigError(f"unknown format {fmt!r}; use mat, npz or h5", key="--format")
-    out = ensure_out_dir(out_dir)
     named_model, named_plant = resolve_named_models(cfg)
     plant = NamedModel(model=perturb(named_plant.model, **cfg.plant.perturbation.model_dump()),
                        state_names=named_plant.state_names, input_names=named_plant.input_names,
                        output_names=named_plant.output_names)
+    extra = None
+    if design:
+        from ..io.matlab import design_variables
+
+        extra = design_variables(*config_design(cfg))
+    out = ensure_out_dir(out_dir)
     path = out / f"{cfg.name}_models{_SUFFIX[fmt]}"
     with atomic_path(path) as tmp:
         tmp_fmt = tmp.with_suffix(_SUFFIX[fmt])
-        write_model({"model": named_model, "plant": plant}, tmp_fmt, fmt=fmt)
+        write_model({"model": named_model, "plant": plant}, tmp_fmt, fmt=fmt, extra=extra)
         tmp_fmt.replace(tmp)
     return path
+
+
+def config_design(config):
+    """The OCM design of a config and its A_cl∞ at the config's plant.
+
+    Returns ``(design, closed_loop)``: :class:`~ocmsweep.core.ocm.OcmDesign` (K_lqr, L, P,
+    A_ref, K_ad∞ per unit s) and :class:`~ocmsweep.core.ocm.AsymptoticClosedLoop`
+    (``A_cl∞ = A_0 + s A_1``, Eq. 18) with ``plant.perturbation`` applied (sweep axes are not).
+
+    Examples
+    --------
+    >>> d, cl = config_design("configs/two_state.yaml")     # doctest: +SKIP
+    >>> cl.A_0.shape                                         # doctest: +SKIP
+    (6, 6)
+    """
+    from ..core.ocm import asymptotic_closed_loop, design_ocm
+    from ..sweeps.region import build_region_task
+
+    cfg = config if isinstance(config, Config) else load_config(config)
+    task = build_region_task(cfg)[0]
+    w = task.weights
+    d = design_ocm(task.model, Q_lqr=w.Q_lqr, R_lqr=w.R_lqr, Q_est=w.Q_est, R_est=w.R_est,
+                   Q_lyap=w.Q_lyap, rho=w.rho, G_x=w.G_x, A_ref=w.A_ref)
+    return d, asymptotic_closed_loop(d, perturb(task.plant_base, **task.perturbation))
+
+
+def export_mat(*, source, out: Optional[Path] = None, design: bool = True) -> Path:
+    """Export a result file (``.h5``) or a config's models and design (``.yaml``) to ``.mat``.
+
+    ``out``: a ``.mat`` file name, or a directory (default: the result file's directory, or
+    ``results`` for a config); the file is then ``<stem>.mat`` (``<name>_models.mat`` for a
+    config, the same file as ``model export --format mat``).
+
+    Examples
+    --------
+    >>> export_mat(source="results/two_state.h5")            # doctest: +SKIP
+    PosixPath('results/two_state.mat')
+    """
+    source = Path(source)
+    if source.suffix.lower() in (".yaml", ".yml"):
+        if out is not None and Path(out).suffix.lower() == ".mat":
+            path = model_export(config=source, fmt="mat", out_dir=Path(out).parent,
+                                design=design)
+            if path.resolve() != Path(out).resolve():
+                path.replace(out)
+            return Path(out)
+        return model_export(config=source, fmt="mat", out_dir=out or "results", design=design)
+    from ..io.matlab import export_result_mat
+
+    if not source.is_file():
+        raise ConfigError(f"no such result file: {source}", key="RESULT")
+    if out is not None and Path(out).suffix.lower() == ".mat":
+        target = Path(out)
+        ensure_out_dir(target.parent)
+    else:
+        target = ensure_out_dir(out if out is not None else source.parent) / (source.stem + ".mat")
+    if target.resolve() == source.resolve():
+        raise ConfigError("the .mat file would replace the result file", key="--out")
+    return export_result_mat(source, target)

@@ -71,7 +71,8 @@ def _load(config):
 def simulate_cases(*, config, out_dir="results", nu: Optional[float] = None,
                    tau: Optional[float] = None, gamma_scale: Optional[float] = None,
                    plot: bool = True, write: bool = True, raise_on_divergence: bool = False,
-                   progress: Optional[Callable[[int, int], None]] = None) -> SimulateRun:
+                   progress: Optional[Callable[[int, int], None]] = None,
+                   status: Optional[Callable[[str], None]] = None) -> SimulateRun:
     """Run the config's ``simulation`` cases; write ``<name>_sim.h5`` and plots.
 
     Parameters
@@ -94,9 +95,11 @@ def simulate_cases(*, config, out_dir="results", nu: Optional[float] = None,
     h5, pngs = None, []
     if out is not None:
         from ..io.simulation import write_simulation
+        _tell(status, f"writing {out / f'{cfg.name}_sim.h5'}")
         h5 = write_simulation(cfg.name, config_to_yaml(cfg), runs, results,
                               out / f"{cfg.name}_sim.h5", summary=summary)
         if plot:
+            _tell(status, "plotting")
             from ..plots.simulation import case_figure, cases_figure, save_figure
             pngs.append(save_figure(cases_figure(cfg.name, runs, results),
                                     out / f"{cfg.name}_sim.png"))
@@ -126,7 +129,8 @@ def verify_summary(res: VerifyResult) -> dict:
 def transient(*, config, out_dir="results", jobs: int = 2, plot: bool = True,
               write: bool = True, backend: str = "loky", scheduler: Optional[str] = None,
               chunk_size: Optional[int] = None, resume: bool = False,
-              progress: Optional[Callable[[int, int], None]] = None) -> TransientRun:
+              progress: Optional[Callable[[int, int], None]] = None,
+              status: Optional[Callable[[str], None]] = None) -> TransientRun:
     """Transient metrics over the config's (τ, Γ scale, ν) grid; ``<name>_transient.h5``/``.png``.
 
     ``backend``, ``scheduler``, ``chunk_size`` (simulation batches per saved chunk, default 1)
@@ -146,11 +150,13 @@ def transient(*, config, out_dir="results", jobs: int = 2, plot: bool = True,
         compute=lambda done, save, size: run_transient(cfg, base_dir=base, backend=be,
                                                        chunk_size=size, completed=done,
                                                        on_chunk=save, progress=progress),
-        finish=lambda r: write_then_summary(write_transient, r, h5, transient_summary(r)))
+        finish=lambda r: _tell(status, f"writing {h5}")
+        or write_then_summary(write_transient, r, h5, transient_summary(r)))
     if res is None:
         return TransientRun(result=None, summary=summary, h5_path=h5, png_paths=[])
     pngs = []
     if plot:
+        _tell(status, "plotting")
         from ..plots.simulation import save_figure, transient_figure
         pngs.append(save_figure(transient_figure(res), out / f"{cfg.name}_transient.png"))
     return TransientRun(result=res, summary=summary, h5_path=h5, png_paths=pngs)
@@ -172,3 +178,8 @@ def transient_summary(res: TransientResult) -> dict:
                                        "nu": res.nu.tolist()},
             "settling_fraction": res.settling_fraction,
             "activity_frequency_hz": res.activity_frequency, "points": points}
+
+
+def _tell(status, text):
+    if status is not None:
+        status(text)

@@ -11,6 +11,7 @@ import numpy as np
 from ..config.spec import Config, RangeAxis, config_to_yaml, load_config
 from ..errors import ConfigError
 from ..io.hdf5 import ensure_out_dir, write_suppression
+from ..io.jsonenc import complex_number, intervals
 
 __all__ = ["SuppressionRun", "flutter_suppression"]
 
@@ -68,7 +69,7 @@ def flutter_suppression(*, config, out_dir="results", write: bool = True) -> Sup
     alpha = np.array([np.linalg.eigvals(loop.matrix(v)).real.max() for v in nu])
 
     def poles(A):
-        return [[float(z.real), float(z.imag)] for z in S.elastic_poles(A, plant)[:3]]
+        return [complex_number(z) for z in S.elastic_poles(A, plant)[:3]]
 
     summary = {
         "name": cfg.name,
@@ -78,7 +79,7 @@ def flutter_suppression(*, config, out_dir="results", write: bool = True) -> Sup
         "elastic_poles_nominal_flutter_control": poles(loop.matrix(np.inf)),
         "nominal_abscissa": float(np.linalg.eigvals(loop.matrix(np.inf)).real.max()),
         "reference_abscissa": float(np.linalg.eigvals(ref.A_ref).real.max()),
-        "nu_x_stable": [[float(lo), None if np.isinf(hi) else float(hi)] for lo, hi in stable.nu_intervals],
+        "nu_x_stable": intervals(stable.nu_intervals),
         "nu_x_boundaries": [float(b) for b in stable.nu_boundaries],
     }
     h5 = None

@@ -1,0 +1,115 @@
+"""Progress on stderr: a rich bar with ETA on a terminal, plain throttled lines otherwise.
+
+A :class:`Reporter` is both the ``progress(done, total)`` callback of the workflows and their
+``status(text)`` callback ("writing x.h5", "plotting").  On a terminal it shows a transient bar
+(count, elapsed, ETA) that disappears at the end.  When stderr is not a terminal it prints at
+most one plain line every ``interval`` seconds (the first only after ``interval`` seconds, so
+short runs print nothing and an error stays the only line on stderr).  stdout is never used.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import sys
+import time
+from typing import Optional
+
+__all__ = ["Reporter", "reporter"]
+
+
+class Reporter:
+    """Callable ``(done, total)`` progress sink with a :meth:`status` line (see module doc)."""
+
+    def __init__(self, label: str, *, enabled: bool = True, interval: float = 10.0,
+                 stream=None, terminal: Optional[bool] = None):
+        self.label = label
+        self.enabled = enabled
+        self.interval = interval
+        self.stream = stream if stream is not None else sys.stderr
+        self.terminal = (self.stream.isatty() if terminal is None else terminal)
+        self._t0 = time.monotonic()
+        self._last = self._t0
+        self._done, self._total, self._text = 0, None, None
+        self._prog = self._task = None
+
+    # -- callbacks -------------------------------------------------------------------------
+    def __call__(self, done: int, total: int) -> None:
+        if not self.enabled:
+            return
+        self._done, self._total = int(done), int(total)
+        if self.terminal:
+            self._bar(completed=self._done, total=self._total, description=self.label)
+        else:
+            self._plain()
+
+    def status(self, text: str) -> None:
+        """Show what is happening now (writing, plotting)."""
+        if not self.enabled:
+            return
+        self._text = text
+        if self.terminal:
+            self._bar(description=f"{self.label}: {text}")
+        else:
+            self._plain()
+
+    # -- lifecycle -------------------------------------------------------------------------
+    def close(self) -> None:
+        if self._prog is not None:
+            self._prog.stop()
+            self._prog = None
+
+    def line(self) -> str:
+        """The plain progress line (also what the bar shows)."""
+        el = time.monotonic() - self._t0
+        parts = [self.label]
+        if self._total:
+            frac = self._done / self._total
+            parts.append(f"{self._done}/{self._total} ({100 * frac:.0f}%)")
+            if 0 < self._done < self._total:
+                parts.append(f"ETA {_dur(el * (1 - frac) / frac)}")
+        parts.append(f"{_dur(el)} elapsed")
+        if self._text:
+            parts.append(self._text)
+        return ", ".join(parts)
+
+    def _plain(self) -> None:
+        now = time.monotonic()
+        if now - self._last >= self.interval:
+            self._last = now
+            self.stream.write(self.line() + "\n")
+            self.stream.flush()
+
+    def _bar(self, **update) -> None:
+        if self._prog is None:
+            from rich.console import Console
+            from rich.progress import (BarColumn, MofNCompleteColumn, Progress, SpinnerColumn,
+                                       TextColumn, TimeElapsedColumn, TimeRemainingColumn)
+
+            self._prog = Progress(SpinnerColumn(), TextColumn("{task.description}"), BarColumn(),
+                                  MofNCompleteColumn(), TimeElapsedColumn(),
+                                  TextColumn("ETA"), TimeRemainingColumn(),
+                                  console=Console(file=self.stream), transient=True)
+            self._prog.start()
+            self._task = self._prog.add_task(self.label, total=self._total)
+        self._prog.update(self._task, **update)
+
+
+@contextlib.contextmanager
+def reporter(label: str, *, enabled: bool = True, interval: float = 10.0):
+    """A :class:`Reporter` that is closed (its bar removed) however the block ends."""
+    rep = Reporter(label, enabled=enabled, interval=interval)
+    try:
+        yield rep
+    finally:
+        rep.close()
+
+
+def _dur(s: float) -> str:
+    s = int(round(s))
+    if s < 60:
+        return f"{s} s"
+    m, s = divmod(s, 60)
+    if m < 60:
+        return f"{m} min {s:02d} s"
+    h, m = divmod(m, 60)
+    return f"{h} h {m:02d} min"

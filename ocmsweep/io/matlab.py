@@ -1,0 +1,191 @@
+"""MATLAB ``.mat`` files: any ocmsweep result file, and an OCM design.
+
+* :func:`export_result_mat` converts an HDF5 result (region, delay, flutter, simulation,
+  transient, suppression — any file ocmsweep writes) to MATLAB v5: one variable per dataset
+  (``/cases/mrac/x`` → ``cases_mrac_x``), the file's attributes in the struct ``attrs``
+  (``attrs.config_yaml``, ``attrs.summary_json``, …) and, per variable, its attributes,
+  dimension names and HDF5 path in ``meta.<variable>`` (``units``, ``long_name``, ``dims``,
+  ``h5_path``).
+* :func:`design_variables` names the design's matrices as ``design_*`` variables (the same
+  names in ``model export`` and ``export CONFIG``).
+* :func:`write_mat` writes variables atomically (temporary file, then rename).
+
+Nothing here unpickles anything: HDF5 is read with h5py, values are numbers and strings.
+"""
+
+from __future__ import annotations
+
+import re
+from pathlib import Path
+
+import numpy as np
+
+from .hdf5 import atomic_path
+
+__all__ = ["DESIGN_VARIABLES", "design_variables", "write_mat", "export_result_mat",
+           "mat_name"]
+
+#: ``design_*`` variable → meaning (also written into the file as ``design_description``).
+DESIGN_VARIABLES = {
+    "design_K_lqr": "LQR state-feedback gain K_lqr, paper's sign: u = K_lqr x_hat (Eq. 3)",
+    "design_L": "observer (Kalman) gain L (Eq. 2), after LTR when rho is set",
+    "design_P": "Lyapunov solution P of P A_ref + A_ref^T P + Q = 0 (Section II)",
+    "design_A_ref": "reference model A_ref = A_c + B_c K_lqr (Eq. 4)",
+    "design_K_ad_inf_unit": "asymptotic adaptive gain per unit s: K_ad_inf = s * this, "
+                            "s = 1/nu_x + 1/nu_y [1/(1/nu)] (Eqs. 16-17)",
+    "design_G_x": "0/1 mask of adapted states G_x (Eq. 50; identity by default)",
+    "design_A_0": "A_cl_inf at s = 0 (Eq. 18), states [x; x_hat; x_ref], config's plant",
+    "design_A_1": "dA_cl_inf/ds, so A_cl_inf = A_0 + s A_1 (Eq. 18)",
+    "design_rho": "LTR parameter rho of the observer design (NaN: no LTR)",
+}
+
+_H5_INTERNAL = {"DIMENSION_LIST", "REFERENCE_LIST", "CLASS", "NAME", "_Netcdf4Dimid",
+                "_Netcdf4Coordinates"}
+
+
+def design_variables(design, closed_loop) -> dict:
+    """``design_*`` arrays of an :class:`~ocmsweep.core.ocm.OcmDesign` and its A_cl∞.
+
+    Parameters
+    ----------
+    design : OcmDesign
+    closed_loop : AsymptoticClosedLoop
+        ``asymptotic_closed_loop(design, plant)`` for the config's plant.
+
+    Examples
+    --------
+    >>> v = design_variables(design, cl)                 # doctest: +SKIP
+    >>> sorted(v)[:2]                                   # doctest: +SKIP
+    ['design_A_0', 'design_A_1']
+    """
+    out = {
+        "design_K_lqr": np.asarray(design.K_lqr, float),
+        "design_L": np.asarray(design.L, float),
+        "design_P": np.asarray(design.P, float),
+        "design_A_ref": np.asarray(design.A_ref, float),
+        "design_K_ad_inf_unit": np.asarray(design.K_unit, float),
+        "design_G_x": np.asarray(design.G_x, float),
+        "design_A_0": np.asarray(closed_loop.A_0, float),
+        "design_A_1": np.asarray(closed_loop.A_1, float),
+        "design_rho": np.array(np.nan if design.rho is None else float(design.rho)),
+    }
+    return out
+
+
+def write_mat(path, variables: dict) -> Path:
+    """Write ``variables`` to ``path`` as MATLAB v5 (compressed), atomically.
+
+    Variable names must be MATLAB identifiers (see :func:`mat_name`).
+
+    Examples
+    --------
+    >>> write_mat("x.mat", {"A": np.eye(2)})            # doctest: +SKIP
+    """
+    import scipy.io
+
+    path = Path(path)
+    bad = [k for k in variables if mat_name(k) != k]
+    if bad:
+        raise ValueError(f"not MATLAB variable names: {bad}")
+    with atomic_path(path) as tmp:
+        with open(tmp, "wb") as fh:
+            scipy.io.savemat(fh, variables, do_compression=True, long_field_names=True)
+    return path
+
+
+def export_result_mat(h5_path, mat_path) -> Path:
+    """Convert an ocmsweep HDF5 result file to a MATLAB ``.mat`` file (see module doc).
+
+    Raises
+    ------
+    ConfigError
+        When ``h5_path`` is not a readable HDF5 file.
+
+    Examples
+    --------
+    >>> export_result_mat("results/two_state.h5", "results/two_state.mat")   # doctest: +SKIP
+    """
+    import h5py
+
+    from ..errors import ConfigError
+
+    h5_path = Path(h5_path)
+    try:
+        f = h5py.File(h5_path, "r")
+    except (OSError, ValueError) as exc:
+        raise ConfigError(f"cannot read {h5_path} as HDF5: {str(exc).splitlines()[0]}",
+                          key="RESULT") from None
+    variables, meta, used = {}, {}, set()
+    with f:
+        attrs = {mat_name(k): _attr(v) for k, v in f.attrs.items() if k not in _H5_INTERNAL}
+
+        def visit(name, obj):
+            if not isinstance(obj, h5py.Dataset):
+                return
+            var = _unique(mat_name(name.replace("/", "_")), used)
+            variables[var] = _dataset_value(obj)
+            info = {mat_name(k): _attr(v) for k, v in obj.attrs.items() if k not in _H5_INTERNAL}
+            dims = [d[0].name.rsplit("/", 1)[-1] if len(d) else "" for d in obj.dims]
+            info["dims"] = ",".join(dims)
+            info["h5_path"] = "/" + name
+            for k, v in obj.parent.attrs.items() if obj.parent.name != "/" else ():
+                if k not in _H5_INTERNAL:
+                    info.setdefault(mat_name(f"group_{k}"), _attr(v))
+            meta[var] = info
+
+        f.visititems(visit)
+    variables["attrs"] = attrs
+    variables["meta"] = meta
+    variables["source_file"] = str(h5_path.name)
+    return write_mat(mat_path, variables)
+
+
+def mat_name(name: str) -> str:
+    """A valid MATLAB variable/field name for ``name`` (letters, digits, ``_``; ≤ 63 chars).
+
+    Examples
+    --------
+    >>> mat_name("cases/ocm_nu_1.175/x".replace("/", "_"))
+    'cases_ocm_nu_1_175_x'
+    """
+    s = re.sub(r"[^A-Za-z0-9_]", "_", str(name))
+    if not s or not s[0].isalpha():
+        s = "v_" + s
+    return s[:63]
+
+
+def _unique(name: str, used: set) -> str:
+    base, k = name, 1
+    while name in used:
+        k += 1
+        suffix = f"_{k}"
+        name = base[: 63 - len(suffix)] + suffix
+    used.add(name)
+    return name
+
+
+def _dataset_value(ds):
+    import h5py
+
+    if h5py.check_string_dtype(ds.dtype) is not None:
+        data = ds.asstr()[()]
+        return np.array(data, dtype=object) if np.ndim(data) else str(data)
+    arr = ds[()]
+    if isinstance(arr, np.ndarray) and arr.dtype.kind == "b":
+        return arr.astype(np.uint8)
+    if isinstance(arr, np.ndarray) and arr.dtype.kind == "c":
+        return arr
+    if isinstance(arr, np.ndarray) and arr.dtype.kind == "V":
+        raise ValueError(f"compound dataset {ds.name} is not supported")
+    return arr
+
+
+def _attr(v):
+    if isinstance(v, bytes):
+        return v.decode("utf-8", "replace")
+    if isinstance(v, np.ndarray) and v.dtype.kind in "SO":
+        return np.array([x.decode() if isinstance(x, bytes) else str(x) for x in v.ravel()],
+                        dtype=object)
+    if isinstance(v, np.generic):
+        return v.item()
+    return v
