@@ -290,6 +290,31 @@ def transient_1000(repeat):
     return out
 
 
+@case
+def cli_help(repeat):
+    """``ocmsweep --help`` and a usage error (fresh processes) vs ``python -c "import typer"``:
+    the CLI imports numpy/scipy/sweeps only inside the commands (issue 12)."""
+    import subprocess
+
+    exe = [sys.executable, "-m", "ocmsweep"]
+
+    def run(args):
+        return lambda: subprocess.run(args, capture_output=True, check=False)
+
+    n = max(3, repeat)
+    t_help, runs, _ = median_time(run(exe + ["--help"]), n)
+    t_usage, usage_runs, _ = median_time(run(exe + ["region", "--jobs", "abc", "x.yaml"]), n)
+    t_typer, typer_runs, _ = median_time(run([sys.executable, "-c", "import typer"]), n)
+    t_numpy, _, _ = median_time(run([sys.executable, "-c", "import numpy, scipy.linalg"]), n)
+    return {"median_s": t_help, "runs_s": runs, "usage_error_median_s": t_usage,
+            "usage_error_runs_s": usage_runs,
+            "baseline": 'python -c "import typer" (fresh process)', "baseline_median_s": t_typer,
+            "baseline_runs_s": typer_runs, "ratio": t_help / t_typer,
+            "import_numpy_scipy_median_s": t_numpy,
+            "target": "--help and usage errors well under 1 s", "meets_target":
+            max(t_help, t_usage) < 1.0}
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--out", default=str(ROOT / "results" / "bench.json"))
