@@ -287,7 +287,9 @@ class TransientSpec(_Strict):
     @field_validator("nu", "gamma_scale", "tau")
     @classmethod
     def _nonneg(cls, v):
-        vals = v.values() if isinstance(v, RangeAxisSpec) else np.asarray(v, dtype=float)
+        # a range axis is checked by its bounds: building it could allocate (num: 1e9)
+        vals = (np.asarray(v.log if v.log is not None else v.linear, dtype=float)
+                if isinstance(v, RangeAxisSpec) else np.asarray(v, dtype=float))
         if vals.size == 0:
             raise ValueError("must list at least one value")
         if not np.all(np.isfinite(vals)) or np.any(vals < 0):

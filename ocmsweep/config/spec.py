@@ -26,6 +26,7 @@ from ..errors import ConfigError
 from .base import Perturbation, RangeAxis, Strict
 from ..models.linear_model import LinearModel
 from .simulation import SimulationSpec, TransientSpec, VerifySpec
+from .limits import MAX_CONFIG_BYTES, MAX_CONFIG_NODES, Limits
 
 __all__ = [
     "Config",
@@ -305,6 +306,7 @@ class Config(_Strict):
     simulation: Optional[SimulationSpec] = None
     verify: Optional[VerifySpec] = None
     transient: Optional[TransientSpec] = None
+    limits: Limits = Field(default_factory=Limits, exclude=True)   # not part of the results
 
     @field_validator("name")
     @classmethod
@@ -331,29 +333,118 @@ class ResolvedAxis:
     long_name: str
 
 
-def load_config(path) -> Config:
+def load_config(path, *, max_nodes: int = MAX_CONFIG_NODES) -> Config:
     """Read and validate a YAML config file.
+
+    The file must be UTF-8 text of at most :data:`~ocmsweep.config.limits.MAX_CONFIG_BYTES`;
+    its YAML node graph is counted with every alias expanded (without expanding anything)
+    and refused above ``max_nodes`` nodes, before anything is constructed, validated or
+    serialised (a "billion laughs" alias bomb stops here).
+
+    Parameters
+    ----------
+    path : str or Path
+        The YAML file; relative model/command files in it resolve against its folder.
+    max_nodes : int
+        Largest accepted number of YAML nodes with aliases expanded.
+
+    Returns
+    -------
+    Config
 
     Raises
     ------
     ConfigError
-        For a missing file, malformed YAML or any schema violation (one line, key path).
+        For a missing, binary or oversized file, malformed YAML, too many expanded nodes
+        or any schema violation (one line, key path).
+
+    Examples
+    --------
+    >>> cfg = load_config("configs/two_state.yaml")      # doctest: +SKIP
     """
     path = Path(path)
+    key = str(path)
     try:
-        text = path.read_text()
+        size = path.stat().st_size
+        if size > MAX_CONFIG_BYTES:
+            raise ConfigError(f"the config file has {size} bytes; at most {MAX_CONFIG_BYTES} "
+                              "are read", key=key)
+        raw = path.read_bytes()
     except OSError as exc:
-        raise ConfigError(f"cannot read config file: {exc.strerror}", key=str(path)) from None
+        raise ConfigError(f"cannot read config file: {exc.strerror}", key=key) from None
     try:
-        data = yaml.safe_load(text)
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise ConfigError(f"not a UTF-8 text file (byte 0x{raw[exc.start]:02x} at offset "
+                          f"{exc.start})", key=key) from None
+    if "\x00" in text:
+        raise ConfigError(f"not a text file (NUL byte at offset {text.index(chr(0))})", key=key)
+    try:
+        data = _safe_load_bounded(text, max_nodes, key)
     except yaml.YAMLError as exc:
         mark = getattr(exc, "problem_mark", None)
         where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark else ""
         problem = getattr(exc, "problem", None) or "invalid YAML"
-        raise ConfigError(f"malformed YAML{where}: {problem}", key=str(path)) from None
+        raise ConfigError(f"malformed YAML{where}: {problem}", key=key) from None
     if not isinstance(data, dict):
-        raise ConfigError("the config must be a YAML mapping (key: value pairs)", key=str(path))
+        raise ConfigError("the config must be a YAML mapping (key: value pairs)", key=key)
     return parse_config(data, base_dir=path.resolve().parent)
+
+
+def _safe_load_bounded(text: str, max_nodes: int, key: str):
+    """``yaml.safe_load`` that first counts the composed graph's nodes, aliases expanded."""
+    loader = yaml.SafeLoader(text)
+    try:
+        node = loader.get_single_node()
+        if node is None:
+            return None
+        n = _expanded_nodes(node, max_nodes)
+        if n < 0:
+            raise ConfigError("the YAML has a recursive alias (a node that contains itself)",
+                              key=key)
+        if n > max_nodes:
+            raise ConfigError(f"the YAML expands to more than {max_nodes} nodes (aliases "
+                              "counted each time they are used); refusing to load it", key=key)
+        return loader.construct_document(node)
+    finally:
+        loader.dispose()
+
+
+def _expanded_nodes(root, cap: int) -> int:
+    """Nodes of the tree a YAML node graph stands for (shared nodes counted per use).
+
+    Memoised per node, so an alias bomb is counted in time linear in the file; stops
+    counting once past ``cap``.  A recursive alias has no finite expansion (-1).
+    """
+    size: dict = {}
+    active: set = set()
+    stack = [(root, False)]
+    while stack:
+        node, done = stack.pop()
+        nid = id(node)
+        if done:
+            active.discard(nid)
+            kids = (node.value if isinstance(node, yaml.SequenceNode) else
+                    [x for kv in node.value for x in kv])
+            size[nid] = min(cap + 1, 1 + sum(size[id(k)] for k in kids))
+            continue
+        if nid in size:
+            continue
+        if isinstance(node, yaml.ScalarNode):
+            size[nid] = 1
+            continue
+        if nid in active:
+            return -1                             # recursive alias
+        active.add(nid)
+        stack.append((node, True))
+        kids = (node.value if isinstance(node, yaml.SequenceNode) else
+                [x for kv in node.value for x in kv])
+        for k in kids:
+            if id(k) in active:
+                return -1
+            if id(k) not in size:
+                stack.append((k, False))
+    return size[id(root)]
 
 
 def parse_config(data: dict, *, base_dir=None) -> Config:

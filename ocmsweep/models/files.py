@@ -12,6 +12,8 @@ transposed, which :func:`read_arrays` undoes.
 
 from __future__ import annotations
 
+import math
+import zipfile
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Optional
@@ -23,8 +25,11 @@ import scipy.io
 from ..errors import ConfigError
 from .linear_model import LinearModel
 
-__all__ = ["NamedModel", "read_arrays", "load_model", "select_trim", "resolve_groups",
-           "write_model"]
+__all__ = ["NamedModel", "read_arrays", "variable_names", "load_model", "select_trim",
+           "resolve_groups", "write_model", "MAX_VARIABLE_BYTES"]
+
+#: Largest variable [bytes] read from a model file (its declared shape x dtype, checked first).
+MAX_VARIABLE_BYTES = 2 ** 30
 
 _MATRICES = ("A", "B", "C", "D")
 _NAME_KEYS = ("state_names", "input_names", "output_names")
@@ -52,31 +57,65 @@ class NamedModel:
     trim: dict = field(default_factory=dict)
 
 
-def read_arrays(path, *, key: str = "model.file") -> dict:
-    """All numeric arrays and string lists of a ``.mat``/``.npz``/``.h5`` file, by name.
+def read_arrays(path, *, key: str = "model.file", names=None,
+                max_bytes: int = MAX_VARIABLE_BYTES) -> dict:
+    """Numeric arrays and string lists of a ``.mat``/``.npz``/``.h5`` file, by name.
+
+    Parameters
+    ----------
+    names : iterable of str, optional
+        Read only these variables (missing ones are simply absent); default all.
+    max_bytes : int
+        Largest variable [bytes]: each variable's declared shape and dtype are checked
+        before its data is read.  ``.npz`` files are read with ``allow_pickle=False``.
 
     Raises
     ------
     ConfigError
-        If the file is missing or cannot be read as any of the supported formats.
+        If the file is missing, cannot be read as any of the supported formats (truncated,
+        garbage), or declares a variable larger than ``max_bytes``.
+
+    Examples
+    --------
+    >>> import tempfile, os
+    >>> p = os.path.join(tempfile.mkdtemp(), "m.npz")
+    >>> np.savez(p, A=np.eye(2), big=np.zeros(10))
+    >>> sorted(read_arrays(p, names=["A"]))
+    ['A']
     """
     path = Path(path)
     if not path.is_file():
         raise ConfigError(f"file not found: {path}", key=key)
     suffix = path.suffix.lower()
+    wanted = None if names is None else set(names)
     try:
         if suffix == ".npz":
-            with np.load(path, allow_pickle=False) as z:
-                return {k: z[k] for k in z.files}
+            return _read_npz(path, wanted, max_bytes, key)
         if suffix == ".mat" and not h5py.is_hdf5(path):
-            raw = scipy.io.loadmat(path, squeeze_me=False, chars_as_strings=True)
-            return {k: _mat_value(v) for k, v in raw.items() if not k.startswith("__")}
+            return _read_mat5(path, wanted, max_bytes, key)
         if h5py.is_hdf5(path):
-            return _read_hdf5(path, matlab=(suffix == ".mat"))
-    except (OSError, ValueError, NotImplementedError) as exc:
-        raise ConfigError(f"cannot read {path}: {str(exc).splitlines()[0]}", key=key) from None
+            return _read_hdf5(path, matlab=(suffix == ".mat"), wanted=wanted,
+                              max_bytes=max_bytes, key=key)
+    except (OSError, ValueError, NotImplementedError, EOFError, KeyError, TypeError,
+            zipfile.BadZipFile) as exc:
+        why = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+        raise ConfigError(f"cannot read {path}: {why}", key=key) from None
     raise ConfigError(f"unsupported model file type {suffix!r} (use .mat, .npz, .h5 or .hdf5)",
                       key=key)
+
+
+def variable_names(path, *, key: str = "model.file") -> list:
+    """Names of the variables in a model file (nothing is read but the index).
+
+    Examples
+    --------
+    >>> import tempfile, os
+    >>> p = os.path.join(tempfile.mkdtemp(), "m.npz")
+    >>> np.savez(p, A=np.eye(2), B=np.ones((2, 1)))
+    >>> variable_names(p)
+    ['A', 'B']
+    """
+    return sorted(read_arrays(path, key=key, names=(), max_bytes=0).get("__names__", []))
 
 
 def load_model(path, *, variables: Optional[dict] = None, names: Optional[dict] = None,
@@ -102,8 +141,9 @@ def load_model(path, *, variables: Optional[dict] = None, names: Optional[dict] 
     list of NamedModel
         One entry, or one per family member.
     """
-    arrays = read_arrays(path, key=key)
     variables = {k: k for k in _MATRICES} | dict(variables or {})
+    wanted = list(variables.values()) + [v for v in (names or {}).values() if v is not None]
+    arrays = read_arrays(path, key=key, names=wanted + list(trim_variables))
     mats = {}
     for m in _MATRICES:
         var = variables[m]
@@ -111,10 +151,13 @@ def load_model(path, *, variables: Optional[dict] = None, names: Optional[dict] 
             if m == "D":
                 continue
             raise ConfigError(f"variable {var!r} (matrix {m}) not found in {path}; it has "
-                              f"{sorted(arrays)}", key=f"{key}")
+                              f"{variable_names(path, key=key)}", key=f"{key}")
         a = np.asarray(arrays[var])
         if not np.issubdtype(a.dtype, np.number):
             raise ConfigError(f"variable {var!r} in {path} is not numeric", key=key)
+        if np.iscomplexobj(a):
+            raise ConfigError(f"variable {var!r} (matrix {m}) in {path} is complex; "
+                              "state-space matrices must be real", key=key)
         a = a.astype(float)
         if a.ndim == 3 and Path(path).suffix.lower() == ".mat":
             a = np.moveaxis(a, -1, 0)        # MATLAB stacks a family along the last axis
@@ -132,6 +175,8 @@ def load_model(path, *, variables: Optional[dict] = None, names: Optional[dict] 
     for tv in trim_variables:
         if tv not in arrays:
             raise ConfigError(f"trim variable {tv!r} not found in {path}", key=key)
+        if np.iscomplexobj(arrays[tv]) or not np.issubdtype(np.asarray(arrays[tv]).dtype, np.number):
+            raise ConfigError(f"trim variable {tv!r} in {path} must be real numbers", key=key)
         vals = np.atleast_1d(np.asarray(arrays[tv], dtype=float)).ravel()
         if vals.size != k:
             raise ConfigError(f"trim variable {tv!r} has {vals.size} values for {k} models",
@@ -248,15 +293,14 @@ def resolve_groups(named: NamedModel, spec: dict, *, key: str = "model.groups") 
     return out
 
 
-def write_model(models: dict, path, *, fmt: str, extra: dict | None = None) -> Path:
+def write_model(models: dict, path, *, fmt: str) -> Path:
     """Write resolved models (``{"model": NamedModel, "plant": ...}``) as mat/npz/h5.
 
     Variables are ``<prefix>_A`` … ``<prefix>_D`` (prefix ``model``/``plant``) plus channel
-    names.  ``mat`` writes MATLAB v5 via scipy; ``h5`` one group per model.  ``extra``
-    (``{"<prefix>_<name>": array}``, e.g. ``design_K_lqr``) is written beside them.
+    names.  ``mat`` writes MATLAB v5 via scipy; ``h5`` one group per model.
     """
     path = Path(path)
-    flat = dict(extra or {})
+    flat = {}
     for prefix, nm in models.items():
         for m in _MATRICES:
             flat[f"{prefix}_{m}"] = getattr(nm.model, m)
@@ -291,12 +335,21 @@ def _mat_value(v):
     return np.asarray(v)
 
 
-def _read_hdf5(path, *, matlab: bool) -> dict:
+def _read_hdf5(path, *, matlab: bool, wanted=None, max_bytes=MAX_VARIABLE_BYTES,
+               key="model.file") -> dict:
     out = {}
+    found = []
     with h5py.File(path, "r") as f:
         def visit(name, obj):
             if not isinstance(obj, h5py.Dataset) or name.startswith("#refs#"):
                 return
+            found.append(name)
+            if wanted is not None and name not in wanted:
+                return                       # never read what the config does not name
+            if obj.dtype.names is not None and {"real", "imag"} <= set(obj.dtype.names):
+                raise ConfigError(f"variable {name!r} in {path} is complex; state-space "
+                                  "matrices must be real", key=key)
+            _check_size(name, obj.shape, obj.dtype.itemsize, max_bytes, path, key)
             data = obj[()]
             if obj.dtype.kind in "OSU" or h5py.check_string_dtype(obj.dtype):
                 vals = np.atleast_1d(data).ravel()
@@ -311,7 +364,56 @@ def _read_hdf5(path, *, matlab: bool) -> dict:
                 arr = arr.transpose(tuple(range(arr.ndim))[::-1])   # column-major → row-major
             out[name] = arr
         f.visititems(visit)
+    if wanted is not None and not wanted:
+        out["__names__"] = found
     return out
+
+
+def _read_npz(path, wanted, max_bytes, key) -> dict:
+    out = {}
+    with np.load(path, allow_pickle=False) as z:
+        members = set(z.zip.namelist())
+        for name in z.files:
+            if wanted is not None and name not in wanted:
+                continue
+            member = name + ".npy" if name + ".npy" in members else name
+            with z.zip.open(member) as fh:
+                version = np.lib.format.read_magic(fh)
+                if version == (1, 0):
+                    shape, _, dtype = np.lib.format.read_array_header_1_0(fh)
+                elif version == (2, 0):
+                    shape, _, dtype = np.lib.format.read_array_header_2_0(fh)
+                else:
+                    raise ValueError(f"unsupported .npy version {version} of {name!r}")
+            _check_size(name, shape, dtype.itemsize, max_bytes, path, key)
+            out[name] = z[name]
+        if wanted is not None and not wanted:
+            out["__names__"] = list(z.files)
+    return out
+
+
+def _read_mat5(path, wanted, max_bytes, key) -> dict:
+    info = scipy.io.whosmat(path)
+    names = [n for n, _, _ in info]
+    if wanted is not None and not wanted:
+        return {"__names__": names}
+    for name, shape, cls in info:
+        if wanted is None or name in wanted:
+            _check_size(name, shape, 16 if cls in ("cell", "struct", "object") else 8,
+                        max_bytes, path, key)
+    pick = names if wanted is None else [n for n in names if n in wanted]
+    if not pick:
+        return {}
+    raw = scipy.io.loadmat(path, squeeze_me=False, chars_as_strings=True, variable_names=pick)
+    return {k: _mat_value(v) for k, v in raw.items() if not k.startswith("__")}
+
+
+def _check_size(name, shape, itemsize, max_bytes, path, key) -> None:
+    nbytes = math.prod(int(d) for d in shape) * int(itemsize)
+    if nbytes > max_bytes:
+        raise ConfigError(f"variable {name!r} in {path} declares shape {tuple(shape)} "
+                          f"({nbytes:.3g} bytes), more than the {max_bytes:.3g} bytes read per "
+                          "variable", key=key)
 
 
 def _check_names(chan_names, model, path, key):

@@ -15,6 +15,8 @@ from ..sweeps.simulation import (SimulationDiverged, TransientResult, VerifyResu
                          count_transient_batches, resolve_cases, run_cases, run_transient,
                          run_verify)
 from ..io.simulation import write_transient
+from ..config.limits import check_config_size
+from ..sweeps.budget import check_cases, check_transient, check_verify
 from ..sweeps.resumable import make_backend, run_resumable, write_then_summary
 
 __all__ = ["SimulateRun", "VerifyRun", "TransientRun", "simulate_cases", "verify",
@@ -89,6 +91,7 @@ def simulate_cases(*, config, out_dir="results", nu: Optional[float] = None,
     """
     cfg, base = _load(config)
     runs = resolve_cases(cfg, nu=nu, tau=tau, gamma_scale=gamma_scale, base_dir=base)
+    check_cases(runs, cfg.limits)                # steps and memory bounded before running
     out = ensure_out_dir(out_dir) if write else None
     results = run_cases(runs, progress=progress)
     summary = {"name": cfg.name, "cases": [case_summary(r, s) for r, s in zip(runs, results)]}
@@ -116,6 +119,7 @@ def verify(*, config, jobs: int = 2,
            progress: Optional[Callable[[int, int], None]] = None) -> VerifyRun:
     """Simulate both sides of each predicted boundary and classify (see :func:`run_verify`)."""
     cfg, base = _load(config)
+    check_verify(cfg, base_dir=base)             # steps and memory bounded before running
     res = run_verify(cfg, base_dir=base, jobs=jobs, progress=progress)
     return VerifyRun(result=res, summary=verify_summary(res))
 
@@ -137,6 +141,8 @@ def transient(*, config, out_dir="results", jobs: int = 2, plot: bool = True,
     and ``resume`` as for :func:`ocmsweep.workflows.region.region`.
     """
     cfg, base = _load(config)
+    check_config_size(cfg, "transient")          # grid, then steps and memory, bounded first
+    check_transient(cfg, base_dir=base)
     be = make_backend(backend, jobs, scheduler, chunk_size)
     if not write:
         res = run_transient(cfg, base_dir=base, backend=be, progress=progress)

@@ -9,6 +9,7 @@ from pathlib import Path
 import numpy as np
 
 from ..config.spec import Config, RangeAxis, config_to_yaml, load_config
+from ..config.limits import check_config_size
 from ..errors import ConfigError
 from ..io.hdf5 import ensure_out_dir, write_suppression
 from ..io.jsonenc import complex_number, intervals
@@ -37,6 +38,7 @@ def flutter_suppression(*, config, out_dir="results", write: bool = True) -> Sup
     from ..flutter import servo as S
 
     cfg = config if isinstance(config, Config) else load_config(config)
+    check_config_size(cfg, "flutter-suppression")  # sizes bounded before any allocation
     sp = cfg.suppression
     if sp is None:
         raise ConfigError("missing suppression section", key="suppression")
