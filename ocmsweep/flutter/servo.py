@@ -34,8 +34,9 @@ import numpy as np
 from ..errors import DesignError
 from ..models.linear_model import LinearModel
 from ..core.lqg import kalman, lqr, ltr_process_noise
-from ..models.ase.aircraft import gtm_like
+from ..models.ase.aircraft import GTMParams, gtm_like
 from ..core.ocm import asymptotic_gain, lyapunov_P
+from ..core.integrator import LoopSystem, integrate_adaptive
 from ..core.simulate import InputLimits
 from ..core.stability import StableIntervals, stable_s_intervals
 
@@ -50,6 +51,9 @@ __all__ = [
     "FlutterClosedLoop",
     "NuStableSet",
     "AdaptiveRun",
+    "PAPER_GAMMA_X_INT",
+    "PAPER_GAMMA_X_ELASTIC",
+    "PAPER_NU_X",
     "flap_channel_map",
     "ase_plant",
     "servo_augmentation",
@@ -58,6 +62,7 @@ __all__ = [
     "design_flutter_suppression",
     "reference_model_at",
     "adaptation_mask",
+    "paper_gamma_x",
     "closed_loop",
     "stable_nu_x",
     "elastic_poles",
@@ -67,6 +72,12 @@ __all__ = [
 
 #: Rigid-body states ``alpha, q, theta`` lead the ``gtm_like`` state vector.
 N_RIGID = 3
+
+#: The paper's learning rates and modification parameter (Section V.B): ``Γ_x`` at ``x_int``
+#: and at each elastic position state, ``nu_x``.
+PAPER_GAMMA_X_INT = 0.00035
+PAPER_GAMMA_X_ELASTIC = 0.0021
+PAPER_NU_X = 35.0
 
 
 @dataclass(frozen=True)
@@ -127,6 +138,13 @@ class AsePlant:
     rigid_energy : tuple of float
         ``(m U^2, I_yy, m U^2)`` [kg m^2/s^2, kg m^2]: energy weights of ``alpha, q, theta``
         used to tell elastic from rigid eigenvectors (:func:`elastic_poles`).
+    modal_deflection : tuple of float
+        ``|W_k(y_s)|`` [m per unit modal coordinate]: vertical deflection on the elastic
+        axis at the accelerometer station ``y_s`` (5 ft inboard of the tip) of each
+        mass-normalised mode; converts ``eta_k`` to a physical deflection
+        (:func:`paper_gamma_x`).  Empty if unknown.
+    calibration : str or None
+        ``gtm_like`` preset the model was built with.
     """
 
     model: LinearModel
@@ -137,6 +155,8 @@ class AsePlant:
     delta_A: float = 0.0
     delta_B: float = 0.0
     rigid_energy: tuple = (1.0, 1.0, 1.0)
+    modal_deflection: tuple = ()
+    calibration: str | None = None
 
     @property
     def B_rb(self) -> np.ndarray:
@@ -300,6 +320,9 @@ class FlutterClosedLoop:
         Nominal input ``u = G_u w + g_r gamma_c`` (without the OCM term).
     g_r : ndarray, shape (5, 1)
     n_p, n_c : int
+    K_fixed : ndarray, shape (4, n_c + 1), or None
+        Fixed part of ``K_ad∞`` on ``e`` from ``K_y`` adaptation (``closed_loop(nu_y=…)``),
+        already included in ``F_0``.
     """
 
     F_0: np.ndarray
@@ -313,6 +336,7 @@ class FlutterClosedLoop:
     g_r: np.ndarray
     n_p: int
     n_c: int
+    K_fixed: np.ndarray | None = None
 
     def reduced(self, s: float) -> np.ndarray:
         """``F(s) = F_0 - s U Vt``."""
@@ -325,6 +349,8 @@ class FlutterClosedLoop:
         A = np.zeros((N + r, N + r))
         A[:N, :N] = self.reduced(s)
         A[:N, N:] = s * (self.U @ self.K_unit)
+        if self.K_fixed is not None:
+            A[:N, N:] += self.U @ self.K_fixed
         A[N:, N:] = self.A_ref
         return A
 
@@ -392,7 +418,8 @@ def flap_channel_map(n_flaps: int = 4) -> np.ndarray:
 
 
 def ase_plant(mach: float, altitude_ft: float = 25000.0, fuel_fraction: float = 0.8, *,
-              delta_A: float = 0.0, delta_B: float = 0.0, n_modes: int = 10) -> AsePlant:
+              delta_A: float = 0.0, delta_B: float = 0.0, n_modes: int = 10,
+              calibration: str | None = None) -> AsePlant:
     """:func:`gtm_like` at a trim, perturbed, with the flaps in Eq. (33) channels.
 
     Parameters
@@ -403,8 +430,18 @@ def ase_plant(mach: float, altitude_ft: float = 25000.0, fuel_fraction: float = 
         ``A = (1 + δA) A_0``, ``B = (1 + δB) B_0`` (Section V.A: 0.005, -0.005); C, D as built.
     n_modes : int
         Elastic modes (3 + 6 n_modes states).
+    calibration : {"default", "paper"}, optional
+        ``gtm_like`` preset (``"paper"``: fitted to the paper's flutter boundary,
+        docs/ase_model.md §4).
+
+    Examples
+    --------
+    >>> ase_plant(0.80, delta_A=0.005, delta_B=-0.005, calibration="paper").model.n_states
+    63
     """
-    ac = gtm_like(mach, altitude_ft, fuel_fraction, n_modes=n_modes)
+    ac = gtm_like(mach, altitude_ft, fuel_fraction, n_modes=n_modes, calibration=calibration)
+    y_s = ac.modal.wing.beam.span - GTMParams().sensor_inboard
+    w_s, _ = ac.modal.modes.at([y_s])
     m = ac.model
     nf = m.B.shape[1] - 1
     T = np.eye(nf + 1)
@@ -414,7 +451,9 @@ def ase_plant(mach: float, altitude_ft: float = 25000.0, fuel_fraction: float = 
                     altitude_ft=float(altitude_ft), fuel_fraction=float(fuel_fraction),
                     delta_A=float(delta_A), delta_B=float(delta_B),
                     rigid_energy=(ac.trim.mass * ac.trim.speed ** 2, ac.trim.Iyy,
-                                  ac.trim.mass * ac.trim.speed ** 2))
+                                  ac.trim.mass * ac.trim.speed ** 2),
+                    modal_deflection=tuple(float(v) for v in np.abs(w_s[0])),
+                    calibration=calibration)
 
 
 def servo_augmentation(A, B_rb, C_t) -> ServoAugmentation:
@@ -549,8 +588,59 @@ def adaptation_mask(plant: AsePlant, *, x_int: bool = True,
     return g
 
 
+def paper_gamma_x(plant: AsePlant, *, x_int: float = PAPER_GAMMA_X_INT,
+                  elastic: float = PAPER_GAMMA_X_ELASTIC, length_unit: float = 0.3048,
+                  normalise: bool = True) -> np.ndarray:
+    """Diagonal of ``Γ_x`` (length n + 1, over ``x̄``) from the paper's printed values.
+
+    The paper's ``Γ_x`` (0.00035 at ``x_int``, 0.0021 at each elastic position, Section V.B)
+    was tuned for its model's state units; ``gtm_like``'s ``eta_k`` are mass-normalised modal
+    coordinates [sqrt(kg) m].  With ``normalise`` the elastic entries are expressed for the
+    physical deflection ``q_k = eta_k |W_k(y_s)| / length_unit`` at the accelerometer station
+    (in feet by default, the paper's length unit): a law ``K' q`` with learning rate
+    ``Γ'`` on ``q = S eta`` is ``K = K' S`` on ``eta`` with ``K' = K S^-1``, and
+    ``K' ∝ (…) q^T Γ'`` gives ``K ∝ (…) eta^T S Γ' S``, i.e.
+
+        Γ_x[eta_k] = elastic * (|W_k(y_s)| / length_unit)^2.
+
+    (``P``, ``A_ref`` stay those of the model's coordinates; only the learning rate is mapped.)
+    ``x_int`` [rad s] needs no conversion.
+
+    Parameters
+    ----------
+    plant : AsePlant
+        The controller's model (its :attr:`AsePlant.modal_deflection`).
+    x_int, elastic : float
+        The paper's entries (defaults: Section V.B).
+    length_unit : float
+        [m] per unit of the paper's deflection (0.3048: ft).
+    normalise : bool
+        ``False``: the printed values on the modal coordinates as they are.
+
+    Examples
+    --------
+    >>> p = ase_plant(0.78, calibration="paper")
+    >>> g = paper_gamma_x(p)
+    >>> float(g[0]), bool(0 < g[4] < 0.0021)
+    (0.00035, True)
+    """
+    n = plant.model.n_states
+    g = np.zeros(n + 1)
+    g[0] = x_int
+    if normalise:
+        c = np.asarray(plant.modal_deflection, dtype=float)
+        if c.shape != (plant.n_modes,):
+            raise DesignError("the plant has no modal deflections (build it with ase_plant)",
+                              key="simulate.gamma_x")
+        g[1 + plant.elastic_positions] = elastic * (c / length_unit) ** 2
+    else:
+        g[1 + plant.elastic_positions] = elastic
+    return g
+
+
 def closed_loop(design: FlutterDesign, reference: ReferenceModel, plant: AsePlant, *,
-                flutter_control: bool = True, G_x=None) -> FlutterClosedLoop:
+                flutter_control: bool = True, G_x=None,
+                nu_y: float | None = None) -> FlutterClosedLoop:
     """Linear closed loop of Section V with the asymptotic OCM gain (Eqs. 18, 41-50).
 
     With ``w = [x; x_int; x̂]``, ``x̄ = Φ w = [x_int; x_p,rb; x̂_e]`` and
@@ -577,6 +667,18 @@ def closed_loop(design: FlutterDesign, reference: ReferenceModel, plant: AsePlan
         still described by ``U, Vt`` but ``F_0`` has no ``K_f``.
     G_x : array_like, optional
         Diagonal of the mask; default :func:`adaptation_mask` of the controller's model.
+        ``np.ones(n_c + 1)``: the unmasked limit (every ``x̄`` entry adapting).
+    nu_y : float, optional
+        Also adapt ``K_y`` on the innovation ``y - ŷ`` (Eq. 48, with ``Γ_y`` in place of the
+        printed ``Γ_x``).  Its infinite-learning-rate limit (Eq. 16) adds the unmasked
+        ``-(1/nu_y) (B^T A_ref^-T P B)^-1 B^T P e`` to the flap channels, so
+        ``K_ad∞ = s K_unit + K_y_unit / nu_y`` (Eq. 17 with the mask on the ``K_x`` part);
+        that fixed part is folded into ``F_0`` and :attr:`FlutterClosedLoop.K_fixed`, and the
+        stable set is then over ``nu_x`` at this ``nu_y``.
+
+    Examples
+    --------
+    >>> loop = closed_loop(design, reference, plant, nu_y=100.0)   # doctest: +SKIP
     """
     ctl, p = design.plant.model, plant.model
     if p.n_inputs != ctl.n_inputs or p.n_outputs != ctl.n_outputs:
@@ -605,13 +707,20 @@ def closed_loop(design: FlutterDesign, reference: ReferenceModel, plant: AsePlan
     F_0 = Fw + B_u @ G_u
     K_unit = asymptotic_gain(design.B_wf, reference.A_ref, reference.P, np.diag(g))
     U = B_u[:, 1:]
+    K_fixed = None
+    if nu_y is not None:
+        if not (np.isfinite(nu_y) and nu_y > 0):
+            raise DesignError(f"nu_y must be a positive number, got {nu_y!r}", key="design.nu_y")
+        K_fixed = asymptotic_gain(design.B_wf, reference.A_ref, reference.P,
+                                  np.eye(n_c + 1)) / float(nu_y)
+        F_0 = F_0 - U @ K_fixed @ Phi
     Vt = K_unit @ Phi
     E = np.zeros((N + n_c + 1, 1))
     E[:N] = B_u @ g_r
     E[n_p, 0] -= 1.0
     E[N:] = reference.B_ref
     return FlutterClosedLoop(F_0=F_0, U=U, Vt=Vt, K_unit=K_unit, A_ref=reference.A_ref, E=E,
-                             Phi=Phi, G_u=G_u, g_r=g_r, n_p=n_p, n_c=n_c)
+                             Phi=Phi, G_u=G_u, g_r=g_r, n_p=n_p, n_c=n_c, K_fixed=K_fixed)
 
 
 def stable_nu_x(loop: FlutterClosedLoop, **kw) -> NuStableSet:
@@ -647,17 +756,24 @@ def elastic_poles(A_cl: np.ndarray, plant: AsePlant) -> np.ndarray:
 
 def doublet(amplitude: float, width: float, t_start: float = 1.0):
     """``gamma_c(t)``: ``+amplitude`` on ``[t_start, t_start + width)``, ``-amplitude`` for
-    the next ``width`` [s], 0 otherwise (a flight-path doublet, Figs. 12-14)."""
+    the next ``width`` [s], 0 otherwise (a flight-path doublet, Figs. 12-14).
+
+    The returned function carries its switch times in ``gamma_c.breakpoints`` [s] (the
+    adaptive integrator ends steps there).
+    """
     def gamma_c(t):
         t = np.asarray(t, dtype=float)
         return amplitude * (((t >= t_start) & (t < t_start + width)).astype(float)
                             - ((t >= t_start + width) & (t < t_start + 2 * width)))
+    gamma_c.breakpoints = (t_start, t_start + width, t_start + 2 * width)
     return gamma_c
 
 
 def simulate_adaptive(design: FlutterDesign, reference: ReferenceModel, plant: AsePlant, *,
                       nu_x: float, gamma_x, gamma_c, t_final: float, dt: float = 1e-3,
-                      limits: InputLimits | None = None, record_every: int = 10) -> AdaptiveRun:
+                      limits: InputLimits | None = None, record_every: int = 10,
+                      method: str = "adaptive", rtol: float = 1e-6,
+                      atol: float = 1e-9) -> AdaptiveRun:
     """Finite learning-rate OCM flutter loop (Eqs. 46, 47, 49) in the time domain.
 
     ``u = [K^rb x̄ + K_r gamma_c; K_f x̄ + K_x x̄]``, the plant receives ``lim(u)``, the
@@ -665,11 +781,15 @@ def simulate_adaptive(design: FlutterDesign, reference: ReferenceModel, plant: A
 
         K_x' = B_wf^T (P e + nu_x A_ref^-T P B_wf K_x x̄) x̄^T Γ_x        (Eq. 47)
 
-    Integration: Strang splitting of fixed step ``dt`` [s] -- half a step of the exact gain
-    flow (states frozen: ``K += h φ1(h nu σ M) (B^T P e + nu M K x̄) (Γ x̄)^T`` with
+    Integration: the shared core integrators.  ``method="adaptive"`` (default): the
+    error-controlled ARK4(3)6L[2]SA engine of :mod:`ocmsweep.core.integrator` (the stiff
+    ``nu_x`` gain term implicit and solved exactly, steps ending at the command switches
+    ``gamma_c.breakpoints`` when given, saturation switches by step rejection).
+    ``method="fixed"``: Strang splitting of fixed step ``dt`` [s] — half a step of the exact
+    gain flow (states frozen: ``K += h φ1(h nu σ M) (B^T P e + nu M K x̄) (Γ x̄)^T`` with
     ``M = B_wf^T A_ref^-T P B_wf``, ``σ = x̄^T Γ x̄``, ``φ1(X) = (e^X - I) X^-1``), a classical
     RK4 step of the states with frozen gains (command sampled at the stage times), another
-    half gain step (as :mod:`ocmsweep.simulate`).
+    half gain step.
 
     Parameters
     ----------
@@ -678,94 +798,175 @@ def simulate_adaptive(design: FlutterDesign, reference: ReferenceModel, plant: A
     gamma_x : array_like, shape (n_c + 1,)
         Diagonal of ``Γ_x`` (paper: 0.00035 at ``x_int``, 0.0021 at ``eta_k``).
     gamma_c : callable
-        ``gamma_c(t)`` [rad], vectorised.
+        ``gamma_c(t)`` [rad], vectorised; an optional attribute ``breakpoints`` lists its
+        discontinuities [s] (:func:`doublet` sets it).
     t_final, dt : float
-        [s].
+        [s]; ``dt`` is the fixed step, and the sample step of both methods (samples every
+        ``record_every · dt``).
     limits : InputLimits, optional
-        Limits on the 5 plant inputs (e.g. :func:`ocmsweep.simulate.eq33_limits` with
+        Limits on the 5 plant inputs (e.g. :func:`ocmsweep.core.simulate.eq33_limits` with
         channels ``(1, 2, 3, 4)`` in radians).
     record_every : int
-        Store every k-th step.
+        Store every k-th step ``dt``.
+    method : {"adaptive", "fixed"}
+        Integrator (above).
+    rtol, atol : float
+        Local error tolerances of the adaptive method (relative; absolute [rad, rad/s]).
+
+    Returns
+    -------
+    AdaptiveRun
+
+    Raises
+    ------
+    DesignError
+        Bad ``gamma_x`` or ``method``, or the run diverged.
+
+    Examples
+    --------
+    >>> ctl = ase_plant(0.78)                                       # doctest: +SKIP
+    >>> d = design_flutter_suppression(ctl)                         # doctest: +SKIP
+    >>> ref = reference_model_at(design_flutter_suppression(ase_plant(0.70)))  # doctest: +SKIP
+    >>> run = simulate_adaptive(d, ref, ase_plant(0.80), nu_x=35.0, gamma_x=np.zeros(64),
+    ...                         gamma_c=doublet(0.035, 3.0), t_final=10.0)   # doctest: +SKIP
     """
+    if method not in ("adaptive", "fixed"):
+        raise DesignError("method must be 'adaptive' or 'fixed'", key="simulate.method")
     loop = closed_loop(design, reference, plant)
-    ctl, p = design.plant.model, plant.model
-    n_p, n_c, m = loop.n_p, loop.n_c, ctl.n_inputs
-    N = loop.F_0.shape[0]
+    n_c = loop.n_c
     Gam = np.asarray(gamma_x, dtype=float)
     if Gam.shape != (n_c + 1,) or np.any(Gam < 0):
         raise DesignError(f"gamma_x must be {n_c + 1} non-negative entries",
                           key="simulate.gamma_x")
+    system = _flutter_loop_system(design, reference, plant, loop, nu_x, Gam, limits)
+    n_steps = int(round(t_final / dt))
+    t_rec = np.arange(0, n_steps + 1, int(record_every)) * dt
+    t_out = t_rec if t_rec[-1] == n_steps * dt else np.append(t_rec, n_steps * dt)
+    r_of = (lambda t: np.atleast_1d(np.asarray(gamma_c(t), dtype=float)).reshape(-1)[:1])
+    if method == "adaptive":
+        z, K = _flutter_adaptive(system, t_out, r_of, gamma_c, rtol, atol, dt)
+    else:
+        z, K = _flutter_fixed(system, t_out, n_steps, dt, r_of)
+    if not np.all(np.isfinite(z)):
+        raise DesignError("the simulation diverged", key="simulate")
+    K_end = K[-1]
+    z, K = z[:t_rec.size], K[:t_rec.size]
+    return _flutter_run(system, reference, plant, loop, t_rec, z, K, K_end, gamma_c)
+
+
+def _flutter_loop_system(design, reference, plant, loop, nu_x, Gam, limits) -> LoopSystem:
+    """The flutter loop (state ``z = [w; x_ref]``) as a core :class:`LoopSystem`."""
+    ctl, p = design.plant.model, plant.model
+    n_p, n_c, m = loop.n_p, loop.n_c, ctl.n_inputs
+    N = loop.F_0.shape[0]
+    Nz = N + n_c + 1
     B = design.B_wf
     P, A_ref = reference.P, reference.A_ref
-    Mm = B.T @ np.linalg.solve(A_ref.T, P @ B)
-    lam, W = np.linalg.eig(Mm)
-    Wi = np.linalg.inv(W)
-    BtP = B.T @ P
     B_t = ctl.B + design.L @ (p.D - ctl.D)
-    # linear part without the input: w' = Fw w + Bp u_a + Bo u (+ integrator command)
     Fw = loop.F_0 - np.vstack([p.B, np.zeros((1, m)), B_t]) @ loop.G_u
-    Bp = np.vstack([p.B, np.zeros((1, m)), np.zeros((n_c, m))])
-    Bo = np.vstack([np.zeros((n_p + 1, m)), B_t])
-    Phi, G_u, g_r = loop.Phi, loop.G_u, loop.g_r
-    lim = limits.apply if limits is not None else None
+    A0 = np.zeros((1, Nz, Nz))
+    A0[0, :N, :N] = Fw
+    A0[0, N:, N:] = A_ref
+    Bp = np.zeros((1, Nz, m))
+    Bp[0, :n_p] = p.B
+    Bo = np.zeros((1, Nz, m))
+    Bo[0, n_p + 1:N] = B_t
+    K0 = np.zeros((m, Nz))
+    K0[:, :N] = loop.G_u
+    E = np.zeros((m, m - 1))
+    E[1:] = np.eye(m - 1)
+    Phi = np.zeros((1, 1, n_c + 1, Nz))
+    Phi[0, 0, :, :N] = loop.Phi
+    BtP = B.T @ P
+    C_e = np.zeros((m - 1, Nz))                         # B^T P e, e = x_ref - x̄
+    C_e[:, :N] = -BtP @ loop.Phi
+    C_e[:, N:] = BtP
+    Ez = np.zeros((Nz, 1))
+    Ez[n_p, 0] = -1.0                                   # x_int' = gamma - gamma_c
+    Ez[N:, 0] = reference.B_ref[:, 0]
+    return LoopSystem(A0=A0, Bp=Bp, Bo=Bo, K0=K0, E=E, Phi=Phi,
+                      Gam=np.diag(Gam)[None, None], nu=np.full((1, 1), float(nu_x)),
+                      M=B.T @ np.linalg.solve(A_ref.T, P @ B), C_e=C_e,
+                      lim=limits.apply if limits is not None else None, obs_applied=False,
+                      Ce_eps=None, Dp=None, Dc=None, p=0, Ez=Ez, Kff=loop.g_r,
+                      weight=np.ones((1, m - 1, n_c + 1)))
 
-    def inputs(w, K, r):
-        xb = Phi @ w
-        u = G_u @ w + g_r[:, 0] * r
-        u[1:] += K @ xb
-        ua = lim(u) if lim is not None else u
-        return u, ua
 
-    def deriv(w, xr, K, r):
-        u, ua = inputs(w, K, r)
-        dw = Fw @ w + Bp @ ua + Bo @ u
-        dw[n_p] -= r
-        dxr = A_ref @ xr + reference.B_ref[:, 0] * r
-        return dw, dxr
+def _flutter_adaptive(system, t_out, r_of, gamma_c, rtol, atol, dt):
+    Nz = system.A0.shape[1]
+    m_K, d = system.weight.shape[1:]
+    bp = tuple(getattr(gamma_c, "breakpoints", ()))
+    sol = integrate_adaptive(system, np.zeros((1, Nz, 1)), np.zeros((1, 1, m_K, d)),
+                             t_out=t_out, rtol=rtol, atol=atol, command=r_of, breakpoints=bp,
+                             h_init=dt, divergence_threshold=1e12)
+    z = np.full((t_out.size, Nz), np.nan)
+    K = np.full((t_out.size, m_K, d), np.nan)
+    k = sol.t.size if sol.alive[0] else sol.last_sample[0] + 1
+    z[:k] = sol.z[0, :k]
+    K[:k] = sol.K[0, 0, :k]
+    return z, K
 
-    def gain_flow(w, xr, K, h):
-        xb = Phi @ w
-        gx = Gam * xb
+
+def _flutter_fixed(system, t_out, n_steps, dt, r_of):
+    """Fixed-step Strang splitting (exact gain half steps around RK4), samples at t_out."""
+    s = system
+    Nz = s.A0.shape[1]
+    m_K, d = s.weight.shape[1:]
+    lam, W = np.linalg.eig(s.M)
+    Wi = np.linalg.inv(W)
+    Gd = np.diag(s.Gam[0, 0])
+    A0, Bp, Bo, Ez = s.A0[0], s.Bp[0], s.Bo[0], s.Ez[:, 0]
+    Phi, nu = s.Phi[0, 0], float(s.nu[0, 0])
+
+    def deriv(z, K, r):
+        u, uo, ua, _ = s.inputs(z[None, :, None], K[None, None], None, r)
+        return A0 @ z + Bp @ ua[0, :, 0] + Bo @ uo[0, :, 0] + Ez * r[0]
+
+    def gain_flow(z, K, h):
+        xb = Phi @ z
+        gx = Gd * xb
         sigma = float(xb @ gx)
-        r0 = BtP @ (xr - xb) + nu_x * (Mm @ (K @ xb))
-        X = h * nu_x * sigma * lam
+        r0 = s.C_e @ z + nu * (s.M @ (K @ xb))
+        X = h * nu * sigma * lam
         with np.errstate(invalid="ignore", divide="ignore"):
             ph = np.where(np.abs(X) > 1e-12, np.expm1(X) / np.where(X == 0, 1, X), 1.0 + X / 2)
-        a = h * (W @ (ph * (Wi @ r0))).real
-        return K + np.outer(a, gx)
+        return K + np.outer(h * (W @ (ph * (Wi @ r0))).real, gx)
 
-    n_steps = int(round(t_final / dt))
-    w = np.zeros(N)
-    xr = np.zeros(n_c + 1)
-    K = np.zeros((m - 1, n_c + 1))
-    rec = []
-
-    def record(t):
-        u, ua = inputs(w, K, float(gamma_c(t)))
-        y = p.C @ w[:n_p] + p.D @ ua
-        rec.append((t, y[0], float(gamma_c(t)), float((reference.design.servo.C_w @ xr)[0]),
-                    y[1:].copy(), u, ua, np.linalg.norm(K),
-                    np.sqrt(w @ w + xr @ xr)))
-
-    record(0.0)
+    z = np.zeros(Nz)
+    K = np.zeros((m_K, d))
+    zs = np.full((t_out.size, Nz), np.nan)
+    Ks = np.full((t_out.size, m_K, d), np.nan)
+    k_out = np.round(t_out / dt).astype(int)
+    slot = {int(k): i for i, k in enumerate(k_out)}
+    zs[0], Ks[0] = z, K
     h = dt
     for k in range(n_steps):
         t = k * h
-        r0, rm, r1 = (float(gamma_c(v)) for v in (t, t + h / 2, t + h))
-        K = gain_flow(w, xr, K, h / 2)
-        k1 = deriv(w, xr, K, r0)
-        k2 = deriv(w + h / 2 * k1[0], xr + h / 2 * k1[1], K, rm)
-        k3 = deriv(w + h / 2 * k2[0], xr + h / 2 * k2[1], K, rm)
-        k4 = deriv(w + h * k3[0], xr + h * k3[1], K, r1)
-        w = w + h / 6 * (k1[0] + 2 * k2[0] + 2 * k3[0] + k4[0])
-        xr = xr + h / 6 * (k1[1] + 2 * k2[1] + 2 * k3[1] + k4[1])
-        K = gain_flow(w, xr, K, h / 2)
-        if not np.all(np.isfinite(w)):
+        r0, rm, r1 = r_of(t), r_of(t + h / 2), r_of(t + h)
+        K = gain_flow(z, K, h / 2)
+        k1 = deriv(z, K, r0)
+        k2 = deriv(z + h / 2 * k1, K, rm)
+        k3 = deriv(z + h / 2 * k2, K, rm)
+        k4 = deriv(z + h * k3, K, r1)
+        z = z + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+        K = gain_flow(z, K, h / 2)
+        if not np.all(np.isfinite(z)):
             raise DesignError("the simulation diverged", key="simulate")
-        if (k + 1) % record_every == 0:
-            record((k + 1) * h)
-    cols = list(zip(*rec))
-    return AdaptiveRun(t=np.array(cols[0]), gamma=np.array(cols[1]), gamma_c=np.array(cols[2]),
-                       gamma_ref=np.array(cols[3]), accel=np.array(cols[4]),
-                       u_cmd=np.array(cols[5]), u_applied=np.array(cols[6]),
-                       K_x_norm=np.array(cols[7]), K_x=K, state_norm=np.array(cols[8]))
+        if k + 1 in slot:
+            zs[slot[k + 1]], Ks[slot[k + 1]] = z, K
+    return zs, Ks
+
+
+def _flutter_run(system, reference, plant, loop, t, z, K, K_end, gamma_c) -> AdaptiveRun:
+    """The :class:`AdaptiveRun` fields from samples ``z (k, Nz)``, ``K (k, 4, n_c + 1)``."""
+    p = plant.model
+    n_p, N = loop.n_p, loop.F_0.shape[0]
+    r = np.asarray(gamma_c(t), dtype=float).reshape(-1, 1)
+    u, _, ua, _ = system.inputs(z[:, None, :, None], K[None, :, None], None, r)
+    u, ua = u[:, 0, :, 0], ua[:, 0, :, 0]
+    y = z[:, :n_p] @ p.C.T + ua @ p.D.T
+    xr = z[:, N:]
+    return AdaptiveRun(t=t, gamma=y[:, 0], gamma_c=r[:, 0],
+                       gamma_ref=xr @ reference.design.servo.C_w[0], accel=y[:, 1:],
+                       u_cmd=u, u_applied=ua, K_x_norm=np.linalg.norm(K, axis=(1, 2)),
+                       K_x=K_end, state_norm=np.linalg.norm(z, axis=1))

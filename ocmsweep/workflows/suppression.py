@@ -11,7 +11,7 @@ import numpy as np
 from ..config.spec import Config, RangeAxis, config_to_yaml, load_config
 from ..config.limits import check_config_size
 from ..errors import ConfigError
-from ..io.hdf5 import ensure_out_dir, write_suppression
+from ..io.hdf5 import atomic_path, check_targets, ensure_out_dir, write_suppression
 from ..io.jsonenc import complex_number, intervals
 
 __all__ = ["SuppressionRun", "flutter_suppression"]
@@ -19,13 +19,34 @@ __all__ = ["SuppressionRun", "flutter_suppression"]
 
 @dataclass(frozen=True)
 class SuppressionRun:
-    """Summary (JSON-ready) and the written file."""
+    """Summary (JSON-ready) and the written files.
+
+    Attributes
+    ----------
+    summary : dict
+        The analysis summary (exact stable ``nu_x`` set, poles).
+    h5_path : Path or None
+    runs : dict or None
+        With ``simulate``: the JSON layout of issue 13 (``open_loop``, ``cases``; plus
+        ``transient_map`` if ``suppression.runs.map`` is set).
+    runs_h5_path : Path or None
+    figures : tuple of Path
+        PNGs of Figs. 12-14, the accelerometer comparison and the transient map.
+    cases : tuple
+        :class:`ocmsweep.flutter.runs.CaseResult` of the three runs (empty without
+        ``simulate``).
+    """
 
     summary: dict
     h5_path: Path | None
+    runs: dict | None = None
+    runs_h5_path: Path | None = None
+    figures: tuple = ()
+    cases: tuple = ()
 
 
-def flutter_suppression(*, config, out_dir="results", write: bool = True) -> SuppressionRun:
+def flutter_suppression(*, config, out_dir="results", write: bool = True,
+                        simulate: bool = False) -> SuppressionRun:
     """Tracking + flutter LQG, OCM reference model and the exact stable ``nu_x`` set.
 
     The controller model is ``model`` (``builtin: gtm_like`` parameters), the true plant is
@@ -34,6 +55,16 @@ def flutter_suppression(*, config, out_dir="results", write: bool = True) -> Sup
     elastic poles without and with the nominal flutter controller, whether the reference model
     is Hurwitz, the exact stable ``nu_x`` intervals (Eq. 50 with G_x on x_int and the elastic
     positions) and, on the ``suppression.nu_x`` axis, the spectral abscissa of A_cl∞.
+
+    With ``simulate``: the three runs of Figs. 12-14 (``suppression.runs``,
+    :mod:`ocmsweep.flutter.runs`), written to ``<name>_suppression_runs.h5`` and
+    ``<name>_fig12_tracking_only.png`` … ``<name>_fig14_adaptive.png``.
+
+    Examples
+    --------
+    >>> run = flutter_suppression(config="configs/gtm_suppression.yaml", simulate=True)
+    ...                                                                 # doctest: +SKIP
+    >>> [c["diverged"] for c in run.runs["cases"]]                      # doctest: +SKIP
     """
     from ..flutter import servo as S
 
@@ -50,9 +81,12 @@ def flutter_suppression(*, config, out_dir="results", write: bool = True) -> Sup
         raise ConfigError(f"unknown weight(s) {sorted(bad)}; known: {sorted(known)}",
                           key="suppression.weights")
     w = S.FlutterWeights(**sp.weights)
+    if write:
+        check_targets([Path(out_dir) / f"{cfg.name}_suppression.h5"]
+                      + ([Path(out_dir) / f"{cfg.name}_suppression_runs.h5"] if simulate else []))
     mp, pp = dict(cfg.model.parameters), dict(cfg.plant.parameters)
     common = {k: mp.get(k, d) for k, d in (("altitude_ft", 25000.0), ("fuel_fraction", 0.8),
-                                           ("n_modes", 10))}
+                                           ("n_modes", 10), ("calibration", None))}
     pert = cfg.plant.perturbation
     if pert.delta_C or pert.delta_D:
         raise ConfigError("only delta_A and delta_B are supported here", key="plant.perturbation")
@@ -60,7 +94,8 @@ def flutter_suppression(*, config, out_dir="results", write: bool = True) -> Sup
     plant = S.ase_plant(pp.get("mach", 0.80), pp.get("altitude_ft", common["altitude_ft"]),
                         pp.get("fuel_fraction", common["fuel_fraction"]),
                         delta_A=pert.delta_A, delta_B=pert.delta_B,
-                        n_modes=pp.get("n_modes", common["n_modes"]))
+                        n_modes=pp.get("n_modes", common["n_modes"]),
+                        calibration=pp.get("calibration", common["calibration"]))
     refp = S.ase_plant(sp.reference_mach, **common)
     design = S.design_flutter_suppression(ctl, w)
     ref = S.reference_model_at(S.design_flutter_suppression(refp, w))
@@ -89,4 +124,78 @@ def flutter_suppression(*, config, out_dir="results", write: bool = True) -> Sup
         h5 = write_suppression(ensure_out_dir(out_dir) / f"{cfg.name}_suppression.h5",
                                name=cfg.name, config_yaml=config_to_yaml(cfg), nu_x=nu,
                                spectral_abscissa=alpha, summary=summary)
-    return SuppressionRun(summary=summary, h5_path=h5)
+    if not simulate:
+        return SuppressionRun(summary=summary, h5_path=h5)
+    return _simulate(cfg, design, ref, plant, pp, common, h5, summary, out_dir, write)
+
+
+def _simulate(cfg, design, ref, plant, pp, common, h5, summary, out_dir, write):
+    from ..flutter import runs as R
+    from ..flutter import servo as S
+    from ..io.suppression_runs import write_suppression_runs
+    from ..models.ase.aircraft import flutter_mach
+
+    rs = cfg.suppression.runs
+    settings = R.RunSettings(**{k: getattr(rs, k) for k in (
+        "t_final", "dt", "amplitude_deg", "width", "t_start", "nu_x", "gamma_x_int",
+        "gamma_x_elastic", "gamma_scale", "normalise", "limits", "window")})
+    cases = R.run_cases(design, ref, plant, settings)
+    fm = flutter_mach(pp.get("altitude_ft", common["altitude_ft"]),
+                      pp.get("fuel_fraction", common["fuel_fraction"]),
+                      n_modes=pp.get("n_modes", common["n_modes"]),
+                      calibration=pp.get("calibration", common["calibration"]))
+    ol = S.elastic_poles(plant.model.A, plant)
+    tmap = None
+    if rs.map is not None:
+        tmap = R.transient_map(design, ref, plant, rs.map.gamma_scale, rs.map.nu_x, settings,
+                               reference_rms=cases[1].accel_rms)
+    runs = {
+        "open_loop": {"flutter_mach": fm.mach,
+                      "unstable_pair": {"re": float(ol[0].real), "im": float(ol[0].imag)}},
+        "cases": [_case_json(c) for c in cases],
+    }
+    if tmap is not None:
+        g, nu, ratio = tmap.best
+        runs["transient_map"] = {
+            "gamma_scale": tmap.gamma_scale.tolist(), "nu_x": tmap.nu_x.tolist(),
+            "accel_rms": [[_num(v) for v in row] for row in tmap.accel_rms],
+            "reference_rms": tmap.reference_rms,
+            "best": {"gamma_scale": g, "nu_x": nu, "rms_ratio_to_nominal": _num(ratio)}}
+    runs_h5, figs = None, ()
+    if write:
+        from ..plots.suppression import (FIGURE_NUMBERS, accel_comparison_figure, case_figure,
+                                         transient_map_figure)
+        out = ensure_out_dir(out_dir)
+        runs_h5 = write_suppression_runs(out / f"{cfg.name}_suppression_runs.h5", name=cfg.name,
+                                         config_yaml=config_to_yaml(cfg), cases=cases,
+                                         summary=runs, transient_map=tmap)
+        made = [(case_figure(c), f"fig{FIGURE_NUMBERS[c.name]}_{c.name}")
+                for c in cases if c.run is not None]
+        made.append((accel_comparison_figure(cases, window=settings.window), "accel_last_window"))
+        if tmap is not None:
+            made.append((transient_map_figure(tmap), "transient_map"))
+        paths = []
+        for fig, stem in made:
+            p = out / f"{cfg.name}_{stem}.png"
+            with atomic_path(p) as tmp:
+                fig.savefig(tmp, dpi=110, format="png")
+            paths.append(p)
+        figs = tuple(paths)
+    return SuppressionRun(summary=summary, h5_path=h5, runs=runs, runs_h5_path=runs_h5,
+                          figures=figs, cases=cases)
+
+
+def _num(v):
+    v = float(v)
+    return v if np.isfinite(v) else None
+
+
+def _case_json(c) -> dict:
+    return {"name": c.name, "diverged": bool(c.diverged),
+            "accel_rms_last_15s": _num(c.accel_rms),
+            "max_flap_command_deg": _num(c.max_flap_command_deg),
+            "saturated_fraction": _num(c.saturated_fraction),
+            "least_damped_elastic_pole": {"re": _num(c.least_damped_elastic_pole.real),
+                                          "im": _num(c.least_damped_elastic_pole.imag)},
+            "gain_drift_last_15s": None if c.gain_drift is None else _num(c.gain_drift)}
+

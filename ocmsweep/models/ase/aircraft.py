@@ -44,7 +44,8 @@ from .atmosphere import FT, isa_ft
 from .beam import BeamProperties, PointMass
 from .wing import Flap, Wing, WingModal, _elastic_equations, _structural_mask, wing_modal
 
-__all__ = ["GTMParams", "Trim", "AircraftModel", "FlutterMachResult", "gtm_wing", "gtm_like",
+__all__ = ["GTMParams", "Trim", "AircraftModel", "FlutterMachResult", "CALIBRATIONS",
+           "PAPER_CALIBRATION", "gtm_params", "gtm_wing", "gtm_like",
            "gtm_structural_eigenvalues", "flutter_mach"]
 
 _G = 9.80665
@@ -154,6 +155,59 @@ class GTMParams:
     n_elements: int = 24
     n_strips: int = 40
     n_lag_panels: int = 2
+
+
+#: ``calibration="paper"``: the seven parameters fitted by ``benchmarks/calibrate_gtm.py``
+#: (``scipy.optimize`` differential evolution + Nelder-Mead, docs/ase_model.md §4) so that,
+#: at 25,000 ft, 80 % fuel and 10 modes, the open-loop flutter Mach is 0.79 and the unstable
+#: elastic pair at Mach 0.80 is the paper's 0.1848 ± 39.69j (Section V.A), with the rigid
+#: short period stable at Mach 0.70-0.80; rounded to 4 significant digits.
+PAPER_CALIBRATION = {
+    "GJ_root": 2.092e8,
+    "EI_root": 4.031e9,
+    "cg_fraction": 0.4016,
+    "gyration_fraction": 0.3238,
+    "engine_y": 3.206,
+    "engine_x": -1.44,
+    "structural_damping": 0.0,
+}
+
+#: Named parameter presets of :func:`gtm_like` (``"default"``: :class:`GTMParams`).
+CALIBRATIONS = {"default": GTMParams(), "paper": GTMParams(**PAPER_CALIBRATION)}
+
+
+def gtm_params(calibration: str | None = None, params: GTMParams | None = None, *,
+               key: str = "model.gtm") -> GTMParams:
+    """Parameters of :func:`gtm_like` from a named preset or explicit ``params``.
+
+    Parameters
+    ----------
+    calibration : {"default", "paper"} or None
+        ``"paper"``: :data:`PAPER_CALIBRATION` (flutter Mach 0.790, unstable pair
+        0.184 ± 39.71j at Mach 0.80; see docs/ase_model.md).  None: ``"default"``.
+    params : GTMParams, optional
+        Explicit parameters (not together with ``calibration``).
+
+    Raises
+    ------
+    ConfigError
+        Unknown preset (key ``model.gtm.calibration``) or both arguments given.
+
+    Examples
+    --------
+    >>> gtm_params("paper").engine_y
+    3.206
+    """
+    if params is not None:
+        if calibration is not None:
+            raise ConfigError("give either calibration or params, not both",
+                              key=f"{key}.calibration")
+        return params
+    name = "default" if calibration is None else calibration
+    if name not in CALIBRATIONS:
+        raise ConfigError(f"unknown calibration {calibration!r}; known: {sorted(CALIBRATIONS)}",
+                          key=f"{key}.calibration")
+    return CALIBRATIONS[name]
 
 
 @dataclass(frozen=True)
@@ -271,7 +325,7 @@ def gtm_wing(fuel_fraction: float = 0.8, params: GTMParams = GTMParams(), *,
 
 
 def gtm_like(mach: float = 0.78, altitude_ft: float = 25000.0, fuel_fraction: float = 0.8, *,
-             n_modes: int = 10, params: GTMParams = GTMParams(),
+             n_modes: int = 10, params: GTMParams | None = None, calibration: str | None = None,
              key: str = "model.gtm") -> AircraftModel:
     """The 63-state (for 10 modes) longitudinal ASE model at a trim condition.
 
@@ -285,14 +339,25 @@ def gtm_like(mach: float = 0.78, altitude_ft: float = 25000.0, fuel_fraction: fl
         Fuel load as a fraction of capacity, in [0, 1] (the paper uses 0.8).
     n_modes : int
         Elastic modes kept (states: 3 + 6 n_modes).
-    params : GTMParams
+    params : GTMParams, optional
+        Default :class:`GTMParams` (or the ``calibration`` preset).
+    calibration : {"default", "paper"}, optional
+        Named preset (:func:`gtm_params`); ``"paper"`` is fitted to the paper's flutter
+        boundary and Mach 0.80 pair (docs/ase_model.md §4).
 
     Raises
     ------
     ConfigError
         Mach outside (0, 1), altitude outside the ISA range, fraction outside [0, 1], bad
-        parameters (e.g. non-positive stiffness, key ``model.gtm.EI_root``).
+        parameters (e.g. non-positive stiffness, key ``model.gtm.EI_root``), unknown
+        calibration.
+
+    Examples
+    --------
+    >>> gtm_like(0.80, calibration="paper").model.n_states
+    63
     """
+    params = gtm_params(calibration, params, key=key)
     trim, modal = _trim_and_modal(mach, altitude_ft, fuel_fraction, n_modes, params, key)
     A, B, C, D = _assemble(modal, trim, params)
     n = modal.n_modes
@@ -322,14 +387,17 @@ def gtm_structural_eigenvalues(ac: AircraftModel) -> np.ndarray:
 
 def flutter_mach(altitude_ft: float = 25000.0, fuel_fraction: float = 0.8, *,
                  mach_range: tuple[float, float] = (0.3, 0.95), n_mach: int = 27,
-                 n_modes: int = 10, params: GTMParams = GTMParams(), xtol: float = 1e-8,
+                 n_modes: int = 10, params: GTMParams | None = None,
+                 calibration: str | None = None, xtol: float = 1e-8,
                  key: str = "model.gtm") -> FlutterMachResult:
     """Open-loop flutter Mach of :func:`gtm_like` at ``altitude_ft``.
 
     Sweeps ``n_mach`` Mach numbers over ``mach_range``, tracks the largest real part of the
     elastic-mode eigenvalues (:func:`gtm_structural_eigenvalues`) and refines the first
-    crossing into the right half plane with Brent's method.
+    crossing into the right half plane with Brent's method.  ``params``/``calibration`` as
+    in :func:`gtm_like`.
     """
+    params = gtm_params(calibration, params, key=key)
     lo, hi = (float(v) for v in mach_range)
     if not (0 < lo < hi < 1):
         raise ConfigError("must be (low, high) with 0 < low < high < 1",
