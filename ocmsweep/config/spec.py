@@ -263,6 +263,7 @@ class SuppressionSpec(_Strict):
     reference_mach: float = Field(default=0.70, gt=0, lt=1)
     weights: dict[str, Optional[float]] = Field(default_factory=dict)
     nu_x: AxisSpec = Field(default_factory=lambda: RangeAxis(log=(0.1, 1e3), num=41))
+    runs: "SuppressionRunsSpec" = Field(default_factory=lambda: SuppressionRunsSpec())
 
     @field_validator("nu_x")
     @classmethod
@@ -277,6 +278,40 @@ class SuppressionSpec(_Strict):
         if bad:
             raise ValueError(f"nu_x values must be finite numbers > 0, got {bad[0]}")
         return v
+
+
+class SuppressionMapSpec(_Strict):
+    """Transient map of run (c) over ``Γ_x`` scale × ``nu_x`` (``--simulate``, Eq. 33 limits)."""
+
+    gamma_scale: list[float] = Field(min_length=1, max_length=10)
+    nu_x: list[float] = Field(min_length=1, max_length=10)
+
+    @field_validator("gamma_scale", "nu_x")
+    @classmethod
+    def _positive(cls, v):
+        if any(not (math.isfinite(b) and b > 0) for b in v):
+            raise ValueError("values must be finite numbers > 0")
+        return v
+
+
+class SuppressionRunsSpec(_Strict):
+    """The three runs of Figs. 12-14 (``flutter-suppression --simulate``); fields of
+    :class:`ocmsweep.flutter.runs.RunSettings` (defaults: ±2° doublet, 30 s, the paper's
+    ``Γ_x`` mapped to physical deflection, ``nu_x`` = 35, Eq. 33 limits on)."""
+
+    t_final: float = Field(default=30.0, gt=0, le=600)
+    dt: float = Field(default=1e-3, gt=0, le=0.01)
+    amplitude_deg: float = Field(default=2.0, ge=0, le=20)
+    width: float = Field(default=3.0, gt=0)
+    t_start: float = Field(default=2.0, ge=0)
+    nu_x: float = Field(default=35.0, gt=0)
+    gamma_x_int: float = Field(default=0.00035, ge=0)
+    gamma_x_elastic: float = Field(default=0.0021, ge=0)
+    gamma_scale: float = Field(default=1.0, ge=0)
+    normalise: bool = True
+    limits: bool = True
+    window: float = Field(default=15.0, gt=0)
+    map: Optional[SuppressionMapSpec] = None
 
 
 class ChannelSpec(_Strict):

@@ -158,7 +158,7 @@ def _builtin(spec, key):
     from .ase.wing import wing_model
     p = dict(spec.parameters)
     if spec.builtin == "gtm_like":
-        allowed = {"mach", "altitude_ft", "fuel_fraction", "n_modes"}
+        allowed = {"mach", "altitude_ft", "fuel_fraction", "n_modes", "calibration"}
         _only(p, allowed, key)
         ac = gtm_like(**p)
         return NamedModel(model=ac.model, state_names=tuple(ac.state_names),
