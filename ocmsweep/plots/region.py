@@ -16,6 +16,7 @@ import string
 
 import matplotlib.pyplot as plt
 import numpy as np
+import yaml
 from matplotlib.lines import Line2D
 
 from .common import (BOUNDARY_COLOUR, CRITICAL_COLOUR, STABLE_CMAP, STABLE_COLOUR,
@@ -93,7 +94,8 @@ def region_figure(result: RegionResult, *, indices=None, page=None):
                                skip=single_axes)
         letter = f"({_letter(i)})" if n > 1 or len(scen) > 1 else ""
         ax.set_title(f"{letter} {label}".strip(), fontsize=9)
-    common = []
+    common = [scenario_label({k: v}) for k, v in _plant_perturbation(result).items()
+              if k not in {a.name for a in result.extra_axes}]
     for a in result.extra_axes:
         if a.name in single_axes:
             common.append(scenario_label({a.name: float(a.values[0])}))
@@ -276,6 +278,17 @@ def _boundary_curve(s_b, lo_x, hi_x, lo_y, hi_y, n=400):
     x, y = x[keep], y[keep]
     order = np.argsort(x)
     return x[order], y[order]
+
+
+def _plant_perturbation(result) -> dict:
+    """Non-zero plant perturbation of the stored config (common to every panel)."""
+    try:
+        cfg = yaml.safe_load(result.config_yaml) or {}
+        pert = (cfg.get("plant") or {}).get("perturbation") or {}
+    except (yaml.YAMLError, AttributeError):
+        return {}
+    return {k: float(v) for k, v in pert.items()
+            if k.startswith("delta_") and isinstance(v, (int, float)) and v}
 
 
 def _note(ax, text, fc="white"):
