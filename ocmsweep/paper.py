@@ -431,13 +431,13 @@ def _figs12_14(ctx):
         has_sim = "simulate" in inspect.signature(flutter_suppression).parameters
     except ImportError:
         has_sim = False
-    cfg = ctx.config_dir / "gtm_suppression.yaml"
+    cfg = ctx.config("gtm_suppression", edit=_quick_suppression if ctx.quick else None)
     cmd = [f"ocmsweep flutter-suppression {ctx.rel(cfg)} --simulate --out {ctx.rel(ctx.work)}"]
     titles = {"12": "Tracking only (no flutter control)",
               "13": "Tracking + nominal flutter LQR (LTR ρ = 0.5)",
               "14": "Tracking + OCM adaptive flutter control (ν_x = 35)"}
-    paper = {"12": "diverges by flutter; unstable pair 0.1848 ± 39.69j",
-             "13": "stable but lightly damped, high-frequency oscillation of flaps and "
+    paper = {"12": "diverges by flutter; closed loop has two unstable poles 0.1848 ± 39.69j",
+             "13": "stable but lightly damped: high-frequency oscillation of the flaps and "
                    "accelerometers",
              "14": "bounded with the Eq. (33) limits; gains converge over the last 15 s; "
                    "accelerometer oscillation well below Fig. 13's"}
@@ -446,28 +446,66 @@ def _figs12_14(ctx):
                           "pending: `flutter-suppression --simulate` (issue 13 items 1-3) is "
                           "not available in this build yet")
                 for n, t in titles.items()]
-    return _suppression_rows(ctx, flutter_suppression, cfg, cmd, titles, paper)
-
-
-def _suppression_rows(ctx, flutter_suppression, cfg, cmd, titles, paper):
-    """Figs. 12-14 from ``flutter_suppression(simulate=True)`` (issue 13 item 3)."""
     run = flutter_suppression(config=cfg, out_dir=ctx.work, simulate=True)
-    pngs = [Path(p) for p in getattr(run, "png_paths", [])]
-    summary = getattr(run, "summary", {}) or {}
-    cases = {c.get("name"): c for c in summary.get("cases", [])}
+    pngs = [Path(p) for p in run.figures]
+    with h5py.File(run.runs_h5_path) as f:
+        summary = json.loads(f.attrs["summary_json"])
+        cases = {name: {k: _py(v) for k, v in g.attrs.items()} for name, g in f.items()
+                 if isinstance(g, h5py.Group) and "diverged" in g.attrs}
+    ol = summary["open_loop"]
+    pair = ol["unstable_pair"]
     keys = {"12": "tracking_only", "13": "nominal_flutter", "14": "adaptive"}
+    rms = {k: cases.get(k, {}).get("accel_rms_last_window") for k in keys.values()}
     rows = []
     for n, case in keys.items():
-        src = [p for p in pngs if case in p.name]
-        files = [ctx.place(p, f"fig{n}_{case}.png") for p in src[:1]]
         c = cases.get(case, {})
-        ours = ", ".join(f"{k} {_short(v)}" for k, v in c.items() if k != "name") or "—"
-        rows.append(FigureRow(n, titles[n], files, cmd, paper[n], ours,
-                              "different: the paper's GTM is not public; see "
-                              "docs/flutter_suppression.md for the outcome on gtm_like"
-                              if files else "pending: no figure for this case was written",
-                              c))
+        src = [p for p in pngs if p.name.endswith(f"fig{n}_{case}.png")]
+        files = [ctx.place(p, f"fig{n}_{case}.png") for p in src[:1]]
+        if n == "14":
+            for extra in ("accel_last_window", "transient_map"):
+                files += [ctx.place(p, f"fig14_{extra}.png") for p in pngs
+                          if p.stem.endswith(extra)]
+        if not c:
+            rows.append(FigureRow(n, titles[n], files, cmd, paper[n], "—",
+                                  "pending: the run wrote no result for this case"))
+            continue
+        pole = complex(c.get("least_damped_elastic_pole_re") or np.nan,
+                       c.get("least_damped_elastic_pole_im") or np.nan)
+        ours = (f"{'diverged' if c['diverged'] else 'bounded'}; accel RMS (last window) "
+                f"{_short(c.get('accel_rms_last_window'))} m/s²; max flap command "
+                f"{_short(c.get('max_flap_command_deg'))}°; saturated "
+                f"{_short(c.get('saturated_fraction'))}; least-damped elastic pole "
+                f"{pole.real:.4g} ± {abs(pole.imag):.4g}j")
+        if "gain_drift_last_window" in c:
+            ours += f"; gain drift (last window) {_short(c['gain_drift_last_window'])}"
+        if n == "12":
+            ours += (f"; open-loop plant: flutter Mach {_short(ol['flutter_mach'])}, unstable "
+                     f"pair {pair['re']:.4g} ± {abs(pair['im']):.4g}j")
+            claim = bool(c["diverged"])
+        elif n == "13":
+            claim = not c["diverged"]
+        else:
+            claim = (not c["diverged"] and rms["adaptive"] is not None
+                     and rms["nominal_flutter"] is not None
+                     and rms["adaptive"] < rms["nominal_flutter"])
+            if rms["adaptive"] is not None and rms["nominal_flutter"]:
+                ours += (f"; accel RMS ratio to Fig. 13's run "
+                         f"{rms['adaptive'] / rms['nominal_flutter']:.3g}")
+        verdict = ("different: the paper's GTM ASE model is not public; on the calibrated "
+                   "gtm_like stand-in (docs/ase_model.md, docs/flutter_suppression.md) the "
+                   f"paper's claim {'holds' if claim else 'does not hold'}")
+        rows.append(FigureRow(n, titles[n], files, cmd, paper[n], ours, verdict,
+                              {**c, "open_loop": ol} if n == "12" else c))
     return rows
+
+
+def _quick_suppression(d):
+    runs = d.setdefault("suppression", {}).setdefault("runs", {})
+    runs["t_final"] = min(float(runs.get("t_final", 30.0)), 8.0)
+    runs["window"] = 3.0
+    runs.pop("map", None)
+    if isinstance(d["suppression"].get("nu_x"), dict):
+        d["suppression"]["nu_x"]["num"] = 5
 
 
 # ---- helpers ----------------------------------------------------------------------------

@@ -177,7 +177,7 @@ class RegionStudy:
         >>> type(fig).__name__
         'Figure'
         """
-        from ..plots import figures
+        from ..plots import region as figures
         draw = {"region": figures.region_figure, "max_nu_vs_norm": figures.max_nu_vs_norm_figure,
                 "ltr_trend": figures.ltr_trend_figure}
         if kind not in draw:
@@ -315,7 +315,7 @@ class DelayStudy:
         """
         if len(self.result.nu_axes) != 1:
             raise ValueError("the delay figure needs one nu axis (delay.grid: diagonal)")
-        from ..plots.figures import delay_figure
+        from ..plots.delay import delay_figure
         bounds = tau_bounds if tau_bounds is not None else self.config.delay.tau_bounds
         return delay_figure(self.result, tau_bounds=bounds)
 
@@ -603,7 +603,7 @@ class FlutterStudy:
         >>> type(f.plot()).__name__
         'Figure'
         """
-        from ..plots.figures import flutter_figure
+        from ..plots.flutter import flutter_figure
         return flutter_figure(self.result)
 
     def save(self, path) -> Path:
