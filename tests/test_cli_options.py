@@ -232,3 +232,17 @@ def test_json_stdout_has_nothing_but_json(tmp_path):
                               "--json"])
     assert res.exit_code == 0
     json.loads(res.stdout)
+
+
+def test_simulate_jobs_do_not_change_results(tmp_path):
+    cfg = tmp_path / "c.yaml"
+    cfg.write_text(textwrap.dedent(LONG))
+    docs = []
+    for jobs in ("1", "2"):
+        res = runner.invoke(app, ["simulate", str(cfg), "--out", str(tmp_path / jobs), "--json",
+                                  "--no-plot", "--jobs", jobs])
+        assert res.exit_code == 0, res.output
+        doc = json.loads(res.stdout)
+        doc.pop("files")
+        docs.append(doc)
+    assert docs[0] == docs[1]

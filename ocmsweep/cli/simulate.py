@@ -26,9 +26,8 @@ def simulate_cli(
 ) -> None:
     """Simulate the full OCM adaptive loop (Eqs. 1-7) for each case of the simulation section.
 
-    Writes NAME_sim.h5 and plots.  Exit status 3 when a case without allow_divergence blew up
-    (its computed part is kept).  The cases run one after another (--jobs is accepted for
-    uniformity; each case is a single time integration).
+    Writes NAME_sim.h5 and plots; the cases run in --jobs processes.  Exit status 3 when a
+    case without allow_divergence blew up (its computed part is kept).
     """
     from ._output import emit, resolve_format
     from ._progress import reporter
@@ -40,7 +39,7 @@ def simulate_cli(
         with reporter("simulate", enabled=progress) as rep:
             run = simulate_cases(config=config, out_dir=out, nu=nu, tau=tau,
                                  gamma_scale=gamma_scale, plot=not no_plot, progress=rep,
-                                 status=rep.status)
+                                 status=rep.status, jobs=jobs)
         emit(f, summary=run.summary, tables=simulate_tables(run.summary),
              files=[run.h5_path, *run.png_paths])
         err = run.divergence_error()

@@ -353,14 +353,27 @@ def resolve_cases(cfg: Config, *, nu=None, tau=None, gamma_scale=None,
 
 
 def run_cases(runs: list[ResolvedRun],
-              progress: Optional[Callable[[int, int], None]] = None) -> list[SimulationResult]:
-    """Simulate each resolved case (one :func:`simulate` call per case)."""
+              progress: Optional[Callable[[int, int], None]] = None, *,
+              jobs: int = 1) -> list[SimulationResult]:
+    """Simulate each resolved case (one :func:`simulate` call per case), in case order.
+
+    With ``jobs`` > 1 the cases run in that many worker processes (one case per chunk, the
+    same pure function, so the results are identical); ``progress(done, total)`` per case.
+    """
+    if jobs > 1 and len(runs) > 1:
+        return run_chunks(_case_item, None, list(runs), backend=Backend("loky", jobs),
+                          chunk_size=1, progress=progress)
     out = []
     for i, run in enumerate(runs):
         out.append(_simulate(run))
         if progress:
             progress(i + 1, len(runs))
     return out
+
+
+def _case_item(task, run: ResolvedRun) -> SimulationResult:
+    """Worker of :func:`run_cases` (module level: pickled to the processes)."""
+    return _simulate(run)
 
 
 def case_summary(run: ResolvedRun, res: SimulationResult) -> dict:

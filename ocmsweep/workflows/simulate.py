@@ -74,7 +74,8 @@ def simulate_cases(*, config, out_dir="results", nu: Optional[float] = None,
                    tau: Optional[float] = None, gamma_scale: Optional[float] = None,
                    plot: bool = True, write: bool = True, raise_on_divergence: bool = False,
                    progress: Optional[Callable[[int, int], None]] = None,
-                   status: Optional[Callable[[str], None]] = None) -> SimulateRun:
+                   status: Optional[Callable[[str], None]] = None,
+                   jobs: int = 1) -> SimulateRun:
     """Run the config's ``simulation`` cases; write ``<name>_sim.h5`` and plots.
 
     Parameters
@@ -85,6 +86,8 @@ def simulate_cases(*, config, out_dir="results", nu: Optional[float] = None,
         Override ν_x = ν_y, the delay τ [s] and the Γ factor of every case.
     plot, write : bool
         Write ``<name>_sim.png`` and ``<name>_<case>.png`` / the HDF5 file.
+    jobs : int
+        Worker processes; the cases run in parallel (results identical to ``jobs=1``).
     raise_on_divergence : bool
         After writing, raise :class:`~ocmsweep.sim_sweep.SimulationDiverged` (exit status 3)
         if a case without ``allow_divergence`` diverged.
@@ -93,7 +96,7 @@ def simulate_cases(*, config, out_dir="results", nu: Optional[float] = None,
     runs = resolve_cases(cfg, nu=nu, tau=tau, gamma_scale=gamma_scale, base_dir=base)
     check_cases(runs, cfg.limits)                # steps and memory bounded before running
     out = ensure_out_dir(out_dir) if write else None
-    results = run_cases(runs, progress=progress)
+    results = run_cases(runs, progress=progress, jobs=jobs)
     summary = {"name": cfg.name, "cases": [case_summary(r, s) for r, s in zip(runs, results)]}
     h5, pngs = None, []
     if out is not None:
