@@ -16,6 +16,7 @@ import numpy as np
 
 from ..config.spec import Config
 from ..errors import ConfigError
+from ..models.builtin import BuiltinModel
 from ..sweeps.delay import run_delay
 from ..sweeps.engine import Backend
 from ..sweeps.flutter import run_flutter
@@ -317,7 +318,9 @@ def flutter(model, *, density: Optional[float] = None, speed=None, mach=None,
     Parameters
     ----------
     model : BuiltinModel, Config or str
-        :func:`ocmsweep.models.wing` (flutter speed at ``density``) or
+        :func:`ocmsweep.models.wing` (flutter speed at ``density``; a wing given without
+        ``speed``/``density`` gets the lowest speed of the axis and ``density`` as the
+        flight condition of its state-space model, which the search does not use) or
         :func:`ocmsweep.models.gtm_like` (flutter Mach over a Mach × altitude grid), or a
         config with a ``flutter`` section.
     density : float, optional
@@ -358,9 +361,10 @@ def flutter(model, *, density: Optional[float] = None, speed=None, mach=None,
              "n_modes": n_modes}
     cfg = as_config(model, given)
     if cfg is None:
-        fl = {"density": density, "speed": _even_axis(speed, "flutter.speed"), "mach": mach,
-              "altitude_ft": altitude_ft, "n_modes": n_modes}
-        cfg = build_config(name=name, model=model,
+        axis = _even_axis(speed, "flutter.speed")
+        fl = {"density": density, "speed": axis, "mach": mach, "altitude_ft": altitude_ft,
+              "n_modes": n_modes}
+        cfg = build_config(name=name, model=_with_flight_condition(model, density, axis),
                            flutter={k: v for k, v in fl.items() if v is not None})
     return FlutterStudy(config=cfg, result=run_flutter(cfg, backend=_backend(jobs)))
 
@@ -375,6 +379,24 @@ def _sweep(sweep: Optional[dict], **axes) -> dict:
             raise ConfigError(f"given both as {k}= and in sweep=", key=f"sweep.{k}")
         out[k] = v
     return out
+
+
+def _with_flight_condition(model, density, axis):
+    """A wing without ``speed``/``density`` gets the search's density and lowest speed.
+
+    They only define the state-space model of the config's ``model`` section; the flutter
+    search itself uses ``flutter.density`` and ``flutter.speed``.
+    """
+    if not isinstance(model, BuiltinModel) or model.builtin != "wing" or density is None \
+            or not isinstance(axis, dict) or "linear" not in axis:
+        return model
+    if not (isinstance(density, (int, float)) and np.isfinite(density) and density > 0):
+        raise ConfigError(f"must be > 0 [kg/m^3], got {density}", key="flutter.density")
+    params = dict(model.parameters)
+    params.setdefault("speed", float(min(axis["linear"])))
+    params.setdefault("density", float(density))
+    order = ("wing", "speed", "density", "mach", "n_modes")
+    return BuiltinModel("wing", {k: params[k] for k in sorted(params, key=order.index)})
 
 
 def _even_axis(values, key: str):

@@ -123,8 +123,8 @@ def wing(preset: Optional[str] = None, *, span: Optional[float] = None,
     from .sources import build_wing
     build_wing(dict(args))                       # checks the properties now
     params: dict[str, Any] = {"wing": args}
-    params.update({k: v for k, v in (("n_modes", n_modes), ("speed", speed),
-                                     ("density", density), ("mach", mach)) if v is not None})
+    params.update({k: v for k, v in (("speed", speed), ("density", density), ("mach", mach),
+                                     ("n_modes", n_modes)) if v is not None})
     return BuiltinModel("wing", params)
 
 
