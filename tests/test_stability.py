@@ -130,3 +130,63 @@ def test_boundary_curve_satisfies_definition():
     nu_y = boundary_curve(2.0, nu_x)
     assert np.isnan(nu_y[0])
     np.testing.assert_allclose(1 / nu_x[1:] + 1 / nu_y[1:], 2.0)
+
+
+def _count_lapack_matrices(monkeypatch):
+    """Wrap ``numpy.linalg.eigvals``; returns the list of matrices-per-call it sees."""
+    calls, real = [], np.linalg.eigvals
+
+    def counting(a):
+        calls.append(1 if np.ndim(a) == 2 else np.shape(a)[0])
+        return real(a)
+    monkeypatch.setattr(np.linalg, "eigvals", counting)
+    return calls
+
+
+@pytest.mark.parametrize("seed, N, m", [(0, 40, 1), (1, 60, 2), (2, 90, 3), (3, 120, 2),
+                                        (4, 80, 2)])
+def test_modal_abscissa_matches_lapack_on_large_loops(seed, N, m, monkeypatch):
+    """The modal continuation (eigenbasis of F_0, Aberth steps from the previous s) equals
+    batched LAPACK ``eigvals`` at every s to 1e-9, doing at most a fifth of the LAPACK work."""
+    rng = np.random.default_rng(200 + seed)
+    F_0 = rng.standard_normal((N, N)) / np.sqrt(N) - 0.9 * np.eye(N)
+    U, Vt = rng.standard_normal((N, m)), rng.standard_normal((m, N))
+    F_1 = -U @ Vt
+    s = np.concatenate([[0.0], np.logspace(-3, 3, 301)])
+    ref = spectral_abscissa_of_s(F_0, F_1, s, method="eig")
+    calls = _count_lapack_matrices(monkeypatch)
+    fast = spectral_abscissa_of_s(F_0, F_1, s, method="modal")
+    monkeypatch.undo()
+    np.testing.assert_allclose(fast, ref, rtol=0, atol=1e-9)
+    assert sum(calls) <= s.size // 5, f"{sum(calls)} LAPACK problems for {s.size} points"
+    # The sign (what the stable mask uses) equals the exact intervals at every point.
+    si = stable_s_intervals(F_0, U, Vt)
+    np.testing.assert_array_equal(fast < 0, in_intervals(s, si.intervals))
+
+
+def test_modal_abscissa_on_the_safety_scan_range():
+    """Up to s = 1e8 both evaluations are backward stable: they agree to 1e-12 ||F(s)||_1
+    (LAPACK's own error grows with ||F(s)||), and their signs agree."""
+    rng = np.random.default_rng(7)
+    N, m = 60, 2
+    F_0 = rng.standard_normal((N, N)) / np.sqrt(N) - 0.9 * np.eye(N)
+    F_1 = -rng.standard_normal((N, m)) @ rng.standard_normal((m, N))
+    s = np.concatenate([[0.0], np.logspace(-8, 8, 65)])
+    ref = spectral_abscissa_of_s(F_0, F_1, s, method="eig")
+    fast = spectral_abscissa_of_s(F_0, F_1, s, method="modal")
+    scale = np.linalg.norm(F_0, 1) + s * np.linalg.norm(F_1, 1)
+    assert np.all(np.abs(fast - ref) <= 1e-9 + 1e-12 * scale)
+    np.testing.assert_array_equal(fast < 0, ref < 0)
+
+
+def test_modal_abscissa_falls_back_to_lapack_on_double_eigenvalues():
+    """F_0 with a repeated eigenvalue (two copies of one block): the continuation is not
+    attempted and the result is LAPACK's, bit for bit."""
+    rng = np.random.default_rng(3)
+    n = 25
+    B = rng.standard_normal((n, n)) / np.sqrt(n) - np.eye(n)
+    F_0 = np.block([[B, np.zeros((n, n))], [np.zeros((n, n)), B]])
+    F_1 = -np.outer(rng.standard_normal(2 * n), rng.standard_normal(2 * n))
+    s = np.logspace(-2, 2, 101)
+    np.testing.assert_array_equal(spectral_abscissa_of_s(F_0, F_1, s, method="modal"),
+                                  spectral_abscissa_of_s(F_0, F_1, s, method="eig"))

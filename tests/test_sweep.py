@@ -7,7 +7,7 @@ from conftest import CONFIGS
 from typer.testing import CliRunner
 
 from ocmsweep.cli import app
-from ocmsweep.config.spec import load_config
+from ocmsweep.config.spec import load_config, parse_config
 from ocmsweep.sweeps.engine import Backend, make_chunks
 from ocmsweep.sweeps.region import run_region
 from ocmsweep.workflows.region import region
@@ -88,3 +88,51 @@ def test_run_region_completed_chunks_are_not_recomputed():
                        on_chunk=lambda cid, out: seen.append(cid))
     assert sorted(seen) == [1, 2]
     np.testing.assert_array_equal(again.spectral_abscissa, full.spectral_abscissa)
+
+
+def _padded_two_state_config(n_extra=18, seed=0):
+    """The Fig. 5 two-state plant (Eq. 29 perturbation) plus ``n_extra`` stable, randomly
+    coupled modes: 20 states, so A_cl∞'s plant/observer block has N = 40 and the large-model
+    (modal continuation) abscissa path runs; the seed keeps one stability boundary."""
+    import scipy.linalg as sla
+    rng = np.random.default_rng(seed)
+    E = rng.standard_normal((n_extra, n_extra)) / np.sqrt(n_extra) - 1.5 * np.eye(n_extra)
+    A = sla.block_diag(np.array([[1.0, 2.0], [1.0, 0.5]]), E)
+    B = np.vstack([[[1.0], [0.0]], 0.3 * rng.standard_normal((n_extra, 1))])
+    C = np.hstack([[[0.0, 1.0]], 0.3 * rng.standard_normal((1, n_extra))])
+    return parse_config({
+        "name": "padded", "model": {"A": A.tolist(), "B": B.tolist(), "C": C.tolist()},
+        "plant": {"perturbation": {"delta_A": 0.05, "delta_B": -0.05, "delta_C": -0.05}},
+        "sweep": {"nu_x": {"log": [1e-3, 1e2], "num": 41}, "nu_y": {"log": [1e-3, 1e2], "num": 41},
+                  "delta_B": [-0.05, -0.1]}})
+
+
+def test_large_model_abscissa_and_mask_equal_the_lapack_path():
+    """20-state model, 41 x 41 grid, 2 scenarios: the fast abscissa equals LAPACK at every
+    grid point (1e-9), the exact-interval mask equals LAPACK's sign everywhere, intervals and
+    boundaries are bit-identical, and skipping the grid changes nothing else."""
+    cfg = _padded_two_state_config()
+    fast = run_region(cfg, jobs=1)
+    ref = run_region(cfg, jobs=1, abscissa_method="eig")
+    bare = run_region(cfg, jobs=1, grid_abscissa=False)
+    assert all(sc.s_boundaries.size == 1 for sc in fast.scenarios)
+    assert 0.2 < fast.stable.mean() < 0.95          # both sides of the boundary on the grid
+    np.testing.assert_allclose(fast.spectral_abscissa, ref.spectral_abscissa, rtol=0, atol=1e-9)
+    np.testing.assert_array_equal(fast.stable, ref.spectral_abscissa < 0)
+    np.testing.assert_array_equal(fast.stable, fast.spectral_abscissa < 0)
+    assert bare.spectral_abscissa is None
+    np.testing.assert_array_equal(bare.stable, fast.stable)
+    for a, b, c in zip(fast.scenarios, ref.scenarios, bare.scenarios):
+        for attr in ("s_stable", "s_boundaries", "nu_critical", "boundary_nu_y"):
+            np.testing.assert_array_equal(getattr(a, attr), getattr(b, attr), err_msg=attr)
+            np.testing.assert_array_equal(getattr(a, attr), getattr(c, attr), err_msg=attr)
+
+
+@pytest.mark.parametrize("name", ["two_state_perturbations.yaml", "two_state_ltr.yaml",
+                                  "scalar.yaml"])
+def test_exact_mask_equals_abscissa_sign_at_every_grid_point(name):
+    """The stable mask from the exact s-intervals (and a Hurwitz A_ref) equals the sign of
+    the independently computed spectral-abscissa map at every grid point."""
+    r = run_region(load_config(CONFIGS / name), jobs=1)
+    np.testing.assert_array_equal(r.stable, r.spectral_abscissa < 0)
+    assert r.stable.any()

@@ -248,6 +248,16 @@ def in_intervals(s, intervals: np.ndarray) -> np.ndarray:
     return out
 
 
+def _eigvals_batched(F_0, F_1, s, max_bytes=64 * 2**20):
+    """Eigenvalues of ``F_0 + s F_1`` for each ``s`` (at most ``max_bytes`` of matrices per call)."""
+    N = F_0.shape[0]
+    chunk = max(1, int(max_bytes // (8 * N * N)))
+    out = np.empty((s.size, N), dtype=complex)
+    for i in range(0, s.size, chunk):
+        out[i:i + chunk] = np.linalg.eigvals(F_0[None] + s[i:i + chunk, None, None] * F_1[None])
+    return out
+
+
 def _abscissa_eig(F_0, F_1, s, max_bytes):
     N = F_0.shape[0]
     chunk = max(1, int(max_bytes // (8 * N * N)))
@@ -299,18 +309,23 @@ def _abscissa_modal(F_0, F_1, s, stride=16, iters=8):
     over all segments at once).  A point is accepted only when all N roots converged (last
     Aberth step below 1e-13 relative to ``|λ| + ||F(s)||_1``) and are pairwise separated by
     more than 1e-8 of that; otherwise it is recomputed with LAPACK.  Returns None (the caller
-    then uses LAPACK everywhere) when the eigenvectors of F_0 are ill-conditioned or when, at
-    any anchor, one Aberth step from LAPACK's roots is not negligible (the two evaluations of
-    the spectrum disagree).
+    then uses LAPACK everywhere) when the eigenvectors of F_0 are ill-conditioned
+    (cond > 1e6), when F_0 has near-double eigenvalues, or when, at any anchor, one Aberth
+    step from LAPACK's roots is not negligible (the two evaluations of the spectrum
+    disagree).  When more than half of the first wavefront fails, the remaining points are
+    computed with LAPACK directly.
     """
     N = F_0.shape[0]
     Wsv, sv, Zh = np.linalg.svd(F_1)
     r = int(np.sum(sv > 1e-13 * max(sv.max(initial=0.0), np.finfo(float).tiny)))
-    if r == 0 or 4 * r > N:
+    if r == 0 or r > 6 or 4 * r > N:
         return None
     lam0, X = np.linalg.eig(F_0)
     if not np.all(np.isfinite(lam0)) or np.linalg.cond(X) > 1e6:
         return None
+    gap = np.abs(lam0[:, None] - lam0[None, :]) + np.diag(np.full(N, np.inf))
+    if np.any(gap.min(-1) <= 1e-8 * (np.abs(lam0) + np.linalg.norm(F_0, 1))):
+        return None              # near-double eigenvalues of F_0 stay clustered: use LAPACK
     Ut = np.linalg.solve(X, Wsv[:, :r] * sv[:r])                  # (N, r): X^-1 W
     Vh = Zh[:r] @ X                                                # (r, N): Z X
     R = (Vh.T[:, :, None] * Ut[:, None, :]).reshape(N, r * r)      # row k: vec(Vh_k Ut_k^T)
@@ -349,6 +364,12 @@ def _abscissa_modal(F_0, F_1, s, stride=16, iters=8):
         roots[idx] = z
         tracked[idx] = ok
         bad = idx[~ok]
+        if j == 1 and 2 * bad.size > idx.size:
+            # Mostly clustered or unconverged (e.g. near-double eigenvalues of F_0): LAPACK
+            # for every remaining point rather than paying for both.
+            rest = np.setdiff1d(np.arange(s.size), np.concatenate([anchors, idx[ok]]))
+            roots[rest] = _eigvals_batched(F_0, F_1, s[rest])
+            return roots.real.max(-1)
         if bad.size:             # LAPACK instead; no tangent (its root order is unrelated)
             roots[bad] = np.linalg.eigvals(F_0[None] + s[bad, None, None] * F_1[None])
             slope[bad] = 0.0
@@ -387,9 +408,9 @@ def _aberth_step(zp, z, b, i, lam0, R, s, r):
             adj_dM, adj_G = adj(dM), adj(G)
         else:
             det = np.linalg.det(M)
-            Mi = np.linalg.inv(M)
-            adj_dM = det * np.einsum("pij,pji->p", Mi, dM)
-            adj_G = det * np.einsum("pij,pji->p", Mi, G)
+            A = _adjugate(M)                                               # finite at det = 0
+            adj_dM = np.einsum("pij,pji->p", A, dM)
+            adj_G = np.einsum("pij,pji->p", A, G)
         den = det * D.sum(-1) + adj_dM
         w = det / den
         tangent = adj_G / den
@@ -432,6 +453,18 @@ def _aberth(z, lam0, R, s, nrm, nrm0, r, iters):
             break
     ok = np.all(done & sep_ok, axis=-1)
     return ok, np.where(np.isfinite(tangent), tangent, 0.0)
+
+def _adjugate(M):
+    """Adjugates of a stack of small square matrices (cofactors; defined when singular)."""
+    r = M.shape[-1]
+    out = np.empty_like(M)
+    idx = np.arange(r)
+    for i in range(r):
+        for j in range(r):
+            minor = M[..., idx != i, :][..., :, idx != j]
+            out[..., j, i] = (-1) ** (i + j) * np.linalg.det(minor)
+    return out
+
 
 def _newton_block(z, cols, iters):
     """In-place Newton on monic polynomials (coefficient columns ``cols``) from seeds ``z``.
