@@ -83,7 +83,8 @@ def emit(fmt: OutputFormat, *, summary: dict, tables: Sequence[TableData] = (),
     from rich.table import Table
 
     for t in tables:
-        rt = Table(title=escape(t.title), title_justify="left")
+        console.print(escape(t.title), soft_wrap=True, highlight=False)   # never wrapped
+        rt = Table()
         for c in t.columns:
             rt.add_column(escape(c.header), overflow="fold", no_wrap=not console.is_terminal)
         for row in t.rows:

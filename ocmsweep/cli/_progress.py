@@ -46,6 +46,9 @@ class Reporter:
         """Show what is happening now (writing, plotting)."""
         if not self.enabled:
             return
+        verb, _, rest = text.partition(" ")
+        if rest and "/" in rest:                  # "writing results/x.h5" → "writing x.h5"
+            text = f"{verb} {rest.rsplit('/', 1)[-1]}"
         self._text = text
         if self.terminal:
             self._bar(description=f"{self.label}: {text}")

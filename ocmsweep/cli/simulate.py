@@ -55,11 +55,14 @@ def simulate_tables(s: dict) -> list:
     cols = [Column("case", "name", str), Column("ν_x", "nu_x", lambda v: f"{v:g}"),
             Column("ν_y", "nu_y", lambda v: f"{v:g}"), Column("τ [s]", "tau", lambda v: f"{v:g}"),
             Column("Γ scale", "gamma_scale", lambda v: f"{v:g}"),
+            Column("‖Γ_x‖", "gamma_x_norm", lambda v: "0 (baseline)" if v == 0 else f"{v:.3g}"),
+            Column("ρ (LTR)", "rho", lambda v: "none" if v is None else f"{v:g}"),
             Column("t_final [s]", "t_final", lambda v: f"{v:g}"),
             Column("growth [1/s]", "growth_rate", g), Column("max |y|", "max_abs_output", g),
             Column("‖K‖ final", "final_gain_norm", g), Column("frozen α", "frozen_abscissa", g),
             Column("diverged at [s]", "diverged_time", lambda v: "no" if v is None else f"{v:.4g}")]
-    rows = [[c["name"], c["nu_x"], c["nu_y"], c["tau"], c["gamma_scale"], c["t_final"],
+    rows = [[c["name"], c["nu_x"], c["nu_y"], c["tau"], c["gamma_scale"], c.get("gamma_x_norm"),
+             c.get("rho"), c["t_final"],
              c["growth_rate"], c["max_abs_output"], c["final_gain_norm"], c["frozen_abscissa"],
              c["diverged_time"] if c["diverged"] else None] for c in s["cases"]]
     return [TableData(f"{s['name']}: adaptive-loop simulations", cols, rows)]

@@ -385,6 +385,7 @@ def case_summary(run: ResolvedRun, res: SimulationResult) -> dict:
             "frozen_abscissa": _num(res.frozen_abscissa[0]),
             "nu_x": run.params["nu_x"], "nu_y": run.params["nu_y"], "tau": run.params["tau"],
             "gamma_scale": run.params["gamma_scale"], "rho": run.params["rho"],
+            "gamma_x_norm": run.params["gamma_x_norm"], "gamma_y_norm": run.params["gamma_y_norm"],
             "t_final": float(run.params["t_final"]), "t_end": float(res.t[-1]),
             "dt": float(res.dt), "n_steps": int(res.n_steps),
             "allow_divergence": run.allow_divergence}
