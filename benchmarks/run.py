@@ -3,11 +3,17 @@
 Writes ``results/bench.json`` with machine info, each case's median wall time over several
 runs, the naive baseline's time and the ratio.  Targets are recorded beside the numbers; they
 are not asserted (speed never fails the test suite).
+
+``python benchmarks/run.py --only NAME [NAME ...]`` measures only those cases and merges them
+into the existing ``--out`` file (same layout; the other cases are kept, each case carries the
+``time_utc`` of its own measurement, ``machine`` describes the latest run).  Without
+``--only`` the file is rewritten with every case.  ``--list`` prints the case names.
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import os
 import platform
@@ -26,7 +32,7 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "benchmarks"))
 
-from timing import median_time  # noqa: E402
+from timing import interleaved_times, median_time  # noqa: E402
 
 from ocmsweep.config.spec import load_config  # noqa: E402
 from ocmsweep.core.ocm import asymptotic_closed_loop, design_ocm  # noqa: E402
@@ -211,28 +217,97 @@ def _random_region_config(n, m=2, p=2, n_delta=1, seed=0):
     return parse_config(data)
 
 
+def _region_identity(a, b):
+    """Compare two RegionResults of one config: intervals/boundaries bit-identical, masks
+    equal, largest abscissa difference [1/s]."""
+    same = all(np.array_equal(x.s_stable, y.s_stable) and np.array_equal(x.s_boundaries, y.s_boundaries)
+               for x, y in zip(a.scenarios, b.scenarios))
+    out = {"intervals_identical": bool(same), "masks_identical": bool(np.array_equal(a.stable, b.stable))}
+    if a.spectral_abscissa is not None and b.spectral_abscissa is not None:
+        out["abscissa_max_abs_diff"] = float(np.max(np.abs(a.spectral_abscissa - b.spectral_abscissa)))
+        out["abscissa_sign_equals_mask"] = bool(np.array_equal(a.spectral_abscissa < 0, b.stable))
+    return out
+
+
+@case
+def region_random_60_states_201_nu(repeat):
+    """One region scenario of a random 60-state, 2-input model, 201 nu on the diagonal: the
+    modal-continuation abscissa (default) and the exact method alone (grid_abscissa=False)
+    vs the LAPACK-at-every-point path of commit 82476f3 (abscissa_method="eig"), interleaved
+    in one run, best of N; plus the parts (exact intervals, grid abscissa, config YAML)."""
+    from ocmsweep.config.spec import config_to_yaml
+    from ocmsweep.core.ocm import s_from_nu
+    from ocmsweep.core.stability import spectral_abscissa_of_s, stable_s_intervals
+    from ocmsweep.sweeps.region import run_region
+    cfg = _random_region_config(60)
+    reps = max(3, repeat)
+    t = interleaved_times({
+        "lapack": lambda: run_region(cfg, jobs=1, abscissa_method="eig"),
+        "fast": lambda: run_region(cfg, jobs=1),
+        "exact_only": lambda: run_region(cfg, jobs=1, grid_abscissa=False)}, reps)
+    task, *_ = build_region_task(cfg)
+    w = task.weights
+    d = design_ocm(task.model, Q_lqr=w.Q_lqr, R_lqr=w.R_lqr, Q_est=w.Q_est, R_est=w.R_est,
+                   Q_lyap=w.Q_lyap)
+    cl = asymptotic_closed_loop(d, perturb(task.plant_base, **task.perturbation))
+    s = s_from_nu(task.nu_x, task.nu_x)
+    parts = interleaved_times({
+        "intervals_lapack": lambda: stable_s_intervals(cl.F_0, cl.U, cl.Vt, abscissa_method="eig"),
+        "intervals_fast": lambda: stable_s_intervals(cl.F_0, cl.U, cl.Vt),
+        "grid_abscissa_lapack": lambda: spectral_abscissa_of_s(cl.F_0, cl.F_1, s, method="eig"),
+        "grid_abscissa_fast": lambda: spectral_abscissa_of_s(cl.F_0, cl.F_1, s),
+        "config_to_yaml": lambda: config_to_yaml(cfg)}, reps)
+    base, fast, exact = t["lapack"][0], t["fast"][0], t["exact_only"][0]
+    return {"states": 60, "inputs": 2, "nu_points": 201, "median_s": fast, "runs_s": t["fast"][1],
+            "timing": f"best of {reps}, interleaved with the baseline",
+            "baseline": "same scenario, LAPACK eigvals at every grid and test point (commit 82476f3 path)",
+            "baseline_median_s": base, "baseline_runs_s": t["lapack"][1],
+            "ratio": base / fast, "target_ratio": 3.0, "meets_target": base / fast >= 3.0,
+            "exact_only_s": exact, "exact_only_runs_s": t["exact_only"][1],
+            "ratio_exact_only": base / exact,
+            "parts_best_s": {k: v[0] for k, v in parts.items()},
+            "vs_baseline": _region_identity(t["fast"][2], t["lapack"][2]),
+            "exact_only_vs_baseline": _region_identity(t["exact_only"][2], t["lapack"][2])}
+
+
 @case
 def scaling_region_60_states(repeat):
     """Region sweep of a random 60-state, 2-input model over 21 delta_B x 201 nu (diagonal):
-    2 local jobs vs 1 job; and the cost per scenario as the state count grows (O(n^3))."""
+    2 local jobs vs 1 job; the same sweep on the LAPACK-at-every-point path (commit 82476f3)
+    on 2 jobs; and the cost per scenario as the state count grows (O(n^3)), both paths."""
     from ocmsweep.sweeps.region import run_region
     cfg = _random_region_config(60, n_delta=21)
     reps = max(1, repeat // 3)
-    t2, runs2, res2 = median_time(lambda: run_region(cfg, jobs=2), reps)
-    t1, runs1, res1 = median_time(lambda: run_region(cfg, jobs=1), reps)
+    t = interleaved_times({"jobs2": lambda: run_region(cfg, jobs=2),
+                           "jobs1": lambda: run_region(cfg, jobs=1),
+                           "lapack_jobs2": lambda: run_region(cfg, jobs=2, abscissa_method="eig")},
+                          reps)
+    (t2, runs2, res2), (t1, runs1, res1), (tl, runsl, resl) = t["jobs2"], t["jobs1"], t["lapack_jobs2"]
     identical = bool(np.array_equal(res1.spectral_abscissa, res2.spectral_abscissa))
-    per_n = {}
+    per_n, per_n_lapack = {}, {}
     for n in (10, 30, 60, 120):
         c = _random_region_config(n)
-        t, _, _ = median_time(lambda: run_region(c, jobs=1), max(1, repeat // 2))
-        per_n[str(n)] = t
+        tn = interleaved_times({"fast": lambda: run_region(c, jobs=1),
+                                "lapack": lambda: run_region(c, jobs=1, abscissa_method="eig")},
+                               max(2, repeat // 2))
+        per_n[str(n)] = tn["fast"][0]
+        per_n_lapack[str(n)] = tn["lapack"][0]
     ns = np.array([10, 30, 60, 120.0])
     ts = np.array([per_n[str(int(k))] for k in ns])
+    tl_n = np.array([per_n_lapack[str(int(k))] for k in ns])
     slope = float(np.polyfit(np.log(ns[1:]), np.log(ts[1:]), 1)[0])
     return {"scenarios": 21, "nu_points": 201, "median_s": t2, "runs_s": runs2,
+            "timing": f"best of {reps}, the three variants interleaved",
             "baseline": "1 job", "baseline_median_s": t1, "ratio": t1 / t2,
-            "jobs_results_identical": identical, "seconds_per_scenario_by_states": per_n,
-            "loglog_slope_30_to_120": slope}
+            "jobs_results_identical": identical,
+            "lapack_path_jobs2_s": tl, "lapack_path_runs_s": runsl,
+            "ratio_vs_lapack_path": tl / t2, "target_ratio_vs_lapack_path": 3.0,
+            "meets_target": tl / t2 >= 3.0, "vs_lapack_path": _region_identity(res2, resl),
+            "seconds_per_scenario_by_states": per_n,
+            "seconds_per_scenario_by_states_lapack_path": per_n_lapack,
+            "ratio_by_states": {k: per_n_lapack[k] / per_n[k] for k in per_n},
+            "loglog_slope_30_to_120": slope,
+            "loglog_slope_30_to_120_lapack_path": float(np.polyfit(np.log(ns[1:]), np.log(tl_n[1:]), 1)[0])}
 
 
 def _solve_ivp_baseline(t_final=30.0, nu=0.1, gamma=1e4):
@@ -319,8 +394,19 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--out", default=str(ROOT / "results" / "bench.json"))
     ap.add_argument("--repeat", type=int, default=5)
-    ap.add_argument("--only", nargs="*", default=None)
+    ap.add_argument("--only", nargs="*", default=None, metavar="NAME",
+                    help="run only these cases and merge them into an existing --out file "
+                         "(other cases there are kept); without --only the file is rewritten")
+    ap.add_argument("--list", action="store_true", help="print the case names and exit")
     args = ap.parse_args(argv)
+    if args.list:
+        print("\n".join(CASES))
+        return
+    unknown = sorted(set(args.only or ()) - set(CASES))
+    if unknown:
+        ap.exit(2, f"error: --only: unknown case(s) {', '.join(unknown)}; "
+                   f"known: {', '.join(CASES)}\n")
+    out = Path(args.out)
     results = {}
     for name, fn in CASES.items():
         if args.only and name not in args.only:
@@ -328,17 +414,42 @@ def main(argv=None):
         print(f"bench {name} ...", flush=True)
         results[name] = fn(args.repeat)
         r = results[name]
+        r.setdefault("time_utc", time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()))
         print(f"  median {r['median_s']:.4f} s" + (f", ratio {r['ratio']:.1f}x" if "ratio" in r else ""),
               flush=True)
     info = {"python": platform.python_version(), "machine": platform.machine(),
             "processor": platform.processor(), "cpus": os.cpu_count(), "numpy": np.__version__,
             "time_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())}
-    out = Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = out.with_suffix(".json.tmp")
-    tmp.write_text(json.dumps({"machine": info, "cases": results}, indent=2))
-    os.replace(tmp, out)
-    print(f"wrote {out}")
+    with _locked(out):              # re-read at write time: other --only runs may have merged
+        cases = {**_previous_cases(out), **results} if args.only else results
+        tmp = out.with_suffix(f".json.{os.getpid()}.tmp")
+        tmp.write_text(json.dumps({"machine": info, "cases": cases}, indent=2))
+        os.replace(tmp, out)
+    print(f"wrote {out}" + (f" ({', '.join(results)} merged)" if args.only else ""))
+
+
+@contextlib.contextmanager
+def _locked(path):
+    """Exclusive lock on ``<path>.lock`` while the results file is read and replaced."""
+    import fcntl
+    with open(str(path) + ".lock", "w") as fh:
+        fcntl.flock(fh, fcntl.LOCK_EX)
+        try:
+            yield
+        finally:
+            fcntl.flock(fh, fcntl.LOCK_UN)
+
+
+def _previous_cases(path):
+    """The ``cases`` of an existing results file (``{}`` if absent or unreadable), so that
+    ``--only`` replaces the named cases and keeps the others."""
+    try:
+        data = json.loads(Path(path).read_text())
+    except (OSError, ValueError):
+        return {}
+    cases = data.get("cases") if isinstance(data, dict) else None
+    return dict(cases) if isinstance(cases, dict) else {}
 
 
 if __name__ == "__main__":
