@@ -36,7 +36,6 @@ __all__ = [
     "load_config",
     "parse_config",
     "resolve_matrix",
-    "resolve_models",
     "resolve_named_models",
     "resolve_axes",
     "config_to_yaml",
@@ -322,7 +321,14 @@ class ChannelSpec(_Strict):
 
 
 class Config(_Strict):
-    """A complete ocmsweep scenario file."""
+    """A complete ocmsweep scenario file (see ``docs/`` and ``ocmsweep schema``).
+
+    Examples
+    --------
+    >>> cfg = parse_config({"name": "toy", "model": {"A": [[-1]], "B": [[1]], "C": [[1]]}})
+    >>> cfg.sweep.nu_x.num
+    201
+    """
 
     name: str
     description: str = ""
@@ -485,8 +491,28 @@ def _expanded_nodes(root, cap: int) -> int:
 def parse_config(data: dict, *, base_dir=None) -> Config:
     """Validate a config given as a dict (as loaded from YAML).
 
-    ``base_dir`` is where relative model file paths are looked up (the config's directory;
-    default: the working directory).
+    Parameters
+    ----------
+    data : dict
+        The config as plain Python data (what ``yaml.safe_load`` returns).
+    base_dir : str or Path, optional
+        Where relative model file paths are looked up (the config's directory; default:
+        the working directory).
+
+    Returns
+    -------
+    Config
+
+    Raises
+    ------
+    ConfigError
+        For any schema violation, as ``key.path: message``.
+
+    Examples
+    --------
+    >>> cfg = parse_config({"name": "toy", "model": {"A": [[-1]], "B": [[1]], "C": [[1]]}})
+    >>> cfg.design.kalman.rho is None
+    True
     """
     try:
         cfg = Config.model_validate(data)
@@ -539,19 +565,6 @@ def resolve_matrix(spec, shape: tuple[int, int], key: str) -> np.ndarray:
     if arr.shape != (n, m):
         raise ConfigError(f"must have shape ({n}, {m}), got {arr.shape}", key=key)
     return arr
-
-
-def resolve_models(cfg: Config) -> tuple[LinearModel, LinearModel]:
-    """The controller's model and the unperturbed base of the true plant.
-
-    Returns
-    -------
-    model, plant_base : LinearModel
-        ``plant_base`` still has to be multiplied by the perturbation (see
-        :func:`ocmsweep.linear_model.perturb`).
-    """
-    named_model, named_plant = resolve_named_models(cfg)
-    return named_model.model, named_plant.model
 
 
 def resolve_named_models(cfg: Config):
@@ -658,12 +671,6 @@ def _check_stem(v: str, what: str) -> str:
                          f"with a letter, digit or _ (the {what} names output files), "
                          f"got {shown!r}")
     return v
-
-
-def _model_from(A, B, C, D, key) -> LinearModel:
-    return LinearModel.from_matrices(_raw(A, None, f"{key}.A"), _raw(B, None, f"{key}.B"),
-                                     _raw(C, None, f"{key}.C"),
-                                     None if D is None else _raw(D, None, f"{key}.D"), key=key)
 
 
 def _raw(spec, default, key):

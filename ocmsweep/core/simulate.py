@@ -59,6 +59,7 @@ __all__ = [
     "default_step",
     "growth_rate",
     "frozen_gain_closed_loop",
+    "learning_rate_matrix",
 ]
 
 
@@ -461,8 +462,8 @@ def simulate(design: OcmDesign, plant, *, t_final: float, x0, gamma_x, gamma_y=N
         raise DesignError("step_safety must be > 0", key="simulate.step_safety")
     if int(record_every) < 1:
         raise DesignError("record_every must be >= 1", key="simulate.record_every")
-    Gx = _learning_rate(gamma_x, n, "simulate.gamma_x")
-    Gy = _learning_rate(0.0 if gamma_y is None else gamma_y, p, "simulate.gamma_y")
+    Gx = learning_rate_matrix(gamma_x, n, "simulate.gamma_x")
+    Gy = learning_rate_matrix(0.0 if gamma_y is None else gamma_y, p, "simulate.gamma_y")
     if nu_y is None:
         nu_y = nu_x
     nu_x_a = _nonneg(nu_x, "simulate.nu_x")
@@ -998,7 +999,33 @@ def _time_scale(design, A0, Bu, BtP, Ce, Gx, Gy, gmax, x0, xh0, xr0, command, r_
     return max(10.0 * rho_lin, float(np.sqrt(w2)), 1e-9)
 
 
-def _learning_rate(G, k, key):
+def learning_rate_matrix(G, k, key):
+    """A learning rate Γ as a symmetric PSD ``k x k`` matrix (Eqs. 6-7).
+
+    Parameters
+    ----------
+    G : float or array_like
+        A scalar (times the identity), ``k`` diagonal entries or a ``k x k`` matrix.
+    k : int
+        Size (states for Γ_x, outputs for Γ_y).
+    key : str
+        Config key used in error messages.
+
+    Returns
+    -------
+    ndarray, shape (k, k)
+
+    Raises
+    ------
+    DesignError
+        For a bad shape, non-finite, non-symmetric or indefinite Γ.
+
+    Examples
+    --------
+    >>> learning_rate_matrix(2.0, 2, "gamma_x")
+    array([[2., 0.],
+           [0., 2.]])
+    """
     G = np.asarray(G, dtype=float)
     if G.ndim == 0:
         G = G * np.eye(k)

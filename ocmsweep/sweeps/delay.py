@@ -18,7 +18,7 @@ from ..errors import ConfigError, OcmSweepError
 from ..models.linear_model import perturb
 from ..core.ocm import design_ocm
 from .engine import Backend, run_chunks
-from .region import RegionTask, _perturbation, build_region_task, scenario_grid
+from .region import RegionTask, build_region_task, scenario_grid, scenario_perturbation
 
 __all__ = ["DelayTask", "DelayScenarioResult", "DelayResult", "STATUS_CODES", "run_delay"]
 
@@ -144,7 +144,7 @@ def evaluate_delay_scenario(task: DelayTask, params: dict, probe: bool = False) 
         design = design_ocm(r.model, Q_lqr=w.Q_lqr, R_lqr=w.R_lqr, Q_est=w.Q_est, R_est=w.R_est,
                             Q_lyap=w.Q_lyap, rho=None if rho is None or np.isinf(rho) else rho,
                             G_x=w.G_x, A_ref=w.A_ref)
-        plant = perturb(r.plant_base, **_perturbation(r.perturbation, params))
+        plant = perturb(r.plant_base, **scenario_perturbation(r.perturbation, params))
         k = 1 if probe else task.nu_x.size
         curve = delay_margin_curve(design, plant, task.nu_x[:k], task.nu_y[:k], at=task.at,
                                    method=task.method, adapt_y=w.adapt_y,

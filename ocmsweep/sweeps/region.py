@@ -36,6 +36,7 @@ __all__ = [
     "validate_region",
     "build_region_task",
     "scenario_grid",
+    "scenario_perturbation",
     "evaluate_region_scenario",
     "run_region",
 ]
@@ -211,7 +212,8 @@ def build_region_task(cfg: Config) -> tuple[RegionTask, list[ResolvedAxis], Reso
                                                                   "design.reference_A"))
     extra, nu_x, nu_y = resolve_axes(cfg)
     perturbation = cfg.plant.perturbation.model_dump()
-    plants = [perturb(plant_base, **_perturbation(perturbation, p)) for p in scenario_grid(extra)]
+    plants = [perturb(plant_base, **scenario_perturbation(perturbation, p))
+              for p in scenario_grid(extra)]
     sigma = _common_sigma(cfg, model, plants)
     task = RegionTask(model=model, plant_base=plant_base, perturbation=perturbation,
                       weights=weights, nu_x=nu_x.values,
@@ -332,7 +334,7 @@ def _check_design(task, params):
 
 def _evaluate(task: RegionTask, params: dict) -> ScenarioResult:
     w = task.weights
-    pert = _perturbation(task.perturbation, params)
+    pert = scenario_perturbation(task.perturbation, params)
     rho = params.get("rho", w.rho)
     rho = None if rho is None or np.isinf(rho) else rho
     design = design_ocm(task.model, Q_lqr=w.Q_lqr, R_lqr=w.R_lqr, Q_est=w.Q_est, R_est=w.R_est,
@@ -365,7 +367,25 @@ def _evaluate(task: RegionTask, params: dict) -> ScenarioResult:
         n_missed=si.n_missed)
 
 
-def _perturbation(base: dict, params: dict) -> dict:
+def scenario_perturbation(base: dict, params: dict) -> dict:
+    """The plant perturbation of one scenario: ``base`` with its ``delta_*`` axes applied.
+
+    Parameters
+    ----------
+    base : dict
+        ``plant.perturbation`` (``delta_A`` … ``delta_D``).
+    params : dict
+        The scenario's axis values (``rho`` and other keys are ignored).
+
+    Returns
+    -------
+    dict
+
+    Examples
+    --------
+    >>> scenario_perturbation({"delta_A": 0.05, "delta_B": 0.0}, {"delta_B": -0.1, "rho": 1.0})
+    {'delta_A': 0.05, 'delta_B': -0.1}
+    """
     pert = dict(base)
     pert.update({k: v for k, v in params.items() if k in PERTURBATION_AXES})
     return pert

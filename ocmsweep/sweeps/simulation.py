@@ -32,8 +32,8 @@ from ..errors import ConfigError, DesignError, OcmSweepError
 from ..models.linear_model import LinearModel, perturb
 from ..core.ocm import OcmDesign, asymptotic_closed_loop, design_ocm, s_from_nu
 from ..config.simulation import RangeAxisSpec, TransientSpec, VerifySpec, merge_runs
-from ..core.simulate import (Command, InputLimits, RelativeChain, SimulationResult, _learning_rate,
-                       eq33_limits, simulate)
+from ..core.simulate import (Command, InputLimits, RelativeChain, SimulationResult, eq33_limits,
+                             learning_rate_matrix, simulate)
 from ..core.stability import in_intervals, nu_critical, spectral_abscissa, stable_s_intervals
 from .engine import Backend, iter_chunks, run_chunks
 from .region import build_region_task
@@ -45,6 +45,7 @@ __all__ = [
     "resolve_cases",
     "run_cases",
     "case_summary",
+    "finite_or_none",
     "PointTask",
     "evaluate_point",
     "VerifyResult",
@@ -171,8 +172,8 @@ def resolve_run(cfg: Config, merged: dict, *, name: str, key: str, base_dir=None
     else:
         nu_x = float(spec.get("nu_x", 0.0))
         nu_y = float(spec.get("nu_y", nu_x))
-    Gx = _learning_rate(spec.get("gamma_x", 0.0), n, f"{key}.gamma_x")
-    Gy = _learning_rate(spec.get("gamma_y", 0.0), p, f"{key}.gamma_y")
+    Gx = learning_rate_matrix(spec.get("gamma_x", 0.0), n, f"{key}.gamma_x")
+    Gy = learning_rate_matrix(spec.get("gamma_y", 0.0), p, f"{key}.gamma_y")
     if task.weights.G_x is not None:                 # Eq. (50): adapt only the masked states
         Gx = task.weights.G_x @ Gx @ task.weights.G_x
     if not cfg.design.adapt_y and np.any(Gy != 0):
@@ -378,11 +379,13 @@ def _case_item(task, run: ResolvedRun) -> SimulationResult:
 
 def case_summary(run: ResolvedRun, res: SimulationResult) -> dict:
     """JSON-ready metrics of one case (``null`` for NaN/inf)."""
-    return {"name": run.name, "growth_rate": _num(res.growth_rate[0]),
-            "max_abs_output": _num(res.max_abs_output[0]),
-            "final_gain_norm": _num(res.final_gain_norm[0]), "diverged": bool(res.diverged[0]),
-            "diverged_time": _num(res.diverged_time[0]), "diverged_norm": _num(res.diverged_norm[0]),
-            "frozen_abscissa": _num(res.frozen_abscissa[0]),
+    return {"name": run.name, "growth_rate": finite_or_none(res.growth_rate[0]),
+            "max_abs_output": finite_or_none(res.max_abs_output[0]),
+            "final_gain_norm": finite_or_none(res.final_gain_norm[0]),
+            "diverged": bool(res.diverged[0]),
+            "diverged_time": finite_or_none(res.diverged_time[0]),
+            "diverged_norm": finite_or_none(res.diverged_norm[0]),
+            "frozen_abscissa": finite_or_none(res.frozen_abscissa[0]),
             "nu_x": run.params["nu_x"], "nu_y": run.params["nu_y"], "tau": run.params["tau"],
             "gamma_scale": run.params["gamma_scale"], "rho": run.params["rho"],
             "gamma_x_norm": run.params["gamma_x_norm"], "gamma_y_norm": run.params["gamma_y_norm"],
@@ -532,13 +535,15 @@ def run_verify(cfg: Config, *, base_dir=None, jobs: int = 2,
                 frozen_stable = bool(m["frozen_abscissa"][j] < 0)
                 cases.append({
                     "parameter": "nu", "value": float(v), "predicted_stable": pred,
-                    "growth_rate": _num(m["growth_rate"][j]), "verdict": _verdict(pred, meas),
+                    "growth_rate": finite_or_none(m["growth_rate"][j]),
+                    "verdict": _verdict(pred, meas),
                     "boundary": float(nu_c), "factor": float(vs.factors[i]),
                     "amplitude": float(amp), "t_final": float(t_final), "nu": float(v),
                     "tau": 0.0, "measured_stable": meas, "diverged": bool(m["diverged"][j]),
                     "predicted_abscissa": nu_abscissa(v),
-                    "frozen_abscissa": _num(m["frozen_abscissa"][j]),
-                    "frozen_stable": frozen_stable, "final_gain_norm": _num(m["final_gain_norm"][j])})
+                    "frozen_abscissa": finite_or_none(m["frozen_abscissa"][j]),
+                    "frozen_stable": frozen_stable,
+                    "final_gain_norm": finite_or_none(m["final_gain_norm"][j])})
         if vs.search.enabled:
             up = not nu_pred(nu_c * 1.001)              # unstable side above the boundary
             others = np.delete(crit, b_i)
@@ -584,16 +589,17 @@ def run_verify(cfg: Config, *, base_dir=None, jobs: int = 2,
                 fdm = frozen_delay_margin(design, plant, m["K_x"][a_i], m["K_y"][a_i])
                 cases.append({
                     "parameter": "tau", "value": float(tau), "predicted_stable": pred,
-                    "growth_rate": _num(m["growth_rate"][a_i]), "verdict": _verdict(pred, meas),
+                    "growth_rate": finite_or_none(m["growth_rate"][a_i]),
+                    "verdict": _verdict(pred, meas),
                     "boundary": float(td), "factor": float(vs.factors[i]),
                     "amplitude": float(amp), "t_final": float(t_final), "nu": float(nu_d),
                     "tau": float(tau), "measured_stable": meas,
                     "diverged": bool(m["diverged"][a_i]),
                     "omega_predicted": float(dm.omega),
-                    "frozen_abscissa": _num(m["frozen_abscissa"][a_i]),
-                    "frozen_delay_margin": _num(fdm),
+                    "frozen_abscissa": finite_or_none(m["frozen_abscissa"][a_i]),
+                    "frozen_delay_margin": finite_or_none(fdm),
                     "frozen_stable": None if fdm is None else bool(tau < fdm),
-                    "final_gain_norm": _num(m["final_gain_norm"][a_i])})
+                    "final_gain_norm": finite_or_none(m["final_gain_norm"][a_i])})
         if vs.search.enabled:
             def eval_tau(factors):
                 outs_ = _tau_points(task, [f * td for f in factors], amps, x0, backend)
@@ -875,7 +881,23 @@ def run_transient(cfg: Config, *, base_dir=None, jobs: int = 2, backend: Optiona
                            params=run.params)
 
 
-def _num(v):
+def finite_or_none(v):
+    """A JSON-ready number: ``None`` for ``None``, NaN and ±inf, else a ``float``.
+
+    Parameters
+    ----------
+    v : float or None
+        The value.
+
+    Returns
+    -------
+    float or None
+
+    Examples
+    --------
+    >>> finite_or_none(float("inf")), finite_or_none(2)
+    (None, 2.0)
+    """
     if v is None:
         return None
     v = float(v)

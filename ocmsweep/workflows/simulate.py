@@ -11,9 +11,9 @@ from typing import Callable, Optional
 
 from ..config.spec import Config, config_to_yaml, load_config
 from ..io.hdf5 import config_hash, ensure_out_dir
-from ..sweeps.simulation import (SimulationDiverged, TransientResult, VerifyResult, _num, case_summary,
-                         count_transient_batches, resolve_cases, run_cases, run_transient,
-                         run_verify)
+from ..sweeps.simulation import (SimulationDiverged, TransientResult, VerifyResult, finite_or_none,
+                         case_summary, count_transient_batches, resolve_cases, run_cases,
+                         run_transient, run_verify)
 from ..io.simulation import write_transient
 from ..config.limits import check_config_size
 from ..sweeps.budget import check_cases, check_transient, check_verify
@@ -180,7 +180,7 @@ def transient_summary(res: TransientResult) -> dict:
                 pt = {"tau": float(tau), "gamma_scale": float(g), "nu": float(nu)}
                 for k, v in res.metrics.items():
                     val = v[i_t, i_g, i_n]
-                    pt[k] = bool(val) if k == "diverged" else _num(val)
+                    pt[k] = bool(val) if k == "diverged" else finite_or_none(val)
                 points.append(pt)
     return {"name": res.name, "axes": {"tau": res.tau.tolist(),
                                        "gamma_scale": res.gamma_scale.tolist(),

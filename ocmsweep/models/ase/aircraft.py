@@ -42,7 +42,7 @@ from ..linear_model import LinearModel
 from .aero import prandtl_glauert
 from .atmosphere import FT, isa_ft
 from .beam import BeamProperties, PointMass
-from .wing import Flap, Wing, WingModal, _elastic_equations, _structural_mask, wing_modal
+from .wing import Flap, Wing, WingModal, elastic_equations, structural_mask, wing_modal
 
 __all__ = ["GTMParams", "Trim", "AircraftModel", "FlutterMachResult", "CALIBRATIONS",
            "PAPER_CALIBRATION", "gtm_params", "gtm_wing", "gtm_like",
@@ -382,7 +382,7 @@ def gtm_structural_eigenvalues(ac: AircraftModel) -> np.ndarray:
     s, V = np.linalg.eig(ac.model.A)
     t = ac.trim
     w = np.array([t.mass * t.speed ** 2, t.Iyy, t.mass * t.speed ** 2])
-    return s[_structural_mask(s, V, ac.modal, t.speed, 3, w)]
+    return s[structural_mask(s, V, ac.modal, t.speed, 3, w)]
 
 
 def flutter_mach(altitude_ft: float = 25000.0, fuel_fraction: float = 0.8, *,
@@ -456,7 +456,7 @@ def _assemble(modal: WingModal, t: Trim, p: GTMParams):
     L_rb = np.stack([circ * U, -circ * x34 + pib2 * U], axis=1)          # per [alpha, q]
     M_rb = (b * (a + 0.5))[:, None] * np.stack([circ * U, -circ * x34], axis=1)
     M_rb[:, 1] -= pib2 * U * b * (0.5 - a)
-    el = _elastic_equations(modal, U, rho, pg, L_rb, M_rb)
+    el = elastic_equations(modal, U, rho, pg, L_rb, M_rb)
     n, n_el, nf = modal.n_modes, el.A.shape[0], modal.n_flaps
     N, nu = 3 + n_el, 1 + nf
     # total elastic lift and pitching moment of both wings, rows over [alpha, q, theta, x_el]

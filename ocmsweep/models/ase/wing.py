@@ -33,7 +33,7 @@ from .beam import BeamModes, BeamProperties, beam_modes, uniform_beam
 
 __all__ = ["Flap", "Wing", "WingModal", "WingModel", "FlutterResult", "uniform_wing",
            "goland_wing", "wing_modal", "wing_model", "structural_eigenvalues",
-           "flutter_speed"]
+           "flutter_speed", "ElasticEquations", "elastic_equations", "structural_mask"]
 
 
 @dataclass(frozen=True)
@@ -318,7 +318,7 @@ def wing_model(wing: Wing | WingModal, speed: float, density: float, mach: float
     modal = _as_modal(wing, n_modes, n_elements, n_strips, n_lag_panels, key)
     U, rho = _check_flow(speed, density, key)
     pg = prandtl_glauert(mach, key=f"{key}.mach")
-    el = _elastic_equations(modal, U, rho, pg)
+    el = elastic_equations(modal, U, rho, pg)
     n, nx = modal.n_modes, el.A.shape[0]
     C = np.zeros((3, nx))
     C[0, :n] = modal.tip_w
@@ -348,7 +348,7 @@ def structural_eigenvalues(A: np.ndarray, modal: WingModal, speed: float, *, n_r
     equal shares, so oscillatory modes stay paired).
     """
     s, V = np.linalg.eig(A)
-    mask = _structural_mask(s, V, modal, speed, n_rigid, rigid_weights)
+    mask = structural_mask(s, V, modal, speed, n_rigid, rigid_weights)
     return s[mask]
 
 
@@ -385,9 +385,9 @@ def flutter_speed(wing: Wing | WingModal, density: float, *, speed_of_sound: flo
         return 1.0 if speed_of_sound is None else 1.0 / math.sqrt(1.0 - (U / a_inf) ** 2)
 
     def growth(U):
-        el = _elastic_equations(modal, U, rho, pg_of(U))
+        el = elastic_equations(modal, U, rho, pg_of(U))
         s, V = np.linalg.eig(el.A)
-        st = s[_structural_mask(s, V, modal, U, 0, None)]
+        st = s[structural_mask(s, V, modal, U, 0, None)]
         i = int(np.argmax(st.real))
         return st[i].real, abs(st[i].imag)
 
@@ -418,7 +418,7 @@ _MODAL_CACHE_SIZE = 64
 
 
 @dataclass(frozen=True)
-class _Elastic:
+class ElasticEquations:
     """Elastic block: ``x_el' = A x_el + B u (+ Arb x_rb)`` and strip loads for coupling."""
 
     A: np.ndarray
@@ -432,12 +432,33 @@ class _Elastic:
     M_rbx: np.ndarray | None
 
 
-def _elastic_equations(modal: WingModal, U: float, rho: float, pg: float,
-                       L_rb=None, M_rb=None) -> _Elastic:
+def elastic_equations(modal: WingModal, U: float, rho: float, pg: float,
+                      L_rb=None, M_rb=None) -> ElasticEquations:
     """Assemble the elastic/lag equations at (U, rho, Prandtl-Glauert factor pg).
 
-    ``L_rb``, ``M_rb`` (S, n_rb): optional strip loads per rigid-body state, which force the
-    modes (used by the aircraft model).  The returned strip loads exclude those.
+    Parameters
+    ----------
+    modal : WingModal
+        The wing's modes and strips.
+    U : float
+        Airspeed [m/s].
+    rho : float
+        Air density [kg/m^3].
+    pg : float
+        Prandtl-Glauert factor ``1/sqrt(1 - M^2)``.
+    L_rb, M_rb : ndarray, shape (S, n_rb), optional
+        Strip lift and moment per rigid-body state, which force the modes (used by the
+        aircraft model).  The returned strip loads exclude those.
+
+    Returns
+    -------
+    ElasticEquations
+
+    Examples
+    --------
+    >>> el = elastic_equations(wing_modal(goland_wing(), n_modes=2), 100.0, 1.225, 1.0)
+    >>> el.A.shape[0] == el.B.shape[0]
+    True
     """
     n, S, P = modal.n_modes, modal.y.size, modal.n_panels
     b, a, dy, Wm, Tm = modal.b, modal.a, modal.dy, modal.Wm, modal.Tm
@@ -496,7 +517,7 @@ def _elastic_equations(modal: WingModal, U: float, rho: float, pg: float,
         Arb = np.zeros((n_el, L_rb.shape[1]))
         Arb[n:2 * n] = acc_rb
         L_rbx, M_rbx = L_acc @ acc_rb, M_acc @ acc_rb
-    return _Elastic(A=A, B=B, Arb=Arb, L_x=L_x + L_acc @ A[n:2 * n],
+    return ElasticEquations(A=A, B=B, Arb=Arb, L_x=L_x + L_acc @ A[n:2 * n],
                     L_u=L_u + L_acc @ acc_u, L_rbx=L_rbx,
                     M_x=M_x + M_acc @ A[n:2 * n], M_u=M_u + M_acc @ acc_u, M_rbx=M_rbx)
 
@@ -510,7 +531,36 @@ def _static_det(modal: WingModal, U: float, rho: float, pg: float) -> float:
     return float(np.linalg.det(np.eye(om.size) - Ka / np.outer(om, om)))
 
 
-def _structural_mask(s, V, modal: WingModal, speed: float, n_rigid: int, rigid_weights):
+def structural_mask(s, V, modal: WingModal, speed: float, n_rigid: int, rigid_weights):
+    """Which eigenvalues are the structural ones: the ``2 n_modes`` with the largest share
+    of modal (not lag, not rigid-body) energy in their eigenvectors.
+
+    Parameters
+    ----------
+    s : ndarray, shape (N,)
+        Eigenvalues of the state matrix [1/s].
+    V : ndarray, shape (N, N)
+        Eigenvectors (columns).
+    modal : WingModal
+        The wing's modes and strips.
+    speed : float
+        Airspeed [m/s] (sets the lag poles).
+    n_rigid : int
+        Rigid-body states ahead of the elastic ones (0 for a clamped wing).
+    rigid_weights : array_like or None
+        Energy weights of the rigid-body states (``n_rigid`` entries).
+
+    Returns
+    -------
+    ndarray of bool, shape (N,)
+
+    Examples
+    --------
+    >>> m = wing_modal(goland_wing(), n_modes=2)
+    >>> s, V = np.linalg.eig(wing_model(m, 100.0, 1.225).model.A)
+    >>> int(structural_mask(s, V, m, 100.0, 0, None).sum())
+    4
+    """
     n = modal.n_modes
     P2 = 2 * modal.n_panels
     p2 = np.abs(V) ** 2
