@@ -91,7 +91,8 @@ def test_issue_block_runs_verbatim_in_a_fresh_interpreter(tmp_path):
     assert lines["NU_CRIT"] == lines["NU_CRIT_CONFIG"]        # kwargs and YAML agree
     assert "(0.0, 1.17674" in lines["DIAG"]
     assert (tmp_path / "out.h5").is_file()
-    assert sorted(p.name for p in tmp_path.iterdir()) == ["configs", "out.h5"]   # plot wrote nothing
+    # plot() wrote nothing
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["configs", "out.h5"]
     g = float(lines["GROWTH"])
     assert g > 0          # nu = 1.5 > 1.17674: the adaptive loop grows (Fig. 5)
     U_F = float(lines["FLUTTER"].split()[0])
@@ -216,7 +217,8 @@ def test_to_xarray_matches_the_saved_file(two_state, tmp_path):
     assert ds["nu_x"].attrs["units"] == "1"
     path = two_state.save(tmp_path / "r.h5")
     with xr.open_dataset(path, engine="h5netcdf", phony_dims="sort") as f:
-        np.testing.assert_array_equal(f["spectral_abscissa"].values, ds["spectral_abscissa"].values)
+        np.testing.assert_array_equal(f["spectral_abscissa"].values,
+                                      ds["spectral_abscissa"].values)
         np.testing.assert_array_equal(f["stable"].values.astype(bool), ds["stable"].values)
 
 

@@ -1,4 +1,4 @@
-"""The scripts in examples/ run and give the paper's / literature's numbers (files into tmp_path)."""
+"""The scripts in examples/ run and give the paper's / literature's numbers (files in tmp_path)."""
 
 from __future__ import annotations
 

@@ -139,7 +139,7 @@ class RegionStudy:
             "stable": (extra + grid, alpha < 0, {"long_name": "A_cl_inf is Hurwitz"}),
             "max_stable_nu": (extra, np.array([sc.max_stable_nu for sc in r.scenarios])
                               .reshape(r.shape),
-                              {"long_name": "supremum of the stable diagonal nu (inf: unbounded)"}),
+                              {"long_name": "sup of the stable diagonal nu (inf: unbounded)"}),
             "baseline_stable": (extra, r.stacked("baseline_stable").astype(bool),
                                 {"long_name": "non-adaptive LQG loop stable"}),
             "observer_gain_norm": (extra, r.stacked("observer_gain_norm"),
@@ -576,7 +576,8 @@ class FlutterStudy:
                     "stable": (dims, r.growth < 0, {}),
                     "flutter_mach": (["n_modes", "altitude_ft"], r.flutter_mach, {}),
                     "flutter_omega": (["n_modes", "altitude_ft"], r.omega, {"units": "rad/s"})}
-            attrs = {"name": r.name, "fuel_fraction": r.fuel_fraction, "config_yaml": r.config_yaml}
+            attrs = {"name": r.name, "fuel_fraction": r.fuel_fraction,
+                     "config_yaml": r.config_yaml}
             return xr.Dataset(data, coords=coords, attrs=attrs)
         s = r.speed
         coords = {"speed": ("speed", s.values, {"units": s.units, "long_name": s.long_name})}
