@@ -244,3 +244,72 @@ def test_adaptive_run_with_eq33_limits_at_larger_nu(setup):
     assert np.all(np.isfinite(run.K_x_norm)) and run.K_x_norm.max() < 0.1
     assert np.abs(run.gamma[run.t > 11.0]).max() < np.radians(0.5)
     assert run.state_norm[-1] < run.state_norm.max()
+
+
+# --- the paper-calibrated model (calibration="paper"): Γ_x units, masked/unmasked, K_y ------
+
+@pytest.fixture(scope="module")
+def paper_setup():
+    ctl = S.ase_plant(0.78, calibration="paper")
+    plant = S.ase_plant(0.80, delta_A=0.005, delta_B=-0.005, calibration="paper")
+    design = S.design_flutter_suppression(ctl)
+    ref = S.reference_model_at(S.design_flutter_suppression(S.ase_plant(0.70,
+                                                                        calibration="paper")))
+    return {"ctl": ctl, "plant": plant, "design": design, "ref": ref}
+
+
+def test_paper_gamma_x_is_mapped_to_physical_deflection(paper_setup):
+    ctl = paper_setup["ctl"]
+    g = S.paper_gamma_x(ctl)
+    assert g[0] == S.PAPER_GAMMA_X_INT == 0.00035                 # Section V.B, x_int [rad s]
+    # independent: the mode shapes at the accelerometer station (5 ft inboard of the tip)
+    ac = gtm_like(0.78, calibration="paper")
+    w, _ = ac.modal.modes.at([ac.modal.wing.beam.span - 5 * 0.3048])
+    expect = 0.0021 * (w[0] / 0.3048) ** 2                         # Γ = S Γ' S, q = η W / ft
+    np.testing.assert_allclose(g[1 + ctl.elastic_positions], expect, rtol=1e-12)
+    mask = np.zeros(64, bool)
+    mask[0] = True
+    mask[1 + ctl.elastic_positions] = True
+    assert np.all(g[~mask] == 0)
+    raw = S.paper_gamma_x(ctl, normalise=False)
+    assert np.all(raw[1 + ctl.elastic_positions] == 0.0021)
+
+
+def _brute(loop, nus):
+    return np.array([spectral_abscissa(loop.matrix(nu)) < 0 for nu in nus])
+
+
+def test_masked_and_unmasked_stable_sets(paper_setup):
+    """Eq. (50) with the mask G_x against the unmasked Γ→∞ limit (G_x = I), both exact and
+    re-checked by eigenvalues on a grid."""
+    d, ref, plant = paper_setup["design"], paper_setup["ref"], paper_setup["plant"]
+    masked = S.closed_loop(d, ref, plant)
+    unmasked = S.closed_loop(d, ref, plant, G_x=np.ones(64))
+    sm, su = S.stable_nu_x(masked), S.stable_nu_x(unmasked)
+    nus = np.geomspace(0.05, 1e4, 40)
+    for loop, st in ((masked, sm), (unmasked, su)):
+        assert st.s.n_missed == 0
+        np.testing.assert_array_equal(_brute(loop, nus), [st.contains(v) for v in nus])
+    assert sm.contains(S.PAPER_NU_X)                               # ν_x = 35 is inside
+    assert not np.allclose(masked.K_unit, unmasked.K_unit)
+
+
+def test_k_y_asymptotic_option(paper_setup):
+    """closed_loop(nu_y=…): K_ad∞ = s K_unit + K_y_unit/nu_y (Eqs. 16-17); matrix built by hand."""
+    d, ref, plant = paper_setup["design"], paper_setup["ref"], paper_setup["plant"]
+    base = S.closed_loop(d, ref, plant)
+    ky = S.closed_loop(d, ref, plant, nu_y=200.0)
+    full = S.closed_loop(d, ref, plant, G_x=np.ones(64))
+    np.testing.assert_allclose(ky.K_fixed, full.K_unit / 200.0, rtol=1e-12)
+    N = base.F_0.shape[0]
+    s = 1 / 35.0
+    A = base.matrix(35.0)
+    A[:N, :N] -= base.U @ (full.K_unit / 200.0) @ base.Phi
+    A[:N, N:] += base.U @ (full.K_unit / 200.0)
+    np.testing.assert_allclose(ky.matrix(35.0), A, atol=1e-9 * np.abs(A).max())
+    st = S.stable_nu_x(ky)
+    nus = np.geomspace(0.05, 1e4, 30)
+    np.testing.assert_array_equal(_brute(ky, nus), [st.contains(v) for v in nus])
+    assert s > 0
+    with pytest.raises(DesignError):
+        S.closed_loop(d, ref, plant, nu_y=-1.0)

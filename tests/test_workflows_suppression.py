@@ -19,13 +19,21 @@ def test_shipped_config_json(tmp_path):
                               "--out", str(tmp_path), "--json"])
     assert res.exit_code == 0, res.output
     s = json.loads(res.stdout)
-    # Tracking LQG alone leaves the plant's flutter pair unstable near 39 rad/s (Fig. 12 pattern;
-    # the open-loop pair of gtm_like at Mach 0.80 is 1.636 ± 38.70j, tests/test_servo.py).
+    # Tracking LQG alone leaves the plant's flutter pair unstable near 39.7 rad/s (Fig. 12; the
+    # shipped config uses calibration: paper, whose open-loop pair at Mach 0.80 is 0.184 ±
+    # 39.70j, tests/test_gtm_calibration.py; the paper's: 0.1848 ± 39.69j).
     re, im = s["elastic_poles_tracking_only"][0]["re"], s["elastic_poles_tracking_only"][0]["im"]
-    assert re > 0 and 35 < im < 43
+    assert 0.15 < re < 0.22 and 38 < im < 41
     assert s["nominal_abscissa"] < 0 and s["reference_abscissa"] < 0   # Fig. 13; Section V.B
     (lo, hi), = s["nu_x_stable"]
-    assert hi is None and lo == pytest.approx(2.9606, rel=1e-3)        # tests/test_servo.py (exact)
+    # the library's exact set on the same design (tests/test_servo.py re-checks it by eigenvalues)
+    from ocmsweep.flutter import servo as S
+    ctl = S.ase_plant(0.78, calibration="paper")
+    plant = S.ase_plant(0.80, delta_A=0.005, delta_B=-0.005, calibration="paper")
+    ref = S.reference_model_at(S.design_flutter_suppression(S.ase_plant(0.70, calibration="paper")))
+    exact = S.stable_nu_x(S.closed_loop(S.design_flutter_suppression(ctl), ref, plant))
+    assert hi is None and lo == pytest.approx(exact.nu_intervals[0, 0], rel=1e-9)
+    assert lo < 35.0                                                   # the paper's nu_x is inside
     # Independent per-point eigenvalues on the nu_x axis agree with the exact interval.
     nu, alpha = np.array(s["nu_x"]), np.array(s["spectral_abscissa"])
     np.testing.assert_array_equal(alpha < 0, nu > lo)

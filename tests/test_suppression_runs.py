@@ -1,0 +1,89 @@
+"""The three runs of Figs. 12-14 (ocmsweep.flutter.runs, plots.suppression, `--simulate`).
+
+Reference values: the paper's claims (Section V): (a) tracking only diverges by flutter;
+(b) with the nominal flutter LQR the loop is stable; (c) with OCM the gains converge over the
+last 15 s and (the paper) the accelerometers are much quieter than in (b).  On gtm_like (c)
+is *not* quieter than (b) at the paper's settings (docs/flutter_suppression.md): that measured
+outcome is asserted, not the paper's.  Independent cross-checks: the time-domain envelope
+growth of run (a) against the eigenvalue of its linear loop, the Eq. (33) limits against the
+applied inputs stored in the HDF5.
+"""
+
+import json
+
+import h5py
+import numpy as np
+import pytest
+from conftest import CONFIGS
+from typer.testing import CliRunner
+
+from ocmsweep.cli import app
+from ocmsweep.errors import DesignError
+from ocmsweep.flutter import runs as R
+
+runner = CliRunner()
+
+
+def test_envelope_growth_rate_of_a_known_signal():
+    t = np.linspace(0.0, 15.0, 3001)
+    for rate in (-0.3, 0.0, 0.185):
+        a = np.exp(rate * t) * np.abs(np.sin(39.7 * t))
+        assert R.envelope_growth_rate(t, a) == pytest.approx(rate, abs=5e-3)
+    assert R.envelope_growth_rate(t, np.full_like(t, np.nan)) == np.inf
+
+
+def test_unknown_case_is_rejected():
+    with pytest.raises(DesignError) as e:
+        R.run_case("bogus", None, None, None)
+    assert e.value.key == "suppression.runs.case"
+
+
+@pytest.fixture(scope="module")
+def simulated(tmp_path_factory):
+    out = tmp_path_factory.mktemp("runs")
+    res = runner.invoke(app, ["flutter-suppression", str(CONFIGS / "gtm_suppression.yaml"),
+                              "--simulate", "--json", "--out", str(out)])
+    assert res.exit_code == 0, res.output
+    return json.loads(res.stdout), out
+
+
+@pytest.mark.slow
+def test_json_layout_and_the_three_runs(simulated):
+    """One test (one simulation even under pytest-xdist)."""
+    s, _ = simulated
+    assert set(s) == {"open_loop", "cases", "files"}
+    assert set(s["open_loop"]) == {"flutter_mach", "unstable_pair"}
+    assert set(s["open_loop"]["unstable_pair"]) == {"re", "im"}
+    assert [c["name"] for c in s["cases"]] == list(R.CASE_NAMES)
+    keys = {"name", "diverged", "accel_rms_last_15s", "max_flap_command_deg",
+            "saturated_fraction", "least_damped_elastic_pole", "gain_drift_last_15s"}
+    assert all(set(c) == keys for c in s["cases"])
+    assert 0.785 < s["open_loop"]["flutter_mach"] < 0.795             # calibration target
+    _check_the_three_runs(s, out)
+
+
+def _check_the_three_runs(s, out):
+    a, b, c = s["cases"]
+    # (a) Fig. 12: diverges by flutter; envelope growth (time domain) = Re of the loop's pole
+    assert a["diverged"] and a["least_damped_elastic_pole"]["re"] > 0
+    assert 38 < a["least_damped_elastic_pole"]["im"] < 41
+    with h5py.File(out / "gtm_suppression_suppression_runs.h5") as f:
+        rate = f["tracking_only"].attrs["growth_rate"]
+        assert rate == pytest.approx(a["least_damped_elastic_pole"]["re"], abs=0.03)
+        # Eq. (33) on what reached the plant, in every run
+        for name in R.CASE_NAMES:
+            ua = np.degrees(f[name]["u_applied"][:, 1:])
+            assert np.abs(ua[:, 0]).max() <= 35 + 1e-9 and np.abs(ua[:, 1:]).max() <= 2 + 1e-9
+        assert f["adaptive"]["time"].attrs["units"] == "s"
+    # (b) Fig. 13: stable
+    assert not b["diverged"] and b["least_damped_elastic_pole"]["re"] < 0
+    assert b["accel_rms_last_15s"] < 1e-2 * a["accel_rms_last_15s"]
+    # (c) Fig. 14: bounded with the limits, gains converged over the last 15 s ...
+    assert not c["diverged"] and c["gain_drift_last_15s"] < 0.01
+    assert c["least_damped_elastic_pole"]["re"] < 0                  # frozen final gain
+    # ... but on gtm_like it is NOT quieter than (b) at the paper's settings: it commands far
+    # beyond the Eq. (33) limits and saturates (docs/flutter_suppression.md)
+    assert c["accel_rms_last_15s"] > b["accel_rms_last_15s"]
+    assert c["max_flap_command_deg"] > 35 and c["saturated_fraction"] > b["saturated_fraction"]
+    pngs = [p for p in s["files"] if p.endswith(".png")]
+    assert len(pngs) == 4 and all((out / p.split("/")[-1]).stat().st_size > 10_000 for p in pngs)
