@@ -1,7 +1,9 @@
 """Command-line interface (typer).  Each command parses arguments and calls a workflow.
 
 User errors (:class:`ocmsweep.errors.OcmSweepError`) are printed as one line
-``error: key: message`` on stderr with exit status 2 (see :func:`._common.user_errors`).
+``error: key: message`` on stderr with exit status 2 (see :func:`._common.user_errors`);
+typer's own usage errors (``--jobs abc``, an unknown option, a missing CONFIG) take the same
+one-line form and Python warnings are not printed (see :mod:`._errors`).
 """
 
 from __future__ import annotations
@@ -10,9 +12,11 @@ import os
 
 import typer
 
+from ._errors import OneLineErrors
+
 __all__ = ["app", "main"]
 
-app = typer.Typer(add_completion=False, no_args_is_help=True, pretty_exceptions_enable=False,
+app = typer.Typer(cls=OneLineErrors, add_completion=False, no_args_is_help=True, pretty_exceptions_enable=False,
                   rich_markup_mode="rich", context_settings={"help_option_names": ["-h", "--help"]},
                   help="Analyse Optimal Control Modification (OCM) adaptive control.")
 
@@ -39,7 +43,7 @@ def _root(version: bool = typer.Option(False, "--version", "-V", is_eager=True,
 def main() -> None:
     """Console-script entry point (figures are drawn off-screen: a non-interactive backend)."""
     os.environ.setdefault("MPLBACKEND", "Agg")
-    app(prog_name="ocmsweep")
+    app(prog_name="ocmsweep")         # OneLineErrors: one-line usage errors, exit codes
 
 
 from . import delay_margin as _delay_margin  # noqa: E402,F401  (registers the commands)

@@ -63,6 +63,9 @@ class OneLineErrors(TyperGroup):
             except typer.Abort:
                 typer.echo("error: aborted", err=True)
                 code = 1
+            except BrokenPipeError:              # `ocmsweep ... | head`: stop quietly
+                sys.stdout = open(os.devnull, "w")
+                code = 1
         sys.exit(code)
 
 
@@ -122,8 +125,8 @@ def _describe(exc) -> tuple[str, str]:
         return key, f"invalid value: {exc.message}"
     if isinstance(exc, _click_exc.FileError):
         return exc.filename, exc.message
-    if isinstance(exc, _click_exc.UsageError) and exc.ctx is not None:
-        return exc.ctx.command_path, exc.message
+    if isinstance(exc, _click_exc.UsageError) and exc.message.startswith("No such command"):
+        return "COMMAND", exc.message
     return "usage", exc.format_message()
 
 

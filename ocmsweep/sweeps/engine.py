@@ -8,7 +8,10 @@ travels in its ``task`` argument), so results are identical on any backend.
 from __future__ import annotations
 
 import numbers
+import os
 import re
+import threading
+import time
 from dataclasses import dataclass
 from typing import Callable, Optional
 
@@ -161,8 +164,11 @@ def iter_chunks(fn, task, scenarios, chunks, pending, backend: Backend):
         for cid in pending:
             yield _eval_chunk(fn, task, cid, [scenarios[i] for i in chunks[cid]])
     else:
-        yield from Parallel(n_jobs=n_workers(backend, len(pending)),
-                            return_as="generator_unordered")(calls)
+        # each worker watches this process and exits when it dies (kill -9 included)
+        with parallel_config(backend="loky", initializer=_exit_with_parent,
+                             initargs=(os.getpid(),)):
+            yield from Parallel(n_jobs=n_workers(backend, len(pending)),
+                                return_as="generator_unordered")(calls)
 
 
 _SCHEDULER = re.compile(r"(tcp|tls)://(?P<host>\[[0-9A-Fa-f:.]+\]|[A-Za-z0-9_.-]{1,253}):"
@@ -191,6 +197,21 @@ def _close_quietly(client):
         client.close(timeout=5)
     except Exception:                 # a lost scheduler must not hide the real outcome
         pass
+
+
+def _exit_with_parent(parent_pid: int, period: float = 0.5) -> None:
+    """Worker initializer: a daemon thread ends this worker once ``parent_pid`` is gone.
+
+    loky does not stop idle or busy workers when the main process is killed (they linger
+    until their idle timeout, 300 s, or the end of their chunk); an orphan is re-parented, so
+    its parent pid changes.
+    """
+    def watch():
+        while os.getppid() == parent_pid:
+            time.sleep(period)
+        os._exit(1)
+
+    threading.Thread(target=watch, name="ocmsweep-parent-watch", daemon=True).start()
 
 
 def _eval_chunk(fn, task, cid, chunk):

@@ -22,7 +22,8 @@ from ..config.spec import Config, ResolvedAxis, config_to_yaml
 from ..errors import ConfigError
 from .engine import Backend, run_chunks
 
-__all__ = ["AircraftFlutterTask", "AircraftFlutterResult", "WingFlutterResult", "run_flutter"]
+__all__ = ["AircraftFlutterTask", "AircraftFlutterResult", "WingFlutterResult", "run_flutter",
+           "validate_flutter"]
 
 
 @dataclass(frozen=True)
@@ -80,24 +81,13 @@ def run_flutter(cfg: Config, *, jobs: int = 2, backend: Optional[Backend] = None
     The aircraft map runs one altitude per item on ``backend`` (``chunk_size``, ``completed``,
     ``on_chunk`` as :func:`ocmsweep.sweep.run_chunks`); the wing search runs in-process.
     """
+    validate_flutter(cfg)
     fl = cfg.flutter
-    if cfg.model.builtin not in ("gtm_like", "wing"):
-        raise ConfigError("flutter needs a built-in ASE model (model.builtin: gtm_like or wing)",
-                          key="model.builtin")
-    if fl is None:
-        raise ConfigError("missing flutter section", key="flutter")
     if cfg.model.builtin == "wing":
         return _wing(cfg)
     params = dict(cfg.model.parameters)
-    if fl.altitude_ft is None or fl.mach is None:
-        raise ConfigError("the aircraft map needs flutter.altitude_ft and flutter.mach axes",
-                          key="flutter")
     alt = _axis("altitude_ft", fl.altitude_ft, "ft", "pressure altitude (ISA)")
     mach = _axis("mach", fl.mach, "1", "flight Mach number")
-    if not (mach.values.min() > 0 and mach.values.max() < 1):
-        raise ConfigError("Mach values must lie in (0, 1) (Prandtl-Glauert)", key="flutter.mach")
-    if mach.values.size < 2:
-        raise ConfigError("needs at least 2 Mach values to bracket the boundary", key="flutter.mach")
     n_modes = tuple(fl.n_modes or [int(params.get("n_modes", 10))])
     task = AircraftFlutterTask(mach=mach.values, fuel_fraction=float(params.get("fuel_fraction", 0.8)),
                                n_modes=n_modes)
@@ -113,6 +103,52 @@ def run_flutter(cfg: Config, *, jobs: int = 2, backend: Optional[Backend] = None
         name=cfg.name, config_yaml=config_to_yaml(cfg), mach=mach, altitude=alt,
         n_modes=ResolvedAxis("n_modes", np.array(n_modes, dtype=float), "1", "elastic modes kept"),
         fuel_fraction=task.fuel_fraction, growth=growth, flutter_mach=fm, omega=om)
+
+
+def validate_flutter(cfg: Config) -> None:
+    """Check everything :func:`run_flutter` needs, cheaply, before any output is created.
+
+    The model section is resolved exactly as ``ocmsweep model export`` resolves it, so a
+    parameter the built-in model does not know or cannot use (``speed: fast``, ``mach: [0.5]``)
+    is refused here too; then the ``flutter`` section's axes.
+
+    Raises
+    ------
+    ConfigError
+        Naming the key at fault.
+
+    Examples
+    --------
+    >>> from ocmsweep.config.spec import load_config          # doctest: +SKIP
+    >>> validate_flutter(load_config("configs/goland.yaml"))  # doctest: +SKIP
+    """
+    from ..config.spec import resolve_named_models
+    fl = cfg.flutter
+    if cfg.model.builtin not in ("gtm_like", "wing"):
+        raise ConfigError("flutter needs a built-in ASE model (model.builtin: gtm_like or wing)",
+                          key="model.builtin")
+    if fl is None:
+        raise ConfigError("missing flutter section", key="flutter")
+    resolve_named_models(cfg)
+    if cfg.model.builtin == "wing":
+        if fl.density is None or fl.speed is None:
+            raise ConfigError("a wing flutter search needs flutter.density and flutter.speed",
+                              key="flutter")
+        if not (np.isfinite(fl.density) and fl.density > 0):
+            raise ConfigError(f"must be > 0 [kg/m^3], got {fl.density}", key="flutter.density")
+        speed = _axis("speed", fl.speed, "m/s", "true airspeed")
+        if speed.values.size < 2 or speed.values.min() <= 0:
+            raise ConfigError("needs at least 2 speeds, all > 0", key="flutter.speed")
+        return
+    if fl.altitude_ft is None or fl.mach is None:
+        raise ConfigError("the aircraft map needs flutter.altitude_ft and flutter.mach axes",
+                          key="flutter")
+    _axis("altitude_ft", fl.altitude_ft, "ft", "pressure altitude (ISA)")
+    mach = _axis("mach", fl.mach, "1", "flight Mach number")
+    if not (mach.values.min() > 0 and mach.values.max() < 1):
+        raise ConfigError("Mach values must lie in (0, 1) (Prandtl-Glauert)", key="flutter.mach")
+    if mach.values.size < 2:
+        raise ConfigError("needs at least 2 Mach values to bracket the boundary", key="flutter.mach")
 
 
 def _altitude_column(task: AircraftFlutterTask, point: dict, probe: bool = False):
@@ -146,14 +182,7 @@ def _wing(cfg):
     from ..models.sources import build_wing
     fl = cfg.flutter
     p = dict(cfg.model.parameters)
-    if fl.density is None or fl.speed is None:
-        raise ConfigError("a wing flutter search needs flutter.density and flutter.speed",
-                          key="flutter")
-    if not (np.isfinite(fl.density) and fl.density > 0):
-        raise ConfigError(f"must be > 0 [kg/m^3], got {fl.density}", key="flutter.density")
-    speed = _axis("speed", fl.speed, "m/s", "true airspeed")
-    if speed.values.size < 2 or speed.values.min() <= 0:
-        raise ConfigError("needs at least 2 speeds, all > 0", key="flutter.speed")
+    speed = _axis("speed", fl.speed, "m/s", "true airspeed")     # checked by validate_flutter
     wing = build_wing(dict(p.get("wing", {"preset": "goland"})))
     n_modes = int(p.get("n_modes", 4))
     res = flutter_speed(wing, fl.density, speed_range=(speed.values.min(), speed.values.max()),

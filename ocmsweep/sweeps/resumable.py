@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from concurrent.futures.process import BrokenProcessPool
 from pathlib import Path
 from typing import Callable, Optional
 
@@ -66,6 +67,14 @@ def run_resumable(*, h5: Path, digest: str, n_items: int, backend: Backend,
             raise Interrupted(f"interrupted; {store.n_saved()} of {len(store.chunks)} chunks "
                               f"are saved in {store.dir}; run the same command with --resume "
                               "to continue", key=command) from None
+        except BrokenProcessPool:            # a worker was killed (OOM killer, kill -9)
+            raise OcmSweepError(f"a worker process died (killed, or out of memory); "
+                                f"{store.n_saved()} of {len(store.chunks)} chunks are saved in "
+                                f"{store.dir}; run the same command with --resume to continue",
+                                key=command) from None
+        except Exception:                    # an internal error: a resume would fail again,
+            store.remove()                   # so no partial folder is left behind
+            raise
         summary = finish(result)
         store.remove()
         return result, summary

@@ -10,9 +10,9 @@ from pathlib import Path
 from typing import Callable, Optional
 
 from ..config.spec import Config, config_to_yaml, load_config
-from ..io.hdf5 import config_hash, ensure_out_dir
-from ..sweeps.simulation import (SimulationDiverged, TransientResult, VerifyResult, finite_or_none,
-                         case_summary, count_transient_batches, resolve_cases, run_cases,
+from ..io.hdf5 import check_targets, config_hash, ensure_out_dir
+from ..sweeps.simulation import (SimulationDiverged, TransientResult, VerifyResult, case_summary,
+                         finite_or_none, count_transient_batches, resolve_cases, run_cases,
                          run_transient, run_verify)
 from ..io.simulation import write_transient
 from ..config.limits import check_config_size
@@ -95,6 +95,10 @@ def simulate_cases(*, config, out_dir="results", nu: Optional[float] = None,
     cfg, base = _load(config)
     runs = resolve_cases(cfg, nu=nu, tau=tau, gamma_scale=gamma_scale, base_dir=base)
     check_cases(runs, cfg.limits)                # steps and memory bounded before running
+    if write:
+        check_targets([Path(out_dir) / f"{cfg.name}_sim.h5"]
+                      + ([Path(out_dir) / f"{cfg.name}_{r.name}.png" for r in runs]
+                         + [Path(out_dir) / f"{cfg.name}_sim.png"] if plot else []))
     out = ensure_out_dir(out_dir) if write else None
     results = run_cases(runs, progress=progress, jobs=jobs)
     summary = {"name": cfg.name, "cases": [case_summary(r, s) for r, s in zip(runs, results)]}
@@ -150,11 +154,14 @@ def transient(*, config, out_dir="results", jobs: int = 2, plot: bool = True,
     if not write:
         res = run_transient(cfg, base_dir=base, backend=be, progress=progress)
         return TransientRun(result=res, summary=transient_summary(res), h5_path=None, png_paths=[])
-    out = ensure_out_dir(out_dir)
-    h5 = out / f"{cfg.name}_transient.h5"
+    n_batches = count_transient_batches(cfg, base_dir=base)
+    h5 = Path(out_dir) / f"{cfg.name}_transient.h5"
+    check_targets([h5] + ([h5.with_suffix(".png")] if plot else []),
+                  partial_dirs=[Path(f"{h5}.partial")])
+    out = ensure_out_dir(out_dir)                # only once the config is known to be valid
     res, summary = run_resumable(
         h5=h5, digest=config_hash(config_to_yaml(cfg)),
-        n_items=count_transient_batches(cfg, base_dir=base), backend=be,
+        n_items=n_batches, backend=be,
         chunk_size=chunk_size or 1, resume=resume, command="transient",
         compute=lambda done, save, size: run_transient(cfg, base_dir=base, backend=be,
                                                        chunk_size=size, completed=done,
