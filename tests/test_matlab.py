@@ -114,3 +114,15 @@ def test_export_refuses_non_hdf5(tmp_path):
     with pytest.raises(Exception):
         export_result_mat(bad, tmp_path / "y.mat")
     assert sorted(p.name for p in tmp_path.iterdir()) == ["x.h5"]
+
+
+def test_model_export_without_a_design(tmp_path):
+    """The Goland wing model has no control input: no OCM design exists (B_c has no columns)."""
+    res = runner.invoke(app, ["model", "export", str(CONFIGS / "goland.yaml"), "--out", str(tmp_path)])
+    assert res.exit_code == 0, res.output
+    assert res.stderr.startswith("note: no design written (model.B:")
+    assert not any(k.startswith("design_") for k in scipy.io.loadmat(tmp_path / "goland_models.mat"))
+    res = runner.invoke(app, ["model", "export", str(CONFIGS / "goland.yaml"), "--design",
+                              "--out", str(tmp_path / "x")])
+    assert res.exit_code == 2 and res.stderr.startswith("error: model.B:")
+    assert not (tmp_path / "x" / "goland_models.mat").exists()

@@ -18,15 +18,16 @@ _Source = Annotated[Path, typer.Argument(
 _MatOut = Annotated[Optional[Path], typer.Option(
     "--out", "-o", show_default="beside the result; results/ for a config",
     help="A .mat file name, or a directory for STEM.mat.")]
-_Design = Annotated[bool, typer.Option("--design/--no-design",
-                                       help="With a config: include the OCM design.")]
+_Design = Annotated[Optional[bool], typer.Option(
+    "--design/--no-design", show_default="when the config has one",
+    help="With a config: include the OCM design (--design: fail without one).")]
 
 
 @app.command("export", short_help="Convert a result file (or a config's design) to MATLAB .mat.")
 def export_cli(source: _Source, out: _MatOut = None,
                fmt: Annotated[ExportFormat, typer.Option("--format", "-f", case_sensitive=False,
                                                          help="Target format.")] = ExportFormat.mat,
-               design: _Design = True) -> None:
+               design: _Design = None) -> None:
     """Convert a result file (.h5) to MATLAB .mat, or export a config's models and design.
 
     A result file: one variable per dataset, file attributes in the struct attrs, per-variable
@@ -37,12 +38,13 @@ def export_cli(source: _Source, out: _MatOut = None,
     with user_errors():
         from ..workflows.model_export import export_mat
 
-        path = export_mat(source=source, out=out, design=design)
+        path = export_mat(source=source, out=out, design=design,
+                          note=lambda text: typer.echo(f"note: {text}", err=True))
     typer.echo(f"wrote {path}")
 
 
 @app.command("export-mat", short_help="Same as export --format mat.")
-def export_mat_cli(source: _Source, out: _MatOut = None, design: _Design = True) -> None:
+def export_mat_cli(source: _Source, out: _MatOut = None, design: _Design = None) -> None:
     """Same as ``ocmsweep export SOURCE --format mat``."""
     export_cli(source=source, out=out, fmt=ExportFormat.mat, design=design)
 

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from typing import Annotated
+from typing import Annotated, Optional
 
 import typer
 
@@ -69,8 +69,9 @@ def model_export_cli(
     fmt: Annotated[ModelFormat, typer.Option("--format", "-f", case_sensitive=False,
                                              help="File format (mat: MATLAB v5).")] = ModelFormat.mat,
     out: OutOpt = OUT,
-    design: Annotated[bool, typer.Option("--design/--no-design",
-                                         help="Include the OCM design (K_lqr, L, P, A_ref, …).")] = True,
+    design: Annotated[Optional[bool], typer.Option(
+        "--design/--no-design", show_default="when the config has one",
+        help="Include the OCM design (K_lqr, L, P, A_ref, …); --design: fail without one.")] = None,
 ) -> None:
     """Write NAME_models.FORMAT: the controller model, the perturbed plant and the design.
 
@@ -80,5 +81,6 @@ def model_export_cli(
     with user_errors():
         from ..workflows.model_export import model_export
 
-        path = model_export(config=config, fmt=fmt.value, out_dir=out, design=design)
+        path = model_export(config=config, fmt=fmt.value, out_dir=out, design=design,
+                            note=lambda text: typer.echo(f"note: {text}", err=True))
     typer.echo(f"wrote {path}")

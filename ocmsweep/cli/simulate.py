@@ -164,6 +164,11 @@ def transient_cli(config: ConfigArg, out: OutOpt = OUT, jobs: JobsOpt = JOBS,
              files=[run.h5_path, *run.png_paths])
 
 
+_METRIC_HEADERS = {"peak_abs_u": "peak |u|", "peak_abs_y": "peak |y|",
+                   "settling_time": "settling [s]", "control_activity": "activity",
+                   "final_gain_norm": "‖K‖ final", "growth_rate": "growth [1/s]"}
+
+
 def transient_tables(s: dict):
     """One row per (τ, Γ scale, ν) point; counts of diverged/unstable points as a note."""
     from ._output import Column, TableData, num_text
@@ -173,7 +178,7 @@ def transient_tables(s: dict):
     cols = ([Column("τ [s]", "tau", lambda v: f"{v:g}"),
              Column("Γ scale", "gamma_scale", lambda v: f"{v:g}"),
              Column("ν", "nu", lambda v: f"{v:g}")]
-            + [Column(k, k, lambda v: num_text(v, ".4g")) for k in keys])
+            + [Column(_METRIC_HEADERS.get(k, k), k, lambda v: num_text(v, ".4g")) for k in keys])
     rows = [[p["tau"], p["gamma_scale"], p["nu"], *[p[k] for k in keys]] for p in pts]
     ax = s["axes"]
     n_div = sum(1 for p in pts if p.get("diverged"))

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Optional
+from typing import Callable, Optional
 
 from ..config.spec import Config, load_config, resolve_named_models
 from ..errors import ConfigError
@@ -16,7 +16,8 @@ __all__ = ["model_export", "config_design", "export_mat"]
 _SUFFIX = {"mat": ".mat", "npz": ".npz", "h5": ".h5"}
 
 
-def model_export(*, config, fmt: str = "mat", out_dir="results", design: bool = True) -> Path:
+def model_export(*, config, fmt: str = "mat", out_dir="results", design: Optional[bool] = None,
+                 note: Optional[Callable[[str], None]] = None) -> Path:
     """Write ``<out_dir>/<name>_models.<fmt>`` with ``model_*``, ``plant_*`` and ``design_*``.
 
     The plant is the config's plant with its ``plant.perturbation`` applied (sweep axes are
@@ -24,7 +25,9 @@ def model_export(*, config, fmt: str = "mat", out_dir="results", design: bool = 
     design of the config is included (``design_K_lqr``, ``design_L``, ``design_P``,
     ``design_A_ref``, ``design_K_ad_inf_unit``, ``design_G_x``, ``design_A_0``, ``design_A_1``,
     ``design_rho``; see :data:`ocmsweep.io.matlab.DESIGN_VARIABLES`); in ``h5`` they form the
-    group ``design``.
+    group ``design``.  ``design=None`` (default) includes it when the config has one (a model
+    with inputs whose design succeeds) and otherwise calls ``note(reason)``; ``design=True``
+    raises the design's error instead; ``False`` leaves it out.
 
     Examples
     --------
@@ -39,10 +42,17 @@ def model_export(*, config, fmt: str = "mat", out_dir="results", design: bool = 
                        state_names=named_plant.state_names, input_names=named_plant.input_names,
                        output_names=named_plant.output_names)
     extra = None
-    if design:
+    if design or design is None:
+        from ..errors import OcmSweepError
         from ..io.matlab import design_variables
 
-        extra = design_variables(*config_design(cfg))
+        try:
+            extra = design_variables(*config_design(cfg))
+        except OcmSweepError as exc:
+            if design:
+                raise
+            if note is not None:
+                note(f"no design written ({exc})")
     out = ensure_out_dir(out_dir)
     path = out / f"{cfg.name}_models{_SUFFIX[fmt]}"
     with atomic_path(path) as tmp:
@@ -76,7 +86,8 @@ def config_design(config):
     return d, asymptotic_closed_loop(d, perturb(task.plant_base, **task.perturbation))
 
 
-def export_mat(*, source, out: Optional[Path] = None, design: bool = True) -> Path:
+def export_mat(*, source, out: Optional[Path] = None, design: Optional[bool] = None,
+               note: Optional[Callable[[str], None]] = None) -> Path:
     """Export a result file (``.h5``) or a config's models and design (``.yaml``) to ``.mat``.
 
     ``out``: a ``.mat`` file name, or a directory (default: the result file's directory, or
@@ -92,11 +103,12 @@ def export_mat(*, source, out: Optional[Path] = None, design: bool = True) -> Pa
     if source.suffix.lower() in (".yaml", ".yml"):
         if out is not None and Path(out).suffix.lower() == ".mat":
             path = model_export(config=source, fmt="mat", out_dir=Path(out).parent,
-                                design=design)
+                                design=design, note=note)
             if path.resolve() != Path(out).resolve():
                 path.replace(out)
             return Path(out)
-        return model_export(config=source, fmt="mat", out_dir=out or "results", design=design)
+        return model_export(config=source, fmt="mat", out_dir=out or "results", design=design,
+                            note=note)
     from ..io.matlab import export_result_mat
 
     if not source.is_file():
