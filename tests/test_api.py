@@ -307,6 +307,24 @@ def test_goland_flutter_matches_the_shipped_config(tmp_path):
         f.flutter_mach
 
 
+@pytest.mark.slow
+def test_aircraft_flutter_map():
+    """models.gtm_like: flutter Mach inside the bracket where the elastic growth changes sign,
+    identical to the sweep run from the equivalent YAML config."""
+    f = ocm.flutter(ocm.models.gtm_like(fuel_fraction=0.8, n_modes=4), mach=[0.6, 0.95],
+                    altitude_ft=[25000.0])
+    assert f.growth_rate[0, 0, 0] < 0 < f.growth_rate[0, 1, 0]
+    assert 0.6 < f.flutter_mach[0, 0] < 0.95 and f.flutter_omega[0, 0] > 0
+    cfg = ocm.parse_config({"name": "flutter",
+                            "model": {"builtin": "gtm_like",
+                                      "parameters": {"fuel_fraction": 0.8, "n_modes": 4}},
+                            "flutter": {"mach": [0.6, 0.95], "altitude_ft": [25000.0]}})
+    from ocmsweep.sweeps.flutter import run_flutter
+    np.testing.assert_array_equal(run_flutter(cfg, jobs=1).flutter_mach, f.flutter_mach)
+    with pytest.raises(AttributeError, match="wing"):
+        f.flutter_speed
+
+
 def test_wing_parameters_and_errors():
     w = ocm.models.wing(span=6.096, chord=1.8288, ea_fraction=0.33, cg_fraction=0.43, EI=9.77e6,
                         GJ=0.99e6, mass=35.71, I_alpha=8.64)

@@ -184,7 +184,8 @@ def delay_margin(model, *, plant=None, perturbation: Optional[dict] = None, nu=N
     cfg = as_config(model, given)
     if cfg is None:
         cfg = build_config(name=name, model=model, plant=plant, perturbation=perturbation,
-                           design=design, sweep=_sweep(sweep, nu_x=nu), delay=delay)
+                           design=design, sweep=_sweep(sweep, names={"nu_x": "nu"}, nu_x=nu),
+                           delay=delay)
     return DelayStudy(config=cfg, result=run_delay(cfg, backend=_backend(jobs),
                                                    progress=progress))
 
@@ -369,14 +370,15 @@ def flutter(model, *, density: Optional[float] = None, speed=None, mach=None,
     return FlutterStudy(config=cfg, result=run_flutter(cfg, backend=_backend(jobs)))
 
 
-def _sweep(sweep: Optional[dict], **axes) -> dict:
+def _sweep(sweep: Optional[dict], names: Optional[dict] = None, **axes) -> dict:
     """The ``sweep`` section: ``sweep`` plus the axes given as keywords (not both)."""
     out = dict(sweep or {})
     for k, v in axes.items():
         if v is None:
             continue
         if k in out:
-            raise ConfigError(f"given both as {k}= and in sweep=", key=f"sweep.{k}")
+            raise ConfigError(f"given both as {(names or {}).get(k, k)}= and in sweep=",
+                              key=f"sweep.{k}")
         out[k] = v
     return out
 
