@@ -164,21 +164,44 @@ def test_help_still_works():
         assert res.exit_code == 0 and "Usage" in res.stdout and res.stderr == "", args
 
 
-def test_warnings_are_not_emitted_by_the_cli(tmp_path):
-    """One-point ν axes make matplotlib warn (identical axis limits); the CLI shows none."""
-    data = {**SCALAR, "sweep": {"nu_x": [1.0], "nu_y": [1.0]}}
-    cfg = _cfg(tmp_path, data)
+def test_one_point_axes_plot_without_warnings(tmp_path):
+    """The cause is fixed: a one-point ν axis no longer gives matplotlib singular limits
+    (two UserWarnings before)."""
     from ocmsweep.workflows import region
-    with warnings.catch_warnings(record=True) as direct:        # the cause is real ...
+    cfg = _cfg(tmp_path, {**SCALAR, "sweep": {"nu_x": [1.0], "nu_y": [1.0]}})
+    with warnings.catch_warnings(record=True) as seen:
         warnings.simplefilter("always")
-        region(config=cfg, out_dir=tmp_path / "direct", jobs=1)
-    if not direct:
-        pytest.skip("this matplotlib no longer warns on a one-point axis")
-    with warnings.catch_warnings(record=True) as seen:           # ... the CLI silences it
+        run = region(config=cfg, out_dir=tmp_path / "o", jobs=1)
+    assert [str(w.message) for w in seen] == [] and run.png_paths
+
+
+def _warning_app():
+    """A root group like ``ocmsweep``'s with one command that warns, the way scipy does."""
+    import typer
+    from ocmsweep.cli._errors import OneLineErrors
+    demo = typer.Typer(cls=OneLineErrors)
+
+    @demo.command("warn")
+    def _warn() -> None:
+        warnings.warn("divide by zero encountered", RuntimeWarning)
+        print("done")
+
+    @demo.command("other")
+    def _other() -> None:
+        """A second command, so the app is a group."""
+    return demo
+
+
+def test_warnings_are_not_shown_by_the_cli():
+    with warnings.catch_warnings(record=True) as seen:
         warnings.simplefilter("always")
-        res = runner.invoke(app, ["region", str(cfg), "--out", str(tmp_path / "cli"), "--jobs", "1"])
-    assert res.exit_code == 0, res.output
-    assert seen == [] and res.stderr == ""
+        res = runner.invoke(_warning_app(), ["warn"])
+    assert res.exit_code == 0 and res.stdout == "done\n" and res.stderr == ""
+    assert seen == []
+    with warnings.catch_warnings(record=True) as control:        # the command does warn
+        warnings.simplefilter("always")
+        _warning_app().registered_commands[0].callback()
+    assert len(control) == 1
 
 
 # --- real subprocesses: stderr is exactly one line -----------------------------------------
@@ -206,16 +229,29 @@ def test_subprocess_stderr_is_exactly_one_line(tmp_path, case):
 
 
 def test_subprocess_warnings_never_reach_stderr(tmp_path):
-    """A run whose plots warn (one-point axes) prints nothing at all on stderr."""
-    cfg = _cfg(tmp_path, {**SCALAR, "sweep": {"nu_x": [1.0], "nu_y": [1.0]}})
+    """The console entry: a warning in the main process and in two loky workers prints nothing
+    on stderr; PYTHONWARNINGS still shows them to a user who asks."""
+    script = textwrap.dedent("""
+        import sys, warnings
+        from joblib import Parallel, delayed
+        from ocmsweep.cli import app, main
+
+        @app.command("warn-test")
+        def warn_test() -> None:
+            warnings.warn("main-process-warning", RuntimeWarning)
+            Parallel(n_jobs=2)(delayed(warnings.warn)(f"worker-warning-{i}") for i in range(4))
+
+        sys.argv = ["ocmsweep", "warn-test"]
+        main()
+    """)
     env = {k: v for k, v in __import__("os").environ.items() if k != "PYTHONWARNINGS"}
-    proc = _ocmsweep("region", str(cfg), "--out", str(tmp_path / "o"), cwd=tmp_path, env=env)
-    assert proc.returncode == 0, proc.stderr
-    assert proc.stderr == ""
-    # the user can still ask for them
-    proc = _ocmsweep("region", str(cfg), "--out", str(tmp_path / "o2"), cwd=tmp_path,
-                     env={**env, "PYTHONWARNINGS": "always"})
-    assert proc.returncode == 0 and "Warning" in proc.stderr
+    quiet = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True,
+                           env=env, timeout=120)
+    assert quiet.returncode == 0, quiet.stderr
+    assert quiet.stderr == ""
+    loud = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True,
+                          env={**env, "PYTHONWARNINGS": "default"}, timeout=120)
+    assert "main-process-warning" in loud.stderr and "worker-warning" in loud.stderr
 
 
 def test_worker_process_warnings_are_silenced_too(tmp_path):

@@ -238,8 +238,9 @@ def _panel_2d(ax, result, sc):
         _note(ax, r"stable for every $\nu$", fc=STABLE_COLOUR)
     ax.set_xscale("log")
     ax.set_yscale("log")
-    ax.set_xlim(lo_x, hi_x)
-    ax.set_ylim(lo_y, hi_y)
+    pad = 10.0                     # a one-point axis gets a decade either side of its value
+    ax.set_xlim(*((lo_x, hi_x) if lo_x < hi_x else (lo_x / pad, hi_x * pad)))
+    ax.set_ylim(*((lo_y, hi_y) if lo_y < hi_y else (lo_y / pad, hi_y * pad)))
     ax.set_xlabel(r"$\nu_x$")
     ax.set_ylabel(r"$\nu_y$")
 

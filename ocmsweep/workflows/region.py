@@ -76,8 +76,9 @@ def region(*, config, out_dir="results", jobs: int = 2, plot: bool = True,
     validate_region(cfg)
     n = len(scenario_grid(resolve_axes(cfg)[0]))
     h5 = Path(out_dir) / f"{cfg.name}.h5"
-    plots = [f"{cfg.name}_region.png", f"{cfg.name}_max_nu_vs_norm.png",
-             f"{cfg.name}_ltr_trend.png"] if plot else []
+    plots = ([f"{cfg.name}_region.png"]
+             + [f"{cfg.name}_max_nu_vs_norm.png"] * want_norm_curve
+             + [f"{cfg.name}_ltr_trend.png"] * want_ltr) if plot else []
     check_targets([h5] + [h5.parent / p for p in plots], partial_dirs=[Path(f"{h5}.partial")])
     out = ensure_out_dir(out_dir)              # only once the config is known to be valid
     result, summary = run_resumable(
