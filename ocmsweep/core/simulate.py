@@ -40,13 +40,14 @@ no interpolation).  See ``docs/simulation.md``.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Sequence
 
 import numpy as np
 
 from ..errors import DesignError
 from ..models.linear_model import LinearModel
+from .integrator import LoopSystem, integrate_adaptive
 from .ocm import OcmDesign
 
 __all__ = [
@@ -60,7 +61,13 @@ __all__ = [
     "growth_rate",
     "frozen_gain_closed_loop",
     "learning_rate_matrix",
+    "DEFAULT_RTOL",
+    "DEFAULT_ATOL",
 ]
+
+#: Default local error tolerances of the adaptive engine (``simulate(method="adaptive")``).
+DEFAULT_RTOL = 1e-7
+DEFAULT_ATOL = 1e-9
 
 
 @dataclass(frozen=True)
@@ -311,9 +318,10 @@ class SimulationResult:
     K_y : ndarray, shape (b, k, m, p)
         Adaptive gains (zeros when ``adapt_y`` is off).
     dt : float
-        Integration step [s].
+        Sample step [s]: the integration step of the fixed engine; the adaptive engine
+        stores samples at multiples of ``dt`` (its own steps are in ``stats``).
     n_steps : int
-        Steps taken (fewer than planned when every run diverged).
+        Sample steps ``dt`` covered (fewer than planned when every run diverged).
     time_scale : float
         Fastest non-stiff rate used to choose the step [rad/s] (:func:`default_step`).
     nu_x, nu_y, gamma_scale : ndarray, shape (b,)
@@ -338,6 +346,11 @@ class SimulationResult:
         no limits; the reference model adds the eigenvalues of ``A_ref``).
     frozen_abscissa : ndarray, shape (b,)
         Largest real part of ``frozen_eigenvalues`` [1/s].
+    method : {"fixed", "adaptive"}
+        Engine that produced the run.
+    stats : dict
+        Engine counters (adaptive: ``n_accepted``, ``n_rejected``, ``n_stages``, ``h_min``,
+        ``h_max`` [s]).
     """
 
     t: np.ndarray
@@ -365,6 +378,8 @@ class SimulationResult:
     diverged_norm: np.ndarray
     frozen_eigenvalues: np.ndarray
     frozen_abscissa: np.ndarray
+    method: str = "fixed"
+    stats: dict = field(default_factory=dict)
 
     @property
     def state_norm(self) -> np.ndarray:
@@ -379,7 +394,8 @@ def simulate(design: OcmDesign, plant, *, t_final: float, x0, gamma_x, gamma_y=N
              observer_input: str = "commanded", dt: float | None = None,
              step_safety: float = 1.0, record_every: int = 1,
              divergence_threshold: float = 1e8, growth_fraction: float = 0.5,
-             growth_windows: int = 200, method: str = "auto") -> SimulationResult:
+             growth_windows: int = 200, method: str | None = None,
+             rtol: float = DEFAULT_RTOL, atol: float = DEFAULT_ATOL) -> SimulationResult:
     """Simulate plant, observer, reference model and OCM adaptive laws (Eqs. 1-7).
 
     Parameters
@@ -389,7 +405,7 @@ def simulate(design: OcmDesign, plant, *, t_final: float, x0, gamma_x, gamma_y=N
     plant : LinearModel or sequence of LinearModel
         True plant (Eq. 1), n_p states; a sequence (same shapes) is a batch of plants.
     t_final : float
-        Simulated time [s] (rounded up to a whole number of steps).
+        Simulated time [s] (rounded up to a whole number of sample steps ``dt``).
     x0 : array_like, shape (n_p,) or (b, n_p)
         Initial plant state.
     gamma_x : float or array_like, shape (n_c,) or (n_c, n_c)
@@ -414,19 +430,26 @@ def simulate(design: OcmDesign, plant, *, t_final: float, x0, gamma_x, gamma_y=N
     observer_input : {"commanded", "applied"}
         Whether the observer sees the commanded (default) or the limited input.
     dt : float, optional
-        Integration step [s]; default :func:`default_step`.  With a delay the step is
+        Fixed engine: the integration step [s]; adaptive engine: the sample step (samples
+        every ``record_every · dt``).  Default :func:`default_step`; with a delay it is
         reduced so that τ is a whole number of steps.
     step_safety : float
         Step factor used by :func:`default_step` when ``dt`` is not given.
     record_every : int
-        Store every this many steps (and the last step).
+        Store every this many steps ``dt`` (and the last one).
     divergence_threshold : float
         A run stops when ``‖[x; x̂; x_ref]‖`` exceeds this or is not finite.
     growth_fraction, growth_windows : float, int
         :func:`growth_rate` settings (last fraction of the run, running-max windows).
-    method : {"auto", "linear", "rk4"}
-        State sub-flow: "linear" (Taylor polynomial of the frozen-gain loop matrix; only
-        without delay, limits and command), "rk4" (general) or "auto" (linear if allowed).
+    method : {"adaptive", "fixed", "linear", "rk4", "auto"}, optional
+        Integrator.  "adaptive": ARK4(3)6L[2]SA with error control
+        (:mod:`ocmsweep.core.integrator`); "fixed" (= "auto"): the fixed-step Strang
+        splitting engine with the Taylor state flow when allowed (no delay, limits or
+        command), else RK4; "linear"/"rk4": the fixed-step engine with that state flow.
+        Default "fixed" (faster on the paper's cases, see ``docs/simulation.md``).
+    rtol, atol : float
+        Local error tolerances of the adaptive engine (relative; absolute in the units of
+        the states and gains).
 
     Returns
     -------
@@ -437,245 +460,34 @@ def simulate(design: OcmDesign, plant, *, t_final: float, x0, gamma_x, gamma_y=N
     DesignError
         For bad learning rates (negative, non-symmetric, indefinite, wrong shape), ν < 0,
         τ < 0, non-matching shapes or options.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from ocmsweep.models.linear_model import LinearModel, perturb
+    >>> from ocmsweep.core.ocm import design_ocm
+    >>> m = LinearModel.from_matrices([[1, 2], [1, 0.5]], [[1], [0]], [[0, 1]])
+    >>> d = design_ocm(m, Q_lqr=np.eye(2), R_lqr=np.eye(1), Q_est=np.eye(2),
+    ...                R_est=np.eye(1), Q_lyap=np.eye(2))
+    >>> p = perturb(m, delta_A=0.05, delta_B=-0.05, delta_C=-0.05)
+    >>> r = simulate(d, p, t_final=10.0, x0=[10.0, -1.0], gamma_x=1e4, gamma_y=1e4, nu_x=0.1)
+    >>> bool(r.growth_rate[0] < 0)
+    True
     """
-    mdl = design.model
-    n, m, p = mdl.n_states, mdl.n_inputs, mdl.n_outputs
-    plants = [plant] if isinstance(plant, LinearModel) else list(plant)
-    if not plants:
-        raise DesignError("at least one plant is needed", key="simulate.plant")
-    n_p = plants[0].n_states
-    for pl in plants:
-        if pl.n_states != n_p or pl.n_inputs != m or pl.n_outputs != p:
-            raise DesignError(f"plants must have {n_p} states, {m} inputs and {p} outputs "
-                              "(inputs/outputs as the controller model)", key="simulate.plant")
-    if not (np.isfinite(t_final) and t_final > 0):
-        raise DesignError(f"t_final must be > 0, got {t_final}", key="simulate.t_final")
-    delay = float(delay)
-    if not (np.isfinite(delay) and delay >= 0):
-        raise DesignError(f"delay must be a finite number >= 0, got {delay}", key="simulate.delay")
-    if observer_input not in ("commanded", "applied"):
-        raise DesignError("observer_input must be 'commanded' or 'applied'",
-                          key="simulate.observer_input")
-    if method not in ("auto", "linear", "rk4"):
-        raise DesignError("method must be 'auto', 'linear' or 'rk4'", key="simulate.method")
-    if not (np.isfinite(step_safety) and step_safety > 0):
-        raise DesignError("step_safety must be > 0", key="simulate.step_safety")
-    if int(record_every) < 1:
-        raise DesignError("record_every must be >= 1", key="simulate.record_every")
-    Gx = learning_rate_matrix(gamma_x, n, "simulate.gamma_x")
-    Gy = learning_rate_matrix(0.0 if gamma_y is None else gamma_y, p, "simulate.gamma_y")
-    if nu_y is None:
-        nu_y = nu_x
-    nu_x_a = _nonneg(nu_x, "simulate.nu_x")
-    nu_y_a = _nonneg(nu_y, "simulate.nu_y")
-    scale_a = _nonneg(gamma_scale, "simulate.gamma_scale")
-    x0_a = _rows(x0, n_p, "simulate.x0")
-    xh0_a = _rows(np.zeros(n) if x_hat0 is None else x_hat0, n, "simulate.x_hat0")
-    xr0_a = _rows(np.zeros(n) if x_ref0 is None else x_ref0, n, "simulate.x_ref0")
-    sizes = {len(plants), nu_x_a.size, nu_y_a.size, scale_a.size, len(x0_a), len(xh0_a),
-             len(xr0_a)} - {1}
-    if len(sizes) > 1:
-        raise DesignError(f"batch sizes do not match: {sorted(sizes)}", key="simulate.batch")
-    b = sizes.pop() if sizes else 1
-    if limits is not None:
-        if limits.lower.shape != (m,):
-            raise DesignError(f"limits are for {limits.lower.shape[0]} inputs, the model has {m}",
-                              key="simulate.limits")
-    if command is not None:
-        _check_command(command, n, n_p, m)
-    general = delay > 0 or limits is not None or command is not None
-    if method == "linear" and general:
-        raise DesignError("method 'linear' needs no delay, no limits and no command",
-                          key="simulate.method")
-    use_rk4 = general or method == "rk4"
-
-    # ---- matrices ---------------------------------------------------------------
-    mats = _stack_plants(plants, b)
-    N = n_p + 2 * n
-    ix = slice(n_p, n_p + n)
-    A0 = np.zeros((b, N, N))
-    A0[:, :n_p, :n_p] = mats["A"]
-    A0[:, ix, :n_p] = design.L @ mats["C"]
-    A0[:, ix, ix] = mdl.A - design.L @ mdl.C
-    A0[:, n_p + n:, n_p + n:] = design.A_ref
-    Bp_z = np.zeros((b, N, m))                     # input reaching the plant (u_a)
-    Bp_z[:, :n_p] = mats["B"]
-    Bp_z[:, ix] = design.L @ mats["D"]
-    Bo_z = np.zeros((b, N, m))                     # input reaching the observer (u_o)
-    Bo_z[:, ix] = mdl.B - design.L @ mdl.D
-    Ce = np.zeros((b, p, N))                       # ε = Ce z + D_p u_a - D_c u_o
-    Ce[:, :, :n_p] = mats["C"]
-    Ce[:, :, ix] = -mdl.C
-    Dp, Dc = mats["D"], np.broadcast_to(mdl.D, (b, p, m))
-    has_D = bool(np.any(Dp != 0) or np.any(mdl.D != 0))
-    BtP = mdl.B.T @ design.P
-    BtPz = np.zeros((m, N))                        # B_c^T P e = BtPz z
-    BtPz[:, ix] = -BtP
-    BtPz[:, n_p + n:] = BtP
-    M = mdl.B.T @ np.linalg.solve(design.A_ref.T, design.P @ mdl.B)
-    Sx = np.zeros((n, N))
-    Sx[:, ix] = np.eye(n)
-
-    adapt_y = bool(adapt_y)
-    S = 2 if adapt_y else 1
-    d = max(n, p) if adapt_y else n
-    Phi = np.zeros((S, b, d, N))                  # φ_s = Phi_s z  (+ D terms for ε)
-    Phi[0, :, :n, ix] = np.eye(n)
-    G_s = np.zeros((S, b, d, d))
-    G_s[0, :, :n, :n] = Gx * scale_a.reshape(-1, 1, 1) if scale_a.size > 1 else Gx * scale_a[0]
-    nu_s = np.zeros((S, b))
-    nu_s[0] = nu_x_a
-    if adapt_y:
-        Phi[1, :, :p] = Ce
-        G_s[1, :, :p, :p] = Gy * scale_a.reshape(-1, 1, 1) if scale_a.size > 1 else Gy * scale_a[0]
-        nu_s[1] = nu_y_a
-
-    # ---- step ---------------------------------------------------------------------
-    r_scale = 0.0
-    if command is not None:
-        tt = np.linspace(0.0, t_final, 201)
-        r_scale = float(np.abs(command.evaluate(tt)).max())
-    ts = _time_scale(design, A0, Bp_z + Bo_z, BtP, Ce, Gx, Gy if adapt_y else 0 * Gy,
-                     scale_a.max(), x0_a, xh0_a, xr0_a, command, r_scale, n_p)
-    if dt is None:
-        h = min(default_step(ts, safety=step_safety), t_final / 100.0)
-    else:
-        h = float(dt)
-        if not (np.isfinite(h) and h > 0):
-            raise DesignError(f"dt must be > 0, got {dt}", key="simulate.dt")
-    n_delay = 0
-    if delay > 0:
-        n_delay = int(np.ceil(delay / h - 1e-9))
-        h = delay / n_delay
-    n_steps = int(np.ceil(t_final / h - 1e-9))
-
-    # ---- state ----------------------------------------------------------------------
-    z = np.zeros((b, N, 1))
-    z[:, :n_p, 0] = x0_a
-    z[:, ix, 0] = xh0_a
-    z[:, n_p + n:, 0] = xr0_a
-    K = np.zeros((S, b, m, d))
-    Klqr_z = design.K_lqr @ Sx                    # (m, N)
-
-    if m == 1:
-        mu = float(M[0, 0])
-        eig = None
-    else:
-        mu = None
-        lam, V = np.linalg.eig(M)
-        if np.linalg.cond(V) > 1e8:
-            raise DesignError("B_c^T A_ref^-T P B_c is not diagonalizable (needed by the exact "
-                              "gain flow)", key="model.B")
-        eig = (lam, V, np.linalg.inv(V))
-    lim = limits.apply if limits is not None else None
-    rk = _Rk4(Klqr_z, A0, Bp_z, Bo_z, Ce, Dp, Dc, has_D, lim, observer_input == "applied",
-              n, p, m, ix, adapt_y, command, b)
-
+    st = _setup(design, plant, t_final=t_final, x0=x0, gamma_x=gamma_x, gamma_y=gamma_y,
+                nu_x=nu_x, nu_y=nu_y, gamma_scale=gamma_scale, adapt_y=adapt_y,
+                x_hat0=x_hat0, x_ref0=x_ref0, delay=delay, limits=limits, command=command,
+                observer_input=observer_input, dt=dt, step_safety=step_safety,
+                record_every=record_every, method=method, rtol=rtol, atol=atol)
+    lp = _loop_matrices(design, st)
+    h, n_steps, ts = _sample_step(design, st, lp, dt, step_safety, t_final)
     rec_idx = list(range(0, n_steps, int(record_every))) + [n_steps]
-    n_rec = len(rec_idx)
-    rec_z = np.full((b, n_rec, N), np.nan)
-    rec_K = np.full((S, b, n_rec, m, d), np.nan)
-    rec_udel = np.zeros((b, n_rec, m)) if n_delay else None
-    is_rec = np.zeros(n_steps + 1, dtype=bool)
-    is_rec[rec_idx] = True
-
-    r_tab = None
-    if command is not None:
-        t_grid = np.arange(n_steps + 1) * h
-        r_tab = (command.evaluate(t_grid), command.evaluate(t_grid[:-1] + h / 2))
-    hist = np.zeros((max(n_delay, 1), 4, b, m, 1)) if n_delay else None
-
-    hA0, hBu = h * A0, h * (Bp_z + Bo_z)
-    gain = _GainFlow(Phi, G_s, nu_s, M, mu, eig, BtPz, h, m, S)
-    alive = np.ones(b, dtype=bool)
-    div_t = np.full(b, np.nan)
-    div_norm = np.full(b, np.nan)
-    last_rec = np.zeros(b, dtype=int)
-    thr2 = float(divergence_threshold) ** 2
-
-    def boundary_inputs(step):
-        """Commanded and applied input at a step boundary, and ε (for the gain flow)."""
-        u_del = hist[step % n_delay, 0] if n_delay else None
-        r = r_tab[0][step] if r_tab is not None else None
-        return rk.inputs(z, K, u_del, r)
-
-    def record(j, step):
-        rec_z[:, j] = z[:, :, 0]
-        rec_K[:, :, j] = K
-        if n_delay:
-            rec_udel[:, j] = hist[step % n_delay, 0, :, :, 0]
-        last_rec[alive] = j
-
-    with np.errstate(all="ignore"):
-        j = 0
-        record(0, 0)
-        gain.advance(z, K, boundary_inputs(0)[3] if has_D else None, 0.5)
-        for step in range(n_steps):
-            if use_rk4:
-                rk.step(z, K, h, step, hist, n_delay, r_tab)
-            else:
-                rk.linear_step(z, K, Phi, hA0, hBu)
-            nrm = (z.mT @ z).ravel()
-            if not nrm.max() <= thr2:
-                bad = alive & ~(nrm <= thr2)
-                div_t[bad] = (step + 1) * h
-                div_norm[bad] = np.sqrt(nrm[bad])
-                alive &= ~bad
-                z[bad] = 0.0
-                K[:, bad] = 0.0
-                if not alive.any():
-                    n_steps = step + 1
-                    break
-            last = step + 1 == n_steps
-            if is_rec[step + 1]:
-                eps = boundary_inputs(step + 1)[3] if has_D else None
-                gain.advance(z, K, eps, 0.5)
-                j += 1
-                record(j, step + 1)
-                if not last:
-                    gain.advance(z, K, boundary_inputs(step + 1)[3] if has_D else None, 0.5)
-            else:
-                eps = boundary_inputs(step + 1)[3] if has_D else None
-                gain.advance(z, K, eps, 1.0)
-
-    # ---- assemble ---------------------------------------------------------------------
-    n_keep = j + 1
-    t = np.asarray(rec_idx[:n_keep], dtype=float) * h
-    rec_z, rec_K = rec_z[:, :n_keep], rec_K[:, :, :n_keep]
-    for i in np.flatnonzero(~alive):
-        rec_z[i, last_rec[i] + 1:] = np.nan
-        rec_K[:, i, last_rec[i] + 1:] = np.nan
-    with np.errstate(all="ignore"):
-        u_del = rec_udel[:, :n_keep].transpose(1, 0, 2)[..., None] if n_delay else None
-        r_rec = r_tab[0][rec_idx[:n_keep]] if r_tab is not None else None
-        u, _, ua, _ = rk.inputs(rec_z.transpose(1, 0, 2)[..., None], rec_K.transpose(0, 2, 1, 3, 4),
-                                u_del, r_rec)
-    rec_u = u[..., 0].transpose(1, 0, 2)
-    rec_ua = ua[..., 0].transpose(1, 0, 2)
-    x = rec_z[:, :, :n_p]
-    x_hat = rec_z[:, :, ix]
-    x_ref = rec_z[:, :, n_p + n:]
-    y = np.einsum("bpn,bkn->bkp", mats["C"], x) + np.einsum("bpm,bkm->bkp", mats["D"], rec_ua)
-    K_x = rec_K[0, :, :, :, :n]
-    K_y = rec_K[1, :, :, :, :p] if adapt_y else np.zeros((b, n_keep, m, p))
-    norm = np.sqrt((x ** 2).sum(-1) + (x_hat ** 2).sum(-1))
-    rate = np.array([growth_rate(t[:last_rec[i] + 1], norm[i, :last_rec[i] + 1],
-                                 fraction=growth_fraction, n_windows=growth_windows)
-                     for i in range(b)])
-    idx_b = np.arange(b)
-    Kx_f = K_x[idx_b, last_rec]
-    Ky_f = K_y[idx_b, last_rec]
-    gnorm = np.sqrt((Kx_f ** 2).sum((-2, -1)) + (Ky_f ** 2).sum((-2, -1)))
-    F = frozen_gain_closed_loop(design, plants if len(plants) > 1 else plants[0], Kx_f, Ky_f)
-    ev = np.linalg.eigvals(F)
-    return SimulationResult(
-        t=t, x=x, x_hat=x_hat, x_ref=x_ref, e=x_ref - x_hat, y=y, u=rec_u, u_applied=rec_ua,
-        K_x=K_x, K_y=K_y, dt=h, n_steps=n_steps, time_scale=ts,
-        nu_x=np.broadcast_to(nu_x_a, (b,)).copy(), nu_y=np.broadcast_to(nu_y_a, (b,)).copy(),
-        gamma_scale=np.broadcast_to(scale_a, (b,)).copy(), delay=delay,
-        growth_rate=rate, max_abs_output=np.nanmax(np.abs(y), axis=(1, 2)),
-        final_gain_norm=gnorm, diverged=~alive, diverged_time=div_t, diverged_norm=div_norm,
-        frozen_eigenvalues=ev, frozen_abscissa=ev.real.max(axis=-1))
+    thr = float(divergence_threshold)
+    if st.engine == "adaptive":
+        rec = _run_adaptive(design, st, lp, h, rec_idx, thr)
+    else:
+        rec = _run_fixed(design, st, lp, h, n_steps, rec_idx, thr)
+    return _assemble(design, st, lp, rec, h, ts, growth_fraction, growth_windows)
 
 
 def default_step(time_scale: float, *, safety: float = 1.0) -> float:
@@ -798,6 +610,399 @@ def frozen_gain_closed_loop(design: OcmDesign, plant, K_x, K_y=None) -> np.ndarr
 
 
 # ---- private helpers ----------------------------------------------------------------------
+
+
+# ---- simulate: set-up, engines, assembly ----------------------------------------------------
+
+
+@dataclass(frozen=True)
+class _Setup:
+    """Validated arguments of :func:`simulate` (batch arrays, engine choice)."""
+
+    plants: list
+    b: int
+    n: int
+    m: int
+    p: int
+    n_p: int
+    Gx: np.ndarray
+    Gy: np.ndarray
+    nu_x: np.ndarray
+    nu_y: np.ndarray
+    scale: np.ndarray
+    x0: np.ndarray
+    xh0: np.ndarray
+    xr0: np.ndarray
+    delay: float
+    limits: InputLimits | None
+    command: Command | None
+    obs_applied: bool
+    adapt_y: bool
+    engine: str
+    use_rk4: bool
+    rtol: float
+    atol: float
+
+
+@dataclass(frozen=True)
+class _Loop:
+    """Batched matrices of the loop, state ``z = [x; x̂; x_ref]`` (shared by both engines)."""
+
+    mats: dict
+    N: int
+    ix: slice
+    A0: np.ndarray
+    Bp_z: np.ndarray
+    Bo_z: np.ndarray
+    Ce: np.ndarray
+    Dp: np.ndarray
+    Dc: np.ndarray
+    has_D: bool
+    BtP: np.ndarray
+    BtPz: np.ndarray
+    M: np.ndarray
+    Phi: np.ndarray
+    G_s: np.ndarray
+    nu_s: np.ndarray
+    S: int
+    d: int
+    Klqr_z: np.ndarray
+
+
+@dataclass(frozen=True)
+class _Records:
+    """Stored samples of either engine."""
+
+    t: np.ndarray
+    z: np.ndarray                  # (b, k, N)
+    K: np.ndarray                  # (S, b, k, m, d)
+    u_del: np.ndarray | None       # (b, k, m)
+    alive: np.ndarray
+    div_t: np.ndarray
+    div_norm: np.ndarray
+    last: np.ndarray
+    n_steps: int
+    inputs: object                 # (z (k,b,N,1), K (S,k,b,m,d), u_del, r) -> u, uo, ua, eps
+    stats: dict
+
+
+def _setup(design, plant, *, t_final, x0, gamma_x, gamma_y, nu_x, nu_y, gamma_scale, adapt_y,
+           x_hat0, x_ref0, delay, limits, command, observer_input, dt, step_safety,
+           record_every, method, rtol, atol) -> _Setup:
+    mdl = design.model
+    n, m, p = mdl.n_states, mdl.n_inputs, mdl.n_outputs
+    plants = [plant] if isinstance(plant, LinearModel) else list(plant)
+    if not plants:
+        raise DesignError("at least one plant is needed", key="simulate.plant")
+    n_p = plants[0].n_states
+    for pl in plants:
+        if pl.n_states != n_p or pl.n_inputs != m or pl.n_outputs != p:
+            raise DesignError(f"plants must have {n_p} states, {m} inputs and {p} outputs "
+                              "(inputs/outputs as the controller model)", key="simulate.plant")
+    if not (np.isfinite(t_final) and t_final > 0):
+        raise DesignError(f"t_final must be > 0, got {t_final}", key="simulate.t_final")
+    delay = float(delay)
+    if not (np.isfinite(delay) and delay >= 0):
+        raise DesignError(f"delay must be a finite number >= 0, got {delay}", key="simulate.delay")
+    if observer_input not in ("commanded", "applied"):
+        raise DesignError("observer_input must be 'commanded' or 'applied'",
+                          key="simulate.observer_input")
+    if method is None:
+        method = "fixed"
+    if method not in ("adaptive", "fixed", "auto", "linear", "rk4"):
+        raise DesignError("method must be 'adaptive', 'fixed', 'auto', 'linear' or 'rk4'",
+                          key="simulate.method")
+    for name, v in (("rtol", rtol), ("atol", atol)):
+        if not (np.isfinite(v) and v > 0):
+            raise DesignError(f"{name} must be a finite number > 0, got {v}",
+                              key=f"simulate.{name}")
+    if not (np.isfinite(step_safety) and step_safety > 0):
+        raise DesignError("step_safety must be > 0", key="simulate.step_safety")
+    if int(record_every) < 1:
+        raise DesignError("record_every must be >= 1", key="simulate.record_every")
+    Gx = learning_rate_matrix(gamma_x, n, "simulate.gamma_x")
+    Gy = learning_rate_matrix(0.0 if gamma_y is None else gamma_y, p, "simulate.gamma_y")
+    nu_x_a = _nonneg(nu_x, "simulate.nu_x")
+    nu_y_a = _nonneg(nu_x if nu_y is None else nu_y, "simulate.nu_y")
+    scale_a = _nonneg(gamma_scale, "simulate.gamma_scale")
+    x0_a = _rows(x0, n_p, "simulate.x0")
+    xh0_a = _rows(np.zeros(n) if x_hat0 is None else x_hat0, n, "simulate.x_hat0")
+    xr0_a = _rows(np.zeros(n) if x_ref0 is None else x_ref0, n, "simulate.x_ref0")
+    sizes = {len(plants), nu_x_a.size, nu_y_a.size, scale_a.size, len(x0_a), len(xh0_a),
+             len(xr0_a)} - {1}
+    if len(sizes) > 1:
+        raise DesignError(f"batch sizes do not match: {sorted(sizes)}", key="simulate.batch")
+    b = sizes.pop() if sizes else 1
+    if limits is not None and limits.lower.shape != (m,):
+        raise DesignError(f"limits are for {limits.lower.shape[0]} inputs, the model has {m}",
+                          key="simulate.limits")
+    if command is not None:
+        _check_command(command, n, n_p, m)
+    general = delay > 0 or limits is not None or command is not None
+    if method == "linear" and general:
+        raise DesignError("method 'linear' needs no delay, no limits and no command",
+                          key="simulate.method")
+    return _Setup(plants, b, n, m, p, n_p, Gx, Gy, nu_x_a, nu_y_a, scale_a, x0_a, xh0_a, xr0_a,
+                  delay, limits, command, observer_input == "applied", bool(adapt_y),
+                  "adaptive" if method == "adaptive" else "fixed",
+                  general or method == "rk4", float(rtol), float(atol))
+
+
+def _loop_matrices(design, st: _Setup) -> _Loop:
+    mdl = design.model
+    n, m, p, n_p, b = st.n, st.m, st.p, st.n_p, st.b
+    mats = _stack_plants(st.plants, b)
+    N = n_p + 2 * n
+    ix = slice(n_p, n_p + n)
+    A0 = np.zeros((b, N, N))
+    A0[:, :n_p, :n_p] = mats["A"]
+    A0[:, ix, :n_p] = design.L @ mats["C"]
+    A0[:, ix, ix] = mdl.A - design.L @ mdl.C
+    A0[:, n_p + n:, n_p + n:] = design.A_ref
+    Bp_z = np.zeros((b, N, m))                     # input reaching the plant (u_a)
+    Bp_z[:, :n_p] = mats["B"]
+    Bp_z[:, ix] = design.L @ mats["D"]
+    Bo_z = np.zeros((b, N, m))                     # input reaching the observer (u_o)
+    Bo_z[:, ix] = mdl.B - design.L @ mdl.D
+    Ce = np.zeros((b, p, N))                       # ε = Ce z + D_p u_a - D_c u_o
+    Ce[:, :, :n_p] = mats["C"]
+    Ce[:, :, ix] = -mdl.C
+    Dp, Dc = mats["D"], np.broadcast_to(mdl.D, (b, p, m))
+    has_D = bool(np.any(Dp != 0) or np.any(mdl.D != 0))
+    BtP = mdl.B.T @ design.P
+    BtPz = np.zeros((m, N))                        # B_c^T P e = BtPz z
+    BtPz[:, ix] = -BtP
+    BtPz[:, n_p + n:] = BtP
+    M = mdl.B.T @ np.linalg.solve(design.A_ref.T, design.P @ mdl.B)
+    Sx = np.zeros((n, N))
+    Sx[:, ix] = np.eye(n)
+    S = 2 if st.adapt_y else 1
+    d = max(n, p) if st.adapt_y else n
+    scale = st.scale
+    Phi = np.zeros((S, b, d, N))                  # φ_s = Phi_s z  (+ D terms for ε)
+    Phi[0, :, :n, ix] = np.eye(n)
+    G_s = np.zeros((S, b, d, d))
+    G_s[0, :, :n, :n] = st.Gx * scale.reshape(-1, 1, 1) if scale.size > 1 else st.Gx * scale[0]
+    nu_s = np.zeros((S, b))
+    nu_s[0] = st.nu_x
+    if st.adapt_y:
+        Phi[1, :, :p] = Ce
+        G_s[1, :, :p, :p] = st.Gy * scale.reshape(-1, 1, 1) if scale.size > 1 else st.Gy * scale[0]
+        nu_s[1] = st.nu_y
+    return _Loop(mats, N, ix, A0, Bp_z, Bo_z, Ce, Dp, Dc, has_D, BtP, BtPz, M, Phi, G_s, nu_s,
+                 S, d, design.K_lqr @ Sx)
+
+
+def _sample_step(design, st: _Setup, lp: _Loop, dt, step_safety, t_final):
+    """Step ``h`` (fixed engine: integration step; adaptive: sample step), steps, time scale."""
+    r_scale = 0.0
+    if st.command is not None:
+        r_scale = float(np.abs(st.command.evaluate(np.linspace(0.0, t_final, 201))).max())
+    ts = _time_scale(design, lp.A0, lp.Bp_z + lp.Bo_z, lp.BtP, lp.Ce, st.Gx,
+                     st.Gy if st.adapt_y else 0 * st.Gy, st.scale.max(), st.x0, st.xh0, st.xr0,
+                     st.command, r_scale, st.n_p)
+    if dt is None:
+        h = min(default_step(ts, safety=step_safety), t_final / 100.0)
+    else:
+        h = float(dt)
+        if not (np.isfinite(h) and h > 0):
+            raise DesignError(f"dt must be > 0, got {dt}", key="simulate.dt")
+    if st.delay > 0:
+        h = st.delay / int(np.ceil(st.delay / h - 1e-9))
+    return h, int(np.ceil(t_final / h - 1e-9)), ts
+
+
+def _gain_eig(M):
+    if M.shape[0] == 1:
+        return float(M[0, 0]), None
+    lam, V = np.linalg.eig(M)
+    if np.linalg.cond(V) > 1e8:
+        raise DesignError("B_c^T A_ref^-T P B_c is not diagonalizable (needed by the exact "
+                          "gain flow)", key="model.B")
+    return None, (lam, V, np.linalg.inv(V))
+
+
+def _run_fixed(design, st: _Setup, lp: _Loop, h, n_steps, rec_idx, thr) -> _Records:
+    """The fixed-step Strang splitting engine (exact gain half steps around RK4/Taylor)."""
+    b, m, N, S, d, n_p, n = st.b, st.m, lp.N, lp.S, lp.d, st.n_p, st.n
+    n_delay = int(round(st.delay / h)) if st.delay > 0 else 0
+    z = np.zeros((b, N, 1))
+    z[:, :n_p, 0] = st.x0
+    z[:, lp.ix, 0] = st.xh0
+    z[:, n_p + n:, 0] = st.xr0
+    K = np.zeros((S, b, m, lp.d))
+    mu, eig = _gain_eig(lp.M)
+    lim = st.limits.apply if st.limits is not None else None
+    rk = _Rk4(lp.Klqr_z, lp.A0, lp.Bp_z, lp.Bo_z, lp.Ce, lp.Dp, lp.Dc, lp.has_D, lim,
+              st.obs_applied, n, st.p, m, lp.ix, st.adapt_y, st.command, b)
+    n_rec = len(rec_idx)
+    rec_z = np.full((b, n_rec, N), np.nan)
+    rec_K = np.full((S, b, n_rec, m, d), np.nan)
+    rec_udel = np.zeros((b, n_rec, m)) if n_delay else None
+    is_rec = np.zeros(n_steps + 1, dtype=bool)
+    is_rec[rec_idx] = True
+    r_tab = None
+    if st.command is not None:
+        t_grid = np.arange(n_steps + 1) * h
+        r_tab = (st.command.evaluate(t_grid), st.command.evaluate(t_grid[:-1] + h / 2))
+    hist = np.zeros((max(n_delay, 1), 4, b, m, 1)) if n_delay else None
+    hA0, hBu = h * lp.A0, h * (lp.Bp_z + lp.Bo_z)
+    gain = _GainFlow(lp.Phi, lp.G_s, lp.nu_s, lp.M, mu, eig, lp.BtPz, h, m, S)
+    alive = np.ones(b, dtype=bool)
+    div_t = np.full(b, np.nan)
+    div_norm = np.full(b, np.nan)
+    last_rec = np.zeros(b, dtype=int)
+    thr2 = thr ** 2
+    has_D = lp.has_D
+
+    def boundary_eps(step):
+        """ε at a step boundary (for the gain flow; only needed with D terms)."""
+        if not has_D:
+            return None
+        u_del = hist[step % n_delay, 0] if n_delay else None
+        r = r_tab[0][step] if r_tab is not None else None
+        return rk.inputs(z, K, u_del, r)[3]
+
+    def record(j, step):
+        rec_z[:, j] = z[:, :, 0]
+        rec_K[:, :, j] = K
+        if n_delay:
+            rec_udel[:, j] = hist[step % n_delay, 0, :, :, 0]
+        last_rec[alive] = j
+
+    with np.errstate(all="ignore"):
+        j = 0
+        record(0, 0)
+        gain.advance(z, K, boundary_eps(0), 0.5)
+        for step in range(n_steps):
+            if st.use_rk4:
+                rk.step(z, K, h, step, hist, n_delay, r_tab)
+            else:
+                rk.linear_step(z, K, lp.Phi, hA0, hBu)
+            nrm = (z.mT @ z).ravel()
+            if not nrm.max() <= thr2:
+                bad = alive & ~(nrm <= thr2)
+                div_t[bad] = (step + 1) * h
+                div_norm[bad] = np.sqrt(nrm[bad])
+                alive &= ~bad
+                z[bad] = 0.0
+                K[:, bad] = 0.0
+                if not alive.any():
+                    n_steps = step + 1
+                    break
+            last = step + 1 == n_steps
+            if is_rec[step + 1]:
+                gain.advance(z, K, boundary_eps(step + 1), 0.5)
+                j += 1
+                record(j, step + 1)
+                if not last:
+                    gain.advance(z, K, boundary_eps(step + 1), 0.5)
+            else:
+                gain.advance(z, K, boundary_eps(step + 1), 1.0)
+    n_keep = j + 1
+    t = np.asarray(rec_idx[:n_keep], dtype=float) * h
+    udel = rec_udel[:, :n_keep] if n_delay else None
+    return _Records(t, rec_z[:, :n_keep], rec_K[:, :, :n_keep], udel, alive, div_t, div_norm,
+                    last_rec, n_steps, rk.inputs, {"method": "fixed"})
+
+
+def _run_adaptive(design, st: _Setup, lp: _Loop, h, rec_idx, thr) -> _Records:
+    """The error-controlled ARK4(3)6L[2]SA engine (:func:`integrate_adaptive`)."""
+    b, m, N, S, n_p, n, p = st.b, st.m, lp.N, lp.S, st.n_p, st.n, st.p
+    z = np.zeros((b, N, 1))
+    z[:, :n_p, 0] = st.x0
+    z[:, lp.ix, 0] = st.xh0
+    z[:, n_p + n:, 0] = st.xr0
+    weight = np.zeros((S, m, lp.d))
+    weight[0, :, :n] = 1.0
+    if st.adapt_y:
+        weight[1, :, :p] = 1.0
+    cmd = st.command
+    Ez = Kff = None
+    if cmd is not None:
+        Ez = np.zeros((N, cmd.n_channels))
+        if cmd.B_plant is not None:
+            Ez[:n_p] = cmd.B_plant
+        if cmd.B_obs is not None:
+            Ez[lp.ix] = cmd.B_obs
+        Ez[n_p + n:] = cmd.B_ref
+        Kff = cmd.K_ff
+    system = LoopSystem(
+        A0=lp.A0, Bp=lp.Bp_z, Bo=lp.Bo_z, K0=lp.Klqr_z, E=None, Phi=lp.Phi, Gam=lp.G_s,
+        nu=lp.nu_s, M=lp.M, C_e=lp.BtPz, lim=st.limits.apply if st.limits is not None else None,
+        obs_applied=st.obs_applied, Ce_eps=lp.Ce if (st.adapt_y or lp.has_D) else None,
+        Dp=lp.Dp, Dc=lp.Dc, p=p, Ez=Ez, Kff=Kff, weight=weight)
+    t_out = np.asarray(rec_idx, dtype=float) * h
+    sol = integrate_adaptive(
+        system, z, np.zeros((S, b, m, lp.d)), t_out=t_out, rtol=st.rtol, atol=st.atol,
+        delay=st.delay, command=None if cmd is None else (lambda t: cmd.evaluate([t])[0]),
+        breakpoints=_command_breakpoints(cmd), divergence_threshold=thr,
+        h_init=0.1 * h)
+    n_steps = int(round(sol.t[-1] / h)) if sol.t.size else 0
+
+    def inputs(zk, Kk, u_del, r):
+        return system.inputs(zk, Kk, u_del, r)
+
+    stats = {"method": "adaptive", "n_accepted": sol.n_steps, "n_rejected": sol.n_rejected,
+             "n_stages": sol.n_stages, "h_min": sol.h_min, "h_max": sol.h_max}
+    return _Records(sol.t, sol.z, sol.K, sol.u_del, sol.alive, sol.diverged_time,
+                    sol.diverged_norm, sol.last_sample, n_steps, inputs, stats)
+
+
+def _command_breakpoints(cmd):
+    if cmd is None:
+        return ()
+    if cmd.kind == "step":
+        return (cmd.t_start,)
+    if cmd.kind == "doublet":
+        return (cmd.t_start, cmd.t_start + cmd.width, cmd.t_start + 2 * cmd.width)
+    ts = cmd.t_samples
+    return tuple(ts) if ts.size <= 10_000 else ()
+
+
+def _assemble(design, st: _Setup, lp: _Loop, rec: _Records, h, ts, growth_fraction,
+              growth_windows) -> SimulationResult:
+    b, n, p, n_p = st.b, st.n, st.p, st.n_p
+    t, rec_z, rec_K, last_rec = rec.t, rec.z, rec.K, rec.last
+    n_keep = t.size
+    for i in np.flatnonzero(~rec.alive):
+        rec_z[i, last_rec[i] + 1:] = np.nan
+        rec_K[:, i, last_rec[i] + 1:] = np.nan
+    with np.errstate(all="ignore"):
+        u_del = rec.u_del.transpose(1, 0, 2)[..., None] if rec.u_del is not None else None
+        r_rec = st.command.evaluate(t) if st.command is not None else None
+        u, _, ua, _ = rec.inputs(rec_z.transpose(1, 0, 2)[..., None],
+                                 rec_K.transpose(0, 2, 1, 3, 4), u_del, r_rec)
+    rec_u = u[..., 0].transpose(1, 0, 2)
+    rec_ua = ua[..., 0].transpose(1, 0, 2)
+    x = rec_z[:, :, :n_p]
+    x_hat = rec_z[:, :, lp.ix]
+    x_ref = rec_z[:, :, n_p + n:]
+    mats = lp.mats
+    y = np.einsum("bpn,bkn->bkp", mats["C"], x) + np.einsum("bpm,bkm->bkp", mats["D"], rec_ua)
+    K_x = rec_K[0, :, :, :, :n]
+    K_y = rec_K[1, :, :, :, :p] if st.adapt_y else np.zeros((b, n_keep, st.m, p))
+    norm = np.sqrt((x ** 2).sum(-1) + (x_hat ** 2).sum(-1))
+    rate = np.array([growth_rate(t[:last_rec[i] + 1], norm[i, :last_rec[i] + 1],
+                                 fraction=growth_fraction, n_windows=growth_windows)
+                     for i in range(b)])
+    idx_b = np.arange(b)
+    Kx_f = K_x[idx_b, last_rec]
+    Ky_f = K_y[idx_b, last_rec]
+    gnorm = np.sqrt((Kx_f ** 2).sum((-2, -1)) + (Ky_f ** 2).sum((-2, -1)))
+    plants = st.plants
+    F = frozen_gain_closed_loop(design, plants if len(plants) > 1 else plants[0], Kx_f, Ky_f)
+    ev = np.linalg.eigvals(F)
+    return SimulationResult(
+        t=t, x=x, x_hat=x_hat, x_ref=x_ref, e=x_ref - x_hat, y=y, u=rec_u, u_applied=rec_ua,
+        K_x=K_x, K_y=K_y, dt=h, n_steps=rec.n_steps, time_scale=ts,
+        nu_x=np.broadcast_to(st.nu_x, (b,)).copy(), nu_y=np.broadcast_to(st.nu_y, (b,)).copy(),
+        gamma_scale=np.broadcast_to(st.scale, (b,)).copy(), delay=st.delay,
+        growth_rate=rate, max_abs_output=np.nanmax(np.abs(y), axis=(1, 2)),
+        final_gain_norm=gnorm, diverged=~rec.alive, diverged_time=rec.div_t,
+        diverged_norm=rec.div_norm, frozen_eigenvalues=ev, frozen_abscissa=ev.real.max(axis=-1),
+        method=rec.stats["method"], stats=rec.stats)
+
 
 
 class _GainFlow:

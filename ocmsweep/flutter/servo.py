@@ -772,7 +772,7 @@ def doublet(amplitude: float, width: float, t_start: float = 1.0):
 def simulate_adaptive(design: FlutterDesign, reference: ReferenceModel, plant: AsePlant, *,
                       nu_x: float, gamma_x, gamma_c, t_final: float, dt: float = 1e-3,
                       limits: InputLimits | None = None, record_every: int = 10,
-                      method: str = "adaptive", rtol: float = 1e-6,
+                      method: str = "fixed", rtol: float = 1e-6,
                       atol: float = 1e-9) -> AdaptiveRun:
     """Finite learning-rate OCM flutter loop (Eqs. 46, 47, 49) in the time domain.
 
@@ -781,11 +781,11 @@ def simulate_adaptive(design: FlutterDesign, reference: ReferenceModel, plant: A
 
         K_x' = B_wf^T (P e + nu_x A_ref^-T P B_wf K_x x̄) x̄^T Γ_x        (Eq. 47)
 
-    Integration: the shared core integrators.  ``method="adaptive"`` (default): the
-    error-controlled ARK4(3)6L[2]SA engine of :mod:`ocmsweep.core.integrator` (the stiff
+    Integration.  ``method="adaptive"``: the shared error-controlled ARK4(3)6L[2]SA engine of :mod:`ocmsweep.core.integrator` (the stiff
     ``nu_x`` gain term implicit and solved exactly, steps ending at the command switches
     ``gamma_c.breakpoints`` when given, saturation switches by step rejection).
-    ``method="fixed"``: Strang splitting of fixed step ``dt`` [s] — half a step of the exact
+    ``method="fixed"`` (default; faster on this model, see ``docs/simulation.md``): Strang
+    splitting of fixed step ``dt`` [s] — half a step of the exact
     gain flow (states frozen: ``K += h φ1(h nu σ M) (B^T P e + nu M K x̄) (Γ x̄)^T`` with
     ``M = B_wf^T A_ref^-T P B_wf``, ``σ = x̄^T Γ x̄``, ``φ1(X) = (e^X - I) X^-1``), a classical
     RK4 step of the states with frozen gains (command sampled at the stage times), another
@@ -840,13 +840,15 @@ def simulate_adaptive(design: FlutterDesign, reference: ReferenceModel, plant: A
                           key="simulate.gamma_x")
     system = _flutter_loop_system(design, reference, plant, loop, nu_x, Gam, limits)
     n_steps = int(round(t_final / dt))
+    nu_x = float(nu_x)
     t_rec = np.arange(0, n_steps + 1, int(record_every)) * dt
     t_out = t_rec if t_rec[-1] == n_steps * dt else np.append(t_rec, n_steps * dt)
     r_of = (lambda t: np.atleast_1d(np.asarray(gamma_c(t), dtype=float)).reshape(-1)[:1])
     if method == "adaptive":
         z, K = _flutter_adaptive(system, t_out, r_of, gamma_c, rtol, atol, dt)
     else:
-        z, K = _flutter_fixed(system, t_out, n_steps, dt, r_of)
+        z, K = _flutter_fixed(design, reference, plant, loop, nu_x, Gam, limits, gamma_c,
+                              n_steps, dt, t_out)
     if not np.all(np.isfinite(z)):
         raise DesignError("the simulation diverged", key="simulate")
     K_end = K[-1]
@@ -907,53 +909,65 @@ def _flutter_adaptive(system, t_out, r_of, gamma_c, rtol, atol, dt):
     return z, K
 
 
-def _flutter_fixed(system, t_out, n_steps, dt, r_of):
-    """Fixed-step Strang splitting (exact gain half steps around RK4), samples at t_out."""
-    s = system
-    Nz = s.A0.shape[1]
-    m_K, d = s.weight.shape[1:]
-    lam, W = np.linalg.eig(s.M)
+def _flutter_fixed(design, reference, plant, loop, nu_x, Gam, limits, gamma_c, n_steps, dt,
+                   t_out):
+    """Fixed-step Strang splitting (exact gain half steps around RK4), samples at ``t_out``;
+    returns ``z = [w; x_ref]`` (k, Nz) and ``K`` (k, 4, n_c + 1)."""
+    ctl, p = design.plant.model, plant.model
+    n_p, n_c, m = loop.n_p, loop.n_c, ctl.n_inputs
+    N = loop.F_0.shape[0]
+    B = design.B_wf
+    P, A_ref = reference.P, reference.A_ref
+    Mm = B.T @ np.linalg.solve(A_ref.T, P @ B)
+    lam, W = np.linalg.eig(Mm)
     Wi = np.linalg.inv(W)
-    Gd = np.diag(s.Gam[0, 0])
-    A0, Bp, Bo, Ez = s.A0[0], s.Bp[0], s.Bo[0], s.Ez[:, 0]
-    Phi, nu = s.Phi[0, 0], float(s.nu[0, 0])
+    BtP = B.T @ P
+    B_t = ctl.B + design.L @ (p.D - ctl.D)
+    Fw = loop.F_0 - np.vstack([p.B, np.zeros((1, m)), B_t]) @ loop.G_u
+    Bp = np.vstack([p.B, np.zeros((1, m)), np.zeros((n_c, m))])
+    Bo = np.vstack([np.zeros((n_p + 1, m)), B_t])
+    Phi, G_u, g_r = loop.Phi, loop.G_u, loop.g_r
+    lim = limits.apply if limits is not None else None
 
-    def deriv(z, K, r):
-        u, uo, ua, _ = s.inputs(z[None, :, None], K[None, None], None, r)
-        return A0 @ z + Bp @ ua[0, :, 0] + Bo @ uo[0, :, 0] + Ez * r[0]
+    def deriv(w, xr, K, r):
+        u = G_u @ w + g_r[:, 0] * r
+        u[1:] += K @ (Phi @ w)
+        ua = lim(u) if lim is not None else u
+        dw = Fw @ w + Bp @ ua + Bo @ u
+        dw[n_p] -= r
+        return dw, A_ref @ xr + reference.B_ref[:, 0] * r
 
-    def gain_flow(z, K, h):
-        xb = Phi @ z
-        gx = Gd * xb
+    def gain_flow(w, xr, K, h):
+        xb = Phi @ w
+        gx = Gam * xb
         sigma = float(xb @ gx)
-        r0 = s.C_e @ z + nu * (s.M @ (K @ xb))
-        X = h * nu * sigma * lam
+        r0 = BtP @ (xr - xb) + nu_x * (Mm @ (K @ xb))
+        X = h * nu_x * sigma * lam
         with np.errstate(invalid="ignore", divide="ignore"):
             ph = np.where(np.abs(X) > 1e-12, np.expm1(X) / np.where(X == 0, 1, X), 1.0 + X / 2)
         return K + np.outer(h * (W @ (ph * (Wi @ r0))).real, gx)
 
-    z = np.zeros(Nz)
-    K = np.zeros((m_K, d))
-    zs = np.full((t_out.size, Nz), np.nan)
-    Ks = np.full((t_out.size, m_K, d), np.nan)
-    k_out = np.round(t_out / dt).astype(int)
-    slot = {int(k): i for i, k in enumerate(k_out)}
-    zs[0], Ks[0] = z, K
+    w, xr, K = np.zeros(N), np.zeros(n_c + 1), np.zeros((m - 1, n_c + 1))
+    zs = np.full((t_out.size, N + n_c + 1), np.nan)
+    Ks = np.full((t_out.size, m - 1, n_c + 1), np.nan)
+    slot = {int(k): i for i, k in enumerate(np.round(t_out / dt).astype(int))}
+    zs[0], Ks[0] = 0.0, 0.0
     h = dt
     for k in range(n_steps):
         t = k * h
-        r0, rm, r1 = r_of(t), r_of(t + h / 2), r_of(t + h)
-        K = gain_flow(z, K, h / 2)
-        k1 = deriv(z, K, r0)
-        k2 = deriv(z + h / 2 * k1, K, rm)
-        k3 = deriv(z + h / 2 * k2, K, rm)
-        k4 = deriv(z + h * k3, K, r1)
-        z = z + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
-        K = gain_flow(z, K, h / 2)
-        if not np.all(np.isfinite(z)):
+        r0, rm, r1 = (float(gamma_c(v)) for v in (t, t + h / 2, t + h))
+        K = gain_flow(w, xr, K, h / 2)
+        k1 = deriv(w, xr, K, r0)
+        k2 = deriv(w + h / 2 * k1[0], xr + h / 2 * k1[1], K, rm)
+        k3 = deriv(w + h / 2 * k2[0], xr + h / 2 * k2[1], K, rm)
+        k4 = deriv(w + h * k3[0], xr + h * k3[1], K, r1)
+        w = w + h / 6 * (k1[0] + 2 * k2[0] + 2 * k3[0] + k4[0])
+        xr = xr + h / 6 * (k1[1] + 2 * k2[1] + 2 * k3[1] + k4[1])
+        K = gain_flow(w, xr, K, h / 2)
+        if not np.all(np.isfinite(w)):
             raise DesignError("the simulation diverged", key="simulate")
         if k + 1 in slot:
-            zs[slot[k + 1]], Ks[slot[k + 1]] = z, K
+            zs[slot[k + 1], :N], zs[slot[k + 1], N:], Ks[slot[k + 1]] = w, xr, K
     return zs, Ks
 
 
