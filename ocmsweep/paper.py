@@ -255,7 +255,7 @@ def _figs03_05_08(ctx):
                           {"mrac": cases["mrac"]}))
     nus = ["ocm_nu_0.01", "ocm_nu_0.1", "ocm_nu_1.175", "ocm_nu_1.5"]
     f5 = [group("fig05a_mrac_vs_ocm.png", ["mrac"] + nus,
-                "Fig. 5(a): MRAC vs OCM, ν_x = ν_y = 0.01, 0.1, 1.175, 1.5"),
+                r"Fig. 5(a): MRAC vs OCM, $\nu_x = \nu_y$ = 0.01, 0.1, 1.175, 1.5"),
           one("fig05b_ocm_nu_0.01_gains.png", "ocm_nu_0.01")]
     o5 = {n: _outcome(cases[n]) for n in ["mrac"] + nus}
     g_mrac, g_ocm = cases["mrac"]["final_gain_norm"], cases["ocm_nu_0.01"]["final_gain_norm"]
@@ -272,7 +272,7 @@ def _figs03_05_08(ctx):
     # Fig. 8: the two baselines, and the observer gains from a region file of the same design
     f8 = [group("fig08_baseline_ltr.png", ["baseline_perturbed", "baseline_perturbed_ltr"],
                 "Fig. 8: non-adaptive control of the perturbed plant without / with LTR "
-                "(ρ = 1e-4)")]
+                r"($\rho$ = 1e-4)")]
     gcfg = ctx.config("two_state", edit=_ltr_gain_edit)
     from .workflows.region import region
     g = region(config=gcfg, out_dir=ctx.work, jobs=1, plot=False)
@@ -340,7 +340,7 @@ def _fig07(ctx):
     nu_max = _max_upper(up)
     finite = np.isfinite(nu_max)
     every = np.isinf(nu_max)
-    vals = np.where(np.isnan(nu_max), 0.0, nu_max)           # none stable counts as 0
+    vals = _ordinal(nu_max)
     decreasing = bool(np.all(np.diff(vals) <= 1e-12))
     ours = (f"δB = {dB[0]:g} … {dB[-1]:g}: ‖G_p − G_c‖σ-2 from {norm[0]:.4g} to {norm[-1]:.4g}"
             + (f"; stable for every ν down to δB = {dB[every][-1]:g}" if every.any() else "")
@@ -374,7 +374,7 @@ def _fig09(ctx):
                       for p, v, g in zip(rho, max_nu, gain))
             + f"; printed signs (δA = -0.15, δB = +0.15): stable over the whole plane for every "
               f"ρ: {printed_all_stable}")
-    vals = np.where(np.isnan(max_nu), 0.0, max_nu)
+    vals = _ordinal(max_nu)
     order = np.argsort(-np.where(np.isinf(rho), np.inf, rho))      # rho decreasing
     grows = bool(np.all(np.diff(vals[order]) >= 0))
     verdict = ("corrected: with the printed signs the plane is stable for every ρ (no trend "
@@ -501,8 +501,8 @@ def _figs12_14(ctx):
 
 def _quick_suppression(d):
     runs = d.setdefault("suppression", {}).setdefault("runs", {})
-    runs["t_final"] = min(float(runs.get("t_final", 30.0)), 8.0)
-    runs["window"] = 3.0
+    runs["t_final"] = min(float(runs.get("t_final", 30.0)), 5.0)
+    runs["window"] = 2.0
     runs.pop("map", None)
     if isinstance(d["suppression"].get("nu_x"), dict):
         d["suppression"]["nu_x"]["num"] = 5
@@ -549,6 +549,12 @@ def _ltr_numbers(h5_path):
         up = f["nu_diagonal_stable"][()][..., 1]
         gain = f["observer_gain_norm"][()]
     return rho, _max_upper(up), gain
+
+
+def _ordinal(nu_max):
+    """For comparisons: no stable ν -> 0, every ν -> the largest float (so inf - inf is not NaN)."""
+    v = np.asarray(nu_max, dtype=float)
+    return np.where(np.isnan(v), 0.0, np.where(np.isinf(v), np.finfo(float).max, v))
 
 
 def _max_upper(up):

@@ -11,7 +11,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 from matplotlib.lines import Line2D
 
-from .common import STABLE_COLOUR, fmt, stability_handles
+from .common import STABLE_CMAP, STABLE_COLOUR, fmt, linear_edges, stability_handles
 
 __all__ = ["flutter_figure"]
 
@@ -22,11 +22,12 @@ _STYLES = [dict(color="k", lw=2.6, ls="-"), dict(color="crimson", lw=1.4, ls="--
 def flutter_figure(result):
     """Flutter map of an aircraft (Fig. 11) or the damping-vs-speed curve of a wing.
 
-    Aircraft: the shade is the sign of the sampled growth rate of the first mode count,
-    filled to the zero level of the growth rate interpolated between samples (so the shade
-    ends at the data, not half a cell beyond it); the exact boundaries of every mode count
-    are drawn on top in distinct line styles (thick solid under thin dashed, so coincident
-    lines stay visible).
+    Aircraft: the shade is where the sampled growth rate of the first mode count is negative.
+    When, at every altitude, the samples are stable below one Mach and unstable above it, the
+    shade ends at that altitude's exact flutter Mach (if it lies between the two samples), so
+    shade and boundary meet; otherwise the sampled cells are drawn with edges midway between
+    samples.  The exact boundaries of every mode count are drawn on top in distinct line
+    styles (thick solid under thin dashed, so coincident lines stay visible).
 
     Examples
     --------
@@ -44,10 +45,13 @@ def _aircraft(ax, result):
     M = np.asarray(result.mach.values, dtype=float)
     h = np.asarray(result.altitude.values, dtype=float)
     g = np.asarray(result.growth[0], dtype=float)          # (mach, altitude)
-    g = np.where(np.isfinite(g), g, np.nanmax(np.where(np.isfinite(g), g, -np.inf)))
-    if M.size > 1 and h.size > 1:
-        lim = max(float(np.abs(g).max()), 1e-12) * 2
-        ax.contourf(M, h, g.T, levels=[-lim, 0.0, lim], colors=[STABLE_COLOUR, "white"])
+    stable = np.isfinite(g) & (g < 0)
+    edge = _stable_edge(M, stable, np.asarray(result.flutter_mach[0], dtype=float))
+    if edge is not None:                 # stable below one Mach per altitude: shade to it
+        ax.fill_betweenx(h, M.min(), edge, color=STABLE_COLOUR, lw=0)
+    else:                                # anything else: the sampled cells, edges between samples
+        ax.pcolormesh(linear_edges(M), linear_edges(h), stable.T.astype(float),
+                      cmap=STABLE_CMAP, vmin=0, vmax=1, shading="flat", rasterized=True)
     handles = stability_handles(f"stable ({int(result.n_modes.values[0])} modes)", "flutter")
     for k, n in enumerate(result.n_modes.values):
         st = _STYLES[k % len(_STYLES)]
@@ -85,3 +89,27 @@ def _wing(ax, result):
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8, loc="best")
     ax.set_title(rf"{result.name}: $\rho$ = {result.density:g} kg/m³", fontsize=10)
+
+
+def _stable_edge(M, stable, flutter_mach):
+    """Per altitude the Mach where the sampled stable run from the left ends, or None.
+
+    None unless every altitude is stable on a leading run of samples only; the edge is the
+    exact flutter Mach when it lies between the last stable and first unstable sample, else
+    their midpoint (the first/last sample when all are unstable/stable).
+    """
+    edges = []
+    for j in range(stable.shape[1]):
+        st = stable[:, j]
+        k = int(np.argmin(st)) if not st.all() else st.size
+        if st[k:].any():
+            return None
+        if k == 0:
+            edges.append(M[0])
+        elif k == st.size:
+            edges.append(M[-1])
+        else:
+            fm = flutter_mach[j]
+            edges.append(fm if np.isfinite(fm) and M[k - 1] <= fm <= M[k]
+                         else 0.5 * (M[k - 1] + M[k]))
+    return np.array(edges)

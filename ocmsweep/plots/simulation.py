@@ -111,8 +111,9 @@ def cases_figure(name: str, runs, results, *, select=None, title=None):
         pairs = [by_name[n] for n in select]
     adaptive = any(not is_baseline(r) for r, _ in pairs)
     n_ax = 3 if adaptive else 2
-    fig, axes = plt.subplots(n_ax, 1, figsize=(8.6, 2.5 * n_ax + 0.6), sharex=True,
-                             layout="constrained")
+    n_rows = (len(pairs) + 1 + 1) // 2                      # legend rows (2 columns)
+    fig, axes = plt.subplots(n_ax, 1, figsize=(8.6, 2.4 * n_ax + 0.6 + 0.32 * n_rows),
+                             sharex=True, layout="constrained")
     grows = [bool(s.diverged[0]) or not (s.growth_rate[0] < 0) for _, s in pairs]
     y_top = _settled_range([s.y[0] for _, s in pairs], grows)
     u_top = _settled_range([s.u[0] for _, s in pairs], grows)
@@ -145,7 +146,8 @@ def cases_figure(name: str, runs, results, *, select=None, title=None):
     if clipped:
         handles.append(Line2D([], [], color="0.3", marker="^", ls="", ms=6))
         labels.append("leaves the plotted range\n(diverging case clipped)")
-    fig.legend(handles, labels, loc="outside right upper", fontsize=7, frameon=False)
+    fig.legend(handles, labels, loc="outside lower center", ncol=2 if len(labels) > 1 else 1,
+               fontsize=7, frameon=False)
     for ax in axes:
         ax.grid(alpha=0.3)
     fig.suptitle(title or name, fontsize=10)
