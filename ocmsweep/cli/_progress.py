@@ -4,13 +4,15 @@ A :class:`Reporter` is both the ``progress(done, total)`` callback of the workfl
 ``status(text)`` callback ("writing x.h5", "plotting").  On a terminal it shows a transient bar
 (count, elapsed, ETA) that disappears at the end.  When stderr is not a terminal it prints at
 most one plain line every ``interval`` seconds (the first only after ``interval`` seconds, so
-short runs print nothing and an error stays the only line on stderr).  stdout is never used.
+short runs print nothing and an error stays the only line on stderr), also during a long step
+without callbacks; an in-memory stderr (typer's test runner) gets none.  stdout is never used.
 """
 
 from __future__ import annotations
 
 import contextlib
 import sys
+import threading
 import time
 from typing import Optional
 
@@ -27,7 +29,12 @@ class Reporter:
         self.interval = interval
         self.stream = stream if stream is not None else sys.stderr
         self.terminal = (self.stream.isatty() if terminal is None else terminal)
+        if not self.terminal and terminal is None and not _is_os_stream(self.stream):
+            self.enabled = False             # an in-memory stream (tests): no plain lines
         self._t0 = time.monotonic()
+        self._lock = threading.Lock()
+        self._ticker = None
+        self._stop = threading.Event()
         self._last = self._t0
         self._done, self._total, self._text = 0, None, None
         self._prog = self._task = None
@@ -57,6 +64,7 @@ class Reporter:
 
     # -- lifecycle -------------------------------------------------------------------------
     def close(self) -> None:
+        self._stop.set()
         if self._prog is not None:
             self._prog.stop()
             self._prog = None
@@ -76,11 +84,26 @@ class Reporter:
         return ", ".join(parts)
 
     def _plain(self) -> None:
-        now = time.monotonic()
-        if now - self._last >= self.interval:
-            self._last = now
-            self.stream.write(self.line() + "\n")
-            self.stream.flush()
+        with self._lock:
+            now = time.monotonic()
+            if now - self._last >= self.interval:
+                self._last = now
+                self.stream.write(self.line() + "\n")
+                self.stream.flush()
+        if self._ticker is None and self.interval > 0:
+            # A long step with no callback (a design, one big simulation) still gets a line
+            # every ``interval`` seconds.
+            self._ticker = threading.Thread(target=self._tick, daemon=True)
+            self._ticker.start()
+
+    def _tick(self) -> None:
+        while not self._stop.wait(self.interval / 4):
+            with self._lock:
+                now = time.monotonic()
+                if now - self._last >= self.interval:
+                    self._last = now
+                    self.stream.write(self.line() + "\n")
+                    self.stream.flush()
 
     def _bar(self, **update) -> None:
         if self._prog is None:
@@ -116,3 +139,11 @@ def _dur(s: float) -> str:
         return f"{m} min {s:02d} s"
     h, m = divmod(m, 60)
     return f"{h} h {m:02d} min"
+
+
+def _is_os_stream(stream) -> bool:
+    try:
+        stream.fileno()
+    except (AttributeError, OSError, ValueError):
+        return False
+    return True
