@@ -23,6 +23,7 @@ refined by Brent's method on the spectral abscissa to full precision.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import Optional
 
 import numpy as np
 import scipy.linalg as sla
@@ -60,6 +61,11 @@ class StableIntervals:
         Number of candidate crossings examined.
     n_missed : int
         Boundaries found only by the safety scan (should be 0; reported for audit).
+    candidates : ndarray
+        The candidate crossings examined.
+    abscissa_at : ndarray or None
+        Spectral abscissa of ``F(s)`` at the ``abscissa_at`` points requested from
+        :func:`stable_s_intervals` (same shape), else None.
     """
 
     intervals: np.ndarray
@@ -69,6 +75,7 @@ class StableIntervals:
     n_candidates: int = 0
     n_missed: int = 0
     candidates: np.ndarray = field(default_factory=lambda: np.empty(0), repr=False)
+    abscissa_at: Optional[np.ndarray] = field(default=None, repr=False)
 
 
 def spectral_abscissa(M: np.ndarray) -> np.ndarray:
@@ -148,7 +155,8 @@ def crossing_candidates(F_0, U, Vt, *, method: str = "lowrank") -> np.ndarray:
 
 def stable_s_intervals(F_0, U, Vt, *, method: str = "auto", scan_per_decade: int = 4,
                        scan_range: tuple[float, float] = (1e-8, 1e8),
-                       abscissa_method: str = "auto") -> StableIntervals:
+                       abscissa_method: str = "auto",
+                       abscissa_at=None) -> StableIntervals:
     """Exact stable intervals of ``s ≥ 0`` for ``F(s) = F_0 - s U Vt`` (to ~1e-12 relative).
 
     Parameters
@@ -166,10 +174,21 @@ def stable_s_intervals(F_0, U, Vt, *, method: str = "auto", scan_per_decade: int
         How the spectral abscissa at the test points is evaluated (see
         :func:`spectral_abscissa_of_s`); only its sign is used.  Each boundary is then
         refined by Brent's method on LAPACK eigenvalues whatever this is.
+    abscissa_at : array_like, optional
+        Also return the spectral abscissa of ``F(s)`` at these ``s`` (any shape) in
+        ``StableIntervals.abscissa_at``; they are evaluated in one call together with the
+        test points, so a continuation method shares its set-up and anchors.
 
     Returns
     -------
     StableIntervals
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> si = stable_s_intervals(np.array([[1.0]]), np.array([[1.0]]), np.array([[1.0]]))
+    >>> si.intervals            # F(s) = 1 - s is stable for s > 1
+    array([[ 1., inf]])
     """
     F_0, U, Vt = (np.asarray(x, dtype=float) for x in (F_0, U, Vt))
     method = "lowrank" if method == "auto" else method
@@ -182,7 +201,14 @@ def stable_s_intervals(F_0, U, Vt, *, method: str = "auto", scan_per_decade: int
         lo, hi = np.log10(scan_range[0]), np.log10(scan_range[1])
         tests.append(np.logspace(lo, hi, int((hi - lo) * scan_per_decade) + 1))
     t = np.unique(np.concatenate(tests))
-    a = spectral_abscissa_of_s(F_0, F_1, t, method=abscissa_method)
+    at = None
+    if abscissa_at is None:
+        a = spectral_abscissa_of_s(F_0, F_1, t, method=abscissa_method)
+    else:
+        extra = np.asarray(abscissa_at, dtype=float)
+        both = spectral_abscissa_of_s(F_0, F_1, np.concatenate([t, extra.ravel()]),
+                                      method=abscissa_method)
+        a, at = both[:t.size], both[t.size:].reshape(extra.shape)
     stable = a < 0
 
     def alpha(s):
@@ -209,7 +235,7 @@ def stable_s_intervals(F_0, U, Vt, *, method: str = "auto", scan_per_decade: int
     return StableIntervals(intervals=np.array(intervals, dtype=float).reshape(-1, 2),
                            boundaries=boundaries, stable_at_zero=bool(stable[0]),
                            method=method, n_candidates=int(cands.size), n_missed=missed,
-                           candidates=cands)
+                           candidates=cands, abscissa_at=at)
 
 
 def nu_diagonal_intervals(intervals: np.ndarray, *, adapt_y: bool = True) -> np.ndarray:
@@ -338,7 +364,7 @@ def _abscissa_modal(F_0, F_1, s, stride=16, iters=8):
     pos = anchors[s[anchors] > 0]          # at s = 0 the roots are the poles λ_k themselves
     zp = roots[pos]
     b, i = np.divmod(np.arange(zp.size), N)
-    step, tg, _, _ = _aberth_step(zp.ravel(), zp, b, i, lam0, R, s[pos], r)
+    step, tg, _ = _aberth_step(zp.ravel(), zp, b, i, lam0, R, s[pos], r)
     if not np.all(np.abs(step) <= 1e-10 * (np.abs(zp.ravel()) + nrm[pos][b])):
         return None
     slope[pos] = np.where(np.isfinite(tg), tg, 0.0).reshape(zp.shape)
@@ -382,7 +408,7 @@ def _aberth_step(zp, z, b, i, lam0, R, s, r):
     ``w = P/P'`` is formed as ``det M / (det M · Σ_k 1/(z − λ_k) + adj(M) : M')`` so that it
     stays finite (zero) at an exact root; the Aberth correction is
     ``δ = w / (1 − w Σ_{j≠i} 1/(z_i − z_j))``.  Non-finite entries mark failures.  Also
-    returns ``Σ_j 1/|z_i − z_j|`` and ``max_j 1/|z_i − z_j|`` (error estimate, separation).
+    returns ``Σ_{j≠i} 1/(z_i − z_j)`` (``P''/2P'`` near a root: the Newton error constant).
     """
     P = zp.size
     block = max(1, 8192 // lam0.size)         # pairs per block: keeps (P, N) arrays in cache
@@ -391,9 +417,12 @@ def _aberth_step(zp, z, b, i, lam0, R, s, r):
                  for k in range(0, P, block)]
         return tuple(np.concatenate(x) for x in zip(*parts))
     with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
-        D = 1.0 / (zp[:, None] - lam0[None, :])                          # (P, N)
+        D = np.subtract.outer(zp, lam0)                                   # (P, N)
+        np.reciprocal(D, out=D)
         G = (D @ R).reshape(P, r, r)                                      # Z X (z − Λ)^-1 X^-1 W
-        dG = ((D * D) @ R).reshape(P, r, r)                               # −dG/dz
+        sum_D = D.sum(-1)
+        np.multiply(D, D, out=D)
+        dG = (D @ R).reshape(P, r, r)                                     # −dG/dz
         sb = s[b][:, None, None]
         M = np.eye(r) - sb * G
         dM = sb * dG                                                       # dM/dz
@@ -411,22 +440,24 @@ def _aberth_step(zp, z, b, i, lam0, R, s, r):
             A = _adjugate(M)                                               # finite at det = 0
             adj_dM = np.einsum("pij,pji->p", A, dM)
             adj_G = np.einsum("pij,pji->p", A, G)
-        den = det * D.sum(-1) + adj_dM
+        den = det * sum_D + adj_dM
         w = det / den
         tangent = adj_G / den
-        E = 1.0 / (zp[:, None] - z[b])                                    # (P, N)
-        E[np.arange(P), i] = 0.0
-        step = w / (1.0 - w * E.sum(-1))
-        absE = np.abs(E)
-    return step, tangent, absE.sum(-1), absE.max(-1)
+        E = zp[:, None] - z[b]                                            # (P, N)
+        E[np.arange(P), i] = np.inf
+        np.reciprocal(E, out=E)
+        sum_E = E.sum(-1)
+        step = w / (1.0 - w * sum_E)
+    return step, tangent, sum_E
 
 
 def _aberth(z, lam0, R, s, nrm, nrm0, r, iters):
     """In-place Aberth iterations on ``z`` (n, N); returns (per point ok, dλ/ds).
 
     A root counts as converged when its last correction ``δ`` is below 1e-13 of
-    ``|z| + ||F(s)||_1``, or when the Newton error estimate ``|δ|² Σ_j 1/|z_i − z_j|`` left
-    after applying it is below 1e-15 of that (Aberth iterations converge cubically).  Only
+    ``|z| + ||F(s)||_1``, or when the Newton error estimate ``|δ|² |Σ_{j≠i} 1/(z_i − z_j)|``
+    (``|P''/2P'| δ²``) left after applying it is below 1e-15 of that (Aberth iterations
+    converge even faster, cubically).  Only
     unconverged roots are iterated again (the others stay fixed).  A point is ok when all its
     roots converged and each is separated from the others by more than 1e-8 of
     ``|z| + ||F_0||_1`` (``nrm0``: at large ``s`` the finite roots stay finite while
@@ -435,23 +466,25 @@ def _aberth(z, lam0, R, s, nrm, nrm0, r, iters):
     n, N = z.shape
     tangent = np.zeros(z.shape, dtype=complex)
     done = np.zeros(z.shape, dtype=bool)
-    sep_ok = np.ones(z.shape, dtype=bool)
     b, i = np.divmod(np.arange(n * N), N)
     for _ in range(iters):
         zp = z[b, i]
-        step, tg, sum_inv, max_inv = _aberth_step(zp, z, b, i, lam0, R, s, r)
+        step, tg, sum_E = _aberth_step(zp, z, b, i, lam0, R, s, r)
         fin = np.isfinite(step)
         z[b, i] = np.where(fin, zp - step, zp)
         tangent[b, i] = tg
         scale = np.abs(zp) + nrm[b]
         a = np.abs(step)
-        conv = fin & ((a <= 1e-13 * scale) | (a * a * sum_inv <= 1e-15 * scale))
-        sep_ok[b, i] = max_inv < 1e8 / (np.abs(zp) + nrm0)
+        conv = fin & ((a <= 1e-13 * scale) | (a * a * np.abs(sum_E) <= 1e-15 * scale))
         done[b[conv], i[conv]] = True
         b, i = b[~conv], i[~conv]
         if b.size == 0:
             break
-    ok = np.all(done & sep_ok, axis=-1)
+    ok = np.all(done, axis=-1)
+    for k in np.nonzero(ok)[0]:          # separation of the accepted roots
+        gap = np.abs(np.subtract.outer(z[k], z[k]))
+        np.fill_diagonal(gap, np.inf)
+        ok[k] = np.all(gap.min(-1) > 1e-8 * (np.abs(z[k]) + nrm0))
     return ok, np.where(np.isfinite(tangent), tangent, 0.0)
 
 def _adjugate(M):

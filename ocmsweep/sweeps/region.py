@@ -26,7 +26,7 @@ from ..core.norms import default_sigma, mismatch_norm, spectral_abscissa_of_mode
 from ..core.ocm import asymptotic_closed_loop, design_ocm, s_from_nu
 from .engine import Backend, run_chunks
 from ..core.stability import (boundary_curve, in_intervals, nu_critical, nu_diagonal_intervals,
-                              spectral_abscissa, spectral_abscissa_of_s, stable_s_intervals)
+                              spectral_abscissa, stable_s_intervals)
 
 __all__ = [
     "DesignWeights",
@@ -341,17 +341,18 @@ def _evaluate(task: RegionTask, params: dict) -> ScenarioResult:
                         Q_lyap=w.Q_lyap, rho=rho, G_x=w.G_x, A_ref=w.A_ref)
     plant = perturb(task.plant_base, **pert)
     cl = asymptotic_closed_loop(design, plant)
-    si = stable_s_intervals(cl.F_0, cl.U, cl.Vt, abscissa_method=task.abscissa_method)
     if task.nu_y is None:
         s_grid = s_from_nu(task.nu_x, task.nu_x, adapt_y=w.adapt_y)
     else:
         s_grid = s_from_nu(task.nu_x[:, None], task.nu_y[None, :])
+    # The grid's abscissa is evaluated together with the exact method's test points.
+    si = stable_s_intervals(cl.F_0, cl.U, cl.Vt, abscissa_method=task.abscissa_method,
+                            abscissa_at=s_grid if task.grid_abscissa else None)
     alpha_ref = float(spectral_abscissa(design.A_ref))
     stable = in_intervals(s_grid, si.intervals) & (alpha_ref < 0)
     alpha = None
     if task.grid_abscissa:
-        alpha = spectral_abscissa_of_s(cl.F_0, cl.F_1, s_grid, method=task.abscissa_method)
-        alpha = np.maximum(alpha, alpha_ref)
+        alpha = np.maximum(si.abscissa_at, alpha_ref)
     return ScenarioResult(
         params=dict(params), spectral_abscissa=alpha, stable=stable, s_stable=si.intervals,
         s_boundaries=si.boundaries,
