@@ -72,17 +72,17 @@ def case_figure(case, *, title: str | None = None) -> Figure:
 
 
 def accel_comparison_figure(cases, *, window: float = 15.0) -> Figure:
-    """Accelerometer (forward) of each run over the last ``window`` seconds, overlaid."""
+    """|Forward accelerometer| of each run over the last ``window`` seconds (log scale)."""
     fig = Figure(figsize=(8.0, 3.2), layout="constrained")
     ax = fig.subplots()
     for c in cases:
         if c.run is None:
             continue
         late = c.run.t >= c.run.t[-1] - window
-        ax.plot(c.run.t[late], c.run.accel[late, 0], lw=0.7,
-                label=f"{c.name} (RMS {c.accel_rms:.3g})")
+        ax.semilogy(c.run.t[late], np.abs(c.run.accel[late, 0]) + 1e-12, lw=0.6,
+                    label=f"{c.name} (RMS {c.accel_rms:.3g} m/s²)")
     ax.set_xlabel("t [s]")
-    ax.set_ylabel("forward accelerometer [m/s²]")
+    ax.set_ylabel("|forward accelerometer| [m/s²]")
     ax.set_title(f"last {window:g} s of level flight", fontsize=10)
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8)
