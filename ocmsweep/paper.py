@@ -481,10 +481,11 @@ def _figs12_14(ctx):
         if n == "12":
             ours += (f"; open-loop plant: flutter Mach {_short(ol['flutter_mach'])}, unstable "
                      f"pair {pair['re']:.4g} ± {abs(pair['im']):.4g}j")
-            claim = bool(c["diverged"])
+            claim, checked = bool(c["diverged"]), "diverges"
         elif n == "13":
-            claim = not c["diverged"]
+            claim, checked = not c["diverged"], "stays bounded (its damping: the pole above)"
         else:
+            checked = "stays bounded and its accelerometer RMS is below Fig. 13's"
             claim = (not c["diverged"] and rms["adaptive"] is not None
                      and rms["nominal_flutter"] is not None
                      and rms["adaptive"] < rms["nominal_flutter"])
@@ -493,7 +494,8 @@ def _figs12_14(ctx):
                          f"{rms['adaptive'] / rms['nominal_flutter']:.3g}")
         verdict = ("different: the paper's GTM ASE model is not public; on the calibrated "
                    "gtm_like stand-in (docs/ase_model.md, docs/flutter_suppression.md) the "
-                   f"paper's claim {'holds' if claim else 'does not hold'}")
+                   f"the run {'does' if claim else 'does not'} match the paper's claim that "
+                   f"it {checked}")
         rows.append(FigureRow(n, titles[n], files, cmd, paper[n], ours, verdict,
                               {**c, "open_loop": ol} if n == "12" else c))
     return rows

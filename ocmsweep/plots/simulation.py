@@ -17,7 +17,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 from matplotlib.colors import LogNorm, Normalize
 from matplotlib.lines import Line2D
-from matplotlib.patches import Patch
+from matplotlib.patches import Patch, Rectangle
 from matplotlib.ticker import LogFormatterSciNotation, LogLocator, MaxNLocator
 
 from .common import fmt, save_figure
@@ -244,14 +244,19 @@ def transient_figure(result: TransientResult, *, max_rows: int = 4):
             cmap = plt.get_cmap("viridis").with_extremes(bad="0.82")
             im = ax.imshow(img, origin="lower", aspect="auto", norm=norm, cmap=cmap,
                            interpolation="nearest")
-            for (gy, gx) in zip(*np.nonzero(undefined)):
+            for (gy, gx) in zip(*np.nonzero(undefined)):      # white cell: not the grey
+                ax.add_patch(Rectangle((gx - 0.5, gy - 0.5), 1, 1, fc="white", ec="none"))
                 ax.text(gx, gy, "×", ha="center", va="center", color="crimson", fontsize=9)
             if log:
                 cb = fig.colorbar(im, ax=ax, shrink=0.9,
                                   ticks=LogLocator(numticks=5),
                                   format=LogFormatterSciNotation())
             else:
-                cb = fig.colorbar(im, ax=ax, shrink=0.9, ticks=MaxNLocator(4))
+                span = norm.vmax - norm.vmin           # enough digits to tell ticks apart
+                mag = max(abs(norm.vmax), abs(norm.vmin))
+                digits = 3 + max(0, int(np.ceil(np.log10(mag / span)))) if span > 0 else 4
+                cb = fig.colorbar(im, ax=ax, shrink=0.9, ticks=MaxNLocator(4),
+                                  format=f"%.{min(digits, 9)}g")
             cb.ax.tick_params(labelsize=7)
             cb.ax.minorticks_off()
             ax.set_xticks(xi, [fmt(x, 3) for x in nu], rotation=90 if nu.size > 8 else 0,
@@ -269,7 +274,8 @@ def transient_figure(result: TransientResult, *, max_rows: int = 4):
                              label="diverged (masked; values exceed the divergence threshold)"))
     if any_undef:
         handles.append(Line2D([], [], color="crimson", marker="x", ls="", ms=6,
-                              label="undefined (e.g. no settling: growing run)"))
+                              markerfacecolor="white",
+                              label="undefined, run not diverged (e.g. never settles)"))
     if handles:
         fig.legend(handles=handles, loc="outside lower center", ncol=len(handles), fontsize=8,
                    frameon=False)
