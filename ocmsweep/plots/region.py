@@ -249,8 +249,9 @@ def _panel_1d(ax, result, sc):
     nx = result.nu_x.values
     a = sc.spectral_abscissa
     ax.plot(nx, a, color="k", lw=1.2)
-    ax.fill_between(nx, 0, 1, where=a < 0, transform=ax.get_xaxis_transform(),
-                    color=STABLE_COLOUR, alpha=0.8, step="mid")
+    for lo, hi in np.asarray(sc.nu_diagonal_stable, dtype=float).reshape(-1, 2):
+        # the exact stable nu_x intervals (0 / inf: unbounded), clipped to the axis
+        ax.axvspan(max(lo, nx.min()), min(hi, nx.max()), color=STABLE_COLOUR, alpha=0.8, lw=0)
     ax.axhline(0, color="0.4", lw=0.8)
     for nu in sc.nu_critical:
         ax.axvline(nu, color=CRITICAL_COLOUR, lw=0.8)
