@@ -141,6 +141,9 @@ class RunSpec(_Strict):
     t_final : run length [s]; x0, x_hat0 : initial plant/observer states.
     limits, command, observer_input : see :mod:`ocmsweep.simulate`.
     step_safety, dt, record_every : integrator step control.
+    method : ``fixed`` (default: Strang splitting, step ``dt``) or ``adaptive``
+        (error-controlled ARK4(3)6L[2]SA, samples every ``record_every · dt``).
+    rtol, atol : local error tolerances of the adaptive method (default 1e-7, 1e-9).
     divergence_threshold : a run stops when ‖[x; x̂; x_ref]‖ exceeds it.
     growth_fraction : last part of the run used for the growth rate.
     allow_divergence : a diverging run is expected (no non-zero exit status).
@@ -164,6 +167,9 @@ class RunSpec(_Strict):
     step_safety: Optional[float] = Field(default=None, gt=0)
     dt: Optional[float] = Field(default=None, gt=0)
     record_every: Optional[int] = Field(default=None, ge=1)
+    method: Optional[Literal["adaptive", "fixed"]] = None
+    rtol: Optional[float] = Field(default=None, gt=0, lt=1)
+    atol: Optional[float] = Field(default=None, gt=0)
     divergence_threshold: Optional[float] = Field(default=None, gt=0)
     growth_fraction: Optional[float] = Field(default=None, gt=0, le=1)
     allow_divergence: Optional[bool] = None
@@ -176,7 +182,7 @@ class RunSpec(_Strict):
         return v
 
     @field_validator("nu", "nu_x", "nu_y", "gamma_scale", "tau", "t_final", "dt",
-                     "divergence_threshold", "step_safety")
+                     "divergence_threshold", "step_safety", "rtol", "atol")
     @classmethod
     def _fin(cls, v):
         return _finite(v)

@@ -32,8 +32,8 @@ from ..errors import ConfigError, DesignError, OcmSweepError
 from ..models.linear_model import LinearModel, perturb
 from ..core.ocm import OcmDesign, asymptotic_closed_loop, design_ocm, s_from_nu
 from ..config.simulation import RangeAxisSpec, TransientSpec, VerifySpec, merge_runs
-from ..core.simulate import (Command, InputLimits, RelativeChain, SimulationResult, eq33_limits,
-                             learning_rate_matrix, simulate)
+from ..core.simulate import (DEFAULT_ATOL, DEFAULT_RTOL, Command, InputLimits, RelativeChain,
+                             SimulationResult, eq33_limits, learning_rate_matrix, simulate)
 from ..core.stability import in_intervals, nu_critical, spectral_abscissa, stable_s_intervals
 from .engine import Backend, iter_chunks, run_chunks
 from .region import build_region_task
@@ -73,11 +73,13 @@ _KEYMAP = {"delay": "tau", "gamma_x": "gamma_x", "gamma_y": "gamma_y", "nu_x": "
            "nu_y": "nu_y", "gamma_scale": "gamma_scale", "x0": "x0", "x_hat0": "x_hat0",
            "limits": "limits", "command": "command", "t_final": "t_final", "dt": "dt",
            "step_safety": "step_safety", "record_every": "record_every",
-           "observer_input": "observer_input"}
+           "observer_input": "observer_input", "method": "method", "rtol": "rtol",
+           "atol": "atol"}
 
 _DEFAULTS = {"gamma_scale": 1.0, "tau": 0.0, "t_final": 10.0, "observer_input": "commanded",
              "step_safety": 1.0, "record_every": 1, "divergence_threshold": 1e8,
-             "growth_fraction": 0.5, "allow_divergence": False}
+             "growth_fraction": 0.5, "allow_divergence": False, "method": "fixed",
+             "rtol": DEFAULT_RTOL, "atol": DEFAULT_ATOL}
 
 
 # ---- resolution ----------------------------------------------------------------------------
@@ -203,7 +205,8 @@ def resolve_run(cfg: Config, merged: dict, *, name: str, key: str, base_dir=None
                   dt=spec.get("dt"), step_safety=float(spec["step_safety"]),
                   record_every=int(spec["record_every"]),
                   divergence_threshold=float(spec["divergence_threshold"]),
-                  growth_fraction=float(spec["growth_fraction"]))
+                  growth_fraction=float(spec["growth_fraction"]), method=spec["method"],
+                  rtol=float(spec["rtol"]), atol=float(spec["atol"]))
     params = {"nu_x": nu_x, "nu_y": nu_y, "tau": float(spec["tau"]),
               "gamma_scale": float(spec["gamma_scale"]), "rho": rho,
               "gamma_x_norm": float(np.linalg.norm(Gx, 2)),
