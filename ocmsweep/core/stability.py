@@ -99,7 +99,7 @@ def spectral_abscissa_of_s(F_0: np.ndarray, F_1: np.ndarray, s, *,
         polynomial ``p(λ) + s q(λ)`` at the other points; a point whose roots do not converge
         to 1e-13 relative or are not well separated is recomputed with ``"eig"``.
         ``"modal"`` (low-rank ``F_1``, any N): the same idea for large models, reusing one
-        eigendecomposition of ``F_0`` for all ``s``: LAPACK at every 16th sorted ``s``,
+        eigendecomposition of ``F_0`` for all ``s``: LAPACK at every 32nd sorted ``s``,
         Aberth iterations on all N roots of ``det(λI − F_0 − s F_1)`` (O(N² r²) per point
         instead of O(N³)) started from the previous ``s``; unconverged or clustered points
         are recomputed with ``"eig"``, and the whole call falls back to ``"eig"`` when the
@@ -324,7 +324,7 @@ def _abscissa_continuation(F_0, F_1, s, max_bytes, stride=16, iters=4):
     return out
 
 
-def _abscissa_modal(F_0, F_1, s, stride=16, iters=8):
+def _abscissa_modal(F_0, F_1, s, stride=32, iters=8):
     """Low-rank ``F_1``: Aberth continuation on ``det(λI − F_0 − s F_1)`` in the eigenbasis of F_0.
 
     With ``F_0 = X Λ X^-1`` and ``F_1 = W Z`` (rank ``r``), the characteristic polynomial is
