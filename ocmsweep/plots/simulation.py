@@ -119,6 +119,7 @@ def cases_figure(name: str, runs, results, *, select=None, title=None):
     u_top = _settled_range([s.u[0] for _, s in pairs], grows)
     handles, labels = [], []
     clipped = False
+    g_settled = []
     for (run, res), g in zip(pairs, grows):
         tag = " (diverged)" if res.diverged[0] else " (grows)" if g else ""
         desc = case_title(run).split(": ", 1)[1]
@@ -132,6 +133,8 @@ def cases_figure(name: str, runs, results, *, select=None, title=None):
             else:
                 gn = np.sqrt((res.K_x[0] ** 2).sum((-2, -1)) + (res.K_y[0] ** 2).sum((-2, -1)))
                 axes[2].plot(res.t, gn, lw=1.0, color=color)
+                if not g and np.isfinite(gn).any():
+                    g_settled.append(np.nanmax(gn))
         handles.append(Line2D([], [], color=color, lw=1.4))
         labels.append(f"{run.name}{tag}\n{desc}")
     for ax, top in ((axes[0], y_top), (axes[1], u_top)):
@@ -142,6 +145,9 @@ def cases_figure(name: str, runs, results, *, select=None, title=None):
     if adaptive:
         axes[2].set_ylabel(r"$\sqrt{\|K_x\|_F^2 + \|K_y\|_F^2}$")
         axes[2].set_yscale("log")
+        if g_settled and any(grows):           # diverging gains leave through the top
+            lo = axes[2].get_ylim()[0]
+            axes[2].set_ylim(max(lo, max(g_settled) * 1e-4), max(g_settled) * 1e3)
     axes[-1].set_xlabel("time [s]")
     if clipped:
         handles.append(Line2D([], [], color="0.3", marker="^", ls="", ms=6))
