@@ -11,13 +11,9 @@ import time
 import h5py
 import pytest
 from test_chunkstore import _long_config, _start, _wait_for_chunks
-from typer.testing import CliRunner
 
-from ocmsweep.cli import app
 from ocmsweep.errors import ConfigError
 from ocmsweep.sweeps.lock import lock_path, result_lock
-
-runner = CliRunner()
 
 
 def test_second_holder_is_refused_with_the_owner_named(tmp_path):
@@ -33,18 +29,18 @@ def test_second_holder_is_refused_with_the_owner_named(tmp_path):
         pass
 
 
-def _hold(target, ready, release):
+def _hold(target, ready):
     with result_lock(target):
         ready.set()
-        release.wait(60)
+        time.sleep(120)            # killed by the test long before
 
 
 def test_lock_dies_with_its_owner(tmp_path):
     """flock is dropped by the kernel when the holder is killed (kill -9): no stale lock."""
     target = tmp_path / "r.h5"
     ctx = mp.get_context("spawn")
-    ready, release = ctx.Event(), ctx.Event()
-    child = ctx.Process(target=_hold, args=(str(target), ready, release))
+    ready = ctx.Event()            # set by the child; nobody waits on an event it could die in
+    child = ctx.Process(target=_hold, args=(str(target), ready))
     child.start()
     try:
         assert ready.wait(60)
@@ -57,9 +53,9 @@ def test_lock_dies_with_its_owner(tmp_path):
         with result_lock(target):
             pass
     finally:
-        release.set()
         if child.is_alive():
             child.kill()
+        child.join(30)
 
 
 @pytest.mark.slow

@@ -192,7 +192,9 @@ class ChunkStore:
         np.savez(buf, **{f"a{i}": a for i, a in enumerate(arrays)})
         payload = buf.getvalue()
         name = f"chunk_{cid:06d}"
-        _atomic_write(self.dir / f"{name}.npz", payload)
+        # the payload is not fsynced: the sidecar (fsynced, renamed last) commits the chunk, and
+        # a payload torn by a power cut fails its digest on resume (kill -9 cannot tear it)
+        _atomic_write(self.dir / f"{name}.npz", payload, sync=False)
         side = {"format": CHUNK_FORMAT, "config_sha256": self.digest, "chunk": cid,
                 "n_results": len(results), "payload": f"{name}.npz",
                 "payload_sha256": hashlib.sha256(payload).hexdigest(),
@@ -426,13 +428,14 @@ def _pair(v):
     return v[0], v[1]
 
 
-def _atomic_write(path: Path, data: bytes) -> None:
+def _atomic_write(path: Path, data: bytes, sync: bool = True) -> None:
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
     try:
         with os.fdopen(fd, "wb") as fh:
             fh.write(data)
             fh.flush()
-            os.fsync(fh.fileno())
+            if sync:
+                os.fsync(fh.fileno())
         os.replace(tmp, path)
     finally:
         if os.path.exists(tmp):
