@@ -17,6 +17,7 @@ from ..sweeps.simulation import (SimulationDiverged, TransientResult, VerifyResu
 from ..io.simulation import write_transient
 from ..config.limits import check_config_size
 from ..sweeps.budget import check_cases, check_transient, check_verify
+from ..sweeps.lock import result_lock
 from ..sweeps.resumable import make_backend, run_resumable, write_then_summary
 
 __all__ = ["SimulateRun", "VerifyRun", "TransientRun", "simulate_cases", "verify",
@@ -106,15 +107,17 @@ def simulate_cases(*, config, out_dir="results", nu: Optional[float] = None,
     if out is not None:
         from ..io.simulation import write_simulation
         _tell(status, f"writing {out / f'{cfg.name}_sim.h5'}")
-        h5 = write_simulation(cfg.name, config_to_yaml(cfg), runs, results,
-                              out / f"{cfg.name}_sim.h5", summary=summary)
-        if plot:
-            _tell(status, "plotting")
-            from ..plots.simulation import case_figure, cases_figure, save_figure
-            pngs.append(save_figure(cases_figure(cfg.name, runs, results),
-                                    out / f"{cfg.name}_sim.png"))
-            for r, s in zip(runs, results):
-                pngs.append(save_figure(case_figure(r, s), out / f"{cfg.name}_{r.name}.png"))
+        with result_lock(out / f"{cfg.name}_sim.h5"):       # one writer per result
+            h5 = write_simulation(cfg.name, config_to_yaml(cfg), runs, results,
+                                  out / f"{cfg.name}_sim.h5", summary=summary)
+            if plot:
+                _tell(status, "plotting")
+                from ..plots.simulation import case_figure, cases_figure, save_figure
+                pngs.append(save_figure(cases_figure(cfg.name, runs, results),
+                                        out / f"{cfg.name}_sim.png"))
+                for r, s in zip(runs, results):
+                    pngs.append(save_figure(case_figure(r, s),
+                                            out / f"{cfg.name}_{r.name}.png"))
     run = SimulateRun(runs=runs, results=results, summary=summary, h5_path=h5, png_paths=pngs)
     err = run.divergence_error()
     if raise_on_divergence and err is not None:
