@@ -94,18 +94,22 @@ def transient_map_figure(tmap) -> Figure:
     diverged cells marked ×."""
     fig = Figure(figsize=(6.4, 4.4), layout="constrained")
     ax = fig.subplots()
+    from matplotlib.colors import LogNorm
+
     rel = tmap.accel_rms / tmap.reference_rms
     shown = np.where(np.isfinite(rel), rel, np.nan)
-    im = ax.imshow(shown, origin="lower", aspect="auto", cmap="viridis")
+    ok = shown[np.isfinite(shown)]
+    norm = LogNorm(vmin=min(ok.min(), 0.5), vmax=max(ok.max(), 2.0)) if ok.size else None
+    im = ax.imshow(shown, origin="lower", aspect="auto", cmap="coolwarm", norm=norm)
     ax.set_xticks(range(tmap.nu_x.size), [f"{v:g}" for v in tmap.nu_x])
     ax.set_yticks(range(tmap.gamma_scale.size), [f"{v:g}" for v in tmap.gamma_scale])
     for i in range(rel.shape[0]):
         for j in range(rel.shape[1]):
-            txt = "×" if tmap.diverged[i, j] else f"{rel[i, j]:.2f}"
-            ax.text(j, i, txt, ha="center", va="center", fontsize=8,
-                    color="red" if tmap.diverged[i, j] else "white")
+            txt = "×" if tmap.diverged[i, j] else f"{rel[i, j]:.3g}"
+            ax.text(j, i, txt, ha="center", va="center", fontsize=8, color="black")
     ax.set_xlabel("ν_x")
     ax.set_ylabel("Γ_x scale (× paper, physical units)")
-    ax.set_title("accel RMS, last window: adaptive / nominal (× diverged)", fontsize=10)
+    ax.set_title("accel RMS, last window: adaptive / nominal (log colour; × diverged)",
+                 fontsize=10)
     fig.colorbar(im, ax=ax)
     return fig
