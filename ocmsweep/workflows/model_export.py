@@ -10,6 +10,7 @@ from ..errors import ConfigError
 from ..io.hdf5 import atomic_path, ensure_out_dir
 from ..models.linear_model import perturb
 from ..models.files import NamedModel, write_model
+from ..sweeps.lock import result_lock
 
 __all__ = ["model_export", "config_design", "export_mat"]
 
@@ -55,7 +56,7 @@ def model_export(*, config, fmt: str = "mat", out_dir="results", design: Optiona
                 note(f"no design written ({exc})")
     out = ensure_out_dir(out_dir)
     path = out / f"{cfg.name}_models{_SUFFIX[fmt]}"
-    with atomic_path(path) as tmp:
+    with result_lock(path), atomic_path(path) as tmp:          # one writer per result
         tmp_fmt = tmp.with_suffix(_SUFFIX[fmt])
         write_model({"model": named_model, "plant": plant}, tmp_fmt, fmt=fmt, extra=extra)
         tmp_fmt.replace(tmp)

@@ -10,6 +10,7 @@ import numpy as np
 
 from ..config.spec import Config, RangeAxis, config_to_yaml, load_config
 from ..config.limits import check_config_size
+from ..sweeps.lock import result_lock
 from ..errors import ConfigError
 from ..io.hdf5 import atomic_path, check_targets, ensure_out_dir, write_suppression
 from ..io.jsonenc import complex_number, intervals
@@ -121,9 +122,10 @@ def flutter_suppression(*, config, out_dir="results", write: bool = True,
     }
     h5 = None
     if write:
-        h5 = write_suppression(ensure_out_dir(out_dir) / f"{cfg.name}_suppression.h5",
-                               name=cfg.name, config_yaml=config_to_yaml(cfg), nu_x=nu,
-                               spectral_abscissa=alpha, summary=summary)
+        target = ensure_out_dir(out_dir) / f"{cfg.name}_suppression.h5"
+        with result_lock(target):                               # one writer per result
+            h5 = write_suppression(target, name=cfg.name, config_yaml=config_to_yaml(cfg),
+                                   nu_x=nu, spectral_abscissa=alpha, summary=summary)
     if not simulate:
         return SuppressionRun(summary=summary, h5_path=h5)
     return _simulate(cfg, design, ref, plant, pp, common, h5, summary, out_dir, write)
