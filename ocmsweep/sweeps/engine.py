@@ -37,6 +37,20 @@ class Backend:
         Local worker processes (loky); ignored by dask (the cluster's workers are used).
     scheduler : str, optional
         ``tcp://HOST:PORT`` of the dask scheduler.
+
+    Raises
+    ------
+    ConfigError
+        On construction: ``jobs`` not an integer >= 1 (key ``--jobs``), an unknown ``kind``
+        (``--backend``), dask without a scheduler, a scheduler without dask or a malformed
+        address (``--scheduler``, see :func:`check_scheduler`).  Local runs never start more
+        workers than chunks or CPUs (:func:`n_workers`), and the workers exit when this
+        process dies.
+
+    Examples
+    --------
+    >>> Backend("loky", jobs=4).jobs
+    4
     """
 
     kind: str = "loky"
