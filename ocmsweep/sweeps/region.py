@@ -300,7 +300,9 @@ def run_region(cfg: Config, *, jobs: int = 2, backend: Optional[Backend] = None,
     task, extra, nu_x_axis, nu_y_axis = build_region_task(cfg)
     task = dataclasses.replace(task, grid_abscissa=grid_abscissa, abscissa_method=abscissa_method)
     scenarios = scenario_grid(extra)
-    _check_design(task, scenarios[0])      # fail fast, before any worker starts
+    if not (backend.kind == "loky" and backend.jobs == 1):
+        _check_design(task, scenarios[0])  # fail fast, before any worker starts
+    # (in-process, the first evaluation raises the same error just as early)
     results = run_chunks(evaluate_region_scenario, task, scenarios, backend=backend,
                          chunk_size=chunk_size, completed=completed, on_chunk=on_chunk,
                          progress=progress)
