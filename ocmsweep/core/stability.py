@@ -92,6 +92,12 @@ def spectral_abscissa_of_s(F_0: np.ndarray, F_1: np.ndarray, s, *,
 
     Parameters
     ----------
+    F_0, F_1 : ndarray, shape (N, N)
+        ``F(s) = F_0 + s F_1`` (for A_cl∞, Eq. 18: ``F_1 = -U V^T``, rank m).
+    s : array_like
+        Values of ``s = 1/nu_x + 1/nu_y`` (any shape; the result has the same shape).
+    max_bytes : int
+        Upper bound on the matrices per batched LAPACK call [bytes].
     method : {"auto", "eig", "continuation", "modal"}
         ``"eig"``: batched LAPACK eigenvalue problems (at most ``max_bytes`` of matrices per
         call).  ``"continuation"`` (rank-one ``F_1``, i.e. one input): LAPACK eigenvalues at
@@ -102,9 +108,10 @@ def spectral_abscissa_of_s(F_0: np.ndarray, F_1: np.ndarray, s, *,
         eigendecomposition of ``F_0`` for all ``s``: LAPACK at every 32nd sorted ``s``,
         Aberth iterations on all N roots of ``det(λI − F_0 − s F_1)`` (O(N² r²) per point
         instead of O(N³)) started from the previous ``s``; unconverged or clustered points
-        are recomputed with ``"eig"``, and the whole call falls back to ``"eig"`` when the
-        eigenvectors of ``F_0`` are ill-conditioned (cond > 1e6) or the two evaluations
-        disagree at an anchor.  ``"auto"`` uses continuation for one input, N ≤ 8 and many
+        are recomputed with ``"eig"``, and the whole call falls back to ``"eig"`` when
+        ``rank F_1 > 6``, the eigenvectors of ``F_0`` are ill-conditioned (cond > 1e6),
+        ``F_0`` has near-double eigenvalues, or the two evaluations disagree at an anchor
+        (docs/performance.md).  ``"auto"`` uses continuation for one input, N ≤ 8 and many
         points; ``"modal"`` for N ≥ 40 and at least 32 distinct ``s``; ``"eig"`` otherwise.
 
     Examples
