@@ -42,6 +42,10 @@ _UNITS = {"": 1, "b": 1, "k": 10 ** 3, "kb": 10 ** 3, "m": 10 ** 6, "mb": 10 ** 
 def parse_bytes(value) -> int:
     """A byte count from a number or a string with a unit (``"4GiB"``, ``"512 MB"``).
 
+    Parameters
+    ----------
+    value : int, float or str
+
     Examples
     --------
     >>> parse_bytes("4 GiB"), parse_bytes(1e9), parse_bytes("512MB")
@@ -68,6 +72,11 @@ def parse_bytes(value) -> int:
 
 def format_bytes(n: float) -> str:
     """``4 GiB``, ``1.5 MiB``, ``213 PiB`` (binary units).
+
+    Parameters
+    ----------
+    n : float
+        Bytes.
 
     Examples
     --------
@@ -120,7 +129,17 @@ class Limits(Strict):
 
 
 def axis_length(spec) -> int:
-    """Length of an axis spec without building it (``num`` or the list length; 0 if None)."""
+    """Length of an axis spec without building it (``num`` or the list length; 0 if None).
+
+    Parameters
+    ----------
+    spec : RangeAxis, list or None
+
+    Examples
+    --------
+    >>> axis_length(RangeAxis(log=(1e-3, 1e3), num=10 ** 8)), axis_length([1, 2])
+    (100000000, 2)
+    """
     if spec is None:
         return 0
     if isinstance(spec, RangeAxis):
@@ -137,6 +156,8 @@ def check_config_size(cfg, command: str, limits: Optional[Limits] = None) -> Non
     command : {"region", "delay-margin", "lyapunov", "flutter", "flutter-suppression",
                "transient"}
         Other commands are checked per simulation (:func:`check_simulation`).
+    limits : Limits, optional
+        Default: ``cfg.limits``.
 
     Raises
     ------
@@ -201,6 +222,10 @@ def simulation_estimate(*, t_final: float, step: float, tau: float = 0.0, batch:
         Members integrated together.
     n_state, n_gain, n_inputs : int
         Loop state size ``n_p + 2 n_c``, gain entries ``S·m·d``, inputs ``m``.
+    record_every : int
+        Recording stride of the history.
+    command_channels : int
+        Channels of a tracking command (its tabulated values are kept), 0 without one.
 
     Returns
     -------
@@ -231,6 +256,20 @@ def simulation_estimate(*, t_final: float, step: float, tau: float = 0.0, batch:
 def check_simulation(est: dict, limits: Limits, *, key: str, batch: int = 1,
                      why: str = "", step_key: str = "t_final") -> None:
     """Refuse a simulation whose :func:`simulation_estimate` exceeds ``limits``.
+
+    Parameters
+    ----------
+    est : dict
+        :func:`simulation_estimate`.
+    limits : Limits
+    key : str
+        Config path of the run.
+    batch : int
+        Members integrated together.
+    why : str
+        Where the step comes from (appended to the message).
+    step_key : str
+        Key named for too many steps (``t_final``, or ``dt`` when the step was given).
 
     ``key`` is the run's config path (``simulation.cases.0``); the error names
     ``<key>.t_final`` (or ``<key>.<step_key>``, e.g. ``dt``) or ``<key>.tau``.

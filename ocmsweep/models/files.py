@@ -63,6 +63,9 @@ def read_arrays(path, *, key: str = "model.file", names=None,
 
     Parameters
     ----------
+    path : str or Path
+    key : str
+        Config key for error messages.
     names : iterable of str, optional
         Read only these variables (missing ones are simply absent); default all.
     max_bytes : int
@@ -106,6 +109,12 @@ def read_arrays(path, *, key: str = "model.file", names=None,
 
 def variable_names(path, *, key: str = "model.file") -> list:
     """Names of the variables in a model file (nothing is read but the index).
+
+    Parameters
+    ----------
+    path : str or Path
+    key : str
+        Config key for error messages.
 
     Examples
     --------
@@ -293,14 +302,15 @@ def resolve_groups(named: NamedModel, spec: dict, *, key: str = "model.groups") 
     return out
 
 
-def write_model(models: dict, path, *, fmt: str) -> Path:
+def write_model(models: dict, path, *, fmt: str, extra: dict | None = None) -> Path:
     """Write resolved models (``{"model": NamedModel, "plant": ...}``) as mat/npz/h5.
 
     Variables are ``<prefix>_A`` … ``<prefix>_D`` (prefix ``model``/``plant``) plus channel
-    names.  ``mat`` writes MATLAB v5 via scipy; ``h5`` one group per model.
+    names.  ``mat`` writes MATLAB v5 via scipy; ``h5`` one group per model.  ``extra``
+    (``{"<prefix>_<name>": array}``, e.g. ``design_K_lqr``) is written beside them.
     """
     path = Path(path)
-    flat = {}
+    flat = dict(extra or {})
     for prefix, nm in models.items():
         for m in _MATRICES:
             flat[f"{prefix}_{m}"] = getattr(nm.model, m)

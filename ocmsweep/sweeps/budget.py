@@ -31,6 +31,10 @@ def check_run(run, limits: Limits, *, batch: int = 1, tau: float | None = None,
 
     Parameters
     ----------
+    run : ResolvedRun
+        The resolved simulation (``resolve_cases``, ``resolve_run``).
+    limits : Limits
+        The config's ``limits`` section.
     batch : int
         Members integrated together.
     tau, gamma_scale : float, optional
@@ -43,7 +47,11 @@ def check_run(run, limits: Limits, *, batch: int = 1, tau: float | None = None,
 
     Examples
     --------
-    >>> # check_run(resolve_cases(cfg)[0], cfg.limits)       # doctest: +SKIP
+    >>> from ocmsweep.config.spec import load_config
+    >>> from ocmsweep.sweeps.simulation import resolve_cases
+    >>> cfg = load_config("configs/two_state_sim.yaml")              # doctest: +SKIP
+    >>> check_run(resolve_cases(cfg)[3], cfg.limits)["n_steps"]      # doctest: +SKIP
+    26386
     """
     kw = dict(run.kwargs)
     t_final = float(kw["t_final"])
@@ -76,13 +84,28 @@ def check_run(run, limits: Limits, *, batch: int = 1, tau: float | None = None,
 
 
 def check_cases(runs: list, limits: Limits) -> None:
-    """:func:`check_run` for every ``simulation`` case."""
+    """:func:`check_run` for every ``simulation`` case.
+
+    Parameters
+    ----------
+    runs : list of ResolvedRun
+    limits : Limits
+    """
     for run in runs:
         check_run(run, limits)
 
 
 def check_transient(cfg, *, base_dir=None) -> None:
-    """Budget of a ``transient`` map: grid size, then one batch member at the largest τ, Γ."""
+    """Budget of a ``transient`` map: one batch member at the largest τ and Γ scale.
+
+    Parameters
+    ----------
+    cfg : Config
+        With a ``transient`` section (its grid size is checked by
+        :func:`~ocmsweep.config.limits.check_config_size` first).
+    base_dir : Path, optional
+        Directory of the config (command files).
+    """
     from .simulation import resolve_run
     tr = cfg.transient
     if tr is None:
@@ -93,7 +116,14 @@ def check_transient(cfg, *, base_dir=None) -> None:
 
 
 def check_verify(cfg, *, base_dir=None) -> None:
-    """Budget of ``verify``: the verify run, with every amplitude × factor in one batch."""
+    """Budget of ``verify``: the verify run, with every amplitude × factor in one batch.
+
+    Parameters
+    ----------
+    cfg : Config
+    base_dir : Path, optional
+        Directory of the config (command files).
+    """
     from .simulation import resolve_run
     vs = cfg.verify
     if vs is None:

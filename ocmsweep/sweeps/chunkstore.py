@@ -82,10 +82,13 @@ def check_complete_result(path: Path, digest: str) -> dict:
 def encode_results(obj) -> tuple[object, list]:
     """Split results into a JSON-ready structure and a list of arrays.
 
-    Supported: ``None``, ``bool``, ``int``, ``float``, ``str``, numpy scalars and arrays
-    (no object dtype), ``list``, ``tuple``, ``dict`` with ``str`` keys, and the result
-    dataclasses of the sweeps (:class:`~ocmsweep.sweeps.region.ScenarioResult`,
-    :class:`~ocmsweep.sweeps.delay.DelayScenarioResult`), by name.
+    Parameters
+    ----------
+    obj : object
+        Supported: ``None``, ``bool``, ``int``, ``float``, ``str``, numpy scalars and
+        arrays (no object dtype), ``list``, ``tuple``, ``dict`` with ``str`` keys, and the
+        result dataclasses of the sweeps (:class:`~ocmsweep.sweeps.region.ScenarioResult`,
+        :class:`~ocmsweep.sweeps.delay.DelayScenarioResult`), by name.
 
     Returns
     -------
@@ -108,7 +111,18 @@ def encode_results(obj) -> tuple[object, list]:
 
 
 def decode_results(tree, arrays: list):
-    """Inverse of :func:`encode_results` (raises ``ValueError`` on a malformed structure)."""
+    """Inverse of :func:`encode_results` (raises ``ValueError`` on a malformed structure).
+
+    Parameters
+    ----------
+    tree : JSON-ready structure
+    arrays : list of ndarray
+
+    Examples
+    --------
+    >>> decode_results({"tuple": [1, {"float": "inf"}, {"array": 0}]}, [np.zeros(2)])
+    (1, inf, array([0., 0.]))
+    """
     return _decode(tree, arrays, _dataclasses_by_name())
 
 
@@ -186,7 +200,15 @@ class ChunkStore:
         return out
 
     def save(self, cid: int, results: list) -> None:
-        """Save one finished chunk atomically (payload first, then the committing sidecar)."""
+        """Save one finished chunk atomically (payload first, then the committing sidecar).
+
+        Parameters
+        ----------
+        cid : int
+            Chunk index in the layout.
+        results : list
+            The chunk's results (see :func:`encode_results` for what may be stored).
+        """
         tree, arrays = encode_results(list(results))
         buf = io.BytesIO()
         np.savez(buf, **{f"a{i}": a for i, a in enumerate(arrays)})

@@ -26,7 +26,17 @@ __all__ = ["result_lock", "lock_path"]
 
 
 def lock_path(result) -> Path:
-    """The lock file of a result: ``<result>.lock``."""
+    """The lock file of a result: ``<result>.lock``.
+
+    Parameters
+    ----------
+    result : str or Path
+
+    Examples
+    --------
+    >>> lock_path("results/x.h5").name
+    'x.h5.lock'
+    """
     return Path(str(result) + ".lock")
 
 
