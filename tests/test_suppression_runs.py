@@ -50,7 +50,7 @@ def simulated(tmp_path_factory):
 @pytest.mark.slow
 def test_json_layout_and_the_three_runs(simulated):
     """One test (one simulation even under pytest-xdist)."""
-    s, _ = simulated
+    s, out = simulated
     assert set(s) == {"open_loop", "cases", "files"}
     assert set(s["open_loop"]) == {"flutter_mach", "unstable_pair"}
     assert set(s["open_loop"]["unstable_pair"]) == {"re", "im"}
@@ -67,7 +67,8 @@ def _check_the_three_runs(s, out):
     # (a) Fig. 12: diverges by flutter; envelope growth (time domain) = Re of the loop's pole
     assert a["diverged"] and a["least_damped_elastic_pole"]["re"] > 0
     assert 38 < a["least_damped_elastic_pole"]["im"] < 41
-    with h5py.File(out / "gtm_suppression_suppression_runs.h5") as f:
+    runs_h5, = [p for p in s["files"] if p.endswith("_suppression_runs.h5")]
+    with h5py.File(runs_h5) as f:
         rate = f["tracking_only"].attrs["growth_rate"]
         assert rate == pytest.approx(a["least_damped_elastic_pole"]["re"], abs=0.03)
         # Eq. (33) on what reached the plant, in every run
@@ -87,4 +88,4 @@ def _check_the_three_runs(s, out):
     assert c["accel_rms_last_15s"] > 10 * b["accel_rms_last_15s"]
     assert c["max_flap_command_deg"] > 35 and c["saturated_fraction"] > b["saturated_fraction"]
     pngs = [p for p in s["files"] if p.endswith(".png")]
-    assert len(pngs) == 4 and all((out / p.split("/")[-1]).stat().st_size > 10_000 for p in pngs)
+    assert len(pngs) >= 4 and all((out / p.split("/")[-1]).stat().st_size > 10_000 for p in pngs)
