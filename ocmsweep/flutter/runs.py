@@ -179,7 +179,7 @@ def run_case(name: str, design: S.FlutterDesign, reference: S.ReferenceModel,
     Examples
     --------
     >>> res = run_case("nominal_flutter", design, ref, plant)     # doctest: +SKIP
-    >>> res.diverged
+    >>> res.diverged                                               # doctest: +SKIP
     False
     """
     if name not in CASE_NAMES:
@@ -233,7 +233,19 @@ def run_case(name: str, design: S.FlutterDesign, reference: S.ReferenceModel,
 
 def run_cases(design: S.FlutterDesign, reference: S.ReferenceModel, plant: S.AsePlant,
               settings: RunSettings = RunSettings(), cases=CASE_NAMES) -> tuple:
-    """:func:`run_case` for each of ``cases`` (default all three, Figs. 12-14)."""
+    """:func:`run_case` for each of ``cases`` (default all three, Figs. 12-14).
+
+    Parameters
+    ----------
+    design, reference, plant, settings
+        As in :func:`run_case`.
+    cases : sequence of str
+        Names from :data:`CASE_NAMES`.
+
+    Examples
+    --------
+    >>> a, b, c = run_cases(design, ref, plant)                 # doctest: +SKIP
+    """
     return tuple(run_case(c, design, reference, plant, settings) for c in cases)
 
 
@@ -242,7 +254,21 @@ def transient_map(design: S.FlutterDesign, reference: S.ReferenceModel, plant: S
                   reference_rms: float | None = None) -> TransientMap:
     """Run (c) on a ``Γ_x`` scale × ``nu_x`` grid (the limits as in ``settings``).
 
-    ``reference_rms``: run (b)'s accelerometer RMS (computed here if not given).
+    Parameters
+    ----------
+    design, reference, plant
+        As in :func:`run_case`.
+    gamma_scale, nu_x : array_like
+        Axes: multipliers of the paper's ``Γ_x`` and OCM ``nu_x`` values.
+    settings : RunSettings
+        Everything else (its ``gamma_scale`` and ``nu_x`` are replaced per cell).
+    reference_rms : float, optional
+        Run (b)'s accelerometer RMS [m/s^2] (computed here if not given).
+
+    Examples
+    --------
+    >>> tm = transient_map(design, ref, plant, [0.01, 1], [35, 350])  # doctest: +SKIP
+    >>> tm.best                                                        # doctest: +SKIP
     """
     gs = np.asarray(gamma_scale, dtype=float)
     nus = np.asarray(nu_x, dtype=float)
@@ -262,6 +288,15 @@ def transient_map(design: S.FlutterDesign, reference: S.ReferenceModel, plant: S
 
 def envelope_growth_rate(t, amplitude, *, bin_width: float = 1.0) -> float:
     """Least-squares slope [1/s] of ``log`` of the per-bin maxima of ``amplitude``.
+
+    Parameters
+    ----------
+    t : array_like
+        Times [s], ascending.
+    amplitude : array_like
+        Non-negative signal (e.g. ``|accel|``); non-finite values give ``inf``.
+    bin_width : float
+        Width of the bins whose maxima form the envelope [s].
 
     Examples
     --------

@@ -19,6 +19,19 @@ def write_suppression_runs(path, *, name: str, config_yaml: str, cases, summary:
     """Write the runs (:class:`ocmsweep.flutter.runs.CaseResult`) and an optional
     :class:`ocmsweep.flutter.runs.TransientMap` atomically (temp file + rename).
 
+    Parameters
+    ----------
+    path : str or Path
+        Target ``.h5`` file.
+    name, config_yaml : str
+        Scenario name and resolved config (stored as attributes).
+    cases : sequence of CaseResult
+        One group per run.
+    summary : dict
+        JSON-ready summary (``summary_json`` attribute).
+    transient_map : TransientMap, optional
+        Stored in group ``transient_map``.
+
     Examples
     --------
     >>> write_suppression_runs("out/g_runs.h5", name="g", config_yaml="", cases=cases,

@@ -72,7 +72,18 @@ def case_figure(case, *, title: str | None = None) -> Figure:
 
 
 def accel_comparison_figure(cases, *, window: float = 15.0) -> Figure:
-    """|Forward accelerometer| of each run over the last ``window`` seconds (log scale)."""
+    """|Forward accelerometer| of each run over the last ``window`` seconds (log scale).
+
+    Parameters
+    ----------
+    cases : sequence of CaseResult
+    window : float
+        Final window [s].
+
+    Examples
+    --------
+    >>> fig = accel_comparison_figure(cases)      # doctest: +SKIP
+    """
     fig = Figure(figsize=(8.0, 3.2), layout="constrained")
     ax = fig.subplots()
     for c in cases:
@@ -91,7 +102,16 @@ def accel_comparison_figure(cases, *, window: float = 15.0) -> Figure:
 
 def transient_map_figure(tmap) -> Figure:
     """Accelerometer RMS of run (c) over ``Γ_x`` scale × ``nu_x``, relative to run (b);
-    diverged cells marked ×."""
+    diverged cells marked ×.
+
+    Parameters
+    ----------
+    tmap : TransientMap
+
+    Examples
+    --------
+    >>> fig = transient_map_figure(tmap)          # doctest: +SKIP
+    """
     fig = Figure(figsize=(6.4, 4.4), layout="constrained")
     ax = fig.subplots()
     from matplotlib.colors import LogNorm
