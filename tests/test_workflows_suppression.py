@@ -44,6 +44,11 @@ def test_shipped_config_json(tmp_path):
     ({"suppression": None}, "suppression"),
     ({"suppression": {"weights": {"q_bogus": 1.0}}}, "suppression.weights"),
     ({"suppression": {"reference_mach": 1.2}}, "suppression.reference_mach"),
+    ({"plant": {"builtin": "gtm_like", "parameters": {"mach": 0.8, "calibration": "nope"}}},
+     "plant.parameters.calibration"),
+    ({"suppression": {"runs": {"t_final": -1}}}, "suppression.runs.t_final"),
+    ({"suppression": {"runs": {"map": {"gamma_scale": [0.0], "nu_x": [35]}}}},
+     "suppression.runs.map.gamma_scale"),
 ])
 def test_bad_input(tmp_path, change, key):
     data = yaml.safe_load((CONFIGS / "gtm_suppression.yaml").read_text())

@@ -88,6 +88,12 @@ def flutter_suppression(*, config, out_dir="results", write: bool = True,
     mp, pp = dict(cfg.model.parameters), dict(cfg.plant.parameters)
     common = {k: mp.get(k, d) for k, d in (("altitude_ft", 25000.0), ("fuel_fraction", 0.8),
                                            ("n_modes", 10), ("calibration", None))}
+    from ..models.ase.aircraft import CALIBRATIONS
+    for sec, params in (("model", mp), ("plant", pp)):
+        cal = params.get("calibration")
+        if cal is not None and cal not in CALIBRATIONS:
+            raise ConfigError(f"unknown calibration {cal!r}; known: {sorted(CALIBRATIONS)}",
+                              key=f"{sec}.parameters.calibration")
     pert = cfg.plant.perturbation
     if pert.delta_C or pert.delta_D:
         raise ConfigError("only delta_A and delta_B are supported here", key="plant.perturbation")
