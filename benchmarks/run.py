@@ -310,7 +310,7 @@ def scaling_region_60_states(repeat):
             "loglog_slope_30_to_120_lapack_path": float(np.polyfit(np.log(ns[1:]), np.log(tl_n[1:]), 1)[0])}
 
 
-def _solve_ivp_baseline(t_final=30.0, nu=0.1, gamma=1e4):
+def _solve_ivp_baseline(t_final=30.0, nu=0.1, gamma=1e4, rtol=1e-8, atol=1e-10):
     """The Fig. 5 run as a script would write it: the whole adaptive loop (plant, observer,
     K_x, K_y of Eqs. 6-7) as one ODE for scipy's stiff-capable LSODA (rtol 1e-8)."""
     from scipy.integrate import solve_ivp
@@ -335,7 +335,7 @@ def _solve_ivp_baseline(t_final=30.0, nu=0.1, gamma=1e4):
 
     z0 = np.zeros(7)
     z0[:2] = [10.0, -1.0]
-    return solve_ivp(rhs, (0, t_final), z0, method="LSODA", rtol=1e-8, atol=1e-10)
+    return solve_ivp(rhs, (0, t_final), z0, method="LSODA", rtol=rtol, atol=atol)
 
 
 @case
@@ -388,6 +388,23 @@ def cli_help(repeat):
             "import_numpy_scipy_median_s": t_numpy,
             "target": "--help and usage errors well under 1 s", "meets_target":
             max(t_help, t_usage) < 1.0}
+
+
+@case
+def sim_two_state_adaptive(repeat):
+    """Issue 14: the adaptive engine vs LSODA (rtol 1e-8) and the fixed engine, 30 s runs."""
+    from sim_cases import sim_two_state_adaptive as run
+    return run(max(1, repeat // 2),
+               lsoda=lambda T, nu, rtol, atol: _solve_ivp_baseline(T, nu, rtol=rtol, atol=atol))
+
+
+def _adaptive_cases():
+    from sim_cases import ADAPTIVE_CASES
+    for name, fn in ADAPTIVE_CASES.items():
+        CASES[name] = (lambda f: (lambda repeat: f(1)))(fn)
+
+
+_adaptive_cases()
 
 
 def main(argv=None):

@@ -17,7 +17,9 @@ from timing import median_time  # noqa: E402
 
 ROOT = Path(__file__).resolve().parent.parent
 
-__all__ = ["sim_two_state_30s", "transient_1000", "SIM_CASES"]
+__all__ = ["sim_two_state_30s", "transient_1000", "SIM_CASES", "sim_two_state_adaptive",
+           "scalar_delayed_adaptive", "gtm_suppression_20s", "transient_1000_adaptive",
+           "ADAPTIVE_CASES"]
 
 
 def _cfg(extra):
@@ -66,3 +68,130 @@ if __name__ == "__main__":
     sys.path.insert(0, str(ROOT))
     print(json.dumps({k: f(1 if k == "transient_1000" else 5) for k, f in SIM_CASES.items()},
                      indent=2))
+
+
+# ---- issue 14: the adaptive engine against the fixed-step engine and LSODA (same run) -------
+
+def _two_state(nu, t_final, **kw):
+    import numpy as np
+    from ocmsweep.core.ocm import design_ocm
+    from ocmsweep.core.simulate import simulate
+    from ocmsweep.models.linear_model import LinearModel, perturb
+    m = LinearModel.from_matrices([[1, 2], [1, 0.5]], [[1], [0]], [[0, 1]])
+    d = design_ocm(m, Q_lqr=np.eye(2), R_lqr=np.eye(1), Q_est=np.eye(2), R_est=np.eye(1),
+                   Q_lyap=np.eye(2))
+    p = perturb(m, delta_A=0.05, delta_B=-0.05, delta_C=-0.05)
+    return simulate(d, p, t_final=t_final, x0=[10.0, -1.0], gamma_x=1e4, gamma_y=1e4, nu_x=nu,
+                    **kw)
+
+
+def sim_two_state_adaptive(repeat: int = 3, lsoda=None) -> dict:
+    """30 s two-state runs (Γ = 1e4, x0 = [10, -1], ν = 0.1 and 1.5): the adaptive engine
+    (default tolerances) vs the fixed-step engine vs ``lsoda(t_final, nu, rtol, atol)``
+    (scipy LSODA, rtol 1e-8); final states against LSODA at rtol 1e-12 (the reference)."""
+    import numpy as np
+    out = {"t_final_s": 30.0, "target": "adaptive at least as fast as LSODA (ratio >= 1) with "
+           "the final state within 1e-6 relative of the reference"}
+    T, dt = 30.0, 30.0 / 3000                     # samples every 10 ms, t_end = 30 s exactly
+    for nu in (0.1, 1.5):
+        ref = lsoda(T, nu, 1e-12, 1e-14).y[:2, -1]
+        t_l, _, sol = median_time(lambda: lsoda(T, nu, 1e-8, 1e-10), repeat)
+        t_f, _, rf = median_time(lambda: _two_state(nu, T, dt=dt / 10, method="fixed"),
+                                 repeat)
+        t_a, runs, ra = median_time(lambda: _two_state(nu, T, dt=dt, method="adaptive"),
+                                    max(1, repeat // 3))
+        rel = (lambda x: float(np.abs(x - ref).max() / np.abs(ref).max()))
+        out[f"nu_{nu}"] = {
+            "adaptive_s": t_a, "adaptive_runs_s": runs, "adaptive_steps": ra.stats["n_accepted"],
+            "adaptive_rejected": ra.stats["n_rejected"], "adaptive_final_rel_error": rel(ra.x[0, -1]),
+            "fixed_s": t_f, "fixed_steps": int(rf.n_steps), "fixed_final_rel_error": rel(rf.x[0, -1]),
+            "lsoda_s": t_l, "lsoda_nfev": int(sol.nfev), "lsoda_final_rel_error": rel(sol.y[:2, -1]),
+            "ratio_vs_lsoda": t_l / t_a, "ratio_vs_fixed": t_f / t_a}
+    out["median_s"] = out["nu_0.1"]["adaptive_s"]
+    out["ratio"] = min(out[k]["ratio_vs_lsoda"] for k in ("nu_0.1", "nu_1.5"))
+    out["meets_target"] = bool(out["ratio"] >= 1.0 and all(
+        out[k]["adaptive_final_rel_error"] <= 1e-6 for k in ("nu_0.1", "nu_1.5")))
+    return out
+
+
+def scalar_delayed_adaptive(repeat: int = 1) -> dict:
+    """Scalar Fig. 2 system (Γ = 1e6, ν = 1, x0 = 1, 10 s) with τ = 0.13 s and 0.25 s:
+    verdicts and growth rates of the adaptive engine vs the fixed engine at a quarter of its
+    default step (the fine-step result), and the time of both."""
+    import numpy as np
+    from ocmsweep.core.ocm import design_ocm
+    from ocmsweep.core.simulate import simulate
+    from ocmsweep.models.linear_model import LinearModel
+    m = LinearModel.from_matrices([[1.0]], [[-3.0]], [[1.0]])
+    d = design_ocm(m, Q_lqr=np.eye(1), R_lqr=np.eye(1), Q_est=np.eye(1), R_est=np.eye(1),
+                   Q_lyap=np.eye(1))
+    out = {"target": "same verdicts, growth rates within 1 % of the fine fixed-step result"}
+    ok = True
+    for tau in (0.13, 0.25):
+        kw = dict(t_final=10.0, x0=[1.0], gamma_x=1e6, gamma_y=1e6, nu_x=1.0, delay=tau,
+                  record_every=2)
+        t_f, _, fine = median_time(lambda: simulate(d, m, step_safety=0.25, **kw), repeat)
+        t_d, _, dflt = median_time(lambda: simulate(d, m, **kw), repeat)
+        t_a, _, ad = median_time(lambda: simulate(d, m, method="adaptive", **kw), repeat)
+        g_f, g_a = float(fine.growth_rate[0]), float(ad.growth_rate[0])
+        rel = abs(g_a / g_f - 1)
+        ok &= (g_a < 0) == (g_f < 0) and rel <= 0.01
+        out[f"tau_{tau}"] = {"fine_growth_rate": g_f, "adaptive_growth_rate": g_a,
+                             "fixed_default_growth_rate": float(dflt.growth_rate[0]),
+                             "growth_rel_diff": rel, "fine_fixed_s": t_f, "fixed_default_s": t_d,
+                             "adaptive_s": t_a, "adaptive_steps": ad.stats["n_accepted"],
+                             "ratio_vs_fixed_default": t_d / t_a}
+    out["median_s"] = out["tau_0.13"]["adaptive_s"]
+    out["ratio"] = min(out[k]["ratio_vs_fixed_default"] for k in ("tau_0.13", "tau_0.25"))
+    out["meets_target"] = bool(ok)
+    return out
+
+
+def gtm_suppression_20s(repeat: int = 1) -> dict:
+    """20 s gtm_like flutter-suppression run (ν_x = 3500, paper Γ_x, 2° doublet, Eq. 33 flap
+    limits): the adaptive engine vs the fixed-step engine (dt = 1 ms) of
+    ``simulate_adaptive``; target ≥ 3x."""
+    import numpy as np
+    from ocmsweep.core.simulate import eq33_limits
+    from ocmsweep.flutter import servo as S
+    ctl = S.ase_plant(0.78)
+    plant = S.ase_plant(0.80, delta_A=0.005, delta_B=-0.005)
+    d = S.design_flutter_suppression(ctl)
+    ref = S.reference_model_at(S.design_flutter_suppression(S.ase_plant(0.70)))
+    lim = eq33_limits(5, (1, 2, 3, 4), absolute=np.radians(35.0), relative=np.radians(2.0))
+    g = np.zeros(64)
+    g[0] = 0.00035
+    g[1 + plant.elastic_positions] = 0.0021
+    kw = dict(nu_x=3500.0, gamma_x=g, gamma_c=S.doublet(np.radians(2.0), 3.0, 1.0),
+              t_final=20.0, dt=1e-3, record_every=10, limits=lim)
+    t_f, _, rf = median_time(lambda: S.simulate_adaptive(d, ref, plant, method="fixed", **kw),
+                             repeat)
+    t_a, runs, ra = median_time(
+        lambda: S.simulate_adaptive(d, ref, plant, method="adaptive", **kw), repeat)
+    dg = float(np.abs(ra.gamma - rf.gamma).max() / np.abs(rf.gamma).max())
+    return {"median_s": t_a, "runs_s": runs, "baseline": "simulate_adaptive(method='fixed'), "
+            "dt = 1 ms", "baseline_median_s": t_f, "ratio": t_f / t_a, "target_ratio": 3.0,
+            "meets_target": t_f / t_a >= 3.0, "gamma_max_rel_diff": dg}
+
+
+def transient_1000_adaptive(repeat: int = 1, jobs: int = 2) -> dict:
+    """The 1,000-point transient grid with ``method: adaptive`` vs the fixed engine; target
+    ≥ 3x."""
+    from ocmsweep.sweeps.simulation import run_transient
+    base = {"gamma_x": 1e4, "gamma_y": 1e4, "x0": [10.0, -1.0], "t_final": 10.0}
+    grid = {"nu": {"log": [0.01, 1.5], "num": 10}, "gamma_scale": {"log": [0.1, 3.0], "num": 10},
+            "tau": {"linear": [0.0, 0.009], "num": 10}}
+    fixed = _cfg({"transient": {"run": base, **grid}})
+    adapt = _cfg({"transient": {"run": {**base, "method": "adaptive"}, **grid}})
+    t_f, _, rf = median_time(lambda: run_transient(fixed, jobs=jobs), repeat)
+    t_a, runs, ra = median_time(lambda: run_transient(adapt, jobs=jobs), repeat)
+    same = int((rf.metrics["diverged"] == ra.metrics["diverged"]).sum())
+    return {"grid_points": 1000, "jobs": jobs, "median_s": t_a, "runs_s": runs,
+            "baseline": "the same grid with method: fixed", "baseline_median_s": t_f,
+            "ratio": t_f / t_a, "target_ratio": 3.0, "meets_target": t_f / t_a >= 3.0,
+            "diverged_verdicts_identical": same}
+
+
+ADAPTIVE_CASES = {"scalar_delayed_adaptive": scalar_delayed_adaptive,
+                  "gtm_suppression_20s": gtm_suppression_20s,
+                  "transient_1000_adaptive": transient_1000_adaptive}

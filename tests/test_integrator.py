@@ -1,0 +1,170 @@
+"""Tests of the adaptive ARK4(3)6L[2]SA engine (ocmsweep.core.integrator, simulate(method="adaptive")).
+
+Reference values and their sources:
+
+* The tableau: the Runge-Kutta order conditions (Hairer, Nørsett & Wanner, Solving ODEs I,
+  Sec. II.2) and the additive coupling conditions (Kennedy & Carpenter 2003, Sec. 2) up to
+  order 4 for ``b`` and 3 for ``b_hat`` — computed here, not copied.
+* Undelayed runs: scipy's ``solve_ivp`` (LSODA, rtol 1e-11) on the full adaptive ODE of
+  Eqs. (1)-(7) written out independently in this file, and the fixed-step engine.
+* Delayed and limited runs: the fixed-step engine at a step much smaller than its default.
+"""
+
+import numpy as np
+import pytest
+from scipy.integrate import solve_ivp
+
+from ocmsweep.core.integrator import ARK436L2SA
+from ocmsweep.core.ocm import design_ocm
+from ocmsweep.core.simulate import InputLimits, simulate
+from ocmsweep.errors import DesignError
+from ocmsweep.models.linear_model import LinearModel, perturb
+
+I2, I1 = np.eye(2), np.eye(1)
+MODEL = LinearModel.from_matrices([[1.0, 2.0], [1.0, 0.5]], [[1.0], [0.0]], [[0.0, 1.0]])  # Eq. 29
+PLANT = perturb(MODEL, delta_A=0.05, delta_B=-0.05, delta_C=-0.05)                         # Fig. 5
+DESIGN = design_ocm(MODEL, Q_lqr=I2, R_lqr=I1, Q_est=I2, R_est=I1, Q_lyap=I2)
+
+
+def _run(nu, **kw):
+    kw.setdefault("x0", [10.0, -1.0])
+    return simulate(DESIGN, PLANT, gamma_x=1e4, gamma_y=1e4, nu_x=nu, **kw)
+
+
+def _lsoda(nu, t_final, gamma=1e4):
+    """Eqs. (1)-(7) for the Fig. 5 case as one ODE (independent of the package's engines)."""
+    Ac, Bc, Cc = MODEL.A, MODEL.B, MODEL.C
+    d, p = DESIGN, PLANT
+    Mx = np.linalg.inv(d.A_ref).T @ d.P @ Bc
+
+    def rhs(t, z):
+        x, xh, Kx, Ky = z[:2], z[2:4], z[4:6].reshape(1, 2), z[6:7].reshape(1, 1)
+        eps = p.C @ x - Cc @ xh
+        u = d.K_lqr @ xh + Kx @ xh + Ky @ eps
+        dKx = Bc.T @ (d.P @ -xh + nu * Mx @ (Kx @ xh)) * gamma
+        dKy = Bc.T @ (d.P @ -xh + nu * Mx @ (Ky @ eps)) * gamma
+        return np.concatenate([p.A @ x + p.B @ u, Ac @ xh + Bc @ u + d.L @ eps,
+                               (dKx[:, None] * xh[None, :]).ravel(), (dKy * eps).ravel()])
+
+    z0 = np.zeros(7)
+    z0[:2] = [10.0, -1.0]
+    sol = solve_ivp(rhs, (0, t_final), z0, method="LSODA", rtol=1e-11, atol=1e-12)
+    return sol.y[:, -1]
+
+
+# --- the tableau -----------------------------------------------------------------------
+
+def test_ark436_order_conditions():
+    t = ARK436L2SA
+    c, b, bh = t.c, t.b, t.b_hat
+    for A in (t.A_E, t.A_I):
+        np.testing.assert_allclose(A.sum(axis=1), c, atol=1e-14)     # row sums = c
+    np.testing.assert_allclose(np.diag(t.A_I)[1:], t.gamma, atol=0)
+    assert np.all(np.triu(t.A_E) == 0) and np.all(np.triu(t.A_I, 1) == 0)
+    for w, order in ((b, 4), (bh, 3)):
+        assert abs(w.sum() - 1) < 1e-14 and abs(w @ c - 1 / 2) < 1e-14
+        assert abs(w @ c ** 2 - 1 / 3) < 1e-14
+        for X in (t.A_E, t.A_I):
+            assert abs(w @ X @ c - 1 / 6) < 1e-14
+        if order == 4:
+            assert abs(w @ c ** 3 - 1 / 4) < 1e-14
+            for X in (t.A_E, t.A_I):
+                assert abs(w @ (c * (X @ c)) - 1 / 8) < 1e-14
+                assert abs(w @ X @ c ** 2 - 1 / 12) < 1e-14
+                for Y in (t.A_E, t.A_I):                            # coupling conditions
+                    assert abs(w @ X @ Y @ c - 1 / 24) < 1e-14
+    # the embedded weights really are of lower order (else no error estimate)
+    assert abs(bh @ c ** 3 - 1 / 4) > 1e-4
+
+
+# --- undelayed runs: against an independent solver and the fixed-step engine -------------
+
+@pytest.mark.parametrize("nu, rtol", [(0.1, 1e-7), (1.5, 1e-6)])
+def test_adaptive_matches_lsoda_and_fixed_engine(nu, rtol):
+    T = 0.5
+    ref = _lsoda(nu, T)
+    a = _run(nu, t_final=T, dt=T / 100, record_every=10, method="adaptive", rtol=rtol,
+             atol=rtol * 1e-2)
+    assert a.t[-1] == T and a.method == "adaptive"
+    scale = np.abs(ref[:2]).max()
+    err = np.abs(a.x[0, -1] - ref[:2]).max() / scale
+    errK = np.abs(np.r_[a.K_x[0, -1].ravel(), a.K_y[0, -1].ravel()] - ref[4:]).max() \
+        / np.abs(ref[4:]).max()
+    assert err < 10 * rtol and errK < 10 * rtol
+    f = _run(nu, t_final=T, dt=T / 2000, method="fixed")              # ~ the default step
+    assert f.t[-1] == T
+    assert np.abs(f.x[0, -1] - ref[:2]).max() / scale < 1e-3          # second order, coarser
+
+
+def test_tolerance_controls_the_error():
+    """A tighter rtol gives a smaller error (the estimate drives the step)."""
+    T = 0.5
+    ref = _lsoda(0.5, T)[:2]
+    errs = []
+    steps = []
+    for rtol in (1e-4, 1e-7):
+        a = _run(0.5, t_final=T, dt=T / 100, record_every=100, method="adaptive", rtol=rtol,
+                 atol=rtol * 1e-2)
+        errs.append(np.abs(a.x[0, -1] - ref).max() / np.abs(ref).max())
+        steps.append(a.stats["n_accepted"])
+    assert errs[1] < errs[0] / 10 and errs[1] < 1e-5
+    assert steps[1] > steps[0]
+
+
+def test_batch_members_match_single_runs():
+    nus = np.array([0.01, 0.5])
+    b = _run(nus, t_final=0.5, dt=0.01, record_every=10, method="adaptive", rtol=1e-7)
+    for i, nu in enumerate(nus):
+        one = _run(nu, t_final=0.5, dt=0.01, record_every=10, method="adaptive", rtol=1e-7)
+        assert np.allclose(one.x[0], b.x[i], rtol=1e-5, atol=1e-5 * np.abs(one.x).max())
+
+
+# --- delay and limits: against the fixed-step engine at a fine step -----------------------
+
+def test_delayed_run_matches_fine_fixed_step():
+    kw = dict(t_final=0.5, delay=0.02)
+    fine = _run(0.5, dt=0.02 / 80, record_every=10, **kw)          # ~1/10 of the default step
+    a = _run(0.5, method="adaptive", rtol=1e-7, atol=1e-9, dt=0.02 / 8, **kw)
+    k = min(a.t.size, fine.t.size)
+    assert k > 150 and np.allclose(a.t[:k], fine.t[:k])
+    err = np.abs(a.x[0, :k] - fine.x[0, :k]).max() / np.abs(fine.x).max()
+    assert err < 1e-5
+    assert abs(a.growth_rate[0] - fine.growth_rate[0]) < 1e-2 * abs(fine.growth_rate[0])
+
+
+def test_saturated_run_matches_fine_fixed_step():
+    lim = InputLimits.build(1, bound=5.0)
+    kw = dict(t_final=0.5, nu_x=0.5, limits=lim)
+    fine = simulate(DESIGN, PLANT, x0=[10.0, -1.0], gamma_x=1e4, gamma_y=1e4, step_safety=0.05,
+                    record_every=20, **kw)
+    assert (np.abs(fine.u) > 5.0).mean() > 0.05             # the limit is active
+    a = simulate(DESIGN, PLANT, x0=[10.0, -1.0], gamma_x=1e4, gamma_y=1e4, method="adaptive",
+                 rtol=1e-7, atol=1e-9, dt=fine.dt * 20, **kw)
+    k = min(a.t.size, fine.t.size) - 1                      # the last sample is t_final rounded
+    assert np.allclose(a.t[:k], fine.t[:k])
+    assert np.all(np.abs(a.u_applied) <= 5.0 + 1e-12)
+    err = np.abs(a.x[0, :k] - fine.x[0, :k]).max() / np.abs(fine.x).max()
+    assert err < 1e-4                                       # measured ~1e-6
+
+
+def test_command_discontinuities_are_step_ends():
+    """Doublet switches at 0.25, 0.75, 1.25 s: the fixed engine (first order at a jump inside a
+    step) converges to the adaptive result as its step shrinks."""
+    from ocmsweep.core.simulate import Command
+    cmd = Command.doublet(1.0, 0.5, MODEL.B, t_start=0.25)
+    kw = dict(t_final=1.5, x0=[0.0, 0.0], gamma_x=1e3, gamma_y=0.0, nu_x=0.5, command=cmd)
+    a = simulate(DESIGN, PLANT, method="adaptive", rtol=1e-8, dt=0.01, record_every=10, **kw)
+    errs = []
+    for dt in (1.1e-3, 1.1e-4):
+        f = simulate(DESIGN, PLANT, dt=dt, **kw)
+        xf = np.stack([np.interp(a.t, f.t, f.x_ref[0, :, i]) for i in range(2)], axis=1)
+        errs.append(np.abs(a.x_ref[0] - xf)[:-1].max() / np.abs(xf).max())
+    assert errs[1] < errs[0] / 4 and errs[1] < 1e-3
+
+
+@pytest.mark.parametrize("kw", [{"method": "rk45"}, {"method": "adaptive", "rtol": 0.0},
+                                {"method": "adaptive", "atol": -1.0}])
+def test_bad_options_raise(kw):
+    with pytest.raises(DesignError) as ei:
+        _run(0.1, t_final=1.0, **kw)
+    assert ei.value.key.startswith("simulate.")
