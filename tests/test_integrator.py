@@ -168,3 +168,32 @@ def test_bad_options_raise(kw):
     with pytest.raises(DesignError) as ei:
         _run(0.1, t_final=1.0, **kw)
     assert ei.value.key.startswith("simulate.")
+
+
+# --- the flutter-suppression loop on the shared integrator --------------------------------
+
+@pytest.mark.slow
+def test_flutter_suppression_adaptive_matches_fixed_step():
+    """``simulate_adaptive`` (Eqs. 46-49, gtm_like) with both methods, paper Γ_x, ν_x = 3500,
+    2° doublet, no limits: the adaptive run agrees with the fixed 0.25 ms run better than
+    the default 1 ms run does (or to 1e-4)."""
+    from ocmsweep.flutter import servo as S
+    plant = S.ase_plant(0.80, delta_A=0.005, delta_B=-0.005)
+    d = S.design_flutter_suppression(S.ase_plant(0.78))
+    ref = S.reference_model_at(S.design_flutter_suppression(S.ase_plant(0.70)))
+    g = np.zeros(64)
+    g[0] = 0.00035
+    g[1 + plant.elastic_positions] = 0.0021
+    kw = dict(nu_x=3500.0, gamma_x=g, gamma_c=S.doublet(np.radians(2.0), 0.5, 0.2), t_final=1.5)
+    fine = S.simulate_adaptive(d, ref, plant, method="fixed", dt=2.5e-4, record_every=40, **kw)
+    dflt = S.simulate_adaptive(d, ref, plant, method="fixed", dt=1e-3, record_every=10, **kw)
+    a = S.simulate_adaptive(d, ref, plant, method="adaptive", rtol=1e-7, atol=1e-10, dt=1e-3,
+                            record_every=10, **kw)
+    assert a.t.shape == dflt.t.shape and np.allclose(a.t, fine.t)
+    assert a.u_cmd.shape == dflt.u_cmd.shape and a.K_x.shape == dflt.K_x.shape
+    scale = np.abs(fine.gamma).max()
+    err_a = np.abs(a.gamma - fine.gamma).max() / scale
+    err_d = np.abs(dflt.gamma - fine.gamma).max() / scale
+    assert err_a < max(err_d, 1e-4)
+    errK = (lambda r: np.abs(r.K_x_norm - fine.K_x_norm).max() / fine.K_x_norm.max())
+    assert errK(a) < max(errK(dflt), 1e-4)
