@@ -493,7 +493,7 @@ def _figs12_14(ctx):
                 ours += (f"; accel RMS ratio to Fig. 13's run "
                          f"{rms['adaptive'] / rms['nominal_flutter']:.3g}")
         verdict = ("different: the paper's GTM ASE model is not public; on the calibrated "
-                   "gtm_like stand-in (docs/ase_model.md, docs/flutter_suppression.md) the "
+                   "gtm_like stand-in (docs/ase_model.md, docs/flutter_suppression.md) "
                    f"the run {'does' if claim else 'does not'} match the paper's claim that "
                    f"it {checked}")
         rows.append(FigureRow(n, titles[n], files, cmd, paper[n], ours, verdict,
