@@ -147,7 +147,9 @@ def test_flutter_map_chunking_does_not_change_results(tmp_path):
     a = runner.invoke(app, ["flutter", str(cfg), "--out", str(tmp_path / "a"), "--json", "--jobs", "1"])
     b = runner.invoke(app, ["flutter", str(cfg), "--out", str(tmp_path / "b"), "--json", "--chunk-size", "1"])
     assert a.exit_code == b.exit_code == 0
-    assert json.loads(a.stdout) == json.loads(b.stdout)
+    ja, jb = json.loads(a.stdout), json.loads(b.stdout)
+    assert [p.replace("/a/", "/b/") for p in ja.pop("files")] == jb.pop("files")
+    assert ja == jb
     with h5py.File(tmp_path / "a" / "f_flutter.h5") as fa, h5py.File(tmp_path / "b" / "f_flutter.h5") as fb:
         np.testing.assert_array_equal(fa["growth_rate"][()], fb["growth_rate"][()])
 
