@@ -40,3 +40,10 @@ def fig5_plant(two_state_model):
 @pytest.fixture
 def fig5_loop(two_state_model, fig5_plant):
     return asymptotic_closed_loop(unit_design(two_state_model), fig5_plant)
+
+
+@pytest.fixture(autouse=True)
+def _outputs_in_tmp(tmp_path, monkeypatch):
+    """Run every test from its own temporary folder, so a command's default ``--out results``
+    never writes into the checkout (tests that need the repository root chdir there)."""
+    monkeypatch.chdir(tmp_path)
