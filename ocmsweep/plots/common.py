@@ -41,7 +41,8 @@ def save_figure(fig, path, dpi: int = 130) -> Path:
     """
     path = Path(path)
     with atomic_path(path) as tmp:
-        fig.savefig(tmp, dpi=dpi, format="png")
+        # "tight": the canvas grows to hold a figure-level legend or title wider than the axes
+        fig.savefig(tmp, dpi=dpi, format="png", bbox_inches="tight", pad_inches=0.05)
     plt.close(fig)
     return path
 
