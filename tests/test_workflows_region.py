@@ -70,14 +70,14 @@ def test_printed_fig9_perturbation_is_stable_everywhere():
 def test_lyapunov_never_less_conservative_than_asymptotic(name):
     r = run_region(load_config(CONFIGS / f"{name}.yaml"), jobs=1)
     for sc in r.scenarios:
-        cor = sc.lyapunov["corrected"]
-        if not cor["feasible"]:
+        cor = sc.lyapunov.corrected
+        if not cor.feasible:
             # Infeasible is trivially "more conservative"; it must say which inequality fails.
-            assert cor["nu_x_range"] is None or cor["nu_y_range"] is None
-            assert "fails" in cor["reason"]
+            assert cor.nu_x_range is None or cor.nu_y_range is None
+            assert "fails" in cor.reason
             continue
-        lo = max(cor["nu_x_range"][0], cor["nu_y_range"][0])
-        hi = min(cor["nu_x_range"][1], cor["nu_y_range"][1])
+        lo = max(cor.nu_x_range[0], cor.nu_y_range[0])
+        hi = min(cor.nu_x_range[1], cor.nu_y_range[1])
         if hi <= lo:
             continue
         probe = np.geomspace(max(lo, 1e-6), min(hi, 1e6), 200)[1:-1]

@@ -33,7 +33,7 @@ def lyapunov(config, *, jobs: int = 1):
     --------
     >>> import ocmsweep as ocm
     >>> res = ocm.lyapunov("configs/scalar.yaml")
-    >>> res.scenarios[0].lyapunov["corrected"]["feasible"]
+    >>> res.scenarios[0].lyapunov.corrected.feasible
     True
     """
     from ..workflows.lyapunov import lyapunov as run

@@ -435,13 +435,13 @@ def _write_lyapunov(f, r: RegionResult, extra_dims):
     if all(s is None for s in summaries):
         return
     shape = r.shape
-    names = next(s for s in summaries if s is not None)["c"].keys()
+    names = next(s for s in summaries if s is not None).c.keys()
     for name in names:
-        vals = np.array([np.nan if s is None else s["c"][name] for s in summaries]).reshape(shape)
+        vals = np.array([np.nan if s is None else s.c[name] for s in summaries]).reshape(shape)
         _data(f, f"lyapunov_{name}", vals, extra_dims, "1", f"Lyapunov {name}",
               description=f"Lyapunov constant {name} (Eq. 11)")
     for reading in ("corrected", "literal"):
-        feas = np.array([-1 if s is None else int(s[reading]["feasible"]) for s in summaries])
+        feas = np.array([-1 if s is None else int(s.reading(reading).feasible) for s in summaries])
         _data(f, f"lyapunov_{reading}_feasible", feas.reshape(shape).astype(np.int8), extra_dims,
               "1", f"{reading} Eq. 14 feasible",
               description=f"1 where the {reading} reading of Eq. (14) is feasible "
@@ -451,9 +451,10 @@ def _write_lyapunov(f, r: RegionResult, extra_dims):
         for axis in ("nu_x", "nu_y"):
             rng = np.full(shape + (2,), np.nan)
             for i, s in enumerate(summaries):
-                if s is not None and s[reading][f"{axis}_range"] is not None:
+                bound = None if s is None else getattr(s.reading(reading), f"{axis}_range")
+                if bound is not None:
                     idx = np.unravel_index(i, shape) if shape else ()
-                    rng[idx] = s[reading][f"{axis}_range"]
+                    rng[idx] = bound
             _data(f, f"lyapunov_{reading}_{axis}_range", rng, extra_dims + ["bound"], "1",
                   f"{reading} certified {axis}",
                   description=f"{axis} range certified by the {reading} reading of Eq. (14) "

@@ -299,8 +299,9 @@ class ChunkStore:
 def _dataclasses_by_name() -> dict:
     """The result dataclasses a chunk may hold, by name (a fixed table, never a lookup)."""
     from .delay import DelayScenarioResult
-    from .region import ScenarioResult
-    return {"ScenarioResult": ScenarioResult, "DelayScenarioResult": DelayScenarioResult}
+    from .region import LyapunovReading, LyapunovSummary, ScenarioResult
+    return {"ScenarioResult": ScenarioResult, "DelayScenarioResult": DelayScenarioResult,
+            "LyapunovSummary": LyapunovSummary, "LyapunovReading": LyapunovReading}
 
 
 def _dataclass_names() -> dict:

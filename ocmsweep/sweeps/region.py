@@ -31,6 +31,8 @@ from ..core.stability import (boundary_curve, in_intervals, nu_critical, nu_diag
 __all__ = [
     "DesignWeights",
     "RegionTask",
+    "LyapunovReading",
+    "LyapunovSummary",
     "ScenarioResult",
     "RegionResult",
     "validate_region",
@@ -81,6 +83,63 @@ class RegionTask:
 
 
 @dataclass(frozen=True)
+class LyapunovReading:
+    """One reading of the Eq. (14) bound on a scenario.
+
+    Attributes
+    ----------
+    feasible : bool
+        Whether the reading certifies any ``nu``.
+    nu_x_range, nu_y_range : tuple of float or None
+        Certified ``(lower, upper)`` ranges (``upper`` may be ``inf``); None when infeasible.
+    reason : str
+        Which inequality fails, or why the range is what it is.
+    """
+
+    feasible: bool
+    nu_x_range: Optional[tuple]
+    nu_y_range: Optional[tuple]
+    reason: str
+
+
+@dataclass(frozen=True)
+class LyapunovSummary:
+    """The Lyapunov bounds (Eqs. 8-14) of one scenario, as stored and written.
+
+    Attributes
+    ----------
+    c : dict of str to float
+        The constants ``c1`` … ``c12`` and cross terms (Eq. 11), by name.
+    assumptions_hold : bool
+        Whether the bound's assumptions hold for this plant/model pair.
+    notes : tuple of str
+        Remarks of the derivation (docs/lyapunov_bounds.md).
+    corrected, literal : LyapunovReading
+        The corrected reading of Eq. (14) and the literal (as printed) one.
+    """
+
+    c: dict
+    assumptions_hold: bool
+    notes: tuple
+    corrected: LyapunovReading
+    literal: LyapunovReading
+
+    def reading(self, name: str) -> LyapunovReading:
+        """The ``"corrected"`` or ``"literal"`` reading.
+
+        Parameters
+        ----------
+        name : {"corrected", "literal"}
+            Which reading.
+
+        Returns
+        -------
+        LyapunovReading
+        """
+        return {"corrected": self.corrected, "literal": self.literal}[name]
+
+
+@dataclass(frozen=True)
 class ScenarioResult:
     """Result of one scenario.
 
@@ -107,10 +166,10 @@ class ScenarioResult:
         Observer and LQR gains of this scenario's design.
     model_difference_norm : float
         ``||G_p - G_c||_σ-2`` (Eq. 30) at the sweep's common ``σ`` (``inf`` when D differs).
-    lyapunov : dict or None
-        Lyapunov bounds (Eqs. 8-14): ``c`` (c1…c12), per reading (``corrected``, ``literal``)
-        ``feasible``, ``nu_x_range``, ``nu_y_range``, ``reason``; and ``assumptions_hold``.
-        None when the plant has more states than the model (the bound needs n_p = n_c).
+    lyapunov : LyapunovSummary or None
+        Lyapunov bounds (Eqs. 8-14): ``c`` (c1…c12), the ``corrected`` and ``literal``
+        readings (``feasible``, ``nu_x_range``, ``nu_y_range``, ``reason``) and
+        ``assumptions_hold``. None when the plant has more states than the model (the bound needs n_p = n_c).
     boundary_nu_y : ndarray, shape (n_boundaries, n_nu_x)
         Exact boundary curves ``1/nu_x + 1/nu_y = s_b`` sampled at the ``nu_x`` axis
         (NaN where the curve does not exist); empty without ``K_y``.
@@ -131,7 +190,7 @@ class ScenarioResult:
     K_lqr: np.ndarray
     boundary_nu_y: np.ndarray
     model_difference_norm: float
-    lyapunov: Optional[dict]
+    lyapunov: Optional[LyapunovSummary]
     n_missed: int = 0
     stable: Optional[np.ndarray] = None
 
@@ -405,22 +464,25 @@ def _common_sigma(cfg: Config, model: LinearModel, plants: list) -> float:
     return float(cfg.norm.sigma)
 
 
-def _lyapunov_summary(design, plant, task) -> Optional[dict]:
+def _lyapunov_summary(design, plant, task) -> Optional[LyapunovSummary]:
     if plant.n_states != task.model.n_states:
         return None
     try:
         b = lyapunov_bounds(design, plant, R=task.lyapunov_R, ideal=task.lyapunov_ideal)
     except OcmSweepError as exc:
         raise exc.with_key("lyapunov") from None
-    out = {"c": {**{k: float(v) for k, v in b.c.items()}, **{k: float(v) for k, v in b.c_cross.items()}},
-           "assumptions_hold": bool(b.assumptions_hold), "notes": list(b.notes)}
-    for name in ("corrected", "literal"):
+
+    def reading(name):
         r = b.reading(name)
-        out[name] = {"feasible": bool(r.feasible),
-                     "nu_x_range": None if r.nu_x_range is None else tuple(map(float, r.nu_x_range)),
-                     "nu_y_range": None if r.nu_y_range is None else tuple(map(float, r.nu_y_range)),
-                     "reason": r.reason}
-    return out
+        return LyapunovReading(
+            feasible=bool(r.feasible),
+            nu_x_range=None if r.nu_x_range is None else tuple(map(float, r.nu_x_range)),
+            nu_y_range=None if r.nu_y_range is None else tuple(map(float, r.nu_y_range)),
+            reason=r.reason)
+
+    c = {**{k: float(v) for k, v in b.c.items()}, **{k: float(v) for k, v in b.c_cross.items()}}
+    return LyapunovSummary(c=c, assumptions_hold=bool(b.assumptions_hold), notes=tuple(b.notes),
+                           corrected=reading("corrected"), literal=reading("literal"))
 
 
 def _fmt(v):

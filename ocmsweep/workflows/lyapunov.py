@@ -48,15 +48,13 @@ def lyapunov_summary(result: RegionResult) -> dict:
             entry.update(feasible=None, nu_x_range=None, nu_y_range=None, c=None,
                          reason="not computed: the plant has more states than the model")
         else:
-            cor = lb["corrected"]
-            entry.update(feasible=cor["feasible"], nu_x_range=_rng(cor["nu_x_range"]),
-                         nu_y_range=_rng(cor["nu_y_range"]), reason=cor["reason"],
-                         c={k: optional(v) for k, v in lb["c"].items()},
-                         literal={"feasible": lb["literal"]["feasible"],
-                                  "nu_x_range": _rng(lb["literal"]["nu_x_range"]),
-                                  "nu_y_range": _rng(lb["literal"]["nu_y_range"]),
-                                  "reason": lb["literal"]["reason"]},
-                         assumptions_hold=lb["assumptions_hold"], notes=lb["notes"])
+            cor, lit = lb.corrected, lb.literal
+            entry.update(feasible=cor.feasible, nu_x_range=_rng(cor.nu_x_range),
+                         nu_y_range=_rng(cor.nu_y_range), reason=cor.reason,
+                         c={k: optional(v) for k, v in lb.c.items()},
+                         literal={"feasible": lit.feasible, "nu_x_range": _rng(lit.nu_x_range),
+                                  "nu_y_range": _rng(lit.nu_y_range), "reason": lit.reason},
+                         assumptions_hold=lb.assumptions_hold, notes=list(lb.notes))
         entry["asymptotic_nu_diagonal_stable"] = intervals(sc.nu_diagonal_stable)
         out.append(entry)
     return {"name": result.name, "axes": [a.name for a in result.extra_axes], "scenarios": out}
