@@ -1,11 +1,16 @@
 """Config schema: matrix and axis shorthands, resolved YAML, error keys."""
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 import yaml
 
-from ocmsweep.config.spec import config_to_yaml, parse_config, resolve_axes, resolve_matrix
+from ocmsweep.config.spec import (config_to_yaml, load_config, parse_config, resolve_axes,
+                                  resolve_matrix)
 from ocmsweep.errors import ConfigError
+
+CONFIGS = Path(__file__).resolve().parent.parent / "configs"
 
 
 @pytest.mark.parametrize("spec, expected", [
@@ -57,6 +62,31 @@ def test_resolved_yaml_round_trips():
     cfg = _cfg(rho=[None, 1.0])
     again = parse_config(yaml.safe_load(config_to_yaml(cfg)))
     assert config_to_yaml(again) == config_to_yaml(cfg)
+
+
+def _random_inline_config(n, seed=0):
+    rng = np.random.default_rng(seed)
+    A = rng.standard_normal((n, n)) * 10.0 ** rng.integers(-300, 300, (n, n))
+    return parse_config({"name": f"rand{n}",
+                         "model": {"A": A.tolist(), "B": rng.standard_normal((n, 2)).tolist(),
+                                   "C": rng.standard_normal((2, n)).tolist()},
+                         "plant": {"perturbation": {"delta_A": 0.02}},
+                         "sweep": {"diagonal": True, "nu_x": {"log": [1e-2, 1e3], "num": 201},
+                                   "delta_B": {"linear": [0.0, -0.2], "num": 21}}})
+
+
+@pytest.mark.parametrize("cfg", [
+    pytest.param(lambda: _cfg(rho=[None, 1.0], nu_x={"log": [1e-2, 1e2], "num": 5}), id="small"),
+    pytest.param(lambda: _random_inline_config(30), id="inline-30-states"),
+    *[pytest.param((lambda p: lambda: load_config(p))(p), id=p.stem)
+      for p in sorted(CONFIGS.glob("*.yaml"))],
+])
+def test_resolved_yaml_is_the_pure_python_safe_dump(cfg):
+    # config_to_yaml may use libyaml's emitter: the text (hashed for resume, stored in the
+    # HDF5 files) must be exactly what yaml.safe_dump (PyYAML's own emitter) writes.
+    cfg = cfg()
+    reference = yaml.safe_dump(cfg.model_dump(mode="json", exclude_none=False), sort_keys=False)
+    assert config_to_yaml(cfg) == reference
 
 
 @pytest.mark.parametrize("data, key", [

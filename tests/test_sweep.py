@@ -1,5 +1,7 @@
 """Backends, chunking and determinism of scenario sweeps."""
 
+import dataclasses
+
 import h5py
 import numpy as np
 import pytest
@@ -9,7 +11,9 @@ from typer.testing import CliRunner
 from ocmsweep.cli import app
 from ocmsweep.config.spec import load_config, parse_config
 from ocmsweep.sweeps.engine import Backend, make_chunks
-from ocmsweep.sweeps.region import run_region
+from ocmsweep.core.ocm import design_ocm
+from ocmsweep.sweeps.region import (build_region_task, evaluate_region_scenario, run_region,
+                                    scenario_grid)
 from ocmsweep.workflows.region import region
 
 runner = CliRunner()
@@ -36,6 +40,36 @@ def test_make_chunks_cover_everything_once():
     for n, size in [(1, None), (10, 3), (144, None), (7, 100)]:
         chunks = make_chunks(n, chunk_size=size, workers=2)
         assert [i for c in chunks for i in c] == list(range(n))
+
+
+def _busiest_worker(chunks, workers):
+    """Items run by the busiest worker when each chunk (in order) goes to the first free
+    worker, every item taking the same time (an event simulation, independent of engine)."""
+    import heapq
+    free = [(0, k) for k in range(workers)]            # (time the worker is free, worker)
+    for c in chunks:
+        t, k = heapq.heappop(free)
+        heapq.heappush(free, (t + len(c), k))
+    return max(t for t, _ in free)
+
+
+@pytest.mark.parametrize("n, workers", [(21, 2), (9, 2), (13, 2), (144, 2), (100, 4), (5, 1),
+                                        (2, 2), (1000, 2), (37, 3)])
+def test_default_chunks_balance_the_workers(n, workers):
+    """Default chunks: contiguous, uniform size (the resume layout), about four per worker at
+    most, and no worse balanced than the former ceil(n / 4 workers) size; 21 scenarios on
+    2 workers: the busiest runs 11, not 12 (chunks of 3)."""
+    chunks = make_chunks(n, workers=workers)
+    assert [i for c in chunks for i in c] == list(range(n))
+    size = len(chunks[0])
+    assert all(len(c) == size for c in chunks[:-1]) and 0 < len(chunks[-1]) <= size
+    former = max(1, -(-n // (4 * workers)))
+    assert size <= former
+    assert _busiest_worker(chunks, workers) <= _busiest_worker(make_chunks(
+        n, chunk_size=former, workers=workers), workers)
+    assert _busiest_worker(chunks, workers) >= -(-n // workers)
+    if (n, workers) == (21, 2):
+        assert _busiest_worker(chunks, workers) == 11
 
 
 @pytest.mark.parametrize("jobs, chunk_size", [(2, None), (2, 1), (1, 4), (2, 5)])
@@ -77,6 +111,62 @@ def test_dask_without_scheduler_is_an_error(tmp_path):
     res = runner.invoke(app, ["region", str(CONFIGS / "two_state.yaml"), "--out", str(tmp_path),
                               "--backend", "dask"])
     assert res.exit_code == 2 and "--scheduler" in res.stderr
+
+
+@pytest.mark.parametrize("name", ["two_state_perturbations.yaml", "two_state_ltr.yaml"])
+def test_shared_design_gives_the_per_scenario_results(name):
+    """run_region designs once when every scenario has the same rho (a delta sweep; the
+    rho sweep designs per scenario): every result equals evaluating each scenario alone
+    with its own design (a task without precomputed designs), bit for bit."""
+    cfg = load_config(CONFIGS / name)
+    r = run_region(cfg, jobs=1)
+    task, extra, _, _ = build_region_task(cfg)
+    assert task.designs == ()
+    params = scenario_grid(extra)
+    assert len(params) > 1
+    for sc, p in zip(r.scenarios, params):
+        alone = evaluate_region_scenario(task, p)
+        for f in dataclasses.fields(sc):
+            a, b = getattr(sc, f.name), getattr(alone, f.name)
+            if f.name == "lyapunov":
+                assert a == b
+            elif isinstance(a, np.ndarray):
+                np.testing.assert_array_equal(a, b, err_msg=f.name)
+            else:
+                assert a == b, f.name
+
+
+@pytest.mark.parametrize("name, shared", [("two_state_perturbations.yaml", True),
+                                          ("two_state_ltr.yaml", False)])
+def test_designs_once_per_distinct_rho(monkeypatch, name, shared):
+    import ocmsweep.sweeps.region as region_mod
+    calls = []
+
+    def counting(*a, **kw):
+        calls.append(kw.get("rho"))
+        return design_ocm(*a, **kw)
+
+    monkeypatch.setattr(region_mod, "design_ocm", counting)
+    r = run_region(load_config(CONFIGS / name), jobs=1)
+    assert len(calls) == (1 if shared else len(r.scenarios))
+
+
+def test_precomputed_design_is_used_only_for_its_rho():
+    cfg = load_config(CONFIGS / "two_state_ltr.yaml")
+    task, extra, _, _ = build_region_task(cfg)
+    p0, p1 = scenario_grid(extra)[:2]
+    assert p0["rho"] != p1["rho"]
+    first = evaluate_region_scenario(task, p0)
+    # a design for p0's rho, planted as if computed ahead: p1 (another rho) ignores it
+    rho0 = None if np.isinf(p0["rho"]) else p0["rho"]
+    w = task.weights
+    d0 = design_ocm(task.model, Q_lqr=w.Q_lqr, R_lqr=w.R_lqr, Q_est=w.Q_est, R_est=w.R_est,
+                    Q_lyap=w.Q_lyap, rho=rho0, G_x=w.G_x, A_ref=w.A_ref)
+    planted = dataclasses.replace(task, designs=((rho0, d0),))
+    np.testing.assert_array_equal(evaluate_region_scenario(planted, p0).L, first.L)
+    np.testing.assert_array_equal(evaluate_region_scenario(planted, p1).L,
+                                  evaluate_region_scenario(task, p1).L)
+    assert not np.array_equal(first.L, evaluate_region_scenario(task, p1).L)
 
 
 def test_run_region_completed_chunks_are_not_recomputed():

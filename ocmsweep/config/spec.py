@@ -56,6 +56,8 @@ _AXIS_META = {
 
 NAME_MAX = 100                     # longest name / case name [characters]; file names stay < 255
 _STEM = re.compile(rf"[A-Za-z0-9_][A-Za-z0-9_.-]{{0,{NAME_MAX - 1}}}")
+# libyaml's emitter when PyYAML was built with it (same text as yaml.SafeDumper, faster)
+_SAFE_DUMPER = getattr(yaml, "CSafeDumper", yaml.SafeDumper)
 
 Number = Union[float, int]
 MatrixSpec = Union[str, Number, list[list[Number]], list[Number], dict[str, Any]]
@@ -528,8 +530,20 @@ def parse_config(data: dict, *, base_dir=None) -> Config:
 
 
 def config_to_yaml(cfg: Config) -> str:
-    """The resolved config (defaults filled in) as a YAML string."""
-    return yaml.safe_dump(cfg.model_dump(mode="json", exclude_none=False), sort_keys=False)
+    """The resolved config (defaults filled in) as a YAML string.
+
+    Emitted with libyaml's ``CSafeDumper`` when PyYAML has it (the same text as
+    ``yaml.safe_dump``, byte for byte, several times faster for a large inline model),
+    otherwise with ``yaml.SafeDumper``.
+
+    Examples
+    --------
+    >>> from ocmsweep.config.spec import load_config              # doctest: +SKIP
+    >>> config_to_yaml(load_config("configs/two_state.yaml"))[:16]  # doctest: +SKIP
+    'name: two_state\n'
+    """
+    return yaml.dump(cfg.model_dump(mode="json", exclude_none=False), Dumper=_SAFE_DUMPER,
+                     sort_keys=False)
 
 
 def resolve_matrix(spec, shape: tuple[int, int], key: str) -> np.ndarray:

@@ -119,9 +119,22 @@ def n_workers(backend: Backend, n_pending: int) -> int:
 
 
 def make_chunks(n: int, *, chunk_size: Optional[int] = None, workers: int = 2) -> list[list[int]]:
-    """Split ``range(n)`` into contiguous chunks (about 4 per worker unless ``chunk_size``)."""
+    """Split ``range(n)`` into contiguous chunks of ``chunk_size`` items (the last may be shorter).
+
+    Without ``chunk_size``, at most ``ceil(n / (4 workers))`` items a chunk (about four chunks
+    per worker), and among those sizes the largest one whose chunks, handed to ``workers``
+    equally fast workers as they become free, finish soonest: 21 items on 2 workers are
+    chunks of 2 (the busiest worker runs 11 items), not of 3 (7 chunks: 12 items against 9).
+
+    Examples
+    --------
+    >>> [len(c) for c in make_chunks(21, workers=2)]
+    [2, 2, 2, 2, 2, 2, 2, 2, 2, 2, 1]
+    """
     if chunk_size is None:
-        chunk_size = max(1, -(-n // max(1, 4 * workers)))
+        w = max(1, workers)
+        largest = max(1, -(-n // (4 * w)))
+        chunk_size = min(range(largest, 0, -1), key=lambda c: _makespan(n, c, w))
     return [list(range(i, min(n, i + chunk_size))) for i in range(0, n, chunk_size)]
 
 
@@ -226,6 +239,17 @@ def _exit_with_parent(parent_pid: int, period: float = 0.5) -> None:
         os._exit(1)
 
     threading.Thread(target=watch, name="ocmsweep-parent-watch", daemon=True).start()
+
+
+def _makespan(n: int, chunk_size: int, workers: int) -> int:
+    """Items run by the busiest of ``workers`` equal workers taking ``n`` items in chunks of
+    ``chunk_size`` in order, each chunk going to the first worker free (unit item cost)."""
+    full, rest = divmod(n, chunk_size)
+    rounds, extra = divmod(full, workers)       # full chunks: `rounds` each, `extra` one more
+    loads = sorted([(rounds + (k < extra)) * chunk_size for k in range(workers)])
+    if rest:
+        loads[0] += rest                        # the short last chunk to the least loaded
+    return max(loads)
 
 
 def _eval_chunk(fn, task, cid, chunk):

@@ -15,6 +15,7 @@ from dataclasses import dataclass, field
 from typing import Callable, Optional
 
 import numpy as np
+from threadpoolctl import threadpool_limits
 
 from ..config.spec import (PERTURBATION_AXES, Config, ResolvedAxis, config_to_yaml, resolve_axes,
                      resolve_matrix, resolve_named_models)
@@ -67,6 +68,10 @@ class RegionTask:
     boundaries come from the exact method anyway); ``abscissa_method`` is passed to
     :func:`ocmsweep.core.stability.spectral_abscissa_of_s` (``"eig"``: LAPACK at every point,
     the path before the modal continuation existed; kept as the benchmark baseline).
+    ``designs`` holds ``(rho, OcmDesign)`` pairs computed ahead of the scenarios (the design
+    depends on the model, the weights and ``rho`` only, not on the plant perturbation):
+    :func:`run_region` fills it when every scenario has the same ``rho``; a scenario whose
+    ``rho`` is not there designs its own.
     """
 
     model: LinearModel
@@ -80,6 +85,7 @@ class RegionTask:
     lyapunov_ideal: str
     grid_abscissa: bool = True
     abscissa_method: str = "auto"
+    designs: tuple = ()
 
 
 @dataclass(frozen=True)
@@ -359,7 +365,15 @@ def run_region(cfg: Config, *, jobs: int = 2, backend: Optional[Backend] = None,
     task, extra, nu_x_axis, nu_y_axis = build_region_task(cfg)
     task = dataclasses.replace(task, grid_abscissa=grid_abscissa, abscissa_method=abscissa_method)
     scenarios = scenario_grid(extra)
-    if not (backend.kind == "loky" and backend.jobs == 1):
+    rhos = {_scenario_rho(task, p) for p in scenarios}
+    if len(rhos) == 1:
+        # One design serves every scenario: computed once here (this also fails fast, before
+        # any worker starts) instead of once per scenario, with BLAS on one thread as in the
+        # workers, so the results are those of a per-scenario design bit for bit.
+        with threadpool_limits(limits=1):
+            design = _check_design(task, scenarios[0])
+        task = dataclasses.replace(task, designs=((rhos.pop(), design),))
+    elif not (backend.kind == "loky" and backend.jobs == 1):
         _check_design(task, scenarios[0])  # fail fast, before any worker starts
     # (in-process, the first evaluation raises the same error just as early)
     results = run_chunks(evaluate_region_scenario, task, scenarios, backend=backend,
@@ -380,12 +394,9 @@ def validate_region(cfg: Config) -> RegionTask:
 
 
 def _check_design(task, params):
-    w = task.weights
-    rho = params.get("rho", w.rho)
+    """The design of scenario ``params``; its errors name the scenario."""
     try:
-        design_ocm(task.model, Q_lqr=w.Q_lqr, R_lqr=w.R_lqr, Q_est=w.Q_est, R_est=w.R_est,
-                   Q_lyap=w.Q_lyap, rho=None if rho is None or np.isinf(rho) else rho,
-                   G_x=w.G_x, A_ref=w.A_ref)
+        return _design(task, _scenario_rho(task, params))
     except OcmSweepError as exc:
         if params:
             where = ", ".join(f"{k}={_fmt(v)}" for k, v in params.items())
@@ -393,13 +404,26 @@ def _check_design(task, params):
         raise
 
 
+def _scenario_rho(task, params):
+    """The LTR ``rho`` of a scenario (Eq. 31); None means no LTR."""
+    rho = params.get("rho", task.weights.rho)
+    return None if rho is None or np.isinf(rho) else rho
+
+
+def _design(task, rho):
+    """The design for ``rho``: from ``task.designs`` when computed ahead, else computed."""
+    for key, design in task.designs:
+        if key == rho:
+            return design
+    w = task.weights
+    return design_ocm(task.model, Q_lqr=w.Q_lqr, R_lqr=w.R_lqr, Q_est=w.Q_est, R_est=w.R_est,
+                      Q_lyap=w.Q_lyap, rho=rho, G_x=w.G_x, A_ref=w.A_ref)
+
+
 def _evaluate(task: RegionTask, params: dict) -> ScenarioResult:
     w = task.weights
     pert = scenario_perturbation(task.perturbation, params)
-    rho = params.get("rho", w.rho)
-    rho = None if rho is None or np.isinf(rho) else rho
-    design = design_ocm(task.model, Q_lqr=w.Q_lqr, R_lqr=w.R_lqr, Q_est=w.Q_est, R_est=w.R_est,
-                        Q_lyap=w.Q_lyap, rho=rho, G_x=w.G_x, A_ref=w.A_ref)
+    design = _design(task, _scenario_rho(task, params))
     plant = perturb(task.plant_base, **pert)
     cl = asymptotic_closed_loop(design, plant)
     if task.nu_y is None:

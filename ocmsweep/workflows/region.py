@@ -81,12 +81,13 @@ def region(*, config, out_dir="results", jobs: int = 2, plot: bool = True,
              + [f"{cfg.name}_ltr_trend.png"] * want_ltr) if plot else []
     check_targets([h5] + [h5.parent / p for p in plots], partial_dirs=[Path(f"{h5}.partial")])
     out = ensure_out_dir(out_dir)              # only once the config is known to be valid
+    text = config_to_yaml(cfg)                 # serialised once: hashed and stored as is
     result, summary = run_resumable(
-        h5=h5, digest=config_hash(config_to_yaml(cfg)), n_items=n, backend=be,
+        h5=h5, digest=config_hash(text), n_items=n, backend=be,
         chunk_size=chunk_size, resume=resume, command="region",
         compute=lambda done, save, size: run_region(cfg, backend=be, chunk_size=size,
                                                     completed=done, on_chunk=save,
-                                                    progress=progress),
+                                                    progress=progress, config_yaml=text),
         finish=lambda r: _tell(status, f"writing {h5}")
         or write_then_summary(write_region, r, h5, region_summary(r)))
     if result is None:
