@@ -277,7 +277,9 @@ def scaling_region_60_states(repeat):
     on 2 jobs; and the cost per scenario as the state count grows (O(n^3)), both paths."""
     from ocmsweep.sweeps.region import run_region
     cfg = _random_region_config(60, n_delta=21)
-    reps = max(1, repeat // 3)
+    # at least 2 rounds: the first 2-job run of a process also starts the loky workers
+    # (~0.6 s), so with one round only the fast path, timed first, would pay for it
+    reps = max(2, repeat // 3)
     t = interleaved_times({"jobs2": lambda: run_region(cfg, jobs=2),
                            "jobs1": lambda: run_region(cfg, jobs=1),
                            "lapack_jobs2": lambda: run_region(cfg, jobs=2, abscissa_method="eig")},

@@ -19,7 +19,6 @@ from threadpoolctl import threadpool_limits
 
 from ..config.spec import (PERTURBATION_AXES, Config, ResolvedAxis, config_to_yaml, resolve_axes,
                      resolve_matrix, resolve_named_models)
-from ..models.sources import names_to_mask
 from ..errors import ConfigError, OcmSweepError
 from ..models.linear_model import LinearModel, perturb
 from ..core.lyapunov import lyapunov_bounds
@@ -260,6 +259,9 @@ def build_region_task(cfg: Config) -> tuple[RegionTask, list[ResolvedAxis], Reso
     G_x = None
     if d.adapt_mask is not None:
         if any(isinstance(x, str) for x in d.adapt_mask):
+            # imported here: the scenario workers never need the model-file readers (h5py,
+            # scipy.io), which would add to every worker's start-up
+            from ..models.sources import names_to_mask
             G_x = np.diag(names_to_mask(named_model, d.adapt_mask, key="design.adapt_mask"))
         elif len(d.adapt_mask) != n:
             raise ConfigError(f"needs {n} entries (one per model state), got {len(d.adapt_mask)}",
