@@ -226,3 +226,20 @@ def test_exact_mask_equals_abscissa_sign_at_every_grid_point(name):
     r = run_region(load_config(CONFIGS / name), jobs=1)
     np.testing.assert_array_equal(r.stable, r.spectral_abscissa < 0)
     assert r.stable.any()
+
+
+def test_named_adapt_mask_resolves_in_the_region_task():
+    """design.adapt_mask by state and group names (G_x of Eq. 50) equals the same mask by
+    indices, in the task and in the whole sweep's results."""
+    base = {"name": "named", "model": {"A": [[1, 2, 0], [1, 0.5, 0], [0, 0, -1]],
+                                       "B": [[1], [0], [0.5]], "C": [[0, 1, 0]],
+                                       "state_names": ["x1", "x2", "x3"],
+                                       "groups": {"states": {"rigid": ["x1", "x2"]}}},
+            "sweep": {"nu_x": {"log": [1e-2, 1e2], "num": 5}, "delta_B": [0.0, -0.1]}}
+    by_name = parse_config({**base, "design": {"adapt_mask": ["rigid"]}})
+    by_index = parse_config({**base, "design": {"adapt_mask": [1, 1, 0]}})
+    np.testing.assert_array_equal(build_region_task(by_name)[0].weights.G_x, np.diag([1.0, 1.0, 0.0]))
+    a, b = run_region(by_name, jobs=1), run_region(by_index, jobs=1)
+    np.testing.assert_array_equal(a.spectral_abscissa, b.spectral_abscissa)
+    for x, y in zip(a.scenarios, b.scenarios):
+        np.testing.assert_array_equal(x.s_boundaries, y.s_boundaries)
