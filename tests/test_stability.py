@@ -164,6 +164,32 @@ def test_modal_abscissa_matches_lapack_on_large_loops(seed, N, m, monkeypatch):
     np.testing.assert_array_equal(fast < 0, in_intervals(s, si.intervals))
 
 
+@pytest.mark.parametrize("s", [
+    pytest.param(np.concatenate([[0.0], np.logspace(-3, 3, 120)]), id="from-zero"),
+    pytest.param(np.logspace(-3, 3, 120), id="positive"),
+    pytest.param(np.concatenate([-np.logspace(-3, -1, 20), [0.0], np.logspace(-3, 3, 100)]),
+                 id="negative-and-zero"),
+])
+def test_modal_abscissa_anchors_with_and_without_zero(s, monkeypatch):
+    """Whether or not ``s`` starts at 0 (where the roots are F_0's eigenvalues, reused from
+    its eigendecomposition instead of a LAPACK anchor), the modal continuation equals
+    LAPACK at every point to 1e-9, and at s = 0 it is F_0's own spectral abscissa."""
+    rng = np.random.default_rng(11)
+    N, m = 60, 2
+    F_0 = rng.standard_normal((N, N)) / np.sqrt(N) - 0.9 * np.eye(N)
+    F_1 = -rng.standard_normal((N, m)) @ rng.standard_normal((m, N))
+    ref = spectral_abscissa_of_s(F_0, F_1, s, method="eig")
+    calls = _count_lapack_matrices(monkeypatch)
+    fast = spectral_abscissa_of_s(F_0, F_1, s, method="modal")
+    monkeypatch.undo()
+    np.testing.assert_allclose(fast, ref, rtol=0, atol=1e-9)
+    n_anchors = np.unique(np.concatenate([np.arange(0, s.size, 32), [s.size - 1]])).size
+    assert calls[0] == n_anchors - (np.sort(s)[0] == 0)      # first call: the anchors
+    if np.any(s == 0):
+        np.testing.assert_allclose(fast[s == 0], np.linalg.eigvals(F_0).real.max(),
+                                   rtol=0, atol=1e-12)
+
+
 def test_modal_abscissa_on_the_safety_scan_range():
     """Up to s = 1e8 both evaluations are backward stable: they agree to 1e-12 ||F(s)||_1
     (LAPACK's own error grows with ||F(s)||), and their signs agree."""

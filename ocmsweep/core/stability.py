@@ -367,7 +367,8 @@ def _abscissa_modal(F_0, F_1, s, stride=32, iters=8):
     anchors = np.unique(np.concatenate([np.arange(0, s.size, stride), [s.size - 1]]))
     roots = np.empty((s.size, N), dtype=complex)
     slope = np.zeros((s.size, N), dtype=complex)                   # dλ/ds (predictor)
-    roots[anchors] = np.linalg.eigvals(F_0[None] + s[anchors, None, None] * F_1[None])
+    solved = anchors[1:] if s[0] == 0 else anchors   # s = 0: roots[0] = λ_k (below)
+    roots[solved] = np.linalg.eigvals(F_0[None] + s[solved, None, None] * F_1[None])
     pos = anchors[s[anchors] > 0]          # at s = 0 the roots are the poles λ_k themselves
     zp = roots[pos]
     b, i = np.divmod(np.arange(zp.size), N)
