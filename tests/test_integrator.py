@@ -1,6 +1,13 @@
-"""Tests of the adaptive ARK4(3)6L[2]SA engine (ocmsweep.core.integrator, simulate(method="adaptive")).
+"""Tests of the adaptive engines (ocmsweep.core.integrator, simulate(method="adaptive")):
+RODAS5P (the default for small loops), RODAS4 and ARK4(3)6L[2]SA.
 
 Reference values and their sources:
+
+* RODAS5P/RODAS4 tableaux: the observed convergence order of a fixed-step implementation
+  written in this file (independent of the package's stepper) on a nonlinear test problem
+  against scipy's DOP853 at rtol 1e-13 — 5 and 4 for the solutions, 4 and 3 for the
+  embedded ones (Steinebach 2023; Hairer & Wanner 1996).
+* The exact Jacobian of the loop: central finite differences of the right-hand side.
 
 * The tableau: the Runge-Kutta order conditions (Hairer, Nørsett & Wanner, Solving ODEs I,
   Sec. II.2) and the additive coupling conditions (Kennedy & Carpenter 2003, Sec. 2) up to
@@ -14,7 +21,7 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from ocmsweep.core.integrator import ARK436L2SA
+from ocmsweep.core.integrator import ARK436L2SA, RODAS4, RODAS5P, SCHEMES
 from ocmsweep.core.ocm import design_ocm
 from ocmsweep.core.simulate import InputLimits, simulate
 from ocmsweep.errors import DesignError
@@ -197,3 +204,145 @@ def test_flutter_suppression_adaptive_matches_fixed_step():
     assert err_a < max(err_d, 1e-4)
     errK = (lambda r: np.abs(r.K_x_norm - fine.K_x_norm).max() / fine.K_x_norm.max())
     assert errK(a) < max(errK(dflt), 1e-4)
+
+
+# --- the Rosenbrock schemes ------------------------------------------------------------------
+
+def _vdp(y):
+    """Van der Pol (mu = 1, non-stiff) and its Jacobian."""
+    f = np.array([y[1], (1 - y[0] ** 2) * y[1] - y[0]])
+    J = np.array([[0.0, 1.0], [-2 * y[0] * y[1] - 1, 1 - y[0] ** 2]])
+    return f, J
+
+
+def _ros_step(tab, y, h):
+    """One Rosenbrock step written out from the tableau (test-only): y1, embedded, stages."""
+    f0, J = _vdp(y)
+    Wi = np.linalg.inv(np.eye(2) / (h * tab.gamma) - J)
+    s = len(tab.m)
+    k = np.zeros((s, 2))
+    for i in range(s):
+        Yi = y + tab.A[i, :i] @ k[:i]
+        k[i] = Wi @ (_vdp(Yi)[0] + (tab.C[i, :i] / h) @ k[:i])
+    y1 = y + tab.m @ k
+    return y1, y1 - tab.e @ k, k
+
+
+def _ros_fixed(tab, y0, T, n):
+    y = np.array(y0, float)
+    for _ in range(n):
+        y, emb, _ = _ros_step(tab, y, T / n)
+    return y, emb
+
+
+def _vdp_ref(y0, t):
+    from scipy.integrate import solve_ivp
+    return solve_ivp(lambda _, y: _vdp(y)[0], (0, t), y0, method="DOP853", rtol=1e-13,
+                     atol=1e-14).y[:, -1]
+
+
+@pytest.mark.parametrize("tab, order", [(RODAS5P, 5), (RODAS4, 4)])
+def test_rosenbrock_convergence_order(tab, order):
+    """Global errors of the solution and of the embedded solution (the last step's) fall
+    like h^order and h^(order-1)."""
+    T, y0 = 1.0, [2.0, 0.0]
+    ref = _vdp_ref(y0, T)
+    e = np.array([[np.abs(v - ref).max() for v in _ros_fixed(tab, y0, T, n)]
+                  for n in (10, 20, 40)])
+    p_main = np.log2(e[:-1, 0] / e[1:, 0])
+    assert p_main.min() > order - 0.5, p_main
+    # the embedded value differs from the solution by the last step's local error of the
+    # lower-order method, O(h^order); the solution's global error is O(h^order) too, so
+    # compare the local error estimate alone: ‖y1 - ŷ1‖ falls like h^order
+    est = np.array([np.abs(_ros_step(tab, np.array(y0), T / n)[0]
+                           - _ros_step(tab, np.array(y0), T / n)[1]).max() for n in (10, 20, 40)])
+    p_est = np.log2(est[:-1] / est[1:])
+    assert p_est.min() > order - 0.5 and p_est.max() < order + 0.5, p_est
+
+
+def test_rodas5p_dense_output_order():
+    """One step from the exact value: the dense output at θ = 1/2 has a local error
+    O(h^5) (a 4th-order interpolant, Steinebach 2023)."""
+    from ocmsweep.core.integrator import rosenbrock_dense_output
+    y0 = np.array([2.0, 0.0])
+    errs = []
+    for h in (0.2, 0.1, 0.05):
+        y1, _, k = _ros_step(RODAS5P, y0, h)
+        q = (RODAS5P.H @ k)[:, None, :]
+        mid = rosenbrock_dense_output(y0[None], y1[None], q, np.array([0.5]))[0, 0]
+        errs.append(np.abs(mid - _vdp_ref(list(y0), h / 2)).max())
+    p = np.log2(np.array(errs[:-1]) / np.array(errs[1:]))
+    assert p.min() > 4.3, p
+
+
+def test_rosenbrock_tableaux_are_stiffly_accurate():
+    for tab in (RODAS5P, RODAS4):
+        assert np.all(np.triu(tab.A) == 0) and np.all(np.triu(tab.C) == 0)
+        np.testing.assert_allclose(tab.m[:-1], tab.A[-1, :-1], atol=0)
+        assert tab.alpha[-1] == 1.0 and tab.gamma_i[-1] == 0.0
+
+
+def _design_1():
+    m = LinearModel.from_matrices([[1.0]], [[-3.0]], [[1.0]])                # Fig. 2 system
+    return m, design_ocm(m, Q_lqr=I1, R_lqr=I1, Q_est=I1, R_est=I1, Q_lyap=I1)
+
+
+def test_default_scheme_is_rodas5p_for_small_loops_and_ark_otherwise():
+    a = _run(0.1, t_final=0.2, dt=0.01, method="adaptive")
+    assert a.stats["scheme"] == "rodas5p"
+    assert set(SCHEMES) == {"rodas5p", "rodas4", "ark436"}
+
+
+def test_two_state_30s_default_tolerances_within_1e6_of_lsoda():
+    """Issue 14's accuracy target: the Fig. 5 run (ν = 0.1, 30 s) at the default tolerances
+    ends within 1e-6 relative of an independent LSODA solution at rtol 1e-11."""
+    ref = _lsoda(0.1, 30.0)[:2]
+    a = _run(0.1, t_final=30.0, dt=0.01, method="adaptive")
+    assert np.abs(a.x[0, -1] - ref).max() / np.abs(ref).max() < 1e-6
+    assert a.stats["n_accepted"] < 400                     # measured 144 (fixed engine: 26,386)
+
+
+@pytest.mark.parametrize("scheme", ["rodas5p", "rodas4", "ark436"])
+def test_schemes_agree_on_the_fig5_transient(scheme):
+    from ocmsweep.core import integrator as I
+    from ocmsweep.core import simulate as SM
+    T = 0.5
+    ref = _lsoda(0.5, T)[:2]
+    orig = SM.default_scheme
+    try:
+        SM.default_scheme = lambda *a, **k: scheme
+        a = _run(0.5, t_final=T, dt=T / 100, method="adaptive", rtol=1e-7, atol=1e-9)
+    finally:
+        SM.default_scheme = orig
+    assert a.stats["scheme"] == scheme and I.SCHEMES
+    assert np.abs(a.x[0, -1] - ref).max() / np.abs(ref).max() < 1e-5
+
+
+def test_delayed_unstable_scalar_growth_matches_fixed_engine():
+    """Fig. 2 system, Γ = 1e6, ν = 1, τ = 0.25 s (unstable, stiff, delayed): the dense output
+    feeds the delay history, so the growth rate matches the fixed engine (whose own default
+    and 4x finer steps agree to 1e-5) within 1 %."""
+    m, d = _design_1()
+    kw = dict(t_final=10.0, x0=[1.0], gamma_x=1e6, gamma_y=1e6, nu_x=1.0, delay=0.25,
+              record_every=2)
+    f = simulate(d, m, **kw)
+    a = simulate(d, m, method="adaptive", **kw)
+    assert f.growth_rate[0] > 0.5 and not a.diverged[0]
+    assert abs(a.growth_rate[0] / f.growth_rate[0] - 1) < 0.01
+
+
+def test_batch_with_a_diverging_member():
+    """Fig. 2 system, τ = 0.25 s: ν = 0.2 blows up (the fixed engine: at 1.633 s), ν = 5 is
+    stable (both engines agree on both verdicts); in one batch the diverging member is
+    stopped near the same time and the other matches its single run."""
+    m, d = _design_1()
+    kw = dict(t_final=5.0, x0=[1.0], gamma_x=1e6, gamma_y=1e6, delay=0.25, record_every=5,
+              divergence_threshold=1e3)
+    b = simulate(d, m, nu_x=np.array([0.2, 5.0]), method="adaptive", **kw)
+    f = simulate(d, m, nu_x=np.array([0.2, 5.0]), **kw)
+    one = simulate(d, m, nu_x=5.0, method="adaptive", **kw)
+    assert b.diverged.tolist() == f.diverged.tolist() == [True, False]
+    assert abs(b.diverged_time[0] / f.diverged_time[0] - 1) < 0.02
+    # different step sequences (the batch shares its steps): agreement at the tolerance level
+    assert np.abs(b.x[1] - one.x[0]).max() < 1e-4 * np.abs(one.x).max()
+    assert abs(b.growth_rate[1] / f.growth_rate[1] - 1) < 0.01

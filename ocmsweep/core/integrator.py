@@ -43,7 +43,10 @@ from typing import Callable, Optional, Sequence
 
 import numpy as np
 
-__all__ = ["ARK436L2SA", "ButcherPair", "LoopSystem", "AdaptiveSolution", "integrate_adaptive"]
+__all__ = ["ARK436L2SA", "RODAS4", "RODAS5P", "ButcherPair", "RosenbrockMethod", "LoopSystem",
+           "AdaptiveSolution", "integrate_adaptive", "default_scheme", "rosenbrock_dense_output",
+           "SCHEMES",
+           "ROSENBROCK_MAX_UNKNOWNS"]
 
 
 @dataclass(frozen=True)
@@ -87,6 +90,108 @@ def _ark436():
 #: Kennedy & Carpenter's ARK4(3)6L[2]SA (Appl. Numer. Math. 44, 2003, Table 5 / SUNDIALS
 #: ARKODE ``ARK436L2SA``); the order conditions are checked in ``tests/test_integrator.py``.
 ARK436L2SA = _ark436()
+
+
+@dataclass(frozen=True)
+class RosenbrockMethod:
+    """A Rosenbrock method in the form of Hairer & Wanner (1996, Sec. IV.7), ``k_i`` stages:
+
+    ``(I/(hγ) - J) k_i = f(t + α_i h, y + Σ_j A_ij k_j) + Σ_j (C_ij / h) k_j + h γ_i f_t``,
+    ``y_1 = y + Σ m_i k_i``, error estimate ``Σ e_i k_i``; with ``H`` the dense output
+    ``y(t + θh) = (1-θ) y + θ (y_1 + (1-θ)(q_1 + θ (q_2 + θ q_3)))``, ``q_j = Σ_i H_ji k_i``.
+    """
+
+    A: np.ndarray
+    C: np.ndarray
+    m: np.ndarray
+    e: np.ndarray
+    alpha: np.ndarray
+    gamma_i: np.ndarray
+    gamma: float
+    order: int
+    embedded_order: int
+    new_f: tuple = ()
+    H: Optional[np.ndarray] = None
+
+
+def _rodas4():
+    a = [1.544, 0.9466785280815826, 0.2557011698983284, 3.314825187068521, 2.896124015972201,
+         0.9986419139977817, 1.221224509226641, 6.019134481288629, 12.53708332932087,
+         -0.6878860361058950, 1.221224509226641, 6.019134481288629, 12.53708332932087,
+         -0.6878860361058950, 1.0]
+    c = [-5.6688, -2.430093356833875, -0.2063599157091915, -0.1073529058151375,
+         -9.594562251023355, -20.47028614809616, 7.496443313967647, -10.24680431464352,
+         -33.99990352819905, 11.70890893206160, 8.083246795921522, -7.981132988064893,
+         -31.52159432874371, 16.31930543123136, -6.058818238834054]
+    A, C = np.zeros((6, 6)), np.zeros((6, 6))
+    k = 0
+    for i in range(1, 6):
+        for j in range(i):
+            A[i, j], C[i, j] = a[k], c[k]
+            k += 1
+    m = np.array([a[6], a[7], a[8], a[9], 1.0, 1.0])
+    e = np.array([0.0, 0, 0, 0, 0, 1.0])
+    alpha = np.array([0.0, 0.386, 0.21, 0.63, 1.0, 1.0])
+    gamma_i = np.array([0.25, -0.1043, 0.1035, -0.0362, 0.0, 0.0])
+    return RosenbrockMethod(A, C, m, e, alpha, gamma_i, 0.25, 4, 3, (True,) * 6)
+
+
+def _rodas5p():
+    A = np.zeros((8, 8))
+    A[1, :1] = [3.0]
+    A[2, :2] = [2.849394379747939, 0.45842242204463923]
+    A[3, :3] = [-6.954028509809101, 2.489845061869568, -10.358996098473584]
+    A[4, :4] = [2.8029986275628964, 0.5072464736228206, -0.3988312541770524,
+                -0.04721187230404641]
+    A[5, :5] = [-7.502846399306121, 2.561846144803919, -11.627539656261098,
+                -0.18268767659942256, 0.030198172008377946]
+    A[6, :6] = list(A[5, :5]) + [1.0]
+    A[7, :7] = list(A[5, :5]) + [1.0, 1.0]
+    C = np.zeros((8, 8))
+    C[1, :1] = [-14.155112264123755]
+    C[2, :2] = [-17.97296035885952, -2.859693295451294]
+    C[3, :3] = [147.12150275711716, -1.41221402718213, 71.68940251302358]
+    C[4, :4] = [165.43517024871676, -0.4592823456491126, 42.90938336958603, -5.961986721573306]
+    C[5, :5] = [24.854864614690072, -3.0009227002832186, 47.4931110020768, 5.5814197821558125,
+                -0.6610691825249471]
+    C[6, :6] = [30.91273214028599, -3.1208243349937974, 77.79954646070892, 34.28646028294783,
+                -19.097331116725623, -28.087943162872662]
+    C[7, :7] = [37.80277123390563, -3.2571969029072276, 112.26918849496327, 66.9347231244047,
+                -40.06618937091002, -54.66780262877968, -9.48861652309627]
+    m = np.concatenate([A[7, :7], [1.0]])
+    e = np.zeros(8)
+    e[7] = 1.0
+    alpha = np.array([0, 0.6358126895828704, 0.4095798393397535, 0.9769306725060716,
+                      0.4288403609558664, 1, 1, 1])
+    gamma_i = np.array([0.21193756319429014, -0.42387512638858027, -0.3384627126235924,
+                        1.8046452872882734, 2.325825639765069, 0, 0, 0])
+    H = np.array([
+        [25.948786856663858, -2.5579724845846235, 10.433815404888879, -2.3679251022685204,
+         0.524948541321073, 1.1241088310450404, 0.4272876194431874, -0.17202221070155493],
+        [-9.91568850695171, -0.9689944594115154, 3.0438037242978453, -24.495224566215796,
+         20.176138334709044, 15.98066361424651, -6.789040303419874, -6.710236069923372],
+        [11.419903575922262, 2.8879645146136994, 72.92137995996029, 80.12511834622643,
+         -52.072871366152654, -59.78993625266729, -0.15582684282751913, 4.883087185713722]])
+    return RosenbrockMethod(A, C, m, e, alpha, gamma_i, 0.21193756319429014, 5, 4,
+                            (True,) * 8, H)
+
+
+#: RODAS4 of Hairer & Wanner (Solving ODEs II, 2nd ed., 1996, Sec. VI.4; the coefficients of
+#: their code RODAS): 6 stages, order 4 with an embedded order-3 solution, L-stable and
+#: stiffly accurate; its order conditions are checked in ``tests/test_integrator.py``.
+RODAS4 = _rodas4()
+
+#: RODAS5P of Steinebach (BIT Numer. Math. 63, 27, 2023): 8 stages, order 5 with an
+#: embedded order-4 solution, L-stable and stiffly accurate (coefficients as published, also
+#: those of Julia's OrdinaryDiffEq ``Rodas5P``); order conditions checked in the tests.
+RODAS5P = _rodas5p()
+
+#: Names of the schemes of :func:`integrate_adaptive`.
+SCHEMES = ("rodas5p", "rodas4", "ark436")
+
+#: Largest number of unknowns (states + gain entries) for which :func:`default_scheme`
+#: picks a Rosenbrock scheme (dense Jacobian and inverse per step, O(ny^3)).
+ROSENBROCK_MAX_UNKNOWNS = 160
 
 
 @dataclass(frozen=True)
@@ -249,12 +354,42 @@ class AdaptiveSolution:
     h_max: float
 
 
+def default_scheme(system: LoopSystem, n_states: int, gain_shape) -> str:
+    """The scheme :func:`integrate_adaptive` should use for a loop.
+
+    ``"rodas5p"`` (the fastest on the paper's small loops, see ``docs/simulation.md``) unless
+    the loop has direct feed-through (``D ≠ 0``: an algebraic loop in ``u``) or more than
+    :data:`ROSENBROCK_MAX_UNKNOWNS` unknowns, where ``"ark436"`` (no Jacobian) is used.
+
+    Parameters
+    ----------
+    system : LoopSystem
+    n_states : int
+        ``N``, the length of ``z``.
+    gain_shape : tuple
+        Shape ``(S, b, m_K, d)`` of the stacked gains.
+
+    Returns
+    -------
+    str
+
+    Examples
+    --------
+    See :func:`ocmsweep.core.simulate.simulate` (``method="adaptive"``).
+    """
+    S, _, m_K, d = gain_shape
+    if system.has_D or n_states + S * m_K * d > ROSENBROCK_MAX_UNKNOWNS:
+        return "ark436"
+    return "rodas5p"
+
+
 def integrate_adaptive(system: LoopSystem, z0, K0, *, t_out, rtol: float = 1e-7,
                        atol: float = 1e-10, delay: float = 0.0,
                        command: Optional[Callable] = None, breakpoints: Sequence[float] = (),
                        divergence_threshold: float = 1e8, h_init: Optional[float] = None,
-                       h_max: float = np.inf, max_steps: int = 10_000_000) -> AdaptiveSolution:
-    """Integrate a batch of adaptive loops with ARK4(3)6L[2]SA and error control.
+                       h_max: float = np.inf, max_steps: int = 10_000_000,
+                       scheme: str = "ark436") -> AdaptiveSolution:
+    """Integrate a batch of adaptive loops with error control (RODAS4 or ARK4(3)6L[2]SA).
 
     Parameters
     ----------
@@ -278,6 +413,11 @@ def integrate_adaptive(system: LoopSystem, z0, K0, *, t_out, rtol: float = 1e-7,
         First trial step and largest step [s].
     max_steps : int
         Bound on accepted plus rejected steps.
+    scheme : {"ark436", "rodas5p", "rodas4"}
+        ``"ark436"``: the IMEX pair (stiff gain term implicit, exact stage solves);
+        ``"rodas5p"``/``"rodas4"``: linearly implicit Rosenbrock methods with the exact
+        Jacobian of the whole loop (states and gains; dense, for small loops; need
+        ``D = 0``).  :func:`default_scheme` chooses.  See the module docstring.
 
     Returns
     -------
@@ -288,9 +428,14 @@ def integrate_adaptive(system: LoopSystem, z0, K0, *, t_out, rtol: float = 1e-7,
     See :func:`ocmsweep.core.simulate.simulate` (``method="adaptive"``), which builds the
     :class:`LoopSystem` of Eqs. (1)-(7) and calls this.
     """
-    run = _Run(system, np.array(z0, dtype=float), np.array(K0, dtype=float),
-               np.asarray(t_out, dtype=float), float(rtol), float(atol), float(delay), command,
-               breakpoints, float(divergence_threshold), h_init, float(h_max), int(max_steps))
+    if scheme not in SCHEMES:
+        raise ValueError(f"scheme must be one of {SCHEMES}, got {scheme!r}")
+    if scheme != "ark436" and system.has_D:
+        raise ValueError(f"scheme {scheme!r} needs a loop without direct feed-through (D = 0)")
+    args = (system, np.array(z0, dtype=float), np.array(K0, dtype=float),
+            np.asarray(t_out, dtype=float), float(rtol), float(atol), float(delay), command,
+            breakpoints, float(divergence_threshold), h_init, float(h_max), int(max_steps))
+    run = _Run(*args) if scheme == "ark436" else _RodasRun(scheme, *args)
     return run.solve()
 
 
@@ -575,6 +720,324 @@ class _Run:
         self.hist.add(t, h, np.stack(vals))
 
 
+class _RodasRun(_Run):
+    """RODAS4 steps on the flattened unknowns ``y = [z; K_0; K_1]`` (b, ny), each member's
+    gains stored row by row; the set-up, stops, history and output rules of :class:`_Run`."""
+
+    def __init__(self, scheme, *args):
+        super().__init__(*args)
+        s = self.s
+        self.tab_r = RODAS5P if scheme == "rodas5p" else RODAS4
+        self.N = self.z.shape[1]
+        self.Kshape = self.K.shape                          # (S, b, m_K, d)
+        S, b, mK, d = self.Kshape
+        self.ny = self.N + S * mK * d
+        self.diag = np.arange(self.ny)
+        tab = self.tab_r
+        n_s = len(tab.m)
+        self.ks = np.empty((n_s + 1, b, self.ny))
+        self.A1 = [np.concatenate([[1.0], tab.A[i, :i]]) for i in range(n_s)]  # y0 + Σ A k
+        self.C1 = [tab.C[i, :i].copy() for i in range(n_s)]
+        self.m1 = np.concatenate([[1.0], tab.m])
+        self.timed = self.hist is not None or self.command is not None
+        w = np.ones(self.ny)
+        w[self.N:] = np.broadcast_to(s.weight, (S, mK, d)).reshape(-1) if S else 1.0
+        self.w = w
+        Bu = s.Bp + s.Bo
+        self.Abar = s.A0 + Bu @ s.K0                              # plain loops: u = K0 z + ...
+        self.BuE = Bu if s.E is None else Bu @ s.E
+        self.Phi_b = np.ascontiguousarray(s.Phi.transpose(1, 0, 2, 3))     # (b, S, d, N)
+        self.Gam_b = np.ascontiguousarray(s.Gam.transpose(1, 0, 2, 3))
+        self.nuM_b = np.ascontiguousarray(self.nu_M.transpose(1, 0, 2, 3)) if S else None
+        self.GPhi_b = self.Gam_b @ self.Phi_b
+        self.Phi_st = self.Phi_b.reshape(b, S * d, self.N)            # stacked φ = Phi_st z
+        self.Mz = np.concatenate([np.broadcast_to(self.Abar, (b,) + self.Abar.shape[1:]),
+                                  np.broadcast_to(s.C_e, (b,) + s.C_e.shape), self.Phi_st],
+                                 axis=1)
+        self.o_phi = self.N + s.C_e.shape[0]
+        self.BuE_S = np.concatenate([np.broadcast_to(self.BuE, (b,) + self.BuE.shape[1:])] * S,
+                                    axis=2) if S else None
+        gd = np.diagonal(self.Gam_b, axis1=2, axis2=3)                 # (b, S, d)
+        self.gam_diag = gd[..., None] if np.array_equal(
+            self.Gam_b, gd[..., None] * np.eye(d)) else None           # diagonal Γ: g = γ ⊙ φ
+        # "plain" loop (no delay, command or limits): fast right-hand side and Jacobian
+        self.plain = bool(S) and not self.timed and s.lim is None and not s.has_D
+        sz = mK * d
+        blk = np.arange(sz)
+        rows = [self.N + k * sz + np.repeat(blk, sz) for k in range(S)]
+        cols = [self.N + k * sz + np.tile(blk, sz) for k in range(S)]
+        self.kk_idx = (np.concatenate(rows), np.concatenate(cols)) if S else None
+
+    # -- flat <-> structured ----------------------------------------------------------------
+    def _flat(self, z, K):
+        b = z.shape[0]
+        return np.concatenate([z[:, :, 0], K.transpose(1, 0, 2, 3).reshape(b, -1)], axis=1)
+
+    def _unflat(self, y):
+        """Views ``z`` (b, N, 1) and ``K`` (S, b, m_K, d) of ``y`` (b, ny)."""
+        S, b, mK, d = self.Kshape
+        return y[:, :self.N, None], y[:, self.N:].reshape(b, S, mK, d).transpose(1, 0, 2, 3)
+
+    # -- right-hand side and Jacobian --------------------------------------------------------
+    def _f(self, y, t):
+        """Right-hand side on flattened unknowns ``y`` (b, ny) at time ``t``."""
+        S, b, mK, d = self.Kshape
+        N = self.N
+        out = np.empty_like(y)
+        z = y[:, :N, None]
+        Kb = y[:, N:].reshape(b, S, mK, d)                       # a view: (b, S, m_K, d)
+        if self.plain:
+            zz = self.Mz @ z                                     # [Abar z; C_e z; φ]
+            phi = zz[:, self.o_phi:].reshape(b, S, d, 1)
+            Kphi = Kb @ phi                                      # (b, S, m_K, 1)
+            np.add(zz[:, :N], self.BuE_S @ Kphi.reshape(b, S * mK, 1), out=out[:, :N, None])
+            r = self.nuM_b @ Kphi
+            r += zz[:, None, N:self.o_phi]
+            g = self.gam_diag * phi if self.gam_diag is not None else self.Gam_b @ phi
+            np.matmul(r, g.mT, out=out[:, N:].reshape(b, S, mK, d))
+            return out
+        F = self._explicit(z, Kb.transpose(1, 0, 2, 3), self._u_del(t), self._r(t))
+        out[:, :N] = F[0][..., 0]
+        out[:, N:] = (F[1] + F[2]).transpose(1, 0, 2, 3).reshape(b, -1)
+        return out
+
+    def _inputs_u(self, y, t):
+        """Commanded input ``u`` (b, m, 1) at ``(t, y)``."""
+        z, K = self._unflat(y)
+        return self.s.inputs(z, K, self._u_del(t), self._r(t))[0]
+
+    def _jacobian(self, t, y):
+        """Exact Jacobian of the right-hand side at ``(t, y)``, shape (b, ny, ny).
+
+        ``u = K0 z + E Σ K_s φ_s`` (+ command terms) with ``u_a = lim(u)``: ``∂lim/∂u`` by
+        one-sided differences of the piecewise-linear limits (exact between switches); with
+        a delay the states see ``u(t - τ)``, a known function of time, so ``ż`` depends on
+        ``z`` through ``A_0`` only.  The gains: ``K_s' = r_s g_s^T``, ``r_s = C_e z +
+        nu_s M K_s φ_s``, ``g_s = Γ_s φ_s``.
+        """
+        S, b, mK, d = self.Kshape
+        N, s = self.N, self.s
+        z, K = self._unflat(y)
+        Kb = y[:, N:].reshape(b, S, mK, d)
+        J = np.empty((b, self.ny, self.ny))
+        if self.hist is None:
+            if s.lim is None:
+                Beff = self.BuE
+                Abar = self.Abar
+            else:
+                u = s.inputs(z, K, None, self._r(t))[0]
+                Lam = self._lim_jac(u)
+                Bl = s.Bp @ Lam + (s.Bo @ Lam if s.obs_applied else s.Bo)
+                Abar = s.A0 + Bl @ s.K0
+                Beff = Bl if s.E is None else Bl @ s.E
+        else:
+            Beff, Abar = None, s.A0
+        if not S:
+            J[:] = Abar
+            return J
+        phi = (self.Phi_st @ z).reshape(b, S, d, 1)
+        g = self.gam_diag * phi if self.gam_diag is not None else self.Gam_b @ phi
+        KPhi = Kb @ self.Phi_b                                    # (b, S, m_K, N)
+        ph = phi[..., 0]
+        if Beff is not None:
+            J[:, :N, :N] = Abar + Beff @ (KPhi[:, 0] + KPhi[:, 1] if S == 2 else KPhi.sum(axis=1))
+            J[:, :N, N:] = (Beff[:, :, None, :, None] * ph[:, None, :, None, :]).reshape(b, N, -1)
+        else:
+            J[:, :N, :N] = Abar
+            J[:, :N, N:] = 0.0
+        rr = self.nuM_b @ (Kb @ phi)
+        rr += (s.C_e @ z)[:, None]                                 # (b, S, m_K, 1)
+        drdz = self.nuM_b @ KPhi
+        drdz += s.C_e                                              # (b, S, m_K, N)
+        JKz = drdz[:, :, :, None, :] * g[:, :, None, :, :]
+        JKz += rr[:, :, :, :, None] * self.GPhi_b[:, :, None]
+        J[:, N:, :N] = JKz.reshape(b, -1, N)
+        J[:, N:, N:] = 0.0
+        blocks = (self.nuM_b[:, :, :, None, :, None] * g[:, :, None, :, :, None]
+                  * ph[:, :, None, None, None, :])                 # (b, S, m_K, d, m_K, d)
+        J[:, self.kk_idx[0], self.kk_idx[1]] = blocks.reshape(b, -1)
+        return J
+
+    def _lim_jac(self, u):
+        """``∂lim/∂u`` (b, m, m) at ``u`` (b, m, 1), by one-sided differences."""
+        u = u[..., 0]
+        m = u.shape[-1]
+        du = 1e-7 * np.maximum(1.0, np.abs(u))                   # (b, m)
+        up = u[:, None, :] + du[:, :, None] * np.eye(m)          # row i: u + du_i e_i
+        L = (self.s.lim(up) - self.s.lim(u)[:, None, :]) / du[:, :, None]
+        return L.transpose(0, 2, 1)
+
+    # -- one step ---------------------------------------------------------------------------
+    def rodas_step(self, t, h, y0, f0, J):
+        """One Rosenbrock step: ``y1`` and the error estimate, both (b, ny)."""
+        tab = self.tab_r
+        W = -J
+        W[:, self.diag, self.diag] += 1.0 / (h * tab.gamma)
+        Winv = self._inverse(W, t, y0)
+        b, ny = y0.shape
+        ft = None
+        if self.timed:
+            dt = 1e-6 * h
+            ft = self._f(y0, t + dt)
+            ft -= f0
+            ft /= dt
+        kx = self.ks                                      # row 0: y0, rows 1..s: k_i
+        kx[0] = y0
+        kx2 = kx.reshape(kx.shape[0], b * ny)
+        A1, C1 = self.A1, self.C1
+        f_prev = f0
+        for i in range(kx.shape[0] - 1):
+            if i == 0:
+                if ft is None:
+                    np.matmul(Winv, f0[..., None], out=kx[1][..., None])
+                    continue
+                rhs = f0.copy()
+            else:
+                if tab.new_f[i]:
+                    Yi = (A1[i] @ kx2[:i + 1]).reshape(b, ny)
+                    f_prev = self._f(Yi, t + tab.alpha[i] * h * (1 - _EPS_T))
+                rhs = ((C1[i] / h) @ kx2[1:i + 1]).reshape(b, ny)
+                rhs += f_prev
+            if ft is not None and tab.gamma_i[i]:
+                rhs += (h * tab.gamma_i[i]) * ft
+            np.matmul(Winv, rhs[..., None], out=kx[i + 1][..., None])
+        q = (tab.H @ kx2[1:]).reshape(-1, b, ny) if tab.H is not None else None
+        return (self.m1 @ kx2).reshape(b, ny), (tab.e @ kx2[1:]).reshape(b, ny), q
+
+    def _inverse(self, W, t, y0):
+        """``W^-1`` per member; a member whose ``W`` is not finite or singular (its states
+        and gains have blown up) is stopped as diverged at ``t``."""
+        try:
+            return np.linalg.inv(W)
+        except np.linalg.LinAlgError:
+            pass
+        out = np.empty_like(W)
+        for i in range(W.shape[0]):
+            try:
+                out[i] = np.linalg.inv(W[i])
+                if np.all(np.isfinite(out[i])):
+                    continue
+            except np.linalg.LinAlgError:
+                pass
+            out[i] = np.eye(W.shape[1])
+            if self.alive[i]:
+                self.alive[i] = False
+                self.div_t[i] = t
+                self.div_norm[i] = float(np.linalg.norm(y0[i, :self.N]))
+            y0[i] = 0.0
+        return out
+
+    def _err(self, y0, y1, e):
+        sc = np.maximum(np.abs(y0), np.abs(y1))
+        sc *= self.rtol
+        sc += self.atol
+        q = e / sc
+        q *= q
+        q = np.sqrt((q @ self.w) / self.n_comp)
+        q[~np.isfinite(q)] = np.inf
+        return q
+
+    # -- the loop ---------------------------------------------------------------------------
+    def solve(self) -> AdaptiveSolution:
+        t_out = self.t_out
+        S, b, mK, d = self.Kshape
+        N, ny = self.N, self.ny
+        n_out = t_out.size
+        rec = np.full((b, n_out, ny), np.nan)
+        y = self._flat(self.z, self.K)
+        rec[:, 0] = y
+        last = np.zeros(b, dtype=int)
+        j = 1
+        t, h = 0.0, min(self.h, self.h_max)
+        f0 = self._f(y, t)
+        J = self._jacobian(t, y)
+        u0 = self._inputs_u(y, t) if self.hist is not None else None
+        n_acc = n_rej = 0
+        n_stage = 1
+        h_lo, h_hi = np.inf, 0.0
+        facmax = 5.0
+        stop_i = 0
+        ex = -1.0 / (self.tab_r.embedded_order + 1)
+        with np.errstate(all="ignore"):
+            while t < self.t_end and n_acc + n_rej < self.max_steps:
+                while self.stops[stop_i] <= t:
+                    stop_i += 1
+                t_stop = self.stops[stop_i]
+                h = min(h, self.h_max)
+                at_stop = t + h >= t_stop * (1 - 1e-14) or t + 1.0001 * h >= t_stop
+                if at_stop:
+                    h = t_stop - t
+                y1, e, q = self.rodas_step(t, h, y, f0, J)
+                n_stage += sum(self.tab_r.new_f[1:]) + self.timed
+                if not self.alive.any():
+                    break
+                err_b = self._err(y, y1, e)
+                err = float(err_b[self.alive].max())
+                if not err <= 1.0 and h > 1e-13 * max(self.t_end, 1.0):
+                    n_rej += 1
+                    h *= 0.2 if not np.isfinite(err) else max(0.2, 0.9 * err ** ex)
+                    facmax = 1.0
+                    continue
+                t_new = t_stop if at_stop else t + h
+                z1 = y1[:, :N]
+                nrm = (z1 * z1).sum(axis=1)
+                bad = self.alive & ~(nrm <= self.thr2)
+                if bad.any():
+                    self.div_t[bad] = t_new
+                    self.div_norm[bad] = np.sqrt(nrm[bad])
+                    self.alive &= ~bad
+                    y1[~self.alive] = 0.0
+                f1 = self._f(y1, t_new)
+                n_stage += 1
+                f1_left = f1
+                if self.timed and at_stop and stop_i < len(self.stops) - 1:
+                    f1_left = self._f(y1, t_new - _EPS_T * h)
+                    n_stage += 1
+                dense = (lambda th: rosenbrock_dense_output(y, y1, q, th)) if q is not None else \
+                    (lambda th: _hermite_flat(y, f0, y1, f1_left, h, th))
+                if self.hist is not None:
+                    u0 = self._add_history(t, h, y1, dense, u0)
+                k_hi = int(np.searchsorted(t_out, t_new * (1 + 1e-13), side="right"))
+                if k_hi > j:
+                    th = (t_out[j:k_hi] - t) / h
+                    rec[:, j:k_hi] = dense(th)
+                    last[self.alive] = k_hi - 1
+                    j = k_hi
+                y, f0, t = y1, f1, t_new
+                n_acc += 1
+                h_lo, h_hi = min(h_lo, h), max(h_hi, h)
+                if not self.alive.any():
+                    break
+                J = self._jacobian(t, y)
+                h *= 5.0 if err == 0 else min(facmax, max(0.2, 0.9 * err ** ex))
+                facmax = 5.0
+        n_keep = j
+        u_del = None
+        if self.hist is not None:
+            u_del = self.hist.many(t_out[:n_keep] - self.delay)[..., 0].transpose(1, 0, 2)
+        rec = rec[:, :n_keep]
+        for i in np.flatnonzero(~self.alive):
+            rec[i, last[i] + 1:] = np.nan
+        rec_z = rec[:, :, :N]
+        rec_K = rec[:, :, N:].reshape(b, n_keep, S, mK, d).transpose(2, 0, 1, 3, 4)
+        return AdaptiveSolution(t=t_out[:n_keep], z=np.ascontiguousarray(rec_z),
+                                K=np.ascontiguousarray(rec_K), u_del=u_del, alive=self.alive,
+                                diverged_time=self.div_t, diverged_norm=self.div_norm,
+                                last_sample=last, n_steps=n_acc, n_rejected=n_rej,
+                                n_stages=n_stage, h_min=float(h_lo), h_max=float(h_hi))
+
+    def _add_history(self, t, h, y1, dense, u0):
+        """Store ``u`` on ``[t, t + h]`` as a cubic through θ = 0, 1/3, 2/3, 1 (interior
+        values from the dense output ``dense(θ)``); returns ``u(t + h)``."""
+        vals = [u0]
+        Y = dense(np.array([1 / 3, 2 / 3]))
+        for k, th in enumerate((1 / 3, 2 / 3)):
+            vals.append(self._inputs_u(np.ascontiguousarray(Y[:, k]), t + th * h))
+        u1 = self._inputs_u(y1, t + h * (1 - _EPS_T))
+        vals.append(u1)
+        self.hist.add(t, h, np.stack(vals))
+        return self._inputs_u(y1, t + h)
+
 def _hermite(y0, f0, y1, f1, h, th):
     """Cubic Hermite of (b, N, 1) arrays at θ (k,), shape (b, k, N, 1)."""
     th = th[:, None, None]
@@ -584,6 +1047,46 @@ def _hermite(y0, f0, y1, f1, h, th):
     h11 = th * th * (th - 1)
     return (h00 * y0[:, None] + (h * h10) * f0[:, None] + h01 * y1[:, None]
             + (h * h11) * f1[:, None])
+
+
+def rosenbrock_dense_output(y0, y1, q, th):
+    """Dense output of one Rosenbrock step (the formula of :class:`RosenbrockMethod`).
+
+    Parameters
+    ----------
+    y0, y1 : ndarray, shape (b, n)
+        Values at the start and the end of the step.
+    q : ndarray, shape (3, b, n)
+        ``q_j = Σ_i H_ji k_i`` from the stages ``k_i``.
+    th : ndarray, shape (k,)
+        Fractions θ of the step.
+
+    Returns
+    -------
+    ndarray, shape (b, k, n)
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> y0, y1 = np.zeros((1, 2)), np.ones((1, 2))
+    >>> rosenbrock_dense_output(y0, y1, np.zeros((3, 1, 2)), np.array([0.25]))[0, 0]
+    array([0.25, 0.25])
+    """
+    th = th[:, None]
+    t1 = 1 - th
+    inner = q[0][:, None] + th * (q[1][:, None] + th * q[2][:, None])
+    return t1 * y0[:, None] + th * (y1[:, None] + t1 * inner)
+
+
+def _hermite_flat(y0, f0, y1, f1, h, th):
+    """Cubic Hermite of (b, n) arrays at θ (k,), shape (b, k, n)."""
+    th = th[:, None]
+    t2 = th * th
+    d = y1 - y0
+    # y0 + θ h f0 + θ²(3 d - h(2 f0 + f1)) + θ³(h(f0 + f1) - 2 d)
+    c2 = 3 * d - h * (2 * f0 + f1)
+    c3 = h * (f0 + f1) - 2 * d
+    return y0[:, None] + (th * h) * f0[:, None] + t2 * c2[:, None] + (t2 * th) * c3[:, None]
 
 
 def _hermite_K(K0, f0, K1, f1, h, th):

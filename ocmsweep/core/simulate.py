@@ -47,7 +47,7 @@ import numpy as np
 
 from ..errors import DesignError
 from ..models.linear_model import LinearModel
-from .integrator import LoopSystem, integrate_adaptive
+from .integrator import LoopSystem, default_scheme, integrate_adaptive
 from .ocm import OcmDesign
 
 __all__ = [
@@ -65,8 +65,9 @@ __all__ = [
     "DEFAULT_ATOL",
 ]
 
-#: Default local error tolerances of the adaptive engine (``simulate(method="adaptive")``).
-DEFAULT_RTOL = 1e-7
+#: Default local error tolerances of the adaptive engine (``simulate(method="adaptive")``);
+#: on the Fig. 5 run they give a final state within 3e-7 relative (``docs/simulation.md``).
+DEFAULT_RTOL = 3e-6
 DEFAULT_ATOL = 1e-9
 
 
@@ -933,17 +934,18 @@ def _run_adaptive(design, st: _Setup, lp: _Loop, h, rec_idx, thr) -> _Records:
         obs_applied=st.obs_applied, Ce_eps=lp.Ce if (st.adapt_y or lp.has_D) else None,
         Dp=lp.Dp, Dc=lp.Dc, p=p, Ez=Ez, Kff=Kff, weight=weight)
     t_out = np.asarray(rec_idx, dtype=float) * h
+    scheme = default_scheme(system, N, (S, b, m, lp.d))
     sol = integrate_adaptive(
         system, z, np.zeros((S, b, m, lp.d)), t_out=t_out, rtol=st.rtol, atol=st.atol,
         delay=st.delay, command=None if cmd is None else (lambda t: cmd.evaluate([t])[0]),
         breakpoints=_command_breakpoints(cmd), divergence_threshold=thr,
-        h_init=0.1 * h)
+        h_init=0.1 * h, scheme=scheme)
     n_steps = int(round(sol.t[-1] / h)) if sol.t.size else 0
 
     def inputs(zk, Kk, u_del, r):
         return system.inputs(zk, Kk, u_del, r)
 
-    stats = {"method": "adaptive", "n_accepted": sol.n_steps, "n_rejected": sol.n_rejected,
+    stats = {"method": "adaptive", "scheme": scheme, "n_accepted": sol.n_steps, "n_rejected": sol.n_rejected,
              "n_stages": sol.n_stages, "h_min": sol.h_min, "h_max": sol.h_max}
     return _Records(sol.t, sol.z, sol.K, sol.u_del, sol.alive, sol.diverged_time,
                     sol.diverged_norm, sol.last_sample, n_steps, inputs, stats)
