@@ -394,9 +394,10 @@ def cli_help(repeat):
 
 @case
 def sim_two_state_adaptive(repeat):
-    """Issue 14: the adaptive engine vs LSODA (rtol 1e-8) and the fixed engine, 30 s runs."""
+    """Issue 14: the adaptive engine (RODAS5P, default tolerances) vs LSODA (rtol 1e-8) and
+    the fixed engine, 30 s two-state runs, interleaved."""
     from sim_cases import sim_two_state_adaptive as run
-    return run(max(1, repeat // 2),
+    return run(max(3, repeat),
                lsoda=lambda T, nu, rtol, atol: _solve_ivp_baseline(T, nu, rtol=rtol, atol=atol))
 
 

@@ -374,3 +374,18 @@ def _assert_same_h5(a, b):
                 assert np.array_equal(np.asarray(fa.attrs[k]), np.asarray(fb.attrs[k])), k
         for k in fa:
             np.testing.assert_array_equal(fa[k][()], fb[k][()], err_msg=k)
+
+
+def test_simulate_method_adaptive_matches_fixed():
+    """``ocm.simulate(..., method="adaptive")`` runs the RODAS5P engine; the Fig. 5 growth
+    rate agrees with the fixed-step engine's (independent integrators) to 1e-5."""
+    m = ct.ss([[1, 2], [1, 0.5]], [[1], [0]], [[0, 1]], 0)
+    p = ocm.perturb(m, delta_A=0.05, delta_B=-0.05, delta_C=-0.05)
+    kw = dict(plant=p, nu=0.1, gamma=1e4, t_final=10.0, x0=[10.0, -1.0], record_every=10)
+    a = ocm.simulate(m, method="adaptive", rtol=1e-6, **kw)
+    f = ocm.simulate(m, **kw)
+    assert a.result.stats["scheme"] == "rodas5p" and f.result.method == "fixed"
+    assert abs(a.growth_rate / f.growth_rate - 1) < 1e-5
+    with pytest.raises(ConfigError) as ei:
+        ocm.simulate(m, method="rk45", **kw)
+    assert "method" in str(ei.value)

@@ -346,3 +346,35 @@ def test_batch_with_a_diverging_member():
     # different step sequences (the batch shares its steps): agreement at the tolerance level
     assert np.abs(b.x[1] - one.x[0]).max() < 1e-4 * np.abs(one.x).max()
     assert abs(b.growth_rate[1] / f.growth_rate[1] - 1) < 0.01
+
+
+@pytest.mark.parametrize("case", ["plain", "limits", "saturated", "delay", "command"])
+def test_rosenbrock_jacobian_matches_finite_differences(case, monkeypatch):
+    """White-box: the exact Jacobian the Rosenbrock steps use equals central differences of
+    the right-hand side at random states and gains (away from the limit switches)."""
+    from ocmsweep.core import integrator as I
+    from ocmsweep.core.simulate import Command
+    runs = []
+    orig = I._RodasRun.solve
+    monkeypatch.setattr(I._RodasRun, "solve", lambda self: (runs.append(self), orig(self))[1])
+    kw = {"plain": {}, "limits": {"limits": InputLimits.build(1, bound=50.0)},
+          "saturated": {"limits": InputLimits.build(1, bound=1e-3)},
+          "delay": {"delay": 0.05},
+          "command": {"command": Command.step(1.0, MODEL.B, t_start=0.0)}}[case]
+    _run(np.array([0.3, 1.2]), t_final=0.1, dt=0.01, method="adaptive", **kw)
+    run = runs[0]
+    rng = np.random.default_rng(1)
+    y = rng.normal(size=(2, run.ny))
+    t = 0.07
+    J = run._jacobian(t, y)
+    if case == "saturated":      # u beyond the bound: the plant rows (x') do not see u, the
+        u = run.s.inputs(*run._unflat(y), None, None)[0]   # observer (commanded u) still does
+        assert np.all(np.abs(u) > 1e-2)
+        np.testing.assert_array_equal(J[:, :2, :run.N], run.s.A0[:, :2] + 0 * J[:, :2, :run.N])
+        assert np.abs(J[:, 2:4, :run.N] - run.s.A0[:, 2:4]).max() > 0.1
+    Jn = np.empty_like(J)
+    for i in range(run.ny):
+        e = np.zeros_like(y)
+        e[:, i] = 1e-6
+        Jn[:, :, i] = (run._f(y + e, t) - run._f(y - e, t)) / 2e-6
+    assert np.abs(J - Jn).max() < 1e-6 * max(1.0, np.abs(J).max())

@@ -195,6 +195,7 @@ def simulate(model, *, plant=None, perturbation: Optional[dict] = None, nu=None,
              t_final=None, x0=None, x_hat0=None, rho=None, limits: Optional[dict] = None,
              command: Optional[dict] = None, observer_input: Optional[str] = None, dt=None,
              record_every=None, divergence_threshold=None, growth_fraction=None,
+             method: Optional[str] = None, rtol=None, atol=None,
              lqr: Optional[dict] = None, kalman: Optional[dict] = None, lyapunov_Q=None,
              reference_A=None, adapt_y: Optional[bool] = None, adapt_mask=None,
              name: str = "run") -> SimulationStudy:
@@ -249,6 +250,12 @@ def simulate(model, *, plant=None, perturbation: Optional[dict] = None, nu=None,
         The run stops when ``‖[x; x̂; x_ref]‖`` exceeds it (default 1e8).
     growth_fraction : float, optional
         Last part of the run used for the growth rate (default 0.5).
+    method : {"fixed", "adaptive"}, optional
+        Integrator (default "fixed", the splitting engine); "adaptive" is the
+        error-controlled engine (RODAS5P for small loops: faster than scipy's LSODA on the
+        Fig. 5 run, see ``docs/simulation.md``).
+    rtol, atol : float, optional
+        Tolerances of the adaptive engine (default 3e-6, 1e-9).
     lqr : dict, optional
         LQR weights, as :func:`region`.
     kalman : dict, optional
@@ -294,7 +301,7 @@ def simulate(model, *, plant=None, perturbation: Optional[dict] = None, nu=None,
             "x0": x0, "x_hat0": x_hat0, "limits": limits, "command": command,
             "observer_input": observer_input, "dt": dt, "record_every": record_every,
             "divergence_threshold": divergence_threshold, "growth_fraction": growth_fraction,
-            "allow_divergence": True}
+            "method": method, "rtol": rtol, "atol": atol, "allow_divergence": True}
     if rho is not None:
         case["rho"] = rho
     given = {k: v for k, v in case.items() if k not in ("name", "allow_divergence")}

@@ -143,7 +143,7 @@ class RunSpec(_Strict):
     step_safety, dt, record_every : integrator step control.
     method : ``fixed`` (default: Strang splitting, step ``dt``) or ``adaptive``
         (error-controlled ARK4(3)6L[2]SA, samples every ``record_every · dt``).
-    rtol, atol : local error tolerances of the adaptive method (default 1e-7, 1e-9).
+    rtol, atol : local error tolerances of the adaptive method (default 3e-6, 1e-9).
     divergence_threshold : a run stops when ‖[x; x̂; x_ref]‖ exceeds it.
     growth_fraction : last part of the run used for the growth rate.
     allow_divergence : a diverging run is expected (no non-zero exit status).

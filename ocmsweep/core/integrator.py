@@ -378,7 +378,7 @@ def default_scheme(system: LoopSystem, n_states: int, gain_shape) -> str:
     See :func:`ocmsweep.core.simulate.simulate` (``method="adaptive"``).
     """
     S, _, m_K, d = gain_shape
-    if system.has_D or n_states + S * m_K * d > ROSENBROCK_MAX_UNKNOWNS:
+    if system.has_D or not S or n_states + S * m_K * d > ROSENBROCK_MAX_UNKNOWNS:
         return "ark436"
     return "rodas5p"
 
@@ -744,6 +744,7 @@ class _RodasRun(_Run):
         w[self.N:] = np.broadcast_to(s.weight, (S, mK, d)).reshape(-1) if S else 1.0
         self.w = w
         Bu = s.Bp + s.Bo
+        self.Bu = Bu
         self.Abar = s.A0 + Bu @ s.K0                              # plain loops: u = K0 z + ...
         self.BuE = Bu if s.E is None else Bu @ s.E
         self.Phi_b = np.ascontiguousarray(s.Phi.transpose(1, 0, 2, 3))     # (b, S, d, N)
@@ -782,29 +783,52 @@ class _RodasRun(_Run):
     def _f(self, y, t):
         """Right-hand side on flattened unknowns ``y`` (b, ny) at time ``t``."""
         S, b, mK, d = self.Kshape
-        N = self.N
+        N, s = self.N, self.s
         out = np.empty_like(y)
         z = y[:, :N, None]
         Kb = y[:, N:].reshape(b, S, mK, d)                       # a view: (b, S, m_K, d)
+        zz = self.Mz @ z                                         # [Abar z; C_e z; φ]
+        phi = zz[:, self.o_phi:].reshape(b, S, d, 1)
+        Kphi = Kb @ phi                                          # (b, S, m_K, 1)
         if self.plain:
-            zz = self.Mz @ z                                     # [Abar z; C_e z; φ]
-            phi = zz[:, self.o_phi:].reshape(b, S, d, 1)
-            Kphi = Kb @ phi                                      # (b, S, m_K, 1)
             np.add(zz[:, :N], self.BuE_S @ Kphi.reshape(b, S * mK, 1), out=out[:, :N, None])
-            r = self.nuM_b @ Kphi
-            r += zz[:, None, N:self.o_phi]
-            g = self.gam_diag * phi if self.gam_diag is not None else self.Gam_b @ phi
-            np.matmul(r, g.mT, out=out[:, N:].reshape(b, S, mK, d))
-            return out
-        F = self._explicit(z, Kb.transpose(1, 0, 2, 3), self._u_del(t), self._r(t))
-        out[:, :N] = F[0][..., 0]
-        out[:, N:] = (F[1] + F[2]).transpose(1, 0, 2, 3).reshape(b, -1)
+        else:
+            if self.hist is not None:                            # the states see u(t - τ)
+                u = self.hist(t - self.delay)
+            else:
+                u = self._u_now(z, Kphi, t)
+            ua = s.lim(u[..., 0])[..., None] if s.lim else u
+            dz = s.A0 @ z
+            if ua is u:
+                dz += self.Bu @ u
+            else:
+                dz += s.Bp @ ua
+                dz += s.Bo @ (ua if s.obs_applied else u)
+            if s.Ez is not None and self.command is not None:
+                dz += (s.Ez @ self._r(t))[:, None]
+            out[:, :N] = dz[..., 0]
+        r = self.nuM_b @ Kphi
+        r += zz[:, None, N:self.o_phi]
+        g = self.gam_diag * phi if self.gam_diag is not None else self.Gam_b @ phi
+        np.matmul(r, g.mT, out=out[:, N:].reshape(b, S, mK, d))
         return out
+
+    def _u_now(self, z, Kphi, t):
+        """Commanded ``u = K0 z + E Σ K_s φ_s + K_ff r`` (b, m, 1) (no D terms)."""
+        S = self.Kshape[0]
+        v = Kphi[:, 0] + Kphi[:, 1] if S == 2 else Kphi.sum(axis=1)
+        u = self.s.K0 @ z
+        u += v if self.s.E is None else self.s.E @ v
+        if self.s.Kff is not None and self.command is not None:
+            u += (self.s.Kff @ self._r(t))[:, None]
+        return u
 
     def _inputs_u(self, y, t):
         """Commanded input ``u`` (b, m, 1) at ``(t, y)``."""
-        z, K = self._unflat(y)
-        return self.s.inputs(z, K, self._u_del(t), self._r(t))[0]
+        S, b, mK, d = self.Kshape
+        z = y[:, :self.N, None]
+        phi = (self.Phi_st @ z).reshape(b, S, d, 1)
+        return self._u_now(z, y[:, self.N:].reshape(b, S, mK, d) @ phi, t)
 
     def _jacobian(self, t, y):
         """Exact Jacobian of the right-hand side at ``(t, y)``, shape (b, ny, ny).

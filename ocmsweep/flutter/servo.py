@@ -36,7 +36,7 @@ from ..models.linear_model import LinearModel
 from ..core.lqg import kalman, lqr, ltr_process_noise
 from ..models.ase.aircraft import GTMParams, gtm_like
 from ..core.ocm import asymptotic_gain, lyapunov_P
-from ..core.integrator import LoopSystem, integrate_adaptive
+from ..core.integrator import LoopSystem, default_scheme, integrate_adaptive
 from ..core.simulate import InputLimits
 from ..core.stability import StableIntervals, stable_s_intervals
 
@@ -781,8 +781,10 @@ def simulate_adaptive(design: FlutterDesign, reference: ReferenceModel, plant: A
 
         K_x' = B_wf^T (P e + nu_x A_ref^-T P B_wf K_x x̄) x̄^T Γ_x        (Eq. 47)
 
-    Integration.  ``method="adaptive"``: the shared error-controlled ARK4(3)6L[2]SA engine of :mod:`ocmsweep.core.integrator` (the stiff
-    ``nu_x`` gain term implicit and solved exactly, steps ending at the command switches
+    Integration.  ``method="adaptive"``: the shared error-controlled engine of
+    :mod:`ocmsweep.core.integrator` (ARK4(3)6L[2]SA for this 447-unknown loop, see
+    :func:`~ocmsweep.core.integrator.default_scheme`; the stiff ``nu_x`` gain term implicit
+    and solved exactly, steps ending at the command switches
     ``gamma_c.breakpoints`` when given, saturation switches by step rejection).
     ``method="fixed"`` (default; faster on this model, see ``docs/simulation.md``): Strang
     splitting of fixed step ``dt`` [s] — half a step of the exact
@@ -900,7 +902,8 @@ def _flutter_adaptive(system, t_out, r_of, gamma_c, rtol, atol, dt):
     bp = tuple(getattr(gamma_c, "breakpoints", ()))
     sol = integrate_adaptive(system, np.zeros((1, Nz, 1)), np.zeros((1, 1, m_K, d)),
                              t_out=t_out, rtol=rtol, atol=atol, command=r_of, breakpoints=bp,
-                             h_init=dt, divergence_threshold=1e12)
+                             h_init=dt, divergence_threshold=1e12,
+                             scheme=default_scheme(system, Nz, (1, 1, m_K, d)))
     z = np.full((t_out.size, Nz), np.nan)
     K = np.full((t_out.size, m_K, d), np.nan)
     k = sol.t.size if sol.alive[0] else sol.last_sample[0] + 1
