@@ -623,6 +623,16 @@ class _Run:
         return q
 
     # -- the loop -------------------------------------------------------------------------
+    def _clamp(self, t, h, stop_i):
+        """Step ``h`` limited by ``h_max`` and ending on the next stop (breakpoint, kτ or
+        the end) if it reaches it; returns ``h, t_stop, at_stop, stop_i``."""
+        while self.stops[stop_i] <= t:
+            stop_i += 1
+        t_stop = self.stops[stop_i]
+        h = min(h, self.h_max)
+        at_stop = t + h >= t_stop * (1 - 1e-14) or t + 1.0001 * h >= t_stop
+        return (t_stop - t if at_stop else h), t_stop, at_stop, stop_i
+
     def solve(self) -> AdaptiveSolution:
         s, t_out = self.s, self.t_out
         S, b = self.K.shape[0], self.b
@@ -642,13 +652,7 @@ class _Run:
         stop_i = 0
         with np.errstate(all="ignore"):
             while t < self.t_end and n_acc + n_rej < self.max_steps:
-                while self.stops[stop_i] <= t:
-                    stop_i += 1
-                t_stop = self.stops[stop_i]
-                h = min(h, self.h_max)
-                at_stop = t + h >= t_stop * (1 - 1e-14) or t + 1.0001 * h >= t_stop
-                if at_stop:
-                    h = t_stop - t
+                h, t_stop, at_stop, stop_i = self._clamp(t, h, stop_i)
                 z1, K1, ez, eK = self.step(t, h, F0)
                 n_stage += 5
                 err_b = self.error_norm(z1, K1, ez, eK)
@@ -984,13 +988,7 @@ class _RodasRun(_Run):
         ex = -1.0 / (self.tab_r.embedded_order + 1)
         with np.errstate(all="ignore"):
             while t < self.t_end and n_acc + n_rej < self.max_steps:
-                while self.stops[stop_i] <= t:
-                    stop_i += 1
-                t_stop = self.stops[stop_i]
-                h = min(h, self.h_max)
-                at_stop = t + h >= t_stop * (1 - 1e-14) or t + 1.0001 * h >= t_stop
-                if at_stop:
-                    h = t_stop - t
+                h, t_stop, at_stop, stop_i = self._clamp(t, h, stop_i)
                 y1, e, q = self.rodas_step(t, h, y, f0, J)
                 n_stage += sum(self.tab_r.new_f[1:]) + self.timed
                 if not self.alive.any():
