@@ -291,6 +291,12 @@ def test_default_scheme_is_rodas5p_for_small_loops_and_ark_otherwise():
     a = _run(0.1, t_final=0.2, dt=0.01, method="adaptive")
     assert a.stats["scheme"] == "rodas5p"
     assert set(SCHEMES) == {"rodas5p", "rodas4", "ark436"}
+    # direct feed-through (D != 0): u is an algebraic loop, no Rosenbrock Jacobian for it
+    mD = LinearModel.from_matrices(MODEL.A, MODEL.B, MODEL.C, [[0.1]])
+    dD = design_ocm(mD, Q_lqr=I2, R_lqr=I1, Q_est=I2, R_est=I1, Q_lyap=I2)
+    b = simulate(dD, mD, t_final=0.2, x0=[1.0, 0.0], gamma_x=1e2, gamma_y=1e2, nu_x=0.5,
+                 dt=0.01, method="adaptive")
+    assert b.stats["scheme"] == "ark436"
 
 
 def test_two_state_30s_default_tolerances_within_1e6_of_lsoda():
@@ -314,7 +320,7 @@ def test_schemes_agree_on_the_fig5_transient(scheme):
         a = _run(0.5, t_final=T, dt=T / 100, method="adaptive", rtol=1e-7, atol=1e-9)
     finally:
         SM.default_scheme = orig
-    assert a.stats["scheme"] == scheme and I.SCHEMES
+    assert a.stats["scheme"] == scheme and scheme in I.SCHEMES
     assert np.abs(a.x[0, -1] - ref).max() / np.abs(ref).max() < 1e-5
 
 

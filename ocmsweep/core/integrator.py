@@ -10,11 +10,21 @@ with ``u_a = lim(u(t - τ))`` and ``u_o = u(t - τ)`` (or ``u_a``).  The term
 ``nu_s M K_s φ_s (Γ_s φ_s)^T`` is stiff (rate ``nu σ |μ(M)|``, ``σ = φ^T Γ φ``, ~1e6 s^-1 in
 the paper's cases) but *linear in K for given states*, of rank one in its right factor.
 
-Method
-------
-Additive (IMEX) Runge-Kutta ARK4(3)6L[2]SA of Kennedy & Carpenter (2003): the stiff gain
-term is treated by the L-stable ESDIRK tableau, everything else by the explicit one; both
-share the weights ``b`` (order 4) and the embedded ``b̂`` (order 3) that estimate the local
+Methods
+-------
+Two schemes (:func:`default_scheme` chooses; ``docs/simulation.md`` has the measurements).
+
+**RODAS5P** (Steinebach 2023; RODAS4 of Hairer & Wanner also available), for small loops
+without direct feed-through: a Rosenbrock (linearly implicit) method on the flattened
+unknowns ``y = [z; K]`` with the exact analytic Jacobian of the whole loop, so the stiff
+gain relaxation *and* its coupling to the states through ``u = K φ`` are implicit (no
+order reduction); its stiffly accurate dense output gives the samples and the delay
+history.
+
+**ARK4(3)6L[2]SA** otherwise (loops with ``D ≠ 0`` or more than
+:data:`ROSENBROCK_MAX_UNKNOWNS` unknowns): the additive (IMEX) Runge-Kutta pair of Kennedy
+& Carpenter (2003): the stiff gain term is treated by the L-stable ESDIRK tableau,
+everything else by the explicit one; both share the weights ``b`` (order 4) and the embedded ``b̂`` (order 3) that estimate the local
 error.  Each implicit stage equation ``K_i = R + hγ nu M K_i φ (Γφ)^T`` is solved *exactly*:
 right-multiplying by ``φ`` gives the m×m system ``(I - hγ nu σ M) K_i φ = R φ`` — the exact
 gain sub-step of the fixed-step engine, here inside an error-controlled 4th-order scheme.
@@ -23,9 +33,9 @@ by ``atol + rtol |y|`` (the maximum over the batch members still running); the g
 of the estimate is filtered by ``(I - hγ J_K)^-2`` (``J_K`` the stiff gain term), which
 damps its stiff component as RADAU5's filtered estimate does.
 
-Dense output is the cubic Hermite interpolant of ``(z, K)`` between accepted steps (the
-derivative at the new point is the first stage of the next step).  Stored samples are read
-from it at the requested times.  With an input delay τ the commanded input of each accepted
+For ARK, dense output is the cubic Hermite interpolant of ``(z, K)`` between accepted
+steps (the derivative at the new point is the first stage of the next step).  Stored
+samples are read from the dense output at the requested times.  With an input delay τ the commanded input of each accepted
 step is stored as a cubic in time (through ``u`` at 0, 1/3, 2/3, 1 of the step, the interior
 values computed from the interpolant), and the stages read ``u(t - τ)`` from these segments
 (``u = 0`` for ``t < 0``); steps are at most τ long, so every stage reads already-accepted
@@ -45,8 +55,7 @@ import numpy as np
 
 __all__ = ["ARK436L2SA", "RODAS4", "RODAS5P", "ButcherPair", "RosenbrockMethod", "LoopSystem",
            "AdaptiveSolution", "integrate_adaptive", "default_scheme", "rosenbrock_dense_output",
-           "SCHEMES",
-           "ROSENBROCK_MAX_UNKNOWNS"]
+           "SCHEMES", "ROSENBROCK_MAX_UNKNOWNS"]
 
 
 @dataclass(frozen=True)
@@ -437,6 +446,35 @@ def integrate_adaptive(system: LoopSystem, z0, K0, *, t_out, rtol: float = 1e-7,
             breakpoints, float(divergence_threshold), h_init, float(h_max), int(max_steps))
     run = _Run(*args) if scheme == "ark436" else _RodasRun(scheme, *args)
     return run.solve()
+
+
+def rosenbrock_dense_output(y0, y1, q, th):
+    """Dense output of one Rosenbrock step (the formula of :class:`RosenbrockMethod`).
+
+    Parameters
+    ----------
+    y0, y1 : ndarray, shape (b, n)
+        Values at the start and the end of the step.
+    q : ndarray, shape (3, b, n)
+        ``q_j = Σ_i H_ji k_i`` from the stages ``k_i``.
+    th : ndarray, shape (k,)
+        Fractions θ of the step.
+
+    Returns
+    -------
+    ndarray, shape (b, k, n)
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> y0, y1 = np.zeros((1, 2)), np.ones((1, 2))
+    >>> rosenbrock_dense_output(y0, y1, np.zeros((3, 1, 2)), np.array([0.25]))[0, 0]
+    array([0.25, 0.25])
+    """
+    th = th[:, None]
+    t1 = 1 - th
+    inner = q[0][:, None] + th * (q[1][:, None] + th * q[2][:, None])
+    return t1 * y0[:, None] + th * (y1[:, None] + t1 * inner)
 
 
 # ---- private helpers ----------------------------------------------------------------------
@@ -1058,7 +1096,9 @@ class _RodasRun(_Run):
         u1 = self._inputs_u(y1, t + h * (1 - _EPS_T))
         vals.append(u1)
         self.hist.add(t, h, np.stack(vals))
-        return self._inputs_u(y1, t + h)
+        # the next step starts from the right limit (differs only at a command switch)
+        return u1 if self.command is None else self._inputs_u(y1, t + h)
+
 
 def _hermite(y0, f0, y1, f1, h, th):
     """Cubic Hermite of (b, N, 1) arrays at θ (k,), shape (b, k, N, 1)."""
@@ -1069,35 +1109,6 @@ def _hermite(y0, f0, y1, f1, h, th):
     h11 = th * th * (th - 1)
     return (h00 * y0[:, None] + (h * h10) * f0[:, None] + h01 * y1[:, None]
             + (h * h11) * f1[:, None])
-
-
-def rosenbrock_dense_output(y0, y1, q, th):
-    """Dense output of one Rosenbrock step (the formula of :class:`RosenbrockMethod`).
-
-    Parameters
-    ----------
-    y0, y1 : ndarray, shape (b, n)
-        Values at the start and the end of the step.
-    q : ndarray, shape (3, b, n)
-        ``q_j = Σ_i H_ji k_i`` from the stages ``k_i``.
-    th : ndarray, shape (k,)
-        Fractions θ of the step.
-
-    Returns
-    -------
-    ndarray, shape (b, k, n)
-
-    Examples
-    --------
-    >>> import numpy as np
-    >>> y0, y1 = np.zeros((1, 2)), np.ones((1, 2))
-    >>> rosenbrock_dense_output(y0, y1, np.zeros((3, 1, 2)), np.array([0.25]))[0, 0]
-    array([0.25, 0.25])
-    """
-    th = th[:, None]
-    t1 = 1 - th
-    inner = q[0][:, None] + th * (q[1][:, None] + th * q[2][:, None])
-    return t1 * y0[:, None] + th * (y1[:, None] + t1 * inner)
 
 
 def _hermite_flat(y0, f0, y1, f1, h, th):
