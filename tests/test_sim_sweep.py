@@ -153,20 +153,20 @@ def test_verify_scalar_delay_is_conservative():
     cfg = _cfg(SCALAR, verify={"run": {"gamma_x": 1e6, "gamma_y": 1e6, "x0": [1.0], "t_final": 10.0},
                                "tau_at_nu": [1.0], "search": {"enabled": False}})
     v = run_verify(cfg, jobs=1)
-    assert [c["verdict"] for c in v.cases] == ["agrees", "conservative"]
-    assert v.cases[0]["boundary"] == pytest.approx(0.1413245661, rel=1e-8)   # docs/delay_margins.md (two exact methods)
-    assert v.cases[1]["frozen_stable"] is True and v.n_failed == 0
+    assert [c.verdict for c in v.cases] == ["agrees", "conservative"]
+    assert v.cases[0].boundary == pytest.approx(0.1413245661, rel=1e-8)   # docs/delay_margins.md (two exact methods)
+    assert v.cases[1].frozen_stable is True and v.n_failed == 0
 
 
 def test_verify_two_state_nu_agrees():
     cfg = _cfg(TWO, verify={"run": dict(FIG5, t_final=20.0), "amplitudes": [0.1, 1.0],
                             "search": {"max_factor": 1.5, "points": 3, "rounds": 2}})
     v = run_verify(cfg, jobs=1)
-    assert {c["verdict"] for c in v.cases} == {"agrees"} and len(v.cases) == 4
-    assert v.cases[0]["boundary"] == pytest.approx(1.1767434, rel=1e-6)   # README, exact
+    assert {c.verdict for c in v.cases} == {"agrees"} and len(v.cases) == 4
+    assert v.cases[0].boundary == pytest.approx(1.1767434, rel=1e-6)   # README, exact
     for b in v.boundaries:              # Γ = 1e4: the simulated boundary brackets ~1.0–1.007×
-        assert b["simulated_last_stable"] / b["predicted"] < 1.01
-        assert b["simulated_first_unstable"] > b["predicted"]
+        assert b.simulated_last_stable / b.predicted < 1.01
+        assert b.simulated_first_unstable > b.predicted
 
 
 def test_transient_grid_parallel_equals_serial():

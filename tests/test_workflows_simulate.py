@@ -183,7 +183,7 @@ def test_shipped_configs_verify_no_failed(name):
     v = run_verify(cfg, jobs=2)
     assert v.cases and v.n_failed == 0
     if name == "scalar_sim":                        # 1.25 t_d: stable in simulation
-        assert {c["verdict"] for c in v.cases if c["factor"] > 1} == {"conservative"}
+        assert {c.verdict for c in v.cases if c.factor > 1} == {"conservative"}
 
 
 def test_verify_cli_json(tmp_path):

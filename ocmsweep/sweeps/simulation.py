@@ -48,6 +48,9 @@ __all__ = [
     "finite_or_none",
     "PointTask",
     "evaluate_point",
+    "VerifyCase",
+    "VerifyBoundary",
+    "VerifySkip",
     "VerifyResult",
     "run_verify",
     "TransientTask",
@@ -449,6 +452,139 @@ def frozen_delay_margin(design: OcmDesign, plant: LinearModel, K_x, K_y, *,
 
 
 @dataclass(frozen=True)
+class VerifyCase:
+    """One simulated point of ``verify``: a predicted boundary times a factor, one amplitude.
+
+    Attributes
+    ----------
+    parameter : {"nu", "tau"}
+        What is varied: ν on ``nu_x = nu_y`` (no delay) or the input delay τ [s] at ``nu``.
+    value : float
+        The simulated ν or τ [s].
+    predicted_stable : bool
+        The asymptotic prediction (exact intervals of A_cl∞, Eq. 18; or τ < t_d, Eq. 22).
+    growth_rate : float or None
+        Envelope growth rate [1/s] of the run.
+    verdict : {"agrees", "conservative", "failed"}
+    boundary : float
+        The predicted boundary (critical ν, or t_d [s]).
+    factor, amplitude, t_final : float
+        ``value / boundary``, the multiple of ``x0``, the run length [s].
+    nu, tau : float
+        ν and τ [s] of the run.
+    measured_stable, diverged : bool
+    frozen_abscissa : float or None
+        Spectral abscissa [1/s] of the loop with the final gains frozen.
+    frozen_stable : bool or None
+        Whether that frozen loop is stable (for τ cases: ``τ < frozen_delay_margin``).
+    final_gain_norm : float or None
+    predicted_abscissa : float or None
+        ν cases: spectral abscissa [1/s] of A_cl∞ at ``value``.
+    omega_predicted : float or None
+        τ cases: the crossing frequency [rad/s] of the delay margin.
+    frozen_delay_margin : float or None
+        τ cases: the delay margin [s] of the frozen loop.
+    """
+
+    parameter: str
+    value: float
+    predicted_stable: bool
+    growth_rate: Optional[float]
+    verdict: str
+    boundary: float
+    factor: float
+    amplitude: float
+    t_final: float
+    nu: float
+    tau: float
+    measured_stable: bool
+    diverged: bool
+    frozen_abscissa: Optional[float]
+    frozen_stable: Optional[bool]
+    final_gain_norm: Optional[float]
+    predicted_abscissa: Optional[float] = None
+    omega_predicted: Optional[float] = None
+    frozen_delay_margin: Optional[float] = None
+
+    def to_dict(self) -> dict:
+        """The JSON form (``docs/json/verify.schema.json``): the fields of its kind only."""
+        keys = ["parameter", "value", "predicted_stable", "growth_rate", "verdict", "boundary",
+                "factor", "amplitude", "t_final", "nu", "tau", "measured_stable", "diverged"]
+        keys += (["predicted_abscissa", "frozen_abscissa", "frozen_stable", "final_gain_norm"]
+                 if self.parameter == "nu" else
+                 ["omega_predicted", "frozen_abscissa", "frozen_delay_margin", "frozen_stable",
+                  "final_gain_norm"])
+        return {k: getattr(self, k) for k in keys}
+
+
+@dataclass(frozen=True)
+class VerifyBoundary:
+    """The simulated bracket of one predicted boundary (per amplitude).
+
+    Attributes
+    ----------
+    parameter : {"nu", "tau"}
+    predicted : float
+        The predicted boundary (critical ν, or t_d [s]).
+    amplitude, t_final : float
+    simulated_last_stable : float
+        The last simulated value that was stable (walking into the predicted-unstable side).
+    simulated_first_unstable : float or None
+        The first that was not (None: stable up to the search limit).
+    ratio_lower, ratio_upper : float, float or None
+        The same as ratios to ``predicted`` (≥ 1, towards the unstable side).
+    unstable_side : {"above", "below"}
+    nu : float or None
+        τ boundaries: the ν of the delay margin.
+    """
+
+    parameter: str
+    predicted: float
+    amplitude: float
+    t_final: float
+    simulated_last_stable: float
+    simulated_first_unstable: Optional[float]
+    ratio_lower: float
+    ratio_upper: Optional[float]
+    unstable_side: str
+    nu: Optional[float] = None
+
+    def to_dict(self) -> dict:
+        """The JSON form (``nu`` only for τ boundaries)."""
+        d = {k: getattr(self, k) for k in ("parameter", "predicted", "amplitude", "t_final",
+                                            "simulated_last_stable", "simulated_first_unstable",
+                                            "ratio_lower", "ratio_upper", "unstable_side")}
+        if self.nu is not None:
+            d["nu"] = self.nu
+        return d
+
+
+@dataclass(frozen=True)
+class VerifySkip:
+    """A ``tau_at_nu`` point without a finite delay margin.
+
+    Attributes
+    ----------
+    parameter : str
+        Always ``"tau"``.
+    nu : float
+    status : str
+        The delay-margin status (``unstable_at_zero`` or ``infinite``).
+    reason : str
+    """
+
+    parameter: str
+    nu: float
+    status: str
+    reason: str
+
+    def to_dict(self) -> dict:
+        """The JSON form."""
+        return {"parameter": self.parameter, "nu": self.nu, "status": self.status,
+                "reason": self.reason}
+
+
+@dataclass(frozen=True)
 class VerifyResult:
     """Comparisons of simulations with the asymptotic predictions.
 
@@ -456,13 +592,12 @@ class VerifyResult:
     ----------
     name : str
     config_yaml : str
-    cases : list of dict
-        One per (boundary, factor, amplitude): ``parameter`` ("nu" or "tau"), ``value``,
-        ``predicted_stable``, ``growth_rate``, ``verdict`` and details.
-    boundaries : list of dict
+    cases : list of VerifyCase
+        One per (boundary, factor, amplitude).
+    boundaries : list of VerifyBoundary
         Per predicted boundary and amplitude: the simulated boundary bracket and the ratio
         simulated / predicted.
-    skipped : list of dict
+    skipped : list of VerifySkip
         ν points of ``tau_at_nu`` without a finite delay margin, with the reason.
     """
 
@@ -474,7 +609,7 @@ class VerifyResult:
 
     @property
     def n_failed(self) -> int:
-        return sum(c["verdict"] == "failed" for c in self.cases)
+        return sum(c.verdict == "failed" for c in self.cases)
 
 
 def _verdict(predicted_stable: bool, measured_stable: bool) -> str:
@@ -536,17 +671,17 @@ def run_verify(cfg: Config, *, base_dir=None, jobs: int = 2,
                 j = i * amps.size + a_i
                 meas = stable_of(m, j)
                 frozen_stable = bool(m["frozen_abscissa"][j] < 0)
-                cases.append({
-                    "parameter": "nu", "value": float(v), "predicted_stable": pred,
-                    "growth_rate": finite_or_none(m["growth_rate"][j]),
-                    "verdict": _verdict(pred, meas),
-                    "boundary": float(nu_c), "factor": float(vs.factors[i]),
-                    "amplitude": float(amp), "t_final": float(t_final), "nu": float(v),
-                    "tau": 0.0, "measured_stable": meas, "diverged": bool(m["diverged"][j]),
-                    "predicted_abscissa": nu_abscissa(v),
-                    "frozen_abscissa": finite_or_none(m["frozen_abscissa"][j]),
-                    "frozen_stable": frozen_stable,
-                    "final_gain_norm": finite_or_none(m["final_gain_norm"][j])})
+                cases.append(VerifyCase(
+                    parameter="nu", value=float(v), predicted_stable=pred,
+                    growth_rate=finite_or_none(m["growth_rate"][j]),
+                    verdict=_verdict(pred, meas),
+                    boundary=float(nu_c), factor=float(vs.factors[i]),
+                    amplitude=float(amp), t_final=float(t_final), nu=float(v),
+                    tau=0.0, measured_stable=meas, diverged=bool(m["diverged"][j]),
+                    predicted_abscissa=nu_abscissa(v),
+                    frozen_abscissa=finite_or_none(m["frozen_abscissa"][j]),
+                    frozen_stable=frozen_stable,
+                    final_gain_norm=finite_or_none(m["final_gain_norm"][j])))
         if vs.search.enabled:
             up = not nu_pred(nu_c * 1.001)              # unstable side above the boundary
             others = np.delete(crit, b_i)
@@ -576,9 +711,10 @@ def run_verify(cfg: Config, *, base_dir=None, jobs: int = 2,
         except OcmSweepError as exc:
             raise exc.with_key(f"verify.tau_at_nu.{k}") from None
         if dm.status != "finite":
-            skipped.append({"parameter": "tau", "nu": float(nu_d), "status": dm.status,
-                            "reason": "unstable without delay" if dm.status == "unstable_at_zero"
-                            else "stable for every delay (no finite t_d)"})
+            skipped.append(VerifySkip(
+                parameter="tau", nu=float(nu_d), status=dm.status,
+                reason="unstable without delay" if dm.status == "unstable_at_zero"
+                else "stable for every delay (no finite t_d)"))
             continue
         td = dm.tau
         base = run.with_(nu_x=float(nu_d), nu_y=float(nu_d))
@@ -590,19 +726,19 @@ def run_verify(cfg: Config, *, base_dir=None, jobs: int = 2,
             for a_i, amp in enumerate(amps):
                 meas = stable_of(m, a_i)
                 fdm = frozen_delay_margin(design, plant, m["K_x"][a_i], m["K_y"][a_i])
-                cases.append({
-                    "parameter": "tau", "value": float(tau), "predicted_stable": pred,
-                    "growth_rate": finite_or_none(m["growth_rate"][a_i]),
-                    "verdict": _verdict(pred, meas),
-                    "boundary": float(td), "factor": float(vs.factors[i]),
-                    "amplitude": float(amp), "t_final": float(t_final), "nu": float(nu_d),
-                    "tau": float(tau), "measured_stable": meas,
-                    "diverged": bool(m["diverged"][a_i]),
-                    "omega_predicted": float(dm.omega),
-                    "frozen_abscissa": finite_or_none(m["frozen_abscissa"][a_i]),
-                    "frozen_delay_margin": finite_or_none(fdm),
-                    "frozen_stable": None if fdm is None else bool(tau < fdm),
-                    "final_gain_norm": finite_or_none(m["final_gain_norm"][a_i])})
+                cases.append(VerifyCase(
+                    parameter="tau", value=float(tau), predicted_stable=pred,
+                    growth_rate=finite_or_none(m["growth_rate"][a_i]),
+                    verdict=_verdict(pred, meas),
+                    boundary=float(td), factor=float(vs.factors[i]),
+                    amplitude=float(amp), t_final=float(t_final), nu=float(nu_d),
+                    tau=float(tau), measured_stable=meas,
+                    diverged=bool(m["diverged"][a_i]),
+                    omega_predicted=float(dm.omega),
+                    frozen_abscissa=finite_or_none(m["frozen_abscissa"][a_i]),
+                    frozen_delay_margin=finite_or_none(fdm),
+                    frozen_stable=None if fdm is None else bool(tau < fdm),
+                    final_gain_norm=finite_or_none(m["final_gain_norm"][a_i])))
         if vs.search.enabled:
             def eval_tau(factors):
                 outs_ = _tau_points(task, [f * td for f in factors], amps, x0, backend)
@@ -686,15 +822,12 @@ def _bound_entry(parameter, predicted, nu, amp, t_final, bracket, up):
     lo, hi = bracket
     sign = 1.0 if up else -1.0
     f_lo = 1.0 if lo is None else lo
-    ent = {"parameter": parameter, "predicted": float(predicted), "amplitude": float(amp),
-           "t_final": float(t_final),
-           "simulated_last_stable": float(predicted * f_lo ** sign),
-           "simulated_first_unstable": None if hi is None else float(predicted * hi ** sign),
-           "ratio_lower": float(f_lo), "ratio_upper": None if hi is None else float(hi),
-           "unstable_side": "above" if up else "below"}
-    if nu is not None:
-        ent["nu"] = float(nu)
-    return ent
+    return VerifyBoundary(
+        parameter=parameter, predicted=float(predicted), amplitude=float(amp),
+        t_final=float(t_final), simulated_last_stable=float(predicted * f_lo ** sign),
+        simulated_first_unstable=None if hi is None else float(predicted * hi ** sign),
+        ratio_lower=float(f_lo), ratio_upper=None if hi is None else float(hi),
+        unstable_side="above" if up else "below", nu=None if nu is None else float(nu))
 
 
 # ---- transient ------------------------------------------------------------------------------

@@ -136,8 +136,9 @@ def verify(*, config, jobs: int = 2,
 
 def verify_summary(res: VerifyResult) -> dict:
     """JSON-ready: ``{"name", "cases": [...], "boundaries": [...], "skipped": [...]}``."""
-    return {"name": res.name, "cases": res.cases, "boundaries": res.boundaries,
-            "skipped": res.skipped, "n_failed": res.n_failed}
+    return {"name": res.name, "cases": [c.to_dict() for c in res.cases],
+            "boundaries": [b.to_dict() for b in res.boundaries],
+            "skipped": [k.to_dict() for k in res.skipped], "n_failed": res.n_failed}
 
 
 def transient(*, config, out_dir="results", jobs: int = 2, plot: bool = True,
