@@ -164,7 +164,33 @@ class InputLimits:
         return cls(lo, hi, tuple(out))
 
     def apply(self, u) -> np.ndarray:
-        """Applied input ``lim(u)`` for ``u`` of shape ``(..., m)``."""
+        """Applied input ``lim(u)`` for ``u`` of shape ``(..., m)``.
+
+        First the per-channel clip to ``[lower, upper]``, then every chain in order
+        (Eq. 33 for :func:`eq33_limits`).  This is what the plant receives; the controller
+        and, by default, the observer see the unlimited ``u`` (Section IV.A).
+
+        Parameters
+        ----------
+        u : array_like, shape (..., m)
+            Commanded input, last axis the ``m`` input channels [units of ``u``, e.g. deg
+            for the flaps of Eq. (33)]; any leading (batch, time) axes.
+
+        Returns
+        -------
+        ndarray, shape (..., m)
+            Limited input in the same channel convention as ``u`` (for a
+            ``"difference"`` chain its channels stay differences; see :meth:`positions`).
+
+        Examples
+        --------
+        >>> lim = eq33_limits(4)                        # ±35° first flap, ±2° neighbours
+        >>> lim.apply([40.0, 5.0, -1.0, 0.0])
+        array([35.,  2., -1.,  0.])
+        >>> InputLimits.build(2, bound=1.0).apply([[2.0, -0.5], [0.3, -3.0]])
+        array([[ 1. , -0.5],
+               [ 0.3, -1. ]])
+        """
         v = np.clip(np.asarray(u, dtype=float), self.lower, self.upper)
         for ch in self.chains:
             idx = ch.channels
@@ -177,7 +203,29 @@ class InputLimits:
         return v
 
     def positions(self, u_applied) -> np.ndarray:
-        """Surface positions of an applied input (running sums along "difference" chains)."""
+        """Surface positions of an applied input (running sums along "difference" chains).
+
+        Along each ``"difference"`` chain (Eq. 33: ``[u_1, δ_2, δ_3, δ_4]``) the position of
+        surface ``j`` is ``u_1 + δ_2 + … + δ_j``; all other channels (including those of
+        ``"position"`` chains) are returned unchanged.
+
+        Parameters
+        ----------
+        u_applied : array_like, shape (..., m)
+            Applied input, e.g. from :meth:`apply` or ``SimulationResult.u_applied``
+            [units of ``u``, e.g. deg]; any leading axes.
+
+        Returns
+        -------
+        ndarray, shape (..., m)
+            A new array of absolute surface positions [units of ``u``].
+
+        Examples
+        --------
+        >>> lim = eq33_limits(4)
+        >>> lim.positions(lim.apply([40.0, 5.0, -1.0, 0.0]))
+        array([35., 37., 36., 36.])
+        """
         d = np.array(u_applied, dtype=float)
         for ch in self.chains:
             if ch.mode == "difference":
@@ -247,15 +295,80 @@ class Command:
 
     @classmethod
     def step(cls, amplitude, B_ref, *, t_start: float = 0.0, **inject) -> "Command":
-        """``r(t) = amplitude`` for ``t ≥ t_start``, else 0."""
+        """Step command: ``r(t) = amplitude`` for ``t ≥ t_start``, else 0.
+
+        Parameters
+        ----------
+        amplitude : float or array_like, shape (q,)
+            Step height of each of the ``q`` command channels [units of ``r``, e.g. rad
+            for the flight-path-angle command ``γ_c`` of Eq. (36)].
+        B_ref : array_like, shape (n_c, q)
+            Command input of the reference model, ``x_ref' = A_ref x_ref + B_ref r``
+            (1-D: one column).
+        t_start : float
+            Step time [s].
+        **inject : array_like, optional
+            ``B_plant`` (n_p, q): ``B_plant r`` added to the plant (e.g. ``B_r γ_c`` of
+            Eq. 36); ``B_obs`` (n_c, q): added to the observer; ``K_ff`` (m, q): the
+            feed-forward ``K_ff r`` of the baseline control (the ``K_r γ_c`` of Eq. 41).
+            ``None`` or omitted means zero.
+
+        Returns
+        -------
+        Command
+
+        Raises
+        ------
+        DesignError
+            On an unknown keyword in ``inject`` (shapes are checked by :func:`simulate`).
+
+        Examples
+        --------
+        >>> c = Command.step(2.0, [1.0, 0.0], t_start=1.0)
+        >>> c.evaluate([0.5, 1.0, 2.0])
+        array([[0.],
+               [2.],
+               [2.]])
+        """
         return cls("step", _mat(B_ref), amplitude=np.atleast_1d(np.asarray(amplitude, float)),
                    t_start=float(t_start), **_inject(inject))
 
     @classmethod
     def doublet(cls, amplitude, width: float, B_ref, *, t_start: float = 0.0,
                 **inject) -> "Command":
-        """``+amplitude`` on ``[t_start, t_start + width)``, ``-amplitude`` on the next
-        ``width`` seconds, 0 otherwise."""
+        """Doublet command: ``+amplitude`` on ``[t_start, t_start + width)``, ``-amplitude``
+        on the next ``width`` seconds, 0 otherwise.
+
+        Parameters
+        ----------
+        amplitude : float or array_like, shape (q,)
+            Height of each half of the doublet, per command channel [units of ``r``].
+        width : float
+            Length of each half [s]; must be > 0 (the doublet lasts ``2 width``).
+        B_ref : array_like, shape (n_c, q)
+            Command input of the reference model, ``x_ref' = A_ref x_ref + B_ref r``
+            (1-D: one column).
+        t_start : float
+            Start of the first half [s].
+        **inject : array_like, optional
+            ``B_plant`` (n_p, q), ``B_obs`` (n_c, q), ``K_ff`` (m, q): where else ``r``
+            enters (plant, observer, baseline feed-forward), as in :meth:`step`.
+
+        Returns
+        -------
+        Command
+
+        Raises
+        ------
+        DesignError
+            When ``width`` is not > 0, or on an unknown keyword in ``inject``.
+
+        Examples
+        --------
+        >>> c = Command.doublet(1.0, 0.5, [1.0, 0.0])
+        >>> c.evaluate([0.0, 0.25, 0.5, 0.75, 1.0])[:, 0]
+        array([ 1.,  1., -1., -1.,  0.])
+        """
         if not width > 0:
             raise DesignError("doublet width must be > 0", key="simulate.command")
         return cls("doublet", _mat(B_ref), amplitude=np.atleast_1d(np.asarray(amplitude, float)),
@@ -263,7 +376,38 @@ class Command:
 
     @classmethod
     def samples(cls, t, values, B_ref, **inject) -> "Command":
-        """Sampled command, linear interpolation between samples, held outside."""
+        """Sampled command, linear interpolation between samples, held outside.
+
+        Parameters
+        ----------
+        t : array_like, shape (k,)
+            Sample times [s], strictly increasing (at least one).
+        values : array_like, shape (k, q) or (k,)
+            Command at the sample times [units of ``r``]; 1-D for one channel.  Before
+            ``t[0]`` and after ``t[-1]`` the end values are held.
+        B_ref : array_like, shape (n_c, q)
+            Command input of the reference model, ``x_ref' = A_ref x_ref + B_ref r``
+            (1-D: one column).
+        **inject : array_like, optional
+            ``B_plant`` (n_p, q), ``B_obs`` (n_c, q), ``K_ff`` (m, q): where else ``r``
+            enters (plant, observer, baseline feed-forward), as in :meth:`step`.
+
+        Returns
+        -------
+        Command
+
+        Raises
+        ------
+        DesignError
+            When the sample times are not strictly increasing, or on an unknown keyword in
+            ``inject``.
+
+        Examples
+        --------
+        >>> c = Command.samples([0.0, 1.0], [0.0, 2.0], [1.0, 0.0])
+        >>> c.evaluate([-1.0, 0.5, 3.0])[:, 0]
+        array([0., 1., 2.])
+        """
         t = np.asarray(t, dtype=float)
         v = np.asarray(values, dtype=float)
         v = v.reshape(len(t), -1)
@@ -277,7 +421,25 @@ class Command:
         return self.B_ref.shape[1]
 
     def evaluate(self, t) -> np.ndarray:
-        """``r(t)`` for times ``t`` of shape (k,), returned with shape (k, q)."""
+        """``r(t)`` for times ``t`` of shape (k,), returned with shape (k, q).
+
+        Parameters
+        ----------
+        t : array_like, shape (k,)
+            Times [s] (a 1-D sequence; a single time is ``[t]``).
+
+        Returns
+        -------
+        ndarray, shape (k, q)
+            Command ``r`` at each time [units of ``r``].  Steps and doublets switch at their
+            edges with the left end included (``r(t_start) = amplitude``).
+
+        Examples
+        --------
+        >>> Command.step([1.0, -2.0], [[1.0, 0.0], [0.0, 1.0]]).evaluate([-0.1, 0.0])
+        array([[ 0., -0.],
+               [ 1., -2.]])
+        """
         t = np.asarray(t, dtype=float)[:, None]
         if self.kind == "step":
             return (t >= self.t_start) * self.amplitude
