@@ -84,7 +84,37 @@ class SigmaH2Norm:
 
 
 def spectral_abscissa_of_models(*models: LinearModel) -> float:
-    """Largest real part of all eigenvalues of the ``A`` matrices of ``models`` (1/s)."""
+    """Largest real part of all eigenvalues of the ``A`` matrices of ``models`` (1/s).
+
+    This is the ``α`` that the shift ``σ`` of Eq. (30) must exceed (see
+    :func:`default_sigma`).
+
+    Parameters
+    ----------
+    *models : LinearModel
+        One or more state-space models (e.g. the plant and the controller's model, or all
+        plants of a sweep); their state counts may differ.
+
+    Returns
+    -------
+    float
+        ``max Re λ(A)`` over all the models [1/s]; > 0 when any model is unstable.
+
+    Raises
+    ------
+    DesignError
+        When no model is given.
+
+    Examples
+    --------
+    >>> from ocmsweep.models.linear_model import LinearModel
+    >>> stable = LinearModel.from_matrices([[-1.0]], [[1.0]], [[1.0]])
+    >>> toy = LinearModel.from_matrices([[1, 2], [1, 0.5]], [[1], [0]], [[0, 1]])  # Eq. (29)
+    >>> spectral_abscissa_of_models(stable)
+    -1.0
+    >>> round(spectral_abscissa_of_models(stable, toy), 4)      # (1.5 + sqrt(8.25)) / 2
+    2.1861
+    """
     if not models:
         raise DesignError("at least one model is needed")
     return float(max(np.linalg.eigvals(m.A).real.max() for m in models))
@@ -121,10 +151,37 @@ def difference_model(plant: LinearModel, model: LinearModel) -> LinearModel:
     without cancellation.  Otherwise (``n_c ≠ n_p``) it is the block-diagonal form
     ``A = diag(A_p, A_c)``, ``B = [B_p; B_c]``, ``C = [C_p, -C_c]``, ``D = D_p - D_c``.
 
+    Parameters
+    ----------
+    plant : LinearModel
+        True plant ``(A_p, B_p, C_p, D_p)`` (Eq. 1), ``n_p`` states.
+    model : LinearModel
+        Controller's model ``(A_c, B_c, C_c, D_c)``, ``n_c`` states; same number of inputs
+        and outputs as ``plant``.
+
+    Returns
+    -------
+    LinearModel
+        ``(A, B, C, D)`` with ``n_p + n_c`` states, input ``u`` and output ``y_p - y_c``
+        (the model whose shifted H2 norm is ``||G_p - G_c||_σ-2`` of Eq. 30, as in
+        :func:`mismatch_norm`).
+
     Raises
     ------
     DesignError
         When the two models do not have the same inputs and outputs.
+
+    Examples
+    --------
+    >>> from ocmsweep.models.linear_model import LinearModel
+    >>> plant = LinearModel.from_matrices([[-1.0]], [[2.0]], [[1.0]])   # 2/(s + 1)
+    >>> model = LinearModel.from_matrices([[-1.0]], [[1.0]], [[1.0]])   # 1/(s + 1)
+    >>> diff = difference_model(plant, model)                          # 1/(s + 1)
+    >>> diff.B, diff.C
+    (array([[2.],
+           [1.]]), array([[0., 1.]]))
+    >>> round(mismatch_norm(plant, model).value, 12)   # 1/sqrt(2 (1 + σ)), σ = 1
+    0.5
     """
     _check_io(plant, model)
     n_p, n_c = plant.n_states, model.n_states
