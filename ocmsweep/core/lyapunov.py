@@ -111,7 +111,28 @@ class BoundReading:
         return (lo, hi) if hi > lo else None
 
     def contains(self, nu_x: float, nu_y: float) -> bool:
-        """Whether ``(nu_x, nu_y)`` lies in the certified (open) region."""
+        """Whether ``(nu_x, nu_y)`` lies in the certified (open) region.
+
+        Parameters
+        ----------
+        nu_x : float
+            Modification parameter of the ``K_x`` law, Eq. (6) [-].
+        nu_y : float
+            Modification parameter of the ``K_y`` law, Eq. (7) [-].
+
+        Returns
+        -------
+        bool
+            True when the reading is feasible and ``nu_x`` lies strictly inside
+            ``nu_x_range`` and ``nu_y`` strictly inside ``nu_y_range``.
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> r = BoundReading("corrected", True, (0.5, np.inf), (0.0, 2.0), "")
+        >>> r.contains(1.0, 1.0), r.contains(1.0, 2.0), r.contains(0.5, 1.0)
+        (True, False, False)
+        """
         return bool(self.feasible and _inside(nu_x, self.nu_x_range)
                     and _inside(nu_y, self.nu_y_range))
 
@@ -159,7 +180,37 @@ class LyapunovBounds:
     notes: tuple[str, ...]
 
     def reading(self, name: str) -> BoundReading:
-        """The reading called ``"literal"`` or ``"corrected"``."""
+        """The reading called ``"literal"`` or ``"corrected"``.
+
+        Parameters
+        ----------
+        name : {"literal", "corrected"}
+            ``"literal"``: Eqs. (14a)-(14d) as printed; ``"corrected"``: (14b'), (14c),
+            (14d') (see the module docstring).
+
+        Returns
+        -------
+        BoundReading
+            ``self.literal`` or ``self.corrected``.
+
+        Raises
+        ------
+        ValueError
+            For any other name.
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> from ocmsweep.models.linear_model import LinearModel
+        >>> from ocmsweep.core.ocm import design_ocm
+        >>> m = LinearModel.from_matrices([[1.0]], [[-3.0]], [[1.0]])   # Eqs. (19)-(20)
+        >>> I = np.eye(1)
+        >>> b = lyapunov_bounds(design_ocm(m, Q_lqr=I, R_lqr=I, Q_est=I, R_est=I, Q_lyap=I), m)
+        >>> b.reading("literal").feasible
+        False
+        >>> b.reading("corrected").nu_x_range, round(b.reading("corrected").nu_y_range[1], 4)
+        ((0.0, inf), 6.8629)
+        """
         if name not in ("literal", "corrected"):
             raise ValueError(f"unknown reading {name!r}; use 'literal' or 'corrected'")
         return getattr(self, name)
@@ -167,7 +218,41 @@ class LyapunovBounds:
     def satisfies(self, nu_x: float, nu_y: float, reading: str = "corrected") -> bool:
         """Evaluate the inequalities of ``reading`` directly at ``(nu_x, nu_y)``.
 
-        Independent of the closed-form ranges (used to cross-check them).
+        Independent of the closed-form ranges (used to cross-check them): (14a), (14c) and
+        (14b) or (14b') for ``nu_x``, (14d) or (14d') for ``nu_y``, from the constants
+        ``c`` and ``c_cross``.
+
+        Parameters
+        ----------
+        nu_x : float
+            Modification parameter of the ``K_x`` law, Eq. (6) [-]; must be > 0 to satisfy.
+        nu_y : float
+            Modification parameter of the ``K_y`` law, Eq. (7) [-]; must be > 0 to satisfy.
+        reading : {"corrected", "literal"}
+            Which conditions to evaluate (see :meth:`reading`).
+
+        Returns
+        -------
+        bool
+            True when every inequality of the reading holds strictly at ``(nu_x, nu_y)``.
+
+        Raises
+        ------
+        ValueError
+            For an unknown ``reading``.
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> from ocmsweep.models.linear_model import LinearModel
+        >>> from ocmsweep.core.ocm import design_ocm
+        >>> m = LinearModel.from_matrices([[1.0]], [[-3.0]], [[1.0]])   # Eqs. (19)-(20)
+        >>> I = np.eye(1)
+        >>> b = lyapunov_bounds(design_ocm(m, Q_lqr=I, R_lqr=I, Q_est=I, R_est=I, Q_lyap=I), m)
+        >>> b.satisfies(1.0, 1.0), b.satisfies(1.0, 10.0)      # nu_y range is (0, 6.86)
+        (True, False)
+        >>> b.satisfies(1.0, 1.0, reading="literal")           # (14b) never holds
+        False
         """
         self.reading(reading)
         c, x = self.c, self.c_cross
