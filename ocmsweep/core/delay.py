@@ -161,11 +161,31 @@ class DelayedLoop:
     def loop_gain(self, omega) -> np.ndarray:
         """Broken-loop gain ``L(jω) = K_u (jωI - A_0)^-1 B_u`` at each ω [rad/s].
 
+        The loop of Eq. (22) broken at the delayed control (the ``"frequency"`` method of
+        the module docstring).
+
+        Parameters
+        ----------
+        omega : float or array_like, shape (k,)
+            Frequencies ω [rad/s] (a scalar gives ``k = 1``); ``jω`` must not be an
+            eigenvalue of ``A_0``.
+
         Returns
         -------
         ndarray, shape (k, m, m)
             Complex gains with the positive-feedback convention: a root ``jω`` of the
             delay system needs ``det(I - e^{-jωτ} L(jω)) = 0``.
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> loop = DelayedLoop(A0=np.array([[-1.0]]), B_u=np.array([[1.0]]),
+        ...                    K_u=np.array([[-2.0]]))             # L(s) = -2 / (s + 1)
+        >>> L = loop.loop_gain([0.0, 1.0])
+        >>> L.shape
+        (2, 1, 1)
+        >>> np.round(L[:, 0, 0], 12)
+        array([-2.+0.j, -1.+1.j])
         """
         omega = np.atleast_1d(np.asarray(omega, dtype=float))
         loop = _BrokenLoop(self.A0, self.B_u, self.K_u)
