@@ -77,7 +77,41 @@ class OcmDesign:
         return float(np.linalg.norm(self.L, 2))
 
     def K_ad(self, s: float) -> np.ndarray:
-        """``K_ad∞`` at ``s = 1/nu_x + 1/nu_y`` (Eq. 17)."""
+        """``K_ad∞`` at ``s = 1/nu_x + 1/nu_y`` (Eq. 17).
+
+        ``K_ad∞ = s · K_unit`` multiplies the tracking error ``e = x_ref - x̂`` in the
+        asymptotic control law ``u∞ = K_lqr x̂ + K_ad∞ e`` (Eq. 17; with the mask ``G_x`` of
+        Eq. 50).
+
+        Parameters
+        ----------
+        s : float
+            ``s = 1/nu_x + 1/nu_y ≥ 0`` [-] (see :func:`s_from_nu`); ``0`` is the baseline
+            (no adaptation).
+
+        Returns
+        -------
+        ndarray, shape (m, n_c)
+            The asymptotic adaptive gain ``K_ad∞``.
+
+        Examples
+        --------
+        The scalar system of Eqs. (19)-(20) (``a = 1``, ``b = -3``, ``q = r = 1``): the paper's
+        ``k* = k_lqr + s a_ref/b`` (Section III.A, ``e = -x̂``) is ``K_lqr - K_ad∞(s)``.
+
+        >>> import numpy as np
+        >>> from ocmsweep.core.ocm import asymptotic_closed_loop, design_ocm
+        >>> from ocmsweep.models.linear_model import LinearModel
+        >>> m = LinearModel.from_matrices([[1.0]], [[-3.0]], [[1.0]])    # Eqs. (19)-(20)
+        >>> I = np.eye(1)
+        >>> d = design_ocm(m, Q_lqr=I, R_lqr=I, Q_est=I, R_est=I, Q_lyap=I)
+        >>> d.K_lqr.round(4), d.A_ref.round(4)        # paper: k_lqr = 1.3874
+        (array([[1.3874]]), array([[-3.1623]]))
+        >>> d.K_ad(2.0).round(4)                        # nu_x = nu_y = 1
+        array([[-2.1082]])
+        >>> np.allclose(d.K_lqr - d.K_ad(2.0), d.K_lqr + 2.0 * d.A_ref / m.B)
+        True
+        """
         return s * self.K_unit
 
 
@@ -111,11 +145,77 @@ class AsymptoticClosedLoop:
         return -self.U @ self.Vt
 
     def matrix(self, nu_x: float, nu_y: float = np.inf, *, adapt_y: bool = True) -> np.ndarray:
-        """Full ``A_cl∞`` (Eq. 18) at one ``(nu_x, nu_y)``."""
+        """Full ``A_cl∞`` (Eq. 18) at one ``(nu_x, nu_y)``.
+
+        Parameters
+        ----------
+        nu_x : float
+            OCM modification parameter of the ``K_x`` law (Eq. 6), > 0 [-]; ``inf`` switches
+            its term off.
+        nu_y : float
+            OCM modification parameter of the ``K_y`` law (Eq. 7), > 0 [-]; default ``inf``
+            (no ``K_y`` term).
+        adapt_y : bool
+            Whether the ``K_y`` term adapts; ``False`` ignores ``nu_y`` (``s = 1/nu_x``).
+
+        Returns
+        -------
+        ndarray, shape (n_p + 2 n_c, n_p + 2 n_c)
+            ``A_cl∞ = A_0 + s A_1`` with ``s = 1/nu_x + 1/nu_y`` (Eq. 17), acting on the
+            state ``[x; x̂; x_ref]`` (plant, observer, reference model) [1/s].
+
+        Examples
+        --------
+        The scalar system of Eqs. (19)-(20): at ``nu_x = nu_y = 1`` the upper-left block is
+        Eq. (21), ``[[a, b k*], [l c, a - l c + b k*]]`` with ``k* = k_lqr + s a_ref/b``.
+
+        >>> import numpy as np
+        >>> from ocmsweep.core.ocm import asymptotic_closed_loop, design_ocm
+        >>> from ocmsweep.models.linear_model import LinearModel
+        >>> m = LinearModel.from_matrices([[1.0]], [[-3.0]], [[1.0]])    # Eqs. (19)-(20)
+        >>> I = np.eye(1)
+        >>> d = design_ocm(m, Q_lqr=I, R_lqr=I, Q_est=I, R_est=I, Q_lyap=I)
+        >>> cl = asymptotic_closed_loop(d, m)
+        >>> cl.matrix(1.0, 1.0).round(4)
+        array([[  1.    , -10.4868,   6.3246],
+               [  2.4142, -11.901 ,   6.3246],
+               [  0.    ,   0.    ,  -3.1623]])
+        >>> np.array_equal(cl.matrix(1.0, adapt_y=False), cl.matrix(1.0, 5.0, adapt_y=False))
+        True
+        """
         return self.A_0 + s_from_nu(nu_x, nu_y, adapt_y=adapt_y) * self.A_1
 
     def reduced(self, s: float) -> np.ndarray:
-        """Plant/observer block ``F(s)`` whose eigenvalues decide stability."""
+        """Plant/observer block ``F(s)`` whose eigenvalues decide stability.
+
+        A_cl∞ (Eq. 18) is block upper-triangular, so its eigenvalues are those of
+        ``F(s) = F_0 - s U Vt`` together with those of ``A_ref``.
+
+        Parameters
+        ----------
+        s : float
+            ``s = 1/nu_x + 1/nu_y ≥ 0`` [-] (Eq. 17; see :func:`s_from_nu`).
+
+        Returns
+        -------
+        ndarray, shape (n_p + n_c, n_p + n_c)
+            ``F(s)``, the upper-left (plant ``x``, observer ``x̂``) block of A_cl∞ [1/s].
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> from ocmsweep.core.ocm import asymptotic_closed_loop, design_ocm
+        >>> from ocmsweep.models.linear_model import LinearModel
+        >>> m = LinearModel.from_matrices([[1.0]], [[-3.0]], [[1.0]])    # Eqs. (19)-(20)
+        >>> I = np.eye(1)
+        >>> d = design_ocm(m, Q_lqr=I, R_lqr=I, Q_est=I, R_est=I, Q_lyap=I)
+        >>> cl = asymptotic_closed_loop(d, m)
+        >>> cl.reduced(2.0).round(4)
+        array([[  1.    , -10.4868],
+               [  2.4142, -11.901 ]])
+        >>> np.array_equal(cl.reduced(2.0), cl.matrix(1.0, 1.0)[:2, :2])
+        True
+        """
         return self.F_0 - s * (self.U @ self.Vt)
 
 
@@ -181,14 +281,72 @@ def design_ocm(model: LinearModel, *, Q_lqr, R_lqr, Q_est, R_est, Q_lyap,
 
 
 def reference_model(A_c, B_c, K_lqr) -> np.ndarray:
-    """``A_ref = A_c + B_c K_lqr`` (Eq. 4), checked Hurwitz."""
+    """``A_ref = A_c + B_c K_lqr`` (Eq. 4), checked Hurwitz.
+
+    Parameters
+    ----------
+    A_c : array_like, shape (n_c, n_c)
+        State matrix of the controller's model [1/s].
+    B_c : array_like, shape (n_c, m)
+        Input matrix of the controller's model.
+    K_lqr : array_like, shape (m, n_c)
+        LQR gain in the paper's sign convention ``u_nom = K_lqr x̂`` (Eq. 3).
+
+    Returns
+    -------
+    ndarray, shape (n_c, n_c)
+        The reference model ``A_ref`` [1/s].
+
+    Raises
+    ------
+    DesignError
+        With key ``design.lqr`` when ``A_ref`` is not Hurwitz.
+
+    Examples
+    --------
+    The scalar system of Eqs. (19)-(20) with the paper's ``k_lqr = 1.3874``:
+
+    >>> reference_model([[1.0]], [[-3.0]], [[1.3874]]).round(4)
+    array([[-3.1622]])
+    """
     A_ref = np.asarray(A_c) + np.asarray(B_c) @ np.asarray(K_lqr)
     _require_hurwitz(A_ref, "design.lqr")
     return A_ref
 
 
 def lyapunov_P(A_ref, Q) -> np.ndarray:
-    """Solve ``P A_ref + A_ref^T P + Q = 0`` for symmetric ``P`` (Section II)."""
+    """Solve ``P A_ref + A_ref^T P + Q = 0`` for symmetric ``P`` (Section II).
+
+    ``P`` is the matrix of the OCM laws (Eqs. 6-7) and of ``K_ad∞`` (Eq. 17).
+
+    Parameters
+    ----------
+    A_ref : array_like, shape (n_c, n_c)
+        Hurwitz reference model (Eq. 4) [1/s].
+    Q : array_like, shape (n_c, n_c)
+        Symmetric positive definite weight of the Lyapunov equation.
+
+    Returns
+    -------
+    ndarray, shape (n_c, n_c)
+        The symmetric (positive definite, for a Hurwitz ``A_ref``) solution ``P``.
+
+    Raises
+    ------
+    DesignError
+        When ``Q`` has the wrong shape or is not symmetric positive definite.
+
+    Examples
+    --------
+    Scalar: ``2 a_ref p + q = 0``, so ``p = 1 / (2 sqrt(10))`` for ``a_ref = -sqrt(10)``:
+
+    >>> import numpy as np
+    >>> P = lyapunov_P([[-np.sqrt(10.0)]], [[1.0]])
+    >>> P.round(6)
+    array([[0.158114]])
+    >>> bool(np.isclose(P[0, 0], 1 / (2 * np.sqrt(10.0))))
+    True
+    """
     A_ref = np.asarray(A_ref, dtype=float)
     Q = np.asarray(Q, dtype=float)
     n = A_ref.shape[0]
@@ -203,10 +361,42 @@ def lyapunov_P(A_ref, Q) -> np.ndarray:
 def asymptotic_gain(B_c, A_ref, P, G_x=None) -> np.ndarray:
     """Asymptotic OCM gain per unit ``s``: ``-(B^T A_ref^-T P B)^-1 B^T P G_x`` (Eqs. 17, 50).
 
+    Parameters
+    ----------
+    B_c : array_like, shape (n_c, m)
+        Input matrix of the controller's model (full column rank).
+    A_ref : array_like, shape (n_c, n_c)
+        Hurwitz reference model (Eq. 4) [1/s].
+    P : array_like, shape (n_c, n_c)
+        Solution of ``P A_ref + A_ref^T P + Q = 0`` (:func:`lyapunov_P`).
+    G_x : array_like, shape (n_c, n_c), optional
+        Full 0/1 mask of the adapted states (Eq. 50); default the identity (all states
+        adapt, Eq. 17).
+
+    Returns
+    -------
+    ndarray, shape (m, n_c)
+        ``K_unit``, with ``K_ad∞ = s · K_unit`` and ``s = 1/nu_x + 1/nu_y``.
+
     Raises
     ------
     DesignError
         When ``B_c^T A_ref^-T P B_c`` is singular.
+
+    Examples
+    --------
+    Scalar: ``K_unit = -a_ref/b`` whatever ``p`` (so the paper's ``k* = k_lqr + s a_ref/b``
+    of Section III.A, where ``e = -x̂``); for Eqs. (19)-(20), ``a_ref = -sqrt(10)``, ``b = -3``:
+
+    >>> import numpy as np
+    >>> a_ref = -np.sqrt(10.0)
+    >>> asymptotic_gain([[-3.0]], [[a_ref]], lyapunov_P([[a_ref]], [[1.0]])).round(4)
+    array([[-1.0541]])
+    >>> asymptotic_gain([[-3.0]], [[a_ref]], [[7.0]]).round(4)
+    array([[-1.0541]])
+    >>> asymptotic_gain(np.eye(2), -np.eye(2), np.eye(2), G_x=np.diag([1.0, 0.0]))
+    array([[1., 0.],
+           [0., 0.]])
     """
     B = np.asarray(B_c, dtype=float)
     n = B.shape[0]
@@ -258,7 +448,24 @@ def s_from_nu(nu_x, nu_y=np.inf, *, adapt_y: bool = True):
     Parameters
     ----------
     nu_x, nu_y : float or ndarray
-        OCM modification parameters (> 0; ``inf`` switches a term off).
+        OCM modification parameters of Eqs. (6)-(7) [-] (> 0; ``inf`` switches a term off);
+        arrays broadcast against each other.
+    adapt_y : bool
+        Whether the ``K_y`` term adapts; ``False`` ignores ``nu_y`` and returns ``1/nu_x``.
+
+    Returns
+    -------
+    float or ndarray
+        ``s`` [-] (NumPy scalar or array of the broadcast shape).
+
+    Examples
+    --------
+    >>> float(s_from_nu(1.0, 1.0))
+    2.0
+    >>> s_from_nu([1.0, 2.0, 4.0], 4.0)
+    array([1.25, 0.75, 0.5 ])
+    >>> float(s_from_nu(0.5)), float(s_from_nu(2.0, 0.5, adapt_y=False))
+    (2.0, 0.5)
     """
     nu_x = np.asarray(nu_x, dtype=float)
     s = 1.0 / nu_x

@@ -79,7 +79,31 @@ class StableIntervals:
 
 
 def spectral_abscissa(M: np.ndarray) -> np.ndarray:
-    """Largest real part of the eigenvalues of each matrix in a stack ``(..., N, N)``."""
+    """Largest real part of the eigenvalues of each matrix in a stack ``(..., N, N)``.
+
+    The matrix is Hurwitz (e.g. A_cl∞ of Eq. (18) asymptotically stable) iff the result is
+    negative.
+
+    Parameters
+    ----------
+    M : ndarray, shape (..., N, N)
+        One square matrix or a stack of them (any leading shape); a state matrix, so its
+        eigenvalues are in [1/s].
+
+    Returns
+    -------
+    ndarray, shape (...)
+        ``max Re λ(M[i])`` for each matrix of the stack [1/s] (a 0-d NumPy scalar for a
+        single matrix).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> float(spectral_abscissa(np.array([[-1.0, 5.0], [0.0, -2.0]])))
+    -1.0
+    >>> spectral_abscissa(np.stack([-np.eye(2), np.array([[0.0, 1.0], [0.0, 0.5]])]))
+    array([-1. ,  0.5])
+    """
     return np.linalg.eigvals(M).real.max(axis=-1)
 
 
@@ -147,6 +171,47 @@ def crossing_candidates(F_0, U, Vt, *, method: str = "lowrank") -> np.ndarray:
     """Sorted ``s > 0`` at which an eigenvalue of ``F_0 - s U Vt`` may lie on the imaginary axis.
 
     A superset of the true crossings; see the module docstring for the two algorithms.
+    ``U Vt`` is first refactored to its numerical rank, so ``U`` and ``Vt`` need not have
+    full rank.
+
+    Parameters
+    ----------
+    F_0 : array_like, shape (N, N)
+        Plant/observer block of A_cl∞ (Eq. 18) at ``s = 0``, i.e. the baseline LQG loop
+        (``AsymptoticClosedLoop.F_0``) [1/s].
+    U, Vt : array_like, shapes (N, m), (m, N)
+        Low-rank factors of ``-dF/ds``: ``F(s) = F_0 - s U Vt`` (``AsymptoticClosedLoop.U``
+        and ``.Vt``; ``m`` is the number of inputs).
+    method : {"lowrank", "kronecker"}
+        ``"lowrank"``: a generalized eigenvalue problem of the pencil ``(F_0, U Vt)`` for
+        crossings at ``λ = 0`` plus the invariant zeros of a 2 N m-state system for
+        crossings at ``λ = ±jω``; ``"kronecker"``: the pencil of the Kronecker sum
+        ``F(s) ⊕ F(s)`` (size N², an independent cross-check).
+
+    Returns
+    -------
+    ndarray, shape (k,)
+        Sorted, deduplicated, finite candidate values ``s = 1/nu_x + 1/nu_y > 0`` [-] (may be
+        empty).
+
+    Raises
+    ------
+    ValueError
+        For an unknown ``method``.
+
+    Examples
+    --------
+    ``F(s) = [[0, 1], [s - 3, 1 - s]]`` has characteristic polynomial
+    ``λ² + (s - 1) λ + (3 - s)``: an eigenvalue pair crosses at ``λ = ±j√2`` for ``s = 1``
+    and an eigenvalue crosses ``λ = 0`` at ``s = 3``.
+
+    >>> import numpy as np
+    >>> F_0 = np.array([[0.0, 1.0], [-3.0, 1.0]])
+    >>> U, Vt = np.array([[0.0], [1.0]]), np.array([[-1.0, 1.0]])
+    >>> crossing_candidates(F_0, U, Vt).round(12)
+    array([1., 3.])
+    >>> crossing_candidates(F_0, U, Vt, method="kronecker").round(12)
+    array([1., 3.])
     """
     F_0, U, Vt = (np.asarray(x, dtype=float) for x in (F_0, U, Vt))
     U, Vt = _compress(U, Vt)
@@ -166,29 +231,41 @@ def stable_s_intervals(F_0, U, Vt, *, method: str = "auto", scan_per_decade: int
                        abscissa_at=None) -> StableIntervals:
     """Exact stable intervals of ``s ≥ 0`` for ``F(s) = F_0 - s U Vt`` (to ~1e-12 relative).
 
+    ``s = 1/nu_x + 1/nu_y`` (Eq. 17) and ``F(s)`` is the plant/observer block of A_cl∞
+    (Eq. 18), so A_cl∞ is stable exactly for ``s`` in the returned intervals when ``A_ref``
+    is Hurwitz.  Stability is decided by eigenvalues at ``s = 0``, between consecutive
+    candidates of :func:`crossing_candidates` and at the scan points; each change of sign
+    of the spectral abscissa is refined by Brent's method.
+
     Parameters
     ----------
     F_0 : ndarray, shape (N, N)
-        Plant/observer block of A_cl∞ at ``s = 0`` (the baseline LQG loop).
+        Plant/observer block of A_cl∞ at ``s = 0`` (the baseline LQG loop) [1/s].
     U, Vt : ndarray, shapes (N, m), (m, N)
-        Low-rank factors (see :class:`ocmsweep.ocm.AsymptoticClosedLoop`).
+        Low-rank factors with ``F(s) = F_0 - s U Vt`` (see
+        :class:`ocmsweep.core.ocm.AsymptoticClosedLoop`; ``m`` is the number of inputs).
     method : {"auto", "lowrank", "kronecker"}
-        Candidate algorithm; ``"auto"`` is ``"lowrank"``.
+        Candidate algorithm of :func:`crossing_candidates`; ``"auto"`` is ``"lowrank"``.
     scan_per_decade : int
         Extra test points per decade of ``s`` over ``scan_range``: a safety net that can only
         add boundaries the algebra missed (counted in ``n_missed``); 0 disables it.
-    abscissa_method : str
+    scan_range : tuple of float
+        ``(lo, hi)``, both > 0: the range of ``s`` [-] covered by the log-spaced safety-scan
+        points (ignored when ``scan_per_decade`` is 0).
+    abscissa_method : {"auto", "eig", "continuation", "modal"}
         How the spectral abscissa at the test points is evaluated (see
         :func:`spectral_abscissa_of_s`); only its sign is used.  Each boundary is then
         refined by Brent's method on LAPACK eigenvalues whatever this is.
     abscissa_at : array_like, optional
-        Also return the spectral abscissa of ``F(s)`` at these ``s`` (any shape) in
+        Also return the spectral abscissa of ``F(s)`` [1/s] at these ``s`` (any shape) in
         ``StableIntervals.abscissa_at``; they are evaluated in one call together with the
         test points, so a continuation method shares its set-up and anchors.
 
     Returns
     -------
     StableIntervals
+        Stable intervals and boundaries in ``s`` [-]; an interval that contains the
+        baseline starts at ``0.0``, an unbounded one ends at ``inf``.
 
     Examples
     --------
@@ -196,6 +273,17 @@ def stable_s_intervals(F_0, U, Vt, *, method: str = "auto", scan_per_decade: int
     >>> si = stable_s_intervals(np.array([[1.0]]), np.array([[1.0]]), np.array([[1.0]]))
     >>> si.intervals            # F(s) = 1 - s is stable for s > 1
     array([[ 1., inf]])
+
+    ``F(s) = [[0, 1], [s - 3, 1 - s]]`` (characteristic polynomial
+    ``λ² + (s - 1) λ + (3 - s)``) is stable for ``1 < s < 3`` only:
+
+    >>> F_0 = np.array([[0.0, 1.0], [-3.0, 1.0]])
+    >>> U, Vt = np.array([[0.0], [1.0]]), np.array([[-1.0, 1.0]])
+    >>> si = stable_s_intervals(F_0, U, Vt, abscissa_at=[0.0, 2.0])
+    >>> si.intervals.round(12), si.stable_at_zero, si.n_missed
+    (array([[1., 3.]]), False, 0)
+    >>> si.abscissa_at          # eigenvalues (1 ± j√11)/2 at s = 0, (-1 ± j√3)/2 at s = 2
+    array([ 0.5, -0.5])
     """
     F_0, U, Vt = (np.asarray(x, dtype=float) for x in (F_0, U, Vt))
     method = "lowrank" if method == "auto" else method
@@ -250,6 +338,31 @@ def nu_diagonal_intervals(intervals: np.ndarray, *, adapt_y: bool = True) -> np.
 
     With ``adapt_y=False`` (no ``K_y`` term) ``s = 1/nu_x`` and this maps to ``nu_x``.
     Bounds ``0`` and ``inf`` mean unbounded (``nu → 0`` / ``nu → ∞``).  Sorted ascending.
+
+    Parameters
+    ----------
+    intervals : array_like, shape (k, 2)
+        Sorted, disjoint intervals ``(lo, hi)`` of stable ``s = 1/nu_x + 1/nu_y`` [-]
+        (Eq. 17), as in ``StableIntervals.intervals``; ``lo = 0`` (the baseline) maps to
+        ``nu = inf`` and ``hi = inf`` to ``nu = 0``.
+    adapt_y : bool
+        ``True``: both OCM terms adapt, ``s = 2/nu``; ``False``: only ``K_x`` adapts,
+        ``s = 1/nu_x`` (``nu_y`` plays no part).
+
+    Returns
+    -------
+    ndarray, shape (k, 2)
+        Intervals ``(lo, hi)`` of stable ``nu`` [-] (the OCM modification parameter of
+        Eqs. 6-7), in ascending order.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> nu_diagonal_intervals(np.array([[1.0, 4.0], [8.0, np.inf]]))
+    array([[0.  , 0.25],
+           [0.5 , 2.  ]])
+    >>> nu_diagonal_intervals(np.array([[0.0, 4.0]]), adapt_y=False)
+    array([[0.25,  inf]])
     """
     k = 2.0 if adapt_y else 1.0
     iv = np.asarray(intervals, dtype=float).reshape(-1, 2)
@@ -259,13 +372,60 @@ def nu_diagonal_intervals(intervals: np.ndarray, *, adapt_y: bool = True) -> np.
 
 
 def nu_critical(boundaries: np.ndarray, *, adapt_y: bool = True) -> np.ndarray:
-    """Diagonal ``nu`` at which stability changes (``nu = 2/s`` at each boundary), ascending."""
+    """Diagonal ``nu`` at which stability changes (``nu = 2/s`` at each boundary), ascending.
+
+    Parameters
+    ----------
+    boundaries : array_like, shape (k,)
+        Values of ``s = 1/nu_x + 1/nu_y > 0`` [-] (Eq. 17) where stability changes, as in
+        ``StableIntervals.boundaries``.
+    adapt_y : bool
+        ``True``: ``nu_x = nu_y = nu = 2/s``; ``False`` (only ``K_x`` adapts):
+        ``nu_x = 1/s``.
+
+    Returns
+    -------
+    ndarray, shape (k,)
+        Critical ``nu`` [-], sorted ascending.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> nu_critical(np.array([1.0, 4.0]))
+    array([0.5, 2. ])
+    >>> nu_critical(np.array([1.0, 4.0]), adapt_y=False)
+    array([0.25, 1.  ])
+    """
     k = 2.0 if adapt_y else 1.0
     return np.sort(k / np.asarray(boundaries, dtype=float))
 
 
 def boundary_curve(s_boundary: float, nu_x) -> np.ndarray:
-    """``nu_y`` on the boundary ``1/nu_x + 1/nu_y = s_boundary``; NaN where none exists."""
+    """``nu_y`` on the boundary ``1/nu_x + 1/nu_y = s_boundary``; NaN where none exists.
+
+    A boundary ``s_b`` of the stable set in ``s`` (Eq. 17) is the curve
+    ``nu_y = 1 / (s_b - 1/nu_x)`` in the ``(nu_x, nu_y)`` plane; it exists only for
+    ``nu_x > 1/s_b``.
+
+    Parameters
+    ----------
+    s_boundary : float
+        A boundary ``s_b > 0`` [-] (an entry of ``StableIntervals.boundaries``).
+    nu_x : array_like
+        Values of the OCM modification parameter ``nu_x > 0`` [-] (any shape; ``inf``
+        allowed).
+
+    Returns
+    -------
+    ndarray
+        ``nu_y`` on the curve [-], same shape as ``nu_x``; NaN where
+        ``1/nu_x ≥ s_boundary``.
+
+    Examples
+    --------
+    >>> boundary_curve(1.0, [0.5, 2.0, 4.0, float("inf")])
+    array([       nan, 2.        , 1.33333333, 1.        ])
+    """
     nu_x = np.asarray(nu_x, dtype=float)
     rest = s_boundary - 1.0 / nu_x
     with np.errstate(divide="ignore", invalid="ignore"):
@@ -273,7 +433,30 @@ def boundary_curve(s_boundary: float, nu_x) -> np.ndarray:
 
 
 def in_intervals(s, intervals: np.ndarray) -> np.ndarray:
-    """Boolean mask: ``s`` lies strictly inside one of ``intervals`` (``lo == 0`` closed)."""
+    """Boolean mask: ``s`` lies strictly inside one of ``intervals`` (``lo == 0`` closed).
+
+    Parameters
+    ----------
+    s : array_like
+        Values of ``s = 1/nu_x + 1/nu_y ≥ 0`` [-] (Eq. 17), any shape.
+    intervals : array_like, shape (k, 2)
+        Open intervals ``(lo, hi)`` of ``s``, as in ``StableIntervals.intervals``; an
+        interval with ``lo == 0`` also contains ``s = 0`` (the stable baseline).
+
+    Returns
+    -------
+    ndarray of bool
+        Same shape as ``s``: ``True`` where ``lo < s < hi`` for some interval (or
+        ``s == 0 == lo``).  Points on a boundary are ``False``.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> in_intervals([0.0, 0.5, 1.0, 2.0, 3.0], np.array([[0.0, 1.0], [2.0, np.inf]]))
+    array([ True,  True, False, False,  True])
+    >>> in_intervals([0.0, 1.5], np.array([[1.0, 2.0]]))
+    array([False,  True])
+    """
     s = np.asarray(s, dtype=float)
     out = np.zeros(s.shape, dtype=bool)
     for lo, hi in np.asarray(intervals).reshape(-1, 2):
