@@ -267,8 +267,39 @@ class LoopSystem:
     def inputs(self, z, K, u_del=None, r=None):
         """Commanded ``u``, observer ``u_o``, applied ``u_a`` inputs and ε, shapes (·, ·, 1).
 
-        ``z`` (..., N, 1), ``K`` (S, ..., m_K, d), ``u_del`` the delayed commanded input
-        (..., m, 1) or ``None`` (no delay), ``r`` the command (..., q) or ``None``.
+        ``u = K_0 z + K_ff r + E Σ_s K_s φ_s`` (Eq. 5 with the adaptive gains), ``u_a =
+        lim(u(t - τ))`` to the plant (Eq. 1), ``u_o = u(t - τ)`` (or ``u_a`` when
+        ``obs_applied``) to the observer (Eq. 2), ``ε = y - ŷ``.  Without delay and with
+        ``K_y`` and direct feed-through, ``u`` solves the algebraic loop through ``ε``.
+
+        Parameters
+        ----------
+        z : ndarray, shape (..., N, 1)
+            Loop state ``[x; x̂; x_ref]`` (e.g. (b, N, 1), or (k, b, N, 1) for ``k``
+            samples) [units of the model's states].
+        K : ndarray, shape (S, ..., m_K, d)
+            Stacked adaptive gains: ``K[0]`` is ``K_x``, ``K[1, ..., :p]`` is ``K_y`` when
+            ``S = 2`` (the padding columns are unused).
+        u_del : ndarray, shape (..., m, 1), optional
+            Delayed commanded input ``u(t - τ)`` [units of ``u``]; ``None`` without delay
+            (then ``u_a = lim(u(t))``).
+        r : ndarray, shape (q,) or (k, q), optional
+            Command at the current time (or at each of ``k`` sample times, with ``z`` of
+            shape (k, b, N, 1)) [units of ``r``]; only used through ``K_ff``.
+
+        Returns
+        -------
+        u, u_o, u_a : ndarray, shape (..., m, 1)
+            Commanded, observer and applied inputs [units of ``u``].
+        eps : ndarray, shape (..., p, 1) or None
+            ``ε = y - ŷ`` (``Ce_eps z`` plus the feed-through terms); ``None`` when
+            ``Ce_eps`` is ``None``.
+
+        Examples
+        --------
+        See :func:`ocmsweep.core.simulate.simulate` (``method="adaptive"``), which builds the
+        :class:`LoopSystem` of Eqs. (1)-(7); :func:`integrate_adaptive` calls this at every
+        stage.
         """
         base = self.K0 @ z
         adj = K[0] @ (self.Phi[0] @ z) if self.nu.shape[0] else None
@@ -319,7 +350,30 @@ class LoopSystem:
         return u, uo, ua, eps0 + self.Dp @ ua - self.Dc @ uo
 
     def phi(self, z, eps):
-        """Regressors ``φ_s`` (S, b, d, 1) at states ``z`` (ε given when it has D terms)."""
+        """Regressors ``φ_s`` (S, b, d, 1) at states ``z`` (ε given when it has D terms).
+
+        ``φ_0 = x̂`` (the regressor of the ``K_x`` law, Eq. 6) and ``φ_1 = ε = y - ŷ`` (the
+        ``K_y`` law, Eq. 7), zero-padded to ``d`` rows.
+
+        Parameters
+        ----------
+        z : ndarray, shape (b, N, 1)
+            Loop state ``[x; x̂; x_ref]`` [units of the model's states].
+        eps : ndarray, shape (b, p, 1) or None
+            Full ``ε`` including the feed-through terms (the last output of
+            :meth:`inputs`); used only when the loop has direct feed-through and ``S = 2``,
+            otherwise ``φ_1 = Phi_1 z`` and ``None`` may be passed.
+
+        Returns
+        -------
+        ndarray, shape (S, b, d, 1)
+            ``φ_s`` for each stacked gain.
+
+        Examples
+        --------
+        See :func:`ocmsweep.core.simulate.simulate` (``method="adaptive"``), which builds the
+        :class:`LoopSystem`; :func:`integrate_adaptive` calls this at every stage.
+        """
         ph = self.Phi @ z
         if eps is not None and ph.shape[0] > 1 and self.has_D:
             ph[1, :, :eps.shape[1]] = eps
