@@ -240,10 +240,30 @@ def design_ocm(model: LinearModel, *, Q_lqr, R_lqr, Q_est, R_est, Q_lyap,
     A_ref : ndarray, optional
         An explicit Hurwitz reference model; default ``A_c + B_c K_lqr`` (Eq. 4).
 
+    Returns
+    -------
+    OcmDesign
+        ``K_lqr``, ``L``, ``A_ref``, ``P``, ``K_unit`` and ``G_x`` on the controller's model.
+
     Raises
     ------
     DesignError
         With ``key`` set to the design step at fault.
+
+    Examples
+    --------
+    The scalar system of Eqs. (19)-(20) with ``q = r = 1`` (paper: ``k_lqr = 1.3874``,
+    ``l = 2.4142``):
+
+    >>> import numpy as np
+    >>> from ocmsweep.models.linear_model import LinearModel
+    >>> m = LinearModel.from_matrices([[1.0]], [[-3.0]], [[1.0]])
+    >>> I = np.eye(1)
+    >>> d = design_ocm(m, Q_lqr=I, R_lqr=I, Q_est=I, R_est=I, Q_lyap=I)
+    >>> round(float(d.K_lqr[0, 0]), 4), round(float(d.L[0, 0]), 4)
+    (1.3874, 2.4142)
+    >>> d.A_ref.round(4), d.K_unit.round(4)
+    (array([[-3.1623]]), array([[-1.0541]]))
     """
     A, B, C = model.A, model.B, model.C
     try:
@@ -419,6 +439,34 @@ def asymptotic_closed_loop(design: OcmDesign, plant: LinearModel) -> AsymptoticC
     plant : LinearModel
         True plant (n_p ≥ n_c states, same inputs and outputs); ``C_p ≠ C_c`` and
         ``D_p ≠ D_c`` are allowed (the observer row carries ``B_c + L ΔD``).
+
+    Returns
+    -------
+    AsymptoticClosedLoop
+        ``A_0``, ``A_1`` (size ``n_p + 2 n_c``, state ``[x; x̂; x_ref]``) and the
+        plant/observer factors ``F_0``, ``U``, ``Vt`` with ``F(s) = F_0 - s U Vt``.
+
+    Raises
+    ------
+    DesignError
+        With key ``plant`` when the plant's inputs or outputs differ from the model's.
+
+    Examples
+    --------
+    The scalar system of Eqs. (19)-(20), plant equal to the model: ``F_0`` is the baseline
+    LQG loop ``[[a, b k_lqr], [l c, a - l c + b k_lqr]]`` (Eq. 21 at ``s = 0``).
+
+    >>> import numpy as np
+    >>> from ocmsweep.models.linear_model import LinearModel
+    >>> m = LinearModel.from_matrices([[1.0]], [[-3.0]], [[1.0]])
+    >>> I = np.eye(1)
+    >>> cl = asymptotic_closed_loop(design_ocm(m, Q_lqr=I, R_lqr=I, Q_est=I, R_est=I,
+    ...                                        Q_lyap=I), m)
+    >>> cl.F_0.round(4)
+    array([[ 1.    , -4.1623],
+           [ 2.4142, -5.5765]])
+    >>> cl.A_0.shape, cl.U.ravel(), cl.Vt.round(4)
+    ((3, 3), array([-3., -3.]), array([[ 0.    , -1.0541]]))
     """
     mdl = design.model
     if plant.n_inputs != mdl.n_inputs or plant.n_outputs != mdl.n_outputs:

@@ -138,6 +138,16 @@ def spectral_abscissa_of_s(F_0: np.ndarray, F_1: np.ndarray, s, *,
         (docs/performance.md).  ``"auto"`` uses continuation for one input, N ≤ 8 and many
         points; ``"modal"`` for N ≥ 40 and at least 32 distinct ``s``; ``"eig"`` otherwise.
 
+    Returns
+    -------
+    ndarray
+        ``max Re λ(F_0 + s F_1)`` at each ``s`` [1/s], same shape as ``s``.
+
+    Raises
+    ------
+    ValueError
+        For an unknown ``method``.
+
     Examples
     --------
     >>> import numpy as np
