@@ -51,17 +51,6 @@ HOUSE_DEBT = {
     "ocmsweep.config.simulation": {"merge_runs"},
     "ocmsweep.config.spec": {"config_to_yaml", "resolve_axes", "resolve_matrix",
         "resolve_named_models"},
-    "ocmsweep.core.delay": {"DelayedLoop.loop_gain"},
-    "ocmsweep.core.integrator": {"LoopSystem.inputs", "LoopSystem.phi"},
-    "ocmsweep.core.lyapunov": {"BoundReading.contains", "LyapunovBounds.reading",
-        "LyapunovBounds.satisfies"},
-    "ocmsweep.core.norms": {"difference_model", "spectral_abscissa_of_models"},
-    "ocmsweep.core.ocm": {"AsymptoticClosedLoop.matrix", "AsymptoticClosedLoop.reduced",
-        "OcmDesign.K_ad", "asymptotic_gain", "lyapunov_P", "reference_model", "s_from_nu"},
-    "ocmsweep.core.simulate": {"Command.doublet", "Command.evaluate", "Command.samples",
-        "Command.step", "InputLimits.apply", "InputLimits.positions"},
-    "ocmsweep.core.stability": {"boundary_curve", "crossing_candidates", "in_intervals",
-        "nu_critical", "nu_diagonal_intervals", "spectral_abscissa", "stable_s_intervals"},
     "ocmsweep.errors": {"OcmSweepError.with_key"},
     "ocmsweep.flutter.runs": {"case_gamma_x"},
     "ocmsweep.flutter.servo": {"FlutterClosedLoop.matrix", "FlutterClosedLoop.reduced",
@@ -202,6 +191,21 @@ def test_api_examples_run(modname, monkeypatch):
     res = doctest.testmod(mod, optionflags=doctest.ELLIPSIS | doctest.NORMALIZE_WHITESPACE,
                           verbose=False, report=True)
     assert res.attempted > 0
+    assert res.failed == 0
+
+
+CORE_MODULES = ["ocmsweep.core.delay", "ocmsweep.core.integrator", "ocmsweep.core.lqg",
+                "ocmsweep.core.lyapunov", "ocmsweep.core.norms", "ocmsweep.core.ocm",
+                "ocmsweep.core.simulate", "ocmsweep.core.stability"]
+
+
+@pytest.mark.parametrize("modname", CORE_MODULES)
+def test_core_examples_run(modname):
+    """The Examples sections of the numerical core are doctests and pass (their numbers are
+    hand-checkable cases: the paper's scalar system, Eq. (29), Eq. (33) limits, ...)."""
+    mod = importlib.import_module(modname)
+    res = doctest.testmod(mod, optionflags=doctest.ELLIPSIS | doctest.NORMALIZE_WHITESPACE,
+                          verbose=False, report=True)
     assert res.failed == 0
 
 
