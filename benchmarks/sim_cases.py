@@ -189,8 +189,8 @@ def gtm_suppression_20s(repeat: int = 1) -> dict:
 
 def transient_1000_adaptive(repeat: int = 1, jobs: int = 2) -> dict:
     """The transient grid with ``method: adaptive`` vs the fixed engine on 3 of its 10 τ
-    slices (τ = 0, 1 ms, 9 ms: 300 of the 1,000 points — the full adaptive grid takes
-    ~20 min, which is the finding); target ≥ 3x."""
+    slices (τ = 0, 1 ms, 9 ms: 300 of the 1,000 points; a run of the full adaptive grid
+    was stopped unfinished after 14 min, which is the finding); target ≥ 3x."""
     from ocmsweep.sweeps.simulation import run_transient
     base = {"gamma_x": 1e4, "gamma_y": 1e4, "x0": [10.0, -1.0], "t_final": 10.0}
     grid = {"nu": {"log": [0.01, 1.5], "num": 10}, "gamma_scale": {"log": [0.1, 3.0], "num": 10},

@@ -384,3 +384,20 @@ def test_rosenbrock_jacobian_matches_finite_differences(case, monkeypatch):
         e[:, i] = 1e-6
         Jn[:, :, i] = (run._f(y + e, t) - run._f(y - e, t)) / 2e-6
     assert np.abs(J - Jn).max() < 1e-6 * max(1.0, np.abs(J).max())
+
+
+def test_default_scheme_bounds_the_rosenbrock_workspace(monkeypatch):
+    """A batch whose dense Jacobians (8 b ny² bytes) would exceed the bound runs on ARK, whose
+    memory is linear in the batch: no input can make the Rosenbrock workspace huge."""
+    from ocmsweep.core import integrator as I
+    from ocmsweep.core import simulate as SM
+    seen = []
+    orig = SM.default_scheme
+    monkeypatch.setattr(SM, "default_scheme", lambda *a: (seen.append(a), orig(*a))[1])
+    _run(0.1, t_final=0.05, dt=0.01, method="adaptive")
+    system, n, (S, b, mK, d) = seen[0]
+    ny = n + S * mK * d
+    assert orig(system, n, (S, b, mK, d)) == "rodas5p"
+    big = I.ROSENBROCK_MAX_JACOBIAN_BYTES // (8 * ny * ny)
+    assert orig(system, n, (S, big, mK, d)) == "rodas5p"
+    assert orig(system, n, (S, big + 1, mK, d)) == "ark436"

@@ -55,7 +55,7 @@ import numpy as np
 
 __all__ = ["ARK436L2SA", "RODAS4", "RODAS5P", "ButcherPair", "RosenbrockMethod", "LoopSystem",
            "AdaptiveSolution", "integrate_adaptive", "default_scheme", "rosenbrock_dense_output",
-           "SCHEMES", "ROSENBROCK_MAX_UNKNOWNS"]
+           "SCHEMES", "ROSENBROCK_MAX_UNKNOWNS", "ROSENBROCK_MAX_JACOBIAN_BYTES"]
 
 
 @dataclass(frozen=True)
@@ -201,6 +201,11 @@ SCHEMES = ("rodas5p", "rodas4", "ark436")
 #: Largest number of unknowns (states + gain entries) for which :func:`default_scheme`
 #: picks a Rosenbrock scheme (dense Jacobian and inverse per step, O(ny^3)).
 ROSENBROCK_MAX_UNKNOWNS = 160
+
+#: Largest dense Jacobian of a whole batch (``8 b ny²`` bytes) for which :func:`default_scheme`
+#: picks a Rosenbrock scheme; a step holds about six arrays of that size (J, W, W⁻¹ and the
+#: assembly temporaries), so the working memory stays below ~200 MiB for any batch.
+ROSENBROCK_MAX_JACOBIAN_BYTES = 32 * 2 ** 20
 
 
 @dataclass(frozen=True)
@@ -421,8 +426,10 @@ def default_scheme(system: LoopSystem, n_states: int, gain_shape) -> str:
     """The scheme :func:`integrate_adaptive` should use for a loop.
 
     ``"rodas5p"`` (the fastest on the paper's small loops, see ``docs/simulation.md``) unless
-    the loop has direct feed-through (``D ≠ 0``: an algebraic loop in ``u``) or more than
-    :data:`ROSENBROCK_MAX_UNKNOWNS` unknowns, where ``"ark436"`` (no Jacobian) is used.
+    the loop has direct feed-through (``D ≠ 0``: an algebraic loop in ``u``), more than
+    :data:`ROSENBROCK_MAX_UNKNOWNS` unknowns, or a batch whose dense Jacobians would exceed
+    :data:`ROSENBROCK_MAX_JACOBIAN_BYTES`; then ``"ark436"`` (no Jacobian, memory linear in
+    the batch) is used.
 
     Parameters
     ----------
@@ -440,8 +447,10 @@ def default_scheme(system: LoopSystem, n_states: int, gain_shape) -> str:
     --------
     See :func:`ocmsweep.core.simulate.simulate` (``method="adaptive"``).
     """
-    S, _, m_K, d = gain_shape
-    if system.has_D or not S or n_states + S * m_K * d > ROSENBROCK_MAX_UNKNOWNS:
+    S, b, m_K, d = gain_shape
+    ny = n_states + S * m_K * d
+    if system.has_D or not S or ny > ROSENBROCK_MAX_UNKNOWNS \
+            or 8 * b * ny * ny > ROSENBROCK_MAX_JACOBIAN_BYTES:
         return "ark436"
     return "rodas5p"
 
