@@ -41,14 +41,67 @@ JONES_B = np.array([0.0455, 0.3])
 def jones_c(k):
     """Jones approximation of Theodorsen's function at reduced frequency ``k = omega b/U``.
 
-    Returns ``C(p)`` at ``p = i k`` (complex, same shape as ``k``).
+    Evaluates R. T. Jones' two-lag rational approximation (module docstring)
+    ``C(p) = 1 - 0.165 p/(p + 0.0455) - 0.335 p/(p + 0.3)`` on the imaginary axis
+    ``p = i k``.  It is the frequency response of the lag states the wing model uses; compare
+    with the exact :func:`theodorsen_c`.
+
+    Parameters
+    ----------
+    k : float or array_like
+        Reduced frequency ``k = omega b / U`` [-] (``omega`` [rad/s], semichord ``b`` [m],
+        airspeed ``U`` [m/s]); any real value, ``k = 0`` is the steady limit.
+
+    Returns
+    -------
+    complex or numpy.ndarray of complex
+        ``C(i k)``, same shape as ``k``: 1 at ``k = 0``, tending to 0.5 as ``k -> inf``.
+
+    Examples
+    --------
+    Steady limit, and ``k = 1`` against the exact value (0.5394 - 0.1003 i):
+
+    >>> from ocmsweep.models.ase.aero import jones_c, theodorsen_c
+    >>> complex(jones_c(0.0))
+    (1+0j)
+    >>> c = complex(jones_c(1.0))
+    >>> print(f"{c.real:.4f} {c.imag:.4f}")
+    0.5280 -0.0997
+    >>> bool(abs(jones_c(1.0) - theodorsen_c(1.0)) < 0.015)
+    True
     """
     p = 1j * np.asarray(k, dtype=float)
     return 1.0 - JONES_A[0] * p / (p + JONES_B[0]) - JONES_A[1] * p / (p + JONES_B[1])
 
 
 def theodorsen_c(k):
-    """Exact Theodorsen function ``C(k) = H1(k) / (H1(k) + i H0(k))`` (Hankel, 2nd kind), k > 0."""
+    """Exact Theodorsen function ``C(k) = H1(k) / (H1(k) + i H0(k))`` (Hankel, 2nd kind), k > 0.
+
+    ``H0``, ``H1`` are the Hankel functions of the second kind ``H_n^(2)`` (Theodorsen 1935;
+    Bisplinghoff, Ashley & Halfman 1955, Sec. 5-6).  Used as the reference for the Jones
+    approximation :func:`jones_c`; the state-space model itself uses the Jones lags.
+
+    Parameters
+    ----------
+    k : float or array_like
+        Reduced frequency ``k = omega b / U`` [-], strictly positive (the Hankel functions are
+        singular at ``k = 0``, which gives ``nan``; the steady value is ``C = 1``).
+
+    Returns
+    -------
+    complex or numpy.ndarray of complex
+        ``C(k) = F(k) + i G(k)``, same shape as ``k``.
+
+    Examples
+    --------
+    The classical tabulated value at ``k = 1`` is ``F = 0.5394``, ``G = -0.1003``
+    (Theodorsen 1935; Bisplinghoff, Ashley & Halfman 1955, Ch. 5):
+
+    >>> from ocmsweep.models.ase.aero import theodorsen_c
+    >>> c = complex(theodorsen_c(1.0))
+    >>> print(f"{c.real:.4f} {c.imag:.4f}")
+    0.5394 -0.1003
+    """
     k = np.asarray(k, dtype=float)
     h1 = scipy.special.hankel2(1, k)
     h0 = scipy.special.hankel2(0, k)
@@ -58,10 +111,35 @@ def theodorsen_c(k):
 def prandtl_glauert(mach: float, *, key: str = "mach") -> float:
     """Prandtl-Glauert factor ``1 / sqrt(1 - M^2)`` for subsonic ``0 <= M < 1``.
 
+    Parameters
+    ----------
+    mach : float
+        Free-stream Mach number [-], ``0 <= M < 1``.
+    key : str, optional
+        Config key named in the error (default ``"mach"``).
+
+    Returns
+    -------
+    float
+        ``1 / sqrt(1 - M^2)`` [-] (1 at ``M = 0``).
+
     Raises
     ------
     ConfigError
-        ``M`` not finite, negative, or ``M >= 1`` (strip theory here is subsonic only).
+        ``M`` not a number, not finite, negative, or ``M >= 1`` (strip theory here is
+        subsonic only); the error carries ``key``.
+
+    Examples
+    --------
+    At ``M = 0.6``, ``sqrt(1 - 0.36) = 0.8``:
+
+    >>> from ocmsweep.models.ase.aero import prandtl_glauert
+    >>> prandtl_glauert(0.6)
+    1.25
+    >>> prandtl_glauert(1.2, key="flight.mach")
+    Traceback (most recent call last):
+    ...
+    ocmsweep.errors.ConfigError: flight.mach: must be below 1 (Prandtl-Glauert subsonic strip theory), got 1.2
     """
     try:
         m = float(mach)
@@ -76,7 +154,37 @@ def prandtl_glauert(mach: float, *, key: str = "mach") -> float:
 
 
 def lift_curve_slope(mach: float, *, key: str = "mach") -> float:
-    """Compressible 2-D lift-curve slope ``2 pi / sqrt(1 - M^2)`` [1/rad]."""
+    """Compressible 2-D lift-curve slope ``2 pi / sqrt(1 - M^2)`` [1/rad].
+
+    The thin-airfoil slope ``2 pi`` times :func:`prandtl_glauert`; this is ``a0`` in the strip
+    loads of the module docstring.
+
+    Parameters
+    ----------
+    mach : float
+        Free-stream Mach number [-], ``0 <= M < 1``.
+    key : str, optional
+        Config key named in the error (default ``"mach"``).
+
+    Returns
+    -------
+    float
+        ``a0`` [1/rad].
+
+    Raises
+    ------
+    ConfigError
+        As :func:`prandtl_glauert` (``M`` not a finite number in ``[0, 1)``), with ``key``.
+
+    Examples
+    --------
+    >>> import math
+    >>> from ocmsweep.models.ase.aero import lift_curve_slope
+    >>> lift_curve_slope(0.0) == 2 * math.pi
+    True
+    >>> round(lift_curve_slope(0.6), 4)         # 2 pi * 1.25
+    7.854
+    """
     return 2.0 * math.pi * prandtl_glauert(mach, key=key)
 
 
@@ -85,7 +193,36 @@ def flap_t_functions(c) -> dict:
 
     ``c`` is the hinge position aft of mid-chord in semichords (``c = 1 - 2 E`` for a flap of
     chord fraction E).  Only T4 and T10 enter the quasi-steady flap loads used here:
-    steady ``dC_l/d delta = 2 T10`` and ``dC_m,c/4 / d delta = -(T4 + T10)/2``.
+    steady ``dC_l/d delta = 2 T10`` and ``dC_m,c/4 / d delta = -(T4 + T10)/2``
+    (Theodorsen 1935, with ``T4 = -arccos c + c sqrt(1 - c^2)``,
+    ``T10 = sqrt(1 - c^2) + arccos c``).
+
+    Parameters
+    ----------
+    c : float or array_like
+        Hinge position aft of mid-chord [semichords], ``-1 <= c <= 1`` (``c = 1``: no flap,
+        ``c = -1``: the whole chord is the flap).  Values outside are clipped into
+        ``[-1, 1]`` inside the square root and arccos (not an error).
+
+    Returns
+    -------
+    dict
+        ``{"T1", "T4", "T10", "T11"}`` -> numpy arrays of the shape of ``c`` [-].
+
+    Examples
+    --------
+    No flap gives no loads; an all-moving plate (``c = -1``) gives ``T10 = pi``, i.e. the
+    flat-plate ``dC_l/d delta = 2 pi``:
+
+    >>> from ocmsweep.models.ase.aero import flap_t_functions
+    >>> T = flap_t_functions(1.0)
+    >>> float(T["T4"]), float(T["T10"])
+    (0.0, 0.0)
+    >>> print(f"{float(flap_t_functions(-1.0)['T10']):.6f}")
+    3.141593
+    >>> T = flap_t_functions(0.6)              # a 20 % chord flap (E = 0.2)
+    >>> print(f"{float(T['T4']):.4f} {float(T['T10']):.4f}")
+    -0.4473 1.7273
     """
     c = np.asarray(c, dtype=float)
     s = np.sqrt(np.clip(1.0 - c * c, 0.0, None))

@@ -55,10 +55,42 @@ class Atmosphere:
 def isa(altitude_m: float, *, key: str = "altitude") -> Atmosphere:
     """ISA properties at ``altitude_m`` [m], 0 <= h <= 20 km.
 
+    Troposphere (linear lapse 6.5 K/km) up to 11 km, isothermal lower stratosphere
+    (216.65 K) up to 20 km; see the module docstring for the formulas.
+
+    Parameters
+    ----------
+    altitude_m : float
+        Geopotential altitude [m], ``0 <= h <= 20000``.
+    key : str, optional
+        Config key named in the error (default ``"altitude"``).
+
+    Returns
+    -------
+    Atmosphere
+        Temperature [K], pressure [Pa], density [kg/m^3] and speed of sound [m/s] at ``h``.
+
     Raises
     ------
     ConfigError
-        Altitude not finite or outside [0, 20000] m.
+        Altitude not finite or outside [0, 20000] m (the error carries ``key``).
+
+    Examples
+    --------
+    Sea level and the tropopause (ICAO Doc 7488: 1.225 kg/m^3, 340.29 m/s; 216.65 K,
+    22632 Pa):
+
+    >>> from ocmsweep.models.ase.atmosphere import isa
+    >>> a = isa(0.0)
+    >>> print(f"{a.density:.4f} {a.speed_of_sound:.2f}")
+    1.2250 340.29
+    >>> t = isa(11000.0)
+    >>> print(f"{t.temperature:.2f} {t.pressure:.0f} {t.density:.4f}")
+    216.65 22632 0.3639
+    >>> isa(25000.0)
+    Traceback (most recent call last):
+    ...
+    ocmsweep.errors.ConfigError: altitude: must be between 0 and 20000 m (ISA troposphere and lower stratosphere), got 25000.0
     """
     h = float(altitude_m)
     if not math.isfinite(h) or h < 0.0 or h > _H_MAX:
@@ -76,7 +108,38 @@ def isa(altitude_m: float, *, key: str = "altitude") -> Atmosphere:
 
 
 def isa_ft(altitude_ft: float, *, key: str = "altitude_ft") -> Atmosphere:
-    """ISA properties at ``altitude_ft`` [ft] (converted with 1 ft = 0.3048 m)."""
+    """ISA properties at ``altitude_ft`` [ft] (converted with 1 ft = 0.3048 m).
+
+    Parameters
+    ----------
+    altitude_ft : float
+        Geopotential altitude [ft], ``0 <= h <= 65617`` (20 km).
+    key : str, optional
+        Config key named in the error (default ``"altitude_ft"``).
+
+    Returns
+    -------
+    Atmosphere
+        As :func:`isa`; ``altitude`` is stored in [m].
+
+    Raises
+    ------
+    ConfigError
+        Altitude not a number, not finite, or outside [0, 65617] ft (with ``key``).
+
+    Examples
+    --------
+    30,000 ft = 9144 m:
+
+    >>> from ocmsweep.models.ase.atmosphere import isa_ft
+    >>> a = isa_ft(30000)
+    >>> print(f"{a.altitude:.1f} {a.temperature:.3f} {a.density:.4f}")
+    9144.0 228.714 0.4583
+    >>> isa_ft(70000, key="flight.altitude_ft")
+    Traceback (most recent call last):
+    ...
+    ocmsweep.errors.ConfigError: flight.altitude_ft: must be between 0 and 65617 ft, got 70000
+    """
     try:
         h = float(altitude_ft) * FT
     except (TypeError, ValueError):
