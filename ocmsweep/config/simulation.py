@@ -306,7 +306,32 @@ class TransientSpec(_Strict):
 def merge_runs(*runs: Optional[RunSpec]) -> dict:
     """Merge run specs left to right: explicitly set fields of later specs win.
 
-    Returns a dict of the explicitly set fields (pydantic models kept as models).
+    Only fields set explicitly in a spec count (``model_fields_set``), so an explicit
+    ``rho: null`` in a later spec overrides an earlier ``rho``.  ``nu`` and the pair
+    ``nu_x``/``nu_y`` exclude each other: a spec that sets ``nu`` drops earlier
+    ``nu_x``/``nu_y``, and one that sets ``nu_x`` or ``nu_y`` drops an earlier ``nu``.
+
+    Parameters
+    ----------
+    *runs : RunSpec or None
+        The specs in increasing priority (e.g. section defaults, then a case); ``None``
+        entries are skipped.
+
+    Returns
+    -------
+    dict
+        The explicitly set fields by name (nested pydantic models such as ``limits`` or
+        ``command`` are kept as models).
+
+    Examples
+    --------
+    >>> merged = merge_runs(RunSpec(nu=1.0, t_final=5), None, RunSpec(nu_x=2.0))
+    >>> sorted(merged.items())
+    [('nu_x', 2.0), ('t_final', 5.0)]
+    >>> merge_runs(RunSpec(nu_x=2.0, nu_y=3.0), RunSpec(nu=1.0))
+    {'nu': 1.0}
+    >>> merge_runs(RunSpec(rho=2.0), RunSpec(rho=None))     # explicit null: no LTR
+    {'rho': None}
     """
     out: dict = {}
     for r in runs:

@@ -532,15 +532,30 @@ def parse_config(data: dict, *, base_dir=None) -> Config:
 def config_to_yaml(cfg: Config) -> str:
     """The resolved config (defaults filled in) as a YAML string.
 
-    Emitted with libyaml's ``CSafeDumper`` when PyYAML has it (the same text as
-    ``yaml.safe_dump``, byte for byte, several times faster for a large inline model),
-    otherwise with ``yaml.SafeDumper``.
+    Every field of the schema is written, defaults and ``null`` values included, in the
+    schema's field order (not sorted); ``limits`` is left out (it is excluded from the dump:
+    not part of the results).  This is the text stored in the HDF5 results.  Emitted with
+    libyaml's ``CSafeDumper`` when PyYAML has it (the same text as ``yaml.safe_dump``, byte
+    for byte, several times faster for a large inline model), otherwise with
+    ``yaml.SafeDumper``.
+
+    Parameters
+    ----------
+    cfg : Config
+        A validated config (from :func:`load_config` or :func:`parse_config`).
+
+    Returns
+    -------
+    str
+        The YAML document (a mapping; matrices as nested lists).
 
     Examples
     --------
-    >>> from ocmsweep.config.spec import load_config              # doctest: +SKIP
-    >>> config_to_yaml(load_config("configs/two_state.yaml"))[:16]  # doctest: +SKIP
-    'name: two_state\n'
+    >>> cfg = parse_config({"name": "toy", "model": {"A": [[-1]], "B": [[1]], "C": [[1]]}})
+    >>> config_to_yaml(cfg).splitlines()[:3]
+    ['name: toy', "description: ''", 'model:']
+    >>> "sweep:" in config_to_yaml(cfg)          # defaults are filled in
+    True
     """
     return yaml.dump(cfg.model_dump(mode="json", exclude_none=False), Dumper=_SAFE_DUMPER,
                      sort_keys=False)
@@ -549,7 +564,49 @@ def config_to_yaml(cfg: Config) -> str:
 def resolve_matrix(spec, shape: tuple[int, int], key: str) -> np.ndarray:
     """Expand a matrix shorthand to an array of ``shape``.
 
-    Accepts ``identity``, a scalar (times identity), ``{diag: [..]}`` or a nested list.
+    Accepts ``identity`` (also ``eye`` or ``i``, any case), a finite scalar (that many times
+    the identity), ``{diag: [..]}`` or a nested list.  The first three need a square
+    ``shape``; a flat list is accepted for a row or column shape (``n == 1`` or ``m == 1``).
+
+    Parameters
+    ----------
+    spec : str, int, float, dict or list
+        The shorthand as it appears in the config (e.g. ``design.lqr.Q``).
+    shape : tuple of int
+        ``(n, m)``, the shape the matrix must have.
+    key : str
+        Config key path used in error messages (e.g. ``"design.lqr.Q"``).
+
+    Returns
+    -------
+    numpy.ndarray
+        A float array of shape ``shape``.
+
+    Raises
+    ------
+    ConfigError
+        With key ``key`` (or ``key.diag``): unknown string shorthand, a square-only shorthand
+        for a non-square ``shape``, wrong number of ``diag`` entries, non-numeric or
+        non-finite entries, or a list of the wrong shape.
+
+    Examples
+    --------
+    >>> resolve_matrix("identity", (2, 2), "design.lqr.Q")
+    array([[1., 0.],
+           [0., 1.]])
+    >>> resolve_matrix(3, (2, 2), "design.lqr.Q")
+    array([[3., 0.],
+           [0., 3.]])
+    >>> resolve_matrix({"diag": [1, 2]}, (2, 2), "design.lqr.Q")
+    array([[1., 0.],
+           [0., 2.]])
+    >>> resolve_matrix([1, 2], (2, 1), "command.B_ref")
+    array([[1.],
+           [2.]])
+    >>> resolve_matrix([[1, 2]], (2, 2), "design.lqr.Q")
+    Traceback (most recent call last):
+    ...
+    ocmsweep.errors.ConfigError: design.lqr.Q: must have shape (2, 2), got (1, 2)
     """
     n, m = shape
     if isinstance(spec, str):
@@ -584,7 +641,44 @@ def resolve_matrix(spec, shape: tuple[int, int], key: str) -> np.ndarray:
 def resolve_named_models(cfg: Config):
     """Model and plant base as :class:`~ocmsweep.models.files.NamedModel` (names, groups).
 
-    ``channels`` selects inputs/outputs of both.  Checks that they match (n_c ≤ n_p).
+    The model comes from ``model`` (inline matrices, file, family or builtin).  The plant
+    base is ``plant`` when it names its own source; inline ``plant`` matrices replace the
+    model's matrices one by one (missing ones are the model's); with no plant source at all
+    the plant base is the model itself.  The multiplicative ``plant.perturbation`` and the
+    ``sweep.delta_*`` axes are *not* applied here.  ``channels`` selects inputs/outputs of
+    both.  Checks that they match (same inputs and outputs, n_c ≤ n_p).
+
+    Parameters
+    ----------
+    cfg : Config
+        A validated config; relative model files resolve against its base directory.
+
+    Returns
+    -------
+    named_model : NamedModel
+        The controller's model ``(A_c, B_c, C_c, D_c)`` with channel names and groups.
+    named_plant : NamedModel
+        The unperturbed plant ``(A_p, B_p, C_p, D_p)``.
+
+    Raises
+    ------
+    ConfigError
+        ``model.*``/``plant.*``/``channels`` for a bad matrix, file or channel selection;
+        ``plant.B``/``plant.C`` when the numbers of inputs/outputs differ; ``plant.A`` when
+        the plant has fewer states than the model.
+
+    Examples
+    --------
+    >>> cfg = parse_config({"name": "toy",
+    ...                     "model": {"A": [[-1, 0], [0, -2]], "B": [[1], [1]], "C": [[1, 0]]},
+    ...                     "plant": {"A": [[-1, 0.1], [0, -2]]}})
+    >>> model, plant = resolve_named_models(cfg)
+    >>> plant.model.A
+    array([[-1. ,  0.1],
+           [ 0. , -2. ]])
+    >>> plant.model.B                           # taken from the model
+    array([[1.],
+           [1.]])
     """
     from ..models.files import NamedModel
     from ..models.sources import build_named_model, select_channels
@@ -631,8 +725,40 @@ def resolve_axes(cfg: Config) -> tuple[list[ResolvedAxis], ResolvedAxis, Optiona
     """Extra (scenario) axes in canonical order, and the ``nu_x``/``nu_y`` axes.
 
     ``nu_y`` is ``None`` when ``design.adapt_y`` is false (then ``s = 1/nu_x``) or with
-    ``sweep.diagonal`` (then ``s = 2/nu``).
-    ``rho`` values of ``null`` (no LTR) are represented as ``inf``.
+    ``sweep.diagonal`` (then ``s = 2/nu``); otherwise it defaults to the ``nu_x`` axis.
+    ``rho`` values of ``null`` (no LTR) are represented as ``inf``.  The canonical order of
+    the extra axes is :data:`EXTRA_AXES` (``delta_A``, ``delta_B``, ``delta_C``,
+    ``delta_D``, ``rho``), of which only those present in ``sweep`` are returned.
+
+    Parameters
+    ----------
+    cfg : Config
+        A validated config; its ``sweep`` and ``design.adapt_y`` are read.
+
+    Returns
+    -------
+    extra : list of ResolvedAxis
+        The scenario axes present, in canonical order (possibly empty).
+    nu_x : ResolvedAxis
+        The ``nu_x`` axis (all values > 0).
+    nu_y : ResolvedAxis or None
+        The ``nu_y`` axis, or ``None`` as described above.
+
+    Raises
+    ------
+    ConfigError
+        ``sweep.<axis>`` for an empty list, ``null`` outside the ``rho`` axis, non-finite
+        values, ``nu`` values ≤ 0, ``rho`` ≤ 0, or a ``nu_y`` axis given when it is not used.
+
+    Examples
+    --------
+    >>> cfg = parse_config({"name": "toy", "model": {"A": [[-1]], "B": [[1]], "C": [[1]]},
+    ...                     "sweep": {"nu_x": [0.1, 1, 10], "rho": [None, 1.0]}})
+    >>> extra, nu_x, nu_y = resolve_axes(cfg)
+    >>> [(a.name, a.values.tolist()) for a in extra]
+    [('rho', [inf, 1.0])]
+    >>> nu_y.values                             # defaults to the nu_x axis
+    array([ 0.1,  1. , 10. ])
     """
     sw = cfg.sweep
     nu_x = _axis("nu_x", sw.nu_x, positive=True)
