@@ -29,7 +29,33 @@ class OcmSweepError(Exception):
         self.key = key
 
     def with_key(self, key: str) -> "OcmSweepError":
-        """Return a copy of this error attributed to ``key`` (keeps an existing key)."""
+        """Return a copy of this error attributed to ``key`` (keeps an existing key).
+
+        Used where a low-level check raised without knowing which config entry it was
+        checking: the caller re-raises the error under the dotted path it was resolving.
+        An error that already has a key keeps it (the more specific location wins).
+
+        Parameters
+        ----------
+        key : str
+            Dotted config path (``sweep.nu_x``) or option name (``--out``) to attribute
+            the error to when it has no key yet.
+
+        Returns
+        -------
+        OcmSweepError
+            A new error of the same class (``ConfigError`` stays ``ConfigError``) with the
+            same message and ``self.key or key`` as its key; ``self`` is not modified.
+
+        Examples
+        --------
+        >>> from ocmsweep.errors import ConfigError, DesignError
+        >>> err = ConfigError("must be > 0").with_key("sweep.nu_x.num")
+        >>> type(err).__name__, str(err)
+        ('ConfigError', 'sweep.nu_x.num: must be > 0')
+        >>> str(DesignError("no stabilizing solution", key="design.lqr").with_key("design"))
+        'design.lqr: no stabilizing solution'
+        """
         return type(self)(self.message, key=self.key or key)
 
     def __str__(self) -> str:

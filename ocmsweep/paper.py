@@ -87,7 +87,7 @@ def build_paper(*, out_dir="results/paper", quick: bool = False, jobs: int = 2,
     Examples
     --------
     >>> run = build_paper(out_dir="/tmp/paper", quick=True)     # doctest: +SKIP
-    >>> run.readme.name
+    >>> run.readme.name                                         # doctest: +SKIP
     'README.md'
     """
     import matplotlib
@@ -117,7 +117,39 @@ def build_paper(*, out_dir="results/paper", quick: bool = False, jobs: int = 2,
 
 
 def main(argv=None) -> int:
-    """Command line: ``python -m ocmsweep.paper --out results/paper [--quick] [--jobs N]``."""
+    """Command line: ``python -m ocmsweep.paper --out results/paper [--quick] [--jobs N]``.
+
+    Parses ``argv`` and calls :func:`build_paper`; progress lines go to stderr, then one
+    line per figure (``Fig. N: <verdict>  <files>``) and
+    ``wrote <out>/README.md and <out>/paper.json (<seconds> s)`` to stdout.
+
+    Parameters
+    ----------
+    argv : list of str, optional
+        The arguments without the program name (default: ``sys.argv[1:]``).  Options:
+        ``--out DIR`` output folder (default ``results/paper``); ``--quick`` small grids
+        and 2 s simulations (default off); ``--jobs N`` worker processes, ``N >= 1``
+        (default 2).
+
+    Returns
+    -------
+    int
+        Exit status: 0 after writing the figures, 2 when ``--jobs`` is below 1 (then
+        ``error: --jobs: must be >= 1`` on stderr and nothing is written).  An unknown
+        option or ``--help`` exits through argparse (``SystemExit`` 2 or 0).
+
+    Examples
+    --------
+    A bad ``--jobs`` is refused before anything runs (the message goes to stderr):
+
+    >>> main(["--jobs", "0"])
+    2
+
+    The quick run of all figures takes minutes:
+
+    >>> main(["--out", "/tmp/paper", "--quick"])          # doctest: +SKIP
+    0
+    """
     ap = argparse.ArgumentParser(prog="python -m ocmsweep.paper",
                                  description="Regenerate every figure of the paper.")
     ap.add_argument("--out", default="results/paper", help="output folder")
