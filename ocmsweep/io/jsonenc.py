@@ -27,10 +27,33 @@ __all__ = ["number", "upper", "optional", "interval", "intervals", "complex_numb
 def number(v) -> float:
     """A finite number as a Python ``float`` (``int`` stays ``int``).
 
+    Parameters
+    ----------
+    v : int, float or NumPy scalar
+        The value.  Python and NumPy integers are returned as ``int``; anything else is
+        converted with ``float(v)``.
+
+    Returns
+    -------
+    int or float
+        ``v`` as a plain Python number.
+
+    Raises
+    ------
+    TypeError
+        If ``v`` is a ``bool`` (a flag is not a number in a summary).
+    ValueError
+        If ``v`` is NaN or ±∞ (encode those with :func:`upper` or :func:`optional`).
+
     Examples
     --------
-    >>> number(0.0), number(3)
-    (0.0, 3)
+    >>> import numpy as np
+    >>> number(0.0), number(3), number(np.int64(3)), number(np.float32(0.5))
+    (0.0, 3, 3, 0.5)
+    >>> number(float("nan"))
+    Traceback (most recent call last):
+    ...
+    ValueError: non-finite value nan where the schema wants a number
     """
     if isinstance(v, bool):
         raise TypeError("a bool is not a number here")
@@ -47,10 +70,31 @@ def number(v) -> float:
 def upper(v) -> Optional[float]:
     """An upper bound: +∞ → ``None`` (JSON ``null``); NaN or −∞ is an error.
 
+    Parameters
+    ----------
+    v : float or NumPy scalar
+        Upper end of an interval, e.g. a delay margin t_d [s] or a stable ``nu`` bound;
+        +∞ means unbounded.
+
+    Returns
+    -------
+    float or None
+        ``None`` for +∞, else ``float(v)`` (a finite value is returned as a ``float``, so
+        an integer bound ``2`` becomes ``2.0``).
+
+    Raises
+    ------
+    ValueError
+        If ``v`` is NaN or −∞.
+
     Examples
     --------
-    >>> upper(float("inf")), upper(2.5)
-    (None, 2.5)
+    >>> upper(float("inf")), upper(2.5), upper(2)
+    (None, 2.5, 2.0)
+    >>> upper(float("-inf"))
+    Traceback (most recent call last):
+    ...
+    ValueError: non-finite value -inf where the schema wants a number
     """
     f = float(v)
     if f == math.inf:
@@ -61,10 +105,30 @@ def upper(v) -> Optional[float]:
 def optional(v) -> Optional[float]:
     """A value that may not exist: ``None`` or NaN → ``None``; ±∞ is an error.
 
+    Parameters
+    ----------
+    v : int, float, NumPy scalar or None
+        A value that is "none / not applicable" when ``None`` or NaN, e.g. a flutter Mach
+        outside the swept range or a crossing frequency ω [rad/s] that does not exist.
+
+    Returns
+    -------
+    int, float or None
+        ``None`` for ``None`` or NaN, else :func:`number` of ``v``.
+
+    Raises
+    ------
+    ValueError
+        If ``v`` is ±∞.
+
     Examples
     --------
     >>> optional(float("nan")), optional(None), optional(1)
     (None, None, 1)
+    >>> optional(float("inf"))
+    Traceback (most recent call last):
+    ...
+    ValueError: non-finite value inf where the schema wants a number
     """
     if v is None:
         return None
@@ -76,26 +140,86 @@ def optional(v) -> Optional[float]:
 def interval(lo, hi) -> list:
     """``[lo, hi]`` with ``hi`` = +∞ as ``null``; ``lo`` is always a number (0 stays 0).
 
+    Parameters
+    ----------
+    lo : int, float or NumPy scalar
+        Lower end; must be finite (an unbounded-below ``nu`` interval starts at 0).
+    hi : float or NumPy scalar
+        Upper end; +∞ is encoded as ``None`` (see :func:`upper`).
+
+    Returns
+    -------
+    list
+        ``[number(lo), upper(hi)]``.
+
+    Raises
+    ------
+    ValueError
+        If ``lo`` is not finite, or ``hi`` is NaN or −∞.
+
     Examples
     --------
     >>> interval(0.0, float("inf"))
     [0.0, None]
+    >>> interval(0, 1.17674)
+    [0, 1.17674]
     """
     return [number(lo), upper(hi)]
 
 
 def intervals(ivs: Iterable) -> list:
-    """A union of intervals, each as :func:`interval`."""
+    """A union of intervals, each as :func:`interval`.
+
+    Parameters
+    ----------
+    ivs : iterable of (lo, hi) pairs
+        The intervals, e.g. the rows of a ``(k, 2)`` array of stable ``s`` or ``nu``
+        intervals; their order is kept.
+
+    Returns
+    -------
+    list of list
+        ``[interval(lo, hi) for lo, hi in ivs]`` (empty for no interval).
+
+    Raises
+    ------
+    ValueError
+        As :func:`interval`, for a non-finite lower end or a NaN/−∞ upper end.
+
+    Examples
+    --------
+    >>> intervals([(0.0, 1.5), (3.0, float("inf"))])
+    [[0.0, 1.5], [3.0, None]]
+    >>> intervals([])
+    []
+    """
     return [interval(lo, hi) for lo, hi in ivs]
 
 
 def complex_number(z) -> dict:
     """``{"re": Re z, "im": Im z}``.
 
+    Parameters
+    ----------
+    z : complex, float or NumPy scalar
+        The value, converted with ``complex(z)`` (e.g. an eigenvalue [1/s]).
+
+    Returns
+    -------
+    dict
+        ``{"re": float, "im": float}``.
+
+    Raises
+    ------
+    ValueError
+        If the real or imaginary part is not finite.
+
     Examples
     --------
     >>> complex_number(1 - 2j)
     {'re': 1.0, 'im': -2.0}
+    >>> complex_number(3)
+    {'re': 3.0, 'im': 0.0}
     """
     z = complex(z)
     return {"re": number(z.real), "im": number(z.imag)}
@@ -106,6 +230,37 @@ def to_jsonable(obj: Any) -> Any:
 
     NumPy scalars/arrays are converted; complex values become ``{"re", "im"}``; a non-finite
     float raises :class:`ValueError` (encode it with :func:`upper` or :func:`optional` first).
+
+    Parameters
+    ----------
+    obj : object
+        ``None``, ``str``, ``bool``, ``int``, ``float``, ``complex``, a ``dict`` (keys are
+        turned into ``str``), a ``list`` or ``tuple`` (becomes a list), a NumPy array or
+        scalar (via ``tolist()``), or a path-like object (becomes ``str``), nested freely.
+
+    Returns
+    -------
+    object
+        The same structure built only from ``dict``, ``list``, ``str``, ``int``, ``float``,
+        ``bool`` and ``None``.
+
+    Raises
+    ------
+    ValueError
+        For a NaN or ±∞ anywhere in ``obj``.
+    TypeError
+        For a value of any other type (e.g. a ``set``).
+
+    Examples
+    --------
+    >>> import numpy as np, pathlib
+    >>> to_jsonable({"a": np.array([1.0, 2.0]), 1: np.bool_(True), "z": np.array([1 + 2j]),
+    ...              "p": pathlib.PurePosixPath("r/x.h5"), "t": (1, None)})
+    {'a': [1.0, 2.0], '1': True, 'z': [{'re': 1.0, 'im': 2.0}], 'p': 'r/x.h5', 't': [1, None]}
+    >>> to_jsonable([float("nan")])
+    Traceback (most recent call last):
+    ...
+    ValueError: non-finite value nan where the schema wants a number
     """
     if obj is None or isinstance(obj, (str, bool)):
         return obj
@@ -131,9 +286,37 @@ def to_jsonable(obj: Any) -> Any:
 def dumps(obj: Any, *, indent: Optional[int] = 2) -> str:
     """Strict JSON text of ``obj`` (see :func:`to_jsonable`; never ``NaN``/``Infinity``).
 
+    Parameters
+    ----------
+    obj : object
+        Anything :func:`to_jsonable` accepts.
+    indent : int or None, optional
+        Indentation of :func:`json.dumps` (default 2; ``None``: one line).  Non-ASCII
+        characters are written as they are (``ensure_ascii=False``).
+
+    Returns
+    -------
+    str
+        The JSON text.
+
+    Raises
+    ------
+    ValueError
+        For a NaN or ±∞ anywhere in ``obj``.
+    TypeError
+        For a value :func:`to_jsonable` cannot encode.
+
     Examples
     --------
     >>> dumps({"lo": 0.0, "hi": upper(float("inf"))}, indent=None)
     '{"lo": 0.0, "hi": null}'
+    >>> print(dumps({"unit": "µs", "x": [1, 2]}))
+    {
+      "unit": "µs",
+      "x": [
+        1,
+        2
+      ]
+    }
     """
     return json.dumps(to_jsonable(obj), indent=indent, allow_nan=False, ensure_ascii=False)
