@@ -59,11 +59,54 @@ class BeamProperties:
                       key: str = "model.wing") -> "BeamProperties":
         """Validated properties; scalars are broadcast to all stations.
 
+        The returned arrays are read-only copies.
+
+        Parameters
+        ----------
+        y : array_like, shape (s,)
+            Span stations along the EA [m], at least 2, strictly increasing, ``y[0] = 0``
+            (the clamped root); ``y[-1]`` is the span.
+        EI : float or array_like, shape (s,)
+            Bending stiffness [N m^2], positive.
+        GJ : float or array_like, shape (s,)
+            Torsional stiffness [N m^2], positive.
+        mass : float or array_like, shape (s,)
+            Mass per unit span [kg/m], positive.
+        I_alpha : float or array_like, shape (s,)
+            Mass moment of inertia per unit span about the EA [kg m], positive and at least
+            ``mass * x_cg**2``.
+        x_cg : float or array_like, shape (s,)
+            Section c.g. offset, positive aft of the EA [m] (any finite sign).
+        key : str, optional
+            Config key prefix of the errors (default ``"model.wing"``; an error names e.g.
+            ``model.wing.EI``).
+
+        Returns
+        -------
+        BeamProperties
+
         Raises
         ------
         ConfigError
-            Non-positive stiffness, mass or inertia, stations not increasing from 0, or an
-            inertia too small for the c.g. offset (``I_alpha < m x_cg^2``).
+            Non-positive stiffness, mass or inertia, a non-finite value, a property that is
+            neither a scalar nor one value per station, stations not increasing from 0
+            (``{key}.y``), or an inertia too small for the c.g. offset
+            (``I_alpha < m x_cg^2``, ``{key}.I_alpha``).
+
+        Examples
+        --------
+        A tapered beam with three stations; scalars are broadcast:
+
+        >>> from ocmsweep.models.ase.beam import BeamProperties
+        >>> p = BeamProperties.from_stations([0.0, 2.0, 4.0], EI=[4.0, 2.0, 1.0], GJ=3.0,
+        ...                                  mass=[2.0, 1.5, 1.0], I_alpha=0.5, x_cg=0.1)
+        >>> p.span, p.GJ.tolist()
+        (4.0, [3.0, 3.0, 3.0])
+        >>> BeamProperties.from_stations([0.0, 1.0], EI=1.0, GJ=1.0, mass=1.0,
+        ...                              I_alpha=0.001, x_cg=0.1)
+        Traceback (most recent call last):
+        ...
+        ocmsweep.errors.ConfigError: model.wing.I_alpha: must be at least mass * x_cg^2 (inertia about the EA includes the c.g. offset)
         """
         y = np.atleast_1d(np.asarray(y, dtype=float))
         if y.ndim != 1 or y.size < 2 or not np.all(np.isfinite(y)) or y[0] != 0.0 \
@@ -97,7 +140,29 @@ class BeamProperties:
         return float(self.y[-1])
 
     def at(self, y) -> dict:
-        """Linearly interpolated properties at positions ``y`` [m] (dict of arrays)."""
+        """Linearly interpolated properties at positions ``y`` [m] (dict of arrays).
+
+        Parameters
+        ----------
+        y : float or array_like
+            Span positions [m]; outside ``[0, span]`` the end values are held
+            (:func:`numpy.interp`).
+
+        Returns
+        -------
+        dict
+            ``{"EI", "GJ", "mass", "I_alpha", "x_cg"}`` -> arrays of the shape of ``y``, in
+            the units of the attributes.
+
+        Examples
+        --------
+        >>> from ocmsweep.models.ase.beam import BeamProperties
+        >>> p = BeamProperties.from_stations([0.0, 2.0, 4.0], EI=[4.0, 2.0, 1.0], GJ=3.0,
+        ...                                  mass=[2.0, 1.5, 1.0], I_alpha=0.5, x_cg=0.1)
+        >>> q = p.at([1.0, 3.0])
+        >>> q["EI"].tolist(), q["mass"].tolist()
+        ([3.0, 1.5], [1.75, 1.25])
+        """
         y = np.asarray(y, dtype=float)
         return {name: np.interp(y, self.y, getattr(self, name))
                 for name in ("EI", "GJ", "mass", "I_alpha", "x_cg")}
@@ -177,6 +242,33 @@ class BeamModes:
 
         Bending is interpolated with the element's Hermite cubics, twist linearly, i.e. with
         the finite-element shape functions themselves.
+
+        Parameters
+        ----------
+        y : float or array_like
+            Span positions [m], normally in ``[0, span]`` (outside, the first or last
+            element's shape functions are extrapolated).
+
+        Returns
+        -------
+        w : numpy.ndarray, shape (len(y), n)
+            Bending displacement, positive up, per unit modal coordinate.
+        theta : numpy.ndarray, shape (len(y), n)
+            Twist [rad], positive nose up, per unit modal coordinate.
+
+        Examples
+        --------
+        Uniform beam with unit properties: the mass-normalized first bending mode has tip
+        deflection ``2 / sqrt(m L) = 2``; the first torsion mode has tip twist
+        ``sqrt(2 / (I_alpha L)) = 1.414`` (1.417 with 10 linear torsion elements):
+
+        >>> from ocmsweep.models.ase.beam import beam_modes, uniform_beam
+        >>> modes = beam_modes(uniform_beam(1.0, 1.0, 1.0, 1.0, 1.0), n_modes=2, n_elements=10)
+        >>> w, theta = modes.at([1.0])
+        >>> w.shape
+        (1, 2)
+        >>> print(f"{w[0, 1]:.4f} {theta[0, 0]:.4f}")     # mode 0 is torsion, mode 1 bending
+        2.0000 1.4171
         """
         y = np.atleast_1d(np.asarray(y, dtype=float))
         e = np.clip(np.searchsorted(self.nodes, y, side="right") - 1, 0, self.nodes.size - 2)
@@ -191,7 +283,52 @@ class BeamModes:
 
 def uniform_beam(span: float, EI: float, GJ: float, mass: float, I_alpha: float,
                  x_cg: float = 0.0, *, key: str = "model.wing") -> BeamProperties:
-    """Uniform beam of length ``span`` [m] (properties as in :class:`BeamProperties`)."""
+    """Uniform beam of length ``span`` [m] (properties as in :class:`BeamProperties`).
+
+    Parameters
+    ----------
+    span : float
+        Beam length [m], positive.
+    EI : float
+        Bending stiffness [N m^2], positive.
+    GJ : float
+        Torsional stiffness [N m^2], positive.
+    mass : float
+        Mass per unit span [kg/m], positive.
+    I_alpha : float
+        Mass moment of inertia per unit span about the EA [kg m], at least
+        ``mass * x_cg**2``.
+    x_cg : float, optional
+        Section c.g. offset, positive aft of the EA [m] (default 0: bending and torsion
+        uncoupled).
+    key : str, optional
+        Config key prefix of the errors (default ``"model.wing"``).
+
+    Returns
+    -------
+    BeamProperties
+        Two stations, ``y = [0, span]``.
+
+    Raises
+    ------
+    ConfigError
+        ``span`` not a positive number (``{key}.span``), or a property rejected by
+        :meth:`BeamProperties.from_stations`.
+
+    Examples
+    --------
+    The Goland (1945) wing's beam (SI data of REFERENCE.md; c.g. 10 % chord aft of the EA):
+
+    >>> from ocmsweep.models.ase.beam import uniform_beam
+    >>> p = uniform_beam(6.096, EI=9.77e6, GJ=0.99e6, mass=35.71, I_alpha=8.64,
+    ...                  x_cg=0.1 * 1.8288)
+    >>> p.y.tolist(), p.span
+    ([0.0, 6.096], 6.096)
+    >>> uniform_beam(-1.0, 1.0, 1.0, 1.0, 1.0)
+    Traceback (most recent call last):
+    ...
+    ocmsweep.errors.ConfigError: model.wing.span: must be positive, got -1.0
+    """
     try:
         span = float(span)
     except (TypeError, ValueError):
@@ -206,12 +343,47 @@ def beam_matrices(props: BeamProperties, n_elements: int = 20,
                   key: str = "model.wing") -> BeamMatrices:
     """Assemble the clamped-free finite-element matrices with ``n_elements`` equal elements.
 
-    ``point_masses`` are lumped at their nearest node (w, theta DOFs).
+    Consistent mass and stiffness from the energies of the module docstring (Hermite-cubic
+    bending, linear torsion, 4-point Gauss quadrature); the three root DOFs are removed
+    (clamp).  ``point_masses`` are lumped at their nearest node (w, theta DOFs): mass ``m`` on
+    w, ``-m x_cg`` on the w-theta coupling and ``I_cg + m x_cg^2`` on theta.
+
+    Parameters
+    ----------
+    props : BeamProperties
+        Spanwise properties (interpolated linearly inside each element).
+    n_elements : int, optional
+        Number of equal-length elements, a positive integer (default 20).
+    point_masses : tuple of PointMass, optional
+        Concentrated masses, each with ``mass > 0``, ``I_cg >= 0`` and
+        ``0 <= y <= span`` (default none).
+    key : str, optional
+        Config key prefix of the errors (default ``"model.wing"``).
+
+    Returns
+    -------
+    BeamMatrices
+        ``M``, ``K`` of shape ``(3 n_elements, 3 n_elements)`` and the node positions.
 
     Raises
     ------
     ConfigError
-        ``n_elements`` < 1.
+        ``n_elements`` not a positive integer (``{key}.n_elements``), or a point mass out
+        of range (``{key}.point_masses[i]``).
+
+    Examples
+    --------
+    One uniform element of unit properties reproduces the textbook tip blocks
+    (Przemieniecki 1968): bending stiffness ``EI/L^3 [[12, -6L], [-6L, 4L^2]]``, consistent
+    mass ``m L/420 [[156, -22L], [-22L, 4L^2]]``, torsion ``GJ/L`` and ``I_alpha L/3``:
+
+    >>> import numpy as np
+    >>> from ocmsweep.models.ase.beam import beam_matrices, uniform_beam
+    >>> mats = beam_matrices(uniform_beam(1.0, 1.0, 1.0, 1.0, 1.0), n_elements=1)
+    >>> np.round(mats.K, 9).tolist()
+    [[12.0, -6.0, 0.0], [-6.0, 4.0, 0.0], [0.0, 0.0, 1.0]]
+    >>> np.round(420 * mats.M, 9).tolist()
+    [[156.0, -22.0, 0.0], [-22.0, 4.0, 0.0], [0.0, 0.0, 140.0]]
     """
     n_e = int(n_elements)
     if n_e < 1 or n_e != n_elements:
@@ -274,13 +446,44 @@ def beam_modes(props: BeamProperties, n_modes: int = 10, n_elements: int = 20,
                key: str = "model.wing") -> BeamModes:
     """The ``n_modes`` lowest coupled bending-torsion modes, mass-normalized.
 
-    Each mode is signed so that its largest nodal w (or theta, for torsion modes) is
-    positive.
+    Solves the generalized eigenproblem ``K v = omega^2 M v`` of :func:`beam_matrices`
+    (``v^T M v = 1``).  Each mode is signed so that its largest nodal w (or theta, for
+    torsion modes, ``torsion_fraction > 0.5``) is positive.
+
+    Parameters
+    ----------
+    props : BeamProperties
+        Spanwise properties.
+    n_modes : int, optional
+        Number of modes, ``1 <= n_modes <= 3 n_elements`` (default 10).
+    n_elements : int, optional
+        Number of finite elements (default 20).
+    point_masses : tuple of PointMass, optional
+        Concentrated masses (default none).
+    key : str, optional
+        Config key prefix of the errors (default ``"model.wing"``).
+
+    Returns
+    -------
+    BeamModes
+        Frequencies [rad/s] ascending, nodal shapes and torsion fractions.
 
     Raises
     ------
     ConfigError
-        ``n_modes`` < 1 or more modes than finite-element DOFs.
+        ``n_modes`` < 1, not an integer, or more modes than finite-element DOFs
+        (``{key}.n_modes``); errors of :func:`beam_matrices`.
+
+    Examples
+    --------
+    Uniform cantilever with unit properties and ``x_cg = 0``: first torsion
+    ``(pi/2) sqrt(GJ/(I_alpha L^2)) = 1.5708`` (linear elements converge from above),
+    first bending ``1.8751^2 sqrt(EI/(m L^4)) = 3.5160`` rad/s (Euler-Bernoulli):
+
+    >>> from ocmsweep.models.ase.beam import beam_modes, uniform_beam
+    >>> modes = beam_modes(uniform_beam(1.0, 1.0, 1.0, 1.0, 1.0), n_modes=2, n_elements=10)
+    >>> print(modes.frequencies.round(4), modes.torsion_fraction.round(3))
+    [1.5724 3.516 ] [1. 0.]
     """
     mats = beam_matrices(props, n_elements, point_masses, key=key)
     n_dof = mats.M.shape[0]
