@@ -59,10 +59,40 @@ _SIDECAR_KEYS = {"format", "config_sha256", "chunk", "n_results", "payload", "pa
 def check_complete_result(path: Path, digest: str) -> dict:
     """Validate an existing result file for ``--resume``; return its stored summary.
 
+    Only the root attributes are read: ``config_sha256`` must equal ``digest`` and
+    ``summary_json`` is decoded (JSON, never unpickled).
+
+    Parameters
+    ----------
+    path : Path
+        The complete result file (``<name>.h5``).
+    digest : str
+        SHA-256 (hex) of this run's resolved config.
+
+    Returns
+    -------
+    dict
+        The summary the file was written with (the ``summary_json`` attribute).
+
     Raises
     ------
     ConfigError
-        If the file is not readable HDF5, not an ocmsweep result, or from another config.
+        Key ``--resume``: if the file is not readable HDF5, not an ocmsweep result (no
+        ``config_sha256``/``summary_json`` attribute), or from another config.
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> h5 = Path(tempfile.mkdtemp()) / "toy.h5"
+    >>> with h5py.File(h5, "w") as f:
+    ...     f.attrs["config_sha256"] = "abc"
+    ...     f.attrs["summary_json"] = json.dumps({"n_items": 3})
+    >>> check_complete_result(h5, "abc")
+    {'n_items': 3}
+    >>> check_complete_result(h5, "def")          # doctest: +ELLIPSIS
+    Traceback (most recent call last):
+    ...
+    ocmsweep.errors.ConfigError: --resume: ...toy.h5 was computed from a different config; ...
     """
     try:
         with h5py.File(path, "r") as f:

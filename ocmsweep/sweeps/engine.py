@@ -108,7 +108,21 @@ def n_workers(backend: Backend, n_pending: int) -> int:
     """Local worker processes actually started for ``n_pending`` chunks.
 
     Never more than the chunks to run, the CPUs available to this process
-    (:func:`joblib.cpu_count`, which honours affinity and cgroup limits) or ``backend.jobs``.
+    (:func:`joblib.cpu_count`, which honours affinity and cgroup limits) or ``backend.jobs``,
+    and never fewer than one.  Only meaningful for the ``loky`` backend (a dask cluster uses
+    its own workers).
+
+    Parameters
+    ----------
+    backend : Backend
+        Its ``jobs`` is the requested number of local workers.
+    n_pending : int
+        Chunks still to run.
+
+    Returns
+    -------
+    int
+        ``max(1, min(backend.jobs, n_pending, cpu_count()))``.
 
     Examples
     --------
@@ -126,10 +140,27 @@ def make_chunks(n: int, *, chunk_size: Optional[int] = None, workers: int = 2) -
     equally fast workers as they become free, finish soonest: 21 items on 2 workers are
     chunks of 2 (the busiest worker runs 11 items), not of 3 (7 chunks: 12 items against 9).
 
+    Parameters
+    ----------
+    n : int
+        Number of items.
+    chunk_size : int, optional
+        Items per chunk; ``None`` chooses it as described above.
+    workers : int
+        Number of workers the automatic size is balanced for (values < 1 count as 1);
+        ignored when ``chunk_size`` is given.
+
+    Returns
+    -------
+    list of list of int
+        The item indices of each chunk, in order; empty for ``n == 0``.
+
     Examples
     --------
     >>> [len(c) for c in make_chunks(21, workers=2)]
     [2, 2, 2, 2, 2, 2, 2, 2, 2, 2, 1]
+    >>> make_chunks(5, chunk_size=2)
+    [[0, 1], [2, 3], [4]]
     """
     if chunk_size is None:
         w = max(1, workers)
@@ -144,14 +175,61 @@ def run_chunks(fn, task, items: list, *, backend: Backend, chunk_size: Optional[
                progress: Optional[Callable[[int, int], None]] = None) -> list:
     """``[fn(task, item) for item in items]``, chunk by chunk on ``backend``, in item order.
 
+    The items are split by :func:`make_chunks` (balanced for ``backend.jobs`` workers on
+    loky, for 4 on dask) and the pending chunks run through :func:`iter_chunks`; chunks may
+    finish in any order, the returned list is in item order.  Chunk ids are the indices of
+    the chunks from :func:`make_chunks`, so a resumed run must use the same ``chunk_size``
+    and backend job count as the interrupted one.
+
     Parameters
     ----------
+    fn : callable
+        ``fn(task, item) -> result``; a module-level, pure function (it is pickled to the
+        worker processes).
+    task : object
+        Everything ``fn`` needs besides the item (pickled once per chunk).
+    items : list
+        The items (scenario parameters) to evaluate.
+    backend : Backend
+        Where the chunks run (with one local worker, serially in this process).
+    chunk_size : int, optional
+        Items per chunk (default: see :func:`make_chunks`).
     completed : dict, optional
-        ``{chunk_id: results}`` already computed (resume); those chunks are skipped.
+        ``{chunk_id: results}`` already computed (resume); those chunks are skipped and
+        their stored results are returned as they are.
     on_chunk : callable, optional
-        ``on_chunk(chunk_id, results)`` in this process as each chunk arrives.
+        ``on_chunk(chunk_id, results)`` in this process as each chunk arrives (e.g. to
+        store it for a later resume).
     progress : callable, optional
-        ``progress(done, total)`` in items.
+        ``progress(done, total)`` in items; called once before the first chunk (counting
+        the completed chunks) and after each chunk.
+
+    Returns
+    -------
+    list
+        ``fn(task, item)`` for every item, in item order.
+
+    Raises
+    ------
+    ConfigError
+        ``--scheduler``/``--backend`` when a dask cluster cannot be reached or
+        ``distributed`` is not installed.  Exceptions raised by ``fn`` propagate.
+
+    Examples
+    --------
+    >>> import operator
+    >>> serial = Backend("loky", jobs=1)
+    >>> run_chunks(operator.mul, 10, [1, 2, 3, 4, 5], backend=serial, chunk_size=2)
+    [10, 20, 30, 40, 50]
+
+    Resuming: chunk 0 is taken from ``completed`` and not recomputed.
+
+    >>> seen = []
+    >>> run_chunks(operator.mul, 10, [1, 2, 3, 4, 5], backend=serial, chunk_size=2,
+    ...            completed={0: [-1, -1]}, on_chunk=lambda cid, out: seen.append(cid))
+    [-1, -1, 30, 40, 50]
+    >>> seen
+    [1, 2]
     """
     chunks = make_chunks(len(items), chunk_size=chunk_size,
                          workers=backend.jobs if backend.kind == "loky" else 4)
@@ -174,7 +252,45 @@ def iter_chunks(fn, task, scenarios, chunks, pending, backend: Backend):
     """Yield ``(chunk_id, [fn(task, params), ...])`` as chunks finish (in any order).
 
     ``fn`` must be a module-level function (it is pickled to worker processes) and pure:
-    every setting it needs is in ``task``.
+    every setting it needs is in ``task``.  Each chunk runs with BLAS/OpenMP thread pools
+    limited to one thread.  With one local worker (:func:`n_workers`) the chunks run
+    serially in this process, in the order of ``pending``; otherwise on loky worker
+    processes (which exit when this process dies) or on the dask cluster.
+
+    Parameters
+    ----------
+    fn : callable
+        ``fn(task, params) -> result``, module-level and pure.
+    task : object
+        Settings shared by every call.
+    scenarios : sequence
+        All items; ``chunks`` index into it.
+    chunks : list of list of int
+        Item indices of every chunk (as from :func:`make_chunks`).
+    pending : list of int
+        Ids (indices into ``chunks``) of the chunks to run; nothing is yielded when empty.
+    backend : Backend
+        Where the chunks run.
+
+    Yields
+    ------
+    chunk_id : int
+        Index of the finished chunk in ``chunks``.
+    results : list
+        ``fn(task, scenarios[i])`` for the chunk's items, in chunk order.
+
+    Raises
+    ------
+    ConfigError
+        ``--scheduler``/``--backend`` when the dask cluster cannot be reached or
+        ``distributed`` is missing.
+
+    Examples
+    --------
+    >>> import operator
+    >>> list(iter_chunks(operator.add, 100, [1, 2, 3], [[0, 1], [2]], [1, 0],
+    ...                  Backend("loky", jobs=1)))
+    [(1, [103]), (0, [101, 102])]
     """
     if not pending:
         return
