@@ -75,11 +75,44 @@ def design_variables(design, closed_loop) -> dict:
 def write_mat(path, variables: dict) -> Path:
     """Write ``variables`` to ``path`` as MATLAB v5 (compressed), atomically.
 
-    Variable names must be MATLAB identifiers (see :func:`mat_name`).
+    Variable names must be MATLAB identifiers (see :func:`mat_name`).  The file is written
+    with :func:`scipy.io.savemat` (``do_compression=True``, ``long_field_names=True``) to a
+    temporary file beside ``path`` that is then renamed onto it (:func:`~ocmsweep.io.hdf5.atomic_path`),
+    so an existing ``path`` is replaced only by a complete file.
+
+    Parameters
+    ----------
+    path : str or Path
+        Target ``.mat`` file; an existing regular file is replaced.
+    variables : dict
+        Variable name → value (arrays, numbers, strings, dicts as MATLAB structs), as
+        :func:`scipy.io.savemat` accepts them.
+
+    Returns
+    -------
+    Path
+        ``path``.
+
+    Raises
+    ------
+    ValueError
+        If a key is not a valid MATLAB variable name (``mat_name(k) != k``); nothing is
+        written.
+    ConfigError
+        If ``path`` is a directory or cannot be written (key ``--out``).
 
     Examples
     --------
-    >>> write_mat("x.mat", {"A": np.eye(2)})            # doctest: +SKIP
+    >>> import pathlib, tempfile, scipy.io
+    >>> with tempfile.TemporaryDirectory() as d:
+    ...     p = write_mat(pathlib.Path(d) / "x.mat", {"A": np.eye(2), "name": "demo"})
+    ...     m = scipy.io.loadmat(p)
+    ...     p.name, m["A"].tolist(), str(m["name"][0])
+    ('x.mat', [[1.0, 0.0], [0.0, 1.0]], 'demo')
+    >>> write_mat("y.mat", {"1x": 1.0})
+    Traceback (most recent call last):
+    ...
+    ValueError: not MATLAB variable names: ['1x']
     """
     import scipy.io
 
@@ -96,14 +129,53 @@ def write_mat(path, variables: dict) -> Path:
 def export_result_mat(h5_path, mat_path) -> Path:
     """Convert an ocmsweep HDF5 result file to a MATLAB ``.mat`` file (see module doc).
 
+    Every dataset becomes one variable named by its HDF5 path with ``/`` → ``_``
+    (:func:`mat_name`, made unique with a ``_2``, ``_3``… suffix); string datasets become
+    strings or cell arrays, booleans ``uint8``.  The file attributes go to the struct
+    ``attrs``, each variable's attributes, dimension names (``dims``, comma separated),
+    HDF5 path (``h5_path``) and its group's attributes (``group_<name>``) to
+    ``meta.<variable>``; ``source_file`` is the HDF5 file's name.  The file is read with
+    h5py only (nothing is unpickled) and written with :func:`write_mat`.
+
+    Parameters
+    ----------
+    h5_path : str or Path
+        An HDF5 file written by ocmsweep (any kind: region, delay, flutter, simulation,
+        transient, suppression).
+    mat_path : str or Path
+        Target ``.mat`` file (replaced atomically).
+
+    Returns
+    -------
+    Path
+        ``mat_path``.
+
     Raises
     ------
     ConfigError
-        When ``h5_path`` is not a readable HDF5 file.
+        When ``h5_path`` is not a readable HDF5 file (key ``RESULT``), or ``mat_path``
+        cannot be written (key ``--out``).
+    ValueError
+        For a compound-type dataset (ocmsweep writes none).
 
     Examples
     --------
-    >>> export_result_mat("results/two_state.h5", "results/two_state.mat")   # doctest: +SKIP
+    >>> import pathlib, tempfile, scipy.io
+    >>> from ocmsweep.io.hdf5 import write_suppression
+    >>> with tempfile.TemporaryDirectory() as d:
+    ...     h5 = write_suppression(pathlib.Path(d) / "s.h5", name="demo",
+    ...                            config_yaml="name: demo", nu_x=[0.1, 1.0, 10.0],
+    ...                            spectral_abscissa=[-0.5, -0.1, 0.2], summary={})
+    ...     m = scipy.io.loadmat(export_result_mat(h5, pathlib.Path(d) / "s.mat"),
+    ...                          simplify_cells=True)
+    >>> sorted(k for k in m if not k.startswith("__"))
+    ['attrs', 'meta', 'nu_x', 'source_file', 'spectral_abscissa', 'stable']
+    >>> m["stable"].tolist(), m["meta"]["stable"]["dims"], m["attrs"]["kind"]
+    ([1, 1, 0], 'nu_x', 'flutter_suppression')
+    >>> export_result_mat("no_such_file.h5", "x.mat")
+    Traceback (most recent call last):
+    ...
+    ocmsweep.errors.ConfigError: RESULT: cannot read no_such_file.h5 as HDF5: ...
     """
     import h5py
 
@@ -143,10 +215,26 @@ def export_result_mat(h5_path, mat_path) -> Path:
 def mat_name(name: str) -> str:
     """A valid MATLAB variable/field name for ``name`` (letters, digits, ``_``; ≤ 63 chars).
 
+    Every other character becomes ``_``; a name that does not start with a letter gets the
+    prefix ``v_``; the result is cut to MATLAB's 63 characters (so two long names can
+    collide: :func:`export_result_mat` makes them unique).
+
+    Parameters
+    ----------
+    name : str
+        Any name (converted with ``str``), e.g. an HDF5 path or attribute name.
+
+    Returns
+    -------
+    str
+        The MATLAB identifier; ``name`` itself when it already is one.
+
     Examples
     --------
     >>> mat_name("cases/ocm_nu_1.175/x".replace("/", "_"))
     'cases_ocm_nu_1_175_x'
+    >>> mat_name("2nd-run"), len(mat_name("a" * 70))
+    ('v_2nd_run', 63)
     """
     s = re.sub(r"[^A-Za-z0-9_]", "_", str(name))
     if not s or not s[0].isalpha():
