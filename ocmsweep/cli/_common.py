@@ -128,13 +128,61 @@ def user_errors():
 
 
 def fmt_interval(iv) -> str:
-    """``(lo, hi)`` with ``hi`` ``None`` shown as ∞ (and a ``None`` lower bound as 0)."""
+    """``(lo, hi)`` with ``hi`` ``None`` shown as ∞ (and a ``None`` lower bound as 0).
+
+    The table text of one stable interval of ν (the JSON encoding's ``[lo, null]`` is
+    ``(lo, ∞)``); the bounds are printed with 6 significant digits.
+
+    Parameters
+    ----------
+    iv : sequence of two float or None
+        ``(lo, hi)``: lower and upper bound of the interval.  ``hi = None`` means +∞,
+        ``lo = None`` means 0.
+
+    Returns
+    -------
+    str
+        ``"(lo, hi)"`` with ``format(x, ".6g")`` bounds.
+
+    Examples
+    --------
+    >>> fmt_interval((0.0, None))
+    '(0, ∞)'
+    >>> fmt_interval((1.1767434, 2.0))
+    '(1.17674, 2)'
+    >>> fmt_interval((None, 6.8629150101524))
+    '(0, 6.86292)'
+    """
     lo, hi = iv
     return f"({'0' if lo is None else f'{lo:.6g}'}, {'∞' if hi is None else f'{hi:.6g}'})"
 
 
 def print_json(obj) -> None:
-    """Print ``obj`` on stdout in the encoding of :mod:`ocmsweep.io.jsonenc`."""
+    """Print ``obj`` on stdout in the encoding of :mod:`ocmsweep.io.jsonenc`.
+
+    Parameters
+    ----------
+    obj : object
+        A summary: dicts, lists, numbers (NumPy scalars and arrays too), strings, ``None``
+        -- anything :func:`ocmsweep.io.jsonenc.dumps` accepts.  It is written indented by
+        2, followed by a newline, to ``sys.stdout``.
+
+    Raises
+    ------
+    ValueError
+        If ``obj`` holds a NaN or ±∞ (the encoding has no token for them; write an upper
+        bound +∞ as ``None``).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> print_json({"nu": np.float64(1.5), "n": np.int64(3), "ok": True})
+    {
+      "nu": 1.5,
+      "n": 3,
+      "ok": true
+    }
+    """
     import sys
 
     from ..io.jsonenc import dumps
@@ -144,7 +192,32 @@ def print_json(obj) -> None:
 
 @contextlib.contextmanager
 def progress_bar(label: str, enabled: bool, min_total: int = 1):
-    """A :class:`._progress.Reporter` (kept for older commands; ``min_total`` is ignored)."""
+    """A :class:`._progress.Reporter` (kept for older commands; ``min_total`` is ignored).
+
+    Same as ``reporter(label, enabled=enabled)`` of :mod:`._progress`: the reporter is
+    closed (a terminal bar removed) however the block ends.
+
+    Parameters
+    ----------
+    label : str
+        Name shown at the start of the bar / progress line (the command name).
+    enabled : bool
+        ``False``: the reporter prints nothing (``--no-progress``).
+    min_total : int, optional
+        Ignored (default 1); kept so older call sites still work.
+
+    Yields
+    ------
+    Reporter
+        The ``progress(done, total)`` callback, with ``.status(text)``.
+
+    Examples
+    --------
+    >>> with progress_bar("region", enabled=False) as rep:
+    ...     rep(3, 10)                  # disabled: prints nothing
+    >>> type(rep).__name__, rep.enabled
+    ('Reporter', False)
+    """
     from ._progress import reporter
 
     with reporter(label, enabled=enabled) as rep:

@@ -44,6 +44,60 @@ class OneLineErrors(TyperGroup):
 
     def main(self, args=None, prog_name=None, complete_var=None, standalone_mode=True,
              **extra):
+        """Run the command line and exit with its status (click's ``main``, one-line errors).
+
+        In standalone mode (the console script, ``CliRunner``) the command runs inside
+        :func:`quiet_warnings` and this method always ends with ``sys.exit(code)``:
+
+        * 0, or the command's integer return value / ``typer.Exit`` code (``user_errors``
+          turns an :class:`~ocmsweep.errors.OcmSweepError` into ``typer.Exit(2)``);
+        * 2 for a click/typer usage error, printed as the one line of
+          :func:`usage_error_line` on stderr;
+        * the help's exit code for a bare ``ocmsweep`` (the help is printed);
+        * 1 for ``typer.Abort`` (``error: aborted``) and for a closed stdout pipe
+          (``ocmsweep ... | head``; nothing more is printed).
+
+        Parameters
+        ----------
+        args : list of str, optional
+            Command-line arguments without the program name (default: ``sys.argv[1:]``).
+        prog_name : str, optional
+            Program name shown in help and usage text (default: from ``sys.argv[0]``).
+        complete_var : str, optional
+            Environment variable that triggers shell completion (click's default when
+            ``None``).
+        standalone_mode : bool, optional
+            ``True`` (default): handle errors as above and exit.  ``False``: exactly
+            typer's behaviour -- exceptions propagate and the return value is returned.
+        **extra
+            Passed on to click's ``Context`` (e.g. ``obj``, ``terminal_width``).
+
+        Returns
+        -------
+        object
+            Only with ``standalone_mode=False``: what click's ``main`` returns (the
+            command's return value or an exit code).
+
+        Raises
+        ------
+        SystemExit
+            Always in standalone mode, with the exit status above.
+
+        Examples
+        --------
+        >>> from typer.testing import CliRunner
+        >>> from ocmsweep.cli import app
+        >>> res = CliRunner().invoke(app, ["region", "configs/scalar.yaml", "--bogus"])
+        >>> res.exit_code
+        2
+        >>> print(res.stderr, end="")
+        error: --bogus: no such option (did you mean --jobs, --out?)
+        >>> res = CliRunner().invoke(app, ["region", "does_not_exist.yaml"])
+        >>> res.exit_code
+        2
+        >>> print(res.stderr, end="")
+        error: does_not_exist.yaml: cannot read config file: No such file or directory
+        """
         if not standalone_mode:
             return super().main(args=args, prog_name=prog_name, complete_var=complete_var,
                                 standalone_mode=False, **extra)
@@ -71,6 +125,21 @@ class OneLineErrors(TyperGroup):
 
 def usage_error_line(exc) -> str:
     """``error: <option or argument>: <message>`` for a typer/click exception (one line).
+
+    The key is the long option name (``--jobs``), the argument's name in capitals
+    (``CONFIG``), ``COMMAND`` for an unknown command, the file name of a file error, or
+    ``usage``; a multi-line message is joined with ``"; "``.
+
+    Parameters
+    ----------
+    exc : click.exceptions.ClickException
+        The usage error raised while parsing (``NoSuchOption``, ``BadParameter``,
+        ``MissingParameter``, ``BadOptionUsage``, ``FileError``, ``UsageError``).
+
+    Returns
+    -------
+    str
+        The line without a trailing newline.
 
     Examples
     --------

@@ -46,7 +46,37 @@ class TableData:
 
 
 def resolve_format(fmt: Optional[OutputFormat], json_flag: bool) -> OutputFormat:
-    """``--json`` is ``--format json``; both given and different is a usage error."""
+    """``--json`` is ``--format json``; both given and different is a usage error.
+
+    Parameters
+    ----------
+    fmt : OutputFormat or None
+        The ``--format`` option (``None``: not given).
+    json_flag : bool
+        The ``--json`` flag.
+
+    Returns
+    -------
+    OutputFormat
+        ``json`` when ``json_flag`` is set, else ``fmt``, else ``table``.
+
+    Raises
+    ------
+    ConfigError
+        ``--format``: when ``--json`` is given with a ``--format`` other than ``json``.
+
+    Examples
+    --------
+    >>> from ocmsweep.cli._common import OutputFormat
+    >>> resolve_format(None, False).value, resolve_format(None, True).value
+    ('table', 'json')
+    >>> resolve_format(OutputFormat.csv, False).value
+    'csv'
+    >>> resolve_format(OutputFormat.csv, True)
+    Traceback (most recent call last):
+    ...
+    ocmsweep.errors.ConfigError: --format: --json contradicts --format csv
+    """
     from ..errors import ConfigError
 
     if json_flag:
@@ -58,7 +88,56 @@ def resolve_format(fmt: Optional[OutputFormat], json_flag: bool) -> OutputFormat
 
 def emit(fmt: OutputFormat, *, summary: dict, tables: Sequence[TableData] = (),
          notes: Sequence[str] = (), files: Sequence = ()) -> None:
-    """Print the command's output on stdout in ``fmt`` (see the module docstring)."""
+    """Print the command's output on stdout in ``fmt`` (see the module docstring).
+
+    Parameters
+    ----------
+    fmt : OutputFormat
+        ``table``: each table's title and a rich table (cells through ``Column.fmt``),
+        then ``notes`` and ``wrote PATH`` lines; ``csv``: the tables as CSV (raw values,
+        ``Column.csv`` headers, a ``# title`` line before each when there are several),
+        ``wrote PATH`` on stderr; ``json``: ``summary`` plus ``"files"``.
+    summary : dict
+        The workflow's JSON summary (only printed for ``json``).
+    tables : sequence of TableData, optional
+        The tables of ``table`` and ``csv`` output (default: none).
+    notes : sequence of str, optional
+        Extra lines after the tables (``table`` only; default: none).
+    files : sequence of str or Path, optional
+        Files the run wrote (``None`` entries are skipped; default: none).
+
+    Raises
+    ------
+    ValueError
+        For ``json``, if ``summary`` holds a NaN or ±∞ (see :mod:`ocmsweep.io.jsonenc`).
+
+    Examples
+    --------
+    >>> import math
+    >>> from ocmsweep.cli._common import OutputFormat
+    >>> t = TableData("demo", [Column("ν", "nu"), Column("stable", "stable")],
+    ...               [[0.5, True], [math.inf, None]])
+    >>> emit(OutputFormat.csv, summary={"name": "demo"}, tables=[t])
+    nu,stable
+    0.5,true
+    inf,
+    >>> emit(OutputFormat.json, summary={"name": "demo"}, files=["results/demo.h5"])
+    {
+      "name": "demo",
+      "files": [
+        "results/demo.h5"
+      ]
+    }
+    >>> emit(OutputFormat.table, summary={}, tables=[t], notes=["a note"])
+    demo
+    ┏━━━━━┳━━━━━━━━┓
+    ┃ ν   ┃ stable ┃
+    ┡━━━━━╇━━━━━━━━┩
+    │ 0.5 │ yes    │
+    │ ∞   │ —      │
+    └─────┴────────┘
+    a note
+    """
     files = [str(p) for p in files if p is not None]
     if fmt == OutputFormat.json:
         from ..io.jsonenc import dumps
@@ -97,7 +176,29 @@ def emit(fmt: OutputFormat, *, summary: dict, tables: Sequence[TableData] = (),
 
 
 def num_text(v, spec: str = ".6g") -> str:
-    """A cell: ``None`` → "—", ±inf → "∞", bool → yes/no, numbers with ``spec``."""
+    """A cell: ``None`` → "—", ±inf → "∞", bool → yes/no, numbers with ``spec``.
+
+    Parameters
+    ----------
+    v : object
+        The raw cell value.  Python ``int`` and ``float`` (NumPy ``float64`` too) are
+        formatted with ``spec``; anything else that is not ``None`` or a bool is shown
+        with ``str(v)``.
+    spec : str, optional
+        Format specification of :func:`format` (default ``".6g"``: 6 significant digits).
+
+    Returns
+    -------
+    str
+        The table text.
+
+    Examples
+    --------
+    >>> [num_text(v) for v in (None, True, float("inf"), -float("inf"), 3, 1 / 3, "x")]
+    ['—', 'yes', '∞', '-∞', '3', '0.333333', 'x']
+    >>> num_text(2 / 3, ".3f")
+    '0.667'
+    """
     if v is None:
         return "—"
     if isinstance(v, bool):
@@ -110,12 +211,53 @@ def num_text(v, spec: str = ".6g") -> str:
 
 
 def param_text(v) -> str:
-    """A scenario-axis value (``None``: the axis value ``none``, e.g. no LTR)."""
+    """A scenario-axis value (``None``: the axis value ``none``, e.g. no LTR).
+
+    Parameters
+    ----------
+    v : float or None
+        The value of one extra sweep axis (``rho``, ``delta_A``, ...) in a scenario.
+
+    Returns
+    -------
+    str
+        ``"none"`` for ``None``, else ``format(v, "g")``.
+
+    Examples
+    --------
+    >>> param_text(None), param_text(1e-4), param_text(0.05)
+    ('none', '0.0001', '0.05')
+    """
     return "none" if v is None else f"{v:g}"
 
 
 def scenario_columns(params_list: Sequence[dict]) -> tuple[list[Column], list[list]]:
-    """One column per extra sweep axis (none when there are no extra axes) and their cells."""
+    """One column per extra sweep axis (none when there are no extra axes) and their cells.
+
+    Parameters
+    ----------
+    params_list : sequence of dict
+        One ``{axis name: value}`` dict per table row (the ``params`` of each scenario
+        or point of a summary); the axis names (and their order) are those of the first.
+
+    Returns
+    -------
+    columns : list of Column
+        One column per axis, header and CSV name the axis name, cells through
+        :func:`param_text`.
+    cells : list of list
+        Per row, the raw axis values in column order (a missing axis: ``None``).
+
+    Examples
+    --------
+    >>> cols, cells = scenario_columns([{"rho": None}, {"rho": 1e-4}])
+    >>> [c.header for c in cols], cells
+    (['rho'], [[None], [0.0001]])
+    >>> [cols[0].fmt(row[0]) for row in cells]
+    ['none', '0.0001']
+    >>> scenario_columns([{}, {}])
+    ([], [[], []])
+    """
     names = list(params_list[0]) if params_list else []
     cols = [Column(n, n, param_text) for n in names]
     return cols, [[p.get(n) for n in names] for p in params_list]

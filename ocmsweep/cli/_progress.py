@@ -50,7 +50,30 @@ class Reporter:
             self._plain()
 
     def status(self, text: str) -> None:
-        """Show what is happening now (writing, plotting)."""
+        """Show what is happening now (writing, plotting).
+
+        On a terminal the bar's description becomes ``"<label>: <text>"``; otherwise the
+        text is appended to the plain progress line (printed at most once per
+        ``interval``).  Nothing happens when the reporter is disabled.
+
+        Parameters
+        ----------
+        text : str
+            A short phrase such as ``"writing results/x.h5"``.  When its second word
+            holds a ``/``, only the last path component is kept (``"writing x.h5"``).
+
+        Examples
+        --------
+        >>> import io
+        >>> buf = io.StringIO()
+        >>> rep = Reporter("region", stream=buf, terminal=False, interval=0.0)
+        >>> rep(3, 10)
+        >>> rep.status("writing results/x.h5")
+        >>> rep.close()
+        >>> print(buf.getvalue(), end="")
+        region, 3/10 (30%), ETA 0 s, 0 s elapsed
+        region, 3/10 (30%), ETA 0 s, 0 s elapsed, writing x.h5
+        """
         if not self.enabled:
             return
         verb, _, rest = text.partition(" ")
@@ -122,7 +145,35 @@ class Reporter:
 
 @contextlib.contextmanager
 def reporter(label: str, *, enabled: bool = True, interval: float = 10.0):
-    """A :class:`Reporter` that is closed (its bar removed) however the block ends."""
+    """A :class:`Reporter` that is closed (its bar removed) however the block ends.
+
+    The reporter writes to ``sys.stderr``: a transient rich bar when stderr is a terminal,
+    else plain lines (none when stderr is an in-memory stream, as under typer's
+    ``CliRunner``).
+
+    Parameters
+    ----------
+    label : str
+        Name shown first on the bar / line (the command name, ``"region"``).
+    enabled : bool, optional
+        ``False``: print nothing (``--no-progress``); default ``True``.
+    interval : float, optional
+        Least time between two plain lines [s] (default 10); the first line comes only
+        after ``interval`` seconds.
+
+    Yields
+    ------
+    Reporter
+        The ``progress(done, total)`` callback, with ``.status(text)``.
+
+    Examples
+    --------
+    >>> with reporter("region", enabled=False) as rep:
+    ...     rep(1, 4)                        # disabled: nothing is printed
+    ...     rep.status("plotting")
+    >>> rep.label, rep.enabled, rep.interval
+    ('region', False, 10.0)
+    """
     rep = Reporter(label, enabled=enabled, interval=interval)
     try:
         yield rep
