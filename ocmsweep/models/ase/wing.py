@@ -83,10 +83,59 @@ class Wing:
                       key: str = "model.wing") -> "Wing":
         """Validated wing (scalars broadcast to the beam stations).
 
+        Parameters
+        ----------
+        beam : BeamProperties
+            Spanwise structural properties; its stations ``beam.y`` [m] are also the
+            stations of ``chord`` and ``ea_fraction``.
+        chord : float or array_like, shape (s,)
+            Local chord [m], positive (linearly interpolated between stations).
+        ea_fraction : float or array_like, shape (s,)
+            Elastic-axis position as a fraction of the local chord aft of the leading edge
+            [-], strictly between 0 and 1.
+        flaps : sequence of Flap, optional
+            Trailing-edge flaps, each with ``0 <= y_start < y_end <= span`` [m] and
+            ``0 < chord_fraction < 1`` (default none: the model gets a dummy zero input).
+        point_masses : sequence of PointMass, optional
+            Concentrated masses (engines, stores), checked when the matrices are built by
+            :func:`~ocmsweep.models.ase.beam.beam_matrices` (default none).
+        structural_damping : float, optional
+            Modal structural damping ratio zeta [-] of every mode, ``0 <= zeta < 1``
+            (default 0).
+        key : str, optional
+            Config key prefix of the errors (default ``"model.wing"``).
+
+        Returns
+        -------
+        Wing
+
         Raises
         ------
         ConfigError
-            Non-positive chord, EA outside the chord, bad flap extents or damping.
+            Non-positive or non-finite chord (``{key}.chord``), EA outside the chord
+            (``{key}.ea_fraction``), bad flap extents (``{key}.flaps[i]``) or damping
+            (``{key}.structural_damping``).
+
+        Examples
+        --------
+        A tapered wing (chord 2 m to 1 m over 5 m) with an outboard flap and an engine
+        0.5 m ahead of the elastic axis:
+
+        >>> from ocmsweep.models.ase.beam import BeamProperties, PointMass
+        >>> from ocmsweep.models.ase.wing import Flap, Wing
+        >>> beam = BeamProperties.from_stations([0.0, 5.0], EI=[2e6, 5e5], GJ=[4e5, 1e5],
+        ...                                     mass=[30.0, 15.0], I_alpha=[6.0, 2.0],
+        ...                                     x_cg=0.1)
+        >>> w = Wing.from_stations(beam, chord=[2.0, 1.0], ea_fraction=0.35,
+        ...                        flaps=(Flap(3.0, 4.5, 0.25),),
+        ...                        point_masses=(PointMass(y=2.0, mass=100.0, x_cg=-0.5),),
+        ...                        structural_damping=0.02)
+        >>> w.ea_fraction.tolist(), len(w.flaps)
+        ([0.35, 0.35], 1)
+        >>> Wing.from_stations(beam, 1.0, 0.3, flaps=(Flap(4.0, 6.0),))
+        Traceback (most recent call last):
+        ...
+        ocmsweep.errors.ConfigError: model.wing.flaps[0]: needs 0 <= y_start < y_end <= span and 0 < chord_fraction < 1
         """
         shape = beam.y.shape
         chord = _station_array(chord, shape, f"{key}.chord")
@@ -168,7 +217,30 @@ class WingModal:
         return self.flap_frac.shape[1]
 
     def lag_poles(self, speed: float) -> np.ndarray:
-        """Jones lag rates lambda [1/s] of the lag blocks, shape (P, 2), at ``speed`` [m/s]."""
+        """Jones lag rates lambda [1/s] of the lag blocks, shape (P, 2), at ``speed`` [m/s].
+
+        ``lambda_pi = beta_i U / b_p`` with the Jones poles ``beta = (0.0455, 0.3)``
+        (:data:`~ocmsweep.models.ase.aero.JONES_B`) and the panel semichords ``b_panel``.
+
+        Parameters
+        ----------
+        speed : float
+            Airspeed ``U`` [m/s].
+
+        Returns
+        -------
+        numpy.ndarray, shape (n_panels, 2)
+            Lag rates [1/s]; the wing model's lag eigenvalues are ``-lambda``.
+
+        Examples
+        --------
+        Goland wing (semichord 0.9144 m) at 100 m/s: ``0.0455 * 100 / 0.9144 = 4.976`` and
+        ``0.3 * 100 / 0.9144 = 32.808``:
+
+        >>> from ocmsweep.models.ase.wing import goland_wing, wing_modal
+        >>> print(wing_modal(goland_wing(), n_modes=2).lag_poles(100.0).round(3))
+        [[ 4.976 32.808]]
+        """
         return JONES_B[None, :] * speed / self.b_panel[:, None]
 
 
@@ -229,7 +301,53 @@ def uniform_wing(span: float, chord: float, ea_fraction: float, cg_fraction: flo
                  structural_damping: float = 0.0, key: str = "model.wing") -> Wing:
     """Uniform wing: span [m], chord [m], EA and c.g. as chord fractions from the LE.
 
-    ``I_alpha`` [kg m] is about the elastic axis.
+    ``I_alpha`` [kg m] is about the elastic axis.  The section c.g. offset of the beam is
+    ``x_cg = (cg_fraction - ea_fraction) chord`` [m] (positive: c.g. aft of the EA).
+
+    Parameters
+    ----------
+    span : float
+        Semispan of the clamped wing [m], positive.
+    chord : float
+        Chord [m], positive.
+    ea_fraction : float
+        Elastic-axis position, fraction of chord aft of the leading edge [-], in (0, 1).
+    cg_fraction : float
+        Section c.g. position, fraction of chord aft of the leading edge [-].
+    EI : float
+        Bending stiffness [N m^2], positive.
+    GJ : float
+        Torsional stiffness [N m^2], positive.
+    mass : float
+        Mass per unit span [kg/m], positive.
+    I_alpha : float
+        Mass moment of inertia per unit span about the elastic axis [kg m], at least
+        ``mass * x_cg**2``.
+    flaps : sequence of Flap, optional
+        Trailing-edge flaps (default none).
+    structural_damping : float, optional
+        Modal structural damping ratio [-], ``0 <= zeta < 1`` (default 0).
+    key : str, optional
+        Config key prefix of the errors (default ``"model.wing"``).
+
+    Returns
+    -------
+    Wing
+
+    Raises
+    ------
+    ConfigError
+        As :func:`~ocmsweep.models.ase.beam.uniform_beam` and :meth:`Wing.from_stations`.
+
+    Examples
+    --------
+    The Goland data (REFERENCE.md): c.g. 10 % chord aft of the EA, ``x_cg = 0.18288`` m:
+
+    >>> from ocmsweep.models.ase.wing import uniform_wing
+    >>> w = uniform_wing(6.096, 1.8288, 0.33, 0.43, EI=9.77e6, GJ=0.99e6, mass=35.71,
+    ...                  I_alpha=8.64)
+    >>> print(w.beam.x_cg.round(5), w.beam.span)
+    [0.18288 0.18288] 6.096
     """
     beam = uniform_beam(span, EI, GJ, mass, I_alpha,
                         (float(cg_fraction) - float(ea_fraction)) * float(chord), key=key)
@@ -242,6 +360,37 @@ def goland_wing(**overrides) -> Wing:
     c.g. 43 % chord, EI 9.77e6 N m^2, GJ 0.99e6 N m^2, m 35.71 kg/m, I_alpha 8.64 kg m.
 
     Keyword arguments override any argument of :func:`uniform_wing`.
+
+    Parameters
+    ----------
+    **overrides
+        Any keyword argument of :func:`uniform_wing` (``span``, ``chord``, ``ea_fraction``,
+        ``cg_fraction``, ``EI``, ``GJ``, ``mass``, ``I_alpha``, ``flaps``,
+        ``structural_damping``, ``key``), replacing the Goland value.
+
+    Returns
+    -------
+    Wing
+
+    Raises
+    ------
+    ConfigError
+        An override rejected by :func:`uniform_wing` (e.g. ``GJ=0``:
+        ``model.wing.GJ``).
+
+    Examples
+    --------
+    Goland (1945) flutter at sea level is 137.2 m/s at 70.7 rad/s (REFERENCE.md); see
+    :func:`flutter_speed`.  With a flap and structural damping:
+
+    >>> from ocmsweep.models.ase.wing import Flap, goland_wing
+    >>> w = goland_wing(flaps=(Flap(4.0, 5.5, 0.2),), structural_damping=0.02)
+    >>> w.beam.span, w.chord.tolist(), w.structural_damping
+    (6.096, [1.8288, 1.8288], 0.02)
+    >>> goland_wing(GJ=0.0)
+    Traceback (most recent call last):
+    ...
+    ocmsweep.errors.ConfigError: model.wing.GJ: must be positive, got min 0
     """
     args = dict(span=6.096, chord=1.8288, ea_fraction=0.33, cg_fraction=0.43, EI=9.77e6,
                 GJ=0.99e6, mass=35.71, I_alpha=8.64)
@@ -253,10 +402,61 @@ def wing_modal(wing: Wing, n_modes: int = 4, n_elements: int = 20, n_strips: int
                n_lag_panels: int = 1, *, key: str = "model.wing") -> WingModal:
     """Modes and strip data of ``wing`` (cached: repeated calls with equal data are free).
 
+    Computes the mass-normalized modes (:func:`~ocmsweep.models.ase.beam.beam_modes`), splits
+    the span into ``n_strips`` equal strips (mode shapes, semichord ``b`` and EA position
+    ``a`` at the strip centres, flap coverage and Theodorsen T4, T10 per strip) and groups the
+    strips into ``n_lag_panels`` spanwise lag panels whose width-weighted mean semichord sets
+    the Jones lag poles (module docstring).  The cache holds the last 64 results, keyed by a
+    hash of the wing data and the sizes.
+
+    Parameters
+    ----------
+    wing : Wing
+        The clamped wing.
+    n_modes : int, optional
+        Number of structural modes kept (default 4).
+    n_elements : int, optional
+        Number of beam finite elements (default 20).
+    n_strips : int, optional
+        Number of aerodynamic strips, a positive integer (default 40).
+    n_lag_panels : int, optional
+        Number of lag panels P, ``1 <= P <= n_strips`` (default 1; 2 on a tapered wing gives
+        the paper's 4 lag states per mode).
+    key : str, optional
+        Config key prefix of the errors (default ``"model.wing"``).
+
+    Returns
+    -------
+    WingModal
+        Speed-independent data; ``n_lag = 2 P n_modes`` lag states.
+
     Raises
     ------
     ConfigError
-        Non-positive ``n_strips``/``n_lag_panels``, more panels than strips, bad ``n_modes``.
+        Non-positive or non-integer ``n_strips``/``n_lag_panels``, more panels than strips
+        (``{key}.n_lag_panels``), bad ``n_modes`` or ``n_elements``.
+
+    Examples
+    --------
+    Goland wing: coupled bending/torsion frequencies (uncoupled closed forms 49.49 and
+    87.22 rad/s, Blevins Tables 8-1 and 8-19; the c.g. offset couples them and the exact
+    coupled beam solution is 48.16 and 95.84 rad/s), and the cache:
+
+    >>> from ocmsweep.models.ase.wing import goland_wing, wing_modal
+    >>> m = wing_modal(goland_wing(), n_modes=2)
+    >>> print(m.modes.frequencies.round(2), m.n_lag, m.y.size)
+    [48.16 95.86] 4 40
+    >>> wing_modal(goland_wing(), n_modes=2) is m
+    True
+
+    Two lag panels on a wing tapered from 2 m to 1 m chord: the panel semichords are the
+    mean semichords of the inner and outer half, 0.875 m and 0.625 m:
+
+    >>> from ocmsweep.models.ase.beam import uniform_beam
+    >>> from ocmsweep.models.ase.wing import Wing
+    >>> w = Wing.from_stations(uniform_beam(5.0, 1e6, 1e5, 20.0, 4.0), [2.0, 1.0], 0.35)
+    >>> wing_modal(w, n_modes=3, n_lag_panels=2).b_panel.tolist()
+    [0.875, 0.625]
     """
     for name, v in (("n_strips", n_strips), ("n_lag_panels", n_lag_panels)):
         if int(v) != v or v < 1:
@@ -310,10 +510,63 @@ def wing_model(wing: Wing | WingModal, speed: float, density: float, mach: float
 
     ``wing`` may be a precomputed :class:`WingModal` (then the size arguments are ignored).
 
+    States ``[eta (n), eta' (n), lags (2 P n)]``, inputs the flap deflections [rad] (a
+    single dummy zero input ``"none"`` when the wing has no flaps), outputs tip deflection
+    [m], tip twist [rad] and tip vertical acceleration at the EA [m/s^2] (module docstring).
+
+    Parameters
+    ----------
+    wing : Wing or WingModal
+        The wing, or its precomputed modal data (:func:`wing_modal`).
+    speed : float
+        Airspeed ``U`` [m/s], positive.
+    density : float
+        Air density ``rho`` [kg/m^3], positive.
+    mach : float, optional
+        Mach number for Prandtl-Glauert [-], ``0 <= M < 1`` (default 0: incompressible).
+        Not tied to ``speed``: the caller chooses a consistent pair.
+    n_modes : int, optional
+        Number of structural modes (default 4); ignored for a ``WingModal``.
+    n_elements : int, optional
+        Number of beam finite elements (default 20); ignored for a ``WingModal``.
+    n_strips : int, optional
+        Number of aerodynamic strips (default 40); ignored for a ``WingModal``.
+    n_lag_panels : int, optional
+        Number of lag panels (default 1); ignored for a ``WingModal``.
+    key : str, optional
+        Config key prefix of the errors (default ``"model.wing"``).
+
+    Returns
+    -------
+    WingModel
+        The :class:`~ocmsweep.models.linear_model.LinearModel` with state, input and output
+        names and the flight condition.
+
     Raises
     ------
     ConfigError
-        Non-positive speed or density, Mach outside [0, 1).
+        ``wing`` neither a Wing nor a WingModal (``{key}``), non-positive speed or density
+        (``{key}.speed``, ``{key}.density``), Mach outside [0, 1) (``{key}.mach``), or a
+        size argument rejected by :func:`wing_modal`.
+
+    Examples
+    --------
+    Goland wing, 2 modes, 100 m/s at sea level (below flutter): 2 + 2 + 4 states; the two
+    real roots near ``-4.98`` and ``-32.8`` 1/s sit close to the Jones lag poles
+    (:meth:`WingModal.lag_poles`):
+
+    >>> import numpy as np
+    >>> from ocmsweep.models.ase.wing import goland_wing, wing_model
+    >>> wm = wing_model(goland_wing(), 100.0, 1.225, n_modes=2)
+    >>> wm.model.A.shape, wm.input_names, wm.output_names
+    ((8, 8), ('none',), ('tip_deflection', 'tip_twist', 'tip_acceleration'))
+    >>> s = np.linalg.eigvals(wm.model.A)
+    >>> bool(np.all(s.real < 0))
+    True
+    >>> wing_model(goland_wing(), 100.0, 1.225, mach=1.0)
+    Traceback (most recent call last):
+    ...
+    ocmsweep.errors.ConfigError: model.wing.mach: must be below 1 (Prandtl-Glauert subsonic strip theory), got 1
     """
     modal = _as_modal(wing, n_modes, n_elements, n_strips, n_lag_panels, key)
     U, rho = _check_flow(speed, density, key)
@@ -345,7 +598,40 @@ def structural_eigenvalues(A: np.ndarray, modal: WingModal, speed: float, *, n_r
     lag ``sum (Omega_k^2 + |s|^2) |lambda z|^2`` (lambda z has the units of eta; it exceeds
     eta only near a lag pole) and rigid ``sum_j rigid_weights_j |x_j|^2``.  The ``2 n``
     eigenvalues with the largest elastic share of the total are returned (conjugates have
-    equal shares, so oscillatory modes stay paired).
+    equal shares, so oscillatory modes stay paired).  See :func:`structural_mask`.
+
+    Parameters
+    ----------
+    A : numpy.ndarray, shape (N, N)
+        State matrix [1/s] with the layout ``[rigid (n_rigid), eta, eta', lags]``, e.g.
+        ``wing_model(...).model.A`` (``n_rigid = 0``) or an aircraft model's.
+    modal : WingModal
+        The modal data ``A`` was built from (mode frequencies, lag panels).
+    speed : float
+        Airspeed [m/s] of ``A`` (sets the lag poles in the energy weights).
+    n_rigid : int, optional
+        Number of rigid-body states ahead of the elastic ones (default 0, clamped wing).
+    rigid_weights : array_like, shape (n_rigid,), optional
+        Energy weights of the rigid-body states (needed when ``n_rigid > 0``).
+
+    Returns
+    -------
+    numpy.ndarray of complex, shape (2 n_modes,)
+        The elastic eigenvalues [1/s], in the order of :func:`numpy.linalg.eig`.
+
+    Examples
+    --------
+    Goland wing at 100 m/s, sea level, 2 modes: the lag roots (real, near -4.98 and
+    -32.8 1/s) are excluded, the two damped elastic pairs remain:
+
+    >>> import numpy as np
+    >>> from ocmsweep.models.ase.wing import (goland_wing, structural_eigenvalues,
+    ...                                       wing_modal, wing_model)
+    >>> m = wing_modal(goland_wing(), n_modes=2)
+    >>> A = wing_model(m, 100.0, 1.225).model.A
+    >>> s = np.sort_complex(structural_eigenvalues(A, m, 100.0))
+    >>> print(np.round(s, 2))
+    [-8.54-51.48j -8.54+51.48j -6.  -82.66j -6.  +82.66j]
     """
     s, V = np.linalg.eig(A)
     mask = structural_mask(s, V, modal, speed, n_rigid, rigid_weights)
@@ -365,7 +651,70 @@ def flutter_speed(wing: Wing | WingModal, density: float, *, speed_of_sound: flo
     sign change of ``det(I - Omega^-1 K_a(U) Omega^-1)`` (static aeroelastic stiffness, i.e.
     a real eigenvalue through zero), also refined with Brent's method.  With
     ``speed_of_sound`` [m/s] the Mach number U/a enters Prandtl-Glauert and the range is
-    capped at Mach 0.99; without it the flow is incompressible.
+    capped at Mach 0.99; without it the flow is incompressible.  Only the first crossing in
+    the range is reported; a crossing between two grid points that re-stabilizes before the
+    next one is missed (refine ``n_speeds``).
+
+    Parameters
+    ----------
+    wing : Wing or WingModal
+        The wing, or its precomputed modal data (then the size arguments are ignored).
+    density : float
+        Air density [kg/m^3], positive, fixed over the sweep.
+    speed_of_sound : float, optional
+        Speed of sound [m/s], positive; when given, ``M = U / a`` enters Prandtl-Glauert
+        at each speed (default None: incompressible).
+    speed_range : tuple of float, optional
+        ``(low, high)`` airspeeds of the sweep [m/s], ``0 < low < high`` (default
+        ``(1, 300)``).
+    n_speeds : int, optional
+        Number of grid speeds of the coarse sweep (default 60).
+    n_modes : int, optional
+        Number of structural modes (default 4).
+    n_elements : int, optional
+        Number of beam finite elements (default 20).
+    n_strips : int, optional
+        Number of aerodynamic strips (default 40).
+    n_lag_panels : int, optional
+        Number of lag panels (default 1).
+    xtol : float, optional
+        Absolute tolerance [m/s] of the Brent refinements (default 1e-8; ``rtol`` 1e-12).
+    key : str, optional
+        Config key prefix of the errors (default ``"model.wing"``).
+
+    Returns
+    -------
+    FlutterResult
+        Flutter speed [m/s] and frequency [rad/s] (None if no crossing), divergence speed
+        [m/s] (None if none) and the flutter Mach number (None if incompressible).
+
+    Raises
+    ------
+    ConfigError
+        Non-positive density (``{key}.density``), a bad ``speed_range``
+        (``{key}.speed_range``, also when the whole range lies above Mach 0.99), a
+        non-positive ``speed_of_sound`` (``{key}.speed_of_sound``), or a size argument
+        rejected by :func:`wing_modal`.
+
+    Examples
+    --------
+    Goland wing at sea level (1.225 kg/m^3): published 137.2 m/s at 70.7 rad/s, strip
+    theory 135-141 m/s and 69-71 rad/s (REFERENCE.md); the torsional divergence speed is
+    about 253 m/s:
+
+    >>> from ocmsweep.models.ase.wing import flutter_speed, goland_wing
+    >>> r = flutter_speed(goland_wing(), 1.225, n_modes=6, speed_range=(5.0, 300.0))
+    >>> print(f"{r.speed:.1f} m/s, {r.frequency:.1f} rad/s, divergence {r.divergence_speed:.0f} m/s")
+    137.7 m/s, 69.4 rad/s, divergence 253 m/s
+    >>> r.mach is None
+    True
+
+    With compressibility at the sea-level speed of sound the flutter speed drops:
+
+    >>> r = flutter_speed(goland_wing(), 1.225, speed_of_sound=340.29, speed_range=(100.0, 200.0),
+    ...                   n_speeds=11)
+    >>> print(f"{r.speed:.1f} m/s at Mach {r.mach:.3f}")
+    131.3 m/s at Mach 0.386
     """
     modal = _as_modal(wing, n_modes, n_elements, n_strips, n_lag_panels, key)
     rho = _check_flow(1.0, density, key)[1]
