@@ -2,7 +2,7 @@
 
 Each scenario (a point of the ``delta_*``/``rho`` axes) gets its own design; the delay margin
 of the asymptotic loop (Eq. 22) is then computed at every ν point by
-:func:`ocmsweep.delay.delay_margin_curve`.  Workers receive an explicit :class:`DelayTask`.
+:func:`ocmsweep.core.delay.delay_margin_curve`.  Workers receive an explicit :class:`DelayTask`.
 """
 
 from __future__ import annotations
@@ -79,6 +79,33 @@ class DelayResult:
         return tuple(a.values.size for a in self.extra_axes)
 
     def stacked(self, attr: str) -> np.ndarray:
+        """Stack a per-scenario array attribute into shape ``extra_shape + grid_shape``.
+
+        Parameters
+        ----------
+        attr : str
+            ``"tau"`` [s], ``"omega"`` [rad/s] or ``"status"`` (fields of
+            :class:`DelayScenarioResult`).
+
+        Returns
+        -------
+        numpy.ndarray
+            Shape ``self.shape`` (the extra axes) followed by the ν grid shape: ``(n_nu,)`` on
+            the diagonal or for ``--nu`` points, ``(n_nu_x, n_nu_y)`` for ``grid: full``.
+
+        Examples
+        --------
+        >>> from ocmsweep.config.spec import parse_config
+        >>> cfg = parse_config({"name": "two_state",       # Eq. (29), Fig. 5 perturbation
+        ...     "model": {"A": [[1, 2], [1, 0.5]], "B": [[1], [0]], "C": [[0, 1]]},
+        ...     "plant": {"perturbation": {"delta_A": 0.05, "delta_B": -0.05, "delta_C": -0.05}},
+        ...     "sweep": {"nu_x": [0.1, 1.0, 1.5], "delta_A": [0.0, 0.05]}})
+        >>> r = run_delay(cfg, jobs=1)
+        >>> r.stacked("tau").shape           # (delta_A, nu)
+        (2, 3)
+        >>> r.stacked("status")[1]           # nu = 1.5 > 1.1767 is unstable without delay
+        array(['finite', 'finite', 'unstable_at_zero'], dtype='<U16')
+        """
         items = [np.asarray(getattr(s, attr)) for s in self.scenarios]
         return np.stack(items).reshape(self.shape + items[0].shape)
 
@@ -90,17 +117,61 @@ def run_delay(cfg: Config, *, nu: Optional[list] = None, jobs: int = 2,
               progress: Optional[Callable[[int, int], None]] = None) -> DelayResult:
     """Delay margins over the config's ν grid (or the explicit diagonal points ``nu``).
 
+    Each scenario of the ``delta_*``/``rho`` axes gets its own OCM design; the delay margin
+    t_d of the asymptotic loop with the delay at ``delay.at`` (Eq. 22) is computed at every
+    ν point by :func:`ocmsweep.core.delay.delay_margin_curve`.  The ν points are the
+    ``nu_x`` axis on the diagonal ``nu_x = nu_y`` (``delay.grid: diagonal``; ``nu_y = inf``,
+    i.e. no ``K_y`` term, with ``design.adapt_y: false``), the whole ``(nu_x, nu_y)`` grid
+    (``delay.grid: full``), or the explicit diagonal points ``nu``.  The first scenario's
+    first point is evaluated in this process before any worker starts (fail fast).
+
     Parameters
     ----------
     cfg : Config
+        A validated config (``delay`` section: ``at``, ``method``, ``grid``,
+        ``max_pencil_states``).
     nu : list of float, optional
         Evaluate only these diagonal points ``nu_x = nu_y = nu`` (``--nu``).
     jobs : int
         Local worker processes (when ``backend`` is not given).
+    backend : Backend, optional
+        Where to run (default: loky with ``jobs`` processes).
     method : str, optional
         Overrides ``delay.method`` (``auto``, ``pencil``, ``frequency``).
     chunk_size, completed, on_chunk, progress
-        As :func:`ocmsweep.sweep.run_chunks` (resumable sweeps).
+        As :func:`ocmsweep.sweeps.engine.run_chunks` (resumable sweeps; items are
+        scenarios).
+
+    Returns
+    -------
+    DelayResult
+        ``points`` holds the explicit ``(nu_x, nu_y)`` pairs when ``nu`` is given.
+
+    Raises
+    ------
+    ConfigError
+        ``--nu`` for an empty list or values that are not finite and > 0; ``--method`` for
+        an unknown method; anything :func:`~ocmsweep.sweeps.region.build_region_task`
+        refuses.
+    OcmSweepError
+        When a scenario's design or delay computation fails (message names the scenario).
+
+    Examples
+    --------
+    >>> from ocmsweep.config.spec import parse_config
+    >>> cfg = parse_config({"name": "two_state",       # Eq. (29), Fig. 5 perturbation
+    ...     "model": {"A": [[1, 2], [1, 0.5]], "B": [[1], [0]], "C": [[0, 1]]},
+    ...     "plant": {"perturbation": {"delta_A": 0.05, "delta_B": -0.05, "delta_C": -0.05}},
+    ...     "sweep": {"nu_x": [0.1, 1.0, 1.5], "delta_A": [0.0, 0.05]}})
+    >>> r = run_delay(cfg, jobs=1)
+    >>> [a.name for a in r.nu_axes], r.scenarios[0].method
+    (['nu'], 'pencil')
+    >>> r.stacked("tau").round(4)        # t_d [s] over (delta_A, nu)
+    array([[0.0436, 0.1687, 0.1898],
+           [0.0437, 0.1697, 0.    ]])
+    >>> run_delay(cfg, jobs=1, nu=[0.5]).stacked("tau").round(4)
+    array([[0.1273],
+           [0.1278]])
     """
     region, extra, nu_x_axis, nu_y_axis = build_region_task(cfg)
     d = cfg.delay

@@ -224,7 +224,42 @@ class RegionResult:
         return tuple(a.values.size for a in self.extra_axes)
 
     def stacked(self, attr: str) -> np.ndarray:
-        """Stack a per-scenario array attribute into shape ``extra_shape + item_shape``."""
+        """Stack a per-scenario array attribute into shape ``extra_shape + item_shape``.
+
+        Parameters
+        ----------
+        attr : str
+            Name of a :class:`ScenarioResult` field whose value has the same shape in every
+            scenario (e.g. ``"stable"``, ``"spectral_abscissa"``, ``"K_lqr"``, or
+            ``"nu_critical"`` when every scenario has the same number of boundaries).
+
+        Returns
+        -------
+        numpy.ndarray
+            Shape ``self.shape + item_shape`` (scenarios in C order over ``extra_axes``).
+
+        Raises
+        ------
+        ValueError
+            When the per-scenario arrays differ in shape (from :func:`numpy.stack`).
+
+        Examples
+        --------
+    >>> from ocmsweep.config.spec import parse_config
+    >>> cfg = parse_config({"name": "two_state",       # Eq. (29), Fig. 5 perturbation
+    ...     "model": {"A": [[1, 2], [1, 0.5]], "B": [[1], [0]], "C": [[0, 1]]},
+    ...     "plant": {"perturbation": {"delta_A": 0.05, "delta_B": -0.05, "delta_C": -0.05}},
+    ...     "sweep": {"nu_x": [1.0, 1.5], "nu_y": [1.0, 1.5], "delta_A": [0.0, 0.05]}})
+        >>> r = run_region(cfg, jobs=1)
+        >>> r.shape
+        (2,)
+        >>> r.stacked("stable")            # (delta_A, nu_x, nu_y)
+        array([[[ True,  True],
+                [ True,  True]],
+        <BLANKLINE>
+               [[ True, False],
+                [False, False]]])
+        """
         items = [np.asarray(getattr(s, attr)) for s in self.scenarios]
         return np.stack(items).reshape(self.shape + items[0].shape)
 
@@ -247,10 +282,47 @@ def build_region_task(cfg: Config) -> tuple[RegionTask, list[ResolvedAxis], Reso
                                            Optional[ResolvedAxis]]:
     """Resolve a validated config into a :class:`RegionTask` and its axes.
 
+    Builds model and plant base (:func:`~ocmsweep.config.spec.resolve_named_models`), the
+    design weights (matrix shorthands, ``G_x`` of Eq. (50) from ``design.adapt_mask``), the
+    axes (:func:`~ocmsweep.config.spec.resolve_axes`) and one common ``σ`` for the
+    model-difference norm of Eq. (30) over every scenario's plant (``norm.sigma``, or
+    ``max(0, α) + norm.margin`` with α the largest real part of all models' eigenvalues).
+    No design is computed here (see :func:`validate_region`).
+
+    Parameters
+    ----------
+    cfg : Config
+        A validated config.
+
     Returns
     -------
-    task, extra_axes, nu_x_axis, nu_y_axis
-        ``nu_y_axis`` is ``None`` without ``K_y`` adaptation.
+    task : RegionTask
+        Everything a scenario evaluation needs (``designs`` still empty).
+    extra_axes : list of ResolvedAxis
+        The scenario axes (``delta_*``, ``rho``) in canonical order.
+    nu_x_axis : ResolvedAxis
+    nu_y_axis : ResolvedAxis or None
+        ``None`` without ``K_y`` adaptation (or with ``sweep.diagonal``).
+
+    Raises
+    ------
+    ConfigError
+        For bad models, matrices or axes (see :func:`~ocmsweep.config.spec.resolve_axes`),
+        ``design.adapt_mask`` with the wrong number of entries, or a ``norm.sigma`` not above
+        ``max(0, α)``.
+
+    Examples
+    --------
+    >>> from ocmsweep.config.spec import parse_config
+    >>> cfg = parse_config({"name": "two_state",       # Eq. (29), Fig. 5 perturbation
+    ...     "model": {"A": [[1, 2], [1, 0.5]], "B": [[1], [0]], "C": [[0, 1]]},
+    ...     "plant": {"perturbation": {"delta_A": 0.05, "delta_B": -0.05, "delta_C": -0.05}},
+    ...     "sweep": {"nu_x": [1.0, 1.5], "nu_y": [1.0, 1.5], "delta_A": [0.0, 0.05]}})
+    >>> task, extra, nu_x, nu_y = build_region_task(cfg)
+    >>> [a.name for a in extra], nu_x.values
+    (['delta_A'], array([1. , 1.5]))
+    >>> task.perturbation
+    {'delta_A': 0.05, 'delta_B': -0.05, 'delta_C': -0.05, 'delta_D': 0.0}
     """
     named_model, named_plant = resolve_named_models(cfg)
     model, plant_base = named_model.model, named_plant.model
@@ -291,7 +363,30 @@ def build_region_task(cfg: Config) -> tuple[RegionTask, list[ResolvedAxis], Reso
 
 
 def scenario_grid(extra_axes: list[ResolvedAxis]) -> list[dict]:
-    """All combinations of the extra axes, in C order (last axis fastest)."""
+    """All combinations of the extra axes, in C order (last axis fastest).
+
+    Parameters
+    ----------
+    extra_axes : list of ResolvedAxis
+        The scenario axes (as from :func:`~ocmsweep.config.spec.resolve_axes`).
+
+    Returns
+    -------
+    list of dict
+        One ``{axis name: float value}`` per scenario; ``[{}]`` (one scenario without
+        parameters) when there are no extra axes.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from ocmsweep.config.spec import ResolvedAxis
+    >>> dA = ResolvedAxis("delta_A", np.array([0.0, 0.05]), "1", "")
+    >>> rho = ResolvedAxis("rho", np.array([np.inf, 1.0]), "1", "")
+    >>> scenario_grid([dA, rho])
+    [{'delta_A': 0.0, 'rho': inf}, {'delta_A': 0.0, 'rho': 1.0}, {'delta_A': 0.05, 'rho': inf}, {'delta_A': 0.05, 'rho': 1.0}]
+    >>> scenario_grid([])
+    [{}]
+    """
     names = [a.name for a in extra_axes]
     return [dict(zip(names, map(float, combo)))
             for combo in itertools.product(*(a.values for a in extra_axes))]
@@ -300,10 +395,46 @@ def scenario_grid(extra_axes: list[ResolvedAxis]) -> list[dict]:
 def evaluate_region_scenario(task: RegionTask, params: dict) -> ScenarioResult:
     """Design, exact s-intervals and (nu_x, nu_y) spectral-abscissa map for one scenario.
 
+    The scenario's plant is ``task.plant_base`` with ``task.perturbation`` updated by the
+    scenario's ``delta_*`` values; its LTR ``rho`` (Eq. 31) is the scenario's ``rho`` (``inf``:
+    none) or the design's.  The OCM design (from ``task.designs`` when computed ahead) gives
+    ``A_cl∞`` of Eq. (18); the exact stable intervals of ``s = 1/nu_x + 1/nu_y`` decide the
+    ``stable`` mask on the grid (together with a Hurwitz ``A_ref``), and the
+    spectral-abscissa map is computed when ``task.grid_abscissa``.  Also the model
+    difference norm (Eq. 30) and the Lyapunov bounds (Eqs. 8-14, when n_p = n_c).  A pure
+    function of its arguments (the worker function of :func:`run_region`).
+
+    Parameters
+    ----------
+    task : RegionTask
+        The resolved sweep (:func:`build_region_task`).
+    params : dict
+        The scenario's axis values (one entry of :func:`scenario_grid`).
+
+    Returns
+    -------
+    ScenarioResult
+
     Raises
     ------
     OcmSweepError
-        When the design fails; the message names the scenario's parameters.
+        When the design fails (e.g. :class:`~ocmsweep.errors.DesignError`); the message
+        names the scenario's parameters.
+
+    Examples
+    --------
+    >>> from ocmsweep.config.spec import parse_config
+    >>> cfg = parse_config({"name": "two_state",       # Eq. (29), Fig. 5 perturbation
+    ...     "model": {"A": [[1, 2], [1, 0.5]], "B": [[1], [0]], "C": [[0, 1]]},
+    ...     "plant": {"perturbation": {"delta_A": 0.05, "delta_B": -0.05, "delta_C": -0.05}},
+    ...     "sweep": {"nu_x": [1.0, 1.5], "nu_y": [1.0, 1.5], "delta_A": [0.0, 0.05]}})
+    >>> task, extra, nu_x, nu_y = build_region_task(cfg)
+    >>> res = evaluate_region_scenario(task, {"delta_A": 0.05})
+    >>> res.nu_critical                  # the paper's 1.175 (Figs. 5, 6b)
+    array([1.17674338])
+    >>> res.stable                       # (nu_x, nu_y) in {1, 1.5}^2
+    array([[ True, False],
+           [False, False]])
     """
     try:
         return _evaluate(task, params)
@@ -389,7 +520,45 @@ def run_region(cfg: Config, *, jobs: int = 2, backend: Optional[Backend] = None,
 
 
 def validate_region(cfg: Config) -> RegionTask:
-    """Resolve the config and check the first scenario's design (raises on bad input)."""
+    """Resolve the config and check the first scenario's design (raises on bad input).
+
+    The region workflow calls it before any output is created, to fail fast: the whole
+    config is resolved (:func:`build_region_task`) and the OCM design of the first scenario is
+    computed; no sweep is run.
+
+    Parameters
+    ----------
+    cfg : Config
+        A validated config.
+
+    Returns
+    -------
+    RegionTask
+        The resolved task (``designs`` empty).
+
+    Raises
+    ------
+    ConfigError
+        For anything :func:`build_region_task` refuses.
+    OcmSweepError
+        When the first scenario's design fails (message names the scenario).
+
+    Examples
+    --------
+    >>> from ocmsweep.config.spec import parse_config
+    >>> cfg = parse_config({"name": "two_state",       # Eq. (29), Fig. 5 perturbation
+    ...     "model": {"A": [[1, 2], [1, 0.5]], "B": [[1], [0]], "C": [[0, 1]]},
+    ...     "plant": {"perturbation": {"delta_A": 0.05, "delta_B": -0.05, "delta_C": -0.05}},
+    ...     "sweep": {"nu_x": [1.0, 1.5], "nu_y": [1.0, 1.5], "delta_A": [0.0, 0.05]}})
+    >>> type(validate_region(cfg)).__name__
+    'RegionTask'
+    >>> bad = parse_config({"name": "x", "design": {"adapt_mask": [1]},
+    ...     "model": {"A": [[1, 2], [1, 0.5]], "B": [[1], [0]], "C": [[0, 1]]}})
+    >>> validate_region(bad)
+    Traceback (most recent call last):
+    ...
+    ocmsweep.errors.ConfigError: design.adapt_mask: needs 2 entries (one per model state), got 1
+    """
     task, extra, _, _ = build_region_task(cfg)
     _check_design(task, scenario_grid(extra)[0])
     return task
