@@ -186,17 +186,31 @@ def gtm_params(calibration: str | None = None, params: GTMParams | None = None, 
         ``"paper"``: :data:`PAPER_CALIBRATION` (flutter Mach 0.790, unstable pair
         0.184 ± 39.71j at Mach 0.80; see docs/ase_model.md).  None: ``"default"``.
     params : GTMParams, optional
-        Explicit parameters (not together with ``calibration``).
+        Explicit parameters (not together with ``calibration``); returned as given (they
+        are validated by the model builders, not here).
+    key : str, optional
+        Config key prefix of the errors (default ``"model.gtm"``).
+
+    Returns
+    -------
+    GTMParams
 
     Raises
     ------
     ConfigError
-        Unknown preset (key ``model.gtm.calibration``) or both arguments given.
+        Unknown preset (key ``{key}.calibration``) or both arguments given (same key).
 
     Examples
     --------
+    >>> from ocmsweep.models.ase.aircraft import gtm_params
     >>> gtm_params("paper").engine_y
     3.206
+    >>> gtm_params().stiffness_factor            # the paper's 50 % softened wing
+    0.5
+    >>> gtm_params("stiff")
+    Traceback (most recent call last):
+    ...
+    ocmsweep.errors.ConfigError: model.gtm.calibration: unknown calibration 'stiff'; known: ['default', 'paper']
     """
     if params is not None:
         if calibration is not None:
@@ -293,7 +307,49 @@ class FlutterMachResult:
 
 def gtm_wing(fuel_fraction: float = 0.8, params: GTMParams = GTMParams(), *,
              key: str = "model.gtm") -> Wing:
-    """The elastic wing of :func:`gtm_like` at ``fuel_fraction`` of the wing-tank fuel."""
+    """The elastic wing of :func:`gtm_like` at ``fuel_fraction`` of the wing-tank fuel.
+
+    A linearly tapered wing on 61 span stations: EI, GJ ~ ``stiffness_factor *
+    (chord/root_chord)^stiffness_exponent``; structural mass ``wing_mass`` and fuel
+    ``fuel_fraction * wing_fuel_capacity`` [kg] each distributed ~ chord^2 (fuel only
+    inboard of ``fuel_span``); the engine as a point mass; ``n_flaps`` equal flaps over
+    ``flap_span`` (Section IV.A: the paper's wing with 80 % fuel).
+
+    Parameters
+    ----------
+    fuel_fraction : float, optional
+        Fraction of the wing tank filled [-], in [0, 1] (default 0.8, the paper's case).
+    params : GTMParams, optional
+        Geometry, stiffness, mass and flap parameters (default :class:`GTMParams`).
+    key : str, optional
+        Config key prefix of the errors (default ``"model.gtm"``).
+
+    Returns
+    -------
+    Wing
+        Clamped at the side of body.
+
+    Raises
+    ------
+    ConfigError
+        ``params`` not a :class:`GTMParams` or with an invalid value
+        (``{key}.<field>``, e.g. ``model.gtm.EI_root``), or ``fuel_fraction`` outside
+        [0, 1] (``{key}.fuel_fraction``).
+
+    Examples
+    --------
+    The integrated mass of one wing is ``wing_mass`` plus the fuel, 5500 + 0.8 * 8400 kg:
+
+    >>> import numpy as np
+    >>> from ocmsweep.models.ase.aircraft import gtm_params, gtm_wing
+    >>> w = gtm_wing(0.8, gtm_params("paper"))
+    >>> print(round(float(np.trapezoid(w.beam.mass, w.beam.y)), 6), len(w.flaps))
+    12220.0 4
+    >>> gtm_wing(1.5)
+    Traceback (most recent call last):
+    ...
+    ocmsweep.errors.ConfigError: model.gtm.fuel_fraction: must be in [0, 1], got 1.5
+    """
     p = _check_params(params, key)
     f = _fraction(fuel_fraction, f"{key}.fuel_fraction")
     y = np.linspace(0.0, p.semispan, 61)
@@ -344,6 +400,15 @@ def gtm_like(mach: float = 0.78, altitude_ft: float = 25000.0, fuel_fraction: fl
     calibration : {"default", "paper"}, optional
         Named preset (:func:`gtm_params`); ``"paper"`` is fitted to the paper's flutter
         boundary and Mach 0.80 pair (docs/ase_model.md §4).
+    key : str, optional
+        Config key prefix of the errors (default ``"model.gtm"``).
+
+    Returns
+    -------
+    AircraftModel
+        The :class:`~ocmsweep.models.linear_model.LinearModel` with state/input/output names,
+        the :class:`Trim` (speed ``M a`` [m/s], density [kg/m^3], mass [kg], I_yy [kg m^2])
+        and the wing's modal data.
 
     Raises
     ------
@@ -354,8 +419,17 @@ def gtm_like(mach: float = 0.78, altitude_ft: float = 25000.0, fuel_fraction: fl
 
     Examples
     --------
-    >>> gtm_like(0.80, calibration="paper").model.n_states
+    The paper's case (Section V.A): Mach 0.80, 25,000 ft, 80 % fuel; trim mass
+    73000 + 0.8 * 34000 kg:
+
+    >>> from ocmsweep.models.ase.aircraft import gtm_like
+    >>> ac = gtm_like(0.80, calibration="paper")
+    >>> ac.model.n_states
     63
+    >>> ac.input_names, ac.output_names
+    (('elevator', 'flap1', 'flap2', 'flap3', 'flap4'), ('gamma', 'accel_fwd', 'accel_aft'))
+    >>> print(ac.trim.mass, round(ac.trim.speed, 2))
+    100200.0 247.74
     """
     params = gtm_params(calibration, params, key=key)
     trim, modal = _trim_and_modal(mach, altitude_ft, fuel_fraction, n_modes, params, key)
@@ -378,6 +452,30 @@ def gtm_structural_eigenvalues(ac: AircraftModel) -> np.ndarray:
 
     Rigid-body energy ``m U^2 (|alpha|^2 + |theta|^2) + I_yy |q|^2`` competes with the
     elastic and lag energies; see :func:`.wing.structural_eigenvalues`.
+
+    Parameters
+    ----------
+    ac : AircraftModel
+        A model from :func:`gtm_like` (its trim sets ``m``, ``U``, ``I_yy``).
+
+    Returns
+    -------
+    numpy.ndarray of complex, shape (2 n_modes,)
+        The elastic eigenvalues [1/s] (rigid short period, pitch attitude and lag roots
+        excluded), in the order of :func:`numpy.linalg.eig`.
+
+    Examples
+    --------
+    At Mach 0.80, 25,000 ft the paper reports the unstable pair 0.1848 ± 39.69j
+    (Section V.A, with rigid-body LQG tracking only); the ``"paper"`` calibration fits the
+    open-loop elastic pair to it (docs/ase_model.md §4):
+
+    >>> import numpy as np
+    >>> from ocmsweep.models.ase.aircraft import gtm_like, gtm_structural_eigenvalues
+    >>> s = gtm_structural_eigenvalues(gtm_like(0.80, calibration="paper"))
+    >>> top = s[np.argmax(s.real)]
+    >>> print(s.size, f"{top.real:.4f} {abs(top.imag):.2f}")
+    20 0.1841 39.70
     """
     s, V = np.linalg.eig(ac.model.A)
     t = ac.trim
@@ -396,6 +494,52 @@ def flutter_mach(altitude_ft: float = 25000.0, fuel_fraction: float = 0.8, *,
     elastic-mode eigenvalues (:func:`gtm_structural_eigenvalues`) and refines the first
     crossing into the right half plane with Brent's method.  ``params``/``calibration`` as
     in :func:`gtm_like`.
+
+    Parameters
+    ----------
+    altitude_ft : float, optional
+        Pressure altitude [ft] (ISA), default 25,000 ft (the paper's).
+    fuel_fraction : float, optional
+        Fuel load fraction [-] in [0, 1] (default 0.8).
+    mach_range : tuple of float, optional
+        ``(low, high)`` Mach numbers of the sweep, ``0 < low < high < 1`` (default
+        ``(0.3, 0.95)``).
+    n_mach : int, optional
+        Number of grid Mach numbers of the coarse sweep (default 27); a crossing that
+        re-stabilizes between two grid points is missed.
+    n_modes : int, optional
+        Elastic modes kept (default 10).
+    params : GTMParams, optional
+        Explicit parameters (not together with ``calibration``).
+    calibration : {"default", "paper"}, optional
+        Named preset (:func:`gtm_params`).
+    xtol : float, optional
+        Absolute Mach tolerance of the Brent refinement (default 1e-8; ``rtol`` 1e-12).
+    key : str, optional
+        Config key prefix of the errors (default ``"model.gtm"``).
+
+    Returns
+    -------
+    FlutterMachResult
+        Flutter Mach [-], true airspeed ``M a`` [m/s] and frequency [rad/s] of the first
+        crossing (all None if the elastic modes stay stable over ``mach_range``).
+
+    Raises
+    ------
+    ConfigError
+        Bad ``mach_range`` (``{key}.mach_range``), and the errors of :func:`gtm_like`
+        (altitude, fuel fraction, parameters, calibration).
+
+    Examples
+    --------
+    The paper's flutter boundary at 25,000 ft, 80 % fuel lies between Mach 0.78 (stable)
+    and 0.80 (unstable) (Fig. 11, Section V.A); the ``"paper"`` calibration places it at
+    Mach 0.79 (docs/ase_model.md §4):
+
+    >>> from ocmsweep.models.ase.aircraft import flutter_mach
+    >>> r = flutter_mach(calibration="paper", mach_range=(0.75, 0.85), n_mach=5)
+    >>> print(f"Mach {r.mach:.4f}, {r.speed:.1f} m/s, {r.frequency:.2f} rad/s")
+    Mach 0.7901, 244.7 m/s, 40.03 rad/s
     """
     params = gtm_params(calibration, params, key=key)
     lo, hi = (float(v) for v in mach_range)
