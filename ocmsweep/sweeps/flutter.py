@@ -79,7 +79,68 @@ def run_flutter(cfg: Config, *, jobs: int = 2, backend: Optional[Backend] = None
     """Flutter boundary of the config's built-in model (aircraft map, or wing speed).
 
     The aircraft map runs one altitude per item on ``backend`` (``chunk_size``, ``completed``,
-    ``on_chunk`` as :func:`ocmsweep.sweep.run_chunks`); the wing search runs in-process.
+    ``on_chunk`` as :func:`ocmsweep.sweeps.engine.run_chunks`); the wing search runs
+    in-process (the engine options are then unused).  Aircraft: at every altitude the
+    largest real part of the elastic eigenvalues on the Mach grid (Fig. 11), for each mode
+    count of ``flutter.n_modes`` (default: ``model.parameters.n_modes``, else 10); the first
+    stable-to-unstable crossing on the grid is refined by Brent's method (``xtol`` 1e-10) to
+    the flutter Mach and frequency.  Wing: flutter speed, frequency and divergence speed at
+    ``flutter.density`` over the ``flutter.speed`` range
+    (:func:`ocmsweep.models.ase.wing.flutter_speed`).
+
+    Parameters
+    ----------
+    cfg : Config
+        A validated config with ``model.builtin`` ``gtm_like`` or ``wing`` and a
+        ``flutter`` section (checked by :func:`validate_flutter` first).
+    jobs : int
+        Local worker processes when ``backend`` is not given (aircraft map only).
+    backend : Backend, optional
+        Where the altitudes run (default: loky with ``jobs`` processes).
+    chunk_size : int, optional
+        Altitudes per chunk (default: see :func:`~ocmsweep.sweeps.engine.make_chunks`).
+    completed : dict, optional
+        ``{chunk_id: columns}`` already computed (resume).
+    on_chunk : callable, optional
+        ``on_chunk(chunk_id, columns)`` as each chunk arrives.
+    progress : callable, optional
+        ``progress(done, total)`` in altitudes.
+
+    Returns
+    -------
+    AircraftFlutterResult or WingFlutterResult
+        The aircraft map (``growth`` [1/s] over (mode count, Mach, altitude), flutter Mach and
+        ω [rad/s] per mode count and altitude, NaN where the Mach range has no crossing), or
+        the wing's speeds [m/s] (``None`` when not in the speed range) and growth [1/s] per
+        speed.
+
+    Raises
+    ------
+    ConfigError
+        Anything :func:`validate_flutter` refuses; ``flutter``-keyed errors of the built-in
+        model at a grid point.
+
+    Examples
+    --------
+    The Goland wing at sea level (``configs/goland.yaml``; published flutter 137.2 m/s at
+    70.7 rad/s, strip-theory codes 135-141 m/s, 69-71 rad/s, see REFERENCE.md):
+
+    >>> from ocmsweep.config.spec import parse_config
+    >>> cfg = parse_config({"name": "goland", "model": {"builtin": "wing", "parameters": {
+    ...     "wing": {"preset": "goland"}, "speed": 100.0, "density": 1.225, "n_modes": 6}},
+    ...     "flutter": {"density": 1.225, "speed": {"linear": [50.0, 300.0], "num": 60}}})
+    >>> r = run_flutter(cfg, jobs=1)
+    >>> round(r.flutter_speed, 1), round(r.flutter_omega, 1), round(r.divergence_speed, 1)
+    (137.7, 69.4, 252.7)
+
+    The ``gtm_like`` aircraft at 25,000 ft, 80 % fuel, 10 elastic modes:
+
+    >>> cfg = parse_config({"name": "gtm", "model": {"builtin": "gtm_like",
+    ...     "parameters": {"fuel_fraction": 0.8, "n_modes": 10}},
+    ...     "flutter": {"altitude_ft": [25000], "mach": {"linear": [0.7, 0.95], "num": 6}}})
+    >>> r = run_flutter(cfg, jobs=1)
+    >>> r.growth.shape, r.flutter_mach.round(4), r.omega.round(2)
+    ((1, 6, 1), array([[0.7893]]), array([[39.15]]))
     """
     validate_flutter(cfg)
     fl = cfg.flutter
@@ -112,15 +173,34 @@ def validate_flutter(cfg: Config) -> None:
     parameter the built-in model does not know or cannot use (``speed: fast``, ``mach: [0.5]``)
     is refused here too; then the ``flutter`` section's axes.
 
+    Parameters
+    ----------
+    cfg : Config
+        A validated config.
+
+    Returns
+    -------
+    None
+
     Raises
     ------
     ConfigError
-        Naming the key at fault.
+        Naming the key at fault: ``model.builtin`` (not ``gtm_like``/``wing``), ``flutter``
+        (missing section or axes), ``model.parameters.*`` (refused by the built-in model),
+        ``flutter.density`` (not > 0), ``flutter.speed`` (fewer than 2 speeds or one <= 0),
+        ``flutter.mach`` (outside (0, 1) or fewer than 2 values), ``flutter.<axis>``
+        (non-finite values).
 
     Examples
     --------
-    >>> from ocmsweep.config.spec import load_config          # doctest: +SKIP
-    >>> validate_flutter(load_config("configs/goland.yaml"))  # doctest: +SKIP
+    >>> from ocmsweep.config.spec import parse_config
+    >>> validate_flutter(parse_config({"name": "gtm", "model": {"builtin": "gtm_like"},
+    ...     "flutter": {"altitude_ft": [25000], "mach": [0.5, 0.9]}}))
+    >>> validate_flutter(parse_config({"name": "gtm", "model": {"builtin": "gtm_like"},
+    ...     "flutter": {"altitude_ft": [25000], "mach": [0.8, 1.2]}}))
+    Traceback (most recent call last):
+    ...
+    ocmsweep.errors.ConfigError: flutter.mach: Mach values must lie in (0, 1) (Prandtl-Glauert)
     """
     from ..config.spec import resolve_named_models
     fl = cfg.flutter
