@@ -57,14 +57,40 @@ def ensure_out_dir(out_dir, key: str = "--out") -> Path:
     """Create ``out_dir`` (and parents) or raise a one-line :class:`ConfigError`.
 
     Call it only after the config is validated, so bad input never leaves a new empty
-    directory behind.  Directories are created with the process umask.
+    directory behind.  Directories are created with the process umask.  Writability is
+    probed by creating and removing a temporary file in the directory.
+
+    Parameters
+    ----------
+    out_dir : str or Path
+        Output directory; it may exist already.
+    key : str, optional
+        Key of the error message (default ``--out``, the CLI option that named the folder).
+
+    Returns
+    -------
+    Path
+        ``out_dir`` as a :class:`~pathlib.Path`, existing and writable.
+
+    Raises
+    ------
+    ConfigError
+        With key ``key``, if the directory cannot be created (e.g. a parent is a file) or
+        is not writable.
 
     Examples
     --------
     >>> import tempfile, pathlib
-    >>> d = pathlib.Path(tempfile.mkdtemp()) / "results"
-    >>> ensure_out_dir(d).is_dir()
+    >>> with tempfile.TemporaryDirectory() as tmp:
+    ...     d = pathlib.Path(tmp)
+    ...     print(ensure_out_dir(d / "results" / "run1").is_dir())
+    ...     _ = (d / "file").write_text("x")
+    ...     try:
+    ...         ensure_out_dir(d / "file" / "sub")
+    ...     except ConfigError as exc:
+    ...         print(exc)
     True
+    --out: cannot create output directory '.../file/sub': Not a directory
     """
     out = Path(out_dir)
     try:
@@ -103,8 +129,13 @@ def check_targets(paths=(), *, partial_dirs=(), key: str = "--out") -> None:
     Examples
     --------
     >>> import tempfile, pathlib
-    >>> d = pathlib.Path(tempfile.mkdtemp())
-    >>> check_targets([d / "x.h5"], partial_dirs=[d / "x.h5.partial"])
+    >>> with tempfile.TemporaryDirectory() as tmp:
+    ...     d = pathlib.Path(tmp)
+    ...     check_targets([d / "x.h5"], partial_dirs=[d / "x.h5.partial"])   # all free: None
+    ...     check_targets([d])
+    Traceback (most recent call last):
+    ...
+    ocmsweep.errors.ConfigError: --out: '...' is a directory; remove it or choose another name or output directory
     """
     for p in map(Path, paths):
         if p.exists() and not p.is_file():
@@ -129,19 +160,41 @@ def atomic_path(path) -> Iterator[Path]:
     during the final write) are removed first.  On an error the temporary file is removed and
     ``path`` is untouched.
 
+    Parameters
+    ----------
+    path : str or Path
+        The final file.  It must not exist or be a regular file (replaced on success); its
+        directory must exist.
+
+    Yields
+    ------
+    Path
+        The temporary file (already created, empty) to write to; it is renamed onto
+        ``path`` when the ``with`` block ends without an exception.
+
     Raises
     ------
     ConfigError
-        If ``path`` is a directory or cannot be replaced (key ``--out``).
+        If ``path`` is a directory or cannot be replaced, or no temporary file can be
+        created in its directory (key ``--out``).
 
     Examples
     --------
     >>> import tempfile, pathlib
-    >>> d = pathlib.Path(tempfile.mkdtemp())
-    >>> with atomic_path(d / "a.txt") as tmp:
-    ...     _ = tmp.write_text("done")
-    >>> (d / "a.txt").read_text(), [p.name for p in d.iterdir()]
-    ('done', ['a.txt'])
+    >>> with tempfile.TemporaryDirectory() as tmp:
+    ...     d = pathlib.Path(tmp)
+    ...     with atomic_path(d / "a.txt") as t:
+    ...         _ = t.write_text("done")
+    ...     print((d / "a.txt").read_text(), [p.name for p in d.iterdir()])
+    ...     try:
+    ...         with atomic_path(d / "a.txt") as t:
+    ...             _ = t.write_text("half")
+    ...             raise RuntimeError("interrupted")
+    ...     except RuntimeError:
+    ...         pass
+    ...     print((d / "a.txt").read_text(), [p.name for p in d.iterdir()])
+    done ['a.txt']
+    done ['a.txt']
     """
     path = Path(path)
     check_targets([path])
@@ -162,7 +215,15 @@ def remove_stale_temps(path) -> list:
     """Remove temporary files of ``path`` (see :func:`atomic_path`) whose process is gone.
 
     A temporary file is stale when the pid in its name is not a running process on this
-    machine; files of running processes (including this one) are left alone.
+    machine; files of running processes (including this one) are left alone, and so are
+    files whose pid cannot be checked (another user's process).  Files that cannot be
+    removed are skipped silently.
+
+    Parameters
+    ----------
+    path : str or Path
+        The target file whose temporaries (``.<stem>.tmp-<pid>-<8 hex><suffix>`` in the
+        same directory) are looked for; it need not exist.
 
     Returns
     -------
@@ -171,10 +232,17 @@ def remove_stale_temps(path) -> list:
 
     Examples
     --------
-    >>> import tempfile, pathlib
-    >>> d = pathlib.Path(tempfile.mkdtemp())
-    >>> remove_stale_temps(d / "r.h5")
-    []
+    A pid above Linux's largest possible pid (2**22) cannot be running; this process's
+    own temporary file stays:
+
+    >>> import os, tempfile, pathlib
+    >>> with tempfile.TemporaryDirectory() as tmp:
+    ...     d = pathlib.Path(tmp)
+    ...     _ = (d / ".r.tmp-4999999-0123abcd.h5").write_text("left by kill -9")
+    ...     mine = d / f".r.tmp-{os.getpid()}-0123abcd.h5"
+    ...     _ = mine.write_text("being written")
+    ...     print([p.name for p in remove_stale_temps(d / "r.h5")], mine.exists())
+    ['.r.tmp-4999999-0123abcd.h5'] True
     """
     path = Path(path)
     removed = []
@@ -194,7 +262,25 @@ def remove_stale_temps(path) -> list:
 
 
 def config_hash(config_yaml: str) -> str:
-    """SHA-256 hex digest of the resolved config text (stored as ``config_sha256``)."""
+    """SHA-256 hex digest of the resolved config text (stored as ``config_sha256``).
+
+    Parameters
+    ----------
+    config_yaml : str
+        The resolved config as YAML text, hashed as UTF-8 bytes.
+
+    Returns
+    -------
+    str
+        64 lower-case hexadecimal digits.
+
+    Examples
+    --------
+    >>> import hashlib
+    >>> h = config_hash("name: demo")
+    >>> h[:12], h == hashlib.sha256(b"name: demo").hexdigest()
+    ('88aeeaeef801', True)
+    """
     return hashlib.sha256(config_yaml.encode()).hexdigest()
 
 
@@ -212,9 +298,61 @@ def package_versions() -> dict:
 def write_region(result: RegionResult, path, *, summary: dict | None = None) -> Path:
     """Write a region sweep to ``path`` (HDF5) atomically.
 
-    Datasets: ``spectral_abscissa`` and ``stable`` over (extra axes…, nu_x, nu_y);
-    per scenario ``s_stable``, ``nu_diagonal_stable`` (interval, bound), ``s_boundaries``,
-    ``nu_critical`` (boundary), ``observer_gain_norm``, ``baseline_stable``.
+    Datasets: ``spectral_abscissa`` [1/s] of A_cl∞ (Eq. 18) and ``stable`` over (extra
+    axes…, nu_x, nu_y); per scenario ``s_stable``, ``nu_diagonal_stable`` (interval,
+    bound), ``s_boundaries``, ``nu_critical`` (boundary), ``boundary_nu_y`` (2-D sweeps),
+    ``observer_gain_norm``, ``L`` and ``K_lqr`` (when every scenario has the same gain
+    shapes), ``baseline_stable``, ``model_difference_norm`` (Eq. 30, at the attribute
+    ``sigma``), ``n_intervals`` and, when computed, the Lyapunov bounds ``lyapunov_*``
+    (Eqs. 8-14).  File attributes: see :func:`write_common_attrs`, plus ``adapt_y``,
+    ``conventions``, ``sigma`` and ``summary_json``.
+
+    Parameters
+    ----------
+    result : RegionResult
+        A region sweep with its grid abscissa (:func:`~ocmsweep.sweeps.region.run_region`
+        with the default ``grid_abscissa=True``).
+    path : str or Path
+        Target ``.h5`` file (replaced atomically, see :func:`atomic_path`).
+    summary : dict, optional
+        The command's JSON summary, stored as the attribute ``summary_json``.
+
+    Returns
+    -------
+    Path
+        ``path``.
+
+    Raises
+    ------
+    ConfigError
+        If ``path`` cannot be written (key ``--out``).
+    ValueError
+        If ``summary`` holds NaN or ±∞ (strict JSON); nothing is written.
+
+    Examples
+    --------
+    The two-state system of Eq. (29) with the Fig. 6(b) perturbation, on a 7 × 7 grid;
+    the stable set is ``s = 1/nu_x + 1/nu_y > 1.6996``, i.e. ``nu < 2/1.6996 = 1.17674``
+    on the diagonal (the paper's 1.175):
+
+    >>> import pathlib, tempfile, h5py
+    >>> from ocmsweep.config.spec import parse_config
+    >>> from ocmsweep.sweeps.region import run_region
+    >>> cfg = parse_config({"name": "two_state",
+    ...     "model": {"A": [[1, 2], [1, 0.5]], "B": [[1], [0]], "C": [[0, 1]]},
+    ...     "plant": {"perturbation": {"delta_A": 0.05, "delta_B": -0.05, "delta_C": -0.05}},
+    ...     "sweep": {"nu_x": {"log": [1e-3, 1e3], "num": 7},
+    ...               "nu_y": {"log": [1e-3, 1e3], "num": 7}}})
+    >>> result = run_region(cfg, jobs=1)
+    >>> with tempfile.TemporaryDirectory() as d:
+    ...     p = write_region(result, pathlib.Path(d) / "two_state.h5", summary={"n": 1})
+    ...     with h5py.File(p) as f:
+    ...         print(f["stable"].shape, [dim[0].name for dim in f["stable"].dims])
+    ...         print(f["s_stable"][()].round(4).tolist(), f["nu_critical"][()].round(5))
+    ...         print(str(f.attrs["kind"]), str(f.attrs["summary_json"]))
+    (7, 7) ['/nu_x', '/nu_y']
+    [[1.6996, inf]] [1.17674]
+    region {"n": 1}
     """
     path = Path(path)
     with atomic_path(path) as tmp:
@@ -228,8 +366,53 @@ def write_region(result: RegionResult, path, *, summary: dict | None = None) -> 
 def write_delay(result: DelayResult, path, *, summary: dict | None = None) -> Path:
     """Write a delay-margin sweep to ``path`` (HDF5) atomically.
 
-    Datasets ``delay_margin`` [s], ``omega`` [rad/s] and ``status`` (0 finite, 1 unstable
-    without delay, 2 stable for every delay) over (extra axes…, nu) or (…, nu_x, nu_y).
+    Datasets ``delay_margin`` [s] (t_d of A_cl∞, Eq. 22), ``omega`` [rad/s] and
+    ``status`` (0 finite, 1 unstable without delay, 2 stable for every delay) over (extra
+    axes…, nu) or (…, nu_x, nu_y).  File attributes: see :func:`write_common_attrs`, plus
+    ``delay_at``, ``methods``, ``status_codes`` (JSON) and ``summary_json``.
+
+    Parameters
+    ----------
+    result : DelayResult
+        A delay-margin sweep (:func:`~ocmsweep.sweeps.delay.run_delay`).
+    path : str or Path
+        Target ``.h5`` file (replaced atomically, see :func:`atomic_path`).
+    summary : dict, optional
+        The command's JSON summary, stored as the attribute ``summary_json``.
+
+    Returns
+    -------
+    Path
+        ``path``.
+
+    Raises
+    ------
+    ConfigError
+        If ``path`` cannot be written (key ``--out``).
+    ValueError
+        If ``summary`` holds NaN or ±∞ (strict JSON); nothing is written.
+
+    Examples
+    --------
+    The system of :func:`write_region` on the diagonal: finite margins below the critical
+    ``nu = 1.17674``, status 1 (unstable without delay, t_d = 0) above it:
+
+    >>> import pathlib, tempfile, h5py
+    >>> from ocmsweep.config.spec import parse_config
+    >>> from ocmsweep.sweeps.delay import run_delay
+    >>> cfg = parse_config({"name": "two_state",
+    ...     "model": {"A": [[1, 2], [1, 0.5]], "B": [[1], [0]], "C": [[0, 1]]},
+    ...     "plant": {"perturbation": {"delta_A": 0.05, "delta_B": -0.05, "delta_C": -0.05}},
+    ...     "sweep": {"nu_x": {"log": [1e-3, 1e3], "num": 7}}})
+    >>> result = run_delay(cfg, jobs=1)
+    >>> with tempfile.TemporaryDirectory() as d:
+    ...     with h5py.File(write_delay(result, pathlib.Path(d) / "d.h5")) as f:
+    ...         print(f["nu"][()].tolist())
+    ...         print(f["status"][()].tolist(), str(f["status"].attrs["flag_meanings"]))
+    ...         print((f["delay_margin"][()] > 0).tolist())
+    [0.001, 0.01, 0.1, 1.0, 10.0, 100.0, 1000.0]
+    [0, 0, 0, 0, 1, 1, 1] finite unstable_at_zero delay_independent
+    [True, True, True, True, False, False, False]
     """
     path = Path(path)
     with atomic_path(path) as tmp:
@@ -260,7 +443,57 @@ def write_delay(result: DelayResult, path, *, summary: dict | None = None) -> Pa
 
 
 def write_flutter(result, path, *, summary: dict | None = None) -> Path:
-    """Write a flutter map (aircraft) or a wing speed sweep to ``path`` atomically."""
+    """Write a flutter map (aircraft) or a wing speed sweep to ``path`` atomically.
+
+    Aircraft (:class:`~ocmsweep.sweeps.flutter.AircraftFlutterResult`): ``growth_rate``
+    [1/s] and ``stable`` over (``n_modes``, ``mach``, ``altitude_ft``), ``flutter_mach`` and
+    ``flutter_omega`` [rad/s] over (``n_modes``, ``altitude_ft``) (Fig. 11), attribute
+    ``fuel_fraction``.  Wing (:class:`~ocmsweep.sweeps.flutter.WingFlutterResult`):
+    ``growth_rate`` [1/s] over ``speed`` [m/s], attributes ``density`` [kg/m^3],
+    ``flutter_speed`` [m/s], ``flutter_omega`` [rad/s] and ``divergence_speed`` [m/s]
+    (NaN where the result has ``None``: not in the speed range).
+
+    Parameters
+    ----------
+    result : AircraftFlutterResult or WingFlutterResult
+        The flutter sweep (:func:`~ocmsweep.sweeps.flutter.run_flutter`); anything that
+        is not an aircraft result is written as a wing result.
+    path : str or Path
+        Target ``.h5`` file (replaced atomically, see :func:`atomic_path`).
+    summary : dict, optional
+        The command's JSON summary, stored as the attribute ``summary_json``.
+
+    Returns
+    -------
+    Path
+        ``path``.
+
+    Raises
+    ------
+    ConfigError
+        If ``path`` cannot be written (key ``--out``).
+    ValueError
+        If ``summary`` holds NaN or ±∞ (strict JSON); nothing is written.
+
+    Examples
+    --------
+    A hand-made wing result (growth rate ``U - 137`` [1/s], so flutter at 137 m/s, no
+    divergence in the range):
+
+    >>> import pathlib, tempfile, h5py
+    >>> from ocmsweep.config.spec import ResolvedAxis
+    >>> from ocmsweep.sweeps.flutter import WingFlutterResult
+    >>> U = np.linspace(50.0, 200.0, 4)
+    >>> wing = WingFlutterResult("w", "name: w", 1.225,
+    ...                          ResolvedAxis("speed", U, "m/s", "speed"), U - 137.0,
+    ...                          137.0, 70.0, None)
+    >>> with tempfile.TemporaryDirectory() as d:
+    ...     with h5py.File(write_flutter(wing, pathlib.Path(d) / "w.h5")) as f:
+    ...         print(sorted(f), f["growth_rate"][()].tolist(), str(f["speed"].attrs["units"]))
+    ...         print(f.attrs["flutter_speed"], f.attrs["divergence_speed"])
+    ['growth_rate', 'speed'] [-87.0, -37.0, 13.0, 63.0] m/s
+    137.0 nan
+    """
     path = Path(path)
     with atomic_path(path) as tmp:
         with h5py.File(tmp, "w") as f:
@@ -300,7 +533,50 @@ def write_flutter(result, path, *, summary: dict | None = None) -> Path:
 
 def write_suppression(path, *, name: str, config_yaml: str, nu_x, spectral_abscissa,
                       summary: dict) -> Path:
-    """Write a flutter-suppression analysis (spectral abscissa over ``nu_x``) atomically."""
+    """Write a flutter-suppression analysis (spectral abscissa over ``nu_x``) atomically.
+
+    Datasets: the scale ``nu_x`` (only K_x adapted, Eq. 49), ``spectral_abscissa`` [1/s]
+    of the closed loop with K_ad∞ (Eq. 50) and ``stable`` (1 where it is negative).  File
+    attributes: see :func:`write_common_attrs`, plus ``summary_json``.
+
+    Parameters
+    ----------
+    path : str or Path
+        Target ``.h5`` file (replaced atomically, see :func:`atomic_path`).
+    name : str
+        Config name (attribute ``name`` and the title).
+    config_yaml : str
+        Resolved config as YAML text (attribute ``config_yaml``).
+    nu_x : array_like, shape (n,)
+        OCM parameter values ``nu_x`` [1].
+    spectral_abscissa : array_like, shape (n,)
+        Spectral abscissa [1/s] at each ``nu_x``.
+    summary : dict
+        The command's JSON summary (attribute ``summary_json``; required here).
+
+    Returns
+    -------
+    Path
+        ``path``.
+
+    Raises
+    ------
+    ConfigError
+        If ``path`` cannot be written (key ``--out``).
+    ValueError
+        If ``summary`` holds NaN or ±∞ (strict JSON); nothing is written.
+
+    Examples
+    --------
+    >>> import pathlib, tempfile, h5py
+    >>> with tempfile.TemporaryDirectory() as d:
+    ...     p = write_suppression(pathlib.Path(d) / "s.h5", name="demo",
+    ...                           config_yaml="name: demo", nu_x=[0.1, 1.0, 10.0],
+    ...                           spectral_abscissa=[-0.5, -0.1, 0.2], summary={"n": 3})
+    ...     with h5py.File(p) as f:
+    ...         print(f["stable"][()].tolist(), str(f.attrs["kind"]))
+    [1, 1, 0] flutter_suppression
+    """
     path = Path(path)
     alpha = np.asarray(spectral_abscissa, dtype=float)
     with atomic_path(path) as tmp:
@@ -321,14 +597,33 @@ def write_common_attrs(f, kind: str, name: str, config_yaml: str) -> None:
     """Flat file attributes: title, name, kind, resolved config (YAML) and its SHA-256,
     creation time (UTC) and ``version_<package>``.
 
+    Writes ``title`` (``"ocmsweep <kind>: <name>"``), ``name``, ``kind``, ``config_yaml``,
+    ``config_sha256`` (:func:`config_hash`), ``created_utc`` (ISO 8601, seconds) and one
+    ``version_<package>`` per package of :func:`package_versions`.
+
+    Parameters
+    ----------
+    f : h5py.File or h5py.Group
+        Open, writable file (or group) that receives the attributes.
+    kind : str
+        Result kind (``region``, ``delay_margin``, ``flutter``, ``simulation``, …).
+    name : str
+        Config name.
+    config_yaml : str
+        Resolved config as YAML text.
+
+    Returns
+    -------
+    None
+
     Examples
     --------
     >>> import h5py, tempfile, os
-    >>> p = os.path.join(tempfile.mkdtemp(), "a.h5")
-    >>> with h5py.File(p, "w") as f:
-    ...     write_common_attrs(f, "region", "demo", "name: demo\n")
-    ...     str(f.attrs["kind"])
-    'region'
+    >>> with tempfile.TemporaryDirectory() as d:
+    ...     with h5py.File(os.path.join(d, "a.h5"), "w") as f:
+    ...         write_common_attrs(f, "region", "demo", "name: demo")
+    ...         print(str(f.attrs["title"]), str(f.attrs["config_sha256"])[:12])
+    ocmsweep region: demo 88aeeaeef801
     """
     f.attrs["title"] = f"ocmsweep {kind}: {name}"
     f.attrs["name"] = name
@@ -469,13 +764,48 @@ def write_scale(f, name: str, values, units: str, long_name: str, *,
     them as string coordinates), everything else as float64.  A long ``long_name`` of a
     known config axis is replaced by its short label and kept as ``description``.
 
+    Parameters
+    ----------
+    f : h5py.File or h5py.Group
+        Open, writable file or group; ``name`` must not exist in it yet.
+    name : str
+        Dataset and dimension-scale name (``nu_x``, ``tau``, ``interval``, …).
+    values : array_like
+        Axis values: integers/booleans are stored as int64, strings as UTF-8, anything
+        else as float64.
+    units : str
+        ``units`` attribute (``"1"`` for dimensionless, ``"s"``, ``"rad/s"``, ``"ft"``, …).
+    long_name : str
+        ``long_name`` attribute: a short label (xarray labels axes "<long_name> [<units>]").
+        For a known config axis (``nu_x``, ``rho``, ``delta_B``, ``mach``, ``tau``, …) a
+        different ``long_name`` is replaced by the short label when ``description`` is not
+        given, and becomes the ``description``.
+    description : str, optional
+        ``description`` attribute (the longer explanation); omitted when empty.
+
+    Returns
+    -------
+    h5py.Dataset
+        The new dimension scale.
+
+    Raises
+    ------
+    ValueError
+        If ``name`` already exists in ``f`` (from h5py).
+
     Examples
     --------
     >>> import h5py, tempfile, os
-    >>> with h5py.File(os.path.join(tempfile.mkdtemp(), "a.h5"), "w") as f:
-    ...     ds = write_scale(f, "input_channel", np.arange(2), "1", "input")
-    ...     ds.dtype.kind
-    'i'
+    >>> with tempfile.TemporaryDirectory() as d:
+    ...     with h5py.File(os.path.join(d, "a.h5"), "w") as f:
+    ...         print(write_scale(f, "input_channel", np.arange(2), "1", "input").dtype.kind)
+    ...         nu = write_scale(f, "nu_x", [0.1, 1.0], "1", "OCM parameter nu_x")
+    ...         print(str(nu.attrs["long_name"]), "/", str(nu.attrs["description"]))
+    ...         print(write_scale(f, "bound", np.array(["lower", "upper"]), "1",
+    ...                           "interval bound").asstr()[()].tolist())
+    i
+    nu_x / OCM parameter nu_x
+    ['lower', 'upper']
     """
     v = np.asarray(values)
     if v.dtype.kind in "USO":
@@ -501,14 +831,54 @@ def write_variable(f, name: str, values, dims, units: str, long_name: str, *,
     and an optional ``description``; further ``attrs`` (e.g. ``flag_values`` as numbers,
     ``flag_meanings``) are stored as given.
 
+    Parameters
+    ----------
+    f : h5py.File or h5py.Group
+        Open, writable file or group holding the dimension scales ``dims``.
+    name : str
+        Dataset name; must not exist in ``f`` yet.
+    values : array_like
+        The data, stored with its own dtype (``np.asarray(values)``).
+    dims : sequence of str
+        One existing dimension scale of ``f`` per axis of ``values`` (see
+        :func:`write_scale`), attached in order.
+    units : str
+        ``units`` attribute (``"1"``, ``"s"``, ``"1/s"``, ``"rad/s"``, …).
+    long_name : str
+        ``long_name`` attribute (a short label).
+    description : str, optional
+        ``description`` attribute; omitted when empty.
+    **attrs
+        Further attributes, stored as given, except ``flag_values`` given as a string
+        such as ``"0 1"``, which is stored as numbers of the dtype of ``values``.
+
+    Returns
+    -------
+    h5py.Dataset
+        The new dataset.
+
+    Raises
+    ------
+    AssertionError
+        If ``len(dims)`` differs from ``values.ndim`` (a programming error; the dataset
+        has been created by then and stays in ``f`` without scales).
+    KeyError
+        If a name in ``dims`` is not a dataset of ``f``.
+
     Examples
     --------
     >>> import h5py, tempfile, os
-    >>> with h5py.File(os.path.join(tempfile.mkdtemp(), "a.h5"), "w") as f:
-    ...     _ = write_scale(f, "x", [1.0, 2.0], "1", "x")
-    ...     ds = write_variable(f, "y", [3.0, 4.0], ["x"], "s", "y", description="demo")
-    ...     str(ds.attrs["description"])
-    'demo'
+    >>> with tempfile.TemporaryDirectory() as d:
+    ...     with h5py.File(os.path.join(d, "a.h5"), "w") as f:
+    ...         _ = write_scale(f, "x", [1.0, 2.0], "1", "x")
+    ...         ds = write_variable(f, "y", [3.0, 4.0], ["x"], "s", "y", description="demo")
+    ...         print(str(ds.attrs["description"]), ds.dims[0][0].name)
+    ...         flag = write_variable(f, "stable", np.array([0, 1], dtype=np.int8), ["x"],
+    ...                               "1", "stable", flag_values="0 1",
+    ...                               flag_meanings="unstable stable")
+    ...         print(flag.attrs["flag_values"].tolist(), flag.attrs["flag_values"].dtype)
+    demo /x
+    [0, 1] int8
     """
     values = np.asarray(values)
     ds = f.create_dataset(name, data=values)
