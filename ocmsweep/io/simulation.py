@@ -28,7 +28,73 @@ __all__ = ["write_simulation", "write_transient"]
 
 def write_simulation(name: str, config_yaml: str, runs: list[ResolvedRun],
                      results: list[SimulationResult], path, *, summary: dict | None = None) -> Path:
-    """Write the time series of every case to ``path`` (HDF5) atomically."""
+    """Write the time series of every case to ``path`` (HDF5) atomically.
+
+    One group ``cases/<run name>`` per case with its own ``time`` [s] scale and the index
+    scales ``plant_state``, ``model_state``, ``output_channel``, ``input_channel``; datasets
+    ``x`` (Eq. 1), ``x_hat`` (Eq. 2), ``x_ref`` (Eq. 4), ``tracking_error``, ``output``,
+    ``input`` (commanded u, Eq. 5), ``input_applied``, ``K_x`` (Eq. 6), ``K_y`` (Eq. 7) and
+    ``state_norm``; the case's parameters (``nu_x``, ``nu_y``, ``tau`` [s], ``rho``,
+    ``gamma_scale``, …) and outcome (``growth_rate`` [1/s], ``diverged``,
+    ``frozen_abscissa`` [1/s], …) as group attributes.  Only the first batch member of
+    each result is written.
+
+    Parameters
+    ----------
+    name : str
+        Config name (file attribute ``name`` and the title).
+    config_yaml : str
+        Resolved config as YAML text (file attribute ``config_yaml``).
+    runs : list of ResolvedRun
+        The cases (:func:`~ocmsweep.sweeps.simulation.resolve_cases`); their names must be
+        distinct (they name the groups).
+    results : list of SimulationResult
+        The simulations of ``runs``, in the same order
+        (:func:`~ocmsweep.sweeps.simulation.run_cases`); pairs are taken with ``zip``, so
+        extra entries of the longer list are ignored.
+    path : str or Path
+        Target ``.h5`` file (replaced atomically, see :func:`~ocmsweep.io.hdf5.atomic_path`).
+    summary : dict, optional
+        The command's JSON summary, stored as the file attribute ``summary_json``.
+
+    Returns
+    -------
+    Path
+        ``path``.
+
+    Raises
+    ------
+    ConfigError
+        If ``path`` cannot be written (key ``--out``).
+    ValueError
+        If ``summary`` holds NaN or ±∞ (strict JSON), or two runs share a name; nothing
+        is written.
+
+    Examples
+    --------
+    The scalar system of Eqs. (19)-(20): a baseline (Γ = 0) case and OCM ν = 1, 1 s each:
+
+    >>> import pathlib, tempfile, h5py
+    >>> from ocmsweep.config.spec import config_to_yaml, parse_config
+    >>> from ocmsweep.sweeps.simulation import resolve_cases, run_cases
+    >>> cfg = parse_config({"name": "scalar_sim",
+    ...     "model": {"A": [[1.0]], "B": [[-3.0]], "C": [[1.0]]},
+    ...     "simulation": {"defaults": {"gamma_x": 100.0, "gamma_y": 100.0, "x0": [1.0],
+    ...                                 "t_final": 1.0},
+    ...                    "cases": [{"name": "lqg", "gamma_x": 0.0, "gamma_y": 0.0},
+    ...                              {"name": "ocm", "nu": 1.0}]}})
+    >>> runs = resolve_cases(cfg)
+    >>> results = run_cases(runs)
+    >>> with tempfile.TemporaryDirectory() as d:
+    ...     p = write_simulation(cfg.name, config_to_yaml(cfg), runs, results,
+    ...                          pathlib.Path(d) / "sim.h5")
+    ...     with h5py.File(p) as f:
+    ...         g = f["cases/ocm"]
+    ...         print(sorted(f["cases"]), g["x"].shape, [dim[0].name for dim in g["x"].dims])
+    ...         print(g.attrs["nu_x"], g.attrs["diverged"], g["time"][-1])
+    ['lqg', 'ocm'] (101, 1) ['/cases/ocm/time', '/cases/ocm/plant_state']
+    1.0 0 1.0
+    """
     path = Path(path)
     with atomic_path(path) as tmp:
         with h5py.File(tmp, "w") as f:
@@ -90,7 +156,54 @@ def _write_case(g, run: ResolvedRun, res: SimulationResult):
 
 
 def write_transient(result: TransientResult, path, *, summary: dict | None = None) -> Path:
-    """Write a transient map to ``path`` (HDF5) atomically: metrics over (tau, gamma_scale, nu)."""
+    """Write a transient map to ``path`` (HDF5) atomically: metrics over (tau, gamma_scale, nu).
+
+    Scales ``tau`` [s], ``gamma_scale`` and ``nu`` (``nu = nu_x = nu_y``, 0: MRAC); one
+    dataset per metric of :data:`~ocmsweep.sweeps.simulation.TRANSIENT_METRICS` over
+    (``tau``, ``gamma_scale``, ``nu``) with its units and description (``diverged`` as an
+    int8 flag); file attributes ``settling_fraction``, ``activity_frequency_hz``,
+    ``n_batches``, ``summary_json`` and those of :func:`~ocmsweep.io.hdf5.write_common_attrs`.
+
+    Parameters
+    ----------
+    result : TransientResult
+        The transient map (:func:`~ocmsweep.sweeps.simulation.run_transient`).
+    path : str or Path
+        Target ``.h5`` file (replaced atomically, see :func:`~ocmsweep.io.hdf5.atomic_path`).
+    summary : dict, optional
+        The command's JSON summary, stored as the file attribute ``summary_json``.
+
+    Returns
+    -------
+    Path
+        ``path``.
+
+    Raises
+    ------
+    ConfigError
+        If ``path`` cannot be written (key ``--out``).
+    ValueError
+        If ``summary`` holds NaN or ±∞ (strict JSON); nothing is written.
+
+    Examples
+    --------
+    >>> import pathlib, tempfile, h5py
+    >>> from ocmsweep.config.spec import parse_config
+    >>> from ocmsweep.sweeps.simulation import run_transient
+    >>> cfg = parse_config({"name": "scalar_transient",
+    ...     "model": {"A": [[1.0]], "B": [[-3.0]], "C": [[1.0]]},
+    ...     "transient": {"run": {"gamma_x": 100.0, "gamma_y": 100.0, "x0": [1.0],
+    ...                           "t_final": 1.0},
+    ...                   "nu": [0.0, 1.0], "gamma_scale": [0.5, 1.0], "tau": [0.0]}})
+    >>> result = run_transient(cfg, jobs=1)
+    >>> with tempfile.TemporaryDirectory() as d:
+    ...     with h5py.File(write_transient(result, pathlib.Path(d) / "t.h5")) as f:
+    ...         ds = f["settling_time"]
+    ...         print(ds.shape, [dim[0].name for dim in ds.dims], str(ds.attrs["units"]))
+    ...         print(f["diverged"][()].tolist())
+    (1, 2, 2) ['/tau', '/gamma_scale', '/nu'] s
+    [[[0, 0], [0, 0]]]
+    """
     path = Path(path)
     with atomic_path(path) as tmp:
         with h5py.File(tmp, "w") as f:
