@@ -213,13 +213,54 @@ def select_trim(family: list[NamedModel], point: dict, *, interpolate: bool = Fa
     """The family member at ``point``, or a linear interpolation between neighbours.
 
     Interpolation (elementwise, along one trim parameter) is only meaningful when every member
-    uses the same state basis; the caller must have that declared in the config.
+    uses the same state basis; the caller must have that declared in the config.  A member
+    matches when every coordinate of ``point`` agrees to ``rtol = 1e-9``.  Between members,
+    with ``interpolate``, the matrices are ``(1 - f) X_j + f X_{j+1}`` of the two neighbours
+    along the one parameter of ``point`` that varies in the family (the other coordinates
+    of ``point`` select the members, :func:`numpy.isclose`); the
+    result carries the lower neighbour's channel names and groups and ``trim = point``.
+
+    Parameters
+    ----------
+    family : list of NamedModel
+        The models of one file (:func:`load_model`), each with the same trim parameters.
+    point : dict
+        Trim point, e.g. ``{"mach": 0.78}`` (units as in the file); empty selects the only
+        model of a one-model family.
+    interpolate : bool, optional
+        Allow linear interpolation between neighbouring members (default False).
+    key : str, optional
+        Config key of the errors (default ``"model.trim"``).
+
+    Returns
+    -------
+    NamedModel
+        The matching member itself, or a new interpolated model.
 
     Raises
     ------
     ConfigError
-        If ``point`` names unknown parameters, lies outside the family, or is between trim
-        points without ``interpolate``.
+        If ``point`` is empty for a family of several models, names unknown parameters, lies
+        outside the family, is between trim points without ``interpolate`` (or varies more
+        than one parameter), or the two neighbours have different state counts.
+
+    Examples
+    --------
+    A family ``x' = -M x + u`` over Mach 0.7 and 0.8; halfway between, ``A = -0.75``:
+
+    >>> from ocmsweep.models.files import NamedModel, select_trim
+    >>> from ocmsweep.models.linear_model import LinearModel
+    >>> family = [NamedModel(model=LinearModel.from_matrices([[-m]], [[1.0]], [[1.0]]),
+    ...                      trim={"mach": m}) for m in (0.7, 0.8)]
+    >>> select_trim(family, {"mach": 0.8}) is family[1]
+    True
+    >>> mid = select_trim(family, {"mach": 0.75}, interpolate=True)
+    >>> round(float(mid.model.A[0, 0]), 12), mid.trim
+    (-0.75, {'mach': 0.75})
+    >>> select_trim(family, {"mach": 0.9}, interpolate=True)
+    Traceback (most recent call last):
+    ...
+    ocmsweep.errors.ConfigError: model.trim: mach = 0.9 is outside the family's range [0.7, 0.8]
     """
     if not point:
         if len(family) == 1:
@@ -266,13 +307,41 @@ def resolve_groups(named: NamedModel, spec: dict, *, key: str = "model.groups") 
 
     Parameters
     ----------
+    named : NamedModel
+        The model whose channel names and sizes the members refer to.
     spec : dict
-        ``{"states": {group: [names or indices]}, "inputs": {...}, "outputs": {...}}``.
+        ``{"states": {group: [names or indices]}, "inputs": {...}, "outputs": {...}}``;
+        a member is a 0-based ``int`` index or a channel name (needs the model's names).
+    key : str, optional
+        Config key prefix of the errors (default ``"model.groups"``; an error names e.g.
+        ``model.groups.states.rigid``).
+
+    Returns
+    -------
+    dict
+        ``{kind: {group: [indices]}}`` for the kinds present in ``spec``, indices in the
+        order given.
 
     Raises
     ------
     ConfigError
-        For a name that is not a channel of the model, or an index out of range.
+        For an unknown channel kind, a name that is not a channel of the model, or an index
+        out of range.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from ocmsweep.models.files import NamedModel, resolve_groups
+    >>> from ocmsweep.models.linear_model import LinearModel
+    >>> nm = NamedModel(model=LinearModel.from_matrices(-np.eye(3), np.ones((3, 1)),
+    ...                                                 np.eye(3)[:2]),
+    ...                 state_names=("alpha", "q", "theta"))
+    >>> resolve_groups(nm, {"states": {"rigid": ["alpha", 2]}, "outputs": {"all": [0, 1]}})
+    {'states': {'rigid': [0, 2]}, 'outputs': {'all': [0, 1]}}
+    >>> resolve_groups(nm, {"outputs": {"x": [5]}})
+    Traceback (most recent call last):
+    ...
+    ocmsweep.errors.ConfigError: model.groups.outputs.x: index 5 out of range 0..1
     """
     kinds = {"states": (named.state_names, named.model.n_states),
              "inputs": (named.input_names, named.model.n_inputs),
@@ -308,6 +377,51 @@ def write_model(models: dict, path, *, fmt: str, extra: dict | None = None) -> P
     Variables are ``<prefix>_A`` … ``<prefix>_D`` (prefix ``model``/``plant``) plus channel
     names.  ``mat`` writes MATLAB v5 via scipy; ``h5`` one group per model.  ``extra``
     (``{"<prefix>_<name>": array}``, e.g. ``design_K_lqr``) is written beside them.
+
+    The file is written in place at ``path`` (no temporary file): callers that must not
+    leave half-written output write to a temporary path and rename it (as
+    ``workflows.model_export`` does).  The output reads back with :func:`load_model`.
+
+    Parameters
+    ----------
+    models : dict
+        ``{prefix: NamedModel}``; the prefix names the variables (``model_A``) or, for
+        ``h5``, the group (``model/A``).
+    path : str or Path
+        Output file; overwritten if it exists.
+    fmt : {"mat", "npz", "h5"}
+        File format.
+    extra : dict, optional
+        Further arrays ``{"<prefix>_<name>": array}`` written beside the models (in ``h5``
+        the part before the first ``_`` is the group).
+
+    Returns
+    -------
+    Path
+        ``path``.
+
+    Raises
+    ------
+    ConfigError
+        Unknown ``fmt`` (key ``--format``); nothing is written then.
+
+    Examples
+    --------
+    >>> import os, tempfile
+    >>> import numpy as np
+    >>> from ocmsweep.models.files import NamedModel, load_model, variable_names, write_model
+    >>> from ocmsweep.models.linear_model import LinearModel
+    >>> nm = NamedModel(model=LinearModel.from_matrices(-np.eye(2), np.ones((2, 1)),
+    ...                                                 np.eye(2)),
+    ...                 state_names=("alpha", "q"))
+    >>> p = write_model({"model": nm}, os.path.join(tempfile.mkdtemp(), "m.npz"), fmt="npz",
+    ...                 extra={"design_K": np.zeros((1, 2))})
+    >>> variable_names(p)
+    ['design_K', 'model_A', 'model_B', 'model_C', 'model_D', 'model_state_names']
+    >>> back = load_model(p, variables={m: f"model_{m}" for m in "ABCD"},
+    ...                   names={"state_names": "model_state_names"})
+    >>> back[0].state_names, bool(np.array_equal(back[0].model.A, nm.model.A))
+    (('alpha', 'q'), True)
     """
     path = Path(path)
     flat = dict(extra or {})

@@ -75,7 +75,52 @@ def build_named_model(spec, *, base_dir: Path, key: str) -> NamedModel:
 
 
 def select_channels(named: NamedModel, channels: dict, *, key: str = "channels") -> NamedModel:
-    """Keep only the inputs/outputs named in ``channels`` (names, group names or indices)."""
+    """Keep only the inputs/outputs named in ``channels`` (names, group names or indices).
+
+    The states (and ``A``) are unchanged; ``B``, ``C``, ``D`` keep the selected columns and
+    rows, in ascending channel order (duplicates removed), with the channel names subset
+    accordingly.  Groups and trim are carried over unchanged (group indices still refer to
+    the full model).
+
+    Parameters
+    ----------
+    named : NamedModel
+        The model to cut down.
+    channels : dict
+        ``{"inputs": [...], "outputs": [...]}``; each list holds 0-based indices, channel
+        names or names of the model's ``groups``; a missing kind keeps all its channels.
+    key : str, optional
+        Config key prefix of the errors (default ``"channels"``; an error names
+        ``channels.inputs`` or ``channels.outputs``).
+
+    Returns
+    -------
+    NamedModel
+
+    Raises
+    ------
+    ConfigError
+        An index out of range or a name that is neither a channel nor a group.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from ocmsweep.models.files import NamedModel
+    >>> from ocmsweep.models.linear_model import LinearModel
+    >>> from ocmsweep.models.sources import select_channels
+    >>> nm = NamedModel(model=LinearModel.from_matrices(-np.eye(3), np.eye(3)[:, :2],
+    ...                                                 np.eye(3)),
+    ...                 input_names=("elevator", "flap1"),
+    ...                 output_names=("gamma", "a_fwd", "a_aft"),
+    ...                 groups={"outputs": {"accel": [1, 2]}})
+    >>> sub = select_channels(nm, {"inputs": ["flap1"], "outputs": ["accel"]})
+    >>> sub.input_names, sub.output_names, sub.model.B.shape
+    (('flap1',), ('a_fwd', 'a_aft'), (3, 1))
+    >>> select_channels(nm, {"inputs": [4]})
+    Traceback (most recent call last):
+    ...
+    ocmsweep.errors.ConfigError: channels.inputs: index 4 out of range 0..1
+    """
     model = named.model
     sel = {}
     for kind, names, size in (("inputs", named.input_names, model.n_inputs),
@@ -91,7 +136,49 @@ def select_channels(named: NamedModel, channels: dict, *, key: str = "channels")
 
 
 def names_to_mask(named: NamedModel, members: list, *, key: str) -> np.ndarray:
-    """0/1 diagonal of ``G_x`` (Eq. 50) from state names, state-group names or indices."""
+    """0/1 diagonal of ``G_x`` (Eq. 50) from state names, state-group names or indices.
+
+    ``G_x`` has ones where the learning rate ``Gamma_x`` is non-zero (the adapting states,
+    e.g. ``x_int`` and the elastic positions in Section V.B) and zeros elsewhere.
+
+    Parameters
+    ----------
+    named : NamedModel
+        The model whose state names and state groups the members refer to.
+    members : list
+        0-based state indices, state names, or names of ``named.groups["states"]``.
+    key : str
+        Config key of the errors (e.g. ``"design.adapt_mask"``).
+
+    Returns
+    -------
+    numpy.ndarray, shape (n_states,)
+        1.0 at the selected states, 0.0 elsewhere.
+
+    Raises
+    ------
+    ConfigError
+        An index out of range or a name that is neither a state nor a state group.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from ocmsweep.models.files import NamedModel
+    >>> from ocmsweep.models.linear_model import LinearModel
+    >>> from ocmsweep.models.sources import names_to_mask
+    >>> nm = NamedModel(model=LinearModel.from_matrices(-np.eye(4), np.ones((4, 1)),
+    ...                                                 np.eye(4)),
+    ...                 state_names=("alpha", "q", "eta1", "eta2"),
+    ...                 groups={"states": {"elastic_positions": [2, 3]}})
+    >>> names_to_mask(nm, ["elastic_positions"], key="design.adapt_mask")
+    array([0., 0., 1., 1.])
+    >>> names_to_mask(nm, [0, "q"], key="design.adapt_mask")
+    array([1., 1., 0., 0.])
+    >>> names_to_mask(nm, ["eta9"], key="design.adapt_mask")
+    Traceback (most recent call last):
+    ...
+    ocmsweep.errors.ConfigError: design.adapt_mask: 'eta9' is neither a state name nor a group of the model
+    """
     idx = _indices(named, "states", members, named.state_names, named.model.n_states, key)
     mask = np.zeros(named.model.n_states)
     mask[idx] = 1.0
@@ -123,6 +210,52 @@ def build_wing(wing_args: dict, *, key: str = "model.parameters.wing"):
     ``cg_fraction``, ``EI``, ``GJ``, ``mass``, ``I_alpha``); or tapered stations
     ``{stations: {y, EI, GJ, mass, I_alpha, x_cg}, chord, ea_fraction}`` (lists per station,
     scalars broadcast; SI units).
+
+    Parameters
+    ----------
+    wing_args : dict
+        One of the three forms above, SI units: lengths [m], EI and GJ [N m^2], mass
+        [kg/m], I_alpha [kg m] (about the elastic axis), EA and c.g. as chord fractions
+        from the leading edge [-].  The uniform and tapered forms also accept the optional
+        arguments of :func:`~ocmsweep.models.ase.wing.uniform_wing` /
+        :meth:`~ocmsweep.models.ase.wing.Wing.from_stations` (``structural_damping``;
+        ``flaps`` and, tapered, ``point_masses`` as :class:`~ocmsweep.models.ase.wing.Flap`
+        / :class:`~ocmsweep.models.ase.beam.PointMass` objects: mappings are not
+        converted); ``x_cg`` of the stations defaults to 0.  Not modified.
+    key : str, optional
+        Config key prefix of the errors (default ``"model.parameters.wing"``).
+
+    Returns
+    -------
+    ocmsweep.models.ase.wing.Wing
+
+    Raises
+    ------
+    ConfigError
+        Unknown preset (``{key}.preset``), missing station properties or unknown ones
+        (``{key}.stations``), missing or unknown arguments (``{key}``), and the value errors
+        of the wing builders.  With ``preset: goland`` the overrides are checked by
+        :func:`~ocmsweep.models.ase.wing.goland_wing` with its own prefix ``model.wing``
+        (``build_named_model`` maps it back to the config key).
+
+    Examples
+    --------
+    >>> from ocmsweep.models.sources import build_wing
+    >>> build_wing({"preset": "goland", "structural_damping": 0.02}).structural_damping
+    0.02
+    >>> w = build_wing({"span": 5.0, "chord": 1.5, "ea_fraction": 0.35, "cg_fraction": 0.40,
+    ...                 "EI": 1e6, "GJ": 2e5, "mass": 20.0, "I_alpha": 3.0})
+    >>> w.beam.x_cg.round(6).tolist()                # (0.40 - 0.35) * 1.5 m
+    [0.075, 0.075]
+    >>> w = build_wing({"stations": {"y": [0, 5], "EI": [2e6, 5e5], "GJ": [4e5, 1e5],
+    ...                              "mass": [30, 15], "I_alpha": [6, 2]},
+    ...                 "chord": [2.0, 1.0], "ea_fraction": 0.35})
+    >>> w.chord.tolist(), w.beam.x_cg.tolist()
+    ([2.0, 1.0], [0.0, 0.0])
+    >>> build_wing({"preset": "naca"})
+    Traceback (most recent call last):
+    ...
+    ocmsweep.errors.ConfigError: model.parameters.wing.preset: unknown preset 'naca' (known: goland)
     """
     from .ase.beam import BeamProperties
     from .ase.wing import Wing, goland_wing, uniform_wing
