@@ -34,6 +34,84 @@ def delay_margin_cli(
     Eqs. 22-27, Fig. 1.  Writes NAME_delay.h5 and NAME_delay.png (with --nu:
     NAME_delay_nu.h5 only, the full sweep's file is left alone).  The table shows at most
     40 evenly spaced points; --format csv/json and the HDF5 file hold all.
+    \f
+    Calls :func:`ocmsweep.workflows.delay_margin.delay_margin` and prints
+    :func:`delay_tables` of its summary (or the summary itself with ``--format json``).
+    ``NAME_delay.png`` (Fig. 1) is drawn for a sweep with one ν axis only.
+
+    Parameters
+    ----------
+    config : Path
+        CONFIG argument (required): the YAML scenario file.
+    nu : list of float, optional
+        ``--nu V`` (repeatable): evaluate only the diagonal points ν_x = ν_y = V (> 0)
+        and write them to ``NAME_delay_nu.h5``; no figure, and ``--resume`` does not
+        apply.  Default: the config's whole sweep, written to ``NAME_delay.h5``.
+    out : Path, optional
+        ``--out``/``-o``: output directory, created if missing (default ``results``).
+    jobs : int, optional
+        ``--jobs``/``-j``: parallel worker processes, >= 1 (default 2).
+    json_out : bool, optional
+        ``--json``: print the JSON summary, same as ``--format json`` (default off).
+    fmt : OutputFormat, optional
+        ``--format``/``-f``: what stdout gets, ``table`` (default; full width when piped),
+        ``csv`` or ``json``; ``--json`` with another ``--format`` is an error.
+    no_plot : bool, optional
+        ``--no-plot``: do not write PNG figures (default: write them).
+    progress : bool, optional
+        ``--progress/--no-progress``: progress on stderr, a bar with ETA on a terminal,
+        else a line every 10 s (default on).
+    backend : BackendName, optional
+        ``--backend``: ``loky`` (default: local processes) or ``dask`` (a
+        dask.distributed cluster, needs ``--scheduler``).
+    scheduler : str, optional
+        ``--scheduler``: dask scheduler address ``tcp://HOST:PORT`` (default none).
+    chunk_size : int, optional
+        ``--chunk-size``: items per saved chunk, >= 1, the unit of ``--resume`` (default:
+        chosen from the grid size and ``--jobs``, about four chunks per worker).
+    resume : bool, optional
+        ``--resume``: continue an interrupted sweep from the chunks saved in
+        ``NAME*.h5.partial/`` (default off: start afresh).
+    method : DelayMethod, optional
+        ``--method``: ``auto`` (pencil up to ``delay.max_pencil_states`` states, the
+        frequency method above), ``pencil`` (Chen-Gu-Nett matrix pencil) or ``frequency``
+        (broken-loop frequency method); default: ``delay.method`` of the config.
+
+    Raises
+    ------
+    typer.Exit
+        Exit status 2 after one line ``error: <key>: <message>`` on stderr for input the
+        user can fix (a bad config value or option, an unreadable file, out of memory);
+        nothing is half-written.  Exit status 130 on Ctrl-C.
+
+    Examples
+    --------
+    In a shell::
+
+        $ ocmsweep delay-margin configs/scalar.yaml --out results
+        $ ocmsweep delay-margin configs/scalar.yaml --nu 1 --nu 2 --method frequency
+
+    The scalar system of Eqs. (19)-(27) at ν_x = ν_y = 1: t_d = 0.141325 s at
+    ω = 10.439 rad/s (the paper prints 0.160 s, a sign error in Eq. (27);
+    docs/delay_margins.md):
+
+    >>> import tempfile
+    >>> from typer.testing import CliRunner
+    >>> from ocmsweep.cli import app
+    >>> out = tempfile.mkdtemp()
+    >>> res = CliRunner().invoke(app, ["delay-margin", "configs/scalar.yaml", "--nu", "1",
+    ...                                "--out", out, "--format", "csv", "--jobs", "1"])
+    >>> res.exit_code
+    0
+    >>> print(res.stdout, end="")                        # doctest: +ELLIPSIS
+    nu_x,nu_y,delay_margin,omega,status
+    1.0,1.0,0.141324566...,10.43904...,finite
+    >>> print(res.stderr, end="")                        # doctest: +ELLIPSIS
+    wrote .../scalar_delay_nu.h5
+    >>> res = CliRunner().invoke(app, ["delay-margin", "configs/scalar.yaml", "--nu", "-1",
+    ...                                "--out", out])
+    >>> res.exit_code, res.stderr
+    (2, 'error: --nu: nu must be finite and > 0, got [-1.0]\\n')
     """
     from ._output import emit, resolve_format
     from ._progress import reporter
@@ -53,7 +131,47 @@ def delay_margin_cli(
 
 
 def delay_tables(s: dict, limit: Optional[int] = None):
-    """The delay summary as one table (every point, or about ``limit`` evenly spaced)."""
+    """The delay summary as one table (every point, or about ``limit`` evenly spaced).
+
+    Columns: one per extra sweep axis, then ν_x, ν_y (∞ for a missing value), the delay
+    margin t_d [s] (∞: stable for every delay), the crossing frequency ω [rad/s] and the
+    status (``finite``, ``unstable at τ = 0``, ``stable for every τ``).
+
+    Parameters
+    ----------
+    s : dict
+        The summary of :func:`ocmsweep.workflows.delay_margin.delay_summary`: ``name``,
+        ``delay_at``, ``method`` and ``points``, each with ``params``, ``nu_x``, ``nu_y``,
+        ``delay_margin`` [s] (``None``: ∞), ``omega`` [rad/s] and ``status``.
+    limit : int, optional
+        Show every ``len(points) // limit``-th point when there are more than ``limit``
+        points (so between ``limit`` and about ``2 limit`` rows); default ``None``: all.
+
+    Returns
+    -------
+    tables : list of TableData
+        One table, titled ``"NAME: delay margins at DELAY_AT (METHOD)"``.
+    notes : list of str
+        ``"(K of N points shown; ...)"`` when points were left out, else empty.
+
+    Examples
+    --------
+    The scalar system of Eqs. (19)-(27) (docs/delay_margins.md: t_d = 0.141325 s at
+    ν_x = ν_y = 1):
+
+    >>> import tempfile
+    >>> from ocmsweep.workflows.delay_margin import delay_margin
+    >>> run = delay_margin(config="configs/scalar.yaml", nu=[0.5, 1.0, 2.0],
+    ...                    out_dir=tempfile.mkdtemp(), jobs=1)
+    >>> (table,), notes = delay_tables(run.summary)
+    >>> table.title, notes
+    ('scalar: delay margins at both (pencil)', [])
+    >>> for row in table.rows:
+    ...     print([c.fmt(v) for c, v in zip(table.columns, row)])
+    ['0.5', '0.5', '0.0900555', '16.7816', 'finite']
+    ['1', '1', '0.141325', '10.439', 'finite']
+    ['2', '2', '0.197609', '7.25597', 'finite']
+    """
     from ._output import Column, TableData, num_text, scenario_columns
 
     pts = s["points"]

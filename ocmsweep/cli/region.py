@@ -20,6 +20,74 @@ def region_cli(config: ConfigArg, out: OutOpt = OUT, jobs: JobsOpt = JOBS,
 
     Writes NAME.h5 and the region figures (Figs. 6, 7, 9); prints per scenario the exact
     stable ν interval on the diagonal ν_x = ν_y, the critical ν and ‖L‖₂.
+    \f
+    Calls :func:`ocmsweep.workflows.region.region` and prints :func:`region_tables` of its
+    summary (or the summary itself with ``--format json``).  The files: ``NAME.h5`` (the
+    stability mask over (ν_x, ν_y) and the scenario axes) and, unless ``--no-plot``,
+    ``NAME_region.png`` (more pages ``NAME_region_pageK.png`` beyond 12 scenarios),
+    ``NAME_max_nu_vs_norm.png`` (one perturbation axis, Fig. 7) and ``NAME_ltr_trend.png``
+    (one ``rho`` axis).
+
+    Parameters
+    ----------
+    config : Path
+        CONFIG argument (required): the YAML scenario file.
+    out : Path, optional
+        ``--out``/``-o``: output directory, created if missing (default ``results``).
+    jobs : int, optional
+        ``--jobs``/``-j``: parallel worker processes, >= 1 (default 2).
+    json_out : bool, optional
+        ``--json``: print the JSON summary, same as ``--format json`` (default off).
+    fmt : OutputFormat, optional
+        ``--format``/``-f``: what stdout gets, ``table`` (default; full width when piped),
+        ``csv`` or ``json``; ``--json`` with another ``--format`` is an error.
+    no_plot : bool, optional
+        ``--no-plot``: do not write PNG figures (default: write them).
+    progress : bool, optional
+        ``--progress/--no-progress``: progress on stderr, a bar with ETA on a terminal,
+        else a line every 10 s (default on).
+    backend : BackendName, optional
+        ``--backend``: ``loky`` (default: local processes) or ``dask`` (a
+        dask.distributed cluster, needs ``--scheduler``).
+    scheduler : str, optional
+        ``--scheduler``: dask scheduler address ``tcp://HOST:PORT`` (default none).
+    chunk_size : int, optional
+        ``--chunk-size``: items per saved chunk, >= 1, the unit of ``--resume`` (default:
+        chosen from the grid size and ``--jobs``, about four chunks per worker).
+    resume : bool, optional
+        ``--resume``: continue an interrupted sweep from the chunks saved in
+        ``NAME*.h5.partial/`` (default off: start afresh).
+
+    Raises
+    ------
+    typer.Exit
+        Exit status 2 after one line ``error: <key>: <message>`` on stderr for input the
+        user can fix (a bad config value or option, an unreadable file, out of memory);
+        nothing is half-written.  Exit status 130 on Ctrl-C.
+
+    Examples
+    --------
+    In a shell::
+
+        $ ocmsweep region configs/two_state.yaml --out results
+        $ ocmsweep region configs/two_state_ltr.yaml --format csv --no-plot
+
+    The two-state system of Eq. (29) with the Fig. 6(b) perturbation: the exact boundary
+    on the diagonal is ν = 1.1767434 (the paper prints 1.175):
+
+    >>> import tempfile
+    >>> from typer.testing import CliRunner
+    >>> from ocmsweep.cli import app
+    >>> out = tempfile.mkdtemp()
+    >>> res = CliRunner().invoke(app, ["region", "configs/two_state.yaml", "--out", out,
+    ...                                "--no-plot", "--format", "csv", "--jobs", "1"])
+    >>> res.exit_code
+    0
+    >>> print(res.stdout, end="")                        # doctest: +ELLIPSIS
+    baseline_stable,nu_diagonal_stable,nu_critical,observer_gain_norm
+    false,"[[0.0, 1.176743...]]",[1.176743...],9.533...
+    >>> print(res.stderr, end="")                        # doctest: +ELLIPSIS
+    wrote .../two_state.h5
     """
     from ._output import emit, resolve_format
     from ._progress import reporter
@@ -37,7 +105,43 @@ def region_cli(config: ConfigArg, out: OutOpt = OUT, jobs: JobsOpt = JOBS,
 
 
 def region_tables(s: dict) -> list:
-    """The region summary as one table (one row per scenario)."""
+    """The region summary as one table (one row per scenario).
+
+    Columns: one per extra sweep axis (see :func:`._output.scenario_columns`), then
+    whether the baseline LQG closed loop is stable, the exact stable ν intervals on the
+    diagonal ν_x = ν_y (joined with ∪), the critical ν (where A_cl∞ of Eq. (18) changes
+    stability) and the observer gain norm ‖L‖₂.
+
+    Parameters
+    ----------
+    s : dict
+        The summary of :func:`ocmsweep.workflows.region.region_summary`: ``name``,
+        ``sigma`` and ``scenarios``, each with ``params``, ``baseline_stable``,
+        ``nu_diagonal_stable`` (list of ``[lo, hi]``, ``hi`` ``None``: ∞), ``nu_critical``
+        and ``observer_gain_norm``.
+
+    Returns
+    -------
+    list of TableData
+        One table, titled ``"NAME: stable set of A_cl∞ (σ = ...)"``.
+
+    Examples
+    --------
+    The scalar system of Eqs. (19)-(21): A_cl∞ is stable for every ν, and ‖L‖₂ is the
+    Kalman gain l = 1 + √2 = 2.4142 the paper prints:
+
+    >>> import tempfile
+    >>> from ocmsweep.workflows.region import region
+    >>> run = region(config="configs/scalar.yaml", out_dir=tempfile.mkdtemp(), jobs=1,
+    ...              plot=False)
+    >>> table, = region_tables(run.summary)
+    >>> table.title
+    'scalar: stable set of A_cl∞ (σ = 2)'
+    >>> [c.header for c in table.columns]
+    ['baseline', 'stable ν (ν_x = ν_y)', 'critical ν', '‖L‖₂']
+    >>> [c.fmt(v) for c, v in zip(table.columns, table.rows[0])]
+    ['stable', '(0, ∞)', '—', '2.414']
+    """
     from ._output import Column, TableData, scenario_columns
 
     scols, scells = scenario_columns([sc["params"] for sc in s["scenarios"]])
