@@ -29,9 +29,50 @@ def flutter_figure(result):
     samples.  The exact boundaries of every mode count are drawn on top in distinct line
     styles (thick solid under thin dashed, so coincident lines stay visible).
 
+    Wing: the largest elastic real part [1/s] against speed [m/s], with vertical lines at
+    the flutter speed U_F (its frequency ω_F [rad/s] in the legend) and the divergence
+    speed U_D; a divergence speed beyond the axis, or none, is stated in the legend.
+
+    Parameters
+    ----------
+    result : AircraftFlutterResult or WingFlutterResult
+        A flutter sweep (:func:`~ocmsweep.sweeps.flutter.run_flutter`); a result with an
+        ``altitude`` axis is drawn as an aircraft map, anything else as a wing.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        One axes; the caller saves (:func:`~ocmsweep.plots.common.save_figure`) or closes it.
+
     Examples
     --------
-    >>> fig = flutter_figure(result)               # doctest: +SKIP
+    Hand-made results: an aircraft whose growth rate is ``Mach - 0.8`` [1/s] at every
+    altitude (flutter Mach 0.8, 39 rad/s) for 10 and 20 modes, and a wing with growth
+    rate ``U - 137`` [1/s]:
+
+    >>> import matplotlib.pyplot as plt
+    >>> from ocmsweep.config.spec import ResolvedAxis
+    >>> from ocmsweep.sweeps.flutter import AircraftFlutterResult, WingFlutterResult
+    >>> M, h = np.linspace(0.6, 0.9, 7), np.array([1e4, 2e4, 3e4])
+    >>> aircraft = AircraftFlutterResult("demo", "", ResolvedAxis("mach", M, "1", "Mach"),
+    ...     ResolvedAxis("altitude_ft", h, "ft", "altitude"),
+    ...     ResolvedAxis("n_modes", np.array([10, 20]), "1", "modes"), 0.8,
+    ...     np.stack([np.add.outer(M - 0.8, 0 * h)] * 2), np.full((2, 3), 0.8),
+    ...     np.full((2, 3), 39.0))
+    >>> fig = flutter_figure(aircraft)
+    >>> ax = fig.axes[0]
+    >>> len(fig.axes), ax.get_title()
+    (1, 'demo: flutter boundary, fuel 80%')
+    >>> [t.get_text() for t in ax.get_legend().get_texts()]
+    ['stable (10 modes)', 'flutter', 'boundary, 10 modes', 'boundary, 20 modes']
+    >>> plt.close(fig)
+    >>> U = np.linspace(50.0, 200.0, 16)
+    >>> wing = WingFlutterResult("w", "", 1.0, ResolvedAxis("speed", U, "m/s", "speed"),
+    ...                          U - 137.0, 137.0, 70.0, 180.0)
+    >>> fig = flutter_figure(wing)
+    >>> [t.get_text() for t in fig.axes[0].get_legend().get_texts()][1:]
+    ['flutter $U_F$ = 137 m/s, $\\\\omega_F$ = 70 rad/s', 'divergence $U_D$ = 180 m/s']
+    >>> plt.close(fig)
     """
     fig, ax = plt.subplots(figsize=(6.0, 4.3), layout="constrained")
     if hasattr(result, "altitude"):
