@@ -150,11 +150,42 @@ class TransientMap:
 def case_gamma_x(plant: S.AsePlant, settings: RunSettings) -> np.ndarray:
     """``Γ_x`` diagonal of run (c): :func:`servo.paper_gamma_x` times ``gamma_scale``.
 
+    Non-zero only at ``x_int`` (index 0 of ``x̄``) and the elastic positions (Section V.B,
+    Eq. 47): ``gamma_x_int`` [rad s] and ``gamma_x_elastic``, the latter mapped to the
+    physical deflection in ft at the accelerometer station when ``settings.normalise``.
+
+    Parameters
+    ----------
+    plant : AsePlant
+        The controller's model (:func:`servo.ase_plant`; its modal deflections are used
+        when ``settings.normalise``).
+    settings : RunSettings
+        Supplies ``gamma_x_int``, ``gamma_x_elastic``, ``gamma_scale`` and ``normalise``.
+
+    Returns
+    -------
+    numpy.ndarray, shape (n + 1,)
+        Diagonal of ``Γ_x`` over ``x̄ = [x_int; x]`` (n states of ``plant``).
+
+    Raises
+    ------
+    DesignError
+        ``settings.normalise`` with a plant that has no modal deflections (key
+        ``simulate.gamma_x``, from :func:`servo.paper_gamma_x`).
+
     Examples
     --------
-    >>> g = case_gamma_x(S.ase_plant(0.78, calibration="paper"), RunSettings())
-    >>> g.shape
-    (64,)
+    ``gtm_like`` at Mach 0.78 (the paper's controller model): 63 states + ``x_int``;
+    without the unit mapping the entries are the printed ones times ``gamma_scale``:
+
+    >>> import numpy as np
+    >>> plant = S.ase_plant(0.78, calibration="paper")
+    >>> g = case_gamma_x(plant, RunSettings())
+    >>> g.shape, float(g[0]), int(np.count_nonzero(g))
+    ((64,), 0.00035, 11)
+    >>> g = case_gamma_x(plant, RunSettings(gamma_scale=0.5, normalise=False))
+    >>> float(g[0]), float(g[4])
+    (0.000175, 0.00105)
     """
     return settings.gamma_scale * S.paper_gamma_x(plant, x_int=settings.gamma_x_int,
                                                   elastic=settings.gamma_x_elastic,
