@@ -18,6 +18,59 @@ def lyapunov_cli(config: ConfigArg, out: OutOpt = OUT, jobs: JobsOpt = JOBS,
     """Lyapunov bounds on ν (corrected reading of Eq. 14) beside the exact asymptotic intervals.
 
     Writes NAME_lyapunov.json (the summary) under --out.
+    \f
+    Calls :func:`ocmsweep.workflows.lyapunov.lyapunov`, writes its
+    :func:`~ocmsweep.workflows.lyapunov.lyapunov_summary` atomically to
+    ``NAME_lyapunov.json`` and prints :func:`lyapunov_tables` of it (or the summary with
+    ``--format json``).
+
+    Parameters
+    ----------
+    config : Path
+        CONFIG argument (required): the YAML scenario file.
+    out : Path, optional
+        ``--out``/``-o``: output directory, created if missing (default ``results``).
+    jobs : int, optional
+        ``--jobs``/``-j``: parallel worker processes, >= 1 (default 2).
+    json_out : bool, optional
+        ``--json``: print the JSON summary, same as ``--format json`` (default off).
+    fmt : OutputFormat, optional
+        ``--format``/``-f``: what stdout gets, ``table`` (default; full width when piped),
+        ``csv`` or ``json``; ``--json`` with another ``--format`` is an error.
+    progress : bool, optional
+        ``--progress/--no-progress``: progress on stderr, a bar with ETA on a terminal,
+        else a line every 10 s (default on).
+
+    Raises
+    ------
+    typer.Exit
+        Exit status 2 after one line ``error: <key>: <message>`` on stderr for input the
+        user can fix (a bad config value or option, an unreadable file, out of memory);
+        nothing is half-written.  Exit status 130 on Ctrl-C.
+
+    Examples
+    --------
+    In a shell::
+
+        $ ocmsweep lyapunov configs/two_state.yaml --out results
+
+    The scalar system of Eqs. (19)-(21): the corrected Eq. (14) is feasible with
+    ν_x ∈ (0, ∞), ν_y ∈ (0, c4 c5 / c6²) = (0, 6.8629) (docs/lyapunov_bounds.md), the
+    paper's literal Eq. (14) is not, and A_cl∞ is stable for every ν:
+
+    >>> import tempfile
+    >>> from typer.testing import CliRunner
+    >>> from ocmsweep.cli import app
+    >>> out = tempfile.mkdtemp()
+    >>> res = CliRunner().invoke(app, ["lyapunov", "configs/scalar.yaml", "--out", out,
+    ...                                "--format", "csv", "--jobs", "1"])
+    >>> res.exit_code
+    0
+    >>> print(res.stdout, end="")                        # doctest: +ELLIPSIS
+    feasible,nu_x_range,nu_y_range,literal_feasible,asymptotic_nu_diagonal_stable
+    true,"[0.0, null]","[0.0, 6.86291...]",false,"[[0.0, null]]"
+    >>> print(res.stderr, end="")                        # doctest: +ELLIPSIS
+    wrote .../scalar_lyapunov.json
     """
     from ._output import emit, resolve_format
     from ._progress import reporter
@@ -40,7 +93,41 @@ def lyapunov_cli(config: ConfigArg, out: OutOpt = OUT, jobs: JobsOpt = JOBS,
 
 
 def lyapunov_tables(s: dict):
-    """One row per scenario (raw values; CSV keeps full precision); reasons as notes."""
+    """One row per scenario (raw values; CSV keeps full precision); reasons as notes.
+
+    Columns: one per extra sweep axis, then the corrected reading of Eq. (14) (feasible,
+    infeasible or not computed), its ν_x and ν_y ranges, the paper's literal Eq. (14), and
+    the exact stable ν intervals of A_cl∞ (Eq. 18) on the diagonal ν_x = ν_y.
+
+    Parameters
+    ----------
+    s : dict
+        The summary of :func:`ocmsweep.workflows.lyapunov.lyapunov_summary`: ``name`` and
+        ``scenarios``, each with ``params``, ``feasible``, ``nu_x_range``, ``nu_y_range``
+        (``[lo, hi]``, ``hi`` ``None``: ∞; ``None``: empty), ``reason``, ``literal`` and
+        ``asymptotic_nu_diagonal_stable``.
+
+    Returns
+    -------
+    tables : list of TableData
+        One table, titled ``"NAME: Lyapunov bounds (corrected reading of Eq. 14) vs
+        A_cl∞"``.
+    notes : list of str
+        For each scenario where the corrected reading is not feasible: why.
+
+    Examples
+    --------
+    The two-state system of Eq. (29) (Fig. 6(b) perturbation): the Lyapunov conditions
+    cannot be met, while A_cl∞ is stable up to ν = 1.17674:
+
+    >>> from ocmsweep.workflows.lyapunov import lyapunov, lyapunov_summary
+    >>> summary = lyapunov_summary(lyapunov(config="configs/two_state.yaml", jobs=1))
+    >>> (table,), notes = lyapunov_tables(summary)
+    >>> [c.fmt(v) for c, v in zip(table.columns, table.rows[0])]
+    ['infeasible', '—', '—', 'infeasible', '(0, 1.17674)']
+    >>> print(notes[0])                                  # doctest: +ELLIPSIS
+    infeasible — scenario: (14b') fails for every nu_x: c1 = 1 ≤ 2 c11 + c12 + c8 = 12.83; ...
+    """
     from ._output import Column, TableData, scenario_columns
 
     feas = lambda v: "not computed" if v is None else ("feasible" if v else "infeasible")  # noqa: E731
