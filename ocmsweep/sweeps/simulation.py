@@ -1,17 +1,17 @@
 """Orchestration of the time-domain commands: simulation cases, prediction checks, transient maps.
 
-* :func:`resolve_run` turns a merged :class:`~ocmsweep.simconfig.RunSpec` (plus the config's
+* :func:`resolve_run` turns a merged :class:`~ocmsweep.config.simulation.RunSpec` (plus the config's
   ``model``/``plant``/``design``) into a :class:`ResolvedRun`: the design, the true plant and
-  the keyword arguments of :func:`ocmsweep.simulate.simulate`, with every value checked and
+  the keyword arguments of :func:`ocmsweep.core.simulate.simulate`, with every value checked and
   every error keyed by its config path.
 * :func:`run_cases` runs the ``simulation`` cases (``ocmsweep simulate``).
 * :func:`run_verify` simulates on both sides of each predicted boundary — critical ν of the
-  exact asymptotic intervals (:func:`ocmsweep.stability.stable_s_intervals`) and the delay
-  margin t_d (:func:`ocmsweep.delay.delay_margin_ocm`) — and classifies each comparison
+  exact asymptotic intervals (:func:`ocmsweep.core.stability.stable_s_intervals`) and the delay
+  margin t_d (:func:`ocmsweep.core.delay.delay_margin_ocm`) — and classifies each comparison
   (``ocmsweep verify``).
 * :func:`run_transient` maps transient metrics over (τ, Γ scale, ν) grids; grid points are
   integrated together in batches (one :func:`simulate` call per batch) and batches run in
-  parallel through :func:`ocmsweep.sweep.iter_chunks` (``ocmsweep transient``).
+  parallel through :func:`ocmsweep.sweeps.engine.run_chunks` (``ocmsweep transient``).
 
 Workers receive explicit task objects (:class:`PointTask`, :class:`TransientTask`) and are
 module-level pure functions, as the sweep engine requires.
@@ -116,7 +116,36 @@ class ResolvedRun:
     params: dict = field(default_factory=dict)
 
     def with_(self, **kw) -> "ResolvedRun":
-        """A copy with some :func:`simulate` keyword arguments replaced."""
+        """A copy with some :func:`simulate` keyword arguments replaced.
+
+        ``params`` follows scalar ``nu_x``, ``nu_y``, ``gamma_scale`` and ``delay`` (as
+        ``tau``); batch arrays replace the keyword arguments only.
+
+        Parameters
+        ----------
+        **kw
+            Keyword arguments of :func:`ocmsweep.core.simulate.simulate` (``nu_x``, ``nu_y``,
+            ``gamma_scale``, ``delay`` [s], ``x0``, ``t_final`` [s], ...) to replace.
+
+        Returns
+        -------
+        ResolvedRun
+            A new run; this one is unchanged.
+
+        Examples
+        --------
+        >>> from ocmsweep.config.spec import parse_config
+        >>> cfg = parse_config({"name": "scalar_sim",      # Eqs. (19)-(20): x' = x - 3u, y = x
+        ...     "model": {"A": [[1.0]], "B": [[-3.0]], "C": [[1.0]]},
+        ...     "simulation": {"defaults": {"gamma_x": 10.0, "gamma_y": 10.0, "x0": [1.0],
+        ...                                 "t_final": 2.0},
+        ...                    "cases": [{"name": "mrac", "nu": 0.0},
+        ...                              {"name": "ocm", "nu": 1.0, "tau": 0.01}]}})
+        >>> run = resolve_cases(cfg)[1]
+        >>> faster = run.with_(nu_x=2.0, nu_y=2.0, delay=0.02)
+        >>> faster.params["nu_x"], faster.params["tau"], run.params["tau"]
+        (2.0, 0.02, 0.01)
+        """
         new = dict(self.kwargs)
         new.update(kw)
         params = dict(self.params)
@@ -151,12 +180,63 @@ class _DesignCache:
 
 def resolve_run(cfg: Config, merged: dict, *, name: str, key: str, base_dir=None,
                 cache: Optional[_DesignCache] = None) -> ResolvedRun:
-    """Resolve merged run settings (see :func:`ocmsweep.simconfig.merge_runs`).
+    """Resolve merged run settings (see :func:`ocmsweep.config.simulation.merge_runs`).
+
+    Unset settings take the defaults (``t_final`` 10 s, ``tau`` 0, ``gamma_scale`` 1,
+    ``nu_x`` = 0, ``nu_y`` = ``nu_x``, Γ = 0, ``x0`` = 0, fixed-step method, ...).  The design
+    is the config's OCM design at the run's LTR ``rho`` (Eq. 31; an explicit ``rho: null``
+    means none, unset means ``design.kalman.rho``); the plant is ``plant`` with the run's
+    ``perturbation`` (replacing ``plant.perturbation``).  ``gamma_x``/``gamma_y`` become
+    symmetric PSD matrices (Eqs. 6-7), masked by ``G_x Γ_x G_x`` when ``design.adapt_mask``
+    is given (Eq. 50); limits (Eq. 33) and the command are built and checked against the
+    model's shapes.
+
+    Parameters
+    ----------
+    cfg : Config
+        A validated config (``model``, ``plant``, ``design`` are used).
+    merged : dict
+        Run settings by :class:`~ocmsweep.config.simulation.RunSpec` field name, as from
+        :func:`~ocmsweep.config.simulation.merge_runs` (``nu`` or ``nu_x``/``nu_y``,
+        ``gamma_x``, ``tau`` [s], ``t_final`` [s], ``x0``, ``limits``, ``command``, ...).
+    name : str
+        Name of the run (the case name, ``"verify"``, ``"transient"``).
+    key : str
+        Config path of the run (``simulation.cases.0``); errors are keyed below it.
+    base_dir : str or Path, optional
+        Folder against which a relative command ``file`` is read (the config's folder).
+    cache : optional
+        Design cache of :func:`resolve_cases` (one design per ``rho`` shared by the cases of
+        one config); default: a new one for this call.
+
+    Returns
+    -------
+    ResolvedRun
 
     Raises
     ------
     ConfigError, DesignError
-        With ``key`` naming the config path (``simulation.cases.0.gamma_x``).
+        With ``key`` naming the config path (``simulation.cases.0.gamma_x``): bad Γ, ``x0``
+        or ``x_hat0`` sizes, ``gamma_y`` without ``K_y`` adaptation, limits or command not
+        matching the model, an unreadable command file, a regulator started at x(0) = 0
+        without a command (``<key>.x0``), or a failed design (``<key>.rho``).
+
+    Examples
+    --------
+    >>> from ocmsweep.config.spec import parse_config
+    >>> cfg = parse_config({"name": "scalar_sim",      # Eqs. (19)-(20): x' = x - 3u, y = x
+    ...     "model": {"A": [[1.0]], "B": [[-3.0]], "C": [[1.0]]},
+    ...     "simulation": {"defaults": {"gamma_x": 10.0, "gamma_y": 10.0, "x0": [1.0],
+    ...                                 "t_final": 2.0},
+    ...                    "cases": [{"name": "mrac", "nu": 0.0},
+    ...                              {"name": "ocm", "nu": 1.0, "tau": 0.01}]}})
+    >>> from ocmsweep.config.simulation import RunSpec, merge_runs
+    >>> merged = merge_runs(cfg.simulation.defaults, RunSpec(nu=0.5, tau=0.02))
+    >>> run = resolve_run(cfg, merged, name="half", key="simulation.cases.0")
+    >>> run.kwargs["nu_x"], run.kwargs["nu_y"], run.kwargs["delay"], run.kwargs["t_final"]
+    (0.5, 0.5, 0.02, 2.0)
+    >>> run.design.K_lqr, run.design.L           # the paper's k_lqr = 1.3874, l = 2.4142
+    (array([[1.38742589]]), array([[2.41421356]]))
     """
     cache = cache or _DesignCache(cfg)
     task = cache.task
@@ -335,7 +415,51 @@ def _simulate(run: ResolvedRun, **override) -> SimulationResult:
 
 def resolve_cases(cfg: Config, *, nu=None, tau=None, gamma_scale=None,
                   base_dir=None) -> list[ResolvedRun]:
-    """The ``simulation`` cases of a config with the command-line overrides applied."""
+    """The ``simulation`` cases of a config with the command-line overrides applied.
+
+    Each case is ``simulation.defaults`` merged with the case
+    (:func:`~ocmsweep.config.simulation.merge_runs`), then the overrides, then resolved by
+    :func:`resolve_run` (key ``simulation.cases.<i>``); one design per LTR ``rho`` is shared.
+
+    Parameters
+    ----------
+    cfg : Config
+        A validated config with a ``simulation`` section.
+    nu : float, optional
+        ``--nu``: sets ``nu_x = nu_y = nu`` (>= 0) in every case.
+    tau : float, optional
+        ``--tau``: input delay [s] (>= 0) in every case.
+    gamma_scale : float, optional
+        ``--gamma-scale``: factor (>= 0) on both learning rates in every case.
+    base_dir : str or Path, optional
+        Folder of the config, for relative command files.
+
+    Returns
+    -------
+    list of ResolvedRun
+        In case order.
+
+    Raises
+    ------
+    ConfigError
+        ``simulation`` when the section is missing; ``--nu``/``--tau``/``--gamma-scale`` for
+        a value that is not finite and >= 0; any error of :func:`resolve_run`.
+
+    Examples
+    --------
+    >>> from ocmsweep.config.spec import parse_config
+    >>> cfg = parse_config({"name": "scalar_sim",      # Eqs. (19)-(20): x' = x - 3u, y = x
+    ...     "model": {"A": [[1.0]], "B": [[-3.0]], "C": [[1.0]]},
+    ...     "simulation": {"defaults": {"gamma_x": 10.0, "gamma_y": 10.0, "x0": [1.0],
+    ...                                 "t_final": 2.0},
+    ...                    "cases": [{"name": "mrac", "nu": 0.0},
+    ...                              {"name": "ocm", "nu": 1.0, "tau": 0.01}]}})
+    >>> runs = resolve_cases(cfg)
+    >>> [(r.name, r.params["nu_x"], r.params["tau"]) for r in runs]
+    [('mrac', 0.0, 0.0), ('ocm', 1.0, 0.01)]
+    >>> [r.params["nu_x"] for r in resolve_cases(cfg, nu=0.5)]
+    [0.5, 0.5]
+    """
     if cfg.simulation is None:
         raise ConfigError("the config has no 'simulation' section (cases to run)",
                           key="simulation")
@@ -366,6 +490,40 @@ def run_cases(runs: list[ResolvedRun],
 
     With ``jobs`` > 1 the cases run in that many worker processes (one case per chunk, the
     same pure function, so the results are identical); ``progress(done, total)`` per case.
+
+    Parameters
+    ----------
+    runs : list of ResolvedRun
+        The cases (from :func:`resolve_cases`).
+    progress : callable, optional
+        ``progress(done, total)`` in cases.
+    jobs : int
+        Worker processes (1: in this process).
+
+    Returns
+    -------
+    list of SimulationResult
+        One single-member result per case, in case order (a diverged run is returned, not
+        raised; see :func:`case_summary`).
+
+    Raises
+    ------
+    DesignError
+        When :func:`ocmsweep.core.simulate.simulate` refuses a run (keyed by the case's
+        config path).
+
+    Examples
+    --------
+    >>> from ocmsweep.config.spec import parse_config
+    >>> cfg = parse_config({"name": "scalar_sim",      # Eqs. (19)-(20): x' = x - 3u, y = x
+    ...     "model": {"A": [[1.0]], "B": [[-3.0]], "C": [[1.0]]},
+    ...     "simulation": {"defaults": {"gamma_x": 10.0, "gamma_y": 10.0, "x0": [1.0],
+    ...                                 "t_final": 2.0},
+    ...                    "cases": [{"name": "mrac", "nu": 0.0},
+    ...                              {"name": "ocm", "nu": 1.0, "tau": 0.01}]}})
+    >>> results = run_cases(resolve_cases(cfg))
+    >>> [(r.n_steps, bool(r.growth_rate[0] < 0)) for r in results]
+    [(100, True), (200, True)]
     """
     if jobs > 1 and len(runs) > 1:
         return run_chunks(_case_item, None, list(runs), backend=Backend("loky", jobs),
@@ -384,7 +542,40 @@ def _case_item(task, run: ResolvedRun) -> SimulationResult:
 
 
 def case_summary(run: ResolvedRun, res: SimulationResult) -> dict:
-    """JSON-ready metrics of one case (``null`` for NaN/inf)."""
+    """JSON-ready metrics of one case (``null`` for NaN/inf).
+
+    Parameters
+    ----------
+    run : ResolvedRun
+        The case as resolved (name and parameters).
+    res : SimulationResult
+        Its single-member simulation (from :func:`run_cases`).
+
+    Returns
+    -------
+    dict
+        ``name``, ``growth_rate`` [1/s], ``max_abs_output``, ``final_gain_norm``,
+        ``diverged``, ``diverged_time`` [s], ``diverged_norm``, ``frozen_abscissa`` [1/s],
+        ``nu_x``, ``nu_y``, ``tau`` [s], ``gamma_scale``, ``rho``, ``gamma_x_norm``,
+        ``gamma_y_norm``, ``t_final`` [s], ``t_end`` [s] (last sample), ``dt`` [s],
+        ``n_steps``, ``allow_divergence``.
+
+    Examples
+    --------
+    >>> from ocmsweep.config.spec import parse_config
+    >>> cfg = parse_config({"name": "scalar_sim",      # Eqs. (19)-(20): x' = x - 3u, y = x
+    ...     "model": {"A": [[1.0]], "B": [[-3.0]], "C": [[1.0]]},
+    ...     "simulation": {"defaults": {"gamma_x": 10.0, "gamma_y": 10.0, "x0": [1.0],
+    ...                                 "t_final": 2.0},
+    ...                    "cases": [{"name": "mrac", "nu": 0.0},
+    ...                              {"name": "ocm", "nu": 1.0, "tau": 0.01}]}})
+    >>> runs = resolve_cases(cfg)
+    >>> s = case_summary(runs[0], run_cases(runs)[0])
+    >>> s["name"], s["diverged"], s["diverged_time"], s["dt"], s["n_steps"]
+    ('mrac', False, None, 0.02, 100)
+    >>> round(s["frozen_abscissa"], 6)          # -sqrt(2) = A_c - L C_c (plant = model)
+    -1.414214
+    """
     return {"name": run.name, "growth_rate": finite_or_none(res.growth_rate[0]),
             "max_abs_output": finite_or_none(res.max_abs_output[0]),
             "final_gain_norm": finite_or_none(res.final_gain_norm[0]),
@@ -414,7 +605,43 @@ def evaluate_point(task: PointTask, params: dict) -> dict:
     """Simulate ``task.run`` with ``params`` overriding :func:`simulate` arguments.
 
     ``params`` may carry batch vectors (``nu_x``, ``x0`` rows); returns per-member metrics and
-    the final gains (for the frozen-gain check).
+    the final gains (for the frozen-gain check).  The worker function of :func:`run_verify`.
+
+    Parameters
+    ----------
+    task : PointTask
+        The resolved run.
+    params : dict
+        Keyword arguments of :func:`ocmsweep.core.simulate.simulate` replacing the run's
+        (``nu_x``, ``nu_y``, ``delay`` [s], ``x0`` of shape ``(b, n_p)``, ...).
+
+    Returns
+    -------
+    dict
+        Arrays of shape ``(b,)``: ``growth_rate`` [1/s], ``diverged``, ``diverged_time`` [s],
+        ``diverged_norm``, ``frozen_abscissa`` [1/s], ``final_gain_norm``,
+        ``max_abs_output``, ``t_end`` [s] (last finite sample); ``K_x`` ``(b, m, n)`` and
+        ``K_y`` ``(b, m, p)`` at that sample; ``dt`` [s] (a float).
+
+    Raises
+    ------
+    DesignError
+        When the simulator refuses the settings (keyed by the run's config path).
+
+    Examples
+    --------
+    >>> from ocmsweep.config.spec import parse_config
+    >>> cfg = parse_config({"name": "scalar_sim",      # Eqs. (19)-(20): x' = x - 3u, y = x
+    ...     "model": {"A": [[1.0]], "B": [[-3.0]], "C": [[1.0]]},
+    ...     "simulation": {"defaults": {"gamma_x": 10.0, "gamma_y": 10.0, "x0": [1.0],
+    ...                                 "t_final": 2.0},
+    ...                    "cases": [{"name": "mrac", "nu": 0.0},
+    ...                              {"name": "ocm", "nu": 1.0, "tau": 0.01}]}})
+    >>> import numpy as np
+    >>> task = PointTask(resolve_cases(cfg)[1])
+    >>> m = evaluate_point(task, {"nu_x": np.array([0.5, 1.0]), "nu_y": np.array([0.5, 1.0])})
+    >>> m["growth_rate"].shape, m["K_x"].shape, m["diverged"]
+    ((2,), (2, 1, 1), array([False, False]))
     """
     res = _simulate(task.run, **params)
     idx = np.arange(res.growth_rate.size)
@@ -436,6 +663,42 @@ def frozen_delay_margin(design: OcmDesign, plant: LinearModel, K_x, K_y, *,
     ``K_u = [K_y C_p, K_lqr + K_x - K_y C_c]`` (as the simulator: plant and observer both
     receive ``u(t - τ)``).  ``None`` when ``K_y ΔD ≠ 0`` (a neutral delay equation);
     0 when unstable without delay; ``inf`` when stable for every delay.
+
+    Parameters
+    ----------
+    design : OcmDesign
+        The design (model ``A_c, B_c, C_c``, ``K_lqr``, ``L``).
+    plant : LinearModel
+        The true plant ``A_p, B_p, C_p, D_p``.
+    K_x : array_like, shape (m, n_c)
+        Frozen adaptive state gain (reshaped to that shape).
+    K_y : array_like, shape (m, p)
+        Frozen adaptive output gain.
+    method : {"auto", "pencil", "frequency"}
+        Method of :func:`ocmsweep.core.delay.delay_margin`.
+
+    Returns
+    -------
+    float or None
+        The delay margin [s]; ``None`` also when a gain is not finite.
+
+    Examples
+    --------
+    With zero adaptive gains the loop is the baseline LQG loop of the scalar system
+    (Eqs. 19-20, ``k_lqr`` = 1.3874, ``l`` = 2.4142).  Independently: its loop gain
+    ``G(jω) = K_u (jωI - A_0)^{-1} B_u`` crosses ``|G| = 1`` at ω = 4.0404 rad/s with phase
+    1.3282 rad, and 1.3282 / 4.0404 = 0.32873 s.
+
+    >>> from ocmsweep.config.spec import parse_config
+    >>> cfg = parse_config({"name": "scalar_sim",      # Eqs. (19)-(20): x' = x - 3u, y = x
+    ...     "model": {"A": [[1.0]], "B": [[-3.0]], "C": [[1.0]]},
+    ...     "simulation": {"defaults": {"gamma_x": 10.0, "gamma_y": 10.0, "x0": [1.0],
+    ...                                 "t_final": 2.0},
+    ...                    "cases": [{"name": "mrac", "nu": 0.0},
+    ...                              {"name": "ocm", "nu": 1.0, "tau": 0.01}]}})
+    >>> run = resolve_cases(cfg)[0]
+    >>> round(frozen_delay_margin(run.design, run.plant, [[0.0]], [[0.0]]), 5)
+    0.32873
     """
     mdl = design.model
     K_x = np.asarray(K_x, dtype=float).reshape(mdl.n_inputs, mdl.n_states)
@@ -627,7 +890,49 @@ def run_verify(cfg: Config, *, base_dir=None, jobs: int = 2,
     as the simulator) at the ``tau_at_nu`` points.  A run counts as stable when it did not
     diverge and its envelope growth rate is below ``verify.tolerance``.  The search then
     walks from each boundary into the predicted-unstable side (up to ``max_factor``) to find
-    where the simulation itself becomes unstable, per amplitude.
+    where the simulation itself becomes unstable, per amplitude.  The run is
+    ``simulation.defaults`` merged with ``verify.run``.  A verdict is ``agrees`` when
+    prediction and simulation match, ``conservative`` when predicted unstable but simulated
+    stable, ``failed`` when predicted stable but simulated unstable.
+
+    Parameters
+    ----------
+    cfg : Config
+        A validated config with a ``verify`` section.
+    base_dir : str or Path, optional
+        Folder of the config, for relative command files.
+    jobs : int
+        Worker processes for the τ points (>= 1).
+    progress : callable, optional
+        ``progress(done, total)`` in boundaries (critical ν values plus ``tau_at_nu``
+        points).
+
+    Returns
+    -------
+    VerifyResult
+
+    Raises
+    ------
+    ConfigError
+        ``verify`` when the section is missing, ``--jobs`` < 1, or any error of
+        :func:`resolve_run` (keys below ``verify.run``); ``verify.tau_at_nu.<k>`` when a
+        delay margin cannot be computed.
+
+    Examples
+    --------
+    The scalar system's delay margin at ν = 1 (Fig. 2, ``configs/scalar_sim.yaml``:
+    t_d = 0.141325 s) checked at 0.8 and 1.25 t_d with Γ = 1e6 for 2 s:
+
+    >>> from ocmsweep.config.spec import parse_config
+    >>> cfg = parse_config({"name": "scalar_verify",
+    ...     "model": {"A": [[1.0]], "B": [[-3.0]], "C": [[1.0]]},
+    ...     "verify": {"run": {"gamma_x": 1.0e6, "gamma_y": 1.0e6, "x0": [1.0], "t_final": 2.0},
+    ...                "tau_at_nu": [1.0], "factors": [0.8, 1.25], "search": {"enabled": False}}})
+    >>> r = run_verify(cfg, jobs=1)
+    >>> [(c.parameter, round(c.boundary, 6), c.predicted_stable, c.verdict) for c in r.cases]
+    [('tau', 0.141325, True, 'agrees'), ('tau', 0.141325, False, 'agrees')]
+    >>> r.n_failed, r.skipped
+    (0, [])
     """
     vs: VerifySpec = cfg.verify
     if vs is None:
@@ -874,7 +1179,59 @@ class TransientResult:
 
 def transient_metrics(res: SimulationResult, *, settling_fraction: float,
                       activity_frequency: float, tracking: bool) -> dict:
-    """Per-member transient metrics of a (batched) simulation (see :data:`TRANSIENT_METRICS`)."""
+    """Per-member transient metrics of a (batched) simulation (see :data:`TRANSIENT_METRICS`).
+
+    Each member's samples are cut at its first non-finite sample.  ``settling_time`` is the
+    sample after the last one with ``|y - y_ref|`` (max over outputs) above
+    ``settling_fraction`` times its peak, with ``y_ref`` the final output when ``tracking``
+    and 0 otherwise; ``inf`` when the run diverged, does not decay (growth rate >= 0) or is
+    not settled by its end.  ``control_activity`` is the RMS (Parseval, one-sided FFT of the
+    mean-removed ``u`` on the uniform samples) of the part above ``activity_frequency``;
+    NaN with fewer than 4 samples.
+
+    Parameters
+    ----------
+    res : SimulationResult
+        A batch of ``b`` runs (``t``, ``y``, ``u`` and the per-member metrics).
+    settling_fraction : float
+        Fraction (0 < f < 1) of the peak deviation that counts as settled.
+    activity_frequency : float
+        Frequency [Hz] above which ``u`` counts as control activity (below the Nyquist
+        frequency of the samples).
+    tracking : bool
+        Whether the run has a command (settle to the final value instead of to 0).
+
+    Returns
+    -------
+    dict of str to ndarray
+        One array of shape ``(b,)`` per key of :data:`TRANSIENT_METRICS` (``diverged`` as
+        0.0/1.0).
+
+    Examples
+    --------
+    >>> from ocmsweep.config.spec import parse_config
+    >>> cfg = parse_config({"name": "scalar_sim",      # Eqs. (19)-(20): x' = x - 3u, y = x
+    ...     "model": {"A": [[1.0]], "B": [[-3.0]], "C": [[1.0]]},
+    ...     "simulation": {"defaults": {"gamma_x": 10.0, "gamma_y": 10.0, "x0": [1.0],
+    ...                                 "t_final": 2.0},
+    ...                    "cases": [{"name": "mrac", "nu": 0.0},
+    ...                              {"name": "ocm", "nu": 1.0, "tau": 0.01}]}})
+    >>> import numpy as np
+    >>> from ocmsweep.core.simulate import simulate
+    >>> run = resolve_cases(cfg)[0]
+    >>> kw = dict(run.kwargs, t_final=5.0, nu_x=np.array([0.0, 1.0]), nu_y=np.array([0.0, 1.0]))
+    >>> res = simulate(run.design, run.plant, **kw)
+    >>> m = transient_metrics(res, settling_fraction=0.02, activity_frequency=10.0,
+    ...                       tracking=False)
+    >>> m["settling_time"].round(4), m["peak_abs_y"].round(4), m["diverged"]
+    (array([2.9093, 3.0358]), array([1.0583, 1.0591]), array([0., 0.]))
+
+    Cross-check of the first member's settling time by hand:
+
+    >>> y = np.abs(res.y[0, :, 0])
+    >>> round(float(res.t[np.flatnonzero(y > 0.02 * y.max())[-1] + 1]), 4)
+    2.9093
+    """
     b = res.growth_rate.size
     t = res.t
     out = {k: np.full(b, np.nan) for k in TRANSIENT_METRICS}
@@ -921,7 +1278,39 @@ def evaluate_transient_batch(task: TransientTask, params: dict) -> dict:
     """Integrate one batch of grid points together and return their metrics.
 
     ``params``: ``tau`` (float), ``nu``, ``gamma_scale`` (arrays, one entry per point) and
-    ``index`` (flat grid indices, passed through).
+    ``index`` (flat grid indices, passed through).  The worker function of
+    :func:`run_transient`; ``nu`` sets ``nu_x = nu_y``.
+
+    Parameters
+    ----------
+    task : TransientTask
+        The resolved run and the metric settings.
+    params : dict
+        One batch: ``tau`` [s] (float), ``nu`` and ``gamma_scale`` (arrays of length b) and
+        ``index`` (flat indices into the ``(tau, gamma_scale, nu)`` grid).
+
+    Returns
+    -------
+    dict
+        The arrays of :func:`transient_metrics` (shape ``(b,)``), ``index`` and ``dt`` [s].
+
+    Examples
+    --------
+    >>> from ocmsweep.config.spec import parse_config
+    >>> cfg = parse_config({"name": "scalar_sim",      # Eqs. (19)-(20): x' = x - 3u, y = x
+    ...     "model": {"A": [[1.0]], "B": [[-3.0]], "C": [[1.0]]},
+    ...     "simulation": {"defaults": {"gamma_x": 10.0, "gamma_y": 10.0, "x0": [1.0],
+    ...                                 "t_final": 2.0},
+    ...                    "cases": [{"name": "mrac", "nu": 0.0},
+    ...                              {"name": "ocm", "nu": 1.0, "tau": 0.01}]}})
+    >>> import numpy as np
+    >>> run = resolve_cases(cfg)[0].with_(t_final=5.0)
+    >>> task = TransientTask(run=run, settling_fraction=0.02, activity_frequency=10.0)
+    >>> m = evaluate_transient_batch(task, {"tau": 0.0, "nu": np.array([0.0, 1.0]),
+    ...                                     "gamma_scale": np.array([1.0, 1.0]),
+    ...                                     "index": np.array([0, 1])})
+    >>> m["settling_time"].round(4), m["index"]
+    (array([2.9093, 3.0358]), array([0, 1]))
     """
     nu = np.asarray(params["nu"], dtype=float)
     res = _simulate(task.run, delay=float(params["tau"]), nu_x=nu, nu_y=nu,
@@ -988,7 +1377,56 @@ def run_transient(cfg: Config, *, base_dir=None, jobs: int = 2, backend: Optiona
     """Transient metrics over the config's ``transient`` grid, batched and in parallel.
 
     Items are the simulation batches; ``backend``, ``chunk_size`` (batches per chunk),
-    ``completed`` and ``on_chunk`` as :func:`ocmsweep.sweep.run_chunks` (resumable sweeps).
+    ``completed`` and ``on_chunk`` as :func:`ocmsweep.sweeps.engine.run_chunks` (resumable
+    sweeps).  The run is ``simulation.defaults`` merged with ``transient.run``; ``nu`` sets
+    ``nu_x = nu_y`` and ``gamma_scale`` multiplies both Γ.  A batch holds grid points of one
+    τ (at most ``transient.max_batch``, fewer when ``transient.memory_mb`` would be exceeded)
+    integrated together by one :func:`ocmsweep.core.simulate.simulate` call; metrics by
+    :func:`transient_metrics`.
+
+    Parameters
+    ----------
+    cfg : Config
+        A validated config with a ``transient`` section.
+    base_dir : str or Path, optional
+        Folder of the config, for relative command files.
+    jobs : int
+        Local worker processes when ``backend`` is not given (>= 1).
+    backend : Backend, optional
+        Where the batches run (default: loky with ``jobs`` processes).
+    chunk_size : int, optional
+        Batches per chunk (default 1).
+    completed : dict, optional
+        ``{chunk_id: [batch metrics, ...]}`` already computed (resume).
+    on_chunk : callable, optional
+        ``on_chunk(chunk_id, results)`` as each chunk arrives.
+    progress : callable, optional
+        ``progress(done, total)`` in batches.
+
+    Returns
+    -------
+    TransientResult
+        ``metrics[name]`` of shape ``(n_tau, n_gamma_scale, n_nu)``.
+
+    Raises
+    ------
+    ConfigError
+        ``transient`` when the section is missing, ``--jobs`` < 1,
+        ``transient.activity_frequency`` not below the Nyquist frequency of the stored
+        samples, or any error of :func:`resolve_run` (keys below ``transient.run``).
+
+    Examples
+    --------
+    >>> from ocmsweep.config.spec import parse_config
+    >>> cfg = parse_config({"name": "toy_transient",
+    ...     "model": {"A": [[1.0]], "B": [[-3.0]], "C": [[1.0]]},
+    ...     "transient": {"run": {"gamma_x": 10.0, "gamma_y": 10.0, "x0": [1.0], "t_final": 5.0},
+    ...                   "nu": [0.0, 1.0], "gamma_scale": [1.0], "tau": [0.0, 0.1]}})
+    >>> tr = run_transient(cfg, jobs=1)
+    >>> tr.n_batches, tr.metrics["peak_abs_u"].shape        # (tau, gamma_scale, nu)
+    (2, (2, 1, 2))
+    >>> tr.metrics["settling_time"][0].round(4)              # tau = 0: as transient_metrics
+    array([[2.9093, 3.0358]])
     """
     tr = cfg.transient
     if tr is None:
