@@ -45,9 +45,25 @@ def region_figures(result: RegionResult, *, per_page: int = PANELS_PER_PAGE) -> 
 
     Examples
     --------
-    >>> figs = region_figures(result)            # doctest: +SKIP
-    >>> len(figs)                                # 21 scenarios -> 2 pages of 12
-    2
+    The five LTR scenarios of Fig. 9 (Eq. (29), coarse 7 × 7 grid), four to a page:
+
+    >>> import matplotlib.pyplot as plt
+    >>> from ocmsweep.config.spec import parse_config
+    >>> from ocmsweep.sweeps.region import run_region
+    >>> result = run_region(parse_config({"name": "two_state_ltr",
+    ...     "model": {"A": [[1, 2], [1, 0.5]], "B": [[1], [0]], "C": [[0, 1]]},
+    ...     "plant": {"perturbation": {"delta_A": 0.15, "delta_B": -0.15}},
+    ...     "sweep": {"nu_x": {"log": [1e-3, 1e3], "num": 7},
+    ...               "nu_y": {"log": [1e-3, 1e3], "num": 7},
+    ...               "rho": [None, 1.0, 0.1, 0.01, 0.001]}}), jobs=1)
+    >>> figs = region_figures(result, per_page=4)
+    >>> len(figs), [sum(ax.get_visible() for ax in f.axes) for f in figs]
+    (2, [4, 1])
+    >>> print(figs[0].get_suptitle())
+    two_state_ltr: $\\delta_A$ = 0.15, $\\delta_B$ = -0.15
+    page 1 of 2: scenarios 1–4 of 5
+    >>> for f in figs:
+    ...     plt.close(f)
     """
     n = len(result.scenarios)
     pages = max(1, math.ceil(n / per_page))
@@ -73,7 +89,21 @@ def region_figure(result: RegionResult, *, indices=None, page=None):
 
     Examples
     --------
-    >>> fig = region_figure(result, indices=[0])   # doctest: +SKIP
+    One panel of the Fig. 6(b) case (Eq. (29), coarse 7 × 7 grid) with its critical
+    diagonal ``nu = 1.17674`` annotated:
+
+    >>> import matplotlib.pyplot as plt
+    >>> from ocmsweep.config.spec import parse_config
+    >>> from ocmsweep.sweeps.region import run_region
+    >>> result = run_region(parse_config({"name": "two_state",
+    ...     "model": {"A": [[1, 2], [1, 0.5]], "B": [[1], [0]], "C": [[0, 1]]},
+    ...     "plant": {"perturbation": {"delta_A": 0.05, "delta_B": -0.05, "delta_C": -0.05}},
+    ...     "sweep": {"nu_x": {"log": [1e-3, 1e3], "num": 7},
+    ...               "nu_y": {"log": [1e-3, 1e3], "num": 7}}}), jobs=1)
+    >>> fig = region_figure(result)
+    >>> len(fig.axes), [t.get_text() for t in fig.axes[0].texts]
+    (1, ['$\\\\nu$ = 1.177'])
+    >>> plt.close(fig)
     """
     scen = result.scenarios
     idx = list(range(len(scen)) if indices is None else indices)
@@ -129,9 +159,49 @@ def max_nu_vs_norm_figure(result: RegionResult):
     ``nu`` are drawn at the top edge with an upward marker; those stable for none are marked
     at the bottom edge.
 
+    Each scenario is one point: x is its ``model_difference_norm`` ``||G_p - G_c||_σ-2``
+    (Eq. 30, at the sweep's common ``σ``, shown in the axis label), y its
+    ``max_stable_nu`` (supremum of the exact stable ``nu`` on ``nu_x = nu_y``) on a log
+    axis.  The title names the extra axis and its first and last value.
+
+    Parameters
+    ----------
+    result : RegionResult
+        A region sweep over one perturbation axis (e.g. ``delta_B``).
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        One axes.
+
+    Raises
+    ------
+    IndexError
+        If ``result`` has no extra axis.
+
     Examples
     --------
-    >>> fig = max_nu_vs_norm_figure(result)        # doctest: +SKIP
+    Fig. 7: Eq. (29) with ``delta_B`` from 0 to -0.2 (coarse grid).  The first two
+    scenarios are stable for every ``nu``; the max stable ``nu`` then falls as the norm
+    grows:
+
+    >>> import matplotlib.pyplot as plt
+    >>> from ocmsweep.config.spec import parse_config
+    >>> from ocmsweep.sweeps.region import run_region
+    >>> result = run_region(parse_config({"name": "two_state_fig7",
+    ...     "model": {"A": [[1, 2], [1, 0.5]], "B": [[1], [0]], "C": [[0, 1]]},
+    ...     "sweep": {"nu_x": {"log": [1e-3, 1e3], "num": 7},
+    ...               "nu_y": {"log": [1e-3, 1e3], "num": 7},
+    ...               "delta_B": {"linear": [0.0, -0.2], "num": 5}}}), jobs=1)
+    >>> [round(sc.max_stable_nu, 3) for sc in result.scenarios]
+    [inf, inf, 6.657, 0.89, 0.168]
+    >>> fig = max_nu_vs_norm_figure(result)
+    >>> ax = fig.axes[0]
+    >>> len(fig.axes), ax.get_title()
+    (1, 'two_state_fig7: $\\\\delta_B$ from 0 to -0.2')
+    >>> [t.get_text() for t in ax.get_legend().get_texts()]
+    ['max stable $\\\\nu$', 'stable for every $\\\\nu$']
+    >>> plt.close(fig)
     """
     axis = result.extra_axes[0]
     norm = np.array([sc.model_difference_norm for sc in result.scenarios])
@@ -166,9 +236,49 @@ def ltr_trend_figure(result: RegionResult):
 
     ``rho = inf`` (no LTR) has no place on a log axis and is written in the title instead.
 
+    The ``rho`` axis is inverted (decreasing ``rho``, i.e. more loop-transfer recovery, to
+    the right).  Scenarios stable for every ``nu`` get an upward marker at the top edge,
+    those with no stable ``nu`` a cross at the bottom edge.
+
+    Parameters
+    ----------
+    result : RegionResult
+        A region sweep whose first extra axis is the LTR ``rho`` (Fig. 9); every
+        scenario's ``max_stable_nu`` and ``observer_gain_norm`` are drawn.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        Two axes sharing the ``rho`` axis: max stable ``nu`` (top), ``||L||_2`` (bottom).
+
+    Raises
+    ------
+    IndexError
+        If ``result`` has no extra axis.
+
     Examples
     --------
-    >>> fig = ltr_trend_figure(result)             # doctest: +SKIP
+    Fig. 9's trend (Eq. (29), ``delta_A = 0.15``, ``delta_B = -0.15``, coarse grid): no
+    stable ``nu`` without LTR (``||L||_2 = 9.53``, i.e. L ≈ [8.3, 4.7]^T), a growing
+    stable range as ``rho`` decreases:
+
+    >>> import matplotlib.pyplot as plt
+    >>> from ocmsweep.config.spec import parse_config
+    >>> from ocmsweep.sweeps.region import run_region
+    >>> result = run_region(parse_config({"name": "two_state_ltr",
+    ...     "model": {"A": [[1, 2], [1, 0.5]], "B": [[1], [0]], "C": [[0, 1]]},
+    ...     "plant": {"perturbation": {"delta_A": 0.15, "delta_B": -0.15}},
+    ...     "sweep": {"nu_x": {"log": [1e-3, 1e3], "num": 7},
+    ...               "nu_y": {"log": [1e-3, 1e3], "num": 7},
+    ...               "rho": [None, 1.0, 0.1, 0.01, 0.001]}}), jobs=1)
+    >>> [round(sc.max_stable_nu, 3) for sc in result.scenarios]
+    [nan, nan, 0.416, 5.691, inf]
+    >>> fig = ltr_trend_figure(result)
+    >>> len(fig.axes), bool(fig.axes[1].xaxis_inverted())
+    (2, True)
+    >>> fig.axes[0].get_title()
+    'two_state_ltr: LTR trend (no LTR: max stable $\\\\nu$ = none, $\\\\|L\\\\|_2$ = 9.53)'
+    >>> plt.close(fig)
     """
     rho = np.asarray(result.extra_axes[0].values, dtype=float)
     crit = np.array([sc.max_stable_nu for sc in result.scenarios])
