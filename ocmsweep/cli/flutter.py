@@ -26,6 +26,72 @@ def flutter_cli(config: ConfigArg, out: OutOpt = OUT, jobs: JobsOpt = JOBS,
     """Open-loop flutter boundary of gtm_like (Fig. 11) or a wing's flutter speed.
 
     model.builtin must be gtm_like or wing.  Writes NAME_flutter.h5 and NAME_flutter.png.
+    \f
+    Calls :func:`ocmsweep.workflows.flutter.flutter` and prints :func:`flutter_tables` of
+    its summary (or the summary itself with ``--format json``).  For the aircraft the map
+    runs one altitude per item (``--jobs``, ``--backend``, ``--resume`` apply); the wing's
+    flutter-speed search runs in this process (``--backend dask`` is refused).
+
+    Parameters
+    ----------
+    config : Path
+        CONFIG argument (required): the YAML scenario file.
+    out : Path, optional
+        ``--out``/``-o``: output directory, created if missing (default ``results``).
+    jobs : int, optional
+        ``--jobs``/``-j``: parallel worker processes, >= 1 (default 2).
+    json_out : bool, optional
+        ``--json``: print the JSON summary, same as ``--format json`` (default off).
+    fmt : OutputFormat, optional
+        ``--format``/``-f``: what stdout gets, ``table`` (default; full width when piped),
+        ``csv`` or ``json``; ``--json`` with another ``--format`` is an error.
+    no_plot : bool, optional
+        ``--no-plot``: do not write PNG figures (default: write them).
+    progress : bool, optional
+        ``--progress/--no-progress``: progress on stderr, a bar with ETA on a terminal,
+        else a line every 10 s (default on).
+    backend : BackendName, optional
+        ``--backend``: ``loky`` (default: local processes) or ``dask`` (a
+        dask.distributed cluster, needs ``--scheduler``).
+    scheduler : str, optional
+        ``--scheduler``: dask scheduler address ``tcp://HOST:PORT`` (default none).
+    chunk_size : int, optional
+        ``--chunk-size``: items per saved chunk, >= 1, the unit of ``--resume`` (default:
+        chosen from the grid size and ``--jobs``, about four chunks per worker).
+    resume : bool, optional
+        ``--resume``: continue an interrupted sweep from the chunks saved in
+        ``NAME*.h5.partial/`` (default off: start afresh).
+
+    Raises
+    ------
+    typer.Exit
+        Exit status 2 after one line ``error: <key>: <message>`` on stderr for input the
+        user can fix (a bad config value or option, an unreadable file, out of memory);
+        nothing is half-written.  Exit status 130 on Ctrl-C.
+
+    Examples
+    --------
+    In a shell::
+
+        $ ocmsweep flutter configs/gtm_flutter.yaml --out results     # Fig. 11
+
+    The Goland wing at sea level: flutter at 137.7 m/s and 69.4 rad/s (published
+    137.2 m/s at 70.7 rad/s; strip-theory codes give 135-141 m/s, docs/ase_model.md):
+
+    >>> import tempfile
+    >>> from typer.testing import CliRunner
+    >>> from ocmsweep.cli import app
+    >>> out = tempfile.mkdtemp()
+    >>> res = CliRunner().invoke(app, ["flutter", "configs/goland.yaml", "--out", out,
+    ...                                "--no-plot", "--format", "csv"])
+    >>> res.exit_code
+    0
+    >>> print(res.stdout, end="")                        # doctest: +ELLIPSIS
+    density,flutter_speed,flutter_omega,divergence_speed
+    1.225,137.69...,69.40...,252.7...
+    >>> res = CliRunner().invoke(app, ["flutter", "configs/scalar.yaml", "--out", out])
+    >>> print(res.exit_code, res.stderr, end="")
+    2 error: model.builtin: flutter needs a built-in ASE model (model.builtin: gtm_like or wing)
     """
     from ._output import emit, resolve_format
     from ._progress import reporter
@@ -43,7 +109,41 @@ def flutter_cli(config: ConfigArg, out: OutOpt = OUT, jobs: JobsOpt = JOBS,
 
 
 def flutter_tables(s: dict) -> list:
-    """Aircraft: one row per (modes, altitude); wing: one row."""
+    """Aircraft: one row per (modes, altitude); wing: one row.
+
+    Parameters
+    ----------
+    s : dict
+        The summary of :func:`ocmsweep.workflows.flutter.flutter_summary`.  Aircraft
+        (``gtm_like``): ``name`` and ``boundary``, rows with ``n_modes``, ``altitude_ft``
+        [ft], ``flutter_mach`` (``None``: no flutter in the Mach range) and ``omega``
+        [rad/s].  Wing: ``name``, ``density`` [kg/m³], ``flutter_speed`` [m/s],
+        ``flutter_omega`` [rad/s] and ``divergence_speed`` [m/s] (each ``None`` when not
+        found in the speed range).
+
+    Returns
+    -------
+    list of TableData
+        One table: ``"NAME: open-loop flutter boundary"`` (aircraft) or
+        ``"NAME: flutter and divergence"`` (wing).
+
+    Examples
+    --------
+    >>> s = {"name": "goland", "density": 1.225, "flutter_speed": 137.69,
+    ...      "flutter_omega": 69.407, "divergence_speed": None}
+    >>> table, = flutter_tables(s)
+    >>> table.title
+    'goland: flutter and divergence'
+    >>> [c.fmt(v) for c, v in zip(table.columns, table.rows[0])]
+    ['1.225', '137.69', '69.407', 'none in range']
+    >>> s = {"name": "gtm", "boundary": [{"n_modes": 10, "altitude_ft": 25000.0,
+    ...                                   "flutter_mach": 0.8654321, "omega": 40.1234}]}
+    >>> table, = flutter_tables(s)
+    >>> [c.header for c in table.columns]
+    ['modes', 'altitude [ft]', 'flutter Mach', 'ω [rad/s]']
+    >>> [c.fmt(v) for c, v in zip(table.columns, table.rows[0])]
+    ['10', '25000', '0.86543', '40.12']
+    """
     from ._output import Column, TableData, num_text
 
     none = lambda spec: (lambda v: "none in range" if v is None else num_text(v, spec))  # noqa: E731
@@ -77,6 +177,57 @@ def model_export_cli(
 
     Variables model_A …, plant_A … and, for a linear model config, the OCM design
     (K_lqr, L, P, A_ref, K_ad_inf, A_0, A_1 of A_cl∞; see docs/cli.md).
+    \f
+    Calls :func:`ocmsweep.workflows.model_export.model_export` and prints ``wrote PATH``.
+    The plant is the config's plant with ``plant.perturbation`` applied (sweep axes are
+    not).  The design variables are ``design_K_lqr``, ``design_L``, ``design_P``,
+    ``design_A_ref``, ``design_K_ad_inf_unit``, ``design_G_x``, ``design_A_0``,
+    ``design_A_1`` (A_cl∞ = A_0 + s A_1, Eq. 18) and ``design_rho``; in ``h5`` they form
+    the group ``design``.
+
+    Parameters
+    ----------
+    config : Path
+        CONFIG argument (required): the YAML scenario file.
+    fmt : ModelFormat, optional
+        ``--format``/``-f``: ``mat`` (default; MATLAB v5, ``load`` reads it), ``npz`` or
+        ``h5``.
+    out : Path, optional
+        ``--out``/``-o``: output directory, created if missing (default ``results``).
+    design : bool, optional
+        ``--design/--no-design``: ``--design`` includes the OCM design and fails when the
+        design has no solution; ``--no-design`` leaves it out; default (neither): include
+        it when the design succeeds, else print ``note: no design written (...)`` on
+        stderr and write the models only.
+
+    Raises
+    ------
+    typer.Exit
+        Exit status 2 after one line ``error: <key>: <message>`` on stderr for input the
+        user can fix (a bad config value or option, an unreadable file, out of memory);
+        nothing is half-written.  Exit status 130 on Ctrl-C.
+
+    Examples
+    --------
+    In a shell::
+
+        $ ocmsweep model export configs/two_state.yaml --format mat --out results
+
+    The scalar system of Eqs. (19)-(21): the file holds the paper's printed gains
+    k_lqr = 1.3874 and l = 2.4142:
+
+    >>> import tempfile
+    >>> import numpy as np
+    >>> from typer.testing import CliRunner
+    >>> from ocmsweep.cli import app
+    >>> out = tempfile.mkdtemp()
+    >>> res = CliRunner().invoke(app, ["model", "export", "configs/scalar.yaml",
+    ...                                "--format", "npz", "--out", out])
+    >>> print(res.exit_code, res.stdout, end="")         # doctest: +ELLIPSIS
+    0 wrote .../scalar_models.npz
+    >>> z = np.load(f"{out}/scalar_models.npz")
+    >>> z["design_K_lqr"].round(4), z["design_L"].round(4)
+    (array([[1.3874]]), array([[2.4142]]))
     """
     with user_errors():
         from ..workflows.model_export import model_export
