@@ -129,6 +129,8 @@ def flutter_tables(s: dict) -> list:
 
     Examples
     --------
+    A hand-made wing summary (the Goland wing's numbers, rounded; no divergence found):
+
     >>> s = {"name": "goland", "density": 1.225, "flutter_speed": 137.69,
     ...      "flutter_omega": 69.407, "divergence_speed": None}
     >>> table, = flutter_tables(s)
@@ -136,13 +138,20 @@ def flutter_tables(s: dict) -> list:
     'goland: flutter and divergence'
     >>> [c.fmt(v) for c, v in zip(table.columns, table.rows[0])]
     ['1.225', '137.69', '69.407', 'none in range']
-    >>> s = {"name": "gtm", "boundary": [{"n_modes": 10, "altitude_ft": 25000.0,
-    ...                                   "flutter_mach": 0.8654321, "omega": 40.1234}]}
+
+    A hand-made aircraft summary (the first row is rounded from ``configs/gtm_flutter.yaml``,
+    Fig. 11; the second has no flutter in the Mach range):
+
+    >>> s = {"name": "gtm_flutter", "boundary": [
+    ...     {"n_modes": 10, "altitude_ft": 5000.0, "flutter_mach": 0.61801, "omega": 39.1},
+    ...     {"n_modes": 20, "altitude_ft": 35000.0, "flutter_mach": None, "omega": None}]}
     >>> table, = flutter_tables(s)
     >>> [c.header for c in table.columns]
     ['modes', 'altitude [ft]', 'flutter Mach', 'ω [rad/s]']
-    >>> [c.fmt(v) for c, v in zip(table.columns, table.rows[0])]
-    ['10', '25000', '0.86543', '40.12']
+    >>> for row in table.rows:
+    ...     print([c.fmt(v) for c, v in zip(table.columns, row)])
+    ['10', '5000', '0.61801', '39.1']
+    ['20', '35000', 'none in range', '—']
     """
     from ._output import Column, TableData, num_text
 
