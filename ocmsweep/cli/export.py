@@ -34,6 +34,58 @@ def export_cli(source: _Source, out: _MatOut = None,
     units, long_name and dimension names in meta.VARIABLE.  A config: model_*, plant_* and the
     design (design_K_lqr, design_L, design_P, design_A_ref, design_K_ad_inf_unit, design_A_0,
     design_A_1, ...), the same file as model export --format mat.
+    \f
+    Calls :func:`ocmsweep.workflows.model_export.export_mat` and prints ``wrote PATH``
+    on stdout.
+
+    Parameters
+    ----------
+    source : Path
+        SOURCE argument (required): a result file (``.h5``, written by any command) or a
+        YAML config (``.yaml``/``.yml``: its models and design).
+    out : Path, optional
+        ``--out``/``-o``: a ``.mat`` file name, or a directory for ``STEM.mat``
+        (default: beside the result file; ``results/`` for a config, where the file is
+        ``NAME_models.mat``).
+    fmt : ExportFormat, optional
+        ``--format``/``-f``: the target format; ``mat`` (MATLAB v5, the default and only
+        choice).
+    design : bool, optional
+        ``--design/--no-design``, for a config only: ``--design`` includes the OCM design
+        and fails when it has no solution; ``--no-design`` leaves it out; default
+        (neither): include it when the design succeeds, else ``note: ...`` on stderr.
+
+    Raises
+    ------
+    typer.Exit
+        Exit status 2 after one line ``error: <key>: <message>`` on stderr for input the
+        user can fix (a bad config value or option, an unreadable file, out of memory);
+        nothing is half-written.  Exit status 130 on Ctrl-C.  A missing result file is
+        ``error: RESULT: no such result file: PATH``.
+
+    Examples
+    --------
+    In a shell::
+
+        $ ocmsweep export results/two_state.h5              # results/two_state.mat
+        $ ocmsweep export configs/two_state.yaml -o two_state_design.mat
+
+    A config's design: the scalar system's K_lqr = 1.3874 (Eqs. 19-21):
+
+    >>> import tempfile
+    >>> from scipy.io import loadmat
+    >>> from typer.testing import CliRunner
+    >>> from ocmsweep.cli import app
+    >>> out = tempfile.mkdtemp()
+    >>> res = CliRunner().invoke(app, ["export", "configs/scalar.yaml",
+    ...                                "--out", f"{out}/scalar.mat"])
+    >>> print(res.exit_code, res.stdout, end="")         # doctest: +ELLIPSIS
+    0 wrote .../scalar.mat
+    >>> loadmat(f"{out}/scalar.mat")["design_K_lqr"].round(4)
+    array([[1.3874]])
+    >>> res = CliRunner().invoke(app, ["export", "missing.h5"])
+    >>> print(res.exit_code, res.stderr, end="")
+    2 error: RESULT: no such result file: missing.h5
     """
     with user_errors():
         from ..workflows.model_export import export_mat
@@ -45,7 +97,44 @@ def export_cli(source: _Source, out: _MatOut = None,
 
 @app.command("export-mat", short_help="Same as export --format mat.")
 def export_mat_cli(source: _Source, out: _MatOut = None, design: _Design = None) -> None:
-    """Same as ``ocmsweep export SOURCE --format mat``."""
+    """Same as ``ocmsweep export SOURCE --format mat``.
+    \f
+    Parameters
+    ----------
+    source : Path
+        SOURCE argument (required): a result file (``.h5``, written by any command) or a
+        YAML config (``.yaml``/``.yml``: its models and design).
+    out : Path, optional
+        ``--out``/``-o``: a ``.mat`` file name, or a directory for ``STEM.mat``
+        (default: beside the result file; ``results/`` for a config, where the file is
+        ``NAME_models.mat``).
+    design : bool, optional
+        ``--design/--no-design``, for a config only: ``--design`` includes the OCM design
+        and fails when it has no solution; ``--no-design`` leaves it out; default
+        (neither): include it when the design succeeds, else ``note: ...`` on stderr.
+
+    Raises
+    ------
+    typer.Exit
+        Exit status 2 after one line ``error: <key>: <message>`` on stderr for input the
+        user can fix (a bad config value or option, an unreadable file, out of memory);
+        nothing is half-written.  Exit status 130 on Ctrl-C.
+
+    Examples
+    --------
+    In a shell::
+
+        $ ocmsweep export-mat results/two_state.h5 --out matlab/
+
+    >>> import tempfile
+    >>> from typer.testing import CliRunner
+    >>> from ocmsweep.cli import app
+    >>> out = tempfile.mkdtemp()
+    >>> res = CliRunner().invoke(app, ["export-mat", "configs/scalar.yaml", "--out", out,
+    ...                                "--no-design"])
+    >>> print(res.exit_code, res.stdout, end="")         # doctest: +ELLIPSIS
+    0 wrote .../scalar_models.mat
+    """
     export_cli(source=source, out=out, fmt=ExportFormat.mat, design=design)
 
 
@@ -58,6 +147,39 @@ def schema_cli(
 
     For example, in VS Code with the YAML extension: ocmsweep schema -o ocmsweep.schema.json,
     then put "# yaml-language-server: $schema=ocmsweep.schema.json" at the top of a config.
+    \f
+    The schema is pydantic's ``Config.model_json_schema()`` with a ``$schema`` key
+    (draft 2020-12) added.
+
+    Parameters
+    ----------
+    out : Path, optional
+        ``--out``/``-o``: write the schema to this file (its directory is created;
+        written atomically) and print ``wrote PATH`` on stderr; default: print the
+        schema on stdout.
+
+    Raises
+    ------
+    typer.Exit
+        Exit status 2 after one line ``error: <key>: <message>`` on stderr for input the
+        user can fix (a bad config value or option, an unreadable file, out of memory);
+        nothing is half-written.  Exit status 130 on Ctrl-C.
+
+    Examples
+    --------
+    In a shell::
+
+        $ ocmsweep schema -o ocmsweep.schema.json
+
+    >>> import json
+    >>> from typer.testing import CliRunner
+    >>> from ocmsweep.cli import app
+    >>> res = CliRunner().invoke(app, ["schema"])
+    >>> schema = json.loads(res.stdout)
+    >>> schema["$schema"]
+    'https://json-schema.org/draft/2020-12/schema'
+    >>> "sweep" in schema["properties"], schema["additionalProperties"]
+    (True, False)
     """
     import json
 
