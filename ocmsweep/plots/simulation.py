@@ -30,11 +30,27 @@ __all__ = ["cases_figure", "case_figure", "transient_figure", "case_title", "is_
 def is_baseline(run) -> bool:
     """True for a non-adaptive (Γ_x = Γ_y = 0, or Γ scale 0) case.
 
+    Parameters
+    ----------
+    run : ResolvedRun
+        A resolved case, or any object with a ``params`` dict; its ``gamma_scale``,
+        ``gamma_x_norm`` and ``gamma_y_norm`` are read (a missing key counts as 1, i.e.
+        adaptive).
+
+    Returns
+    -------
+    bool
+        ``gamma_scale == 0`` or ``gamma_x_norm == gamma_y_norm == 0``.
+
     Examples
     --------
     >>> from types import SimpleNamespace as NS
     >>> is_baseline(NS(params={"gamma_x_norm": 0.0, "gamma_y_norm": 0.0, "gamma_scale": 1.0}))
     True
+    >>> is_baseline(NS(params={"gamma_x_norm": 1e4, "gamma_y_norm": 1e4, "gamma_scale": 0.0}))
+    True
+    >>> is_baseline(NS(params={"gamma_x_norm": 1e4, "gamma_y_norm": 0.0}))
+    False
     """
     p = run.params
     return p.get("gamma_scale", 1.0) == 0 or (p.get("gamma_x_norm", 1.0) == 0
@@ -44,12 +60,37 @@ def is_baseline(run) -> bool:
 def case_title(run) -> str:
     """What a case is: baseline LQG / MRAC / OCM ν, with ρ (LTR), τ and the perturbation.
 
+    Parts, comma separated after ``"<name>: "``: the kind (baseline LQG when
+    :func:`is_baseline`, MRAC when ``nu_x = nu_y = 0``, else OCM with its ``nu``), the LTR
+    ``rho`` when finite, ``||Γ_x||`` times the Γ scale for adaptive cases, ``tau`` [s] when
+    non-zero, and the non-zero ``delta_*`` of the perturbation ("unperturbed plant" when
+    all are zero).
+
+    Parameters
+    ----------
+    run : ResolvedRun
+        A resolved case, or any object with ``name`` and a ``params`` dict (``nu_x`` and
+        ``nu_y`` are required for adaptive cases; ``rho``, ``tau``, ``gamma_*`` and
+        ``perturbation`` are optional).
+
+    Returns
+    -------
+    str
+        The title (matplotlib mathtext).
+
     Examples
     --------
     >>> from types import SimpleNamespace as NS
-    >>> case_title(NS(name="mrac", params={"nu_x": 0.0, "nu_y": 0.0, "tau": 0.0, "rho": None,
-    ...   "gamma_x_norm": 1e4, "gamma_y_norm": 1e4, "gamma_scale": 1.0, "perturbation": {}}))
-    'mrac: MRAC ($\\\\nu$ = 0), $\\\\|\\\\Gamma_x\\\\|$ = 1e+04'
+    >>> print(case_title(NS(name="mrac", params={"nu_x": 0.0, "nu_y": 0.0, "tau": 0.0,
+    ...   "rho": None, "gamma_x_norm": 1e4, "gamma_y_norm": 1e4, "gamma_scale": 1.0,
+    ...   "perturbation": {}})))
+    mrac: MRAC ($\\nu$ = 0), $\\|\\Gamma_x\\|$ = 1e+04, unperturbed plant
+    >>> print(case_title(NS(name="ocm",   # doctest: +NORMALIZE_WHITESPACE
+    ...   params={"nu_x": 1.175, "nu_y": 1.175, "tau": 0.1,
+    ...   "rho": 1e-4, "gamma_x_norm": 1e4, "gamma_y_norm": 1e4, "gamma_scale": 0.5,
+    ...   "perturbation": {"delta_A": 0.05, "delta_B": -0.05}})))
+    ocm: OCM $\\nu_x = \\nu_y$ = 1.175, LTR $\\rho$ = 0.0001, $\\|\\Gamma_x\\|$ = 5e+03,
+    $\\tau$ = 0.1 s, $\\delta_A$ = 0.05, $\\delta_B$ = -0.05
     """
     p = run.params
     if is_baseline(run):
@@ -97,10 +138,35 @@ def cases_figure(name: str, runs, results, *, select=None, title=None):
     -------
     matplotlib.figure.Figure
 
+    Raises
+    ------
+    KeyError
+        If a name in ``select`` is not a case.
+
     Examples
     --------
-    >>> fig = cases_figure("two_state_sim", runs, results,
-    ...                    select=["baseline_unperturbed", "baseline_perturbed"])  # doctest: +SKIP
+    The scalar system of Eqs. (19)-(20), a baseline and an OCM case (with a gains panel,
+    because one case adapts):
+
+    >>> import matplotlib.pyplot as plt
+    >>> from ocmsweep.config.spec import parse_config
+    >>> from ocmsweep.sweeps.simulation import resolve_cases, run_cases
+    >>> cfg = parse_config({"name": "scalar_sim",
+    ...     "model": {"A": [[1.0]], "B": [[-3.0]], "C": [[1.0]]},
+    ...     "simulation": {"defaults": {"gamma_x": 100.0, "gamma_y": 100.0, "x0": [1.0],
+    ...                                 "t_final": 1.0},
+    ...                    "cases": [{"name": "lqg", "gamma_x": 0.0, "gamma_y": 0.0},
+    ...                              {"name": "ocm", "nu": 1.0, "tau": 0.01}]}})
+    >>> runs = resolve_cases(cfg)
+    >>> results = run_cases(runs)
+    >>> fig = cases_figure(cfg.name, runs, results, title="demo")
+    >>> len(fig.axes), fig.get_suptitle(), len(fig.legends[0].get_texts())
+    (3, 'demo', 2)
+    >>> plt.close(fig)
+    >>> fig = cases_figure(cfg.name, runs, results, select=["lqg"])   # baseline only
+    >>> len(fig.axes)
+    2
+    >>> plt.close(fig)
     """
     pairs = list(zip(runs, results))
     if select is not None:
@@ -166,9 +232,47 @@ def case_figure(run, res):
     A baseline case (Γ = 0) has only the output and input panels; a diverged case is drawn
     as magnitudes on log y axes so its growth and its early transient both stay readable.
 
+    Every output ``y_j`` and input ``u_j`` is drawn against time [s]; the applied input
+    (after the delay ``tau`` and limits) is drawn dashed where it differs from the
+    commanded one; the gains panel shows every entry of ``K_x`` and the entries of
+    ``K_y`` that are not identically zero.  The title is :func:`case_title`.
+
+    Parameters
+    ----------
+    run : ResolvedRun
+        The case (:func:`~ocmsweep.sweeps.simulation.resolve_cases`).
+    res : SimulationResult
+        Its simulation (:func:`~ocmsweep.sweeps.simulation.run_cases`); only the first
+        batch member is drawn.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        Two axes (baseline) or three (adaptive), sharing the time axis.
+
     Examples
     --------
-    >>> fig = case_figure(runs[0], results[0])     # doctest: +SKIP
+    >>> import matplotlib.pyplot as plt
+    >>> from ocmsweep.config.spec import parse_config
+    >>> from ocmsweep.sweeps.simulation import resolve_cases, run_cases
+    >>> cfg = parse_config({"name": "scalar_sim",
+    ...     "model": {"A": [[1.0]], "B": [[-3.0]], "C": [[1.0]]},
+    ...     "simulation": {"defaults": {"gamma_x": 100.0, "gamma_y": 100.0, "x0": [1.0],
+    ...                                 "t_final": 1.0},
+    ...                    "cases": [{"name": "lqg", "gamma_x": 0.0, "gamma_y": 0.0},
+    ...                              {"name": "ocm", "nu": 1.0, "tau": 0.01}]}})
+    >>> runs = resolve_cases(cfg)
+    >>> results = run_cases(runs)
+    >>> fig = case_figure(runs[0], results[0])          # baseline: no gains panel
+    >>> [ax.get_ylabel() for ax in fig.axes]
+    ['output', 'control input']
+    >>> plt.close(fig)
+    >>> fig = case_figure(runs[1], results[1])          # OCM, tau = 0.01 s
+    >>> [ax.get_ylabel() for ax in fig.axes]
+    ['output', 'control input', 'adaptive gains']
+    >>> [t.get_text() for t in fig.axes[1].get_legend().get_texts()]
+    ['$u_1$', '$u_1$ applied']
+    >>> plt.close(fig)
     """
     baseline = is_baseline(run)
     n_ax = 2 if baseline else 3
@@ -222,9 +326,43 @@ def transient_figure(result: TransientResult, *, max_rows: int = 4):
     swamp the colour scale.  Undefined values of runs that did not diverge (e.g. a settling
     time of a growing run) are marked ×.
 
+    The metrics drawn are ``peak_abs_u``, ``peak_abs_y``, ``settling_time`` [s],
+    ``control_activity`` and ``final_gain_norm``, each with its own colour bar (log scale
+    when the shown values are positive and span more than a factor 30).  With more
+    ``tau`` values than ``max_rows``, rows are taken evenly from the first to the last.
+
+    Parameters
+    ----------
+    result : TransientResult
+        A transient map (:func:`~ocmsweep.sweeps.simulation.run_transient`).
+    max_rows : int, optional
+        Largest number of ``tau`` rows (default 4).
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        ``rows × 5`` heat-map axes, each with a colour-bar axes.
+
     Examples
     --------
-    >>> fig = transient_figure(result)             # doctest: +SKIP
+    The scalar system of Eqs. (19)-(20) over 3 ``nu``, 2 Γ scales and 6 delays ``tau``
+    [s]; with ``max_rows=2`` only the first and last ``tau`` are drawn:
+
+    >>> import matplotlib.pyplot as plt
+    >>> from ocmsweep.config.spec import parse_config
+    >>> from ocmsweep.sweeps.simulation import run_transient
+    >>> result = run_transient(parse_config({"name": "scalar_transient",
+    ...     "model": {"A": [[1.0]], "B": [[-3.0]], "C": [[1.0]]},
+    ...     "transient": {"run": {"gamma_x": 100.0, "gamma_y": 100.0, "x0": [1.0],
+    ...                           "t_final": 1.0},
+    ...                   "nu": [0.0, 0.5, 1.0], "gamma_scale": [0.5, 1.0],
+    ...                   "tau": [0.0, 0.01, 0.02, 0.03, 0.04, 0.05]}}), jobs=1)
+    >>> fig = transient_figure(result, max_rows=2)
+    >>> len(fig.axes)                                   # 2 x 5 panels + 10 colour bars
+    20
+    >>> [ax.get_ylabel() for ax in fig.axes if ax.get_ylabel()]
+    ['$\\\\Gamma$ scale ($\\\\tau$ = 0 s)', '$\\\\Gamma$ scale ($\\\\tau$ = 0.05 s)']
+    >>> plt.close(fig)
     """
     n_tau = result.tau.size
     rows = np.unique(np.linspace(0, n_tau - 1, min(n_tau, max_rows)).round().astype(int))
