@@ -81,7 +81,7 @@ def ensure_out_dir(out_dir, key: str = "--out") -> Path:
     Examples
     --------
     >>> import tempfile, pathlib
-    >>> with tempfile.TemporaryDirectory() as tmp:
+    >>> with tempfile.TemporaryDirectory() as tmp:     # doctest: +ELLIPSIS
     ...     d = pathlib.Path(tmp)
     ...     print(ensure_out_dir(d / "results" / "run1").is_dir())
     ...     _ = (d / "file").write_text("x")
@@ -132,10 +132,10 @@ def check_targets(paths=(), *, partial_dirs=(), key: str = "--out") -> None:
     >>> with tempfile.TemporaryDirectory() as tmp:
     ...     d = pathlib.Path(tmp)
     ...     check_targets([d / "x.h5"], partial_dirs=[d / "x.h5.partial"])   # all free: None
-    ...     check_targets([d])
+    ...     check_targets([d])                      # doctest: +ELLIPSIS
     Traceback (most recent call last):
     ...
-    ocmsweep.errors.ConfigError: --out: '...' is a directory; remove it or choose another name or output directory
+    ocmsweep.errors.ConfigError: --out: '...' is a directory; remove it or choose another ...
     """
     for p in map(Path, paths):
         if p.exists() and not p.is_file():

@@ -77,8 +77,9 @@ def write_mat(path, variables: dict) -> Path:
 
     Variable names must be MATLAB identifiers (see :func:`mat_name`).  The file is written
     with :func:`scipy.io.savemat` (``do_compression=True``, ``long_field_names=True``) to a
-    temporary file beside ``path`` that is then renamed onto it (:func:`~ocmsweep.io.hdf5.atomic_path`),
-    so an existing ``path`` is replaced only by a complete file.
+    temporary file beside ``path`` that is then renamed onto it
+    (:func:`~ocmsweep.io.hdf5.atomic_path`), so an existing ``path`` is replaced only by a
+    complete file.
 
     Parameters
     ----------
@@ -172,7 +173,7 @@ def export_result_mat(h5_path, mat_path) -> Path:
     ['attrs', 'meta', 'nu_x', 'source_file', 'spectral_abscissa', 'stable']
     >>> m["stable"].tolist(), m["meta"]["stable"]["dims"], m["attrs"]["kind"]
     ([1, 1, 0], 'nu_x', 'flutter_suppression')
-    >>> export_result_mat("no_such_file.h5", "x.mat")
+    >>> export_result_mat("no_such_file.h5", "x.mat")     # doctest: +ELLIPSIS
     Traceback (most recent call last):
     ...
     ocmsweep.errors.ConfigError: RESULT: cannot read no_such_file.h5 as HDF5: ...
