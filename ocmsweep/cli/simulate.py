@@ -28,6 +28,78 @@ def simulate_cli(
 
     Writes NAME_sim.h5 and plots; the cases run in --jobs processes.  Exit status 3 when a
     case without allow_divergence blew up (its computed part is kept).
+    \f
+    Calls :func:`ocmsweep.workflows.simulate.simulate_cases` and prints
+    :func:`simulate_tables` of its summary (or the summary itself with ``--format json``).
+    The files: ``NAME_sim.h5`` and, unless ``--no-plot``, ``NAME_sim.png`` (all cases)
+    and ``NAME_CASE.png`` per case.
+
+    Parameters
+    ----------
+    config : Path
+        CONFIG argument (required): the YAML scenario file.
+    out : Path, optional
+        ``--out``/``-o``: output directory, created if missing (default ``results``).
+    jobs : int, optional
+        ``--jobs``/``-j``: parallel worker processes, >= 1 (default 2).
+    json_out : bool, optional
+        ``--json``: print the JSON summary, same as ``--format json`` (default off).
+    fmt : OutputFormat, optional
+        ``--format``/``-f``: what stdout gets, ``table`` (default; full width when piped),
+        ``csv`` or ``json``; ``--json`` with another ``--format`` is an error.
+    no_plot : bool, optional
+        ``--no-plot``: do not write PNG figures (default: write them).
+    progress : bool, optional
+        ``--progress/--no-progress``: progress on stderr, a bar with ETA on a terminal,
+        else a line every 10 s (default on).
+    nu : float, optional
+        ``--nu``: set ν_x = ν_y of every case (>= 0; 0 is MRAC); default: each case's own.
+    tau : float, optional
+        ``--tau``: set the input delay τ [s] of every case (>= 0); default: each case's.
+    gamma_scale : float, optional
+        ``--gamma-scale``: set the factor on Γ_x and Γ_y of every case (>= 0); default:
+        each case's.
+
+    Raises
+    ------
+    typer.Exit
+        Exit status 2 after one line ``error: <key>: <message>`` on stderr for input the
+        user can fix (a bad config value or option, an unreadable file, out of memory);
+        nothing is half-written.  Exit status 130 on Ctrl-C.
+        Exit status 3 after the output when a case without ``allow_divergence`` blew up
+        (``error: simulation.cases.K: case 'NAME' blew up at t = ... s ...``; the file
+        with the computed part is kept).
+
+    Examples
+    --------
+    In a shell::
+
+        $ ocmsweep simulate configs/two_state_sim.yaml --out results      # Figs. 3-5, 8
+        $ ocmsweep simulate configs/scalar_sim.yaml --nu 0.5 --tau 0.001
+
+    The scalar system of Eqs. (19)-(20) with Γ = 100 for 2 s, MRAC and OCM ν = 1 with a
+    10 ms delay: both settle; the frozen loop's spectral abscissa is the Kalman pole
+    -√2 = -1.414214 of the design:
+
+    >>> import json, pathlib, tempfile
+    >>> import yaml
+    >>> from typer.testing import CliRunner
+    >>> from ocmsweep.cli import app
+    >>> out = pathlib.Path(tempfile.mkdtemp())
+    >>> scalar = {"name": "tiny", "model": {"A": [[1.0]], "B": [[-3.0]], "C": [[1.0]]}}
+    >>> scalar["simulation"] = {
+    ...     "defaults": {"gamma_x": 100.0, "gamma_y": 100.0, "x0": [1.0], "t_final": 2.0},
+    ...     "cases": [{"name": "mrac", "nu": 0.0}, {"name": "ocm", "nu": 1.0, "tau": 0.01}]}
+    >>> _ = (out / "tiny.yaml").write_text(yaml.safe_dump(scalar))
+    >>> res = CliRunner().invoke(app, ["simulate", str(out / "tiny.yaml"), "--out", str(out),
+    ...                                "--no-plot", "--json", "--jobs", "1"])
+    >>> res.exit_code
+    0
+    >>> summary = json.loads(res.stdout)
+    >>> [(c["name"], round(c["frozen_abscissa"], 6), c["diverged"]) for c in summary["cases"]]
+    [('mrac', -1.414214, False), ('ocm', -1.414214, False)]
+    >>> [pathlib.Path(f).name for f in summary["files"]]
+    ['tiny_sim.h5']
     """
     from ._output import emit, resolve_format
     from ._progress import reporter
@@ -48,7 +120,45 @@ def simulate_cli(
 
 
 def simulate_tables(s: dict) -> list:
-    """One row per case."""
+    """One row per case.
+
+    Columns: case name, ν_x, ν_y, τ [s], Γ scale, ‖Γ_x‖ (0: the baseline LQG), ρ (LTR),
+    run length [s], growth rate [1/s], max |y|, final ‖K‖, the frozen loop's spectral
+    abscissa α [1/s], and when the run diverged [s] (``no``).
+
+    Parameters
+    ----------
+    s : dict
+        The summary of :func:`ocmsweep.workflows.simulate.simulate_cases` (``run.summary``):
+        ``name`` and ``cases``, each with ``name``, ``nu_x``, ``nu_y``, ``tau``,
+        ``gamma_scale``, ``gamma_x_norm``, ``rho``, ``t_final``, ``growth_rate``,
+        ``max_abs_output``, ``final_gain_norm``, ``frozen_abscissa``, ``diverged`` and
+        ``diverged_time``.
+
+    Returns
+    -------
+    list of TableData
+        One table, titled ``"NAME: adaptive-loop simulations"``.
+
+    Examples
+    --------
+    The scalar system of Eqs. (19)-(20), Γ = 100, 2 s (nothing written):
+
+    >>> from ocmsweep import parse_config
+    >>> from ocmsweep.workflows.simulate import simulate_cases
+    >>> cfg = parse_config({"name": "tiny", "model": {"A": [[1.0]], "B": [[-3.0]], "C": [[1.0]]},
+    ...     "simulation": {"defaults": {"gamma_x": 100.0, "gamma_y": 100.0, "x0": [1.0],
+    ...                                 "t_final": 2.0},
+    ...                    "cases": [{"name": "ocm", "nu": 1.0, "tau": 0.01}]}})
+    >>> run = simulate_cases(config=cfg, write=False, plot=False)
+    >>> table, = simulate_tables(run.summary)
+    >>> table.title
+    'tiny: adaptive-loop simulations'
+    >>> [c.header for c in table.columns][:5], [c.header for c in table.columns][8:]
+    (['case', 'ν_x', 'ν_y', 'τ [s]', 'Γ scale'], ['growth [1/s]', 'max |y|', '‖K‖ final', 'frozen α', 'diverged at [s]'])
+    >>> [c.fmt(v) for c, v in zip(table.columns, table.rows[0])]
+    ['ocm', '1', '1', '0.01', '1', '100', 'none', '2', '-1.418', '1.052', '0.865', '-1.414', 'no']
+    """
     from ._output import Column, TableData, num_text
 
     g = lambda v: num_text(v, ".4g")  # noqa: E731
@@ -76,6 +186,64 @@ def verify_cli(config: ConfigArg, out: OutOpt = OUT, jobs: JobsOpt = JOBS,
 
     Writes NAME_verify.json (the summary) under --out.  Exit status 1 when any comparison
     is 'failed' (unstable where stability is predicted).
+    \f
+    Calls :func:`ocmsweep.workflows.simulate.verify` (the config's ``verify`` section),
+    writes its summary atomically to ``NAME_verify.json`` and prints :func:`verify_tables`
+    of it (or the summary with ``--format json``).
+
+    Parameters
+    ----------
+    config : Path
+        CONFIG argument (required): the YAML scenario file.
+    out : Path, optional
+        ``--out``/``-o``: output directory, created if missing (default ``results``).
+    jobs : int, optional
+        ``--jobs``/``-j``: parallel worker processes, >= 1 (default 2).
+    json_out : bool, optional
+        ``--json``: print the JSON summary, same as ``--format json`` (default off).
+    fmt : OutputFormat, optional
+        ``--format``/``-f``: what stdout gets, ``table`` (default; full width when piped),
+        ``csv`` or ``json``; ``--json`` with another ``--format`` is an error.
+    progress : bool, optional
+        ``--progress/--no-progress``: progress on stderr, a bar with ETA on a terminal,
+        else a line every 10 s (default on).
+
+    Raises
+    ------
+    typer.Exit
+        Exit status 2 after one line ``error: <key>: <message>`` on stderr for input the
+        user can fix (a bad config value or option, an unreadable file, out of memory);
+        nothing is half-written.  Exit status 130 on Ctrl-C.
+        Exit status 1 after the output when a comparison failed (``error: verify: N
+        comparison(s) failed ...``).
+
+    Examples
+    --------
+    In a shell::
+
+        $ ocmsweep verify configs/two_state_sim.yaml --out results
+
+    The scalar system's delay margin t_d = 0.141325 s at ν = 1 (Eqs. 22-27), simulated at
+    0.8 t_d and 1.25 t_d with Γ = 1e4 for 2 s: stable below, growing above, as predicted:
+
+    >>> import json, pathlib, tempfile
+    >>> import yaml
+    >>> from typer.testing import CliRunner
+    >>> from ocmsweep.cli import app
+    >>> out = pathlib.Path(tempfile.mkdtemp())
+    >>> scalar = {"name": "tiny", "model": {"A": [[1.0]], "B": [[-3.0]], "C": [[1.0]]}}
+    >>> scalar["verify"] = {
+    ...     "run": {"gamma_x": 1.0e4, "gamma_y": 1.0e4, "x0": [1.0], "t_final": 2.0},
+    ...     "tau_at_nu": [1.0], "search": {"enabled": False}}
+    >>> _ = (out / "tiny.yaml").write_text(yaml.safe_dump(scalar))
+    >>> res = CliRunner().invoke(app, ["verify", str(out / "tiny.yaml"), "--out", str(out),
+    ...                                "--json", "--jobs", "1"])
+    >>> res.exit_code
+    0
+    >>> summary = json.loads(res.stdout)
+    >>> [(round(c["value"], 6), c["predicted_stable"], c["measured_stable"], c["verdict"])
+    ...  for c in summary["cases"]]
+    [(0.11306, True, True, 'agrees'), (0.176656, False, False, 'agrees')]
     """
     from pathlib import Path
 
@@ -104,7 +272,46 @@ def verify_cli(config: ConfigArg, out: OutOpt = OUT, jobs: JobsOpt = JOBS,
 
 
 def verify_tables(s: dict):
-    """The comparisons, and where the simulation becomes unstable."""
+    """The comparisons, and where the simulation becomes unstable.
+
+    First table, one row per simulated comparison: parameter (``nu`` or ``tau``), ν, the
+    predicted boundary, the simulated value, the amplitude (multiple of ``x0``), run
+    length [s], the predicted and the frozen-loop stability, the measured growth rate
+    [1/s] and the verdict.  Second table (only when the search ran): per boundary the
+    last stable and first unstable simulated value and their ratios to the prediction.
+
+    Parameters
+    ----------
+    s : dict
+        The summary of :func:`ocmsweep.workflows.simulate.verify_summary`: ``name``,
+        ``cases``, ``boundaries`` and ``skipped`` (each entry of ``skipped`` with ``nu``
+        and ``reason``).
+
+    Returns
+    -------
+    tables : list of TableData
+        ``"NAME: simulation vs asymptotic prediction"`` and, if there are boundaries,
+        ``"where the simulation becomes unstable"``.
+    notes : list of str
+        ``"skipped tau at nu = V: REASON"`` per skipped delay check.
+
+    Examples
+    --------
+    The scalar system's delay margin at ν = 1, simulated with Γ = 1e4 for 2 s:
+
+    >>> from ocmsweep import parse_config
+    >>> from ocmsweep.workflows.simulate import verify
+    >>> cfg = parse_config({"name": "tiny", "model": {"A": [[1.0]], "B": [[-3.0]], "C": [[1.0]]},
+    ...     "verify": {"run": {"gamma_x": 1.0e4, "gamma_y": 1.0e4, "x0": [1.0], "t_final": 2.0},
+    ...                "tau_at_nu": [1.0], "search": {"enabled": False}}})
+    >>> tables, notes = verify_tables(verify(config=cfg, jobs=1).summary)
+    >>> [t.title for t in tables], notes
+    (['tiny: simulation vs asymptotic prediction'], [])
+    >>> for row in tables[0].rows:
+    ...     print([c.fmt(v) for c, v in zip(tables[0].columns, row)])
+    ['tau', '1', '0.141325', '0.11306', '1', '2', 'stable', '-1.373', 'stable', 'agrees']
+    ['tau', '1', '0.141325', '0.176656', '1', '2', 'unstable', '0.7761', 'stable', 'agrees']
+    """
     from ._output import Column, TableData, num_text
 
     st = lambda v: "—" if v is None else ("stable" if v else "unstable")  # noqa: E731
@@ -147,6 +354,75 @@ def transient_cli(config: ConfigArg, out: OutOpt = OUT, jobs: JobsOpt = JOBS,
     """Map transient metrics (peak |u|, |y|, settling, activity, gains) over ν, Γ scale, τ.
 
     Writes NAME_transient.h5 and NAME_transient.png; the table has one row per grid point.
+    \f
+    Calls :func:`ocmsweep.workflows.simulate.transient` (the config's ``transient``
+    section) and prints :func:`transient_tables` of its summary (or the summary itself
+    with ``--format json``).
+
+    Parameters
+    ----------
+    config : Path
+        CONFIG argument (required): the YAML scenario file.
+    out : Path, optional
+        ``--out``/``-o``: output directory, created if missing (default ``results``).
+    jobs : int, optional
+        ``--jobs``/``-j``: parallel worker processes, >= 1 (default 2).
+    json_out : bool, optional
+        ``--json``: print the JSON summary, same as ``--format json`` (default off).
+    fmt : OutputFormat, optional
+        ``--format``/``-f``: what stdout gets, ``table`` (default; full width when piped),
+        ``csv`` or ``json``; ``--json`` with another ``--format`` is an error.
+    no_plot : bool, optional
+        ``--no-plot``: do not write PNG figures (default: write them).
+    progress : bool, optional
+        ``--progress/--no-progress``: progress on stderr, a bar with ETA on a terminal,
+        else a line every 10 s (default on).
+    backend : BackendName, optional
+        ``--backend``: ``loky`` (default: local processes) or ``dask`` (a
+        dask.distributed cluster, needs ``--scheduler``).
+    scheduler : str, optional
+        ``--scheduler``: dask scheduler address ``tcp://HOST:PORT`` (default none).
+    chunk_size : int, optional
+        ``--chunk-size``: simulation batches per saved chunk, >= 1, the unit of
+        ``--resume`` (default 1).
+    resume : bool, optional
+        ``--resume``: continue an interrupted sweep from the chunks saved in
+        ``NAME*.h5.partial/`` (default off: start afresh).
+
+    Raises
+    ------
+    typer.Exit
+        Exit status 2 after one line ``error: <key>: <message>`` on stderr for input the
+        user can fix (a bad config value or option, an unreadable file, out of memory);
+        nothing is half-written.  Exit status 130 on Ctrl-C.
+
+    Examples
+    --------
+    In a shell::
+
+        $ ocmsweep transient configs/two_state_transient.yaml --out results
+
+    The scalar system with Γ = 100 for 2 s at ν = 0 (MRAC) and ν = 1:
+
+    >>> import json, pathlib, tempfile
+    >>> import yaml
+    >>> from typer.testing import CliRunner
+    >>> from ocmsweep.cli import app
+    >>> out = pathlib.Path(tempfile.mkdtemp())
+    >>> scalar = {"name": "tiny", "model": {"A": [[1.0]], "B": [[-3.0]], "C": [[1.0]]}}
+    >>> scalar["transient"] = {
+    ...     "run": {"gamma_x": 100.0, "gamma_y": 100.0, "x0": [1.0], "t_final": 2.0},
+    ...     "nu": [0.0, 1.0], "gamma_scale": [1.0], "tau": [0.0]}
+    >>> _ = (out / "tiny.yaml").write_text(yaml.safe_dump(scalar))
+    >>> res = CliRunner().invoke(app, ["transient", str(out / "tiny.yaml"), "--out", str(out),
+    ...                                "--no-plot", "--json", "--jobs", "1"])
+    >>> res.exit_code
+    0
+    >>> summary = json.loads(res.stdout)
+    >>> [(p["nu"], p["diverged"], p["growth_rate"] < 0) for p in summary["points"]]
+    [(0.0, False, True), (1.0, False, True)]
+    >>> [pathlib.Path(f).name for f in summary["files"]]
+    ['tiny_transient.h5']
     """
     from ._output import emit, resolve_format
     from ._progress import reporter
@@ -170,7 +446,46 @@ _METRIC_HEADERS = {"peak_abs_u": "peak |u|", "peak_abs_y": "peak |y|",
 
 
 def transient_tables(s: dict):
-    """One row per (τ, Γ scale, ν) point; counts of diverged/unstable points as a note."""
+    """One row per (τ, Γ scale, ν) point; counts of diverged/unstable points as a note.
+
+    Columns: τ [s], Γ scale, ν, then one per metric of the points (peak |u|, peak |y|,
+    settling time [s], control activity, final ‖K‖, growth rate [1/s], diverged).
+
+    Parameters
+    ----------
+    s : dict
+        The summary of :func:`ocmsweep.workflows.simulate.transient_summary`: ``name``,
+        ``axes`` (``tau``, ``gamma_scale``, ``nu``) and ``points``, each with ``tau``,
+        ``gamma_scale``, ``nu`` and the metrics (``None``: not finite / not reached).
+
+    Returns
+    -------
+    tables : list of TableData
+        One table, titled ``"NAME: transient metrics"``.
+    notes : list of str
+        One line: the grid size and how many points diverged or are unstable (growth
+        rate >= 0 or none).
+
+    Examples
+    --------
+    The scalar system with Γ = 100 for 2 s at ν = 0 and ν = 1 (nothing written):
+
+    >>> from ocmsweep import parse_config
+    >>> from ocmsweep.workflows.simulate import transient
+    >>> cfg = parse_config({"name": "tiny", "model": {"A": [[1.0]], "B": [[-3.0]], "C": [[1.0]]},
+    ...     "transient": {"run": {"gamma_x": 100.0, "gamma_y": 100.0, "x0": [1.0],
+    ...                           "t_final": 2.0},
+    ...                   "nu": [0.0, 1.0], "gamma_scale": [1.0], "tau": [0.0]}})
+    >>> (table,), notes = transient_tables(transient(config=cfg, write=False, jobs=1).summary)
+    >>> [c.header for c in table.columns]
+    ['τ [s]', 'Γ scale', 'ν', 'peak |u|', 'peak |y|', 'settling [s]', 'activity', '‖K‖ final', 'growth [1/s]', 'diverged']
+    >>> for row in table.rows:
+    ...     print([c.fmt(v) for c, v in zip(table.columns, row)])
+    ['0', '1', '0', '0.953', '1.036', '—', '0.00438', '0.7845', '-1.381', 'no']
+    ['0', '1', '1', '0.6652', '1.043', '—', '0.004994', '0.8646', '-1.42', 'no']
+    >>> notes
+    ['1 τ × 1 Γ scale × 2 ν = 2 points; diverged: 0; unstable (growth ≥ 0 or diverged): 0']
+    """
     from ._output import Column, TableData, num_text
 
     pts = s["points"]
