@@ -99,6 +99,30 @@ def delay_summary(result: DelayResult) -> dict:
     One entry per (scenario, ν point).  ``nu_y`` ``null`` is +inf (no adaptation on y);
     ``delay_margin`` is 0 when unstable without delay and ``null`` (+inf) when stable for every
     delay (``status`` says which); ``omega`` is ``null`` where no crossing exists.
+
+    Parameters
+    ----------
+    result : DelayResult
+        A delay-margin sweep (:func:`ocmsweep.sweeps.delay.run_delay`).
+
+    Returns
+    -------
+    dict
+        ``name``, ``delay_at`` (``both`` or ``plant``), ``axes`` (extra axis names),
+        ``method`` (methods used, comma-separated) and ``points``: per scenario and ν point
+        ``nu_x``, ``nu_y``, ``params``, ``delay_margin`` [s], ``omega`` [rad/s], ``status``.
+
+    Examples
+    --------
+    >>> from ocmsweep.config.spec import load_config
+    >>> from ocmsweep.sweeps.delay import run_delay
+    >>> cfg = load_config("configs/two_state.yaml")
+    >>> summary = delay_summary(run_delay(cfg, nu=[0.1], jobs=1))
+    >>> summary["delay_at"], summary["method"]
+    ('both', 'pencil')
+    >>> pt = summary["points"][0]
+    >>> pt["nu_x"], round(pt["delay_margin"], 6), round(pt["omega"], 3), pt["status"]
+    (0.1, 0.043655, 34.183, 'finite')
     """
     points = []
     for sc in result.scenarios:

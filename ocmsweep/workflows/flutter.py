@@ -37,6 +37,57 @@ def flutter(*, config, out_dir="results", jobs: int = 2, plot: bool = True,
 
     ``backend``, ``scheduler``, ``chunk_size``, ``resume`` as for
     :func:`ocmsweep.workflows.region.region` (the aircraft map runs one altitude per item).
+    The computation is :func:`ocmsweep.sweeps.flutter.run_flutter`.
+
+    Parameters
+    ----------
+    config : str, Path or Config
+        YAML path or a validated config with ``model.builtin`` ``gtm_like`` or ``wing`` and a
+        ``flutter`` section.
+    out_dir : str or Path
+        Output directory (created if missing, once the config is known to be valid).
+    jobs : int
+        Local worker processes (loky backend, >= 1; aircraft map only).
+    plot : bool
+        Also write ``<name>_flutter.png`` (Fig. 11 style map, or the wing's damping vs speed).
+    backend : {"loky", "dask"}
+        Where the altitudes run; ``dask`` only for the aircraft map.
+    scheduler : str, optional
+        ``tcp://HOST:PORT`` of the dask scheduler (with ``backend="dask"``).
+    chunk_size : int, optional
+        Altitudes per chunk; each finished chunk is saved for ``resume``.
+    resume : bool
+        Continue an interrupted run from ``<name>_flutter.h5.partial/``; a complete file for
+        this config is not recomputed (then ``result`` is ``None``).
+    progress : callable, optional
+        ``progress(done, total)`` in altitudes.
+    status : callable, optional
+        ``status(text)`` before writing and plotting.
+
+    Returns
+    -------
+    FlutterRun
+        ``result`` (:class:`~ocmsweep.sweeps.flutter.AircraftFlutterResult` or
+        :class:`~ocmsweep.sweeps.flutter.WingFlutterResult`, ``None`` when resumed from a
+        complete file), ``summary`` (:func:`flutter_summary`), ``h5_path``, ``png_paths``.
+
+    Raises
+    ------
+    ConfigError
+        For invalid input (see :func:`~ocmsweep.sweeps.flutter.validate_flutter`),
+        ``--backend`` dask with a wing; nothing is written then.
+    Interrupted
+        On Ctrl-C (completed chunks kept for ``resume``).
+
+    Examples
+    --------
+    The Goland wing at sea level (``configs/goland.yaml``; published flutter 137.2 m/s at
+    70.7 rad/s, strip-theory codes 135-141 m/s):
+
+    >>> import tempfile
+    >>> run = flutter(config="configs/goland.yaml", out_dir=tempfile.mkdtemp(), plot=False)
+    >>> run.h5_path.name, round(run.summary["flutter_speed"], 1)
+    ('goland_flutter.h5', 137.7)
     """
     cfg = config if isinstance(config, Config) else load_config(config)
     check_config_size(cfg, "flutter")            # sizes bounded before any allocation
@@ -76,6 +127,29 @@ def flutter_summary(result) -> dict:
     """JSON-ready (encoding :mod:`ocmsweep.io.jsonenc`, schema docs/json/flutter.schema.json).
 
     ``null`` (optional values) where no flutter/divergence lies in the searched range.
+
+    Parameters
+    ----------
+    result : AircraftFlutterResult or WingFlutterResult
+        From :func:`ocmsweep.sweeps.flutter.run_flutter`.
+
+    Returns
+    -------
+    dict
+        Aircraft: ``name``, ``kind: "aircraft"`` and ``boundary``, one row per (mode count,
+        altitude) with ``altitude_ft`` [ft], ``flutter_mach``, ``omega`` [rad/s],
+        ``n_modes``.  Wing: ``name``, ``kind: "wing"``, ``flutter_speed`` [m/s],
+        ``flutter_omega`` [rad/s], ``divergence_speed`` [m/s], ``density`` [kg/m^3].
+
+    Examples
+    --------
+    >>> from ocmsweep.config.spec import load_config
+    >>> from ocmsweep.sweeps.flutter import run_flutter
+    >>> s = flutter_summary(run_flutter(load_config("configs/goland.yaml")))
+    >>> s["kind"], round(s["flutter_speed"], 2), round(s["flutter_omega"], 2), s["density"]
+    ('wing', 137.69, 69.41, 1.225)
+    >>> round(s["divergence_speed"], 1)
+    252.7
     """
     if isinstance(result, AircraftFlutterResult):
         rows = []

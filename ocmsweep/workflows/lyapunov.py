@@ -39,6 +39,35 @@ def lyapunov_summary(result: RegionResult) -> dict:
     Per scenario the corrected reading (``feasible``, ranges), ``c`` and more.  In ranges and
     intervals an upper bound ``null`` is +inf and a lower bound is a number; a range is
     ``null`` when empty (infeasible); ``feasible`` is ``null`` when not computed.
+
+    Parameters
+    ----------
+    result : RegionResult
+        From :func:`lyapunov` (or any region sweep).
+
+    Returns
+    -------
+    dict
+        ``name``, ``axes`` and per scenario: ``params``, the corrected reading
+        (``feasible``, ``nu_x_range``, ``nu_y_range``, ``reason``), ``c`` (c1 … c12 and
+        cross terms, Eq. 11), ``literal`` (the reading of Eq. (14) as printed),
+        ``assumptions_hold``, ``notes`` and ``asymptotic_nu_diagonal_stable`` (the exact
+        intervals, for comparison).
+
+    Examples
+    --------
+    The scalar system of Eqs. (19)-(20): the corrected bound certifies
+    ``nu_y < c4 c5 / c6^2`` (docs/lyapunov_bounds.md), the exact intervals every ν:
+
+    >>> s = lyapunov_summary(lyapunov(config="configs/scalar.yaml", jobs=1))
+    >>> sc = s["scenarios"][0]
+    >>> sc["feasible"], sc["nu_x_range"], sc["asymptotic_nu_diagonal_stable"]
+    (True, [0.0, None], [[0.0, None]])
+    >>> c = sc["c"]
+    >>> round(sc["nu_y_range"][1], 4), round(c["c4"] * c["c5"] / c["c6"] ** 2, 4)
+    (6.8629, 6.8629)
+    >>> sc["literal"]["feasible"]
+    False
     """
     out = []
     for sc in result.scenarios:

@@ -28,12 +28,48 @@ def model_export(*, config, fmt: str = "mat", out_dir="results", design: Optiona
     ``design_rho``; see :data:`ocmsweep.io.matlab.DESIGN_VARIABLES`); in ``h5`` they form the
     group ``design``.  ``design=None`` (default) includes it when the config has one (a model
     with inputs whose design succeeds) and otherwise calls ``note(reason)``; ``design=True``
-    raises the design's error instead; ``False`` leaves it out.
+    raises the design's error instead; ``False`` leaves it out.  The file is written
+    atomically under the result lock.
+
+    Parameters
+    ----------
+    config : str, Path or Config
+        YAML path or a validated config.
+    fmt : {"mat", "npz", "h5"}
+        ``--format`` of the file.
+    out_dir : str or Path
+        Output directory (created if missing).
+    design : bool or None
+        Include the design variables: ``None`` when possible, ``True`` always (or raise),
+        ``False`` never.
+    note : callable, optional
+        ``note(text)`` when ``design=None`` and the design is left out (why).
+
+    Returns
+    -------
+    Path
+        ``<out_dir>/<name>_models.<fmt>``.
+
+    Raises
+    ------
+    ConfigError
+        ``--format`` for an unknown format; any error resolving the models; a lock held by
+        another run.
+    OcmSweepError
+        With ``design=True``, when the design fails.
 
     Examples
     --------
-    >>> model_export(config="configs/two_state.yaml", out_dir="results")   # doctest: +SKIP
-    PosixPath('results/two_state_models.mat')
+    >>> import tempfile, scipy.io
+    >>> path = model_export(config="configs/two_state.yaml", out_dir=tempfile.mkdtemp())
+    >>> path.name
+    'two_state_models.mat'
+    >>> m = scipy.io.loadmat(path)
+    >>> m["plant_A"]                              # (1 + delta_A) A_c, delta_A = 0.05
+    array([[1.05 , 2.1  ],
+           [1.05 , 0.525]])
+    >>> sorted(k for k in m if k.startswith("design_"))[:4]
+    ['design_A_0', 'design_A_1', 'design_A_ref', 'design_G_x']
     """
     cfg = config if isinstance(config, Config) else load_config(config)
     if fmt not in _SUFFIX:
@@ -69,12 +105,32 @@ def config_design(config):
     Returns ``(design, closed_loop)``: :class:`~ocmsweep.core.ocm.OcmDesign` (K_lqr, L, P,
     A_ref, K_ad∞ per unit s) and :class:`~ocmsweep.core.ocm.AsymptoticClosedLoop`
     (``A_cl∞ = A_0 + s A_1``, Eq. 18) with ``plant.perturbation`` applied (sweep axes are not).
+    The design uses ``design.kalman.rho`` (Eq. 31).
+
+    Parameters
+    ----------
+    config : str, Path or Config
+        YAML path or a validated config.
+
+    Returns
+    -------
+    design : OcmDesign
+    closed_loop : AsymptoticClosedLoop
+
+    Raises
+    ------
+    ConfigError
+        For an invalid config.
+    OcmSweepError
+        When the design fails (e.g. :class:`~ocmsweep.errors.DesignError`).
 
     Examples
     --------
-    >>> d, cl = config_design("configs/two_state.yaml")     # doctest: +SKIP
-    >>> cl.A_0.shape                                         # doctest: +SKIP
+    >>> d, cl = config_design("configs/two_state.yaml")
+    >>> cl.A_0.shape                          # n_p + 2 n_c = 6 for Eq. (29)
     (6, 6)
+    >>> d.K_lqr
+    array([[-4.6609583 , -5.70130784]])
     """
     from ..core.ocm import asymptotic_closed_loop, design_ocm
     from ..sweeps.region import build_region_task
@@ -95,10 +151,40 @@ def export_mat(*, source, out: Optional[Path] = None, design: Optional[bool] = N
     ``results`` for a config); the file is then ``<stem>.mat`` (``<name>_models.mat`` for a
     config, the same file as ``model export --format mat``).
 
+    Parameters
+    ----------
+    source : str or Path
+        A result file (``.h5``, converted by :func:`ocmsweep.io.matlab.export_result_mat`)
+        or a config (``.yaml``/``.yml``, exported by :func:`model_export`).
+    out : Path, optional
+        Target ``.mat`` file or directory (see above).
+    design : bool or None
+        For a config: as in :func:`model_export`; ignored for a result file.
+    note : callable, optional
+        For a config: as in :func:`model_export`.
+
+    Returns
+    -------
+    Path
+        The ``.mat`` file written.
+
+    Raises
+    ------
+    ConfigError
+        ``RESULT`` when the result file does not exist; ``--out`` when the ``.mat`` would
+        replace the source; errors of the conversion or of :func:`model_export`.
+
     Examples
     --------
-    >>> export_mat(source="results/two_state.h5")            # doctest: +SKIP
-    PosixPath('results/two_state.mat')
+    >>> import tempfile
+    >>> from pathlib import Path
+    >>> out = Path(tempfile.mkdtemp())
+    >>> export_mat(source="configs/scalar.yaml", out=out / "scalar.mat").name
+    'scalar.mat'
+    >>> export_mat(source=out / "missing.h5")      # doctest: +ELLIPSIS
+    Traceback (most recent call last):
+    ...
+    ocmsweep.errors.ConfigError: RESULT: no such result file: ...missing.h5
     """
     source = Path(source)
     if source.suffix.lower() in (".yaml", ".yml"):

@@ -53,19 +53,44 @@ def region(*, config, out_dir="results", jobs: int = 2, plot: bool = True,
         and LTR-trend curves.
     backend : {"loky", "dask"}
         Local processes, or a dask.distributed cluster at ``scheduler`` (``tcp://HOST:PORT``).
+    scheduler : str, optional
+        ``--scheduler``: address ``tcp://HOST:PORT`` of the dask scheduler (only with
+        ``backend="dask"``).
     chunk_size : int, optional
         Scenarios per chunk; each finished chunk is saved for ``resume``.
     resume : bool
-        Continue an interrupted run: reuse the saved chunks in ``<name>.h5.partial/``.
+        Continue an interrupted run: reuse the saved chunks in ``<name>.h5.partial/``; when
+        ``<name>.h5`` is already complete for this config nothing is recomputed or plotted.
     progress : callable, optional
-        ``progress(done, total)`` callback.
+        ``progress(done, total)`` callback (scenarios).
     status : callable, optional
         ``status(text)`` before writing and plotting ("writing x.h5").
+
+    Returns
+    -------
+    RegionRun
+        The result (``None`` when resumed from a complete file), the summary
+        (:func:`region_summary`), the HDF5 path and the PNG paths written.
 
     Raises
     ------
     OcmSweepError
-        For invalid input; nothing is written then.  :class:`Interrupted` on Ctrl-C.
+        For invalid input (:class:`~ocmsweep.errors.ConfigError` keyed by the config path
+        or option, e.g. ``plot.max_nu_vs_norm`` when the sweep has no single perturbation
+        axis); nothing is written then.  :class:`Interrupted` on Ctrl-C.
+
+    Examples
+    --------
+    The two-state system of Eq. (29) with the Fig. 5 perturbation (``configs/two_state.yaml``,
+    paper: neutral stability at nu = 1.175):
+
+    >>> import tempfile
+    >>> run = region(config="configs/two_state.yaml", out_dir=tempfile.mkdtemp(), jobs=1,
+    ...              plot=False)
+    >>> run.h5_path.name, run.png_paths
+    ('two_state.h5', [])
+    >>> round(run.summary["scenarios"][0]["nu_critical"][0], 5)
+    1.17674
     """
     cfg = config if isinstance(config, Config) else load_config(config)
     check_config_size(cfg, "region")             # sizes bounded before any allocation
@@ -115,10 +140,29 @@ def region_summary(result: RegionResult) -> dict:
     is +inf and a lower bound is a number (0 stays 0); a ``params`` value ``null`` is the axis
     value ``none`` (no LTR); ``model_difference_norm`` ``null`` is +inf.
 
+    Parameters
+    ----------
+    result : RegionResult
+        A region sweep (:func:`ocmsweep.sweeps.region.run_region`).
+
+    Returns
+    -------
+    dict
+        ``name``, ``sigma``, ``axes`` (extra axis names) and per scenario (C order):
+        ``params``, ``s_stable`` (stable intervals of ``s``), ``nu_diagonal_stable``,
+        ``nu_critical``, ``baseline_stable``, ``observer_gain_norm`` and
+        ``model_difference_norm`` (Eq. 30).
+
     Examples
     --------
-    >>> from ocmsweep.sweeps.region import run_region          # doctest: +SKIP
-    >>> region_summary(run_region(cfg))["sigma"]                # doctest: +SKIP
+    >>> from ocmsweep.config.spec import load_config
+    >>> from ocmsweep.sweeps.region import run_region
+    >>> summary = region_summary(run_region(load_config("configs/two_state.yaml"), jobs=1))
+    >>> sc = summary["scenarios"][0]
+    >>> summary["axes"], sc["params"], sc["baseline_stable"]
+    ([], {}, False)
+    >>> [[round(lo, 4), hi] for lo, hi in sc["s_stable"]]      # s > 2 / 1.17674
+    [[1.6996, None]]
     """
     return {
         "name": result.name,

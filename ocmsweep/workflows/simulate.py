@@ -79,19 +79,67 @@ def simulate_cases(*, config, out_dir="results", nu: Optional[float] = None,
                    jobs: int = 1) -> SimulateRun:
     """Run the config's ``simulation`` cases; write ``<name>_sim.h5`` and plots.
 
+    Each case is resolved by :func:`ocmsweep.sweeps.simulation.resolve_cases` (defaults
+    merged into it, then the overrides), its step count and memory are bounded by the
+    config's ``limits`` before anything runs, and it is simulated by
+    :func:`ocmsweep.core.simulate.simulate` (Eqs. 1-7).
+
     Parameters
     ----------
     config : str, Path or Config
+        YAML path (relative command files resolve against its folder) or a validated config
+        with a ``simulation`` section.
     out_dir : str or Path
+        Output directory (created if missing, only with ``write``).
     nu, tau, gamma_scale : float, optional
         Override ν_x = ν_y, the delay τ [s] and the Γ factor of every case.
     plot, write : bool
-        Write ``<name>_sim.png`` and ``<name>_<case>.png`` / the HDF5 file.
+        Write ``<name>_sim.png`` and ``<name>_<case>.png`` / the HDF5 file (no plots without
+        ``write``).
+    raise_on_divergence : bool
+        After writing, raise :class:`~ocmsweep.sweeps.simulation.SimulationDiverged` (exit
+        status 3) if a case without ``allow_divergence`` diverged.
+    progress : callable, optional
+        ``progress(done, total)`` in cases.
+    status : callable, optional
+        ``status(text)`` before writing and plotting.
     jobs : int
         Worker processes; the cases run in parallel (results identical to ``jobs=1``).
-    raise_on_divergence : bool
-        After writing, raise :class:`~ocmsweep.sim_sweep.SimulationDiverged` (exit status 3)
-        if a case without ``allow_divergence`` diverged.
+
+    Returns
+    -------
+    SimulateRun
+        ``runs`` (resolved cases), ``results`` (one
+        :class:`~ocmsweep.core.simulate.SimulationResult` per case), ``summary``
+        (``{"name", "cases": [case_summary, ...]}``), ``h5_path`` (``None`` without
+        ``write``) and ``png_paths``.
+
+    Raises
+    ------
+    ConfigError
+        For invalid input (keys ``simulation.cases.<i>.*``, ``--nu``, ...), a case over the
+        step/memory limits, or an existing output that may not be replaced; nothing is
+        written then.
+    SimulationDiverged
+        With ``raise_on_divergence``, after writing (key ``simulation.cases.<i>``).
+
+    Examples
+    --------
+    >>> from ocmsweep.config.spec import parse_config
+    >>> cfg = parse_config({"name": "scalar_sim",      # Eqs. (19)-(20): x' = x - 3u, y = x
+    ...     "model": {"A": [[1.0]], "B": [[-3.0]], "C": [[1.0]]},
+    ...     "simulation": {"defaults": {"gamma_x": 10.0, "gamma_y": 10.0, "x0": [1.0],
+    ...                                 "t_final": 2.0},
+    ...                    "cases": [{"name": "mrac", "nu": 0.0},
+    ...                              {"name": "ocm", "nu": 1.0, "tau": 0.01}]}})
+    >>> import tempfile
+    >>> run = simulate_cases(config=cfg, out_dir=tempfile.mkdtemp(), plot=False)
+    >>> run.h5_path.name
+    'scalar_sim_sim.h5'
+    >>> [(c["name"], c["diverged"], c["n_steps"]) for c in run.summary["cases"]]
+    [('mrac', False, 100), ('ocm', False, 200)]
+    >>> run.unexpected_divergence
+    []
     """
     cfg, base = _load(config)
     runs = resolve_cases(cfg, nu=nu, tau=tau, gamma_scale=gamma_scale, base_dir=base)
@@ -127,7 +175,47 @@ def simulate_cases(*, config, out_dir="results", nu: Optional[float] = None,
 
 def verify(*, config, jobs: int = 2,
            progress: Optional[Callable[[int, int], None]] = None) -> VerifyRun:
-    """Simulate both sides of each predicted boundary and classify (see :func:`run_verify`)."""
+    """Simulate both sides of each predicted boundary and classify (see :func:`run_verify`).
+
+    Steps and memory of the runs are bounded by the config's ``limits`` first
+    (:func:`ocmsweep.sweeps.budget.check_verify`); nothing is written.
+
+    Parameters
+    ----------
+    config : str, Path or Config
+        YAML path or a validated config with a ``verify`` section.
+    jobs : int
+        Worker processes for the delay points (>= 1).
+    progress : callable, optional
+        ``progress(done, total)`` in predicted boundaries.
+
+    Returns
+    -------
+    VerifyRun
+        ``result`` (:class:`~ocmsweep.sweeps.simulation.VerifyResult`) and ``summary``
+        (:func:`verify_summary`).
+
+    Raises
+    ------
+    ConfigError
+        ``verify`` when the section is missing, ``--jobs`` < 1, runs over the limits, or
+        invalid run settings (keys below ``verify.run``).
+
+    Examples
+    --------
+    The scalar system's delay margin at ν = 1 (t_d = 0.141325 s, ``configs/scalar_sim.yaml``)
+    simulated at 0.8 and 1.25 t_d:
+
+    >>> from ocmsweep.config.spec import parse_config
+    >>> cfg = parse_config({"name": "scalar_verify",
+    ...     "model": {"A": [[1.0]], "B": [[-3.0]], "C": [[1.0]]},
+    ...     "verify": {"run": {"gamma_x": 1.0e6, "gamma_y": 1.0e6, "x0": [1.0], "t_final": 2.0},
+    ...                "tau_at_nu": [1.0], "factors": [0.8, 1.25], "search": {"enabled": False}}})
+    >>> run = verify(config=cfg, jobs=1)
+    >>> [(c["factor"], c["predicted_stable"], c["measured_stable"], c["verdict"])
+    ...  for c in run.summary["cases"]]
+    [(0.8, True, True, 'agrees'), (1.25, False, False, 'agrees')]
+    """
     cfg, base = _load(config)
     check_verify(cfg, base_dir=base)             # steps and memory bounded before running
     res = run_verify(cfg, base_dir=base, jobs=jobs, progress=progress)
@@ -135,7 +223,37 @@ def verify(*, config, jobs: int = 2,
 
 
 def verify_summary(res: VerifyResult) -> dict:
-    """JSON-ready: ``{"name", "cases": [...], "boundaries": [...], "skipped": [...]}``."""
+    """JSON-ready: ``{"name", "cases": [...], "boundaries": [...], "skipped": [...]}``.
+
+    Parameters
+    ----------
+    res : VerifyResult
+        From :func:`ocmsweep.sweeps.simulation.run_verify`.
+
+    Returns
+    -------
+    dict
+        ``name``; ``cases``, ``boundaries``, ``skipped`` as the ``to_dict()`` forms of
+        :class:`~ocmsweep.sweeps.simulation.VerifyCase`,
+        :class:`~ocmsweep.sweeps.simulation.VerifyBoundary` and
+        :class:`~ocmsweep.sweeps.simulation.VerifySkip`; ``n_failed`` (cases predicted
+        stable that were not).
+
+    Examples
+    --------
+    >>> from ocmsweep.config.spec import parse_config
+    >>> cfg = parse_config({"name": "scalar_verify",
+    ...     "model": {"A": [[1.0]], "B": [[-3.0]], "C": [[1.0]]},
+    ...     "verify": {"run": {"gamma_x": 1.0e6, "gamma_y": 1.0e6, "x0": [1.0], "t_final": 2.0},
+    ...                "tau_at_nu": [1.0], "factors": [0.8, 1.25], "search": {"enabled": False}}})
+    >>> from ocmsweep.sweeps.simulation import run_verify
+    >>> s = verify_summary(run_verify(cfg, jobs=1))
+    >>> sorted(s), s["n_failed"]
+    (['boundaries', 'cases', 'n_failed', 'name', 'skipped'], 0)
+    >>> c = s["cases"][1]
+    >>> c["parameter"], round(c["value"], 5), round(c["omega_predicted"], 3), c["verdict"]
+    ('tau', 0.17666, 10.439, 'agrees')
+    """
     return {"name": res.name, "cases": [c.to_dict() for c in res.cases],
             "boundaries": [b.to_dict() for b in res.boundaries],
             "skipped": [k.to_dict() for k in res.skipped], "n_failed": res.n_failed}
@@ -149,7 +267,66 @@ def transient(*, config, out_dir="results", jobs: int = 2, plot: bool = True,
     """Transient metrics over the config's (τ, Γ scale, ν) grid; ``<name>_transient.h5``/``.png``.
 
     ``backend``, ``scheduler``, ``chunk_size`` (simulation batches per saved chunk, default 1)
-    and ``resume`` as for :func:`ocmsweep.workflows.region.region`.
+    and ``resume`` as for :func:`ocmsweep.workflows.region.region`.  The grid size, steps
+    and memory are bounded by the config's ``limits`` first; the computation is
+    :func:`ocmsweep.sweeps.simulation.run_transient`.
+
+    Parameters
+    ----------
+    config : str, Path or Config
+        YAML path or a validated config with a ``transient`` section.
+    out_dir : str or Path
+        Output directory (created if missing, only with ``write``).
+    jobs : int
+        Local worker processes (loky backend, >= 1).
+    plot : bool
+        Also write ``<name>_transient.png``.
+    write : bool
+        Write the HDF5 file (and plot); without it nothing is written, nothing is saved for
+        ``resume`` and ``chunk_size``/``resume`` are not used.
+    backend : {"loky", "dask"}
+        Local processes or a dask.distributed cluster.
+    scheduler : str, optional
+        ``tcp://HOST:PORT`` of the dask scheduler (with ``backend="dask"``).
+    chunk_size : int, optional
+        Simulation batches per saved chunk (default 1).
+    resume : bool
+        Continue from ``<name>_transient.h5.partial/``; a complete file for this config is
+        not recomputed (then ``result`` is ``None``).
+    progress : callable, optional
+        ``progress(done, total)`` in batches.
+    status : callable, optional
+        ``status(text)`` before writing and plotting.
+
+    Returns
+    -------
+    TransientRun
+        ``result`` (:class:`~ocmsweep.sweeps.simulation.TransientResult` or ``None``),
+        ``summary`` (:func:`transient_summary`), ``h5_path`` (``None`` without ``write``)
+        and ``png_paths``.
+
+    Raises
+    ------
+    ConfigError
+        For invalid input or a grid over the limits; nothing is written then.
+    Interrupted
+        On Ctrl-C (saved chunks kept for ``resume``).
+
+    Examples
+    --------
+    >>> from ocmsweep.config.spec import parse_config
+    >>> cfg = parse_config({"name": "toy_transient",
+    ...     "model": {"A": [[1.0]], "B": [[-3.0]], "C": [[1.0]]},
+    ...     "transient": {"run": {"gamma_x": 10.0, "gamma_y": 10.0, "x0": [1.0], "t_final": 5.0},
+    ...                   "nu": [0.0, 1.0], "gamma_scale": [1.0], "tau": [0.0, 0.1]}})
+    >>> import tempfile
+    >>> out = tempfile.mkdtemp()
+    >>> run = transient(config=cfg, out_dir=out, jobs=1, plot=False)
+    >>> run.h5_path.name, run.result.n_batches
+    ('toy_transient_transient.h5', 2)
+    >>> again = transient(config=cfg, out_dir=out, jobs=1, plot=False, resume=True)
+    >>> again.result is None, again.summary == run.summary     # complete: not recomputed
+    (True, True)
     """
     cfg, base = _load(config)
     check_config_size(cfg, "transient")          # grid, then steps and memory, bounded first
@@ -183,7 +360,36 @@ def transient(*, config, out_dir="results", jobs: int = 2, plot: bool = True,
 
 
 def transient_summary(res: TransientResult) -> dict:
-    """JSON-ready: axes and, per grid point, the metrics (``null`` for NaN/inf)."""
+    """JSON-ready: axes and, per grid point, the metrics (``null`` for NaN/inf).
+
+    Parameters
+    ----------
+    res : TransientResult
+        From :func:`ocmsweep.sweeps.simulation.run_transient`.
+
+    Returns
+    -------
+    dict
+        ``name``, ``axes`` (``tau`` [s], ``gamma_scale``, ``nu`` lists),
+        ``settling_fraction``, ``activity_frequency_hz`` and ``points``: one dict per grid
+        point in (tau, gamma_scale, nu) C order with the axis values and every metric of
+        :data:`~ocmsweep.sweeps.simulation.TRANSIENT_METRICS` (``diverged`` as a bool).
+
+    Examples
+    --------
+    >>> from ocmsweep.config.spec import parse_config
+    >>> cfg = parse_config({"name": "toy_transient",
+    ...     "model": {"A": [[1.0]], "B": [[-3.0]], "C": [[1.0]]},
+    ...     "transient": {"run": {"gamma_x": 10.0, "gamma_y": 10.0, "x0": [1.0], "t_final": 5.0},
+    ...                   "nu": [0.0, 1.0], "gamma_scale": [1.0], "tau": [0.0, 0.1]}})
+    >>> from ocmsweep.sweeps.simulation import run_transient
+    >>> s = transient_summary(run_transient(cfg, jobs=1))
+    >>> s["axes"]
+    {'tau': [0.0, 0.1], 'gamma_scale': [1.0], 'nu': [0.0, 1.0]}
+    >>> p = s["points"][0]
+    >>> p["tau"], p["nu"], round(p["settling_time"], 4), p["diverged"]
+    (0.0, 0.0, 2.9093, False)
+    """
     points = []
     for i_t, tau in enumerate(res.tau):
         for i_g, g in enumerate(res.gamma_scale):

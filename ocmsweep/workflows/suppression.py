@@ -61,11 +61,52 @@ def flutter_suppression(*, config, out_dir="results", write: bool = True,
     :mod:`ocmsweep.flutter.runs`), written to ``<name>_suppression_runs.h5`` and
     ``<name>_fig12_tracking_only.png`` … ``<name>_fig14_adaptive.png``.
 
+    Parameters
+    ----------
+    config : str, Path or Config
+        YAML path or a validated config with ``model.builtin`` and ``plant.builtin``
+        ``gtm_like`` and a ``suppression`` section (``reference_mach``, ``weights``: fields of
+        :class:`ocmsweep.flutter.servo.FlutterWeights`, ``nu_x`` axis, ``runs``).
+    out_dir : str or Path
+        Output directory (created if missing, only with ``write``).
+    write : bool
+        Write ``<name>_suppression.h5`` (and, with ``simulate``, the runs' HDF5 file and
+        PNGs); without it nothing is written.
+    simulate : bool
+        Also run the three time-domain cases of Figs. 12-14 (``--simulate``; about a
+        minute) and, when ``suppression.runs.map`` is set, the transient map.
+
+    Returns
+    -------
+    SuppressionRun
+        ``summary``: ``nu_x`` and ``spectral_abscissa`` [1/s] of A_cl∞ on the ``nu_x`` axis,
+        the three least-damped ``elastic_poles_tracking_only`` and
+        ``elastic_poles_nominal_flutter_control`` [1/s, rad/s], ``nominal_abscissa`` and
+        ``reference_abscissa`` [1/s], ``nu_x_stable`` (exact stable intervals, ``None``
+        upper bound = +inf) and ``nu_x_boundaries``; ``h5_path``; with ``simulate`` also
+        ``runs``, ``runs_h5_path``, ``figures`` and ``cases``.
+
+    Raises
+    ------
+    ConfigError
+        ``suppression`` (section missing), ``model.builtin`` (not ``gtm_like`` for model and
+        plant), ``suppression.weights`` (unknown weight), ``<model|plant>.parameters.calibration``
+        (unknown calibration), ``plant.perturbation`` (``delta_C``/``delta_D`` given), or
+        an existing output that may not be replaced; nothing is written then.
+
     Examples
     --------
-    >>> run = flutter_suppression(config="configs/gtm_suppression.yaml", simulate=True)
+    ``configs/gtm_suppression.yaml`` (paper calibration, plant at Mach 0.80 above the
+    flutter boundary); about 10-30 s, so not run as a doctest:
+
+    >>> run = flutter_suppression(config="configs/gtm_suppression.yaml", write=False)
     ...                                                                 # doctest: +SKIP
-    >>> [c["diverged"] for c in run.runs["cases"]]                      # doctest: +SKIP
+    >>> run.summary["nu_x_stable"], round(run.summary["reference_abscissa"], 4)
+    ...                                                                 # doctest: +SKIP
+    ([[5.733686298861531, None]], -0.3188)
+    >>> run.summary["elastic_poles_tracking_only"][0]   # the unstable flutter pair
+    ...                                                                 # doctest: +SKIP
+    {'re': 0.18496485925269646, 'im': 39.89954417556782}
     """
     from ..flutter import servo as S
 
