@@ -401,3 +401,63 @@ def test_default_scheme_bounds_the_rosenbrock_workspace(monkeypatch):
     big = I.ROSENBROCK_MAX_JACOBIAN_BYTES // (8 * ny * ny)
     assert orig(system, n, (S, big, mK, d)) == "rodas5p"
     assert orig(system, n, (S, big + 1, mK, d)) == "ark436"
+
+
+@pytest.mark.parametrize("case", ["plain", "limits", "saturated", "delay", "command", "kx_only"])
+def test_structured_solve_equals_the_dense_inverse(case, monkeypatch):
+    """White-box: the structured solve with ``W = I/(hγ) - J`` (block elimination of the
+    gains, N × N Schur complement) gives the same vector as the inverse of the dense ``W``
+    built from the dense Jacobian, at random states, gains and right-hand sides, for the
+    step sizes of a stiff and a non-stiff step."""
+    from ocmsweep.core import integrator as I
+    from ocmsweep.core.simulate import Command
+    runs = []
+    orig = I._RodasRun.solve
+    monkeypatch.setattr(I._RodasRun, "solve", lambda self: (runs.append(self), orig(self))[1])
+    kw = {"plain": {}, "limits": {"limits": InputLimits.build(1, bound=50.0)},
+          "saturated": {"limits": InputLimits.build(1, bound=1e-3)},
+          "delay": {"delay": 0.05},
+          "command": {"command": Command.step(1.0, MODEL.B, t_start=0.0)},
+          "kx_only": {}}[case]
+    simulate(DESIGN, PLANT, gamma_x=1e4, gamma_y=1e4, adapt_y=case != "kx_only",
+             nu_x=np.array([0.3, 1.2]), x0=[10.0, -1.0], t_final=0.1, dt=0.01,
+             method="adaptive", **kw)
+    run = runs[0]
+    assert run.Kshape[0] == (1 if case == "kx_only" else 2)
+    rng = np.random.default_rng(2)
+    y = rng.normal(size=(2, run.ny))
+    v = rng.normal(size=(2, run.ny))
+    for h in (1e-5, 0.3):
+        J = run._jacobian(0.07, y)
+        W = np.eye(run.ny) / (h * run.tab_r.gamma) - J
+        ref = np.linalg.solve(W, v[..., None])[..., 0]
+        out = np.empty_like(v)
+        run._factor(run._jacobian_parts(0.07, y), h, 0.07, y.copy())(v, out)
+        np.testing.assert_allclose(out, ref, rtol=1e-9, atol=1e-12 * np.abs(ref).max())
+
+
+def test_structured_solve_on_the_flutter_loop(monkeypatch):
+    """The flutter-suppression loop (gtm_like, 191 states, K_x of 4 × 64 acting through E,
+    one gain block): structured and dense solves agree at a random point and ν_x = 3500."""
+    from ocmsweep.core import integrator as I
+    from ocmsweep.flutter import servo as S
+    runs = []
+    orig = I._RodasRun.solve
+    monkeypatch.setattr(I._RodasRun, "solve", lambda self: (runs.append(self), orig(self))[1])
+    monkeypatch.setattr(S, "default_scheme", lambda *a: "rodas5p")
+    plant = S.ase_plant(0.80)
+    d = S.design_flutter_suppression(S.ase_plant(0.78))
+    ref = S.reference_model_at(d)
+    S.simulate_adaptive(d, ref, plant, nu_x=3500.0, gamma_x=np.full(64, 1e-3),
+                        gamma_c=S.doublet(0.01, 0.5), t_final=0.01, method="adaptive")
+    run = runs[0]
+    assert run.structured and run.Kshape[0] == 1 and run.s.E is not None
+    rng = np.random.default_rng(3)
+    y = 1e-2 * rng.normal(size=(1, run.ny))
+    v = rng.normal(size=(1, run.ny))
+    h = 1e-3
+    W = np.eye(run.ny) / (h * run.tab_r.gamma) - run._jacobian(0.0, y)
+    ref_v = np.linalg.solve(W, v[..., None])[..., 0]
+    out = np.empty_like(v)
+    run._factor(run._jacobian_parts(0.0, y), h, 0.0, y.copy())(v, out)
+    np.testing.assert_allclose(out, ref_v, rtol=1e-8, atol=1e-10 * np.abs(ref_v).max())

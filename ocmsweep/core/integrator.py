@@ -14,18 +14,21 @@ Methods
 -------
 Two schemes (:func:`default_scheme` chooses; ``docs/simulation.md`` has the measurements).
 
-**RODAS5P** (Steinebach 2023; RODAS4 of Hairer & Wanner also available), for small loops
+**RODAS5P** (Steinebach 2023; RODAS4 of Hairer & Wanner also available), for loops
 without direct feed-through: a Rosenbrock (linearly implicit) method on the flattened
 unknowns ``y = [z; K]`` with the exact analytic Jacobian of the whole loop, so the stiff
 gain relaxation *and* its coupling to the states through ``u = K φ`` are implicit (no
 order reduction); its stiffly accurate dense output gives the samples and the delay
-history.
+history.  Small loops use the dense Jacobian; loops of more than
+:data:`STRUCTURED_MIN_UNKNOWNS` unknowns solve with ``W = I/(hγ) - J`` by block
+elimination of the gains, whose Jacobian block ``X ↦ nu M X φ (Γφ)^T`` has a closed-form
+inverse, leaving an ``N × N`` Schur complement.
 
-**ARK4(3)6L[2]SA** otherwise (loops with ``D ≠ 0`` or more than
+**ARK4(3)6L[2]SA** otherwise (loops with ``D ≠ 0``, without adaptive gains or of more than
 :data:`ROSENBROCK_MAX_UNKNOWNS` unknowns): the additive (IMEX) Runge-Kutta pair of Kennedy
 & Carpenter (2003): the stiff gain term is treated by the L-stable ESDIRK tableau,
-everything else by the explicit one; both share the weights ``b`` (order 4) and the embedded ``b̂`` (order 3) that estimate the local
-error.  Each implicit stage equation ``K_i = R + hγ nu M K_i φ (Γφ)^T`` is solved *exactly*:
+everything else by the explicit one; both share the weights ``b`` (order 4) and the
+embedded ``b̂`` (order 3) that estimate the local error.  Each implicit stage equation ``K_i = R + hγ nu M K_i φ (Γφ)^T`` is solved *exactly*:
 right-multiplying by ``φ`` gives the m×m system ``(I - hγ nu σ M) K_i φ = R φ`` — the exact
 gain sub-step of the fixed-step engine, here inside an error-controlled 4th-order scheme.
 Steps are chosen by the standard controller on the RMS norm of the error estimate weighted
@@ -49,13 +52,16 @@ error meets the tolerance (step rejection at switches).
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Callable, Optional, Sequence
+from typing import Callable, NamedTuple, Optional, Sequence
 
 import numpy as np
+from scipy.linalg import lu_factor, lu_solve
+from threadpoolctl import threadpool_limits
 
 __all__ = ["ARK436L2SA", "RODAS4", "RODAS5P", "ButcherPair", "RosenbrockMethod", "LoopSystem",
            "AdaptiveSolution", "integrate_adaptive", "default_scheme", "rosenbrock_dense_output",
-           "SCHEMES", "ROSENBROCK_MAX_UNKNOWNS", "ROSENBROCK_MAX_JACOBIAN_BYTES"]
+           "SCHEMES", "JACOBIANS", "STRUCTURED_MIN_UNKNOWNS", "ROSENBROCK_MAX_UNKNOWNS",
+           "ROSENBROCK_MAX_JACOBIAN_BYTES"]
 
 
 @dataclass(frozen=True)
@@ -198,13 +204,26 @@ RODAS5P = _rodas5p()
 #: Names of the schemes of :func:`integrate_adaptive`.
 SCHEMES = ("rodas5p", "rodas4", "ark436")
 
+#: How the Rosenbrock schemes solve with ``W = I/(hγ) - J``: ``"dense"`` (the whole
+#: Jacobian and its inverse, ``O(ny^3)``), ``"structured"`` (block elimination of the gains,
+#: ``O(N^3)``) or ``"auto"`` (structured above :data:`STRUCTURED_MIN_UNKNOWNS`).
+JACOBIANS = ("auto", "dense", "structured")
+
+#: Number of unknowns (states + gain entries) above which ``jacobian="auto"`` uses the
+#: structured solve (measured crossover: equal cost at ~100 unknowns on random loops,
+#: docs/simulation.md).
+STRUCTURED_MIN_UNKNOWNS = 96
+
 #: Largest number of unknowns (states + gain entries) for which :func:`default_scheme`
-#: picks a Rosenbrock scheme (dense Jacobian and inverse per step, O(ny^3)).
+#: picks a Rosenbrock scheme; above it the IMEX pair (no linear solves with the states)
+#: was faster on every loop measured, the 447-unknown flutter loop included.
 ROSENBROCK_MAX_UNKNOWNS = 160
 
-#: Largest dense Jacobian of a whole batch (``8 b ny²`` bytes) for which :func:`default_scheme`
-#: picks a Rosenbrock scheme; a step holds about six arrays of that size (J, W, W⁻¹ and the
-#: assembly temporaries), so the working memory stays below ~200 MiB for any batch.
+#: Largest Rosenbrock workspace of a whole batch (``8 b n²`` bytes, ``n`` the unknowns for
+#: the dense solve, the states for the structured one) for which :func:`default_scheme`
+#: picks a Rosenbrock scheme; a step holds about six arrays of that size (J or its state
+#: block, W, W⁻¹ and the assembly temporaries), so the working memory stays below ~200 MiB
+#: for any batch.
 ROSENBROCK_MAX_JACOBIAN_BYTES = 32 * 2 ** 20
 
 
@@ -425,11 +444,13 @@ class AdaptiveSolution:
 def default_scheme(system: LoopSystem, n_states: int, gain_shape) -> str:
     """The scheme :func:`integrate_adaptive` should use for a loop.
 
-    ``"rodas5p"`` (the fastest on the paper's small loops, see ``docs/simulation.md``) unless
-    the loop has direct feed-through (``D ≠ 0``: an algebraic loop in ``u``), more than
-    :data:`ROSENBROCK_MAX_UNKNOWNS` unknowns, or a batch whose dense Jacobians would exceed
-    :data:`ROSENBROCK_MAX_JACOBIAN_BYTES`; then ``"ark436"`` (no Jacobian, memory linear in
-    the batch) is used.
+    ``"rodas5p"`` (the fastest on the paper's small loops, see ``docs/simulation.md``)
+    unless the loop has direct feed-through (``D ≠ 0``: an algebraic loop in ``u``), no
+    adaptive gains, more than :data:`ROSENBROCK_MAX_UNKNOWNS` unknowns, or a batch whose
+    Rosenbrock workspace (``8 b n²`` bytes: ``n`` the unknowns with
+    the dense solve, the states with the structured one, see :data:`JACOBIANS`) would
+    exceed :data:`ROSENBROCK_MAX_JACOBIAN_BYTES`; then ``"ark436"`` (no Jacobian, memory
+    linear in the batch) is used.
 
     Parameters
     ----------
@@ -449,8 +470,9 @@ def default_scheme(system: LoopSystem, n_states: int, gain_shape) -> str:
     """
     S, b, m_K, d = gain_shape
     ny = n_states + S * m_K * d
+    n = n_states if ny > STRUCTURED_MIN_UNKNOWNS else ny
     if system.has_D or not S or ny > ROSENBROCK_MAX_UNKNOWNS \
-            or 8 * b * ny * ny > ROSENBROCK_MAX_JACOBIAN_BYTES:
+            or 8 * b * n * n > ROSENBROCK_MAX_JACOBIAN_BYTES:
         return "ark436"
     return "rodas5p"
 
@@ -460,7 +482,7 @@ def integrate_adaptive(system: LoopSystem, z0, K0, *, t_out, rtol: float = 1e-7,
                        command: Optional[Callable] = None, breakpoints: Sequence[float] = (),
                        divergence_threshold: float = 1e8, h_init: Optional[float] = None,
                        h_max: float = np.inf, max_steps: int = 10_000_000,
-                       scheme: str = "ark436") -> AdaptiveSolution:
+                       scheme: str = "ark436", jacobian: str = "auto") -> AdaptiveSolution:
     """Integrate a batch of adaptive loops with error control (RODAS4 or ARK4(3)6L[2]SA).
 
     Parameters
@@ -488,8 +510,13 @@ def integrate_adaptive(system: LoopSystem, z0, K0, *, t_out, rtol: float = 1e-7,
     scheme : {"ark436", "rodas5p", "rodas4"}
         ``"ark436"``: the IMEX pair (stiff gain term implicit, exact stage solves);
         ``"rodas5p"``/``"rodas4"``: linearly implicit Rosenbrock methods with the exact
-        Jacobian of the whole loop (states and gains; dense, for small loops; need
-        ``D = 0``).  :func:`default_scheme` chooses.  See the module docstring.
+        Jacobian of the whole loop (states and gains; need ``D = 0``).
+        :func:`default_scheme` chooses.  See the module docstring.
+    jacobian : {"auto", "dense", "structured"}
+        How a Rosenbrock step solves with ``W = I/(hγ) - J`` (:data:`JACOBIANS`; same
+        results to rounding): the dense Jacobian, or block elimination of the gains
+        (an ``N × N`` Schur complement); ``"auto"`` takes the structured solve above
+        :data:`STRUCTURED_MIN_UNKNOWNS` unknowns.  Ignored by ``"ark436"``.
 
     Returns
     -------
@@ -502,13 +529,16 @@ def integrate_adaptive(system: LoopSystem, z0, K0, *, t_out, rtol: float = 1e-7,
     """
     if scheme not in SCHEMES:
         raise ValueError(f"scheme must be one of {SCHEMES}, got {scheme!r}")
+    if jacobian not in JACOBIANS:
+        raise ValueError(f"jacobian must be one of {JACOBIANS}, got {jacobian!r}")
     if scheme != "ark436" and system.has_D:
         raise ValueError(f"scheme {scheme!r} needs a loop without direct feed-through (D = 0)")
     args = (system, np.array(z0, dtype=float), np.array(K0, dtype=float),
             np.asarray(t_out, dtype=float), float(rtol), float(atol), float(delay), command,
             breakpoints, float(divergence_threshold), h_init, float(h_max), int(max_steps))
-    run = _Run(*args) if scheme == "ark436" else _RodasRun(scheme, *args)
-    return run.solve()
+    run = _Run(*args) if scheme == "ark436" else _RodasRun(scheme, jacobian, *args)
+    with threadpool_limits(limits=1):   # small dense algebra: BLAS threads only contend
+        return run.solve()
 
 
 def rosenbrock_dense_output(y0, y1, q, th):
@@ -829,7 +859,7 @@ class _RodasRun(_Run):
     """RODAS4 steps on the flattened unknowns ``y = [z; K_0; K_1]`` (b, ny), each member's
     gains stored row by row; the set-up, stops, history and output rules of :class:`_Run`."""
 
-    def __init__(self, scheme, *args):
+    def __init__(self, scheme, jacobian, *args):
         super().__init__(*args)
         s = self.s
         self.tab_r = RODAS5P if scheme == "rodas5p" else RODAS4
@@ -873,6 +903,9 @@ class _RodasRun(_Run):
         rows = [self.N + k * sz + np.repeat(blk, sz) for k in range(S)]
         cols = [self.N + k * sz + np.tile(blk, sz) for k in range(S)]
         self.kk_idx = (np.concatenate(rows), np.concatenate(cols)) if S else None
+        self.structured = jacobian == "structured" or (
+            jacobian == "auto" and self.ny > STRUCTURED_MIN_UNKNOWNS)
+        self._jac = self._jacobian_parts if self.structured else self._jacobian
 
     # -- flat <-> structured ----------------------------------------------------------------
     def _flat(self, z, K):
@@ -942,13 +975,37 @@ class _RodasRun(_Run):
         one-sided differences of the piecewise-linear limits (exact between switches); with
         a delay the states see ``u(t - τ)``, a known function of time, so ``ż`` depends on
         ``z`` through ``A_0`` only.  The gains: ``K_s' = r_s g_s^T``, ``r_s = C_e z +
-        nu_s M K_s φ_s``, ``g_s = Γ_s φ_s``.
+        nu_s M K_s φ_s``, ``g_s = Γ_s φ_s``.  Assembled from :meth:`_jacobian_parts`.
         """
+        S, b, mK, d = self.Kshape
+        N = self.N
+        P = self._jacobian_parts(t, y)
+        J = np.empty((b, self.ny, self.ny))
+        J[:, :N, :N] = P.Jzz
+        if not S:
+            return J
+        if P.Beff is not None:
+            J[:, :N, N:] = (P.Beff[:, :, None, :, None] * P.phi[:, None, :, None, :, 0]
+                            ).reshape(b, N, -1)
+        else:
+            J[:, :N, N:] = 0.0
+        JKz = P.drdz[:, :, :, None, :] * P.g[:, :, None, :, :]
+        JKz += P.rr[:, :, :, :, None] * self.GPhi_b[:, :, None]
+        J[:, N:, :N] = JKz.reshape(b, -1, N)
+        J[:, N:, N:] = 0.0
+        blocks = (self.nuM_b[:, :, :, None, :, None] * P.g[:, :, None, :, :, None]
+                  * P.phi[:, :, None, None, None, :, 0])           # (b, S, m_K, d, m_K, d)
+        J[:, self.kk_idx[0], self.kk_idx[1]] = blocks.reshape(b, -1)
+        return J
+
+    def _jacobian_parts(self, t, y):
+        """The blocks of the Jacobian without forming it (:class:`_JacobianParts`):
+        ``∂ż/∂z = Jzz``, ``∂ż/∂K_s X = Beff X φ_s``, ``∂K̇_s/∂z ζ = (drdz_s ζ) g_s^T + rr_s
+        (Γ_s Φ_s ζ)^T``, ``∂K̇_s/∂K_s X = nu_s M X φ_s g_s^T``."""
         S, b, mK, d = self.Kshape
         N, s = self.N, self.s
         z, K = self._unflat(y)
         Kb = y[:, N:].reshape(b, S, mK, d)
-        J = np.empty((b, self.ny, self.ny))
         if self.hist is None:
             if s.lim is None:
                 Beff = self.BuE
@@ -962,30 +1019,21 @@ class _RodasRun(_Run):
         else:
             Beff, Abar = None, s.A0
         if not S:
-            J[:] = Abar
-            return J
+            return _JacobianParts(np.broadcast_to(Abar, (b, N, N)), None, None, None, None,
+                                  None)
         phi = (self.Phi_st @ z).reshape(b, S, d, 1)
         g = self.gam_diag * phi if self.gam_diag is not None else self.Gam_b @ phi
         KPhi = Kb @ self.Phi_b                                    # (b, S, m_K, N)
-        ph = phi[..., 0]
         if Beff is not None:
-            J[:, :N, :N] = Abar + Beff @ (KPhi[:, 0] + KPhi[:, 1] if S == 2 else KPhi.sum(axis=1))
-            J[:, :N, N:] = (Beff[:, :, None, :, None] * ph[:, None, :, None, :]).reshape(b, N, -1)
+            Jzz = Abar + Beff @ (KPhi[:, 0] + KPhi[:, 1] if S == 2 else KPhi.sum(axis=1))
+            Beff = np.broadcast_to(Beff, (b,) + Beff.shape[-2:])
         else:
-            J[:, :N, :N] = Abar
-            J[:, :N, N:] = 0.0
+            Jzz = np.broadcast_to(Abar, (b, N, N))
         rr = self.nuM_b @ (Kb @ phi)
         rr += (s.C_e @ z)[:, None]                                 # (b, S, m_K, 1)
         drdz = self.nuM_b @ KPhi
         drdz += s.C_e                                              # (b, S, m_K, N)
-        JKz = drdz[:, :, :, None, :] * g[:, :, None, :, :]
-        JKz += rr[:, :, :, :, None] * self.GPhi_b[:, :, None]
-        J[:, N:, :N] = JKz.reshape(b, -1, N)
-        J[:, N:, N:] = 0.0
-        blocks = (self.nuM_b[:, :, :, None, :, None] * g[:, :, None, :, :, None]
-                  * ph[:, :, None, None, None, :])                 # (b, S, m_K, d, m_K, d)
-        J[:, self.kk_idx[0], self.kk_idx[1]] = blocks.reshape(b, -1)
-        return J
+        return _JacobianParts(Jzz, Beff, drdz, rr, g, phi)
 
     def _lim_jac(self, u):
         """``∂lim/∂u`` (b, m, m) at ``u`` (b, m, 1), by one-sided differences."""
@@ -1000,9 +1048,7 @@ class _RodasRun(_Run):
     def rodas_step(self, t, h, y0, f0, J):
         """One Rosenbrock step: ``y1`` and the error estimate, both (b, ny)."""
         tab = self.tab_r
-        W = -J
-        W[:, self.diag, self.diag] += 1.0 / (h * tab.gamma)
-        Winv = self._inverse(W, t, y0)
+        solve = self._factor(J, h, t, y0)
         b, ny = y0.shape
         ft = None
         if self.timed:
@@ -1018,7 +1064,7 @@ class _RodasRun(_Run):
         for i in range(kx.shape[0] - 1):
             if i == 0:
                 if ft is None:
-                    np.matmul(Winv, f0[..., None], out=kx[1][..., None])
+                    solve(f0, kx[1])
                     continue
                 rhs = f0.copy()
             else:
@@ -1029,13 +1075,87 @@ class _RodasRun(_Run):
                 rhs += f_prev
             if ft is not None and tab.gamma_i[i]:
                 rhs += (h * tab.gamma_i[i]) * ft
-            np.matmul(Winv, rhs[..., None], out=kx[i + 1][..., None])
+            solve(rhs, kx[i + 1])
         q = (tab.H @ kx2[1:]).reshape(-1, b, ny) if tab.H is not None else None
         return (self.m1 @ kx2).reshape(b, ny), (tab.e @ kx2[1:]).reshape(b, ny), q
 
+    def _factor(self, J, h, t, y0):
+        """``solve(v, out)``: ``out = W^-1 v`` for ``W = I/(hγ) - J`` (v, out: (b, ny)).
+
+        Dense ``J`` (an array): ``W^-1`` per member.  Structured ``J``
+        (:class:`_JacobianParts`): block elimination of the gains, whose block is ``c X -
+        nu M X φ g^T`` (``c = 1/(hγ)``, inverse in closed form through ``(c I - a nu M)^-1``,
+        ``a = g^T φ``), leaving the ``N × N`` Schur complement ``c I - J_zz - Σ_s B_eff
+        (c I - a_s nu_s M)^-1 (a_s drdz_s + rr_s φ_s^T Γ_s Φ_s)``: ``O(N^3 + N m_K d)`` per
+        step instead of ``O(ny^3)``.
+        """
+        c = 1.0 / (h * self.tab_r.gamma)
+        if not isinstance(J, _JacobianParts):
+            W = -J
+            W[:, self.diag, self.diag] += c
+            Winv = self._inverse(W, t, y0)
+
+            def solve(v, out):
+                np.matmul(Winv, v[..., None], out=out[..., None])
+            return solve
+        S, b, mK, d = self.Kshape
+        N = self.N
+        P = J
+        Sch = c * np.eye(N) - P.Jzz                                      # (b, N, N), new
+        if not S:
+            sch = self._schur_solver(Sch, t, y0)
+
+            def solve(v, out):
+                out[:] = sch(v[..., None])[..., 0]
+            return solve
+        a = P.g.mT @ P.phi                                               # (b, S, 1, 1)
+        Minv = self._inverse(c * np.eye(mK) - a * self.nuM_b, t, y0)  # (b, S, mK, mK)
+        BM = None
+        if P.Beff is not None:
+            BM = P.Beff[:, None] @ Minv                                    # (b, S, N, mK)
+            T = a * P.drdz
+            T += P.rr * (P.phi.mT @ self.GPhi_b)                           # (b, S, mK, N)
+            Sch -= (BM @ T).sum(axis=1)
+        sch = self._schur_solver(Sch, t, y0)
+        gT = P.g.mT
+        GPhi, drdz, rr, phi, nuM = self.GPhi_b, P.drdz, P.rr, P.phi, self.nuM_b
+        ic = 1.0 / c
+
+        def solve(v, out):
+            R = v[:, N:].reshape(b, S, mK, d)
+            rz = v[:, :N, None]
+            if BM is not None:
+                rz = rz + (BM @ (R @ phi)).sum(axis=1)
+            zeta = sch(rz)                                                 # (b, N, 1)
+            out[:, :N] = zeta[..., 0]
+            zq = zeta[:, None]
+            Q = R + (drdz @ zq) @ gT
+            Q += rr @ (GPhi @ zq).mT
+            X = out[:, N:].reshape(b, S, mK, d)
+            np.matmul(nuM @ (Minv @ (Q @ phi)), gT, out=X)
+            X += Q
+            X *= ic
+        return solve
+
+    def _schur_solver(self, Sch, t, y0):
+        """``v ↦ Sch^-1 v`` for (b, N, 1) vectors: an LU factorisation for one member (a
+        third of the cost of the inverse), the batched inverse otherwise."""
+        if Sch.shape[0] > 1:
+            inv = self._inverse(Sch, t, y0)
+            return lambda v: inv @ v
+        ok = bool(np.all(np.isfinite(Sch)))
+        if ok:
+            lu = lu_factor(Sch[0], check_finite=False)
+            ok = bool(np.all(np.diagonal(lu[0]) != 0))
+        if not ok:                                  # singular or not finite: diverged
+            self._inverse(np.full_like(Sch, np.nan), t, y0)
+            return lambda v: np.zeros_like(v)
+        return lambda v: lu_solve(lu, v[0], check_finite=False)[None]
+
     def _inverse(self, W, t, y0):
-        """``W^-1`` per member; a member whose ``W`` is not finite or singular (its states
-        and gains have blown up) is stopped as diverged at ``t``."""
+        """``W^-1`` per member (axis 0; trailing axes (…, n, n)); a member whose ``W`` is not
+        finite or singular (its states and gains have blown up) is stopped as diverged at
+        ``t``."""
         try:
             return np.linalg.inv(W)
         except np.linalg.LinAlgError:
@@ -1048,7 +1168,7 @@ class _RodasRun(_Run):
                     continue
             except np.linalg.LinAlgError:
                 pass
-            out[i] = np.eye(W.shape[1])
+            out[i] = np.eye(W.shape[-1])
             if self.alive[i]:
                 self.alive[i] = False
                 self.div_t[i] = t
@@ -1079,7 +1199,7 @@ class _RodasRun(_Run):
         j = 1
         t, h = 0.0, min(self.h, self.h_max)
         f0 = self._f(y, t)
-        J = self._jacobian(t, y)
+        J = self._jac(t, y)
         u0 = self._inputs_u(y, t) if self.hist is not None else None
         n_acc = n_rej = 0
         n_stage = 1
@@ -1131,7 +1251,7 @@ class _RodasRun(_Run):
                 h_lo, h_hi = min(h_lo, h), max(h_hi, h)
                 if not self.alive.any():
                     break
-                J = self._jacobian(t, y)
+                J = self._jac(t, y)
                 h *= 5.0 if err == 0 else min(facmax, max(0.2, 0.9 * err ** ex))
                 facmax = 5.0
         n_keep = j
@@ -1161,6 +1281,19 @@ class _RodasRun(_Run):
         self.hist.add(t, h, np.stack(vals))
         # the next step starts from the right limit (differs only at a command switch)
         return u1 if self.command is None else self._inputs_u(y1, t + h)
+
+
+class _JacobianParts(NamedTuple):
+    """Blocks of the loop's Jacobian (see :meth:`_RodasRun._jacobian_parts`); ``Beff`` is
+    ``None`` when ``ż`` does not depend on the gains (a delay), the gain parts ``None``
+    without gains."""
+
+    Jzz: np.ndarray            # (b, N, N)
+    Beff: Optional[np.ndarray]  # (b, N, m_K)
+    drdz: Optional[np.ndarray]  # (b, S, m_K, N)
+    rr: Optional[np.ndarray]    # (b, S, m_K, 1)
+    g: Optional[np.ndarray]     # (b, S, d, 1)
+    phi: Optional[np.ndarray]   # (b, S, d, 1)
 
 
 def _hermite(y0, f0, y1, f1, h, th):
