@@ -339,11 +339,70 @@ class FlutterClosedLoop:
     K_fixed: np.ndarray | None = None
 
     def reduced(self, s: float) -> np.ndarray:
-        """``F(s) = F_0 - s U Vt``."""
+        """``F(s) = F_0 - s U Vt``.
+
+        The plant/integrator/observer block of ``A_cl∞`` (Eq. 18) with the asymptotic OCM
+        gain ``s K_unit`` (Eq. 50) on ``x̄``.
+
+        Parameters
+        ----------
+        s : float
+            ``1 / nu_x`` [-], ``s >= 0`` (0: no adaptation).
+
+        Returns
+        -------
+        numpy.ndarray, shape (N, N)
+            ``F(s)`` [1/s].
+
+        Examples
+        --------
+        A scalar toy loop, ``F(s) = -1 + 32 s``:
+
+        >>> import numpy as np
+        >>> from ocmsweep.flutter.servo import FlutterClosedLoop
+        >>> z = np.zeros((1, 1))
+        >>> loop = FlutterClosedLoop(F_0=np.array([[-1.0]]), U=np.array([[32.0]]),
+        ...                          Vt=np.array([[-1.0]]), K_unit=np.array([[0.5]]),
+        ...                          A_ref=np.array([[-2.0]]), E=np.zeros((2, 1)),
+        ...                          Phi=np.eye(1), G_u=z, g_r=z, n_p=1, n_c=0)
+        >>> loop.reduced(1 / 16).tolist()
+        [[1.0]]
+        """
         return self.F_0 - s * (self.U @ self.Vt)
 
     def matrix(self, nu_x: float) -> np.ndarray:
-        """Full ``A_cl∞`` at ``nu_x`` (``inf``: no adaptation)."""
+        """Full ``A_cl∞`` at ``nu_x`` (``inf``: no adaptation).
+
+        ``[[F(s), s U K_unit (+ U K_fixed)], [0, A_ref]]`` with ``s = 1/nu_x`` (Eqs. 18, 50),
+        over ``z = [x; x_int; x̂; x_ref]``.
+
+        Parameters
+        ----------
+        nu_x : float
+            OCM modification parameter ``nu_x`` [-], positive, or ``inf`` (``s = 0``).
+
+        Returns
+        -------
+        numpy.ndarray, shape (N + n_c + 1, N + n_c + 1)
+            ``A_cl∞`` [1/s].
+
+        Examples
+        --------
+        The scalar toy loop of :meth:`reduced` at ``nu_x = 16`` (``s U K_unit =
+        32 * 0.5 / 16 = 1``) and without adaptation:
+
+        >>> import numpy as np
+        >>> from ocmsweep.flutter.servo import FlutterClosedLoop
+        >>> z = np.zeros((1, 1))
+        >>> loop = FlutterClosedLoop(F_0=np.array([[-1.0]]), U=np.array([[32.0]]),
+        ...                          Vt=np.array([[-1.0]]), K_unit=np.array([[0.5]]),
+        ...                          A_ref=np.array([[-2.0]]), E=np.zeros((2, 1)),
+        ...                          Phi=np.eye(1), G_u=z, g_r=z, n_p=1, n_c=0)
+        >>> loop.matrix(16.0).tolist()
+        [[1.0, 1.0], [0.0, -2.0]]
+        >>> loop.matrix(np.inf).tolist()
+        [[-1.0, 0.0], [0.0, -2.0]]
+        """
         s = 0.0 if np.isinf(nu_x) else 1.0 / float(nu_x)
         N, r = self.F_0.shape[0], self.A_ref.shape[0]
         A = np.zeros((N + r, N + r))
@@ -374,7 +433,35 @@ class NuStableSet:
     nu_boundaries: np.ndarray
 
     def contains(self, nu_x: float) -> bool:
-        """Whether ``nu_x`` lies in the stable set."""
+        """Whether ``nu_x`` lies in the stable set.
+
+        The intervals are open: a boundary value itself is not contained.
+
+        Parameters
+        ----------
+        nu_x : float
+            OCM modification parameter [-].
+
+        Returns
+        -------
+        bool
+
+        Examples
+        --------
+        The toy loop ``F(s) = -1 + 32 s`` of :func:`stable_nu_x`, stable for ``nu_x > 32``
+        (the paper sets ``nu_x = 35``, Section V.B):
+
+        >>> import numpy as np
+        >>> from ocmsweep.flutter.servo import FlutterClosedLoop, stable_nu_x
+        >>> z = np.zeros((1, 1))
+        >>> loop = FlutterClosedLoop(F_0=np.array([[-1.0]]), U=np.array([[32.0]]),
+        ...                          Vt=np.array([[-1.0]]), K_unit=np.array([[0.5]]),
+        ...                          A_ref=np.array([[-2.0]]), E=np.zeros((2, 1)),
+        ...                          Phi=np.eye(1), G_u=z, g_r=z, n_p=1, n_c=0)
+        >>> ns = stable_nu_x(loop)
+        >>> ns.contains(35.0), ns.contains(20.0), ns.contains(32.0)
+        (True, False, False)
+        """
         return bool(any(lo < nu_x < hi for lo, hi in self.nu_intervals))
 
 
@@ -413,7 +500,33 @@ class AdaptiveRun:
 
 
 def flap_channel_map(n_flaps: int = 4) -> np.ndarray:
-    """Positions from Eq. (33) channels: ``δ_pos = T [u_1, δ_2, ...]``, ``T`` lower-triangular ones."""
+    """Positions from Eq. (33) channels: ``δ_pos = T [u_1, δ_2, ...]``, ``T`` lower-triangular ones.
+
+    Flap 1 is commanded absolutely (``u_1``), flap ``k`` relative to flap ``k - 1``
+    (``δ_k``), so flap ``k``'s deflection is the running sum ``u_1 + δ_2 + ... + δ_k``.
+    :func:`ase_plant` right-multiplies the flap columns of ``B`` and ``D`` by ``T``.
+
+    Parameters
+    ----------
+    n_flaps : int, optional
+        Number of flaps (default 4, the paper's flaps 1-4).
+
+    Returns
+    -------
+    numpy.ndarray, shape (n_flaps, n_flaps)
+        ``T`` [rad of deflection per rad of channel].
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from ocmsweep.flutter.servo import flap_channel_map
+    >>> flap_channel_map(3)
+    array([[1., 0., 0.],
+           [1., 1., 0.],
+           [1., 1., 1.]])
+    >>> np.degrees(flap_channel_map(4) @ np.radians([1.0, 2.0, -2.0, 0.5])).round(6)
+    array([1. , 3. , 1. , 1.5])
+    """
     return np.tril(np.ones((n_flaps, n_flaps)))
 
 
@@ -457,7 +570,34 @@ def ase_plant(mach: float, altitude_ft: float = 25000.0, fuel_fraction: float = 
 
 
 def servo_augmentation(A, B_rb, C_t) -> ServoAugmentation:
-    """Eq. (36): ``x_w' = A_w x_w + B_w u^rb + B_r gamma_c``, ``x_w = [x_int; x]``."""
+    """Eq. (36): ``x_w' = A_w x_w + B_w u^rb + B_r gamma_c``, ``x_w = [x_int; x]``.
+
+    ``A_w = [[0, C^t], [0, A]]``, ``B_w = [0; B^rb]``, ``B_r = [-1; 0]``, ``C_w = [0, C^t]``,
+    i.e. ``x_int' = gamma - gamma_c`` (Eqs. 34-35).
+
+    Parameters
+    ----------
+    A : array_like, shape (n, n)
+        State matrix of the controller's model ``A_c`` [1/s].
+    B_rb : array_like, shape (n, m_rb)
+        Tracking-input columns ``B_c^rb`` (the elevator [rad]).
+    C_t : array_like, shape (1, n)
+        Tracking output row ``C_c^t`` (gamma [rad], Eq. 35); only the first row is used.
+
+    Returns
+    -------
+    ServoAugmentation
+        ``A_w``, ``B_w``, ``B_r``, ``C_w`` of size ``n + 1``.
+
+    Examples
+    --------
+    An integrator plant ``x' = u``, ``gamma = x``:
+
+    >>> from ocmsweep.flutter.servo import servo_augmentation
+    >>> sv = servo_augmentation([[0.0]], [[1.0]], [[1.0]])
+    >>> sv.A_w.tolist(), sv.B_w.tolist(), sv.B_r.tolist(), sv.C_w.tolist()
+    ([[0.0, 1.0], [0.0, 0.0]], [[0.0], [1.0]], [[-1.0], [0.0]], [[0.0, 1.0]])
+    """
     A, B_rb, C_t = (np.atleast_2d(np.asarray(v, dtype=float)) for v in (A, B_rb, C_t))
     n = A.shape[0]
     A_w = np.zeros((n + 1, n + 1))
@@ -478,10 +618,46 @@ def tracking_lqr(servo: ServoAugmentation, q_p: float, q_int: float, R: float) -
     gives Eq. (39) for ``P`` and ``(A_w^T - P B_w R^-1 B_w^T) V = T - P B_r`` (Eq. 40), so
     ``u = -R^-1 B_w^T (P x_w + V gamma_c)``.
 
+    Parameters
+    ----------
+    servo : ServoAugmentation
+        The servomechanism system of Eq. (36) (:func:`servo_augmentation`).
+    q_p : float
+        Proportional tracking-error weight ``q_p`` [1/rad^2] (Eq. 37).
+    q_int : float
+        Integral tracking-error weight ``q_int`` [1/(rad^2 s^2)] (Eq. 37).
+    R : float
+        Elevator weight ``R`` [1/rad^2] (Eq. 37), positive; a scalar (one tracking input).
+
+    Returns
+    -------
+    TrackingLqr
+        ``K^rb``, ``K_r^rb`` (Eq. 38), ``P^rb`` (Eq. 39), ``V`` (Eq. 40) and the poles of
+        ``A_w + B_w K^rb`` [1/s].
+
     Raises
     ------
     DesignError
         No stabilizing Riccati solution (key ``design.tracking``).
+
+    Examples
+    --------
+    Integrator plant ``x' = u``, ``gamma = x``: ``x_w = [x_int; x]`` is a double integrator
+    with ``Q̄ = diag(q_int, q_p)``, whose LQR gain is
+    ``K = -[sqrt(q_int/R), sqrt(q_p/R + 2 sqrt(q_int/R))] = -[1, sqrt(3)]`` for unit
+    weights; Eq. (40) gives ``K_r = sqrt(3)``, so ``u = -x_int - sqrt(3) (gamma - gamma_c)``,
+    and the integrator makes the DC gain from ``gamma_c`` to ``gamma`` exactly 1:
+
+    >>> import numpy as np
+    >>> from ocmsweep.flutter.servo import servo_augmentation, tracking_lqr
+    >>> sv = servo_augmentation([[0.0]], [[1.0]], [[1.0]])
+    >>> trk = tracking_lqr(sv, q_p=1.0, q_int=1.0, R=1.0)
+    >>> print(trk.K.round(6), trk.K_r.round(6))
+    [[-1.       -1.732051]] [[1.732051]]
+    >>> A_cl = sv.A_w + sv.B_w @ trk.K
+    >>> dc = -sv.C_w @ np.linalg.solve(A_cl, sv.B_r + sv.B_w @ trk.K_r)
+    >>> round(float(dc[0, 0]), 12)
+    1.0
     """
     A_w, B_w, B_r, C_w = servo.A_w, servo.B_w, servo.B_r, servo.C_w
     n = A_w.shape[0]
@@ -507,6 +683,35 @@ def elastic_weight(plant: AsePlant, q_eta: float, q_eta_dot: float) -> np.ndarra
     ``Ω_k`` [rad/s] are the in-vacuo modal frequencies read from ``A`` (mass-normalised
     modes: ``A[eta_dot_k, eta_k] = -Ω_k^2`` plus aerodynamic stiffness; the diagonal is used),
     so the weight is the modal energy ``½(Ω² η² + η̇²)``; zero on ``x_int``, rigid and lag states.
+
+    Parameters
+    ----------
+    plant : AsePlant
+        The controller's model (state layout ``[alpha, q, theta, eta, eta_dot, lags]``).
+    q_eta : float
+        Weight on ``Ω_k^2 eta_k^2`` (modal potential energy; :class:`FlutterWeights`).
+    q_eta_dot : float
+        Weight on ``eta_dot_k^2`` (modal kinetic energy).
+
+    Returns
+    -------
+    numpy.ndarray, shape (n + 1, n + 1)
+        Diagonal ``Q_f`` over ``x_w = [x_int; x]``.
+
+    Examples
+    --------
+    A 5-state toy plant with one mode of ``Ω = 10`` rad/s (``A[eta_dot, eta] = -100``):
+
+    >>> import numpy as np
+    >>> from ocmsweep.flutter.servo import AsePlant, elastic_weight
+    >>> from ocmsweep.models.linear_model import LinearModel
+    >>> A = np.zeros((5, 5))
+    >>> A[:2, :2] = [[-1.0, 1.0], [-4.0, -1.0]]; A[2, 1] = 1.0          # alpha, q, theta
+    >>> A[3, 4] = 1.0; A[4, 3:] = [-100.0, -1.0]                        # eta, eta_dot
+    >>> toy = AsePlant(model=LinearModel.from_matrices(A, np.ones((5, 5)), np.eye(3, 5)),
+    ...                n_modes=1, mach=0.8, altitude_ft=25000.0, fuel_fraction=0.8)
+    >>> elastic_weight(toy, q_eta=0.5, q_eta_dot=2.0).diagonal().tolist()  # x_int first
+    [0.0, 0.0, 0.0, 0.0, 50.0, 2.0]
     """
     A = plant.model.A
     ip, ir = plant.elastic_positions, plant.elastic_rates
@@ -558,10 +763,32 @@ def design_flutter_suppression(plant: AsePlant,
 def reference_model_at(design: FlutterDesign) -> ReferenceModel:
     """Reference model of Section V.B from a design at the reference trim (paper: Mach 0.70).
 
+    ``A_ref = A_w^f + B_w^f K_nom^f`` (Section IV.E, after Eq. 48), ``B_ref = B_r +
+    B_w^rb K_r^rb`` (so ``x_ref`` tracks ``gamma_c`` as the nominal closed loop would) and
+    ``P`` from ``P A_ref + A_ref^T P + Q = 0`` with ``Q = q_lyap I`` of the design's weights.
+
+    Parameters
+    ----------
+    design : FlutterDesign
+        A :func:`design_flutter_suppression` result at the reference trim.
+
+    Returns
+    -------
+    ReferenceModel
+
     Raises
     ------
     DesignError
         ``A_ref`` not Hurwitz (key ``design.reference``).
+
+    Examples
+    --------
+    The paper's reference trim, 25,000 ft and Mach 0.70 (about 1.5 s, hence skipped):
+
+    >>> ref = reference_model_at(design_flutter_suppression(
+    ...     ase_plant(0.70, calibration="paper")))                     # doctest: +SKIP
+    >>> ref.A_ref.shape, round(float(np.linalg.eigvals(ref.A_ref).real.max()), 4)  # doctest: +SKIP
+    ((64, 64), -0.3188)
     """
     A_ref = design.A_wf + design.B_wf @ design.K_f
     ev = np.linalg.eigvals(A_ref)
@@ -579,6 +806,32 @@ def adaptation_mask(plant: AsePlant, *, x_int: bool = True,
     """0/1 diagonal (length n + 1) of ``G_x`` (Eq. 50): where ``Γ_x`` is non-zero.
 
     The paper adapts at ``x_int`` and the elastic position states ``eta_1..n``.
+
+    Parameters
+    ----------
+    plant : AsePlant
+        The controller's model (``n`` states; its :attr:`AsePlant.elastic_positions`).
+    x_int : bool, optional
+        Adapt at the integrated tracking error ``x_int`` (entry 0; default True).
+    elastic_positions : bool, optional
+        Adapt at the elastic position states ``eta_k`` (entries ``1 + index``; default
+        True).
+
+    Returns
+    -------
+    numpy.ndarray, shape (n + 1,)
+        1.0 where ``Γ_x`` is non-zero, over ``x̄ = [x_int; x]``.
+
+    Examples
+    --------
+    ``gtm_like`` with 10 modes: ``x_int`` and ``eta_1..10`` (states 3-12) adapt, 11 entries
+    (Section V.B):
+
+    >>> import numpy as np
+    >>> from ocmsweep.flutter.servo import adaptation_mask, ase_plant
+    >>> g = adaptation_mask(ase_plant(0.78, calibration="paper"))
+    >>> g.size, np.flatnonzero(g).tolist()
+    (64, [0, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13])
     """
     g = np.zeros(plant.model.n_states + 1)
     if x_int:
@@ -726,7 +979,52 @@ def closed_loop(design: FlutterDesign, reference: ReferenceModel, plant: AsePlan
 def stable_nu_x(loop: FlutterClosedLoop, **kw) -> NuStableSet:
     """Exact stable ``nu_x`` set of ``A_cl∞`` (``A_ref`` Hurwitz, so that of ``F(1/nu_x)``).
 
-    Keyword arguments go to :func:`ocmsweep.stability.stable_s_intervals`.
+    Keyword arguments go to :func:`ocmsweep.core.stability.stable_s_intervals`.  The stable
+    ``s = 1/nu_x`` intervals of ``F(s) = F_0 - s U Vt`` (Eqs. 18, 50) are mapped to
+    ``nu_x``: an interval ``(s_lo, s_hi)`` becomes ``(1/s_hi, 1/s_lo)``, ``s_lo = 0`` giving
+    an unbounded ``nu_x`` interval.  It does not check that ``A_ref`` is Hurwitz
+    (:func:`reference_model_at` does).
+
+    Parameters
+    ----------
+    loop : FlutterClosedLoop
+        The linear loop of :func:`closed_loop` (its ``F_0``, ``U``, ``Vt``).
+    **kw
+        Options of :func:`~ocmsweep.core.stability.stable_s_intervals` (``method``,
+        ``scan_per_decade``, ``scan_range``, ``abscissa_method``, ``abscissa_at``).
+
+    Returns
+    -------
+    NuStableSet
+        The ``s`` intervals and the stable ``nu_x`` intervals and boundaries.
+
+    Examples
+    --------
+    A scalar toy loop ``F(s) = -1 + 32 s`` is stable exactly for ``s < 1/32``, i.e.
+    ``nu_x > 32`` (the paper's GTM bound, Section V.B, on a hand-checkable case):
+
+    >>> import numpy as np
+    >>> from ocmsweep.flutter.servo import FlutterClosedLoop, stable_nu_x
+    >>> z = np.zeros((1, 1))
+    >>> loop = FlutterClosedLoop(F_0=np.array([[-1.0]]), U=np.array([[32.0]]),
+    ...                          Vt=np.array([[-1.0]]), K_unit=np.array([[0.5]]),
+    ...                          A_ref=np.array([[-2.0]]), E=np.zeros((2, 1)), Phi=np.eye(1),
+    ...                          G_u=z, g_r=z, n_p=1, n_c=0)
+    >>> ns = stable_nu_x(loop)
+    >>> ns.nu_intervals, ns.nu_boundaries
+    (array([[32., inf]]), array([32.]))
+
+    On the paper's case (controller Mach 0.78, reference 0.70, plant 0.80 with
+    ``δA = 0.005``, ``δB = -0.005``) this takes about 10 s; ``gtm_like``'s ``"paper"``
+    calibration gives ``nu_x > 5.73`` (the paper's own model: ``nu_x > 32``):
+
+    >>> loop = closed_loop(design_flutter_suppression(ase_plant(0.78, calibration="paper")),
+    ...                    reference_model_at(design_flutter_suppression(
+    ...                        ase_plant(0.70, calibration="paper"))),
+    ...                    ase_plant(0.80, delta_A=0.005, delta_B=-0.005,
+    ...                              calibration="paper"))            # doctest: +SKIP
+    >>> stable_nu_x(loop).nu_intervals.round(4)                        # doctest: +SKIP
+    array([[5.7337,    inf]])
     """
     si = stable_s_intervals(loop.F_0, loop.U, loop.Vt, **kw)
     iv = si.intervals.reshape(-1, 2)
@@ -743,6 +1041,49 @@ def elastic_poles(A_cl: np.ndarray, plant: AsePlant) -> np.ndarray:
     ``Σ Ω_k^2 |eta_k|^2 + |eta_dot_k|^2`` (mass-normalised modes, [J]) is compared with the
     rigid energy ``m U^2 (|alpha|^2 + |theta|^2) + I_yy |q|^2``; eigenvalues whose elastic
     share exceeds 0.5 are returned, sorted by real part, largest first.
+
+    Parameters
+    ----------
+    A_cl : numpy.ndarray, shape (N, N)
+        A closed-loop (or open-loop) state matrix [1/s] whose first states are the plant's
+        ``[alpha, q, theta, eta, eta_dot, ...]``, e.g. ``closed_loop(...).matrix(nu_x)``.
+    plant : AsePlant
+        The plant of those states (mode frequencies from its ``A``, its ``rigid_energy``
+        weights).
+
+    Returns
+    -------
+    numpy.ndarray of complex
+        The elastic eigenvalues with ``Im > 0`` [1/s], largest real part first (the first is
+        the least-damped elastic pole).
+
+    Examples
+    --------
+    The 5-state toy plant of :func:`elastic_weight` (``Ω = 10`` rad/s, ``2 ζ Ω = 1``): the
+    mode is ``-0.5 ± 9.987j``; the short-period pair ``-1 ± 2j`` is rigid:
+
+    >>> import numpy as np
+    >>> from ocmsweep.flutter.servo import AsePlant, elastic_poles
+    >>> from ocmsweep.models.linear_model import LinearModel
+    >>> A = np.zeros((5, 5))
+    >>> A[:2, :2] = [[-1.0, 1.0], [-4.0, -1.0]]; A[2, 1] = 1.0
+    >>> A[3, 4] = 1.0; A[4, 3:] = [-100.0, -1.0]
+    >>> toy = AsePlant(model=LinearModel.from_matrices(A, np.ones((5, 5)), np.eye(3, 5)),
+    ...                n_modes=1, mach=0.8, altitude_ft=25000.0, fuel_fraction=0.8)
+    >>> elastic_poles(A, toy).round(4)
+    array([-0.5+9.9875j])
+
+    Tracking only (no flutter control) on the paper's plant at Mach 0.80: the unstable pair
+    (the paper, Section V.A: ``0.1848 ± 39.69j``):
+
+    >>> ctl = design_flutter_suppression(ase_plant(0.78, calibration="paper"))  # doctest: +SKIP
+    >>> ref = reference_model_at(design_flutter_suppression(
+    ...     ase_plant(0.70, calibration="paper")))                     # doctest: +SKIP
+    >>> plant = ase_plant(0.80, delta_A=0.005, delta_B=-0.005,
+    ...                   calibration="paper")                         # doctest: +SKIP
+    >>> loop = closed_loop(ctl, ref, plant, flutter_control=False)     # doctest: +SKIP
+    >>> elastic_poles(loop.matrix(np.inf), plant)[0].round(4)          # doctest: +SKIP
+    np.complex128(0.185+39.8995j)
     """
     ev, V = np.linalg.eig(A_cl)
     ip, ir = plant.elastic_positions, plant.elastic_rates
@@ -760,6 +1101,32 @@ def doublet(amplitude: float, width: float, t_start: float = 1.0):
 
     The returned function carries its switch times in ``gamma_c.breakpoints`` [s] (the
     adaptive integrator ends steps there).
+
+    Parameters
+    ----------
+    amplitude : float
+        Command amplitude [rad] (e.g. ``np.radians(2.0)``).
+    width : float
+        Duration of each half of the doublet [s].
+    t_start : float, optional
+        Start of the first half [s] (default 1).
+
+    Returns
+    -------
+    callable
+        ``gamma_c(t)`` [rad], vectorised over ``t`` [s] (returns an array of the shape of
+        ``t``), with the attribute ``breakpoints = (t_start, t_start + width,
+        t_start + 2 width)``.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from ocmsweep.flutter.servo import doublet
+    >>> g = doublet(0.035, 3.0, t_start=1.0)
+    >>> g(np.array([0.5, 1.0, 3.9, 4.0, 6.9, 7.0])).tolist()
+    [0.0, 0.035, 0.035, -0.035, -0.035, 0.0]
+    >>> g.breakpoints
+    (1.0, 4.0, 7.0)
     """
     def gamma_c(t):
         t = np.asarray(t, dtype=float)
@@ -795,8 +1162,17 @@ def simulate_adaptive(design: FlutterDesign, reference: ReferenceModel, plant: A
 
     Parameters
     ----------
+    design : FlutterDesign
+        The controller (:func:`design_flutter_suppression`; paper: Mach 0.78): tracking
+        gains, nominal flutter gain ``K_f``, observer ``L`` and ``B_wf``.
+    reference : ReferenceModel
+        Reference model ``A_ref``, ``B_ref``, ``P`` (:func:`reference_model_at`; paper:
+        Mach 0.70).
+    plant : AsePlant
+        True plant, same inputs and outputs as the controller's model (paper: Mach 0.80,
+        ``δA = 0.005``, ``δB = -0.005``).
     nu_x : float
-        OCM modification parameter.
+        OCM modification parameter (paper: 35, Section V.B).
     gamma_x : array_like, shape (n_c + 1,)
         Diagonal of ``Γ_x`` (paper: 0.00035 at ``x_int``, 0.0021 at ``eta_k``).
     gamma_c : callable

@@ -704,8 +704,8 @@ def flutter_speed(wing: Wing | WingModal, density: float, *, speed_of_sound: flo
 
     >>> from ocmsweep.models.ase.wing import flutter_speed, goland_wing
     >>> r = flutter_speed(goland_wing(), 1.225, n_modes=6, speed_range=(5.0, 300.0))
-    >>> print(f"{r.speed:.1f} m/s, {r.frequency:.1f} rad/s, divergence {r.divergence_speed:.0f} m/s")
-    137.7 m/s, 69.4 rad/s, divergence 253 m/s
+    >>> print(f"{r.speed:.1f} m/s, {r.frequency:.1f} rad/s, div. {r.divergence_speed:.0f} m/s")
+    137.7 m/s, 69.4 rad/s, div. 253 m/s
     >>> r.mach is None
     True
 
