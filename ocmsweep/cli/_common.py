@@ -172,6 +172,8 @@ def print_json(obj) -> None:
     ValueError
         If ``obj`` holds a NaN or ±∞ (the encoding has no token for them; write an upper
         bound +∞ as ``None``).
+    TypeError
+        If ``obj`` holds a value the encoding cannot represent (e.g. a ``set``).
 
     Examples
     --------
