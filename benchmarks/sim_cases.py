@@ -13,12 +13,13 @@ from __future__ import annotations
 from pathlib import Path
 
 
-from timing import median_time  # noqa: E402
+from timing import interleaved_times, median_time  # noqa: E402
 
 ROOT = Path(__file__).resolve().parent.parent
 
 __all__ = ["sim_two_state_30s", "transient_1000", "SIM_CASES", "sim_two_state_adaptive",
            "scalar_delayed_adaptive", "gtm_suppression_20s", "transient_1000_adaptive",
+           "rosenbrock_structured_solve",
            "ADAPTIVE_CASES"]
 
 
@@ -207,6 +208,49 @@ def transient_1000_adaptive(repeat: int = 1, jobs: int = 2) -> dict:
             "diverged_verdicts_identical": same}
 
 
+def rosenbrock_structured_solve(repeat: int = 3) -> dict:
+    """RODAS5P on a random 32-state, 1-input loop (160 unknowns: 96 loop states, K_x and
+    K_y of 32 entries each; Γ = 1e3, 5 s): the linear
+    solves with ``W`` by the dense inverse vs the structured (gain-block elimination) solve,
+    interleaved; the same steps, results equal to rounding."""
+    import numpy as np
+    from ocmsweep.core import integrator as I
+    from ocmsweep.core.ocm import design_ocm
+    from ocmsweep.core.simulate import simulate
+    from ocmsweep.models.linear_model import LinearModel, perturb
+    n = 32
+    rng = np.random.default_rng(n)
+    A = rng.normal(size=(n, n)) / np.sqrt(n)
+    A -= (np.linalg.eigvals(A).real.max() + 0.5) * np.eye(n)
+    model = LinearModel.from_matrices(A, rng.normal(size=(n, 1)), rng.normal(size=(1, n)))
+    plant = perturb(model, delta_A=0.05, delta_B=-0.05)
+    d = design_ocm(model, Q_lqr=np.eye(n), R_lqr=np.eye(1), Q_est=np.eye(n), R_est=np.eye(1),
+                   Q_lyap=np.eye(n))
+    kw = dict(t_final=5.0, x0=np.ones(n), gamma_x=1e3, gamma_y=1e3, nu_x=0.3, dt=0.01,
+              method="adaptive")
+
+    def with_threshold(v):
+        def run():
+            old = I.STRUCTURED_MIN_UNKNOWNS
+            I.STRUCTURED_MIN_UNKNOWNS = v       # the switch integrate_adaptive reads
+            try:
+                return simulate(d, plant, **kw)
+            finally:
+                I.STRUCTURED_MIN_UNKNOWNS = old
+        return run
+
+    res = interleaved_times({"dense": with_threshold(10 ** 9), "structured": with_threshold(0)},
+                            max(3, repeat))
+    (t_d, runs_d, rd), (t_s, runs_s, rs) = res["dense"], res["structured"]
+    diff = float(np.abs(rd.x - rs.x).max() / np.abs(rd.x).max())
+    return {"unknowns": 5 * n, "plant_states": n, "scheme": rs.stats["scheme"],
+            "median_s": t_s, "runs_s": runs_s, "baseline": "the dense inverse of W (jacobian="
+            "'dense')", "baseline_median_s": t_d, "baseline_runs_s": runs_d, "ratio": t_d / t_s,
+            "n_accepted": [rd.stats["n_accepted"], rs.stats["n_accepted"]],
+            "max_rel_state_difference": diff}
+
+
 ADAPTIVE_CASES = {"scalar_delayed_adaptive": scalar_delayed_adaptive,
+                  "rosenbrock_structured_solve": rosenbrock_structured_solve,
                   "gtm_suppression_20s": gtm_suppression_20s,
                   "transient_1000_adaptive": transient_1000_adaptive}
