@@ -19,7 +19,7 @@ ROOT = Path(__file__).resolve().parent.parent
 
 __all__ = ["sim_two_state_30s", "transient_1000", "SIM_CASES", "sim_two_state_adaptive",
            "scalar_delayed_adaptive", "gtm_suppression_20s", "transient_1000_adaptive",
-           "rosenbrock_structured_solve",
+           "rosenbrock_structured_solve", "transient_1000_vs_issue_time", "ISSUE14_COMMIT",
            "ADAPTIVE_CASES"]
 
 
@@ -250,7 +250,67 @@ def rosenbrock_structured_solve(repeat: int = 3) -> dict:
             "max_rel_state_difference": diff}
 
 
+#: main when issue 14 was filed (the last commit of the session that filed it): the
+#: "today" of its targets.
+ISSUE14_COMMIT = "6f456e1"
+
+
+def transient_1000_vs_issue_time(repeat: int = 1, jobs: int = 2) -> dict:
+    """The 1,000-point transient grid (fixed engine, 2 jobs) with this checkout vs the code of
+    :data:`ISSUE14_COMMIT` (``git archive`` into a temporary folder), each in a fresh
+    process (``transient_driver.py``), interleaved; issue 14's target is ≥ 3×."""
+    import json
+    import subprocess
+    import sys
+    import tarfile
+    import tempfile
+    import numpy as np
+    driver = str(Path(__file__).resolve().parent / "transient_driver.py")
+    with tempfile.TemporaryDirectory() as tmp:
+        old_root = Path(tmp) / "old"
+        old_root.mkdir()
+        tar = Path(tmp) / "old.tar"
+        try:
+            subprocess.run(["git", "-C", str(ROOT), "archive", "-o", str(tar), ISSUE14_COMMIT],
+                           check=True, capture_output=True)
+        except (OSError, subprocess.CalledProcessError) as exc:
+            return {"skipped": f"git archive {ISSUE14_COMMIT} failed: {exc}"}
+        with tarfile.open(tar) as tf:
+            tf.extractall(old_root, filter="data")
+
+        def run(root, tag):
+            out = str(Path(tmp) / f"{tag}.npz")
+            p = subprocess.run([sys.executable, driver, str(root), out, str(jobs)],
+                               check=True, capture_output=True, text=True, cwd=tmp)
+            return json.loads(p.stdout.strip().splitlines()[-1])["seconds"], np.load(out)
+
+        times = {"old": [], "new": []}
+        res = {}
+        for _ in range(max(1, repeat)):
+            for tag, root in (("old", old_root), ("new", ROOT)):
+                sec, data = run(root, tag)
+                times[tag].append(sec)
+                res[tag] = {k: data[k] for k in data.files}
+    t_old, t_new = min(times["old"]), min(times["new"])
+    same = bool(np.array_equal(res["old"]["diverged"], res["new"]["diverged"]))
+    pu_o, pu_n = res["old"]["peak_abs_u"], res["new"]["peak_abs_u"]
+    div = np.asarray(res["new"]["diverged"], dtype=bool)
+    rel = np.abs(pu_o - pu_n) / np.maximum(np.abs(pu_o), 1e-300)
+    # a diverging member's peak is read where it crosses the threshold, after rounding
+    # differences have grown with it; compare the bounded runs
+    dpu = float(np.nanmax(rel[~div]))
+    return {"grid_points": int(pu_n.size), "jobs": jobs, "median_s": t_new,
+            "runs_s": times["new"], "baseline": f"the same grid with ocmsweep at "
+            f"{ISSUE14_COMMIT} (when issue 14 was filed), fresh process each",
+            "baseline_median_s": t_old, "baseline_runs_s": times["old"], "ratio": t_old / t_new,
+            "target_ratio": 3.0, "meets_target": t_old / t_new >= 3.0,
+            "diverged_verdicts_identical": same,
+            "n_diverged": int(np.asarray(res["new"]["diverged"]).sum()),
+            "peak_abs_u_max_rel_diff_bounded_runs": dpu}
+
+
 ADAPTIVE_CASES = {"scalar_delayed_adaptive": scalar_delayed_adaptive,
+                  "transient_1000_vs_issue_time": transient_1000_vs_issue_time,
                   "rosenbrock_structured_solve": rosenbrock_structured_solve,
                   "gtm_suppression_20s": gtm_suppression_20s,
                   "transient_1000_adaptive": transient_1000_adaptive}

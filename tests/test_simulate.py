@@ -307,3 +307,19 @@ def test_fig5_run_matches_an_independent_stiff_ode_solver():
     np.testing.assert_allclose(r.x[0, -1], ref[:2], rtol=1e-4)
     np.testing.assert_allclose(r.K_x[0, -1].ravel(), ref[4:6], rtol=1e-4)
     np.testing.assert_allclose(r.K_y[0, -1].ravel(), ref[6:7], rtol=1e-4)
+
+
+@pytest.mark.parametrize("method", ["fixed", "adaptive"])
+def test_diverged_member_has_no_samples_after_it_stopped(method):
+    """Fig. 5 loop with τ = 20 ms: ν = 0.01 diverges, ν = 0.5 does not.  After the stop every
+    per-sample output of the diverged member is NaN — also ``u_applied``, which with a delay
+    is read from the input history (once it carried the stale history's growth, 1e61)."""
+    r = _fig5(np.array([0.01, 0.5]), t_final=3.0, delay=0.02, divergence_threshold=1e3,
+              method=method)
+    assert r.diverged.tolist() == [True, False]
+    after = r.t > r.diverged_time[0] + 1e-9
+    assert after.any()
+    for name in ("x", "x_hat", "u", "u_applied", "y", "K_x"):
+        a = getattr(r, name)
+        assert np.isnan(a[0][after]).all(), name
+        assert np.isfinite(a[1]).all(), name

@@ -1033,6 +1033,30 @@ def _run_fixed(design, st: _Setup, lp: _Loop, h, n_steps, rec_idx, thr) -> _Reco
             rec_udel[:, j] = hist[step % n_delay, 0, :, :, 0]
         last_rec[alive] = j
 
+    from .kernels import fixed_strang_steps, kernel_supports
+    if mu is not None and kernel_supports(has_D=has_D, command=st.command, limits=st.limits,
+                                          m=m):
+        # the same steps compiled (ocmsweep.core.kernels); the loop below is the reference
+        numu = lp.nu_s * mu
+        c = np.ascontiguousarray
+        zc = c(z[:, :, 0])
+        lo = st.limits.lower if st.limits is not None else np.full(1, -np.inf)
+        hi = st.limits.upper if st.limits is not None else np.full(1, np.inf)
+        n_steps, j = fixed_strang_steps(
+            z=zc, K=K, h=h, n_steps=n_steps, is_rec=is_rec, A0=c(lp.A0), Bp=c(lp.Bp_z),
+            Bo=c(lp.Bo_z), Klqr_z=c(lp.Klqr_z), Ce=c(lp.Ce), Phi=c(lp.Phi), G_s=c(lp.G_s),
+            numM=c(lp.nu_s * float(lp.M[0, 0])), hnumu_half=c(0.5 * h * numu),
+            hnumu_full=c(h * numu), BtPz=c(lp.BtPz), any_nu=gain.any_nu, n_x=n,
+            ix0=lp.ix.start, p=st.p, adapt_y=st.adapt_y, obs_applied=st.obs_applied,
+            use_rk4=st.use_rk4, n_delay=n_delay, has_lim=st.limits is not None,
+            lower=c(lo, dtype=float), upper=c(hi, dtype=float), thr2=thr2, rec_z=rec_z,
+            rec_K=rec_K, rec_udel=rec_udel if n_delay else np.zeros((b, 1, 1)), alive=alive,
+            div_t=div_t, div_norm=div_norm, last_rec=last_rec)
+        n_keep = j + 1
+        t = np.asarray(rec_idx[:n_keep], dtype=float) * h
+        udel = rec_udel[:, :n_keep] if n_delay else None
+        return _Records(t, rec_z[:, :n_keep], rec_K[:, :, :n_keep], udel, alive, div_t,
+                        div_norm, last_rec, n_steps, rk.inputs, {"method": "fixed"})
     with np.errstate(all="ignore"):
         j = 0
         record(0, 0)
@@ -1133,6 +1157,9 @@ def _assemble(design, st: _Setup, lp: _Loop, rec: _Records, h, ts, growth_fracti
         rec_z[i, last_rec[i] + 1:] = np.nan
         rec_K[:, i, last_rec[i] + 1:] = np.nan
     with np.errstate(all="ignore"):
+        if rec.u_del is not None:                   # a stopped member's history is stale
+            for i in np.flatnonzero(~rec.alive):
+                rec.u_del[i, last_rec[i] + 1:] = np.nan
         u_del = rec.u_del.transpose(1, 0, 2)[..., None] if rec.u_del is not None else None
         r_rec = st.command.evaluate(t) if st.command is not None else None
         u, _, ua, _ = rec.inputs(rec_z.transpose(1, 0, 2)[..., None],

@@ -1,0 +1,339 @@
+"""Compiled inner loop of the fixed-step engine (numba).
+
+:func:`fixed_strang_steps` runs the whole step loop of :func:`ocmsweep.core.simulate.simulate`'s
+fixed-step engine — the Strang splitting of the OCM loop into the exact gain flow
+(Eqs. 6-7 with the states frozen: ``K += h φ1(h nu σ μ) (c + nu M K φ) (Γφ)^T``) and a
+classical RK4 step of the states with frozen gains (Eqs. 1-5; the Horner form of the same
+step for the linear loop) — for every member of a batch, in compiled code.  It computes what
+the numpy implementation in ``simulate.py`` computes, operation by operation in the same
+order, so the two agree to rounding (``tests/test_kernels.py`` holds them to 1e-12); the
+numpy implementation stays the reference and serves what the kernel does not cover
+(:func:`kernel_supports`): direct feed-through, commands, relative-limit chains and more than
+one input.
+
+Why: a batched numpy step of the two-state loop is ~60 small array operations, each costing
+its call overhead rather than its arithmetic (0.29 ms for 100 members); compiled, the same
+step is a few microseconds per member (``make bench``: ``transient_1000_kernel``).
+"""
+
+from __future__ import annotations
+
+import numba
+import numpy as np
+
+__all__ = ["kernel_supports", "fixed_strang_steps"]
+
+
+def kernel_supports(*, has_D: bool, command, limits, m: int) -> bool:
+    """Whether :func:`fixed_strang_steps` covers a loop.
+
+    Parameters
+    ----------
+    has_D : bool
+        Plant or model has direct feed-through (not covered: ``u`` is an algebraic loop).
+    command : Command or None
+        Reference command (not covered).
+    limits : InputLimits or None
+        Input limits; covered when they are per-channel bounds only (no relative chains).
+    m : int
+        Number of inputs (covered: 1, the scalar ``B_c^T A_ref^-T P B_c`` of the exact gain
+        flow).
+
+    Returns
+    -------
+    bool
+
+    Examples
+    --------
+    >>> kernel_supports(has_D=False, command=None, limits=None, m=1)
+    True
+    >>> kernel_supports(has_D=True, command=None, limits=None, m=1)
+    False
+    """
+    if has_D or command is not None or m != 1:
+        return False
+    return limits is None or not limits.chains
+
+
+def fixed_strang_steps(*, z, K, h, n_steps, is_rec, A0, Bp, Bo, Klqr_z, Ce, Phi, G_s, numM,
+                       hnumu_half, hnumu_full, BtPz, any_nu, n_x, ix0, p, adapt_y,
+                       obs_applied, use_rk4, n_delay, has_lim, lower, upper, thr2, rec_z,
+                       rec_K, rec_udel, alive, div_t, div_norm, last_rec):
+    """Run the fixed-step engine's step loop in compiled code (arrays updated in place).
+
+    Parameters
+    ----------
+    z : ndarray, shape (b, N)
+        Loop states ``[x; x̂; x_ref]`` at t = 0, advanced in place.
+    K : ndarray, shape (S, b, 1, d)
+        Stacked gains (``K_x``; ``K_y`` when ``S = 2``), advanced in place.
+    h : float
+        Step [s].
+    n_steps : int
+        Number of steps.
+    is_rec : ndarray of bool, shape (n_steps + 1,)
+        Steps after which a sample is stored.
+    A0, Bp, Bo : ndarray, shapes (b, N, N), (b, N, 1), (b, N, 1)
+        Loop matrix and the input columns to the plant (``u_a``) and observer (``u_o``).
+    Klqr_z : ndarray, shape (1, N)
+        ``K_lqr`` acting on ``x̂``.
+    Ce : ndarray, shape (b, p, N)
+        ``ε = Ce z``.
+    Phi, G_s : ndarray, shapes (S, b, d, N), (S, b, d, d)
+        Regressors ``φ_s = Phi_s z`` and learning rates.
+    numM : ndarray, shape (S, b)
+        ``nu_s M`` (scalar ``M``).
+    hnumu_half, hnumu_full : ndarray, shape (S, b)
+        ``(h/2) nu_s M`` and ``h nu_s M``.
+    BtPz : ndarray, shape (1, N)
+        ``B_c^T P e = BtPz z``.
+    any_nu : bool
+        Some ``nu_s > 0`` (else the gain flow is the plain ``h c (Γφ)^T``).
+    n_x, ix0, p : int
+        Controller-model states, index of ``x̂`` in ``z``, outputs.
+    adapt_y, obs_applied, use_rk4 : bool
+        ``K_y`` adapts; the observer sees ``u_a``; RK4 (else the Horner step of the
+        linear loop).
+    n_delay : int
+        Delay in steps (0: none).
+    has_lim : bool
+        Input limits are applied (``lower``/``upper``).
+    lower, upper : ndarray, shape (1,)
+        Input bounds [units of ``u``].
+    thr2 : float
+        Squared divergence threshold on ``‖z‖``.
+    rec_z, rec_K, rec_udel : ndarray
+        Sample stores, shapes (b, k, N), (S, b, k, 1, d), (b, k, 1) (the last unused
+        without delay).
+    alive, div_t, div_norm, last_rec : ndarray, shape (b,)
+        Per-member status, updated in place.
+
+    Returns
+    -------
+    tuple of int
+        ``(steps taken, index of the last sample)``.
+
+    Examples
+    --------
+    See :func:`ocmsweep.core.simulate.simulate`, which prepares these arrays; the numpy
+    implementation of the same steps is the reference in ``tests/test_kernels.py``.
+    """
+    return _steps(z, K, float(h), int(n_steps), is_rec, A0, Bp, Bo, Klqr_z, Ce, Phi, G_s,
+                  numM, hnumu_half, hnumu_full, BtPz, bool(any_nu), int(n_x), int(ix0), int(p),
+                  bool(adapt_y), bool(obs_applied), bool(use_rk4), int(n_delay),
+                  bool(has_lim), lower, upper, float(thr2), rec_z, rec_K, rec_udel, alive,
+                  div_t, div_norm, last_rec)
+
+
+_jit = numba.njit(cache=True, fastmath=False, error_model="numpy")
+
+
+@_jit
+def _steps(z, K, h, n_steps, is_rec, A0, Bp, Bo, Klqr_z, Ce, Phi, G_s, numM, hnumu_half,
+           hnumu_full, BtPz, any_nu, n_x, ix0, p, adapt_y, obs_applied, use_rk4, n_delay,
+           has_lim, lower, upper, thr2, rec_z, rec_K, rec_udel, alive, div_t, div_norm,
+           last_rec):
+    b, N = z.shape
+    S, d = K.shape[0], K.shape[3]
+    hist = np.zeros((max(n_delay, 1), 4, b))
+    ks = np.empty((4, N))
+    us = np.empty(4)
+    zs = np.empty(N)
+    phi = np.empty(d)
+    g = np.empty(d)
+    T = np.empty((N, N))
+    v = np.empty(N)
+    w = np.empty(N)
+    G = np.empty(N)
+    j = 0
+    _record(z, K, hist, n_delay, 0, 0, rec_z, rec_K, rec_udel, alive, last_rec)
+    _advance(z, K, 0.5, h, Phi, G_s, numM, hnumu_half, BtPz, any_nu, phi, g)
+    steps_done = n_steps
+    for step in range(n_steps):
+        slot = step % n_delay if n_delay else 0
+        for i in range(b):
+            if use_rk4:
+                _rk4_member(i, z, K, h, A0, Bp, Bo, Klqr_z, Ce, n_x, ix0, p, adapt_y,
+                            obs_applied, n_delay, hist, slot, has_lim, lower, upper, ks, us,
+                            zs)
+            else:
+                _linear_member(i, z, K, h, A0, Bp, Bo, Klqr_z, Phi, T, v, w, G)
+        over = False
+        for i in range(b):
+            q = 0.0
+            for k in range(N):
+                q += z[i, k] * z[i, k]
+            if not q <= thr2:
+                over = True
+                if alive[i]:                     # newly diverged: stopped, zeroed
+                    div_t[i] = (step + 1) * h
+                    div_norm[i] = np.sqrt(q)
+                    alive[i] = False
+                    for k in range(N):
+                        z[i, k] = 0.0
+                    for s in range(S):
+                        for r in range(d):
+                            K[s, i, 0, r] = 0.0
+        if over:
+            n_alive = 0
+            for i in range(b):
+                if alive[i]:
+                    n_alive += 1
+            if n_alive == 0:
+                steps_done = step + 1
+                break
+        last = step + 1 == n_steps
+        if is_rec[step + 1]:
+            _advance(z, K, 0.5, h, Phi, G_s, numM, hnumu_half, BtPz, any_nu, phi, g)
+            j += 1
+            _record(z, K, hist, n_delay, j, step + 1, rec_z, rec_K, rec_udel, alive, last_rec)
+            if not last:
+                _advance(z, K, 0.5, h, Phi, G_s, numM, hnumu_half, BtPz, any_nu, phi, g)
+        else:
+            _advance(z, K, 1.0, h, Phi, G_s, numM, hnumu_full, BtPz, any_nu, phi, g)
+    return steps_done, j
+
+
+@_jit
+def _record(z, K, hist, n_delay, j, step, rec_z, rec_K, rec_udel, alive, last_rec):
+    b, N = z.shape
+    S, d = K.shape[0], K.shape[3]
+    for i in range(b):
+        for k in range(N):
+            rec_z[i, j, k] = z[i, k]
+        for s in range(S):
+            for r in range(d):
+                rec_K[s, i, j, 0, r] = K[s, i, 0, r]
+        if n_delay:
+            rec_udel[i, j, 0] = hist[step % n_delay, 0, i]
+        if alive[i]:
+            last_rec[i] = j
+
+
+@_jit
+def _advance(z, K, frac, h, Phi, G_s, numM, hnumu, BtPz, any_nu, phi, g):
+    """Exact gain flow over ``frac·h`` with the states frozen (``_GainFlow.advance``)."""
+    b, N = z.shape
+    S, d = K.shape[0], K.shape[3]
+    hh = frac * h
+    for s in range(S):
+        for i in range(b):
+            for r in range(d):
+                a = 0.0
+                for k in range(N):
+                    a += Phi[s, i, r, k] * z[i, k]
+                phi[r] = a
+            for r in range(d):
+                a = 0.0
+                for c in range(d):
+                    a += G_s[s, i, r, c] * phi[c]
+                g[r] = a
+            c0 = 0.0
+            for k in range(N):
+                c0 += BtPz[0, k] * z[i, k]
+            if any_nu:
+                X = 0.0
+                for r in range(d):
+                    X += phi[r] * g[r]
+                kp = 0.0
+                for r in range(d):
+                    kp += K[s, i, 0, r] * phi[r]
+                r0 = numM[s, i] * kp
+                r0 += c0
+                X *= hnumu[s, i]
+                X -= 1e-300
+                ph = np.expm1(X)
+                ph /= X
+                ph *= hh
+                r0 *= ph
+            else:
+                r0 = hh * c0
+            for r in range(d):
+                K[s, i, 0, r] += r0 * g[r]
+
+
+@_jit
+def _rk4_member(i, z, K, h, A0, Bp, Bo, Klqr_z, Ce, n_x, ix0, p, adapt_y, obs_applied,
+                n_delay, hist, slot, has_lim, lower, upper, ks, us, zs):
+    """One RK4 step of member ``i`` with frozen gains (``_Rk4.step``), in place."""
+    N = z.shape[1]
+    for k in range(N):
+        zs[k] = z[i, k]
+    for st in range(4):
+        if st == 1 or st == 2:
+            for k in range(N):
+                zs[k] = z[i, k] + (0.5 * h) * ks[st - 1, k]
+        elif st == 3:
+            for k in range(N):
+                zs[k] = z[i, k] + h * ks[2, k]
+        base = 0.0
+        for k in range(N):
+            base += Klqr_z[0, k] * zs[k]
+        kx = 0.0
+        for k in range(n_x):
+            kx += K[0, i, 0, k] * zs[ix0 + k]
+        base += kx
+        u = base
+        if adapt_y:
+            ky = 0.0
+            for r in range(p):
+                e = 0.0
+                for k in range(N):
+                    e += Ce[i, r, k] * zs[k]
+                ky += K[1, i, 0, r] * e
+            u = base + ky
+        if n_delay:
+            ud = hist[slot, st, i]
+            ua = min(max(ud, lower[0]), upper[0]) if has_lim else ud
+            uo = ua if obs_applied else ud
+        else:
+            ua = min(max(u, lower[0]), upper[0]) if has_lim else u
+            uo = ua if obs_applied else u
+        same = (not has_lim) or obs_applied
+        for r in range(N):
+            a = 0.0
+            for k in range(N):
+                a += A0[i, r, k] * zs[k]
+            if same:
+                a += (Bp[i, r, 0] + Bo[i, r, 0]) * ua
+            else:
+                a += Bp[i, r, 0] * ua + Bo[i, r, 0] * uo
+            ks[st, r] = a
+        us[st] = u
+    if n_delay:
+        for st in range(4):
+            hist[slot, st, i] = us[st]
+    c = h / 6.0
+    for k in range(N):
+        z[i, k] += ((ks[0, k] + ks[3, k]) + 2.0 * (ks[1, k] + ks[2, k])) * c
+
+
+@_jit
+def _linear_member(i, z, K, h, A0, Bp, Bo, Klqr_z, Phi, T, v, w, G):
+    """The Horner step ``z ← Σ_{k≤4} (A_z h)^k / k! z`` of the linear loop
+    (``_Rk4.linear_step``), member ``i``."""
+    N = z.shape[1]
+    S, d = K.shape[0], K.shape[3]
+    for k in range(N):
+        a = Klqr_z[0, k]
+        for s in range(S):
+            for r in range(d):
+                a += K[s, i, 0, r] * Phi[s, i, r, k]
+        G[k] = a
+    for r in range(N):
+        bu = h * (Bp[i, r, 0] + Bo[i, r, 0])
+        for k in range(N):
+            T[r, k] = bu * G[k] + h * A0[i, r, k]
+    for k in range(N):
+        w[k] = z[i, k]
+    for c in (0.25, 1.0 / 3.0, 0.5, 1.0):
+        for r in range(N):
+            a = 0.0
+            for k in range(N):
+                a += T[r, k] * w[k]
+            v[r] = a
+        if c != 1.0:
+            for r in range(N):
+                w[r] = v[r] * c + z[i, r]
+    for k in range(N):
+        z[i, k] += v[k]

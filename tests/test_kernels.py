@@ -1,0 +1,110 @@
+"""Tests of ocmsweep.core.kernels: the compiled step loop of the fixed-step engine.
+
+Reference: the numpy implementation of the same engine in ``ocmsweep/core/simulate.py``
+(selected by making :func:`kernel_supports` refuse), which the rest of the suite checks
+against LSODA, the closed forms of the paper and the adaptive engine.  The kernel performs
+the same operations in the same order per member, so the two agree to rounding: one
+tolerance, 1e-12 relative on states and gains; verdicts, divergence times and step counts
+exactly.
+"""
+
+import numpy as np
+import pytest
+
+from ocmsweep.core import kernels as KR
+from ocmsweep.core.ocm import design_ocm
+from ocmsweep.core.simulate import Command, InputLimits, eq33_limits, simulate
+from ocmsweep.models.linear_model import LinearModel, perturb
+
+I2, I1 = np.eye(2), np.eye(1)
+MODEL = LinearModel.from_matrices([[1.0, 2.0], [1.0, 0.5]], [[1.0], [0.0]], [[0.0, 1.0]])  # Eq. 29
+PLANT = perturb(MODEL, delta_A=0.05, delta_B=-0.05, delta_C=-0.05)                         # Fig. 5
+DESIGN = design_ocm(MODEL, Q_lqr=I2, R_lqr=I1, Q_est=I2, R_est=I1, Q_lyap=I2)
+SCALAR = LinearModel.from_matrices([[1.0]], [[-3.0]], [[1.0]])                             # Fig. 2
+SCALAR_DESIGN = design_ocm(SCALAR, Q_lqr=I1, R_lqr=I1, Q_est=I1, R_est=I1, Q_lyap=I1)
+RTOL = 1e-12
+NU3 = np.array([0.1, 0.5, 1.5])
+
+CASES = {
+    "linear": dict(nu_x=NU3, t_final=3.0),
+    "rk4": dict(nu_x=NU3, t_final=3.0, method="rk4"),
+    "delay": dict(nu_x=NU3, t_final=3.0, delay=0.005),
+    "bounds": dict(nu_x=NU3, t_final=3.0, limits=InputLimits.build(1, bound=2.0)),
+    "bounds_observer_applied": dict(nu_x=NU3, t_final=3.0, observer_input="applied",
+                                    limits=InputLimits.build(1, lower=-1.0, upper=3.0)),
+    "bounds_and_delay": dict(nu_x=NU3, t_final=3.0, delay=0.01,
+                             limits=InputLimits.build(1, bound=2.0)),
+    "kx_only": dict(nu_x=NU3, t_final=3.0, adapt_y=False, delay=0.01),
+    "diverging_member": dict(nu_x=np.array([0.01, 0.5]), t_final=3.0, delay=0.02,
+                             divergence_threshold=1e3),
+    "nu_zero": dict(nu_x=0.0, t_final=2.0),
+    "gamma_scale_and_records": dict(nu_x=0.3, gamma_scale=np.array([0.1, 1.0, 3.0]),
+                                    t_final=2.0, delay=0.003, record_every=7),
+}
+
+
+def _run(kernel, monkeypatch, design=DESIGN, plant=PLANT, x0=(10.0, -1.0), **kw):
+    with monkeypatch.context() as mp:
+        if not kernel:
+            mp.setattr(KR, "kernel_supports", lambda **k: False)
+        return simulate(design, plant, x0=list(x0), gamma_x=1e4, gamma_y=1e4, **kw)
+
+
+def _close(a, b):
+    scale = max(np.nanmax(np.abs(b)), 1e-300)
+    assert np.array_equal(np.isnan(a), np.isnan(b))
+    assert np.nanmax(np.abs(a - b)) <= RTOL * scale
+
+
+@pytest.mark.parametrize("case", list(CASES))
+def test_kernel_matches_the_numpy_engine(case, monkeypatch):
+    calls = []
+    orig = KR.fixed_strang_steps
+    monkeypatch.setattr(KR, "fixed_strang_steps", lambda **k: (calls.append(1), orig(**k))[1])
+    kw = CASES[case]
+    a = _run(True, monkeypatch, **kw)
+    b = _run(False, monkeypatch, **kw)
+    assert calls == [1]                                   # the kernel ran once, numpy once
+    assert a.n_steps == b.n_steps and a.dt == b.dt
+    np.testing.assert_array_equal(a.t, b.t)
+    for name in ("x", "x_hat", "x_ref", "K_x", "K_y", "u", "u_applied"):
+        _close(getattr(a, name), getattr(b, name))
+    np.testing.assert_array_equal(a.diverged, b.diverged)
+    np.testing.assert_array_equal(a.diverged_time, b.diverged_time)
+    _close(a.growth_rate, b.growth_rate)
+
+
+def test_kernel_on_a_batch_of_plants_and_the_scalar_loop(monkeypatch):
+    """Per-member plant matrices (a δB batch) and the scalar Fig. 2 loop with Γ = 1e6."""
+    plants = [perturb(MODEL, delta_B=v) for v in (-0.3, 0.0, 0.3)]
+    a = _run(True, monkeypatch, plant=plants, nu_x=0.5, t_final=2.0, delay=0.01)
+    b = _run(False, monkeypatch, plant=plants, nu_x=0.5, t_final=2.0, delay=0.01)
+    _close(a.x, b.x)
+    _close(a.K_x, b.K_x)
+    a = _run(True, monkeypatch, design=SCALAR_DESIGN, plant=SCALAR, x0=(1.0,), nu_x=1.0,
+             t_final=3.0, delay=0.13)
+    b = _run(False, monkeypatch, design=SCALAR_DESIGN, plant=SCALAR, x0=(1.0,), nu_x=1.0,
+             t_final=3.0, delay=0.13)
+    _close(a.x, b.x)
+    _close(a.u, b.u)
+
+
+def test_kernel_supports():
+    """What the kernel covers: D = 0, no command, per-channel bounds only, one input."""
+    assert KR.kernel_supports(has_D=False, command=None, limits=None, m=1)
+    assert KR.kernel_supports(has_D=False, command=None, m=1,
+                              limits=InputLimits.build(1, bound=1.0))
+    assert not KR.kernel_supports(has_D=True, command=None, limits=None, m=1)
+    assert not KR.kernel_supports(has_D=False, command=Command.step(1.0, MODEL.B), limits=None,
+                                  m=1)
+    assert not KR.kernel_supports(has_D=False, command=None, limits=eq33_limits(4), m=4)
+    assert not KR.kernel_supports(has_D=False, command=None, limits=None, m=2)
+
+
+def test_uncovered_loops_run_on_numpy(monkeypatch):
+    """A commanded run does not call the kernel (and still runs)."""
+    calls = []
+    monkeypatch.setattr(KR, "fixed_strang_steps", lambda **k: calls.append(1))
+    r = simulate(DESIGN, PLANT, x0=[1.0, 0.0], gamma_x=1e2, gamma_y=1e2, nu_x=0.5,
+                 t_final=0.5, command=Command.step(1.0, MODEL.B))
+    assert not calls and np.isfinite(r.x).all()
