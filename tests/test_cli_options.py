@@ -188,6 +188,7 @@ def test_schema_command(tmp_path):
     res = runner.invoke(app, ["schema"])
     assert res.exit_code == 0
     schema = json.loads(res.stdout)
+    assert schema["title"] == "ocmsweep config"                   # not pydantic's "Config"
     assert {"name", "model", "sweep"} <= set(schema["properties"])
     assert schema.get("additionalProperties") is False            # extra="forbid", as the loader
     res = runner.invoke(app, ["schema", "--out", str(tmp_path / "s.json")])
@@ -246,3 +247,17 @@ def test_simulate_jobs_do_not_change_results(tmp_path):
         doc.pop("files")
         docs.append(doc)
     assert docs[0] == docs[1]
+
+
+@pytest.mark.parametrize("n_points, limit", [(79, 40), (121, 40), (41, 40), (40, 40), (7, 3)])
+def test_delay_table_row_limit(n_points, limit):
+    """At most ``limit`` rows, evenly spaced, the first point always shown, and a note
+    whenever points were left out (79 points once gave 79 rows, 121 gave 41)."""
+    from ocmsweep.cli.delay_margin import delay_tables
+    pts = [{"params": {}, "nu_x": float(i), "nu_y": float(i), "delay_margin": 0.1,
+            "omega": 1.0, "status": "finite"} for i in range(n_points)]
+    s = {"name": "t", "delay_at": "both", "method": "pencil", "points": pts}
+    (table,), notes = delay_tables(s, limit=limit)
+    assert len(table.rows) <= limit and table.rows[0][0] == 0.0
+    assert len(table.rows) >= limit // 2
+    assert bool(notes) == (len(table.rows) < n_points)

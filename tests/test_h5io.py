@@ -170,3 +170,23 @@ def test_simulation_and_transient_files(tmp_path):
         assert ds["peak_abs_u"].attrs["long_name"] == "peak |u|"
         assert ds["diverged"].dtype == np.int8
         assert list(ds["diverged"].attrs["flag_values"]) == [0, 1]
+
+
+def test_write_variable_checks_dims_before_writing(tmp_path):
+    """A dims/ndim mismatch leaves no dataset behind (the check comes first)."""
+    import h5py
+    from ocmsweep.io.hdf5 import write_scale, write_variable
+    with h5py.File(tmp_path / "a.h5", "w") as f:
+        write_scale(f, "x", [1.0, 2.0], "1", "x")
+        with pytest.raises(AssertionError):
+            write_variable(f, "y", [[1.0, 2.0]], ["x"], "1", "y")
+        assert "y" not in f
+
+
+def test_write_simulation_refuses_unpaired_runs(tmp_path):
+    """Runs and results of different lengths are an error, and no file is written (they
+    were once paired with zip, silently dropping the extra entries)."""
+    from ocmsweep.io.simulation import write_simulation
+    with pytest.raises(ValueError, match="2 runs but 1 results"):
+        write_simulation("x", "", [object(), object()], [object()], tmp_path / "a.h5")
+    assert not (tmp_path / "a.h5").exists()

@@ -144,8 +144,8 @@ def delay_tables(s: dict, limit: Optional[int] = None):
         ``delay_at``, ``method`` and ``points``, each with ``params``, ``nu_x``, ``nu_y``,
         ``delay_margin`` [s] (``None``: ∞), ``omega`` [rad/s] and ``status``.
     limit : int, optional
-        Show every ``len(points) // limit``-th point when there are more than ``limit``
-        points (so between ``limit`` and about ``2 limit`` rows); default ``None``: all.
+        Show every ``ceil(len(points) / limit)``-th point when there are more than
+        ``limit`` points (so at most ``limit`` rows); default ``None``: all.
 
     Returns
     -------
@@ -175,7 +175,7 @@ def delay_tables(s: dict, limit: Optional[int] = None):
     from ._output import Column, TableData, num_text, scenario_columns
 
     pts = s["points"]
-    shown = pts if limit is None or len(pts) <= limit else pts[:: max(1, len(pts) // limit)]
+    shown = pts if limit is None or len(pts) <= limit else pts[:: -(-len(pts) // limit)]
     scols, scells = scenario_columns([p["params"] for p in shown])
     td = {"unstable_at_zero": "unstable at τ = 0", "delay_independent": "stable for every τ"}
     cols = scols + [Column("ν_x", "nu_x", lambda v: num_text(v, ".4g") if v is not None else "∞"),

@@ -188,7 +188,7 @@ def schema_cli(
 
         schema = Config.model_json_schema()
         schema.setdefault("$schema", "https://json-schema.org/draft/2020-12/schema")
-        schema.setdefault("title", "ocmsweep config")
+        schema["title"] = "ocmsweep config"          # pydantic's default is the class name
         text = json.dumps(schema, indent=2, ensure_ascii=False) + "\n"
         if out is None:
             typer.echo(text, nl=False)

@@ -860,8 +860,8 @@ def write_variable(f, name: str, values, dims, units: str, long_name: str, *,
     Raises
     ------
     AssertionError
-        If ``len(dims)`` differs from ``values.ndim`` (a programming error; the dataset
-        has been created by then and stays in ``f`` without scales).
+        If ``len(dims)`` differs from ``values.ndim`` (a programming error; checked before
+        the dataset is created).
     KeyError
         If a name in ``dims`` is not a dataset of ``f``.
 
@@ -881,6 +881,8 @@ def write_variable(f, name: str, values, dims, units: str, long_name: str, *,
     [0, 1] int8
     """
     values = np.asarray(values)
+    if len(dims) != values.ndim:                  # checked before anything is written
+        raise AssertionError(f"{name}: {len(dims)} dims for a {values.ndim}-D array")
     ds = f.create_dataset(name, data=values)
     ds.attrs["units"] = units
     ds.attrs["long_name"] = long_name
@@ -890,8 +892,6 @@ def write_variable(f, name: str, values, dims, units: str, long_name: str, *,
         if k == "flag_values" and isinstance(v, str):      # "0 1" -> numbers
             v = np.array([int(x) for x in v.split()], dtype=values.dtype)
         ds.attrs[k] = v
-    if len(dims) != values.ndim:
-        raise AssertionError(f"{name}: {len(dims)} dims for a {values.ndim}-D array")
     for i, d in enumerate(dims):
         ds.dims[i].attach_scale(f[d])
     return ds

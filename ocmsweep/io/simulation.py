@@ -50,8 +50,7 @@ def write_simulation(name: str, config_yaml: str, runs: list[ResolvedRun],
         distinct (they name the groups).
     results : list of SimulationResult
         The simulations of ``runs``, in the same order
-        (:func:`~ocmsweep.sweeps.simulation.run_cases`); pairs are taken with ``zip``, so
-        extra entries of the longer list are ignored.
+        (:func:`~ocmsweep.sweeps.simulation.run_cases`); as many as ``runs``.
     path : str or Path
         Target ``.h5`` file (replaced atomically, see :func:`~ocmsweep.io.hdf5.atomic_path`).
     summary : dict, optional
@@ -67,8 +66,8 @@ def write_simulation(name: str, config_yaml: str, runs: list[ResolvedRun],
     ConfigError
         If ``path`` cannot be written (key ``--out``).
     ValueError
-        If ``summary`` holds NaN or ±∞ (strict JSON), or two runs share a name; nothing
-        is written.
+        If ``summary`` holds NaN or ±∞ (strict JSON), two runs share a name, or ``runs``
+        and ``results`` differ in length; nothing is written.
 
     Examples
     --------
@@ -96,6 +95,8 @@ def write_simulation(name: str, config_yaml: str, runs: list[ResolvedRun],
     1.0 0 1.0
     """
     path = Path(path)
+    if len(runs) != len(results):
+        raise ValueError(f"{len(runs)} runs but {len(results)} results")
     with atomic_path(path) as tmp:
         with h5py.File(tmp, "w") as f:
             write_common_attrs(f, "simulation", name, config_yaml)
