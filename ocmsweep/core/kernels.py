@@ -21,7 +21,7 @@ from __future__ import annotations
 import numba
 import numpy as np
 
-__all__ = ["kernel_supports", "fixed_strang_steps"]
+__all__ = ["kernel_supports", "fixed_strang_steps", "flutter_strang_steps"]
 
 
 def kernel_supports(*, has_D: bool, command, limits, m: int) -> bool:
@@ -123,6 +123,73 @@ def fixed_strang_steps(*, z, K, h, n_steps, is_rec, A0, Bp, Bo, Klqr_z, Ce, Phi,
                   bool(adapt_y), bool(obs_applied), bool(use_rk4), int(n_delay),
                   bool(has_lim), lower, upper, float(thr2), rec_z, rec_K, rec_udel, alive,
                   div_t, div_norm, last_rec)
+
+
+def flutter_strang_steps(*, n_steps, h, FwT, BpT, BoT, G_uT, A_refT, B_ref, g_r, phi_idx,
+                         Gam, BtP, Mm, lam, W, Wi, nu_x, n_p, r0, rm, r1, has_lim, lower,
+                         upper, chain_idx, chain_step, chain_ptr, chain_diff, rec_slot, zs, Ks):
+    """The fixed-step engine of the flutter-suppression loop, compiled (arrays in place).
+
+    The steps of ``ocmsweep.flutter.servo.simulate_adaptive(method="fixed")`` (Eqs. 46-49):
+    a gain half step (the exact flow of the masked ``K_x`` law with the states frozen,
+    through the eigen-decomposition of ``M = B^T A_ref^-T P B``), a classical RK4 step of
+    the loop states ``w`` and the reference model ``x_ref`` with the gains frozen (the
+    Eq. (33) limits on the plant input), a gain half step — the numpy implementation in
+    ``servo.py`` operation by operation; matrix-vector products run column by column.
+
+    Parameters
+    ----------
+    n_steps : int
+        Number of steps.
+    h : float
+        Step [s].
+    FwT, BpT, BoT, G_uT, A_refT : ndarray
+        Transposes (C-contiguous) of the open-loop matrix ``F_w`` (N, N), the plant and
+        observer input columns (N, m), the nominal gain ``G_u`` (m, N) and ``A_ref``.
+    B_ref, g_r : ndarray, shapes (n_r,), (m,)
+        Command columns of the reference model and of the nominal control law.
+    phi_idx : ndarray of int, shape (d,)
+        Entries of ``w`` forming the regressor ``x̄`` (``Φ`` is a selection).
+    Gam : ndarray, shape (d,)
+        Diagonal learning rate ``Γ_x``.
+    BtP, Mm : ndarray, shapes (m - 1, d), (m - 1, m - 1)
+        ``B^T P`` and ``M``.
+    lam, W, Wi : ndarray, complex
+        Eigenvalues, eigenvectors and their inverse of ``M``.
+    nu_x : float
+        Modification parameter.
+    n_p : int
+        Plant states (``w[n_p]`` is the tracking integrator).
+    r0, rm, r1 : ndarray, shape (n_steps,)
+        ``γ_c`` at the start, middle and end of each step [rad].
+    has_lim : bool
+        Apply the limits.
+    lower, upper : ndarray, shape (m,)
+        Per-channel bounds [rad].
+    chain_idx, chain_step, chain_ptr, chain_diff : ndarray
+        Relative-limit chains flattened: chain ``c`` holds the channels
+        ``chain_idx[chain_ptr[c]:chain_ptr[c + 1]]`` and the steps
+        ``chain_step[chain_ptr[c] - c : chain_ptr[c + 1] - c - 1]``; ``chain_diff[c]`` is
+        1 for a ``"difference"`` chain.
+    rec_slot : ndarray of int, shape (n_steps + 1,)
+        Sample index after each step (-1: none).
+    zs, Ks : ndarray, shapes (k, N + n_r), (k, m - 1, d)
+        Sample stores.
+
+    Returns
+    -------
+    int
+        Steps completed; less than ``n_steps`` when the states stopped being finite.
+
+    Examples
+    --------
+    See :func:`ocmsweep.flutter.servo.simulate_adaptive` (``method="fixed"``), which prepares
+    these arrays; ``tests/test_kernels.py`` compares with the numpy implementation.
+    """
+    return _flutter_steps(int(n_steps), float(h), FwT, BpT, BoT, G_uT, A_refT, B_ref, g_r,
+                          phi_idx, Gam, BtP, Mm, lam, W, Wi, float(nu_x), int(n_p), r0, rm,
+                          r1, bool(has_lim), lower, upper, chain_idx, chain_step, chain_ptr,
+                          chain_diff, rec_slot, zs, Ks)
 
 
 _jit = numba.njit(cache=True, fastmath=False, error_model="numpy")
@@ -337,3 +404,179 @@ def _linear_member(i, z, K, h, A0, Bp, Bo, Klqr_z, Phi, T, v, w, G):
                 w[r] = v[r] * c + z[i, r]
     for k in range(N):
         z[i, k] += v[k]
+
+
+@_jit
+def _matvec_t(AT, x, out):
+    """``out = A x`` from ``AT = A^T`` (C order): column by column (vectorisable)."""
+    for r in range(out.shape[0]):
+        out[r] = 0.0
+    for k in range(AT.shape[0]):
+        xk = x[k]
+        for r in range(AT.shape[1]):
+            out[r] += AT[k, r] * xk
+
+
+@_jit
+def _cexpm1_over(X):
+    """``expm1(X)/X`` as numpy's ``np.where(|X| > 1e-12, expm1(X)/X, 1 + X/2)``; numpy's
+    complex ``expm1`` formula."""
+    if abs(X) > 1e-12:
+        x, y = X.real, X.imag
+        a = np.sin(y / 2.0)
+        e = complex(np.expm1(x) * np.cos(y) - 2.0 * a * a, np.exp(x) * np.sin(y))
+        return e / X
+    return 1.0 + X / 2.0
+
+
+@_jit
+def _flutter_gain(w, xr, K, hh, phi_idx, Gam, BtP, Mm, lam, W, Wi, nu_x, xb, gx):
+    d = phi_idx.shape[0]
+    mk = K.shape[0]
+    for j in range(d):
+        xb[j] = w[phi_idx[j]]
+        gx[j] = Gam[j] * xb[j]
+    sigma = 0.0
+    for j in range(d):
+        sigma += xb[j] * gx[j]
+    kx = np.empty(mk)
+    for i in range(mk):
+        a = 0.0
+        for j in range(d):
+            a += K[i, j] * xb[j]
+        kx[i] = a
+    r0 = np.empty(mk)
+    for i in range(mk):
+        a = 0.0
+        for j in range(d):
+            a += BtP[i, j] * (xr[j] - xb[j])
+        m = 0.0
+        for c in range(mk):
+            m += Mm[i, c] * kx[c]
+        r0[i] = a + nu_x * m
+    q = np.empty(mk, dtype=np.complex128)
+    for i in range(mk):
+        a = 0j
+        for c in range(mk):
+            a += Wi[i, c] * r0[c]
+        X = hh * nu_x * sigma * lam[i]
+        q[i] = _cexpm1_over(X) * a
+    for i in range(mk):
+        a = 0j
+        for c in range(mk):
+            a += W[i, c] * q[c]
+        v = hh * a.real
+        for j in range(d):
+            K[i, j] += v * gx[j]
+
+
+@_jit
+def _flutter_limit(u, ua, lower, upper, chain_idx, chain_step, chain_ptr, chain_diff):
+    m = u.shape[0]
+    for i in range(m):
+        ua[i] = min(max(u[i], lower[i]), upper[i])
+    for c in range(chain_ptr.shape[0] - 1):
+        a, b = chain_ptr[c], chain_ptr[c + 1]
+        for q in range(a + 1, b):
+            i = chain_idx[q]
+            r = chain_step[q - c - 1]
+            if chain_diff[c]:
+                ua[i] = min(max(ua[i], -r), r)
+            else:
+                prev = ua[chain_idx[q - 1]]
+                ua[i] = prev + min(max(ua[i] - prev, -r), r)
+
+
+@_jit
+def _flutter_deriv(w, xr, K, r, FwT, BpT, BoT, G_uT, A_refT, B_ref, g_r, phi_idx, n_p,
+                   has_lim, lower, upper, chain_idx, chain_step, chain_ptr, chain_diff,
+                   u, ua, tmp, dw, dxr):
+    m = u.shape[0]
+    mk, d = K.shape
+    _matvec_t(G_uT, w, u)
+    for i in range(m):
+        u[i] += g_r[i] * r
+    for i in range(mk):
+        a = 0.0
+        for j in range(d):
+            a += K[i, j] * w[phi_idx[j]]
+        u[i + 1] += a
+    if has_lim:
+        _flutter_limit(u, ua, lower, upper, chain_idx, chain_step, chain_ptr, chain_diff)
+    else:
+        for i in range(m):
+            ua[i] = u[i]
+    _matvec_t(FwT, w, dw)
+    _matvec_t(BpT, ua, tmp)
+    for k in range(dw.shape[0]):
+        dw[k] += tmp[k]
+    _matvec_t(BoT, u, tmp)
+    for k in range(dw.shape[0]):
+        dw[k] += tmp[k]
+    dw[n_p] -= r
+    _matvec_t(A_refT, xr, dxr)
+    for k in range(dxr.shape[0]):
+        dxr[k] += B_ref[k] * r
+
+
+@_jit
+def _flutter_steps(n_steps, h, FwT, BpT, BoT, G_uT, A_refT, B_ref, g_r, phi_idx, Gam, BtP,
+                   Mm, lam, W, Wi, nu_x, n_p, r0, rm, r1, has_lim, lower, upper, chain_idx,
+                   chain_step, chain_ptr, chain_diff, rec_slot, zs, Ks):
+    N = FwT.shape[0]
+    nr = A_refT.shape[0]
+    m = BpT.shape[0]
+    mk, d = Ks.shape[1], Ks.shape[2]
+    w = np.zeros(N)
+    xr = np.zeros(nr)
+    K = np.zeros((mk, d))
+    kw = np.empty((4, N))
+    kr = np.empty((4, nr))
+    ws = np.empty(N)
+    xs = np.empty(nr)
+    u = np.empty(m)
+    ua = np.empty(m)
+    tmp = np.empty(N)
+    xb = np.empty(d)
+    gx = np.empty(d)
+    for k in range(n_steps):
+        _flutter_gain(w, xr, K, h / 2, phi_idx, Gam, BtP, Mm, lam, W, Wi, nu_x, xb, gx)
+        for st in range(4):
+            if st == 0:
+                c, r = 0.0, r0[k]
+            elif st == 3:
+                c, r = h, r1[k]
+            else:
+                c, r = h / 2, rm[k]
+            if st == 0:
+                for i in range(N):
+                    ws[i] = w[i]
+                for i in range(nr):
+                    xs[i] = xr[i]
+            else:
+                for i in range(N):
+                    ws[i] = w[i] + c * kw[st - 1, i]
+                for i in range(nr):
+                    xs[i] = xr[i] + c * kr[st - 1, i]
+            _flutter_deriv(ws, xs, K, r, FwT, BpT, BoT, G_uT, A_refT, B_ref, g_r, phi_idx,
+                           n_p, has_lim, lower, upper, chain_idx, chain_step, chain_ptr,
+                           chain_diff, u, ua, tmp, kw[st], kr[st])
+        c6 = h / 6
+        for i in range(N):
+            w[i] = w[i] + c6 * (kw[0, i] + 2 * kw[1, i] + 2 * kw[2, i] + kw[3, i])
+        for i in range(nr):
+            xr[i] = xr[i] + c6 * (kr[0, i] + 2 * kr[1, i] + 2 * kr[2, i] + kr[3, i])
+        _flutter_gain(w, xr, K, h / 2, phi_idx, Gam, BtP, Mm, lam, W, Wi, nu_x, xb, gx)
+        for i in range(N):
+            if not np.isfinite(w[i]):
+                return k
+        j = rec_slot[k + 1]
+        if j >= 0:
+            for i in range(N):
+                zs[j, i] = w[i]
+            for i in range(nr):
+                zs[j, N + i] = xr[i]
+            for i in range(mk):
+                for q in range(d):
+                    Ks[j, i, q] = K[i, q]
+    return n_steps

@@ -1332,6 +1332,11 @@ def _flutter_fixed(design, reference, plant, loop, nu_x, Gam, limits, gamma_c, n
     slot = {int(k): i for i, k in enumerate(np.round(t_out / dt).astype(int))}
     zs[0], Ks[0] = 0.0, 0.0
     h = dt
+    compiled = _flutter_fixed_compiled(Fw, Bp, Bo, G_u, g_r, Phi, Gam, A_ref, reference.B_ref,
+                                       BtP, Mm, lam, W, Wi, nu_x, n_p, limits, gamma_c,
+                                       n_steps, h, slot, zs, Ks)
+    if compiled:
+        return zs, Ks
     for k in range(n_steps):
         t = k * h
         r0, rm, r1 = (float(gamma_c(v)) for v in (t, t + h / 2, t + h))
@@ -1348,6 +1353,51 @@ def _flutter_fixed(design, reference, plant, loop, nu_x, Gam, limits, gamma_c, n
         if k + 1 in slot:
             zs[slot[k + 1], :N], zs[slot[k + 1], N:], Ks[slot[k + 1]] = w, xr, K
     return zs, Ks
+
+
+def _flutter_fixed_compiled(Fw, Bp, Bo, G_u, g_r, Phi, Gam, A_ref, B_ref, BtP, Mm, lam, W, Wi,
+                            nu_x, n_p, limits, gamma_c, n_steps, h, slot, zs, Ks) -> bool:
+    """The steps of :func:`_flutter_fixed` in compiled code
+    (:func:`~ocmsweep.core.kernels.flutter_strang_steps`); ``False`` (nothing done) when the
+    regressor is not a plain selection of the states or ``gamma_c`` does not evaluate on a
+    time array."""
+    from ..core.kernels import flutter_strang_steps
+    idx = np.argmax(Phi, axis=1)
+    sel = np.zeros_like(Phi)
+    sel[np.arange(Phi.shape[0]), idx] = 1.0
+    if not np.array_equal(sel, Phi) or np.ndim(Gam) != 1:
+        return False
+    t = np.arange(n_steps) * h
+    try:
+        r = [np.asarray(gamma_c(v), dtype=float) for v in (t, t + h / 2, t + h)]
+    except Exception:                                   # a scalar-only command function
+        return False
+    if any(a.shape != t.shape for a in r):
+        return False
+    c = np.ascontiguousarray
+    m = Bp.shape[1]
+    chains = limits.chains if limits is not None else ()
+    ptr = np.cumsum([0] + [len(ch.channels) for ch in chains])
+    rec_slot = np.full(n_steps + 1, -1, dtype=np.int64)
+    for k, i in slot.items():
+        if 0 <= k <= n_steps:
+            rec_slot[k] = i
+    done = flutter_strang_steps(
+        n_steps=n_steps, h=h, FwT=c(Fw.T), BpT=c(Bp.T), BoT=c(Bo.T), G_uT=c(G_u.T),
+        A_refT=c(A_ref.T), B_ref=c(B_ref[:, 0]), g_r=c(g_r[:, 0]), phi_idx=c(idx),
+        Gam=c(Gam, dtype=float), BtP=c(BtP), Mm=c(Mm), lam=c(lam, dtype=complex),
+        W=c(W, dtype=complex), Wi=c(Wi, dtype=complex), nu_x=nu_x, n_p=n_p,
+        r0=c(r[0]), rm=c(r[1]), r1=c(r[2]), has_lim=limits is not None,
+        lower=c(limits.lower if limits is not None else np.full(m, -np.inf), dtype=float),
+        upper=c(limits.upper if limits is not None else np.full(m, np.inf), dtype=float),
+        chain_idx=np.array([i for ch in chains for i in ch.channels] or [0], dtype=np.int64),
+        chain_step=np.array([v for ch in chains for v in ch.max_step] or [0.0], dtype=float),
+        chain_ptr=np.asarray(ptr, dtype=np.int64),
+        chain_diff=np.array([ch.mode == "difference" for ch in chains] or [False]),
+        rec_slot=rec_slot, zs=zs, Ks=Ks)
+    if done < n_steps:
+        raise DesignError("the simulation diverged", key="simulate")
+    return True
 
 
 def _flutter_run(system, reference, plant, loop, t, z, K, K_end, gamma_c) -> AdaptiveRun:
