@@ -20,6 +20,7 @@ ROOT = Path(__file__).resolve().parent.parent
 __all__ = ["sim_two_state_30s", "transient_1000", "SIM_CASES", "sim_two_state_adaptive",
            "scalar_delayed_adaptive", "gtm_suppression_20s", "transient_1000_adaptive",
            "rosenbrock_structured_solve", "transient_1000_vs_issue_time", "ISSUE14_COMMIT",
+           "gtm_suppression_20s_vs_issue_time",
            "ADAPTIVE_CASES"]
 
 
@@ -262,21 +263,13 @@ def transient_1000_vs_issue_time(repeat: int = 1, jobs: int = 2) -> dict:
     import json
     import subprocess
     import sys
-    import tarfile
     import tempfile
     import numpy as np
     driver = str(Path(__file__).resolve().parent / "transient_driver.py")
     with tempfile.TemporaryDirectory() as tmp:
-        old_root = Path(tmp) / "old"
-        old_root.mkdir()
-        tar = Path(tmp) / "old.tar"
-        try:
-            subprocess.run(["git", "-C", str(ROOT), "archive", "-o", str(tar), ISSUE14_COMMIT],
-                           check=True, capture_output=True)
-        except (OSError, subprocess.CalledProcessError) as exc:
-            return {"skipped": f"git archive {ISSUE14_COMMIT} failed: {exc}"}
-        with tarfile.open(tar) as tf:
-            tf.extractall(old_root, filter="data")
+        old_root = _issue_time_root(tmp)
+        if old_root is None:
+            return {"skipped": f"git archive {ISSUE14_COMMIT} failed"}
 
         def run(root, tag):
             out = str(Path(tmp) / f"{tag}.npz")
@@ -309,7 +302,56 @@ def transient_1000_vs_issue_time(repeat: int = 1, jobs: int = 2) -> dict:
             "peak_abs_u_max_rel_diff_bounded_runs": dpu}
 
 
+def _issue_time_root(tmp):
+    """An archive of :data:`ISSUE14_COMMIT` extracted under ``tmp`` (None if git fails)."""
+    import subprocess
+    import tarfile
+    root = Path(tmp) / "old"
+    root.mkdir()
+    tar = Path(tmp) / "old.tar"
+    try:
+        subprocess.run(["git", "-C", str(ROOT), "archive", "-o", str(tar), ISSUE14_COMMIT],
+                       check=True, capture_output=True)
+    except (OSError, subprocess.CalledProcessError):
+        return None
+    with tarfile.open(tar) as tf:
+        tf.extractall(root, filter="data")
+    return root
+
+
+def gtm_suppression_20s_vs_issue_time(repeat: int = 3) -> dict:
+    """The 20 s ``gtm_like`` run with the Eq. (33) limits (fixed engine, dt = 1 ms) with this
+    checkout vs the code of :data:`ISSUE14_COMMIT`, each in a fresh process
+    (``gtm_driver.py``, ``repeat`` calls, design excluded); issue 14's target is ≥ 3×."""
+    import json
+    import subprocess
+    import sys
+    import tempfile
+    import numpy as np
+    driver = str(Path(__file__).resolve().parent / "gtm_driver.py")
+    with tempfile.TemporaryDirectory() as tmp:
+        old_root = _issue_time_root(tmp)
+        if old_root is None:
+            return {"skipped": f"git archive {ISSUE14_COMMIT} failed"}
+        out = {}
+        for tag, root in (("old", old_root), ("new", ROOT)):
+            path = str(Path(tmp) / f"{tag}.npy")
+            p = subprocess.run([sys.executable, driver, str(root), path, str(max(1, repeat))],
+                               check=True, capture_output=True, text=True, cwd=tmp)
+            out[tag] = (json.loads(p.stdout.strip().splitlines()[-1]), np.load(path))
+    (o, g_o), (n, g_n) = out["old"], out["new"]
+    diff = float(np.abs(g_o - g_n).max() / np.abs(g_o).max())
+    return {"median_s": n["best_s"], "first_call_s": n["first_s"],
+            "baseline": f"the same run with ocmsweep at {ISSUE14_COMMIT} (when issue 14 was "
+            "filed), fresh process", "baseline_median_s": o["best_s"],
+            "baseline_first_call_s": o["first_s"], "ratio": o["best_s"] / n["best_s"],
+            "ratio_first_call": o["first_s"] / n["first_s"], "target_ratio": 3.0,
+            "meets_target": o["best_s"] / n["best_s"] >= 3.0,
+            "gamma_max_rel_diff": diff}
+
+
 ADAPTIVE_CASES = {"scalar_delayed_adaptive": scalar_delayed_adaptive,
+                  "gtm_suppression_20s_vs_issue_time": gtm_suppression_20s_vs_issue_time,
                   "transient_1000_vs_issue_time": transient_1000_vs_issue_time,
                   "rosenbrock_structured_solve": rosenbrock_structured_solve,
                   "gtm_suppression_20s": gtm_suppression_20s,
