@@ -7,9 +7,8 @@ Two scopes:
   ``ocmsweep.models.linear_model``: a numpydoc docstring, every parameter under
   ``Parameters``, an ``Examples`` section, and the examples run (doctest).
 * The house — every public function of every module's ``__all__``: every parameter is
-  documented.  Functions that predate this test and are not yet documented are listed in
-  ``HOUSE_DEBT`` (a ratchet: a function not on the list fails as soon as one of its public
-  parameters is undocumented, so new code cannot add debt; shorten the list as you fix).
+  documented, and every module's examples run as doctests.  ``HOUSE_DEBT`` (the ratchet of
+  functions that predated this test) is now empty: every public function is documented.
 """
 
 from __future__ import annotations
@@ -32,74 +31,10 @@ API_MODULES = ("ocmsweep", "ocmsweep.api.studies", "ocmsweep.api.results",
                "ocmsweep.api.commands", "ocmsweep.api.configure", "ocmsweep.models.builtin",
                "ocmsweep.models.linear_model")
 
-# Public functions with undocumented parameters when this test was written (issue 11).
-HOUSE_DEBT = {
-    "ocmsweep.cli._common": {"fmt_interval", "print_json", "progress_bar"},
-    "ocmsweep.cli._errors": {"OneLineErrors.main", "usage_error_line"},
-    "ocmsweep.cli._output": {"Column.fmt", "emit", "num_text", "param_text", "resolve_format",
-        "scenario_columns"},
-    "ocmsweep.cli._progress": {"Reporter.status", "reporter"},
-    "ocmsweep.cli.delay_margin": {"delay_margin_cli", "delay_tables"},
-    "ocmsweep.cli.export": {"export_cli", "export_mat_cli", "schema_cli"},
-    "ocmsweep.cli.flutter": {"flutter_cli", "flutter_tables", "model_export_cli"},
-    "ocmsweep.cli.lyapunov": {"lyapunov_cli", "lyapunov_tables"},
-    "ocmsweep.cli.region": {"region_cli", "region_tables"},
-    "ocmsweep.cli.simulate": {"simulate_cli", "simulate_tables", "transient_cli",
-        "transient_tables", "verify_cli", "verify_tables"},
-    "ocmsweep.cli.suppression": {"flutter_suppression_cli", "suppression_run_tables",
-        "suppression_tables"},
-    "ocmsweep.config.simulation": {"merge_runs"},
-    "ocmsweep.config.spec": {"config_to_yaml", "resolve_axes", "resolve_matrix",
-        "resolve_named_models"},
-    "ocmsweep.errors": {"OcmSweepError.with_key"},
-    "ocmsweep.flutter.runs": {"case_gamma_x"},
-    "ocmsweep.flutter.servo": {"FlutterClosedLoop.matrix", "FlutterClosedLoop.reduced",
-        "NuStableSet.contains", "adaptation_mask", "doublet", "elastic_poles", "elastic_weight",
-        "flap_channel_map", "reference_model_at", "servo_augmentation", "simulate_adaptive",
-        "stable_nu_x", "tracking_lqr"},
-    "ocmsweep.io.hdf5": {"atomic_path", "config_hash", "ensure_out_dir", "remove_stale_temps",
-        "write_common_attrs", "write_delay", "write_flutter", "write_region", "write_scale",
-        "write_suppression", "write_variable"},
-    "ocmsweep.io.jsonenc": {"complex_number", "dumps", "interval", "intervals", "number",
-        "optional", "to_jsonable", "upper"},
-    "ocmsweep.io.matlab": {"export_result_mat", "mat_name", "write_mat"},
-    "ocmsweep.io.simulation": {"write_simulation", "write_transient"},
-    "ocmsweep.models.ase.aero": {"flap_t_functions", "jones_c", "lift_curve_slope",
-        "prandtl_glauert", "theodorsen_c"},
-    "ocmsweep.models.ase.aircraft": {"flutter_mach", "gtm_like", "gtm_params",
-        "gtm_structural_eigenvalues", "gtm_wing"},
-    "ocmsweep.models.ase.atmosphere": {"isa", "isa_ft"},
-    "ocmsweep.models.ase.beam": {"BeamModes.at", "BeamProperties.at",
-        "BeamProperties.from_stations", "beam_matrices", "beam_modes", "uniform_beam"},
-    "ocmsweep.models.ase.wing": {"Wing.from_stations", "WingModal.lag_poles", "flutter_speed",
-        "goland_wing", "structural_eigenvalues", "uniform_wing", "wing_modal", "wing_model"},
-    "ocmsweep.models.files": {"resolve_groups", "select_trim", "write_model"},
-    "ocmsweep.models.sources": {"build_wing", "names_to_mask", "select_channels"},
-    "ocmsweep.paper": {"main"},
-    "ocmsweep.plots.common": {"common_and_varying", "fmt", "linear_edges", "log_edges",
-        "save_figure", "scenario_label", "stability_handles"},
-    "ocmsweep.plots.flutter": {"flutter_figure"},
-    "ocmsweep.plots.region": {"ltr_trend_figure", "max_nu_vs_norm_figure"},
-    "ocmsweep.plots.simulation": {"case_figure", "case_title", "is_baseline", "transient_figure"},
-    "ocmsweep.sweeps.chunkstore": {"check_complete_result"},
-    "ocmsweep.sweeps.delay": {"DelayResult.stacked", "run_delay"},
-    "ocmsweep.sweeps.engine": {"iter_chunks", "make_chunks", "n_workers", "run_chunks"},
-    "ocmsweep.sweeps.flutter": {"run_flutter", "validate_flutter"},
-    "ocmsweep.sweeps.region": {"RegionResult.stacked", "build_region_task",
-        "evaluate_region_scenario", "scenario_grid", "validate_region"},
-    "ocmsweep.sweeps.resumable": {"make_backend", "run_resumable", "write_then_summary"},
-    "ocmsweep.sweeps.simulation": {"ResolvedRun.with_", "case_summary", "evaluate_point",
-        "evaluate_transient_batch", "frozen_delay_margin", "resolve_cases", "resolve_run",
-        "run_cases", "run_transient", "run_verify", "transient_metrics"},
-    "ocmsweep.workflows.delay_margin": {"delay_summary"},
-    "ocmsweep.workflows.flutter": {"flutter", "flutter_summary"},
-    "ocmsweep.workflows.lyapunov": {"lyapunov_summary"},
-    "ocmsweep.workflows.model_export": {"config_design", "export_mat", "model_export"},
-    "ocmsweep.workflows.region": {"region", "region_summary"},
-    "ocmsweep.workflows.simulate": {"simulate_cases", "transient", "transient_summary", "verify",
-        "verify_summary"},
-    "ocmsweep.workflows.suppression": {"flutter_suppression"},
-}
+# Public functions with undocumented parameters when this test was written (issue 11): a
+# ratchet, paid off in full (196 entries; the last 168 in session 4).  A new entry needs a
+# reason; test_house_debt_is_not_stale fails on an entry that has been documented.
+HOUSE_DEBT: dict[str, set[str]] = {}
 
 
 def _public_modules():
@@ -139,10 +74,12 @@ def _undocumented(func) -> list:
 
 
 def _methods(cls):
-    """Public methods defined on the class itself (not properties, not inherited)."""
+    """Public methods defined on the class itself (not properties, not inherited, not
+    dataclass field defaults such as a ``fmt: Callable = lambda v: ...`` field)."""
     pydantic_hook = lambda n: n.startswith("model_") and hasattr(cls, "model_fields")  # noqa: E731
+    fields = getattr(cls, "__dataclass_fields__", {})
     return [(n, f) for n, f in vars(cls).items()
-            if not n.startswith("_") and not pydantic_hook(n)
+            if not n.startswith("_") and not pydantic_hook(n) and n not in fields
             and (inspect.isfunction(f) or isinstance(f, classmethod))]
 
 
@@ -194,9 +131,9 @@ def test_api_examples_run(modname, monkeypatch):
     assert res.failed == 0
 
 
-CORE_MODULES = ["ocmsweep.core.delay", "ocmsweep.core.integrator", "ocmsweep.core.lqg",
-                "ocmsweep.core.lyapunov", "ocmsweep.core.norms", "ocmsweep.core.ocm",
-                "ocmsweep.core.simulate", "ocmsweep.core.stability"]
+CORE_MODULES = ["ocmsweep.core.delay", "ocmsweep.core.integrator", "ocmsweep.core.kernels",
+                "ocmsweep.core.lqg", "ocmsweep.core.lyapunov", "ocmsweep.core.norms",
+                "ocmsweep.core.ocm", "ocmsweep.core.simulate", "ocmsweep.core.stability"]
 
 
 @pytest.mark.parametrize("modname", CORE_MODULES)
@@ -225,6 +162,47 @@ def test_house_parameters_documented(modname):
             if missing:
                 bad[fname] = missing
     assert not bad, f"undocumented public parameters (numpydoc 'Parameters'): {bad}"
+
+
+@pytest.mark.parametrize("modname", [m for m in _public_modules()
+                                     if m not in API_MODULES and m not in CORE_MODULES])
+def test_house_examples_run(modname, monkeypatch):
+    """The Examples of every other module (CLI, config, sweeps, io, plots, models, flutter,
+    workflows) are doctests and pass from the repository root; slow ones (the GTM
+    stable set, a whole flutter-suppression run) are marked ``+SKIP`` with the output of a
+    real run."""
+    monkeypatch.chdir(ROOT)
+    mod = importlib.import_module(modname)
+    res = doctest.testmod(mod, optionflags=doctest.ELLIPSIS | doctest.NORMALIZE_WHITESPACE,
+                          verbose=False, report=True)
+    assert res.failed == 0
+
+
+def test_house_debt_is_not_stale():
+    """Every HOUSE_DEBT entry is still undocumented (a documented one must leave the list)."""
+    for modname, names in HOUSE_DEBT.items():
+        mod = importlib.import_module(modname)
+        for name in names:
+            obj = mod
+            for part in name.split("."):
+                obj = getattr(obj, part)
+            f = obj.__func__ if isinstance(obj, classmethod) else obj
+            assert _undocumented(f), f"{modname}.{name} is documented: remove it from HOUSE_DEBT"
+
+
+def test_dataclass_field_defaults_are_not_methods():
+    """A callable dataclass field default (``fmt: Callable = lambda v: ...``) is data, not a
+    method to document; real methods still are checked."""
+    from dataclasses import dataclass
+
+    @dataclass
+    class C:
+        fmt: object = lambda v: v                                   # noqa: E731
+
+        def method(self, a):
+            """M."""
+
+    assert [n for n, _ in _methods(C)] == ["method"]
 
 
 def test_checker_catches_an_undocumented_parameter():
