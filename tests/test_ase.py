@@ -264,3 +264,38 @@ def test_gtm_like_rejects_bad_parameters():
     with pytest.raises(ConfigError) as e:
         gtm_like(0.78, 25000.0, fuel_fraction=1.5)
     assert e.value.key == "model.gtm.fuel_fraction"
+
+
+def test_build_wing_takes_flaps_and_point_masses_as_yaml_mappings():
+    """A config's ``flaps``/``point_masses`` lists of mappings become Flap/PointMass (once a
+    traceback: the mappings reached Wing.from_stations unconverted); bad entries are one-line
+    ConfigErrors naming the list entry."""
+    from ocmsweep.errors import ConfigError
+    from ocmsweep.models.ase.beam import PointMass
+    from ocmsweep.models.ase.wing import Flap
+    from ocmsweep.models.sources import build_wing
+    key = "model.parameters.wing"
+    a = build_wing({"preset": "goland", "flaps": [{"y_start": 1.0, "y_end": 2.0}]}, key=key)
+    b = build_wing({"preset": "goland", "flaps": [Flap(1.0, 2.0)]}, key=key)
+    assert a.flaps == b.flaps == (Flap(1.0, 2.0, 0.25),)
+    stations = {"y": [0.0, 6.0], "EI": [9.77e6, 9.77e6], "GJ": [0.99e6, 0.99e6],
+                "mass": [35.71, 35.71], "I_alpha": [8.64, 8.64]}
+    w = build_wing({"stations": stations, "chord": [1.8288, 1.8288], "ea_fraction": [0.33, 0.33],
+                    "point_masses": [{"y": 3.0, "mass": 50.0}]}, key=key)
+    assert w.point_masses == (PointMass(3.0, 50.0),)
+    with pytest.raises(ConfigError, match="point_masses") as exc:     # uniform wings: none
+        build_wing({"preset": "goland", "point_masses": [{"y": 3.0, "mass": 50.0}]}, key=key)
+    assert exc.value.key == key
+    for bad, msg in (([{"y_start": 1.0, "y_end": 2.0, "foo": 1}], "unknown keys"),
+                     ([{"y_start": "abc", "y_end": 2.0}], "could not convert"),
+                     ({"y_start": 1.0}, "must be a list"), ([3.0], "must be a mapping")):
+        with pytest.raises(ConfigError, match=msg) as exc:
+            build_wing({"preset": "goland", "flaps": bad}, key=key)
+        assert exc.value.key.startswith(f"{key}.flaps")
+
+
+def test_isa_refuses_a_non_number_with_a_config_error():
+    """``isa("x")`` is a ConfigError on its key, as ``isa_ft`` already was (was ValueError)."""
+    with pytest.raises(ConfigError, match="must be a number") as exc:
+        isa("x", key="model.parameters.altitude")
+    assert exc.value.key == "model.parameters.altitude"

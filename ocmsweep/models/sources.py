@@ -257,12 +257,19 @@ def build_wing(wing_args: dict, *, key: str = "model.parameters.wing"):
     ...
     ocmsweep.errors.ConfigError: model.parameters.wing.preset: unknown preset 'naca' (known: goland)
     """
-    from .ase.beam import BeamProperties
-    from .ase.wing import Wing, goland_wing, uniform_wing
+    from .ase.beam import BeamProperties, PointMass
+    from .ase.wing import Flap, Wing, goland_wing, uniform_wing
     args = dict(wing_args)
+    for name, cls in (("flaps", Flap), ("point_masses", PointMass)):
+        if name in args:                         # YAML mappings -> Flap / PointMass
+            args[name] = _records(args[name], cls, f"{key}.{name}")
     if args.get("preset") == "goland":
         args.pop("preset")
-        return goland_wing(**args)
+        try:
+            return goland_wing(**args)
+        except TypeError as exc:
+            raise ConfigError(f"goland wing: {exc}".replace("uniform_wing() ", ""),
+                              key=key) from None
     if "preset" in args:
         raise ConfigError(f"unknown preset {args['preset']!r} (known: goland)", key=f"{key}.preset")
     if "stations" in args:
@@ -284,6 +291,31 @@ def build_wing(wing_args: dict, *, key: str = "model.parameters.wing"):
         return uniform_wing(**args, key=key)
     except TypeError as exc:
         raise ConfigError(f"uniform wing: {exc}".replace("uniform_wing() ", ""), key=key) from None
+
+
+def _records(items, cls, key):
+    """A YAML list of mappings as a tuple of ``cls`` (dataclass) instances; instances pass."""
+    import dataclasses
+    if isinstance(items, (str, bytes)) or not hasattr(items, "__iter__") \
+            or isinstance(items, dict):
+        raise ConfigError(f"must be a list of {cls.__name__} mappings", key=key)
+    names = [f.name for f in dataclasses.fields(cls)]
+    out = []
+    for i, item in enumerate(items):
+        if isinstance(item, cls):
+            out.append(item)
+            continue
+        if not isinstance(item, dict):
+            raise ConfigError(f"must be a mapping with keys {names}", key=f"{key}[{i}]")
+        unknown = sorted(set(item) - set(names))
+        if unknown:
+            raise ConfigError(f"unknown keys {unknown} (known: {names})", key=f"{key}[{i}]")
+        try:
+            vals = {k: float(v) for k, v in item.items()}
+            out.append(cls(**vals))
+        except (TypeError, ValueError) as exc:
+            raise ConfigError(f"{exc}".replace("__init__() ", ""), key=f"{key}[{i}]") from None
+    return tuple(out)
 
 
 def _builtin(spec, key):

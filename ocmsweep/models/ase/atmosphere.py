@@ -92,7 +92,10 @@ def isa(altitude_m: float, *, key: str = "altitude") -> Atmosphere:
     ...
     ocmsweep.errors.ConfigError: altitude: must be between 0 and 20000 m (ISA troposphere and lower stratosphere), got 25000.0
     """
-    h = float(altitude_m)
+    try:
+        h = float(altitude_m)
+    except (TypeError, ValueError):
+        raise ConfigError(f"must be a number of metres, got {altitude_m!r}", key=key) from None
     if not math.isfinite(h) or h < 0.0 or h > _H_MAX:
         raise ConfigError(f"must be between 0 and {_H_MAX:g} m (ISA troposphere and lower "
                           f"stratosphere), got {altitude_m!r}", key=key)
