@@ -259,7 +259,9 @@ ISSUE14_COMMIT = "6f456e1"
 def transient_1000_vs_issue_time(repeat: int = 1, jobs: int = 2) -> dict:
     """The 1,000-point transient grid (fixed engine, 2 jobs) with this checkout vs the code of
     :data:`ISSUE14_COMMIT` (``git archive`` into a temporary folder), each in a fresh
-    process (``transient_driver.py``), interleaved; issue 14's target is ≥ 3×."""
+    process (``transient_driver.py``), interleaved, best of at least two rounds (each
+    includes process start-up and loading the compiled kernels; the first after a source
+    change also compiles them); issue 14's target is ≥ 3×."""
     import json
     import subprocess
     import sys
@@ -279,7 +281,9 @@ def transient_1000_vs_issue_time(repeat: int = 1, jobs: int = 2) -> dict:
 
         times = {"old": [], "new": []}
         res = {}
-        for _ in range(max(1, repeat)):
+        # two rounds at least: the first run of a changed checkout compiles the kernels
+        # (numba caches them on disk), which is a one-time cost, not the grid's
+        for _ in range(max(2, repeat)):
             for tag, root in (("old", old_root), ("new", ROOT)):
                 sec, data = run(root, tag)
                 times[tag].append(sec)
@@ -293,7 +297,8 @@ def transient_1000_vs_issue_time(repeat: int = 1, jobs: int = 2) -> dict:
     # differences have grown with it; compare the bounded runs
     dpu = float(np.nanmax(rel[~div]))
     return {"grid_points": int(pu_n.size), "jobs": jobs, "median_s": t_new,
-            "runs_s": times["new"], "baseline": f"the same grid with ocmsweep at "
+            "runs_s": times["new"], "first_run_s": times["new"][0],
+            "baseline": f"the same grid with ocmsweep at "
             f"{ISSUE14_COMMIT} (when issue 14 was filed), fresh process each",
             "baseline_median_s": t_old, "baseline_runs_s": times["old"], "ratio": t_old / t_new,
             "target_ratio": 3.0, "meets_target": t_old / t_new >= 3.0,
@@ -322,7 +327,9 @@ def _issue_time_root(tmp):
 def gtm_suppression_20s_vs_issue_time(repeat: int = 3) -> dict:
     """The 20 s ``gtm_like`` run with the Eq. (33) limits (fixed engine, dt = 1 ms) with this
     checkout vs the code of :data:`ISSUE14_COMMIT`, each in a fresh process
-    (``gtm_driver.py``, ``repeat`` calls, design excluded); issue 14's target is ≥ 3×."""
+    (``gtm_driver.py``, at least 3 calls, design excluded; the best is the steady state, the
+    first includes loading — or, after the source changed, compiling — the kernels);
+    issue 14's target is ≥ 3×."""
     import json
     import subprocess
     import sys
@@ -336,7 +343,7 @@ def gtm_suppression_20s_vs_issue_time(repeat: int = 3) -> dict:
         out = {}
         for tag, root in (("old", old_root), ("new", ROOT)):
             path = str(Path(tmp) / f"{tag}.npy")
-            p = subprocess.run([sys.executable, driver, str(root), path, str(max(1, repeat))],
+            p = subprocess.run([sys.executable, driver, str(root), path, str(max(3, repeat))],
                                check=True, capture_output=True, text=True, cwd=tmp)
             out[tag] = (json.loads(p.stdout.strip().splitlines()[-1]), np.load(path))
     (o, g_o), (n, g_n) = out["old"], out["new"]

@@ -92,8 +92,41 @@ def test_kernel_on_a_batch_of_plants_and_the_scalar_loop(monkeypatch):
     _close(a.u, b.u)
 
 
+# a 2-input, 2-output, 3-state model (M = B^T A_ref^-T P B is 2 x 2: the eigen-decomposition
+# path of the exact gain flow)
+MIMO = LinearModel.from_matrices([[0.5, 1.0, 0.0], [0.0, -1.0, 2.0], [1.0, 0.0, -2.0]],
+                                 [[1.0, 0.0], [0.0, 1.0], [0.5, 0.5]],
+                                 [[1.0, 0.0, 0.0], [0.0, 0.0, 1.0]])
+MIMO_PLANT = perturb(MIMO, delta_A=0.05, delta_B=-0.05)
+MIMO_DESIGN = design_ocm(MIMO, Q_lqr=np.eye(3), R_lqr=I2, Q_est=np.eye(3), R_est=I2,
+                         Q_lyap=np.eye(3))
+
+
+@pytest.mark.parametrize("kw", [dict(), dict(delay=0.01), dict(method="rk4"),
+                                dict(limits=InputLimits.build(2, lower=[-1.0, -2.0],
+                                                              upper=[1.5, 2.0])),
+                                dict(adapt_y=False, delay=0.004,
+                                     limits=InputLimits.build(2, bound=1.0))],
+                         ids=["linear", "delay", "rk4", "bounds", "kx_only_delay_bounds"])
+def test_kernel_matches_the_numpy_engine_with_two_inputs(kw, monkeypatch):
+    """Two inputs: ``M`` is 2 × 2, the gain flow goes through its eigen-decomposition (complex
+    ``expm1`` in the kernel, numpy's in the reference)."""
+    seen = []
+    orig = KR.fixed_strang_steps
+    monkeypatch.setattr(KR, "fixed_strang_steps",
+                        lambda **k: (seen.append(k["use_mu"]), orig(**k))[1])
+    a = _run(True, monkeypatch, design=MIMO_DESIGN, plant=MIMO_PLANT, x0=(1.0, -1.0, 0.5),
+             nu_x=np.array([0.2, 2.0]), t_final=2.0, **kw)
+    b = _run(False, monkeypatch, design=MIMO_DESIGN, plant=MIMO_PLANT, x0=(1.0, -1.0, 0.5),
+             nu_x=np.array([0.2, 2.0]), t_final=2.0, **kw)
+    assert seen == [False] and a.n_steps == b.n_steps
+    for name in ("x", "x_hat", "K_x", "K_y", "u", "u_applied"):
+        _close(getattr(a, name), getattr(b, name))
+    np.testing.assert_array_equal(a.diverged, b.diverged)
+
+
 def test_kernel_supports():
-    """What the kernel covers: D = 0, no command, per-channel bounds only, one input."""
+    """What the kernel covers: D = 0, no command, per-channel bounds only."""
     assert KR.kernel_supports(has_D=False, command=None, limits=None, m=1)
     assert KR.kernel_supports(has_D=False, command=None, m=1,
                               limits=InputLimits.build(1, bound=1.0))
@@ -101,7 +134,7 @@ def test_kernel_supports():
     assert not KR.kernel_supports(has_D=False, command=Command.step(1.0, MODEL.B), limits=None,
                                   m=1)
     assert not KR.kernel_supports(has_D=False, command=None, limits=eq33_limits(4), m=4)
-    assert not KR.kernel_supports(has_D=False, command=None, limits=None, m=2)
+    assert KR.kernel_supports(has_D=False, command=None, limits=None, m=2)
 
 
 def test_uncovered_loops_run_on_numpy(monkeypatch):

@@ -8,8 +8,7 @@ step for the linear loop) — for every member of a batch, in compiled code.  It
 the numpy implementation in ``simulate.py`` computes, operation by operation in the same
 order, so the two agree to rounding (``tests/test_kernels.py`` holds them to 1e-12); the
 numpy implementation stays the reference and serves what the kernel does not cover
-(:func:`kernel_supports`): direct feed-through, commands, relative-limit chains and more than
-one input.
+(:func:`kernel_supports`): direct feed-through, commands and relative-limit chains.
 
 Why: a batched numpy step of the two-state loop is ~60 small array operations, each costing
 its call overhead rather than its arithmetic (0.29 ms for 100 members); compiled, the same
@@ -24,7 +23,7 @@ import numpy as np
 __all__ = ["kernel_supports", "fixed_strang_steps", "flutter_strang_steps"]
 
 
-def kernel_supports(*, has_D: bool, command, limits, m: int) -> bool:
+def kernel_supports(*, has_D: bool, command, limits, m: int = 1) -> bool:
     """Whether :func:`fixed_strang_steps` covers a loop.
 
     Parameters
@@ -36,8 +35,8 @@ def kernel_supports(*, has_D: bool, command, limits, m: int) -> bool:
     limits : InputLimits or None
         Input limits; covered when they are per-channel bounds only (no relative chains).
     m : int
-        Number of inputs (covered: 1, the scalar ``B_c^T A_ref^-T P B_c`` of the exact gain
-        flow).
+        Number of inputs (any: one input uses the scalar ``B_c^T A_ref^-T P B_c`` of the
+        exact gain flow, more its eigen-decomposition, as the numpy steps do).
 
     Returns
     -------
@@ -49,23 +48,25 @@ def kernel_supports(*, has_D: bool, command, limits, m: int) -> bool:
     True
     >>> kernel_supports(has_D=True, command=None, limits=None, m=1)
     False
+    >>> kernel_supports(has_D=False, command=None, limits=None, m=2)
+    True
     """
-    if has_D or command is not None or m != 1:
+    if has_D or command is not None or m < 1:
         return False
     return limits is None or not limits.chains
 
 
 def fixed_strang_steps(*, z, K, h, n_steps, is_rec, A0, Bp, Bo, Klqr_z, Ce, Phi, G_s, numM,
-                       hnumu_half, hnumu_full, BtPz, any_nu, n_x, ix0, p, adapt_y,
-                       obs_applied, use_rk4, n_delay, has_lim, lower, upper, thr2, rec_z,
-                       rec_K, rec_udel, alive, div_t, div_norm, last_rec):
+                       hnumu_half, hnumu_full, use_mu, nulam, V, Vi, BtPz, any_nu, n_x, ix0,
+                       p, adapt_y, obs_applied, use_rk4, n_delay, has_lim, lower, upper,
+                       thr2, rec_z, rec_K, rec_udel, alive, div_t, div_norm, last_rec):
     """Run the fixed-step engine's step loop in compiled code (arrays updated in place).
 
     Parameters
     ----------
     z : ndarray, shape (b, N)
         Loop states ``[x; x̂; x_ref]`` at t = 0, advanced in place.
-    K : ndarray, shape (S, b, 1, d)
+    K : ndarray, shape (S, b, m, d)
         Stacked gains (``K_x``; ``K_y`` when ``S = 2``), advanced in place.
     h : float
         Step [s].
@@ -73,19 +74,26 @@ def fixed_strang_steps(*, z, K, h, n_steps, is_rec, A0, Bp, Bo, Klqr_z, Ce, Phi,
         Number of steps.
     is_rec : ndarray of bool, shape (n_steps + 1,)
         Steps after which a sample is stored.
-    A0, Bp, Bo : ndarray, shapes (b, N, N), (b, N, 1), (b, N, 1)
+    A0, Bp, Bo : ndarray, shapes (b, N, N), (b, N, m), (b, N, m)
         Loop matrix and the input columns to the plant (``u_a``) and observer (``u_o``).
-    Klqr_z : ndarray, shape (1, N)
+    Klqr_z : ndarray, shape (m, N)
         ``K_lqr`` acting on ``x̂``.
     Ce : ndarray, shape (b, p, N)
         ``ε = Ce z``.
     Phi, G_s : ndarray, shapes (S, b, d, N), (S, b, d, d)
         Regressors ``φ_s = Phi_s z`` and learning rates.
-    numM : ndarray, shape (S, b)
-        ``nu_s M`` (scalar ``M``).
+    numM : ndarray, shape (S, b, m, m)
+        ``nu_s M``.
     hnumu_half, hnumu_full : ndarray, shape (S, b)
-        ``(h/2) nu_s M`` and ``h nu_s M``.
-    BtPz : ndarray, shape (1, N)
+        ``(h/2) nu_s μ`` and ``h nu_s μ`` (one input, ``M = μ``; else unused).
+    use_mu : bool
+        One input: the gain flow's ``φ1`` is the scalar ``expm1(x)/x``; else it goes through
+        the eigen-decomposition ``M = V diag(λ) V^-1``.
+    nulam : ndarray, complex, shape (S, b, m)
+        ``nu_s λ`` (unused with ``use_mu``).
+    V, Vi : ndarray, complex, shape (m, m)
+        Eigenvectors of ``M`` and their inverse (unused with ``use_mu``).
+    BtPz : ndarray, shape (m, N)
         ``B_c^T P e = BtPz z``.
     any_nu : bool
         Some ``nu_s > 0`` (else the gain flow is the plain ``h c (Γφ)^T``).
@@ -98,12 +106,12 @@ def fixed_strang_steps(*, z, K, h, n_steps, is_rec, A0, Bp, Bo, Klqr_z, Ce, Phi,
         Delay in steps (0: none).
     has_lim : bool
         Input limits are applied (``lower``/``upper``).
-    lower, upper : ndarray, shape (1,)
+    lower, upper : ndarray, shape (m,)
         Input bounds [units of ``u``].
     thr2 : float
         Squared divergence threshold on ``‖z‖``.
     rec_z, rec_K, rec_udel : ndarray
-        Sample stores, shapes (b, k, N), (S, b, k, 1, d), (b, k, 1) (the last unused
+        Sample stores, shapes (b, k, N), (S, b, k, m, d), (b, k, m) (the last unused
         without delay).
     alive, div_t, div_norm, last_rec : ndarray, shape (b,)
         Per-member status, updated in place.
@@ -119,10 +127,10 @@ def fixed_strang_steps(*, z, K, h, n_steps, is_rec, A0, Bp, Bo, Klqr_z, Ce, Phi,
     implementation of the same steps is the reference in ``tests/test_kernels.py``.
     """
     return _steps(z, K, float(h), int(n_steps), is_rec, A0, Bp, Bo, Klqr_z, Ce, Phi, G_s,
-                  numM, hnumu_half, hnumu_full, BtPz, bool(any_nu), int(n_x), int(ix0), int(p),
-                  bool(adapt_y), bool(obs_applied), bool(use_rk4), int(n_delay),
-                  bool(has_lim), lower, upper, float(thr2), rec_z, rec_K, rec_udel, alive,
-                  div_t, div_norm, last_rec)
+                  numM, hnumu_half, hnumu_full, bool(use_mu), nulam, V, Vi, BtPz,
+                  bool(any_nu), int(n_x), int(ix0), int(p), bool(adapt_y), bool(obs_applied),
+                  bool(use_rk4), int(n_delay), bool(has_lim), lower, upper, float(thr2),
+                  rec_z, rec_K, rec_udel, alive, div_t, div_norm, last_rec)
 
 
 def flutter_strang_steps(*, n_steps, h, FwT, BpT, BoT, G_uT, A_refT, B_ref, g_r, phi_idx,
@@ -197,24 +205,33 @@ _jit = numba.njit(cache=True, fastmath=False, error_model="numpy")
 
 @_jit
 def _steps(z, K, h, n_steps, is_rec, A0, Bp, Bo, Klqr_z, Ce, Phi, G_s, numM, hnumu_half,
-           hnumu_full, BtPz, any_nu, n_x, ix0, p, adapt_y, obs_applied, use_rk4, n_delay,
-           has_lim, lower, upper, thr2, rec_z, rec_K, rec_udel, alive, div_t, div_norm,
-           last_rec):
+           hnumu_full, use_mu, nulam, V, Vi, BtPz, any_nu, n_x, ix0, p, adapt_y, obs_applied,
+           use_rk4, n_delay, has_lim, lower, upper, thr2, rec_z, rec_K, rec_udel, alive,
+           div_t, div_norm, last_rec):
     b, N = z.shape
-    S, d = K.shape[0], K.shape[3]
-    hist = np.zeros((max(n_delay, 1), 4, b))
+    S, m, d = K.shape[0], K.shape[2], K.shape[3]
+    hist = np.zeros((max(n_delay, 1), 4, b, m))
     ks = np.empty((4, N))
-    us = np.empty(4)
+    us = np.empty((4, m))
     zs = np.empty(N)
+    u = np.empty(m)
+    ua = np.empty(m)
+    uo = np.empty(m)
+    e = np.empty(max(p, 1))
     phi = np.empty(d)
     g = np.empty(d)
+    r0 = np.empty(m)
+    kp = np.empty(m)
+    q = np.empty(m, dtype=np.complex128)
     T = np.empty((N, N))
     v = np.empty(N)
     w = np.empty(N)
-    G = np.empty(N)
+    G = np.empty((m, N))
+    work = (phi, g, r0, kp, q)
     j = 0
     _record(z, K, hist, n_delay, 0, 0, rec_z, rec_K, rec_udel, alive, last_rec)
-    _advance(z, K, 0.5, h, Phi, G_s, numM, hnumu_half, BtPz, any_nu, phi, g)
+    _advance(z, K, 0.5, h, Phi, G_s, numM, hnumu_half, use_mu, nulam, V, Vi, BtPz, any_nu,
+             work)
     steps_done = n_steps
     for step in range(n_steps):
         slot = step % n_delay if n_delay else 0
@@ -222,25 +239,26 @@ def _steps(z, K, h, n_steps, is_rec, A0, Bp, Bo, Klqr_z, Ce, Phi, G_s, numM, hnu
             if use_rk4:
                 _rk4_member(i, z, K, h, A0, Bp, Bo, Klqr_z, Ce, n_x, ix0, p, adapt_y,
                             obs_applied, n_delay, hist, slot, has_lim, lower, upper, ks, us,
-                            zs)
+                            zs, u, ua, uo, e)
             else:
                 _linear_member(i, z, K, h, A0, Bp, Bo, Klqr_z, Phi, T, v, w, G)
         over = False
         for i in range(b):
-            q = 0.0
+            qn = 0.0
             for k in range(N):
-                q += z[i, k] * z[i, k]
-            if not q <= thr2:
+                qn += z[i, k] * z[i, k]
+            if not qn <= thr2:
                 over = True
                 if alive[i]:                     # newly diverged: stopped, zeroed
                     div_t[i] = (step + 1) * h
-                    div_norm[i] = np.sqrt(q)
+                    div_norm[i] = np.sqrt(qn)
                     alive[i] = False
                     for k in range(N):
                         z[i, k] = 0.0
                     for s in range(S):
-                        for r in range(d):
-                            K[s, i, 0, r] = 0.0
+                        for c in range(m):
+                            for r in range(d):
+                                K[s, i, c, r] = 0.0
         if over:
             n_alive = 0
             for i in range(b):
@@ -251,37 +269,43 @@ def _steps(z, K, h, n_steps, is_rec, A0, Bp, Bo, Klqr_z, Ce, Phi, G_s, numM, hnu
                 break
         last = step + 1 == n_steps
         if is_rec[step + 1]:
-            _advance(z, K, 0.5, h, Phi, G_s, numM, hnumu_half, BtPz, any_nu, phi, g)
+            _advance(z, K, 0.5, h, Phi, G_s, numM, hnumu_half, use_mu, nulam, V, Vi, BtPz,
+                     any_nu, work)
             j += 1
             _record(z, K, hist, n_delay, j, step + 1, rec_z, rec_K, rec_udel, alive, last_rec)
             if not last:
-                _advance(z, K, 0.5, h, Phi, G_s, numM, hnumu_half, BtPz, any_nu, phi, g)
+                _advance(z, K, 0.5, h, Phi, G_s, numM, hnumu_half, use_mu, nulam, V, Vi,
+                         BtPz, any_nu, work)
         else:
-            _advance(z, K, 1.0, h, Phi, G_s, numM, hnumu_full, BtPz, any_nu, phi, g)
+            _advance(z, K, 1.0, h, Phi, G_s, numM, hnumu_full, use_mu, nulam, V, Vi, BtPz,
+                     any_nu, work)
     return steps_done, j
 
 
 @_jit
 def _record(z, K, hist, n_delay, j, step, rec_z, rec_K, rec_udel, alive, last_rec):
     b, N = z.shape
-    S, d = K.shape[0], K.shape[3]
+    S, m, d = K.shape[0], K.shape[2], K.shape[3]
     for i in range(b):
         for k in range(N):
             rec_z[i, j, k] = z[i, k]
         for s in range(S):
-            for r in range(d):
-                rec_K[s, i, j, 0, r] = K[s, i, 0, r]
+            for c in range(m):
+                for r in range(d):
+                    rec_K[s, i, j, c, r] = K[s, i, c, r]
         if n_delay:
-            rec_udel[i, j, 0] = hist[step % n_delay, 0, i]
+            for c in range(m):
+                rec_udel[i, j, c] = hist[step % n_delay, 0, i, c]
         if alive[i]:
             last_rec[i] = j
 
 
 @_jit
-def _advance(z, K, frac, h, Phi, G_s, numM, hnumu, BtPz, any_nu, phi, g):
+def _advance(z, K, frac, h, Phi, G_s, numM, hnumu, use_mu, nulam, V, Vi, BtPz, any_nu, work):
     """Exact gain flow over ``frac·h`` with the states frozen (``_GainFlow.advance``)."""
+    phi, g, r0, kp, q = work
     b, N = z.shape
-    S, d = K.shape[0], K.shape[3]
+    S, m, d = K.shape[0], K.shape[2], K.shape[3]
     hh = frac * h
     for s in range(S):
         for i in range(b):
@@ -295,35 +319,59 @@ def _advance(z, K, frac, h, Phi, G_s, numM, hnumu, BtPz, any_nu, phi, g):
                 for c in range(d):
                     a += G_s[s, i, r, c] * phi[c]
                 g[r] = a
-            c0 = 0.0
-            for k in range(N):
-                c0 += BtPz[0, k] * z[i, k]
+            for c in range(m):
+                a = 0.0
+                for k in range(N):
+                    a += BtPz[c, k] * z[i, k]
+                r0[c] = a
             if any_nu:
                 X = 0.0
                 for r in range(d):
                     X += phi[r] * g[r]
-                kp = 0.0
-                for r in range(d):
-                    kp += K[s, i, 0, r] * phi[r]
-                r0 = numM[s, i] * kp
-                r0 += c0
-                X *= hnumu[s, i]
-                X -= 1e-300
-                ph = np.expm1(X)
-                ph /= X
-                ph *= hh
-                r0 *= ph
+                for c in range(m):
+                    a = 0.0
+                    for r in range(d):
+                        a += K[s, i, c, r] * phi[r]
+                    kp[c] = a
+                for c in range(m):
+                    a = 0.0
+                    for c2 in range(m):
+                        a += numM[s, i, c, c2] * kp[c2]
+                    r0[c] = a + r0[c]
+                if use_mu:
+                    X *= hnumu[s, i]
+                    X -= 1e-300
+                    ph = np.expm1(X)
+                    ph /= X
+                    ph *= hh
+                    r0[0] *= ph
+                else:
+                    for c in range(m):
+                        a = 0j
+                        for c2 in range(m):
+                            a += Vi[c, c2] * r0[c2]
+                        Xc = X * (hh * nulam[s, i, c]) - 1e-300
+                        q[c] = a * _cexpm1_div(Xc)
+                    for c in range(m):
+                        a = 0j
+                        for c2 in range(m):
+                            a += V[c, c2] * q[c2]
+                        r0[c] = a.real * hh
             else:
-                r0 = hh * c0
-            for r in range(d):
-                K[s, i, 0, r] += r0 * g[r]
+                for c in range(m):
+                    r0[c] = hh * r0[c]
+            for c in range(m):
+                for r in range(d):
+                    K[s, i, c, r] += r0[c] * g[r]
 
 
 @_jit
 def _rk4_member(i, z, K, h, A0, Bp, Bo, Klqr_z, Ce, n_x, ix0, p, adapt_y, obs_applied,
-                n_delay, hist, slot, has_lim, lower, upper, ks, us, zs):
+                n_delay, hist, slot, has_lim, lower, upper, ks, us, zs, u, ua, uo, e):
     """One RK4 step of member ``i`` with frozen gains (``_Rk4.step``), in place."""
     N = z.shape[1]
+    m = K.shape[2]
+    same = (not has_lim) or obs_applied
     for k in range(N):
         zs[k] = z[i, k]
     for st in range(4):
@@ -333,46 +381,59 @@ def _rk4_member(i, z, K, h, A0, Bp, Bo, Klqr_z, Ce, n_x, ix0, p, adapt_y, obs_ap
         elif st == 3:
             for k in range(N):
                 zs[k] = z[i, k] + h * ks[2, k]
-        base = 0.0
-        for k in range(N):
-            base += Klqr_z[0, k] * zs[k]
-        kx = 0.0
-        for k in range(n_x):
-            kx += K[0, i, 0, k] * zs[ix0 + k]
-        base += kx
-        u = base
         if adapt_y:
-            ky = 0.0
             for r in range(p):
-                e = 0.0
+                a = 0.0
                 for k in range(N):
-                    e += Ce[i, r, k] * zs[k]
-                ky += K[1, i, 0, r] * e
-            u = base + ky
-        if n_delay:
-            ud = hist[slot, st, i]
-            ua = min(max(ud, lower[0]), upper[0]) if has_lim else ud
-            uo = ua if obs_applied else ud
-        else:
-            ua = min(max(u, lower[0]), upper[0]) if has_lim else u
-            uo = ua if obs_applied else u
-        same = (not has_lim) or obs_applied
+                    a += Ce[i, r, k] * zs[k]
+                e[r] = a
+        for c in range(m):
+            base = 0.0
+            for k in range(N):
+                base += Klqr_z[c, k] * zs[k]
+            kx = 0.0
+            for k in range(n_x):
+                kx += K[0, i, c, k] * zs[ix0 + k]
+            base += kx
+            if adapt_y:
+                ky = 0.0
+                for r in range(p):
+                    ky += K[1, i, c, r] * e[r]
+                u[c] = base + ky
+            else:
+                u[c] = base
+            if n_delay:
+                ud = hist[slot, st, i, c]
+                ua[c] = min(max(ud, lower[c]), upper[c]) if has_lim else ud
+                uo[c] = ua[c] if obs_applied else ud
+            else:
+                ua[c] = min(max(u[c], lower[c]), upper[c]) if has_lim else u[c]
+                uo[c] = ua[c] if obs_applied else u[c]
+            us[st, c] = u[c]
         for r in range(N):
             a = 0.0
             for k in range(N):
                 a += A0[i, r, k] * zs[k]
+            bu = 0.0
             if same:
-                a += (Bp[i, r, 0] + Bo[i, r, 0]) * ua
+                for c in range(m):
+                    bu += (Bp[i, r, c] + Bo[i, r, c]) * ua[c]
+                a += bu
             else:
-                a += Bp[i, r, 0] * ua + Bo[i, r, 0] * uo
+                bo = 0.0
+                for c in range(m):
+                    bu += Bp[i, r, c] * ua[c]
+                    bo += Bo[i, r, c] * uo[c]
+                a += bu
+                a += bo
             ks[st, r] = a
-        us[st] = u
     if n_delay:
         for st in range(4):
-            hist[slot, st, i] = us[st]
-    c = h / 6.0
+            for c in range(m):
+                hist[slot, st, i, c] = us[st, c]
+    cc = h / 6.0
     for k in range(N):
-        z[i, k] += ((ks[0, k] + ks[3, k]) + 2.0 * (ks[1, k] + ks[2, k])) * c
+        z[i, k] += ((ks[0, k] + ks[3, k]) + 2.0 * (ks[1, k] + ks[2, k])) * cc
 
 
 @_jit
@@ -380,30 +441,41 @@ def _linear_member(i, z, K, h, A0, Bp, Bo, Klqr_z, Phi, T, v, w, G):
     """The Horner step ``z ← Σ_{k≤4} (A_z h)^k / k! z`` of the linear loop
     (``_Rk4.linear_step``), member ``i``."""
     N = z.shape[1]
-    S, d = K.shape[0], K.shape[3]
-    for k in range(N):
-        a = Klqr_z[0, k]
-        for s in range(S):
-            for r in range(d):
-                a += K[s, i, 0, r] * Phi[s, i, r, k]
-        G[k] = a
-    for r in range(N):
-        bu = h * (Bp[i, r, 0] + Bo[i, r, 0])
+    S, m, d = K.shape[0], K.shape[2], K.shape[3]
+    for c in range(m):
         for k in range(N):
-            T[r, k] = bu * G[k] + h * A0[i, r, k]
+            a = Klqr_z[c, k]
+            for s in range(S):
+                for r in range(d):
+                    a += K[s, i, c, r] * Phi[s, i, r, k]
+            G[c, k] = a
+    for r in range(N):
+        for k in range(N):
+            a = 0.0
+            for c in range(m):
+                a += h * (Bp[i, r, c] + Bo[i, r, c]) * G[c, k]
+            T[r, k] = a + h * A0[i, r, k]
     for k in range(N):
         w[k] = z[i, k]
-    for c in (0.25, 1.0 / 3.0, 0.5, 1.0):
+    for cf in (0.25, 1.0 / 3.0, 0.5, 1.0):
         for r in range(N):
             a = 0.0
             for k in range(N):
                 a += T[r, k] * w[k]
             v[r] = a
-        if c != 1.0:
+        if cf != 1.0:
             for r in range(N):
-                w[r] = v[r] * c + z[i, r]
+                w[r] = v[r] * cf + z[i, r]
     for k in range(N):
         z[i, k] += v[k]
+
+
+@_jit
+def _cexpm1_div(X):
+    """``expm1(X)/X`` for complex ``X`` with numpy's complex ``expm1`` formula."""
+    x, y = X.real, X.imag
+    a = np.sin(y / 2.0)
+    return complex(np.expm1(x) * np.cos(y) - 2.0 * a * a, np.exp(x) * np.sin(y)) / X
 
 
 @_jit

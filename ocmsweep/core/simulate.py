@@ -1034,24 +1034,32 @@ def _run_fixed(design, st: _Setup, lp: _Loop, h, n_steps, rec_idx, thr) -> _Reco
         last_rec[alive] = j
 
     from .kernels import fixed_strang_steps, kernel_supports
-    if mu is not None and kernel_supports(has_D=has_D, command=st.command, limits=st.limits,
-                                          m=m):
+    if kernel_supports(has_D=has_D, command=st.command, limits=st.limits, m=m):
         # the same steps compiled (ocmsweep.core.kernels); the loop below is the reference
-        numu = lp.nu_s * mu
         c = np.ascontiguousarray
         zc = c(z[:, :, 0])
-        lo = st.limits.lower if st.limits is not None else np.full(1, -np.inf)
-        hi = st.limits.upper if st.limits is not None else np.full(1, np.inf)
+        lo = st.limits.lower if st.limits is not None else np.full(m, -np.inf)
+        hi = st.limits.upper if st.limits is not None else np.full(m, np.inf)
+        if mu is not None:
+            numu = lp.nu_s * mu
+            nulam, V, Vi = np.zeros((S, b, m), complex), np.eye(m, dtype=complex), \
+                np.eye(m, dtype=complex)
+        else:
+            numu = np.zeros_like(lp.nu_s)
+            lam, V, Vi = eig
+            nulam = lp.nu_s[:, :, None] * np.asarray(lam, dtype=complex)
         n_steps, j = fixed_strang_steps(
             z=zc, K=K, h=h, n_steps=n_steps, is_rec=is_rec, A0=c(lp.A0), Bp=c(lp.Bp_z),
             Bo=c(lp.Bo_z), Klqr_z=c(lp.Klqr_z), Ce=c(lp.Ce), Phi=c(lp.Phi), G_s=c(lp.G_s),
-            numM=c(lp.nu_s * float(lp.M[0, 0])), hnumu_half=c(0.5 * h * numu),
-            hnumu_full=c(h * numu), BtPz=c(lp.BtPz), any_nu=gain.any_nu, n_x=n,
-            ix0=lp.ix.start, p=st.p, adapt_y=st.adapt_y, obs_applied=st.obs_applied,
-            use_rk4=st.use_rk4, n_delay=n_delay, has_lim=st.limits is not None,
-            lower=c(lo, dtype=float), upper=c(hi, dtype=float), thr2=thr2, rec_z=rec_z,
-            rec_K=rec_K, rec_udel=rec_udel if n_delay else np.zeros((b, 1, 1)), alive=alive,
-            div_t=div_t, div_norm=div_norm, last_rec=last_rec)
+            numM=c(lp.nu_s[:, :, None, None] * lp.M), hnumu_half=c(0.5 * h * numu),
+            hnumu_full=c(h * numu), use_mu=mu is not None, nulam=c(nulam),
+            V=c(V, dtype=complex), Vi=c(Vi, dtype=complex), BtPz=c(lp.BtPz),
+            any_nu=gain.any_nu, n_x=n, ix0=lp.ix.start, p=st.p, adapt_y=st.adapt_y,
+            obs_applied=st.obs_applied, use_rk4=st.use_rk4, n_delay=n_delay,
+            has_lim=st.limits is not None, lower=c(lo, dtype=float), upper=c(hi, dtype=float),
+            thr2=thr2, rec_z=rec_z, rec_K=rec_K,
+            rec_udel=rec_udel if n_delay else np.zeros((b, 1, m)), alive=alive, div_t=div_t,
+            div_norm=div_norm, last_rec=last_rec)
         n_keep = j + 1
         t = np.asarray(rec_idx[:n_keep], dtype=float) * h
         udel = rec_udel[:, :n_keep] if n_delay else None
