@@ -323,3 +323,40 @@ def test_diverged_member_has_no_samples_after_it_stopped(method):
         a = getattr(r, name)
         assert np.isnan(a[0][after]).all(), name
         assert np.isfinite(a[1]).all(), name
+
+
+def _growth_rate_reference(t, norm, fraction=0.5, n_windows=200):
+    """growth_rate as first written: np.array_split windows and a per-window argmax (the
+    vectorised window maxima must pick the same samples)."""
+    t, v = np.asarray(t, float), np.asarray(norm, float)
+    ok = np.isfinite(v)
+    t, v = t[ok], v[ok]
+    sel = np.flatnonzero(t >= t[-1] - fraction * (t[-1] - t[0]))
+    t, lv = t[sel], np.log(np.maximum(v[sel], 1e-280))
+    groups = np.array_split(np.arange(len(t)), min(n_windows, len(t)))
+    pick = np.unique(np.concatenate([[0], [g[np.argmax(lv[g])] for g in groups], [len(t) - 1]]))
+    hull = []
+    for k in pick:
+        while len(hull) >= 2 and ((lv[hull[-1]] - lv[hull[-2]]) * (t[k] - t[hull[-2]])
+                                  <= (lv[k] - lv[hull[-2]]) * (t[hull[-1]] - t[hull[-2]])):
+            hull.pop()
+        hull.append(k)
+    mid = 0.5 * (t[0] + t[-1])
+    for i, j in zip(hull[:-1], hull[1:]):
+        if t[j] >= mid:
+            return (lv[j] - lv[i]) / (t[j] - t[i])
+    return float("nan")
+
+
+@pytest.mark.parametrize("n, windows", [(10_001, 200), (999, 200), (150, 200), (7, 3),
+                                        (2_000, 1)])
+def test_growth_rate_window_maxima_unchanged(n, windows):
+    """Vectorised window maxima give exactly the rate of the per-window loop, with ties
+    (a plateau: the first maximum wins) and non-finite samples."""
+    rng = np.random.default_rng(n)
+    t = np.linspace(0.0, 10.0, n)
+    norm = np.exp(0.3 * t) * (1.5 + np.sin(7 * t)) * rng.uniform(0.5, 1.0, n)
+    norm[n // 3: n // 3 + 5] = norm[n // 3]                 # a tie inside a window
+    norm[::97] = np.nan
+    assert growth_rate(t, norm, n_windows=windows) == _growth_rate_reference(t, norm,
+                                                                             n_windows=windows)

@@ -208,45 +208,84 @@ def _steps(z, K, h, n_steps, is_rec, A0, Bp, Bo, Klqr_z, Ce, Phi, G_s, numM, hnu
            hnumu_full, use_mu, nulam, V, Vi, BtPz, any_nu, n_x, ix0, p, adapt_y, obs_applied,
            use_rk4, n_delay, has_lim, lower, upper, thr2, rec_z, rec_K, rec_udel, alive,
            div_t, div_norm, last_rec):
+    # Member-last copies: every innermost loop runs over the members, which are independent
+    # (SIMD lanes); per member the operations and their order are those of the numpy steps.
     b, N = z.shape
     S, m, d = K.shape[0], K.shape[2], K.shape[3]
-    hist = np.zeros((max(n_delay, 1), 4, b, m))
-    ks = np.empty((4, N))
-    us = np.empty((4, m))
-    zs = np.empty(N)
-    u = np.empty(m)
-    ua = np.empty(m)
-    uo = np.empty(m)
-    e = np.empty(max(p, 1))
-    phi = np.empty(d)
-    g = np.empty(d)
-    r0 = np.empty(m)
-    kp = np.empty(m)
+    zT = np.empty((N, b))
+    KT = np.empty((S, m, d, b))
+    A0T = np.empty((N, N, b))
+    BpT = np.empty((N, m, b))
+    BoT = np.empty((N, m, b))
+    CeT = np.empty((max(p, 1), N, b))
+    PhiT = np.empty((S, d, N, b))
+    GT = np.empty((S, d, d, b))
+    nMT = np.empty((S, m, m, b))
+    nlT = np.empty((S, m, b), dtype=np.complex128)
+    for i in range(b):
+        for k in range(N):
+            zT[k, i] = z[i, k]
+            for c in range(N):
+                A0T[k, c, i] = A0[i, k, c]
+            for c in range(m):
+                BpT[k, c, i] = Bp[i, k, c]
+                BoT[k, c, i] = Bo[i, k, c]
+        for r in range(p):
+            for k in range(N):
+                CeT[r, k, i] = Ce[i, r, k]
+        for s in range(S):
+            for c in range(m):
+                nlT[s, c, i] = nulam[s, i, c]
+                for r in range(d):
+                    KT[s, c, r, i] = K[s, i, c, r]
+                for c2 in range(m):
+                    nMT[s, c, c2, i] = numM[s, i, c, c2]
+            for r in range(d):
+                for k in range(N):
+                    PhiT[s, r, k, i] = Phi[s, i, r, k]
+                for c in range(d):
+                    GT[s, r, c, i] = G_s[s, i, r, c]
+    hist = np.zeros((max(n_delay, 1), 4, m, b))
+    ks = np.empty((4, N, b))
+    us = np.empty((4, m, b))
+    zs = np.empty((N, b))
+    u = np.empty((m, b))
+    ua = np.empty((m, b))
+    uo = np.empty((m, b))
+    e = np.empty((max(p, 1), b))
+    tmp = np.empty((6, b))
+    phi = np.empty((S, d, b))
+    g = np.empty((S, d, b))
+    c0 = np.empty((S, m, b))
+    ph = np.empty((S, b))
+    fac = np.empty((S, m, b), dtype=np.complex128)
+    r0 = np.empty((m, b))
+    kp = np.empty((m, b))
     q = np.empty(m, dtype=np.complex128)
-    T = np.empty((N, N))
-    v = np.empty(N)
-    w = np.empty(N)
-    G = np.empty((m, N))
-    work = (phi, g, r0, kp, q)
+    T = np.empty((N, N, b))
+    G = np.empty((m, N, b))
+    v = np.empty((N, b))
+    w = np.empty((N, b))
     j = 0
-    _record(z, K, hist, n_delay, 0, 0, rec_z, rec_K, rec_udel, alive, last_rec)
-    _advance(z, K, 0.5, h, Phi, G_s, numM, hnumu_half, use_mu, nulam, V, Vi, BtPz, any_nu,
-             work)
+    _record(zT, KT, hist, n_delay, 0, 0, rec_z, rec_K, rec_udel, alive, last_rec)
+    _advance(zT, KT, 0.5, h, PhiT, GT, nMT, hnumu_half, use_mu, nlT, V, Vi, BtPz, any_nu,
+             False, phi, g, c0, ph, fac, r0, kp, q, tmp)
     steps_done = n_steps
     for step in range(n_steps):
         slot = step % n_delay if n_delay else 0
-        for i in range(b):
-            if use_rk4:
-                _rk4_member(i, z, K, h, A0, Bp, Bo, Klqr_z, Ce, n_x, ix0, p, adapt_y,
-                            obs_applied, n_delay, hist, slot, has_lim, lower, upper, ks, us,
-                            zs, u, ua, uo, e)
-            else:
-                _linear_member(i, z, K, h, A0, Bp, Bo, Klqr_z, Phi, T, v, w, G)
+        if use_rk4:
+            _rk4(zT, KT, h, A0T, BpT, BoT, Klqr_z, CeT, n_x, ix0, p, adapt_y, obs_applied,
+                 n_delay, hist, slot, has_lim, lower, upper, ks, us, zs, u, ua, uo, e, tmp)
+        else:
+            _linear(zT, KT, h, A0T, BpT, BoT, Klqr_z, PhiT, T, G, v, w)
         over = False
         for i in range(b):
-            qn = 0.0
-            for k in range(N):
-                qn += z[i, k] * z[i, k]
+            tmp[0, i] = 0.0
+        for k in range(N):
+            for i in range(b):
+                tmp[0, i] += zT[k, i] * zT[k, i]
+        for i in range(b):
+            qn = tmp[0, i]
             if not qn <= thr2:
                 over = True
                 if alive[i]:                     # newly diverged: stopped, zeroed
@@ -254,11 +293,11 @@ def _steps(z, K, h, n_steps, is_rec, A0, Bp, Bo, Klqr_z, Ce, Phi, G_s, numM, hnu
                     div_norm[i] = np.sqrt(qn)
                     alive[i] = False
                     for k in range(N):
-                        z[i, k] = 0.0
+                        zT[k, i] = 0.0
                     for s in range(S):
                         for c in range(m):
                             for r in range(d):
-                                K[s, i, c, r] = 0.0
+                                KT[s, c, r, i] = 0.0
         if over:
             n_alive = 0
             for i in range(b):
@@ -269,205 +308,271 @@ def _steps(z, K, h, n_steps, is_rec, A0, Bp, Bo, Klqr_z, Ce, Phi, G_s, numM, hnu
                 break
         last = step + 1 == n_steps
         if is_rec[step + 1]:
-            _advance(z, K, 0.5, h, Phi, G_s, numM, hnumu_half, use_mu, nulam, V, Vi, BtPz,
-                     any_nu, work)
+            _advance(zT, KT, 0.5, h, PhiT, GT, nMT, hnumu_half, use_mu, nlT, V, Vi, BtPz,
+                     any_nu, False, phi, g, c0, ph, fac, r0, kp, q, tmp)
             j += 1
-            _record(z, K, hist, n_delay, j, step + 1, rec_z, rec_K, rec_udel, alive, last_rec)
+            _record(zT, KT, hist, n_delay, j, step + 1, rec_z, rec_K, rec_udel, alive,
+                    last_rec)
             if not last:
-                _advance(z, K, 0.5, h, Phi, G_s, numM, hnumu_half, use_mu, nulam, V, Vi,
-                         BtPz, any_nu, work)
+                _advance(zT, KT, 0.5, h, PhiT, GT, nMT, hnumu_half, use_mu, nlT, V, Vi, BtPz,
+                         any_nu, True, phi, g, c0, ph, fac, r0, kp, q, tmp)
         else:
-            _advance(z, K, 1.0, h, Phi, G_s, numM, hnumu_full, use_mu, nulam, V, Vi, BtPz,
-                     any_nu, work)
+            _advance(zT, KT, 1.0, h, PhiT, GT, nMT, hnumu_full, use_mu, nlT, V, Vi, BtPz,
+                     any_nu, False, phi, g, c0, ph, fac, r0, kp, q, tmp)
+    for i in range(b):
+        for k in range(N):
+            z[i, k] = zT[k, i]
+        for s in range(S):
+            for c in range(m):
+                for r in range(d):
+                    K[s, i, c, r] = KT[s, c, r, i]
     return steps_done, j
 
 
 @_jit
-def _record(z, K, hist, n_delay, j, step, rec_z, rec_K, rec_udel, alive, last_rec):
-    b, N = z.shape
-    S, m, d = K.shape[0], K.shape[2], K.shape[3]
+def _record(zT, KT, hist, n_delay, j, step, rec_z, rec_K, rec_udel, alive, last_rec):
+    N, b = zT.shape
+    S, m, d = KT.shape[0], KT.shape[1], KT.shape[2]
     for i in range(b):
         for k in range(N):
-            rec_z[i, j, k] = z[i, k]
+            rec_z[i, j, k] = zT[k, i]
         for s in range(S):
             for c in range(m):
                 for r in range(d):
-                    rec_K[s, i, j, c, r] = K[s, i, c, r]
+                    rec_K[s, i, j, c, r] = KT[s, c, r, i]
         if n_delay:
             for c in range(m):
-                rec_udel[i, j, c] = hist[step % n_delay, 0, i, c]
+                rec_udel[i, j, c] = hist[step % n_delay, 0, c, i]
         if alive[i]:
             last_rec[i] = j
 
 
 @_jit
-def _advance(z, K, frac, h, Phi, G_s, numM, hnumu, use_mu, nulam, V, Vi, BtPz, any_nu, work):
-    """Exact gain flow over ``frac·h`` with the states frozen (``_GainFlow.advance``)."""
-    phi, g, r0, kp, q = work
-    b, N = z.shape
-    S, m, d = K.shape[0], K.shape[2], K.shape[3]
+def _advance(zT, KT, frac, h, PhiT, GT, nMT, hnumu, use_mu, nlT, V, Vi, BtPz, any_nu, reuse,
+             phi, g, c0, ph, fac, r0, kp, q, tmp):
+    """Exact gain flow over ``frac·h`` with the states frozen (``_GainFlow.advance``).
+
+    ``reuse``: the states have not changed since the last call with the same ``frac``
+    (the second half step around a stored sample), so ``φ``, ``Γφ``, ``B^T P e`` and the
+    ``φ1`` factors kept in ``phi, g, c0, ph, fac`` are the values a recomputation would give.
+    """
+    N, b = zT.shape
+    S, m, d = KT.shape[0], KT.shape[1], KT.shape[2]
     hh = frac * h
     for s in range(S):
-        for i in range(b):
+        if not reuse:
             for r in range(d):
-                a = 0.0
+                for i in range(b):
+                    phi[s, r, i] = 0.0
                 for k in range(N):
-                    a += Phi[s, i, r, k] * z[i, k]
-                phi[r] = a
+                    for i in range(b):
+                        phi[s, r, i] += PhiT[s, r, k, i] * zT[k, i]
             for r in range(d):
-                a = 0.0
+                for i in range(b):
+                    g[s, r, i] = 0.0
                 for c in range(d):
-                    a += G_s[s, i, r, c] * phi[c]
-                g[r] = a
+                    for i in range(b):
+                        g[s, r, i] += GT[s, r, c, i] * phi[s, c, i]
             for c in range(m):
-                a = 0.0
+                for i in range(b):
+                    c0[s, c, i] = 0.0
                 for k in range(N):
-                    a += BtPz[c, k] * z[i, k]
-                r0[c] = a
+                    a = BtPz[c, k]
+                    for i in range(b):
+                        c0[s, c, i] += a * zT[k, i]
             if any_nu:
-                X = 0.0
+                for i in range(b):
+                    tmp[0, i] = 0.0
                 for r in range(d):
-                    X += phi[r] * g[r]
-                for c in range(m):
-                    a = 0.0
-                    for r in range(d):
-                        a += K[s, i, c, r] * phi[r]
-                    kp[c] = a
-                for c in range(m):
-                    a = 0.0
-                    for c2 in range(m):
-                        a += numM[s, i, c, c2] * kp[c2]
-                    r0[c] = a + r0[c]
+                    for i in range(b):
+                        tmp[0, i] += phi[s, r, i] * g[s, r, i]
                 if use_mu:
-                    X *= hnumu[s, i]
-                    X -= 1e-300
-                    ph = np.expm1(X)
-                    ph /= X
-                    ph *= hh
-                    r0[0] *= ph
+                    for i in range(b):
+                        X = tmp[0, i]
+                        X *= hnumu[s, i]
+                        X -= 1e-300
+                        f = np.expm1(X)
+                        f /= X
+                        f *= hh
+                        ph[s, i] = f
                 else:
+                    for c in range(m):
+                        for i in range(b):
+                            fac[s, c, i] = _cexpm1_div(tmp[0, i] * (hh * nlT[s, c, i]) - 1e-300)
+        for c in range(m):
+            for i in range(b):
+                r0[c, i] = c0[s, c, i]
+        if any_nu:
+            for c in range(m):
+                for i in range(b):
+                    kp[c, i] = 0.0
+                for r in range(d):
+                    for i in range(b):
+                        kp[c, i] += KT[s, c, r, i] * phi[s, r, i]
+            for c in range(m):
+                for i in range(b):
+                    tmp[1, i] = 0.0
+                for c2 in range(m):
+                    for i in range(b):
+                        tmp[1, i] += nMT[s, c, c2, i] * kp[c2, i]
+                for i in range(b):
+                    r0[c, i] = tmp[1, i] + r0[c, i]
+            if use_mu:
+                for i in range(b):
+                    r0[0, i] *= ph[s, i]
+            else:
+                for i in range(b):
                     for c in range(m):
                         a = 0j
                         for c2 in range(m):
-                            a += Vi[c, c2] * r0[c2]
-                        Xc = X * (hh * nulam[s, i, c]) - 1e-300
-                        q[c] = a * _cexpm1_div(Xc)
+                            a += Vi[c, c2] * r0[c2, i]
+                        q[c] = a * fac[s, c, i]
                     for c in range(m):
                         a = 0j
                         for c2 in range(m):
                             a += V[c, c2] * q[c2]
-                        r0[c] = a.real * hh
-            else:
-                for c in range(m):
-                    r0[c] = hh * r0[c]
+                        r0[c, i] = a.real * hh
+        else:
             for c in range(m):
-                for r in range(d):
-                    K[s, i, c, r] += r0[c] * g[r]
+                for i in range(b):
+                    r0[c, i] = hh * r0[c, i]
+        for c in range(m):
+            for r in range(d):
+                for i in range(b):
+                    KT[s, c, r, i] += r0[c, i] * g[s, r, i]
 
 
 @_jit
-def _rk4_member(i, z, K, h, A0, Bp, Bo, Klqr_z, Ce, n_x, ix0, p, adapt_y, obs_applied,
-                n_delay, hist, slot, has_lim, lower, upper, ks, us, zs, u, ua, uo, e):
-    """One RK4 step of member ``i`` with frozen gains (``_Rk4.step``), in place."""
-    N = z.shape[1]
-    m = K.shape[2]
+def _rk4(zT, KT, h, A0T, BpT, BoT, Klqr_z, CeT, n_x, ix0, p, adapt_y, obs_applied, n_delay,
+         hist, slot, has_lim, lower, upper, ks, us, zs, u, ua, uo, e, tmp):
+    """One RK4 step of every member with frozen gains (``_Rk4.step``), in place."""
+    N, b = zT.shape
+    m = KT.shape[1]
     same = (not has_lim) or obs_applied
-    for k in range(N):
-        zs[k] = z[i, k]
     for st in range(4):
-        if st == 1 or st == 2:
-            for k in range(N):
-                zs[k] = z[i, k] + (0.5 * h) * ks[st - 1, k]
-        elif st == 3:
-            for k in range(N):
-                zs[k] = z[i, k] + h * ks[2, k]
+        for k in range(N):
+            if st == 0:
+                for i in range(b):
+                    zs[k, i] = zT[k, i]
+            elif st == 3:
+                for i in range(b):
+                    zs[k, i] = zT[k, i] + h * ks[2, k, i]
+            else:
+                for i in range(b):
+                    zs[k, i] = zT[k, i] + (0.5 * h) * ks[st - 1, k, i]
         if adapt_y:
             for r in range(p):
-                a = 0.0
+                for i in range(b):
+                    e[r, i] = 0.0
                 for k in range(N):
-                    a += Ce[i, r, k] * zs[k]
-                e[r] = a
+                    for i in range(b):
+                        e[r, i] += CeT[r, k, i] * zs[k, i]
         for c in range(m):
-            base = 0.0
+            for i in range(b):
+                tmp[0, i] = 0.0                               # base
+                tmp[1, i] = 0.0                               # K_x x̂
             for k in range(N):
-                base += Klqr_z[c, k] * zs[k]
-            kx = 0.0
+                a = Klqr_z[c, k]
+                for i in range(b):
+                    tmp[0, i] += a * zs[k, i]
             for k in range(n_x):
-                kx += K[0, i, c, k] * zs[ix0 + k]
-            base += kx
+                for i in range(b):
+                    tmp[1, i] += KT[0, c, k, i] * zs[ix0 + k, i]
+            for i in range(b):
+                tmp[0, i] += tmp[1, i]
             if adapt_y:
-                ky = 0.0
+                for i in range(b):
+                    tmp[2, i] = 0.0
                 for r in range(p):
-                    ky += K[1, i, c, r] * e[r]
-                u[c] = base + ky
+                    for i in range(b):
+                        tmp[2, i] += KT[1, c, r, i] * e[r, i]
+                for i in range(b):
+                    u[c, i] = tmp[0, i] + tmp[2, i]
             else:
-                u[c] = base
-            if n_delay:
-                ud = hist[slot, st, i, c]
-                ua[c] = min(max(ud, lower[c]), upper[c]) if has_lim else ud
-                uo[c] = ua[c] if obs_applied else ud
-            else:
-                ua[c] = min(max(u[c], lower[c]), upper[c]) if has_lim else u[c]
-                uo[c] = ua[c] if obs_applied else u[c]
-            us[st, c] = u[c]
+                for i in range(b):
+                    u[c, i] = tmp[0, i]
+            for i in range(b):
+                if n_delay:
+                    ud = hist[slot, st, c, i]
+                    ua[c, i] = min(max(ud, lower[c]), upper[c]) if has_lim else ud
+                    uo[c, i] = ua[c, i] if obs_applied else ud
+                else:
+                    ua[c, i] = min(max(u[c, i], lower[c]), upper[c]) if has_lim else u[c, i]
+                    uo[c, i] = ua[c, i] if obs_applied else u[c, i]
+                us[st, c, i] = u[c, i]
         for r in range(N):
-            a = 0.0
+            for i in range(b):
+                tmp[3, i] = 0.0
             for k in range(N):
-                a += A0[i, r, k] * zs[k]
-            bu = 0.0
+                for i in range(b):
+                    tmp[3, i] += A0T[r, k, i] * zs[k, i]
+            for i in range(b):
+                tmp[4, i] = 0.0
+                tmp[5, i] = 0.0
             if same:
                 for c in range(m):
-                    bu += (Bp[i, r, c] + Bo[i, r, c]) * ua[c]
-                a += bu
+                    for i in range(b):
+                        tmp[4, i] += (BpT[r, c, i] + BoT[r, c, i]) * ua[c, i]
+                for i in range(b):
+                    ks[st, r, i] = tmp[3, i] + tmp[4, i]
             else:
-                bo = 0.0
                 for c in range(m):
-                    bu += Bp[i, r, c] * ua[c]
-                    bo += Bo[i, r, c] * uo[c]
-                a += bu
-                a += bo
-            ks[st, r] = a
+                    for i in range(b):
+                        tmp[4, i] += BpT[r, c, i] * ua[c, i]
+                        tmp[5, i] += BoT[r, c, i] * uo[c, i]
+                for i in range(b):
+                    ks[st, r, i] = (tmp[3, i] + tmp[4, i]) + tmp[5, i]
     if n_delay:
         for st in range(4):
             for c in range(m):
-                hist[slot, st, i, c] = us[st, c]
+                for i in range(b):
+                    hist[slot, st, c, i] = us[st, c, i]
     cc = h / 6.0
     for k in range(N):
-        z[i, k] += ((ks[0, k] + ks[3, k]) + 2.0 * (ks[1, k] + ks[2, k])) * cc
+        for i in range(b):
+            zT[k, i] += ((ks[0, k, i] + ks[3, k, i]) + 2.0 * (ks[1, k, i] + ks[2, k, i])) * cc
 
 
 @_jit
-def _linear_member(i, z, K, h, A0, Bp, Bo, Klqr_z, Phi, T, v, w, G):
+def _linear(zT, KT, h, A0T, BpT, BoT, Klqr_z, PhiT, T, G, v, w):
     """The Horner step ``z ← Σ_{k≤4} (A_z h)^k / k! z`` of the linear loop
-    (``_Rk4.linear_step``), member ``i``."""
-    N = z.shape[1]
-    S, m, d = K.shape[0], K.shape[2], K.shape[3]
+    (``_Rk4.linear_step``), every member."""
+    N, b = zT.shape
+    S, m, d = KT.shape[0], KT.shape[1], KT.shape[2]
     for c in range(m):
         for k in range(N):
-            a = Klqr_z[c, k]
+            for i in range(b):
+                G[c, k, i] = Klqr_z[c, k]
             for s in range(S):
                 for r in range(d):
-                    a += K[s, i, c, r] * Phi[s, i, r, k]
-            G[c, k] = a
+                    for i in range(b):
+                        G[c, k, i] += KT[s, c, r, i] * PhiT[s, r, k, i]
     for r in range(N):
         for k in range(N):
-            a = 0.0
+            for i in range(b):
+                T[r, k, i] = 0.0
             for c in range(m):
-                a += h * (Bp[i, r, c] + Bo[i, r, c]) * G[c, k]
-            T[r, k] = a + h * A0[i, r, k]
+                for i in range(b):
+                    T[r, k, i] += h * (BpT[r, c, i] + BoT[r, c, i]) * G[c, k, i]
+            for i in range(b):
+                T[r, k, i] = T[r, k, i] + h * A0T[r, k, i]
     for k in range(N):
-        w[k] = z[i, k]
+        for i in range(b):
+            w[k, i] = zT[k, i]
     for cf in (0.25, 1.0 / 3.0, 0.5, 1.0):
         for r in range(N):
-            a = 0.0
+            for i in range(b):
+                v[r, i] = 0.0
             for k in range(N):
-                a += T[r, k] * w[k]
-            v[r] = a
+                for i in range(b):
+                    v[r, i] += T[r, k, i] * w[k, i]
         if cf != 1.0:
             for r in range(N):
-                w[r] = v[r] * cf + z[i, r]
+                for i in range(b):
+                    w[r, i] = v[r, i] * cf + zT[r, i]
     for k in range(N):
-        z[i, k] += v[k]
+        for i in range(b):
+            zT[k, i] += v[k, i]
 
 
 @_jit

@@ -716,9 +716,17 @@ def growth_rate(t, norm, *, fraction: float = 0.5, n_windows: int = 200) -> floa
     if len(sel) < 2:
         return float("nan")
     t, lv = t[sel], np.log(np.maximum(v[sel], 1e-280))
-    groups = np.array_split(np.arange(len(t)), min(n_windows, len(t)))
-    pick = np.array([g[np.argmax(lv[g])] for g in groups])
-    pick = np.unique(np.concatenate([[0], pick, [len(t) - 1]]))
+    # the first maximum of each of the windows np.array_split would make, vectorised
+    n = len(t)
+    k = min(n_windows, n)
+    q, r = divmod(n, k)
+    sizes = np.full(k, q)
+    sizes[:r] += 1
+    starts = np.concatenate([[0], np.cumsum(sizes)[:-1]])
+    top = np.maximum.reduceat(lv, starts)
+    idx = np.arange(n)
+    pick = np.minimum.reduceat(np.where(lv == np.repeat(top, sizes), idx, n), starts)
+    pick = np.unique(np.concatenate([[0], pick, [n - 1]]))
     hull = []                                      # upper hull, monotone chain
     for k in pick:
         while len(hull) >= 2:
