@@ -299,3 +299,12 @@ def test_isa_refuses_a_non_number_with_a_config_error():
     with pytest.raises(ConfigError, match="must be a number") as exc:
         isa("x", key="model.parameters.altitude")
     assert exc.value.key == "model.parameters.altitude"
+
+
+def test_goland_overrides_report_the_config_key():
+    """A bad override of the goland preset names the config key (as the uniform form does),
+    not the library default ``model.wing``."""
+    from ocmsweep.models.sources import build_wing
+    with pytest.raises(ConfigError) as exc:
+        build_wing({"preset": "goland", "GJ": -1.0}, key="model.parameters.wing")
+    assert exc.value.key == "model.parameters.wing.GJ"

@@ -266,7 +266,7 @@ def build_wing(wing_args: dict, *, key: str = "model.parameters.wing"):
     if args.get("preset") == "goland":
         args.pop("preset")
         try:
-            return goland_wing(**args)
+            return goland_wing(key=key, **args)
         except TypeError as exc:
             raise ConfigError(f"goland wing: {exc}".replace("uniform_wing() ", ""),
                               key=key) from None
