@@ -43,6 +43,14 @@ CASES = {
     "nu_zero": dict(nu_x=0.0, t_final=2.0),
     "gamma_scale_and_records": dict(nu_x=0.3, gamma_scale=np.array([0.1, 1.0, 3.0]),
                                     t_final=2.0, delay=0.003, record_every=7),
+    "step_command": dict(nu_x=NU3, t_final=3.0, command=Command.step(1.0, MODEL.B, t_start=0.4)),
+    "command_into_plant_and_law": dict(
+        nu_x=NU3, t_final=3.0, limits=InputLimits.build(1, bound=5.0),
+        command=Command.step(1.0, MODEL.B, t_start=0.0, B_plant=[[0.5], [0.0]],
+                             B_obs=[[0.2], [0.1]], K_ff=[[-0.7]])),
+    "doublet_with_delay": dict(nu_x=NU3, t_final=3.0, delay=0.01,
+                               command=Command.doublet(0.5, 0.6, MODEL.B, t_start=0.3,
+                                                       K_ff=[[0.3]])),
 }
 
 
@@ -126,23 +134,24 @@ def test_kernel_matches_the_numpy_engine_with_two_inputs(kw, monkeypatch):
 
 
 def test_kernel_supports():
-    """What the kernel covers: D = 0, no command, per-channel bounds only."""
+    """What the kernel covers: D = 0 and per-channel bounds only (any command, any inputs)."""
     assert KR.kernel_supports(has_D=False, command=None, limits=None, m=1)
     assert KR.kernel_supports(has_D=False, command=None, m=1,
                               limits=InputLimits.build(1, bound=1.0))
     assert not KR.kernel_supports(has_D=True, command=None, limits=None, m=1)
-    assert not KR.kernel_supports(has_D=False, command=Command.step(1.0, MODEL.B), limits=None,
-                                  m=1)
+    assert KR.kernel_supports(has_D=False, command=Command.step(1.0, MODEL.B), limits=None, m=1)
     assert not KR.kernel_supports(has_D=False, command=None, limits=eq33_limits(4), m=4)
     assert KR.kernel_supports(has_D=False, command=None, limits=None, m=2)
 
 
 def test_uncovered_loops_run_on_numpy(monkeypatch):
-    """A commanded run does not call the kernel (and still runs)."""
+    """A loop with direct feed-through (an algebraic loop in ``u``) does not call the kernel
+    (and still runs)."""
     calls = []
     monkeypatch.setattr(KR, "fixed_strang_steps", lambda **k: calls.append(1))
-    r = simulate(DESIGN, PLANT, x0=[1.0, 0.0], gamma_x=1e2, gamma_y=1e2, nu_x=0.5,
-                 t_final=0.5, command=Command.step(1.0, MODEL.B))
+    mD = LinearModel.from_matrices(MODEL.A, MODEL.B, MODEL.C, [[0.1]])
+    dD = design_ocm(mD, Q_lqr=I2, R_lqr=I1, Q_est=I2, R_est=I1, Q_lyap=I2)
+    r = simulate(dD, mD, x0=[1.0, 0.0], gamma_x=1e2, gamma_y=1e2, nu_x=0.5, t_final=0.5)
     assert not calls and np.isfinite(r.x).all()
 
 

@@ -8,7 +8,7 @@ step for the linear loop) — for every member of a batch, in compiled code.  It
 the numpy implementation in ``simulate.py`` computes, operation by operation in the same
 order, so the two agree to rounding (``tests/test_kernels.py`` holds them to 1e-12); the
 numpy implementation stays the reference and serves what the kernel does not cover
-(:func:`kernel_supports`): direct feed-through, commands and relative-limit chains.
+(:func:`kernel_supports`): direct feed-through and relative-limit chains.
 
 Why: a batched numpy step of the two-state loop is ~60 small array operations, each costing
 its call overhead rather than its arithmetic (0.29 ms for 100 members); compiled, the same
@@ -31,7 +31,7 @@ def kernel_supports(*, has_D: bool, command, limits, m: int = 1) -> bool:
     has_D : bool
         Plant or model has direct feed-through (not covered: ``u`` is an algebraic loop).
     command : Command or None
-        Reference command (not covered).
+        Reference command (covered: its samples at the steps and half steps are passed in).
     limits : InputLimits or None
         Input limits; covered when they are per-channel bounds only (no relative chains).
     m : int
@@ -51,7 +51,7 @@ def kernel_supports(*, has_D: bool, command, limits, m: int = 1) -> bool:
     >>> kernel_supports(has_D=False, command=None, limits=None, m=2)
     True
     """
-    if has_D or command is not None or m < 1:
+    if has_D or m < 1:
         return False
     return limits is None or not limits.chains
 
@@ -59,7 +59,8 @@ def kernel_supports(*, has_D: bool, command, limits, m: int = 1) -> bool:
 def fixed_strang_steps(*, z, K, h, n_steps, is_rec, A0, Bp, Bo, Klqr_z, Ce, Phi, G_s, numM,
                        hnumu_half, hnumu_full, use_mu, nulam, V, Vi, BtPz, any_nu, n_x, ix0,
                        p, adapt_y, obs_applied, use_rk4, n_delay, has_lim, lower, upper,
-                       thr2, rec_z, rec_K, rec_udel, alive, div_t, div_norm, last_rec):
+                       thr2, rec_z, rec_K, rec_udel, alive, div_t, div_norm, last_rec,
+                       r_steps=None, r_half=None, Ez=None, Kff=None):
     """Run the fixed-step engine's step loop in compiled code (arrays updated in place).
 
     Parameters
@@ -115,6 +116,11 @@ def fixed_strang_steps(*, z, K, h, n_steps, is_rec, A0, Bp, Bo, Klqr_z, Ce, Phi,
         without delay).
     alive, div_t, div_norm, last_rec : ndarray, shape (b,)
         Per-member status, updated in place.
+    r_steps, r_half : ndarray, shapes (n_steps + 1, q), (n_steps, q), optional
+        A command ``r`` at the steps ``k h`` and half steps ``k h + h/2`` [units of ``r``]
+        (``None``: no command).
+    Ez, Kff : ndarray, shapes (N, q), (m, q), optional
+        Where the command enters the states and the control law (``u += K_ff r``).
 
     Returns
     -------
@@ -126,11 +132,21 @@ def fixed_strang_steps(*, z, K, h, n_steps, is_rec, A0, Bp, Bo, Klqr_z, Ce, Phi,
     See :func:`ocmsweep.core.simulate.simulate`, which prepares these arrays; the numpy
     implementation of the same steps is the reference in ``tests/test_kernels.py``.
     """
+    N, m = z.shape[1], K.shape[2]
+    has_cmd = r_steps is not None
+    if not has_cmd:
+        r_steps, r_half = np.zeros((n_steps + 1, 1)), np.zeros((max(n_steps, 1), 1))
+    q = r_steps.shape[1]
+    has_ez, has_kff = has_cmd and Ez is not None, has_cmd and Kff is not None
+    Ez = np.ascontiguousarray(Ez, dtype=float) if has_ez else np.zeros((N, q))
+    Kff = np.ascontiguousarray(Kff, dtype=float) if has_kff else np.zeros((m, q))
     return _steps(z, K, float(h), int(n_steps), is_rec, A0, Bp, Bo, Klqr_z, Ce, Phi, G_s,
                   numM, hnumu_half, hnumu_full, bool(use_mu), nulam, V, Vi, BtPz,
                   bool(any_nu), int(n_x), int(ix0), int(p), bool(adapt_y), bool(obs_applied),
                   bool(use_rk4), int(n_delay), bool(has_lim), lower, upper, float(thr2),
-                  rec_z, rec_K, rec_udel, alive, div_t, div_norm, last_rec)
+                  rec_z, rec_K, rec_udel, alive, div_t, div_norm, last_rec,
+                  np.ascontiguousarray(r_steps, dtype=float),
+                  np.ascontiguousarray(r_half, dtype=float), Ez, Kff, has_ez, has_kff)
 
 
 def flutter_strang_steps(*, n_steps, h, FwT, BpT, BoT, G_uT, A_refT, B_ref, g_r, phi_idx,
@@ -207,7 +223,7 @@ _jit = numba.njit(cache=True, fastmath=False, error_model="numpy")
 def _steps(z, K, h, n_steps, is_rec, A0, Bp, Bo, Klqr_z, Ce, Phi, G_s, numM, hnumu_half,
            hnumu_full, use_mu, nulam, V, Vi, BtPz, any_nu, n_x, ix0, p, adapt_y, obs_applied,
            use_rk4, n_delay, has_lim, lower, upper, thr2, rec_z, rec_K, rec_udel, alive,
-           div_t, div_norm, last_rec):
+           div_t, div_norm, last_rec, r_steps, r_half, Ez, Kff, has_ez, has_kff):
     # Member-last copies: every innermost loop runs over the members, which are independent
     # (SIMD lanes); per member the operations and their order are those of the numpy steps.
     b, N = z.shape
@@ -275,7 +291,8 @@ def _steps(z, K, h, n_steps, is_rec, A0, Bp, Bo, Klqr_z, Ce, Phi, G_s, numM, hnu
         slot = step % n_delay if n_delay else 0
         if use_rk4:
             _rk4(zT, KT, h, A0T, BpT, BoT, Klqr_z, CeT, n_x, ix0, p, adapt_y, obs_applied,
-                 n_delay, hist, slot, has_lim, lower, upper, ks, us, zs, u, ua, uo, e, tmp)
+                 n_delay, hist, slot, has_lim, lower, upper, ks, us, zs, u, ua, uo, e, tmp,
+                 r_steps[step], r_half[step], r_steps[step + 1], Ez, Kff, has_ez, has_kff)
         else:
             _linear(zT, KT, h, A0T, BpT, BoT, Klqr_z, PhiT, T, G, v, w)
         over = False
@@ -444,12 +461,16 @@ def _advance(zT, KT, frac, h, PhiT, GT, nMT, hnumu, use_mu, nlT, V, Vi, BtPz, an
 
 @_jit
 def _rk4(zT, KT, h, A0T, BpT, BoT, Klqr_z, CeT, n_x, ix0, p, adapt_y, obs_applied, n_delay,
-         hist, slot, has_lim, lower, upper, ks, us, zs, u, ua, uo, e, tmp):
-    """One RK4 step of every member with frozen gains (``_Rk4.step``), in place."""
+         hist, slot, has_lim, lower, upper, ks, us, zs, u, ua, uo, e, tmp, r0, rm, r1, Ez, Kff,
+         has_ez, has_kff):
+    """One RK4 step of every member with frozen gains (``_Rk4.step``), in place; the command
+    is ``r0`` at the start, ``rm`` in the middle and ``r1`` at the end of the step."""
     N, b = zT.shape
     m = KT.shape[1]
+    q = r0.shape[0]
     same = (not has_lim) or obs_applied
     for st in range(4):
+        rr = r0 if st == 0 else (r1 if st == 3 else rm)
         for k in range(N):
             if st == 0:
                 for i in range(b):
@@ -480,6 +501,12 @@ def _rk4(zT, KT, h, A0T, BpT, BoT, Klqr_z, CeT, n_x, ix0, p, adapt_y, obs_applie
                     tmp[1, i] += KT[0, c, k, i] * zs[ix0 + k, i]
             for i in range(b):
                 tmp[0, i] += tmp[1, i]
+            if has_kff:
+                ff = 0.0
+                for j in range(q):
+                    ff += rr[j] * Kff[c, j]
+                for i in range(b):
+                    tmp[0, i] += ff
             if adapt_y:
                 for i in range(b):
                     tmp[2, i] = 0.0
@@ -522,6 +549,12 @@ def _rk4(zT, KT, h, A0T, BpT, BoT, Klqr_z, CeT, n_x, ix0, p, adapt_y, obs_applie
                         tmp[5, i] += BoT[r, c, i] * uo[c, i]
                 for i in range(b):
                     ks[st, r, i] = (tmp[3, i] + tmp[4, i]) + tmp[5, i]
+            if has_ez:
+                ez = 0.0
+                for j in range(q):
+                    ez += rr[j] * Ez[r, j]
+                for i in range(b):
+                    ks[st, r, i] += ez
     if n_delay:
         for st in range(4):
             for c in range(m):

@@ -1067,7 +1067,10 @@ def _run_fixed(design, st: _Setup, lp: _Loop, h, n_steps, rec_idx, thr) -> _Reco
             has_lim=st.limits is not None, lower=c(lo, dtype=float), upper=c(hi, dtype=float),
             thr2=thr2, rec_z=rec_z, rec_K=rec_K,
             rec_udel=rec_udel if n_delay else np.zeros((b, 1, m)), alive=alive, div_t=div_t,
-            div_norm=div_norm, last_rec=last_rec)
+            div_norm=div_norm, last_rec=last_rec,
+            r_steps=None if r_tab is None else c(np.reshape(r_tab[0], (n_steps + 1, -1))),
+            r_half=None if r_tab is None else c(np.reshape(r_tab[1], (n_steps, -1))),
+            Ez=rk.Ez, Kff=rk.Kff)
         n_keep = j + 1
         t = np.asarray(rec_idx[:n_keep], dtype=float) * h
         udel = rec_udel[:, :n_keep] if n_delay else None
