@@ -134,13 +134,14 @@ def test_kernel_matches_the_numpy_engine_with_two_inputs(kw, monkeypatch):
 
 
 def test_kernel_supports():
-    """What the kernel covers: D = 0 and per-channel bounds only (any command, any inputs)."""
+    """What the kernel covers: every loop without direct feed-through (any command, limits
+    and number of inputs)."""
     assert KR.kernel_supports(has_D=False, command=None, limits=None, m=1)
     assert KR.kernel_supports(has_D=False, command=None, m=1,
                               limits=InputLimits.build(1, bound=1.0))
     assert not KR.kernel_supports(has_D=True, command=None, limits=None, m=1)
     assert KR.kernel_supports(has_D=False, command=Command.step(1.0, MODEL.B), limits=None, m=1)
-    assert not KR.kernel_supports(has_D=False, command=None, limits=eq33_limits(4), m=4)
+    assert KR.kernel_supports(has_D=False, command=None, limits=eq33_limits(4), m=4)
     assert KR.kernel_supports(has_D=False, command=None, limits=None, m=2)
 
 
@@ -183,3 +184,19 @@ def test_flutter_kernel_matches_the_numpy_engine(limited, monkeypatch):
         assert np.any(b.u_applied != b.u_cmd)              # the limits act in this run
     for name in ("gamma", "u_cmd", "u_applied", "K_x_norm", "state_norm", "K_x"):
         _close(getattr(a, name), getattr(b, name), RTOL_FLUTTER)
+
+
+@pytest.mark.parametrize("mode", ["position", "difference"])
+def test_kernel_matches_the_numpy_engine_with_relative_limits(mode, monkeypatch):
+    """Per-channel bounds plus a relative chain between the two inputs (the Eq. (33) kind),
+    with and without delay."""
+    from ocmsweep.core.simulate import RelativeChain
+    lim = InputLimits.build(2, bound=[2.0, 3.0], chains=[RelativeChain((0, 1), (0.02,), mode)])
+    for extra in (dict(), dict(delay=0.01, observer_input="applied")):
+        kw = dict(design=MIMO_DESIGN, plant=MIMO_PLANT, x0=(1.0, -1.0, 0.5),
+                  nu_x=np.array([0.2, 2.0]), t_final=2.0, limits=lim, **extra)
+        a = _run(True, monkeypatch, **kw)
+        b = _run(False, monkeypatch, **kw)
+        assert np.any(a.u_applied != a.u)                   # the limits act
+        for name in ("x", "x_hat", "K_x", "K_y", "u", "u_applied"):
+            _close(getattr(a, name), getattr(b, name))

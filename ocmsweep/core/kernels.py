@@ -8,7 +8,7 @@ step for the linear loop) — for every member of a batch, in compiled code.  It
 the numpy implementation in ``simulate.py`` computes, operation by operation in the same
 order, so the two agree to rounding (``tests/test_kernels.py`` holds them to 1e-12); the
 numpy implementation stays the reference and serves what the kernel does not cover
-(:func:`kernel_supports`): direct feed-through and relative-limit chains.
+(:func:`kernel_supports`): direct feed-through (an algebraic loop in ``u``).
 
 Why: a batched numpy step of the two-state loop is ~60 small array operations, each costing
 its call overhead rather than its arithmetic (0.29 ms for 100 members); compiled, the same
@@ -33,7 +33,7 @@ def kernel_supports(*, has_D: bool, command, limits, m: int = 1) -> bool:
     command : Command or None
         Reference command (covered: its samples at the steps and half steps are passed in).
     limits : InputLimits or None
-        Input limits; covered when they are per-channel bounds only (no relative chains).
+        Input limits (covered: per-channel bounds and relative chains, Eq. 33).
     m : int
         Number of inputs (any: one input uses the scalar ``B_c^T A_ref^-T P B_c`` of the
         exact gain flow, more its eigen-decomposition, as the numpy steps do).
@@ -51,16 +51,14 @@ def kernel_supports(*, has_D: bool, command, limits, m: int = 1) -> bool:
     >>> kernel_supports(has_D=False, command=None, limits=None, m=2)
     True
     """
-    if has_D or m < 1:
-        return False
-    return limits is None or not limits.chains
+    return not has_D and m >= 1
 
 
 def fixed_strang_steps(*, z, K, h, n_steps, is_rec, A0, Bp, Bo, Klqr_z, Ce, Phi, G_s, numM,
                        hnumu_half, hnumu_full, use_mu, nulam, V, Vi, BtPz, any_nu, n_x, ix0,
                        p, adapt_y, obs_applied, use_rk4, n_delay, has_lim, lower, upper,
                        thr2, rec_z, rec_K, rec_udel, alive, div_t, div_norm, last_rec,
-                       r_steps=None, r_half=None, Ez=None, Kff=None):
+                       r_steps=None, r_half=None, Ez=None, Kff=None, chains=()):
     """Run the fixed-step engine's step loop in compiled code (arrays updated in place).
 
     Parameters
@@ -121,6 +119,8 @@ def fixed_strang_steps(*, z, K, h, n_steps, is_rec, A0, Bp, Bo, Klqr_z, Ce, Phi,
         (``None``: no command).
     Ez, Kff : ndarray, shapes (N, q), (m, q), optional
         Where the command enters the states and the control law (``u += K_ff r``).
+    chains : sequence of RelativeChain
+        Relative limits applied after the per-channel bounds, in order (Eq. 33).
 
     Returns
     -------
@@ -146,12 +146,13 @@ def fixed_strang_steps(*, z, K, h, n_steps, is_rec, A0, Bp, Bo, Klqr_z, Ce, Phi,
                   bool(use_rk4), int(n_delay), bool(has_lim), lower, upper, float(thr2),
                   rec_z, rec_K, rec_udel, alive, div_t, div_norm, last_rec,
                   np.ascontiguousarray(r_steps, dtype=float),
-                  np.ascontiguousarray(r_half, dtype=float), Ez, Kff, has_ez, has_kff)
+                  np.ascontiguousarray(r_half, dtype=float), Ez, Kff, has_ez, has_kff,
+                  *_flat_chains(chains))
 
 
 def flutter_strang_steps(*, n_steps, h, FwT, BpT, BoT, G_uT, A_refT, B_ref, g_r, phi_idx,
                          Gam, BtP, Mm, lam, W, Wi, nu_x, n_p, r0, rm, r1, has_lim, lower,
-                         upper, chain_idx, chain_step, chain_ptr, chain_diff, rec_slot, zs, Ks):
+                         upper, chains, rec_slot, zs, Ks):
     """The fixed-step engine of the flutter-suppression loop, compiled (arrays in place).
 
     The steps of ``ocmsweep.flutter.servo.simulate_adaptive(method="fixed")`` (Eqs. 46-49):
@@ -190,11 +191,8 @@ def flutter_strang_steps(*, n_steps, h, FwT, BpT, BoT, G_uT, A_refT, B_ref, g_r,
         Apply the limits.
     lower, upper : ndarray, shape (m,)
         Per-channel bounds [rad].
-    chain_idx, chain_step, chain_ptr, chain_diff : ndarray
-        Relative-limit chains flattened: chain ``c`` holds the channels
-        ``chain_idx[chain_ptr[c]:chain_ptr[c + 1]]`` and the steps
-        ``chain_step[chain_ptr[c] - c : chain_ptr[c + 1] - c - 1]``; ``chain_diff[c]`` is
-        1 for a ``"difference"`` chain.
+    chains : sequence of RelativeChain
+        Relative limits applied after the per-channel bounds, in order (Eq. 33).
     rec_slot : ndarray of int, shape (n_steps + 1,)
         Sample index after each step (-1: none).
     zs, Ks : ndarray, shapes (k, N + n_r), (k, m - 1, d)
@@ -212,8 +210,17 @@ def flutter_strang_steps(*, n_steps, h, FwT, BpT, BoT, G_uT, A_refT, B_ref, g_r,
     """
     return _flutter_steps(int(n_steps), float(h), FwT, BpT, BoT, G_uT, A_refT, B_ref, g_r,
                           phi_idx, Gam, BtP, Mm, lam, W, Wi, float(nu_x), int(n_p), r0, rm,
-                          r1, bool(has_lim), lower, upper, chain_idx, chain_step, chain_ptr,
-                          chain_diff, rec_slot, zs, Ks)
+                          r1, bool(has_lim), lower, upper, *_flat_chains(chains), rec_slot,
+                          zs, Ks)
+
+
+def _flat_chains(chains):
+    """Relative-limit chains as flat arrays: channels, steps, pointers, difference flags."""
+    ptr = np.cumsum([0] + [len(ch.channels) for ch in chains]).astype(np.int64)
+    idx = np.array([i for ch in chains for i in ch.channels] or [0], dtype=np.int64)
+    step = np.array([v for ch in chains for v in ch.max_step] or [0.0], dtype=float)
+    diff = np.array([ch.mode == "difference" for ch in chains] or [False])
+    return idx, step, ptr, diff
 
 
 _jit = numba.njit(cache=True, fastmath=False, error_model="numpy")
@@ -223,7 +230,8 @@ _jit = numba.njit(cache=True, fastmath=False, error_model="numpy")
 def _steps(z, K, h, n_steps, is_rec, A0, Bp, Bo, Klqr_z, Ce, Phi, G_s, numM, hnumu_half,
            hnumu_full, use_mu, nulam, V, Vi, BtPz, any_nu, n_x, ix0, p, adapt_y, obs_applied,
            use_rk4, n_delay, has_lim, lower, upper, thr2, rec_z, rec_K, rec_udel, alive,
-           div_t, div_norm, last_rec, r_steps, r_half, Ez, Kff, has_ez, has_kff):
+           div_t, div_norm, last_rec, r_steps, r_half, Ez, Kff, has_ez, has_kff, chain_idx,
+           chain_step, chain_ptr, chain_diff):
     # Member-last copies: every innermost loop runs over the members, which are independent
     # (SIMD lanes); per member the operations and their order are those of the numpy steps.
     b, N = z.shape
@@ -292,7 +300,8 @@ def _steps(z, K, h, n_steps, is_rec, A0, Bp, Bo, Klqr_z, Ce, Phi, G_s, numM, hnu
         if use_rk4:
             _rk4(zT, KT, h, A0T, BpT, BoT, Klqr_z, CeT, n_x, ix0, p, adapt_y, obs_applied,
                  n_delay, hist, slot, has_lim, lower, upper, ks, us, zs, u, ua, uo, e, tmp,
-                 r_steps[step], r_half[step], r_steps[step + 1], Ez, Kff, has_ez, has_kff)
+                 r_steps[step], r_half[step], r_steps[step + 1], Ez, Kff, has_ez, has_kff,
+                 chain_idx, chain_step, chain_ptr, chain_diff)
         else:
             _linear(zT, KT, h, A0T, BpT, BoT, Klqr_z, PhiT, T, G, v, w)
         over = False
@@ -462,7 +471,7 @@ def _advance(zT, KT, frac, h, PhiT, GT, nMT, hnumu, use_mu, nlT, V, Vi, BtPz, an
 @_jit
 def _rk4(zT, KT, h, A0T, BpT, BoT, Klqr_z, CeT, n_x, ix0, p, adapt_y, obs_applied, n_delay,
          hist, slot, has_lim, lower, upper, ks, us, zs, u, ua, uo, e, tmp, r0, rm, r1, Ez, Kff,
-         has_ez, has_kff):
+         has_ez, has_kff, chain_idx, chain_step, chain_ptr, chain_diff):
     """One RK4 step of every member with frozen gains (``_Rk4.step``), in place; the command
     is ``r0`` at the start, ``rm`` in the middle and ``r1`` at the end of the step."""
     N, b = zT.shape
@@ -527,6 +536,21 @@ def _rk4(zT, KT, h, A0T, BpT, BoT, Klqr_z, CeT, n_x, ix0, p, adapt_y, obs_applie
                     ua[c, i] = min(max(u[c, i], lower[c]), upper[c]) if has_lim else u[c, i]
                     uo[c, i] = ua[c, i] if obs_applied else u[c, i]
                 us[st, c, i] = u[c, i]
+        if chain_ptr.shape[0] > 1:                  # relative limits after the clip (Eq. 33)
+            for i in range(b):
+                for ch in range(chain_ptr.shape[0] - 1):
+                    a0, a1 = chain_ptr[ch], chain_ptr[ch + 1]
+                    for qq in range(a0 + 1, a1):
+                        ci = chain_idx[qq]
+                        lim = chain_step[qq - ch - 1]
+                        if chain_diff[ch]:
+                            ua[ci, i] = min(max(ua[ci, i], -lim), lim)
+                        else:
+                            prev = ua[chain_idx[qq - 1], i]
+                            ua[ci, i] = prev + min(max(ua[ci, i] - prev, -lim), lim)
+                if obs_applied:
+                    for c in range(m):
+                        uo[c, i] = ua[c, i]
         for r in range(N):
             for i in range(b):
                 tmp[3, i] = 0.0

@@ -1070,7 +1070,7 @@ def _run_fixed(design, st: _Setup, lp: _Loop, h, n_steps, rec_idx, thr) -> _Reco
             div_norm=div_norm, last_rec=last_rec,
             r_steps=None if r_tab is None else c(np.reshape(r_tab[0], (n_steps + 1, -1))),
             r_half=None if r_tab is None else c(np.reshape(r_tab[1], (n_steps, -1))),
-            Ez=rk.Ez, Kff=rk.Kff)
+            Ez=rk.Ez, Kff=rk.Kff, chains=st.limits.chains if st.limits is not None else ())
         n_keep = j + 1
         t = np.asarray(rec_idx[:n_keep], dtype=float) * h
         udel = rec_udel[:, :n_keep] if n_delay else None

@@ -1376,8 +1376,6 @@ def _flutter_fixed_compiled(Fw, Bp, Bo, G_u, g_r, Phi, Gam, A_ref, B_ref, BtP, M
         return False
     c = np.ascontiguousarray
     m = Bp.shape[1]
-    chains = limits.chains if limits is not None else ()
-    ptr = np.cumsum([0] + [len(ch.channels) for ch in chains])
     rec_slot = np.full(n_steps + 1, -1, dtype=np.int64)
     for k, i in slot.items():
         if 0 <= k <= n_steps:
@@ -1390,11 +1388,7 @@ def _flutter_fixed_compiled(Fw, Bp, Bo, G_u, g_r, Phi, Gam, A_ref, B_ref, BtP, M
         r0=c(r[0]), rm=c(r[1]), r1=c(r[2]), has_lim=limits is not None,
         lower=c(limits.lower if limits is not None else np.full(m, -np.inf), dtype=float),
         upper=c(limits.upper if limits is not None else np.full(m, np.inf), dtype=float),
-        chain_idx=np.array([i for ch in chains for i in ch.channels] or [0], dtype=np.int64),
-        chain_step=np.array([v for ch in chains for v in ch.max_step] or [0.0], dtype=float),
-        chain_ptr=np.asarray(ptr, dtype=np.int64),
-        chain_diff=np.array([ch.mode == "difference" for ch in chains] or [False]),
-        rec_slot=rec_slot, zs=zs, Ks=Ks)
+        chains=limits.chains if limits is not None else (), rec_slot=rec_slot, zs=zs, Ks=Ks)
     if done < n_steps:
         raise DesignError("the simulation diverged", key="simulate")
     return True
