@@ -1,18 +1,22 @@
-"""Compiled inner loop of the fixed-step engine (numba).
+"""Compiled step loops of the fixed-step engines (numba).
 
 :func:`fixed_strang_steps` runs the whole step loop of :func:`ocmsweep.core.simulate.simulate`'s
 fixed-step engine — the Strang splitting of the OCM loop into the exact gain flow
-(Eqs. 6-7 with the states frozen: ``K += h φ1(h nu σ μ) (c + nu M K φ) (Γφ)^T``) and a
+(Eqs. 6-7 with the states frozen: ``K += h φ1(h nu σ M) (c + nu M K φ) (Γφ)^T``) and a
 classical RK4 step of the states with frozen gains (Eqs. 1-5; the Horner form of the same
-step for the linear loop) — for every member of a batch, in compiled code.  It computes what
-the numpy implementation in ``simulate.py`` computes, operation by operation in the same
-order, so the two agree to rounding (``tests/test_kernels.py`` holds them to 1e-12); the
-numpy implementation stays the reference and serves what the kernel does not cover
-(:func:`kernel_supports`): direct feed-through (an algebraic loop in ``u``).
+step for the linear loop), with delay history, input limits (Eq. 33), commands and divergence
+stops — for every member of a batch, the members being the innermost (SIMD) loop.
+:func:`flutter_strang_steps` does the same for the flutter-suppression loop of
+:func:`ocmsweep.flutter.servo.simulate_adaptive` (Eqs. 46-49).  Both compute what the numpy
+implementations compute, operation by operation in the same order per member, so they agree
+to rounding (``tests/test_kernels.py``); the numpy implementations stay the reference and
+serve what :func:`kernel_supports` excludes: direct feed-through (an algebraic loop in ``u``).
 
 Why: a batched numpy step of the two-state loop is ~60 small array operations, each costing
-its call overhead rather than its arithmetic (0.29 ms for 100 members); compiled, the same
-step is a few microseconds per member (``make bench``: ``transient_1000_kernel``).
+its call overhead rather than its arithmetic (~6 µs per member and step); compiled, it is
+0.1-0.2 µs (``make bench``: ``transient_1000_vs_issue_time``,
+``gtm_suppression_20s_vs_issue_time``).  numba caches the machine code in this package's
+``__pycache__``; the first call after an install or a change compiles (seconds).
 """
 
 from __future__ import annotations
