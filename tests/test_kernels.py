@@ -134,15 +134,9 @@ def test_kernel_matches_the_numpy_engine_with_two_inputs(kw, monkeypatch):
 
 
 def test_kernel_supports():
-    """What the kernel covers: every loop without direct feed-through (any command, limits
-    and number of inputs)."""
-    assert KR.kernel_supports(has_D=False, command=None, limits=None, m=1)
-    assert KR.kernel_supports(has_D=False, command=None, m=1,
-                              limits=InputLimits.build(1, bound=1.0))
-    assert not KR.kernel_supports(has_D=True, command=None, limits=None, m=1)
-    assert KR.kernel_supports(has_D=False, command=Command.step(1.0, MODEL.B), limits=None, m=1)
-    assert KR.kernel_supports(has_D=False, command=None, limits=eq33_limits(4), m=4)
-    assert KR.kernel_supports(has_D=False, command=None, limits=None, m=2)
+    """What the kernel covers: every loop without direct feed-through."""
+    assert KR.kernel_supports(has_D=False)
+    assert not KR.kernel_supports(has_D=True)
 
 
 def test_uncovered_loops_run_on_numpy(monkeypatch):

@@ -27,20 +27,18 @@ import numpy as np
 __all__ = ["kernel_supports", "fixed_strang_steps", "flutter_strang_steps"]
 
 
-def kernel_supports(*, has_D: bool, command, limits, m: int = 1) -> bool:
+def kernel_supports(*, has_D: bool) -> bool:
     """Whether :func:`fixed_strang_steps` covers a loop.
+
+    Every loop without direct feed-through is covered — any number of inputs (one input: the
+    scalar ``B_c^T A_ref^-T P B_c`` of the exact gain flow; more: its eigen-decomposition, as
+    the numpy steps do), commands, per-channel bounds and relative chains (Eq. 33).
 
     Parameters
     ----------
     has_D : bool
-        Plant or model has direct feed-through (not covered: ``u`` is an algebraic loop).
-    command : Command or None
-        Reference command (covered: its samples at the steps and half steps are passed in).
-    limits : InputLimits or None
-        Input limits (covered: per-channel bounds and relative chains, Eq. 33).
-    m : int
-        Number of inputs (any: one input uses the scalar ``B_c^T A_ref^-T P B_c`` of the
-        exact gain flow, more its eigen-decomposition, as the numpy steps do).
+        Plant or model has direct feed-through (not covered: ``u`` is then an algebraic
+        loop, solved by the numpy steps).
 
     Returns
     -------
@@ -48,14 +46,12 @@ def kernel_supports(*, has_D: bool, command, limits, m: int = 1) -> bool:
 
     Examples
     --------
-    >>> kernel_supports(has_D=False, command=None, limits=None, m=1)
+    >>> kernel_supports(has_D=False)
     True
-    >>> kernel_supports(has_D=True, command=None, limits=None, m=1)
+    >>> kernel_supports(has_D=True)
     False
-    >>> kernel_supports(has_D=False, command=None, limits=None, m=2)
-    True
     """
-    return not has_D and m >= 1
+    return not has_D
 
 
 def fixed_strang_steps(*, z, K, h, n_steps, is_rec, A0, Bp, Bo, Klqr_z, Ce, Phi, G_s, numM,

@@ -1042,7 +1042,7 @@ def _run_fixed(design, st: _Setup, lp: _Loop, h, n_steps, rec_idx, thr) -> _Reco
         last_rec[alive] = j
 
     from .kernels import fixed_strang_steps, kernel_supports
-    if kernel_supports(has_D=has_D, command=st.command, limits=st.limits, m=m):
+    if kernel_supports(has_D=has_D):
         # the same steps compiled (ocmsweep.core.kernels); the loop below is the reference
         c = np.ascontiguousarray
         zc = c(z[:, :, 0])
