@@ -538,16 +538,7 @@ def _rk4(zT, KT, h, A0T, BpT, BoT, Klqr_z, CeT, n_x, ix0, p, adapt_y, obs_applie
                 us[st, c, i] = u[c, i]
         if chain_ptr.shape[0] > 1:                  # relative limits after the clip (Eq. 33)
             for i in range(b):
-                for ch in range(chain_ptr.shape[0] - 1):
-                    a0, a1 = chain_ptr[ch], chain_ptr[ch + 1]
-                    for qq in range(a0 + 1, a1):
-                        ci = chain_idx[qq]
-                        lim = chain_step[qq - ch - 1]
-                        if chain_diff[ch]:
-                            ua[ci, i] = min(max(ua[ci, i], -lim), lim)
-                        else:
-                            prev = ua[chain_idx[qq - 1], i]
-                            ua[ci, i] = prev + min(max(ua[ci, i] - prev, -lim), lim)
+                _chains(ua[:, i], chain_idx, chain_step, chain_ptr, chain_diff)
                 if obs_applied:
                     for c in range(m):
                         uo[c, i] = ua[c, i]
@@ -705,20 +696,25 @@ def _flutter_gain(w, xr, K, hh, phi_idx, Gam, BtP, Mm, lam, W, Wi, nu_x, xb, gx)
 
 
 @_jit
-def _flutter_limit(u, ua, lower, upper, chain_idx, chain_step, chain_ptr, chain_diff):
-    m = u.shape[0]
-    for i in range(m):
-        ua[i] = min(max(u[i], lower[i]), upper[i])
+def _chains(v, chain_idx, chain_step, chain_ptr, chain_diff):
+    """The relative chains of :meth:`InputLimits.apply`, in order, on one input ``v`` (m,)."""
     for c in range(chain_ptr.shape[0] - 1):
         a, b = chain_ptr[c], chain_ptr[c + 1]
         for q in range(a + 1, b):
             i = chain_idx[q]
             r = chain_step[q - c - 1]
             if chain_diff[c]:
-                ua[i] = min(max(ua[i], -r), r)
+                v[i] = min(max(v[i], -r), r)
             else:
-                prev = ua[chain_idx[q - 1]]
-                ua[i] = prev + min(max(ua[i] - prev, -r), r)
+                prev = v[chain_idx[q - 1]]
+                v[i] = prev + min(max(v[i] - prev, -r), r)
+
+
+@_jit
+def _flutter_limit(u, ua, lower, upper, chain_idx, chain_step, chain_ptr, chain_diff):
+    for i in range(u.shape[0]):
+        ua[i] = min(max(u[i], lower[i]), upper[i])
+    _chains(ua, chain_idx, chain_step, chain_ptr, chain_diff)
 
 
 @_jit
