@@ -286,10 +286,11 @@ def _steps(z, K, h, n_steps, is_rec, A0, Bp, Bo, Klqr_z, Ce, Phi, G_s, numM, hnu
     r0 = np.empty((m, b))
     kp = np.empty((m, b))
     q = np.empty(m, dtype=np.complex128)
-    T = np.empty((N, N, b))
-    G = np.empty((m, N, b))
-    v = np.empty((N, b))
-    w = np.empty((N, b))
+    nl = 0 if use_rk4 else 1                    # the Horner step's work arrays only for it
+    T = np.empty((N * nl, N, b))
+    G = np.empty((m * nl, N, b))
+    v = np.empty((N * nl, b))
+    w = np.empty((N * nl, b))
     j = 0
     _record(zT, KT, hist, n_delay, 0, 0, rec_z, rec_K, rec_udel, alive, last_rec)
     _advance(zT, KT, 0.5, h, PhiT, GT, nMT, hnumu_half, use_mu, nlT, V, Vi, BtPz, any_nu,

@@ -1016,7 +1016,6 @@ def _run_fixed(design, st: _Setup, lp: _Loop, h, n_steps, rec_idx, thr) -> _Reco
     if st.command is not None:
         t_grid = np.arange(n_steps + 1) * h
         r_tab = (st.command.evaluate(t_grid), st.command.evaluate(t_grid[:-1] + h / 2))
-    hist = np.zeros((max(n_delay, 1), 4, b, m, 1)) if n_delay else None
     hA0, hBu = h * lp.A0, h * (lp.Bp_z + lp.Bo_z)
     gain = _GainFlow(lp.Phi, lp.G_s, lp.nu_s, lp.M, mu, eig, lp.BtPz, h, m, S)
     alive = np.ones(b, dtype=bool)
@@ -1076,6 +1075,7 @@ def _run_fixed(design, st: _Setup, lp: _Loop, h, n_steps, rec_idx, thr) -> _Reco
         udel = rec_udel[:, :n_keep] if n_delay else None
         return _Records(t, rec_z[:, :n_keep], rec_K[:, :, :n_keep], udel, alive, div_t,
                         div_norm, last_rec, n_steps, rk.inputs, {"method": "fixed"})
+    hist = np.zeros((max(n_delay, 1), 4, b, m, 1)) if n_delay else None
     with np.errstate(all="ignore"):
         j = 0
         record(0, 0)
