@@ -10,6 +10,7 @@
 
 from __future__ import annotations
 
+import time
 from pathlib import Path
 
 
@@ -162,31 +163,46 @@ def scalar_delayed_adaptive(repeat: int = 1) -> dict:
     return out
 
 
-def gtm_suppression_20s(repeat: int = 1) -> dict:
-    """20 s gtm_like flutter-suppression run (ν_x = 3500, paper Γ_x, 2° doublet, Eq. 33 flap
-    limits): the adaptive engine vs the fixed-step engine (dt = 1 ms) of
-    ``simulate_adaptive``; target ≥ 3x."""
-    import numpy as np
-    from ocmsweep.core.simulate import eq33_limits
+def suppression_simulate_converged(repeat: int = 1) -> dict:
+    """Issue 19: ``flutter-suppression configs/gtm_suppression.yaml --simulate`` (the three
+    runs of Figs. 12-14 at their automatic steps, each checked at half its step), 2 jobs,
+    nothing written; target ≤ 30 s with every run converged to 1 %.  Reference, in the same
+    bench run: the same three runs at a quarter of each step, their metrics compared."""
+    import dataclasses
+    from ocmsweep.flutter import runs as R
+    from ocmsweep.sweeps.engine import Backend
+    from ocmsweep.sweeps.suppression import run_suppression_cases
+    from ocmsweep.workflows.suppression import flutter_suppression
+    cfg = str(ROOT / "configs" / "gtm_suppression.yaml")
+    med, times, run = median_time(
+        lambda: flutter_suppression(config=cfg, write=False, simulate=True, jobs=2), repeat)
+    cases = run.cases
+    converged = all(c.convergence is not None and c.convergence.converged for c in cases)
+    # the reference: each run at a quarter of its step (no check), 2 jobs
     from ocmsweep.flutter import servo as S
-    ctl = S.ase_plant(0.78)
-    plant = S.ase_plant(0.80, delta_A=0.005, delta_B=-0.005)
-    d = S.design_flutter_suppression(ctl)
-    ref = S.reference_model_at(S.design_flutter_suppression(S.ase_plant(0.70)))
-    lim = eq33_limits(5, (1, 2, 3, 4), absolute=np.radians(35.0), relative=np.radians(2.0))
-    g = np.zeros(64)
-    g[0] = 0.00035
-    g[1 + plant.elastic_positions] = 0.0021
-    kw = dict(nu_x=3500.0, gamma_x=g, gamma_c=S.doublet(np.radians(2.0), 3.0, 1.0),
-              t_final=20.0, dt=1e-3, record_every=10, limits=lim)
-    t_f, _, rf = median_time(lambda: S.simulate_adaptive(d, ref, plant, method="fixed", **kw),
-                             repeat)
-    t_a, runs, ra = median_time(
-        lambda: S.simulate_adaptive(d, ref, plant, method="adaptive", **kw), repeat)
-    dg = float(np.abs(ra.gamma - rf.gamma).max() / np.abs(rf.gamma).max())
-    return {"median_s": t_a, "runs_s": runs, "baseline": "simulate_adaptive(method='fixed'), "
-            "dt = 1 ms", "baseline_median_s": t_f, "ratio": t_f / t_a, "target_ratio": 3.0,
-            "meets_target": t_f / t_a >= 3.0, "gamma_max_rel_diff": dg}
+    ctl = S.ase_plant(0.78, calibration="paper")
+    plant = S.ase_plant(0.80, delta_A=0.005, delta_B=-0.005, calibration="paper")
+    w = S.FlutterWeights(rho=0.5)
+    d = S.design_flutter_suppression(ctl, w)
+    ref = S.reference_model_at(S.design_flutter_suppression(S.ase_plant(0.70, calibration="paper"), w))
+    quarter = {}
+    t0 = time.perf_counter()
+    for c in cases:
+        st = dataclasses.replace(R.RunSettings(), dt=c.dt / 4, check=False)
+        q, = run_suppression_cases(d, ref, plant, st, cases=(c.name,),
+                                   backend=Backend("loky", jobs=2)).cases
+        quarter[c.name] = R.with_convergence(c, q).convergence
+    t_ref = time.perf_counter() - t0
+    worst = max(v.max_relative_change for v in quarter.values())
+    return {"median_s": med, "runs_s": times, "target_s": 30.0,
+            "meets_target": bool(med <= 30.0 and converged and worst <= 0.01),
+            "all_converged_at_half_step": converged,
+            "cases": {c.name: {"dt": c.dt, "accel_rms": c.accel_rms,
+                               "max_rel_change_half_step": c.convergence.max_relative_change,
+                               "max_rel_change_quarter_step":
+                                   quarter[c.name].max_relative_change} for c in cases},
+            "reference": "the same runs at a quarter of the step (same bench run)",
+            "reference_s": t_ref, "max_rel_change_vs_quarter_step": worst}
 
 
 def transient_1000_adaptive(repeat: int = 1, jobs: int = 2) -> dict:
@@ -324,42 +340,8 @@ def _issue_time_root(tmp):
     return root
 
 
-def gtm_suppression_20s_vs_issue_time(repeat: int = 3) -> dict:
-    """The 20 s ``gtm_like`` run with the Eq. (33) limits (fixed engine, dt = 1 ms) with this
-    checkout vs the code of :data:`ISSUE14_COMMIT`, each in a fresh process
-    (``gtm_driver.py``, at least 3 calls, design excluded; the best is the steady state, the
-    first includes loading — or, after the source changed, compiling — the kernels);
-    issue 14's target is ≥ 3×."""
-    import json
-    import subprocess
-    import sys
-    import tempfile
-    import numpy as np
-    driver = str(Path(__file__).resolve().parent / "gtm_driver.py")
-    with tempfile.TemporaryDirectory() as tmp:
-        old_root = _issue_time_root(tmp)
-        if old_root is None:
-            return {"skipped": f"git archive {ISSUE14_COMMIT} failed"}
-        out = {}
-        for tag, root in (("old", old_root), ("new", ROOT)):
-            path = str(Path(tmp) / f"{tag}.npy")
-            p = subprocess.run([sys.executable, driver, str(root), path, str(max(3, repeat))],
-                               check=True, capture_output=True, text=True, cwd=tmp)
-            out[tag] = (json.loads(p.stdout.strip().splitlines()[-1]), np.load(path))
-    (o, g_o), (n, g_n) = out["old"], out["new"]
-    diff = float(np.abs(g_o - g_n).max() / np.abs(g_o).max())
-    return {"median_s": n["best_s"], "first_call_s": n["first_s"],
-            "baseline": f"the same run with ocmsweep at {ISSUE14_COMMIT} (when issue 14 was "
-            "filed), fresh process", "baseline_median_s": o["best_s"],
-            "baseline_first_call_s": o["first_s"], "ratio": o["best_s"] / n["best_s"],
-            "ratio_first_call": o["first_s"] / n["first_s"], "target_ratio": 3.0,
-            "meets_target": o["best_s"] / n["best_s"] >= 3.0,
-            "gamma_max_rel_diff": diff}
-
-
 ADAPTIVE_CASES = {"scalar_delayed_adaptive": scalar_delayed_adaptive,
-                  "gtm_suppression_20s_vs_issue_time": gtm_suppression_20s_vs_issue_time,
                   "transient_1000_vs_issue_time": transient_1000_vs_issue_time,
                   "rosenbrock_structured_solve": rosenbrock_structured_solve,
-                  "gtm_suppression_20s": gtm_suppression_20s,
+                  "suppression_simulate_converged": suppression_simulate_converged,
                   "transient_1000_adaptive": transient_1000_adaptive}

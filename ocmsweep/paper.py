@@ -510,6 +510,10 @@ def _figs12_14(ctx):
                 f"{pole.real:.4g} ± {abs(pole.imag):.4g}j")
         if "gain_drift_last_window" in c:
             ours += f"; gain drift (last window) {_short(c['gain_drift_last_window'])}"
+        if "converged" in c:                    # the half-step check of the run
+            ours += (f"; dt {1e3 * c['dt']:.3g} ms, "
+                     + ("converged" if c["converged"] else "NOT CONVERGED")
+                     + f" ({100 * c['max_relative_change']:.2g} % change at dt/2)")
         if n == "12":
             ours += (f"; open-loop plant: flutter Mach {_short(ol['flutter_mach'])}, unstable "
                      f"pair {pair['re']:.4g} ± {abs(pair['im']):.4g}j")
@@ -524,6 +528,9 @@ def _figs12_14(ctx):
             if rms["adaptive"] is not None and rms["nominal_flutter"]:
                 ours += (f"; accel RMS ratio to Fig. 13's run "
                          f"{rms['adaptive'] / rms['nominal_flutter']:.3g}")
+        if "converged" in c and not c["converged"]:
+            checked += " (but the run is not converged, so this is not a verdict)"
+            claim = False
         verdict = ("different: the paper's GTM ASE model is not public; on the calibrated "
                    "gtm_like stand-in (docs/ase_model.md, docs/flutter_suppression.md) "
                    f"the run {'does' if claim else 'does not'} match the paper's claim that "

@@ -15,7 +15,7 @@ BELOW = {
     "models": {"errors"},
     "core": {"errors", "models"},
     "config": {"errors", "models"},
-    "sweeps": {"errors", "models", "core", "config"},
+    "sweeps": {"errors", "models", "core", "config", "flutter"},
     "flutter": {"errors", "models", "core"},
     "io": {"errors", "models", "core", "config", "sweeps", "flutter"},
     "plots": {"errors", "models", "core", "config", "sweeps", "flutter", "io"},

@@ -437,8 +437,9 @@ def test_structured_solve_equals_the_dense_inverse(case, monkeypatch):
 
 
 def test_structured_solve_on_the_flutter_loop(monkeypatch):
-    """The flutter-suppression loop (gtm_like, 191 states, K_x of 4 × 64 acting through E,
-    one gain block): structured and dense solves agree at a random point and ν_x = 3500."""
+    """The flutter-suppression loop (gtm_like, 191 + 64 states, K_x carried as 5 × 64 with a
+    zero elevator row, one gain block): structured and dense solves agree at a random point
+    and ν_x = 3500."""
     from ocmsweep.core import integrator as I
     from ocmsweep.flutter import servo as S
     runs = []
@@ -451,7 +452,7 @@ def test_structured_solve_on_the_flutter_loop(monkeypatch):
     S.simulate_adaptive(d, ref, plant, nu_x=3500.0, gamma_x=np.full(64, 1e-3),
                         gamma_c=S.doublet(0.01, 0.5), t_final=0.01, method="adaptive")
     run = runs[0]
-    assert run.structured and run.Kshape[0] == 1 and run.s.E is not None
+    assert run.structured and run.Kshape[0] == 1 and run.s.E is None and run.Kshape[-2] == 5
     rng = np.random.default_rng(3)
     y = 1e-2 * rng.normal(size=(1, run.ny))
     v = rng.normal(size=(1, run.ny))

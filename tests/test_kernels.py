@@ -1,6 +1,6 @@
 """Tests of ocmsweep.core.kernels: the compiled step loop of the fixed-step engine.
 
-Reference: the numpy implementation of the same engine in ``ocmsweep/core/simulate.py``
+Reference: the numpy implementation of the same engine in ``ocmsweep/core/fixed_step.py``
 (selected by making :func:`kernel_supports` refuse), which the rest of the suite checks
 against LSODA, the closed forms of the paper and the adaptive engine.  The kernel performs
 the same operations in the same order per member, so the two agree to rounding: one
@@ -23,9 +23,6 @@ DESIGN = design_ocm(MODEL, Q_lqr=I2, R_lqr=I1, Q_est=I2, R_est=I1, Q_lyap=I2)
 SCALAR = LinearModel.from_matrices([[1.0]], [[-3.0]], [[1.0]])                             # Fig. 2
 SCALAR_DESIGN = design_ocm(SCALAR, Q_lqr=I1, R_lqr=I1, Q_est=I1, R_est=I1, Q_lyap=I1)
 RTOL = 1e-12
-# The flutter loop: 2,500 steps of 191-term sums in a different order (BLAS blocks vs the
-# kernel's column sweep), ~191 eps ≈ 2e-14 per step, accumulating: measured 1.0e-12.
-RTOL_FLUTTER = 1e-10
 NU3 = np.array([0.1, 0.5, 1.5])
 
 CASES = {
@@ -148,36 +145,6 @@ def test_uncovered_loops_run_on_numpy(monkeypatch):
     dD = design_ocm(mD, Q_lqr=I2, R_lqr=I1, Q_est=I2, R_est=I1, Q_lyap=I2)
     r = simulate(dD, mD, x0=[1.0, 0.0], gamma_x=1e2, gamma_y=1e2, nu_x=0.5, t_final=0.5)
     assert not calls and np.isfinite(r.x).all()
-
-
-@pytest.mark.slow
-@pytest.mark.parametrize("limited", [True, False])
-def test_flutter_kernel_matches_the_numpy_engine(limited, monkeypatch):
-    """The gtm_like flutter-suppression loop (Eqs. 46-49, 191 states, ν_x = 3500, paper Γ_x,
-    2° doublet), fixed engine at dt = 1 ms for 2.5 s, with and without the Eq. (33) limits
-    (relative chains): the compiled steps equal the numpy steps to 1e-12 relative."""
-    from ocmsweep.flutter import servo as S
-    plant = S.ase_plant(0.80, delta_A=0.005, delta_B=-0.005)
-    d = S.design_flutter_suppression(S.ase_plant(0.78))
-    ref = S.reference_model_at(S.design_flutter_suppression(S.ase_plant(0.70)))
-    g = np.zeros(64)
-    g[0] = 0.00035
-    g[1 + plant.elastic_positions] = 0.0021
-    lim = eq33_limits(5, (1, 2, 3, 4), absolute=np.radians(35.0), relative=np.radians(2.0))
-    kw = dict(nu_x=3500.0, gamma_x=g, gamma_c=S.doublet(np.radians(2.0), 0.5, 0.2),
-              t_final=2.5, limits=lim if limited else None, method="fixed")
-    calls = []
-    orig = KR.flutter_strang_steps
-    monkeypatch.setattr(KR, "flutter_strang_steps", lambda **k: (calls.append(1), orig(**k))[1])
-    a = S.simulate_adaptive(d, ref, plant, **kw)
-    with monkeypatch.context() as mp:
-        mp.setattr(S, "_flutter_fixed_compiled", lambda *args: False)
-        b = S.simulate_adaptive(d, ref, plant, **kw)
-    assert calls == [1]
-    if limited:
-        assert np.any(b.u_applied != b.u_cmd)              # the limits act in this run
-    for name in ("gamma", "u_cmd", "u_applied", "K_x_norm", "state_norm", "K_x"):
-        _close(getattr(a, name), getattr(b, name), RTOL_FLUTTER)
 
 
 @pytest.mark.parametrize("mode", ["position", "difference"])

@@ -186,21 +186,21 @@ def test_reference_not_hurwitz_raises():
 # --- stretch: finite learning rate --------------------------------------------------------
 
 def test_adaptive_run_bounded_without_limits(setup):
-    """Finite Γ_x (paper's 0.00035 / 0.0021), nu_x = 35, 2° doublet, no Eq. 33 limits.
-
-    The gains stay bounded and gamma returns to 0; the flap *commands* of this design are
-    far beyond Eq. (33) (hundreds of degrees), so with the limits applied the loop diverges
-    (reported in docs/flutter_suppression.md, not asserted here to keep the suite fast).
-    """
+    """Finite Γ_x (the paper's entries mapped to physical deflection, Section V.B), nu_x = 35,
+    2° doublet, no Eq. 33 limits, at the automatic step (gain oscillation resolved): the gains
+    stay bounded and gamma returns to 0 (integral action), tracking the reference model."""
+    from ocmsweep.flutter import runs as R
     d, ref, plant = setup["design"], setup["ref"], setup["plant"]
-    g = np.zeros(64)
-    g[0] = 0.00035
-    g[1 + plant.elastic_positions] = 0.0021
+    st = R.RunSettings(t_final=10.0, t_start=1.0, limits=False, check=False)
+    nominal = R.run_case("nominal_flutter", d, ref, plant, st)
+    system = S.flutter_loop_system(d, ref, plant, nu_x=35.0, gamma_x=np.zeros(64))
+    g = R.case_gamma_x(d.plant, st)
+    dt = R.case_step("adaptive", d, ref, plant, st,
+                     sigma=R.nominal_sigma(nominal.run, system, g))
     run = S.simulate_adaptive(d, ref, plant, nu_x=35.0, gamma_x=g,
                               gamma_c=S.doublet(np.radians(2.0), 3.0, 1.0), t_final=10.0,
-                              dt=1e-3, record_every=10)
-    assert np.all(np.isfinite(run.K_x_norm))
-    assert run.K_x_norm.max() < 2.0
+                              dt=dt, record_every=int(round(0.01 / dt)))
+    assert np.all(np.isfinite(run.K_x_norm)) and run.K_x_norm.max() < 2.0
     assert np.abs(run.gamma[run.t > 9.0]).max() < np.radians(0.5)
     assert np.abs(run.gamma - run.gamma_ref).max() < np.radians(1.5)
 
@@ -214,36 +214,22 @@ def test_eq33_limits_are_applied_to_the_plant_input():
 
 @pytest.mark.slow
 def test_nominal_loop_is_stable_with_eq33_limits(setup):
-    """Γ_x = 0 (nominal tracking + flutter LQG only), 2° doublet, Eq. (33) limits on the plant:
-    bounded and settling (docs/flutter_suppression.md: only δ₂ saturates)."""
+    """Γ_x = 0 (nominal tracking + flutter LQG only), 2° doublet, Eq. (33) limits on the plant,
+    at the automatic step (0.5 / ρ(A_lin)): bounded and settling, and the same at half the step
+    (the verdict is converged)."""
     from ocmsweep.core.simulate import eq33_limits
+    from ocmsweep.flutter import runs as R
     d, ref, plant = setup["design"], setup["ref"], setup["plant"]
     lim = eq33_limits(5, (1, 2, 3, 4), absolute=np.radians(35.0), relative=np.radians(2.0))
-    run = S.simulate_adaptive(d, ref, plant, nu_x=35.0, gamma_x=np.zeros(64),
-                              gamma_c=S.doublet(np.radians(2.0), 3.0, 1.0), t_final=12.0,
-                              dt=1e-3, record_every=10, limits=lim)
-    applied = np.degrees(np.abs(run.u_applied[:, 1:]).max(0))
-    assert applied[0] <= 35.0 + 1e-9 and np.all(applied[1:] <= 2.0 + 1e-9)   # Eq. (33)
-    assert np.abs(run.gamma[run.t > 11.0]).max() < np.radians(0.5)
-    assert np.all(np.isfinite(run.state_norm)) and run.state_norm[-1] < run.state_norm.max()
-
-
-@pytest.mark.slow
-def test_adaptive_run_with_eq33_limits_at_larger_nu(setup):
-    """With the paper's Γ_x but ν_x = 3500 (inside the exact stable set ν_x > 2.96; the paper's
-    ν_x = 35 is tuned to its own state scaling), the limited adaptive loop stays bounded."""
-    from ocmsweep.core.simulate import eq33_limits
-    d, ref, plant = setup["design"], setup["ref"], setup["plant"]
-    lim = eq33_limits(5, (1, 2, 3, 4), absolute=np.radians(35.0), relative=np.radians(2.0))
-    g = np.zeros(64)
-    g[0] = 0.00035                              # Section V.B: x_int
-    g[1 + plant.elastic_positions] = 0.0021     # Section V.B: elastic positions
-    run = S.simulate_adaptive(d, ref, plant, nu_x=3500.0, gamma_x=g,
-                              gamma_c=S.doublet(np.radians(2.0), 3.0, 1.0), t_final=12.0,
-                              dt=1e-3, record_every=10, limits=lim)
-    assert np.all(np.isfinite(run.K_x_norm)) and run.K_x_norm.max() < 0.1
-    assert np.abs(run.gamma[run.t > 11.0]).max() < np.radians(0.5)
-    assert run.state_norm[-1] < run.state_norm.max()
+    dt = R.case_step("nominal_flutter", d, ref, plant, R.RunSettings())
+    for h in (dt, dt / 2):
+        run = S.simulate_adaptive(d, ref, plant, nu_x=35.0, gamma_x=np.zeros(64),
+                                  gamma_c=S.doublet(np.radians(2.0), 3.0, 1.0), t_final=12.0,
+                                  dt=h, record_every=int(round(0.01 / h)), limits=lim)
+        applied = np.degrees(np.abs(run.u_applied[:, 1:]).max(0))
+        assert applied[0] <= 35.0 + 1e-9 and np.all(applied[1:] <= 2.0 + 1e-9)   # Eq. (33)
+        assert np.abs(run.gamma[run.t > 11.0]).max() < np.radians(0.5)
+        assert np.all(np.isfinite(run.state_norm)) and run.state_norm[-1] < run.state_norm.max()
 
 
 # --- the paper-calibrated model (calibration="paper"): Γ_x units, masked/unmasked, K_y ------

@@ -2,11 +2,12 @@
 
 Reference values: the paper's claims (Section V): (a) tracking only diverges by flutter;
 (b) with the nominal flutter LQR the loop is stable; (c) with OCM the gains converge over the
-last 15 s and (the paper) the accelerometers are much quieter than in (b).  On gtm_like (c)
-is *not* quieter than (b) at the paper's settings (docs/flutter_suppression.md): that measured
-outcome is asserted, not the paper's.  Independent cross-checks: the time-domain envelope
-growth of run (a) against the eigenvalue of its linear loop, the Eq. (33) limits against the
-applied inputs stored in the HDF5.
+last 15 s and the accelerometers are quieter than in (b).  Every run must be converged: its
+metrics within 1 % at half its step (each run is repeated at dt/2 in the same command).  The
+size of (c)'s improvement is the independent measurement of issue 19 (the loop rewired so the
+sensors see the applied input, steps 2.5e-4 / 1e-4 / 5e-5 s: (c)/(b) RMS = 0.71-0.73).
+Independent cross-checks: the time-domain envelope growth of run (a) against the eigenvalue of
+its linear loop, the Eq. (33) limits against the applied inputs stored in the HDF5.
 """
 
 import json
@@ -56,8 +57,13 @@ def test_json_layout_and_the_three_runs(simulated):
     assert set(s["open_loop"]["unstable_pair"]) == {"re", "im"}
     assert [c["name"] for c in s["cases"]] == list(R.CASE_NAMES)
     keys = {"name", "diverged", "accel_rms_last_15s", "max_flap_command_deg",
-            "saturated_fraction", "least_damped_elastic_pole", "gain_drift_last_15s"}
+            "saturated_fraction", "least_damped_elastic_pole", "gain_drift_last_15s", "dt",
+            "convergence"}
     assert all(set(c) == keys for c in s["cases"])
+    for c in s["cases"]:                        # converged by construction, each checked
+        cv = c["convergence"]
+        assert cv["dt_check"] == pytest.approx(c["dt"] / 2) and cv["converged"], c
+        assert cv["max_relative_change"] <= 0.01
     assert 0.785 < s["open_loop"]["flutter_mach"] < 0.795             # calibration target
     _check_the_three_runs(s, out)
 
@@ -79,13 +85,11 @@ def _check_the_three_runs(s, out):
     # (b) Fig. 13: stable
     assert not b["diverged"] and b["least_damped_elastic_pole"]["re"] < 0
     assert b["accel_rms_last_15s"] < 1e-2 * a["accel_rms_last_15s"]
-    # (c) Fig. 14: bounded with the limits, gains nearly settled over the last 15 s ...
-    assert not c["diverged"] and np.isfinite(c["gain_drift_last_15s"])
+    # (c) Fig. 14: bounded with the limits, gains converged over the last 15 s, and the
+    # accelerometers quieter than (b)'s, by the margin measured independently (issue 19)
+    assert not c["diverged"] and c["gain_drift_last_15s"] < 0.01
     assert c["least_damped_elastic_pole"]["re"] < 0                  # frozen final gain
-    # ... but on gtm_like it is NOT quieter than (b) at the paper's settings: it commands far
-    # beyond the Eq. (33) limits and saturates; its late RMS is 10-1e4 x (b)'s depending on
-    # integrator details (docs/flutter_suppression.md section 8), so only the order is asserted
-    assert c["accel_rms_last_15s"] > 10 * b["accel_rms_last_15s"]
-    assert c["max_flap_command_deg"] > 35 and c["saturated_fraction"] > b["saturated_fraction"]
+    assert 0.65 < c["accel_rms_last_15s"] / b["accel_rms_last_15s"] < 0.8
+    assert c["max_flap_command_deg"] < 35                            # inside the ±35° bound
     pngs = [p for p in s["files"] if p.endswith(".png")]
     assert len(pngs) >= 4 and all((out / p.split("/")[-1]).stat().st_size > 10_000 for p in pngs)

@@ -93,6 +93,9 @@ ChunkSizeOpt = Annotated[Optional[int], typer.Option(
     "--chunk-size", min=1, rich_help_panel=_SWEEP, help="Items per saved chunk (the resume unit).")]
 ResumeOpt = Annotated[bool, typer.Option("--resume", rich_help_panel=_SWEEP,
                                          help="Continue an interrupted sweep.")]
+NoCheckOpt = Annotated[bool, typer.Option(
+    "--no-check", rich_help_panel=_SWEEP,
+    help="Skip the half-step rerun that checks convergence of time-domain results.")]
 
 # Older spellings (typer.Option defaults), kept for code that still uses them.
 BACKEND = typer.Option("loky", "--backend", help="loky (local processes) or dask.")
@@ -237,3 +240,35 @@ def __getattr__(name):
 
 def _one_line(msg: str) -> str:
     return "; ".join(line.strip() for line in msg.splitlines() if line.strip())
+
+
+def convergence_text(cv) -> str:
+    """A result's ``convergence`` JSON for tables: converged or not, and by how much.
+
+    Parameters
+    ----------
+    cv : dict or None
+        ``{"dt", "dt_check", "max_relative_change", "converged"}``
+        (:meth:`ocmsweep.core.convergence.Convergence.to_dict`), or None (not checked).
+
+    Returns
+    -------
+    str
+
+    Examples
+    --------
+    >>> convergence_text({"dt": 1e-3, "dt_check": 5e-4, "max_relative_change": 0.002,
+    ...                   "converged": True})
+    'yes, 0.2 % at dt/2'
+    >>> convergence_text({"dt": 1e-3, "dt_check": 5e-4, "max_relative_change": None,
+    ...                   "converged": False})
+    'NOT CONVERGED, verdict changes at dt/2'
+    >>> convergence_text(None)
+    'not checked'
+    """
+    if cv is None:
+        return "not checked"
+    mrc = cv["max_relative_change"]
+    change = "verdict changes" if mrc is None else f"{100 * mrc:.2g} %"
+    return ("yes, " if cv["converged"] else "NOT CONVERGED, ") + change + " at dt/2"
+

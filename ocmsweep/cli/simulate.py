@@ -8,8 +8,8 @@ import typer
 
 from . import app
 from ._common import (JOBS, OUT, BackendName, BackendOpt, ChunkSizeOpt, ConfigArg, FormatOpt,
-                      JobsOpt, JsonOpt, NoPlotOpt, OutOpt, ProgressOpt, ResumeOpt, SchedulerOpt,
-                      user_errors)
+                      JobsOpt, JsonOpt, NoCheckOpt, NoPlotOpt, OutOpt, ProgressOpt, ResumeOpt,
+                      SchedulerOpt, convergence_text, user_errors)
 
 __all__ = ["simulate_cli", "verify_cli", "transient_cli", "simulate_tables", "verify_tables",
            "transient_tables"]
@@ -23,6 +23,7 @@ def simulate_cli(
     tau: Annotated[Optional[float], typer.Option("--tau", help="Override the input delay τ (s).")] = None,
     gamma_scale: Annotated[Optional[float], typer.Option(
         "--gamma-scale", help="Override the factor on Γ_x, Γ_y.")] = None,
+    no_check: NoCheckOpt = False,
 ) -> None:
     """Simulate the full OCM adaptive loop (Eqs. 1-7) for each case of the simulation section.
 
@@ -59,6 +60,8 @@ def simulate_cli(
     gamma_scale : float, optional
         ``--gamma-scale``: set the factor on Γ_x and Γ_y of every case (>= 0); default:
         each case's.
+    no_check : bool, optional
+        ``--no-check``: skip the half-step rerun of each case (its ``convergence``).
 
     Raises
     ------
@@ -111,7 +114,7 @@ def simulate_cli(
         with reporter("simulate", enabled=progress) as rep:
             run = simulate_cases(config=config, out_dir=out, nu=nu, tau=tau,
                                  gamma_scale=gamma_scale, plot=not no_plot, progress=rep,
-                                 status=rep.status, jobs=jobs)
+                                 status=rep.status, jobs=jobs, check=not no_check)
         emit(f, summary=run.summary, tables=simulate_tables(run.summary),
              files=[run.h5_path, *run.png_paths])
         err = run.divergence_error()
@@ -155,9 +158,9 @@ def simulate_tables(s: dict) -> list:
     >>> table.title
     'tiny: adaptive-loop simulations'
     >>> [c.header for c in table.columns][:5], [c.header for c in table.columns][8:]
-    (['case', 'ν_x', 'ν_y', 'τ [s]', 'Γ scale'], ['growth [1/s]', 'max |y|', '‖K‖ final', 'frozen α', 'diverged at [s]'])
+    (['case', 'ν_x', 'ν_y', 'τ [s]', 'Γ scale'], ['growth [1/s]', 'max |y|', '‖K‖ final', 'frozen α', 'diverged at [s]', 'dt [s]', 'converged'])
     >>> [c.fmt(v) for c, v in zip(table.columns, table.rows[0])]
-    ['ocm', '1', '1', '0.01', '1', '100', 'none', '2', '-1.418', '1.052', '0.865', '-1.414', 'no']
+    ['ocm', '1', '1', '0.01', '1', '100', 'none', '2', '-1.418', '1.052', '0.865', '-1.414', 'no', '0.01', 'yes, 0.015 % at dt/2']
     """
     from ._output import Column, TableData, num_text
 
@@ -170,11 +173,14 @@ def simulate_tables(s: dict) -> list:
             Column("t_final [s]", "t_final", lambda v: f"{v:g}"),
             Column("growth [1/s]", "growth_rate", g), Column("max |y|", "max_abs_output", g),
             Column("‖K‖ final", "final_gain_norm", g), Column("frozen α", "frozen_abscissa", g),
-            Column("diverged at [s]", "diverged_time", lambda v: "no" if v is None else f"{v:.4g}")]
+            Column("diverged at [s]", "diverged_time", lambda v: "no" if v is None else f"{v:.4g}"),
+            Column("dt [s]", "dt", lambda v: f"{v:.4g}"),
+            Column("converged", "convergence", convergence_text)]
     rows = [[c["name"], c["nu_x"], c["nu_y"], c["tau"], c["gamma_scale"], c.get("gamma_x_norm"),
              c.get("rho"), c["t_final"],
              c["growth_rate"], c["max_abs_output"], c["final_gain_norm"], c["frozen_abscissa"],
-             c["diverged_time"] if c["diverged"] else None] for c in s["cases"]]
+             c["diverged_time"] if c["diverged"] else None, c["dt"], c.get("convergence")]
+            for c in s["cases"]]
     return [TableData(f"{s['name']}: adaptive-loop simulations", cols, rows)]
 
 

@@ -7,8 +7,8 @@ from typing import Annotated
 import typer
 
 from . import app
-from ._common import (OUT, ConfigArg, FormatOpt, JsonOpt, OutOpt, ProgressOpt, fmt_interval,
-                      user_errors)
+from ._common import (JOBS, OUT, ConfigArg, FormatOpt, JobsOpt, JsonOpt, NoCheckOpt, OutOpt,
+                      ProgressOpt, convergence_text, fmt_interval, user_errors)
 
 __all__ = ["flutter_suppression_cli", "suppression_tables", "suppression_run_tables"]
 
@@ -21,7 +21,8 @@ SimulateOpt = Annotated[bool, typer.Option(
              short_help="Sections IV.B-V: tracking + flutter LQG and OCM's exact stable ν_x set.")
 def flutter_suppression_cli(config: ConfigArg, out: OutOpt = OUT, json_out: JsonOpt = False,
                             fmt: FormatOpt = None, progress: ProgressOpt = True,
-                            simulate: SimulateOpt = False) -> None:
+                            simulate: SimulateOpt = False, jobs: JobsOpt = JOBS,
+                            no_check: NoCheckOpt = False) -> None:
     """Sections IV.B-V on gtm_like: tracking + flutter LQG, and the exact stable ν_x set of OCM.
 
     The config needs model/plant builtin: gtm_like and a suppression section.  Writes
@@ -53,6 +54,10 @@ def flutter_suppression_cli(config: ConfigArg, out: OutOpt = OUT, json_out: Json
         ``--simulate``: also run the three time-domain cases of Figs. 12-14 (tracking
         LQG only, + nominal flutter LQR, + OCM adaptive; ``suppression.runs``); default
         off (the asymptotic analysis only, about 10 s on ``configs/gtm_suppression.yaml``).
+    jobs : int, optional
+        ``--jobs``/``-j``: worker processes for the runs (default 2).
+    no_check : bool, optional
+        ``--no-check``: skip the half-step rerun of each run (its ``convergence``).
 
     Raises
     ------
@@ -96,7 +101,8 @@ def flutter_suppression_cli(config: ConfigArg, out: OutOpt = OUT, json_out: Json
             rep.status("designing and solving")
             if simulate:
                 rep.status("designing, solving and simulating the three runs")
-            run = flutter_suppression(config=config, out_dir=out, simulate=simulate)
+            run = flutter_suppression(config=config, out_dir=out, simulate=simulate, jobs=jobs,
+                                      check=not no_check)
         if simulate:
             emit(f, summary=run.runs, tables=suppression_run_tables(run.runs), notes=[],
                  files=[run.h5_path, run.runs_h5_path, *run.figures])
@@ -220,8 +226,8 @@ def suppression_run_tables(r: dict):
     'Figs. 12-14: open-loop flutter Mach 0.7901, plant pair 0.185 ± 39.9j'
     >>> for row in table.rows:
     ...     print(row)
-    ['tracking_only', 'yes', '4.51', '0', '0.000', '0.185 ± 39.9j', '-']
-    ['nominal_flutter', 'no', '0.0058', '4', '0.012', '-2.2 ± 160.5j', '-']
+    ['tracking_only', 'yes', '4.51', '0', '0.000', '0.185 ± 39.9j', '-', '-', 'not checked']
+    ['nominal_flutter', 'no', '0.0058', '4', '0.012', '-2.2 ± 160.5j', '-', '-', 'not checked']
     """
     from ._output import Column, TableData, num_text
 
@@ -229,17 +235,26 @@ def suppression_run_tables(r: dict):
         return "-" if p["re"] is None else f"{p['re']:.4g} ± {abs(p['im']):.4g}j"
 
     ol = r["open_loop"]
-    rows = [[c["name"], "yes" if c["diverged"] else "no", num_text(c["accel_rms_last_15s"], ".4g"),
-             num_text(c["max_flap_command_deg"], ".3g"), num_text(c["saturated_fraction"], ".3f"),
-             pole(c["least_damped_elastic_pole"]),
-             "-" if c["gain_drift_last_15s"] is None else num_text(c["gain_drift_last_15s"], ".3g")]
-            for c in r["cases"]]
+    def row(c, name):
+        return [name, "yes" if c["diverged"] else "no", num_text(c["accel_rms_last_15s"], ".4g"),
+                num_text(c["max_flap_command_deg"], ".3g"),
+                num_text(c["saturated_fraction"], ".3f"), pole(c["least_damped_elastic_pole"]),
+                "-" if c["gain_drift_last_15s"] is None else num_text(c["gain_drift_last_15s"],
+                                                                      ".3g"),
+                num_text(1e3 * c["dt"], ".3g") if c.get("dt") is not None else "-",
+                convergence_text(c.get("convergence"))]
+
+    rows = [row(c, c["name"]) for c in r["cases"]]
+    rows += [row(c, f"adaptive, Γ_x read as {c['reading']}") if "skipped" not in c else
+             [f"adaptive, Γ_x read as {c['reading']}", "not run: " + c["skipped"]] + [""] * 8
+             for c in r.get("readings", [])]
     cols = [Column("run", "name", str), Column("diverged", "diverged", str),
             Column("accel RMS last 15 s [m/s²]", "accel_rms_last_15s", str),
             Column("max flap command [deg]", "max_flap_command_deg", str),
             Column("saturated fraction", "saturated_fraction", str),
             Column("least-damped elastic pole", "least_damped_elastic_pole", str),
-            Column("gain drift last 15 s", "gain_drift_last_15s", str)]
+            Column("gain drift last 15 s", "gain_drift_last_15s", str),
+            Column("dt [ms]", "dt", str), Column("converged", "convergence", str)]
     title = (f"Figs. 12-14: open-loop flutter Mach {num_text(ol['flutter_mach'], '.4f')}, "
              f"plant pair {pole(ol['unstable_pair'])}")
     tables = [TableData(title, cols, rows)]
@@ -247,8 +262,17 @@ def suppression_run_tables(r: dict):
     if tm:
         cols = [Column("Γ_x scale", "gamma_scale")] + [
             Column(f"ν_x = {v:g}", f"nu_{v:g}", str) for v in tm["nu_x"]]
-        rows = [[g] + [("diverged" if v is None else f"{v / tm['reference_rms']:.3f}") for v in row]
-                for g, row in zip(tm["gamma_scale"], tm["accel_rms"])]
+        conv = tm.get("converged") or [[True] * len(tm["nu_x"])] * len(tm["gamma_scale"])
+        skip = tm.get("not_run") or [[False] * len(tm["nu_x"])] * len(tm["gamma_scale"])
+
+        def cell(v, ok, nr):
+            if nr:
+                return "not run (budget)"
+            return (("diverged" if v is None else f"{v / tm['reference_rms']:.3f}")
+                    + ("" if ok else " NOT CONVERGED"))
+
+        rows = [[g] + [cell(v, ok, nr) for v, ok, nr in zip(row, crow, srow)]
+                for g, row, crow, srow in zip(tm["gamma_scale"], tm["accel_rms"], conv, skip)]
         tables.append(TableData("transient map: adaptive / nominal accel RMS, last 15 s", cols,
                                 rows))
     return tables

@@ -298,10 +298,13 @@ class SuppressionMapSpec(_Strict):
 class SuppressionRunsSpec(_Strict):
     """The three runs of Figs. 12-14 (``flutter-suppression --simulate``); fields of
     :class:`ocmsweep.flutter.runs.RunSettings` (defaults: ±2° doublet, 30 s, the paper's
-    ``Γ_x`` mapped to physical deflection, ``nu_x`` = 35, Eq. 33 limits on)."""
+    ``Γ_x`` mapped to physical deflection, ``nu_x`` = 35, Eq. 33 limits on, the step chosen
+    from the loop's fastest rate (``dt: null``), each run checked at half its step).
+    ``readings``: also run (c) under these readings of the paper's ``Γ_x`` units
+    (:data:`ocmsweep.flutter.runs.GAMMA_READINGS`)."""
 
     t_final: float = Field(default=30.0, gt=0, le=600)
-    dt: float = Field(default=1e-3, gt=0, le=0.01)
+    dt: Optional[float] = Field(default=None, gt=0, le=0.01)
     amplitude_deg: float = Field(default=2.0, ge=0, le=20)
     width: float = Field(default=3.0, gt=0)
     t_start: float = Field(default=2.0, ge=0)
@@ -312,6 +315,9 @@ class SuppressionRunsSpec(_Strict):
     normalise: bool = True
     limits: bool = True
     window: float = Field(default=15.0, gt=0)
+    observer_input: Literal["commanded", "applied"] = "commanded"
+    readings: list[Literal["deflection_ft", "modal_si", "modal_slug_ft", "gamma_deg"]] = Field(
+        default_factory=list, max_length=4)
     map: Optional[SuppressionMapSpec] = None
 
 

@@ -58,6 +58,8 @@ import numpy as np
 from scipy.linalg import lu_factor, lu_solve
 from threadpoolctl import threadpool_limits
 
+from .loop import LoopSamples, LoopSystem
+
 __all__ = ["ARK436L2SA", "RODAS4", "RODAS5P", "ButcherPair", "RosenbrockMethod", "LoopSystem",
            "AdaptiveSolution", "integrate_adaptive", "default_scheme", "rosenbrock_dense_output",
            "SCHEMES", "JACOBIANS", "STRUCTURED_MIN_UNKNOWNS", "ROSENBROCK_MAX_UNKNOWNS",
@@ -228,213 +230,18 @@ ROSENBROCK_MAX_JACOBIAN_BYTES = 32 * 2 ** 20
 
 
 @dataclass(frozen=True)
-class LoopSystem:
-    """Matrices of a batch of ``b`` adaptive loops (see the module docstring).
+class AdaptiveSolution(LoopSamples):
+    """Samples of an adaptive run at the requested output times (:class:`LoopSamples`) and
+    its step statistics.
 
     Attributes
     ----------
-    A0 : ndarray, shape (b, N, N)
-    Bp, Bo : ndarray, shape (b, N, m)
-        Input to the plant (``u_a``) and to the observer (``u_o``) rows.
-    K0 : ndarray, shape (m, N)
-        Fixed part of the control law (``K_lqr`` acting on ``x̂``).
-    E : ndarray, shape (m, m_K) or None
-        Rows of ``u`` the adaptive gains act on (``None``: all, ``m_K = m``).
-    Phi : ndarray, shape (S, b, d, N)
-        ``φ_s = Phi_s z`` (for s = 1 the D-free part of ε).
-    Gam : ndarray, shape (S, b, d, d)
-        Learning rates (with the batch scale).
-    nu : ndarray, shape (S, b)
-    M : ndarray, shape (m_K, m_K)
-        ``B^T A_ref^-T P B``.
-    C_e : ndarray, shape (m_K, N)
-        ``B^T P e = C_e z``.
-    lim : callable or None
-        ``lim(u)`` for ``u`` of shape (..., m).
-    obs_applied : bool
-        The observer receives ``u_a`` instead of ``u_o``.
-    Ce_eps, Dp, Dc : ndarray or None
-        ``ε = Ce_eps z + D_p u_a - D_c u_o`` (shapes (b, p, N), (b, p, m), (b, p, m));
-        ``None`` without ``K_y``.
-    p : int
-        Number of ε entries used by ``K_y`` (``K_1[..., :p]``).
-    Ez : ndarray, shape (N, q) or None
-    Kff : ndarray, shape (m, q) or None
-    weight : ndarray, shape (S, m_K, d)
-        1 for the real gain entries (0 for padding), used in the error norm.
-    """
-
-    A0: np.ndarray
-    Bp: np.ndarray
-    Bo: np.ndarray
-    K0: np.ndarray
-    E: Optional[np.ndarray]
-    Phi: np.ndarray
-    Gam: np.ndarray
-    nu: np.ndarray
-    M: np.ndarray
-    C_e: np.ndarray
-    lim: Optional[Callable]
-    obs_applied: bool
-    Ce_eps: Optional[np.ndarray]
-    Dp: Optional[np.ndarray]
-    Dc: Optional[np.ndarray]
-    p: int
-    Ez: Optional[np.ndarray]
-    Kff: Optional[np.ndarray]
-    weight: np.ndarray
-
-    def __post_init__(self):
-        has_D = self.Dp is not None and bool(np.any(self.Dp != 0) or np.any(self.Dc != 0))
-        object.__setattr__(self, "has_D", has_D)
-
-    def inputs(self, z, K, u_del=None, r=None):
-        """Commanded ``u``, observer ``u_o``, applied ``u_a`` inputs and ε, shapes (·, ·, 1).
-
-        ``u = K_0 z + K_ff r + E Σ_s K_s φ_s`` (Eq. 5 with the adaptive gains), ``u_a =
-        lim(u(t - τ))`` to the plant (Eq. 1), ``u_o = u(t - τ)`` (or ``u_a`` when
-        ``obs_applied``) to the observer (Eq. 2), ``ε = y - ŷ``.  Without delay and with
-        ``K_y`` and direct feed-through, ``u`` solves the algebraic loop through ``ε``.
-
-        Parameters
-        ----------
-        z : ndarray, shape (..., N, 1)
-            Loop state ``[x; x̂; x_ref]`` (e.g. (b, N, 1), or (k, b, N, 1) for ``k``
-            samples) [units of the model's states].
-        K : ndarray, shape (S, ..., m_K, d)
-            Stacked adaptive gains: ``K[0]`` is ``K_x``, ``K[1, ..., :p]`` is ``K_y`` when
-            ``S = 2`` (the padding columns are unused).
-        u_del : ndarray, shape (..., m, 1), optional
-            Delayed commanded input ``u(t - τ)`` [units of ``u``]; ``None`` without delay
-            (then ``u_a = lim(u(t))``).
-        r : ndarray, shape (q,) or (k, q), optional
-            Command at the current time (or at each of ``k`` sample times, with ``z`` of
-            shape (k, b, N, 1)) [units of ``r``]; only used through ``K_ff``.
-
-        Returns
-        -------
-        u, u_o, u_a : ndarray, shape (..., m, 1)
-            Commanded, observer and applied inputs [units of ``u``].
-        eps : ndarray, shape (..., p, 1) or None
-            ``ε = y - ŷ`` (``Ce_eps z`` plus the feed-through terms); ``None`` when
-            ``Ce_eps`` is ``None``.
-
-        Examples
-        --------
-        See :func:`ocmsweep.core.simulate.simulate` (``method="adaptive"``), which builds the
-        :class:`LoopSystem` of Eqs. (1)-(7); :func:`integrate_adaptive` calls this at every
-        stage.
-        """
-        base = self.K0 @ z
-        adj = K[0] @ (self.Phi[0] @ z) if self.nu.shape[0] else None
-        if self.Kff is not None and r is not None:
-            rr = r @ self.Kff.T
-            base = base + (rr[:, None] if rr.ndim == 1 else rr[:, None, :, None])
-        Ky = K[1, ..., :self.p] if K.shape[0] > 1 else None
-        lim = self.lim
-        eps0 = self.Ce_eps @ z if self.Ce_eps is not None else None
-        if u_del is not None:
-            ua = lim(u_del[..., 0])[..., None] if lim else u_del
-            uo = ua if self.obs_applied else u_del
-            eps = eps0 + self.Dp @ ua - self.Dc @ uo if (eps0 is not None and self.has_D) else eps0
-            if Ky is not None:
-                adj = adj + Ky @ eps
-            return base + self._rows(adj), uo, ua, eps
-        if Ky is None or not self.has_D:
-            if Ky is not None:
-                adj = adj + Ky @ eps0
-            u = base + self._rows(adj) if adj is not None else base
-            ua = lim(u[..., 0])[..., None] if lim else u
-            uo = ua if self.obs_applied else u
-            eps = eps0 + self.Dp @ ua - self.Dc @ uo if (eps0 is not None and self.has_D) else eps0
-            return u, uo, ua, eps
-        return self._feedthrough_inputs(base + self._rows(adj + Ky @ eps0), Ky, eps0)
-
-    def _rows(self, v):
-        return v if self.E is None else self.E @ v
-
-    def _feedthrough_inputs(self, u_free, Ky, eps0):
-        """Direct feed-through with ``K_y`` and no delay: algebraic loop in ``u`` (E = I)."""
-        dD = self.Dp - self.Dc
-        eye = np.eye(dD.shape[-1])
-        base = u_free - Ky @ eps0
-        u = np.linalg.solve(eye - Ky @ dD, u_free)
-        if not self.lim:
-            return u, u, u, eps0 + dD @ u
-        for _ in range(50):
-            ua = self.lim(u[..., 0])[..., None]
-            uo = ua if self.obs_applied else u
-            u_new = base + Ky @ (eps0 + self.Dp @ ua - self.Dc @ uo)
-            done = np.allclose(u_new, u, rtol=1e-13, atol=1e-300)
-            u = u_new
-            if done:
-                break
-        ua = self.lim(u[..., 0])[..., None]
-        uo = ua if self.obs_applied else u
-        return u, uo, ua, eps0 + self.Dp @ ua - self.Dc @ uo
-
-    def phi(self, z, eps):
-        """Regressors ``φ_s`` (S, b, d, 1) at states ``z`` (ε given when it has D terms).
-
-        ``φ_0 = x̂`` (the regressor of the ``K_x`` law, Eq. 6) and ``φ_1 = ε = y - ŷ`` (the
-        ``K_y`` law, Eq. 7), zero-padded to ``d`` rows.
-
-        Parameters
-        ----------
-        z : ndarray, shape (b, N, 1)
-            Loop state ``[x; x̂; x_ref]`` [units of the model's states].
-        eps : ndarray, shape (b, p, 1) or None
-            Full ``ε`` including the feed-through terms (the last output of
-            :meth:`inputs`); used only when the loop has direct feed-through and ``S = 2``,
-            otherwise ``φ_1 = Phi_1 z`` and ``None`` may be passed.
-
-        Returns
-        -------
-        ndarray, shape (S, b, d, 1)
-            ``φ_s`` for each stacked gain.
-
-        Examples
-        --------
-        See :func:`ocmsweep.core.simulate.simulate` (``method="adaptive"``), which builds the
-        :class:`LoopSystem`; :func:`integrate_adaptive` calls this at every stage.
-        """
-        ph = self.Phi @ z
-        if eps is not None and ph.shape[0] > 1 and self.has_D:
-            ph[1, :, :eps.shape[1]] = eps
-        return ph
-
-
-@dataclass(frozen=True)
-class AdaptiveSolution:
-    """Samples of an adaptive run at the requested output times.
-
-    Attributes
-    ----------
-    t : ndarray, shape (k,)
-        Output times reached [s] (all of them unless every member diverged).
-    z : ndarray, shape (b, k, N)
-    K : ndarray, shape (S, b, k, m_K, d)
-    u_del : ndarray, shape (b, k, m) or None
-        Delayed commanded input ``u(t - τ)`` at the samples (``None`` without delay).
-    alive : ndarray of bool, shape (b,)
-    diverged_time, diverged_norm : ndarray, shape (b,)
-    last_sample : ndarray of int, shape (b,)
-        Index of each member's last valid sample.
-    n_steps, n_rejected, n_stages : int
-        Accepted steps, rejected steps, stage evaluations.
+    n_rejected, n_stages : int
+        Rejected steps, stage evaluations (``n_steps``: accepted steps).
     h_min, h_max : float
         Smallest and largest accepted step [s].
     """
 
-    t: np.ndarray
-    z: np.ndarray
-    K: np.ndarray
-    u_del: Optional[np.ndarray]
-    alive: np.ndarray
-    diverged_time: np.ndarray
-    diverged_norm: np.ndarray
-    last_sample: np.ndarray
-    n_steps: int
     n_rejected: int
     n_stages: int
     h_min: float

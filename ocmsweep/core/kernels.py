@@ -24,7 +24,7 @@ from __future__ import annotations
 import numba
 import numpy as np
 
-__all__ = ["kernel_supports", "fixed_strang_steps", "flutter_strang_steps"]
+__all__ = ["kernel_supports", "fixed_strang_steps"]
 
 
 def kernel_supports(*, has_D: bool) -> bool:
@@ -55,10 +55,10 @@ def kernel_supports(*, has_D: bool) -> bool:
 
 
 def fixed_strang_steps(*, z, K, h, n_steps, is_rec, A0, Bp, Bo, Klqr_z, Ce, Phi, G_s, numM,
-                       hnumu_half, hnumu_full, use_mu, nulam, V, Vi, BtPz, any_nu, n_x, ix0,
+                       hnumu_half, hnumu_full, use_mu, nulam, V, Vi, BtPz, any_nu, phi_idx,
                        p, adapt_y, obs_applied, use_rk4, n_delay, has_lim, lower, upper,
                        thr2, rec_z, rec_K, rec_udel, alive, div_t, div_norm, last_rec,
-                       r_steps=None, r_half=None, Ez=None, Kff=None, chains=()):
+                       r_steps=None, r_half=None, Ez=None, Kff=None, chains=(), u_max=None):
     """Run the fixed-step engine's step loop in compiled code (arrays updated in place).
 
     Parameters
@@ -96,8 +96,10 @@ def fixed_strang_steps(*, z, K, h, n_steps, is_rec, A0, Bp, Bo, Klqr_z, Ce, Phi,
         ``B_c^T P e = BtPz z``.
     any_nu : bool
         Some ``nu_s > 0`` (else the gain flow is the plain ``h c (Γφ)^T``).
-    n_x, ix0, p : int
-        Controller-model states, index of ``x̂`` in ``z``, outputs.
+    phi_idx : ndarray of int, shape (n_x,)
+        The ``K_x`` regressor ``φ_0 = z[phi_idx]`` (``Phi_0`` a selection).
+    p : int
+        Entries of ``ε`` used by ``K_y``.
     adapt_y, obs_applied, use_rk4 : bool
         ``K_y`` adapts; the observer sees ``u_a``; RK4 (else the Horner step of the
         linear loop).
@@ -121,6 +123,9 @@ def fixed_strang_steps(*, z, K, h, n_steps, is_rec, A0, Bp, Bo, Klqr_z, Ce, Phi,
         Where the command enters the states and the control law (``u += K_ff r``).
     chains : sequence of RelativeChain
         Relative limits applied after the per-channel bounds, in order (Eq. 33).
+    u_max : ndarray, shape (b, m), optional
+        Updated in place with the largest ``|u|`` (commanded input at the start of every
+        RK4 step) of each member while it runs.
 
     Returns
     -------
@@ -140,78 +145,16 @@ def fixed_strang_steps(*, z, K, h, n_steps, is_rec, A0, Bp, Bo, Klqr_z, Ce, Phi,
     has_ez, has_kff = has_cmd and Ez is not None, has_cmd and Kff is not None
     Ez = np.ascontiguousarray(Ez, dtype=float) if has_ez else np.zeros((N, q))
     Kff = np.ascontiguousarray(Kff, dtype=float) if has_kff else np.zeros((m, q))
+    if u_max is None:
+        u_max = np.zeros((z.shape[0], Bp.shape[2]))
     return _steps(z, K, float(h), int(n_steps), is_rec, A0, Bp, Bo, Klqr_z, Ce, Phi, G_s,
                   numM, hnumu_half, hnumu_full, bool(use_mu), nulam, V, Vi, BtPz,
-                  bool(any_nu), int(n_x), int(ix0), int(p), bool(adapt_y), bool(obs_applied),
+                  bool(any_nu), np.ascontiguousarray(phi_idx, dtype=np.int64), int(p), bool(adapt_y), bool(obs_applied),
                   bool(use_rk4), int(n_delay), bool(has_lim), lower, upper, float(thr2),
                   rec_z, rec_K, rec_udel, alive, div_t, div_norm, last_rec,
                   np.ascontiguousarray(r_steps, dtype=float),
                   np.ascontiguousarray(r_half, dtype=float), Ez, Kff, has_ez, has_kff,
-                  *_flat_chains(chains))
-
-
-def flutter_strang_steps(*, n_steps, h, FwT, BpT, BoT, G_uT, A_refT, B_ref, g_r, phi_idx,
-                         Gam, BtP, Mm, lam, W, Wi, nu_x, n_p, r0, rm, r1, has_lim, lower,
-                         upper, chains, rec_slot, zs, Ks):
-    """The fixed-step engine of the flutter-suppression loop, compiled (arrays in place).
-
-    The steps of ``ocmsweep.flutter.servo.simulate_adaptive(method="fixed")`` (Eqs. 46-49):
-    a gain half step (the exact flow of the masked ``K_x`` law with the states frozen,
-    through the eigen-decomposition of ``M = B^T A_ref^-T P B``), a classical RK4 step of
-    the loop states ``w`` and the reference model ``x_ref`` with the gains frozen (the
-    Eq. (33) limits on the plant input), a gain half step — the numpy implementation in
-    ``servo.py`` operation by operation; matrix-vector products run column by column.
-
-    Parameters
-    ----------
-    n_steps : int
-        Number of steps.
-    h : float
-        Step [s].
-    FwT, BpT, BoT, G_uT, A_refT : ndarray
-        Transposes (C-contiguous) of the open-loop matrix ``F_w`` (N, N), the plant and
-        observer input columns (N, m), the nominal gain ``G_u`` (m, N) and ``A_ref``.
-    B_ref, g_r : ndarray, shapes (n_r,), (m,)
-        Command columns of the reference model and of the nominal control law.
-    phi_idx : ndarray of int, shape (d,)
-        Entries of ``w`` forming the regressor ``x̄`` (``Φ`` is a selection).
-    Gam : ndarray, shape (d,)
-        Diagonal learning rate ``Γ_x``.
-    BtP, Mm : ndarray, shapes (m - 1, d), (m - 1, m - 1)
-        ``B^T P`` and ``M``.
-    lam, W, Wi : ndarray, complex
-        Eigenvalues, eigenvectors and their inverse of ``M``.
-    nu_x : float
-        Modification parameter.
-    n_p : int
-        Plant states (``w[n_p]`` is the tracking integrator).
-    r0, rm, r1 : ndarray, shape (n_steps,)
-        ``γ_c`` at the start, middle and end of each step [rad].
-    has_lim : bool
-        Apply the limits.
-    lower, upper : ndarray, shape (m,)
-        Per-channel bounds [rad].
-    chains : sequence of RelativeChain
-        Relative limits applied after the per-channel bounds, in order (Eq. 33).
-    rec_slot : ndarray of int, shape (n_steps + 1,)
-        Sample index after each step (-1: none).
-    zs, Ks : ndarray, shapes (k, N + n_r), (k, m - 1, d)
-        Sample stores.
-
-    Returns
-    -------
-    int
-        Steps completed; less than ``n_steps`` when the states stopped being finite.
-
-    Examples
-    --------
-    See :func:`ocmsweep.flutter.servo.simulate_adaptive` (``method="fixed"``), which prepares
-    these arrays; ``tests/test_kernels.py`` compares with the numpy implementation.
-    """
-    return _flutter_steps(int(n_steps), float(h), FwT, BpT, BoT, G_uT, A_refT, B_ref, g_r,
-                          phi_idx, Gam, BtP, Mm, lam, W, Wi, float(nu_x), int(n_p), r0, rm,
-                          r1, bool(has_lim), lower, upper, *_flat_chains(chains), rec_slot,
-                          zs, Ks)
+                  *_flat_chains(chains), u_max)
 
 
 def _flat_chains(chains):
@@ -228,10 +171,10 @@ _jit = numba.njit(cache=True, fastmath=False, error_model="numpy")
 
 @_jit
 def _steps(z, K, h, n_steps, is_rec, A0, Bp, Bo, Klqr_z, Ce, Phi, G_s, numM, hnumu_half,
-           hnumu_full, use_mu, nulam, V, Vi, BtPz, any_nu, n_x, ix0, p, adapt_y, obs_applied,
+           hnumu_full, use_mu, nulam, V, Vi, BtPz, any_nu, phi_idx, p, adapt_y, obs_applied,
            use_rk4, n_delay, has_lim, lower, upper, thr2, rec_z, rec_K, rec_udel, alive,
            div_t, div_norm, last_rec, r_steps, r_half, Ez, Kff, has_ez, has_kff, chain_idx,
-           chain_step, chain_ptr, chain_diff):
+           chain_step, chain_ptr, chain_diff, u_max):
     # Member-last copies: every innermost loop runs over the members, which are independent
     # (SIMD lanes); per member the operations and their order are those of the numpy steps.
     b, N = z.shape
@@ -269,6 +212,20 @@ def _steps(z, K, h, n_steps, is_rec, A0, Bp, Bo, Klqr_z, Ce, Phi, G_s, numM, hnu
                     PhiT[s, r, k, i] = Phi[s, i, r, k]
                 for c in range(d):
                     GT[s, r, c, i] = G_s[s, i, r, c]
+    # One member (a single large loop): contiguous copies, so that the large products go
+    # to BLAS (np.dot) instead of loops over a batch of one.
+    one = 1 if b == 1 else 0
+    A0c = np.ascontiguousarray(A0[0]) if one else np.empty((0, N))
+    Buc = np.ascontiguousarray(Bp[0] + Bo[0]) if one else np.empty((0, m))
+    Bpc = np.ascontiguousarray(Bp[0]) if one else np.empty((0, m))
+    Boc = np.ascontiguousarray(Bo[0]) if one else np.empty((0, m))
+    PhiC = np.empty((S, d * one, N))
+    GC = np.empty((S, d * one, d))
+    if one:
+        for s in range(S):
+            PhiC[s] = Phi[s, 0]
+            GC[s] = G_s[s, 0]
+    acc = np.empty((6, max(N, d) * one))
     hist = np.zeros((max(n_delay, 1), 4, m, b))
     ks = np.empty((4, N, b))
     us = np.empty((4, m, b))
@@ -294,15 +251,20 @@ def _steps(z, K, h, n_steps, is_rec, A0, Bp, Bo, Klqr_z, Ce, Phi, G_s, numM, hnu
     j = 0
     _record(zT, KT, hist, n_delay, 0, 0, rec_z, rec_K, rec_udel, alive, last_rec)
     _advance(zT, KT, 0.5, h, PhiT, GT, nMT, hnumu_half, use_mu, nlT, V, Vi, BtPz, any_nu,
-             False, phi, g, c0, ph, fac, r0, kp, q, tmp)
+             False, phi, g, c0, ph, fac, r0, kp, q, tmp, one, PhiC, GC, acc)
     steps_done = n_steps
     for step in range(n_steps):
         slot = step % n_delay if n_delay else 0
         if use_rk4:
-            _rk4(zT, KT, h, A0T, BpT, BoT, Klqr_z, CeT, n_x, ix0, p, adapt_y, obs_applied,
+            _rk4(zT, KT, h, A0T, BpT, BoT, Klqr_z, CeT, phi_idx, p, adapt_y, obs_applied,
                  n_delay, hist, slot, has_lim, lower, upper, ks, us, zs, u, ua, uo, e, tmp,
                  r_steps[step], r_half[step], r_steps[step + 1], Ez, Kff, has_ez, has_kff,
-                 chain_idx, chain_step, chain_ptr, chain_diff)
+                 chain_idx, chain_step, chain_ptr, chain_diff, one, A0c, Buc, Bpc, Boc, acc)
+            for c in range(m):                  # |u| at every step (stage 1)
+                for i in range(b):
+                    av = abs(us[0, c, i])
+                    if alive[i] and av > u_max[i, c]:
+                        u_max[i, c] = av
         else:
             _linear(zT, KT, h, A0T, BpT, BoT, Klqr_z, PhiT, T, G, v, w)
         over = False
@@ -336,16 +298,17 @@ def _steps(z, K, h, n_steps, is_rec, A0, Bp, Bo, Klqr_z, Ce, Phi, G_s, numM, hnu
         last = step + 1 == n_steps
         if is_rec[step + 1]:
             _advance(zT, KT, 0.5, h, PhiT, GT, nMT, hnumu_half, use_mu, nlT, V, Vi, BtPz,
-                     any_nu, False, phi, g, c0, ph, fac, r0, kp, q, tmp)
+                     any_nu, False, phi, g, c0, ph, fac, r0, kp, q, tmp, one, PhiC, GC, acc)
             j += 1
             _record(zT, KT, hist, n_delay, j, step + 1, rec_z, rec_K, rec_udel, alive,
                     last_rec)
             if not last:
                 _advance(zT, KT, 0.5, h, PhiT, GT, nMT, hnumu_half, use_mu, nlT, V, Vi, BtPz,
-                         any_nu, True, phi, g, c0, ph, fac, r0, kp, q, tmp)
+                         any_nu, True, phi, g, c0, ph, fac, r0, kp, q, tmp, one, PhiC, GC,
+                         acc)
         else:
             _advance(zT, KT, 1.0, h, PhiT, GT, nMT, hnumu_full, use_mu, nlT, V, Vi, BtPz,
-                     any_nu, False, phi, g, c0, ph, fac, r0, kp, q, tmp)
+                     any_nu, False, phi, g, c0, ph, fac, r0, kp, q, tmp, one, PhiC, GC, acc)
     for i in range(b):
         for k in range(N):
             z[i, k] = zT[k, i]
@@ -376,8 +339,8 @@ def _record(zT, KT, hist, n_delay, j, step, rec_z, rec_K, rec_udel, alive, last_
 
 @_jit
 def _advance(zT, KT, frac, h, PhiT, GT, nMT, hnumu, use_mu, nlT, V, Vi, BtPz, any_nu, reuse,
-             phi, g, c0, ph, fac, r0, kp, q, tmp):
-    """Exact gain flow over ``frac·h`` with the states frozen (``_GainFlow.advance``).
+             phi, g, c0, ph, fac, r0, kp, q, tmp, one, PhiC, GC, acc):
+    """Exact gain flow over ``frac·h`` with the states frozen (the numpy gain flow of :mod:`ocmsweep.core.fixed_step`).
 
     ``reuse``: the states have not changed since the last call with the same ``frac``
     (the second half step around a stored sample), so ``φ``, ``Γφ``, ``B^T P e`` and the
@@ -387,7 +350,17 @@ def _advance(zT, KT, frac, h, PhiT, GT, nMT, hnumu, use_mu, nlT, V, Vi, BtPz, an
     S, m, d = KT.shape[0], KT.shape[1], KT.shape[2]
     hh = frac * h
     for s in range(S):
-        if not reuse:
+        if not reuse and one:
+            z1, av = acc[4, :N], acc[5, :d]
+            for k in range(N):
+                z1[k] = zT[k, 0]
+            np.dot(PhiC[s], z1, av)
+            for r in range(d):
+                phi[s, r, 0] = av[r]
+            np.dot(GC[s], av, acc[0, :d])
+            for r in range(d):
+                g[s, r, 0] = acc[0, r]
+        elif not reuse:
             for r in range(d):
                 for i in range(b):
                     phi[s, r, i] = 0.0
@@ -400,6 +373,7 @@ def _advance(zT, KT, frac, h, PhiT, GT, nMT, hnumu, use_mu, nlT, V, Vi, BtPz, an
                 for c in range(d):
                     for i in range(b):
                         g[s, r, i] += GT[s, r, c, i] * phi[s, c, i]
+        if not reuse:
             for c in range(m):
                 for i in range(b):
                     c0[s, c, i] = 0.0
@@ -470,10 +444,11 @@ def _advance(zT, KT, frac, h, PhiT, GT, nMT, hnumu, use_mu, nlT, V, Vi, BtPz, an
 
 
 @_jit
-def _rk4(zT, KT, h, A0T, BpT, BoT, Klqr_z, CeT, n_x, ix0, p, adapt_y, obs_applied, n_delay,
+def _rk4(zT, KT, h, A0T, BpT, BoT, Klqr_z, CeT, phi_idx, p, adapt_y, obs_applied, n_delay,
          hist, slot, has_lim, lower, upper, ks, us, zs, u, ua, uo, e, tmp, r0, rm, r1, Ez, Kff,
-         has_ez, has_kff, chain_idx, chain_step, chain_ptr, chain_diff):
-    """One RK4 step of every member with frozen gains (``_Rk4.step``), in place; the command
+         has_ez, has_kff, chain_idx, chain_step, chain_ptr, chain_diff, one, A0c, Buc, Bpc,
+         Boc, acc):
+    """One RK4 step of every member with frozen gains (the numpy RK4 step of :mod:`ocmsweep.core.fixed_step`), in place; the command
     is ``r0`` at the start, ``rm`` in the middle and ``r1`` at the end of the step."""
     N, b = zT.shape
     m = KT.shape[1]
@@ -506,9 +481,10 @@ def _rk4(zT, KT, h, A0T, BpT, BoT, Klqr_z, CeT, n_x, ix0, p, adapt_y, obs_applie
                 a = Klqr_z[c, k]
                 for i in range(b):
                     tmp[0, i] += a * zs[k, i]
-            for k in range(n_x):
+            for k in range(phi_idx.shape[0]):
+                ik = phi_idx[k]
                 for i in range(b):
-                    tmp[1, i] += KT[0, c, k, i] * zs[ix0 + k, i]
+                    tmp[1, i] += KT[0, c, k, i] * zs[ik, i]
             for i in range(b):
                 tmp[0, i] += tmp[1, i]
             if has_kff:
@@ -543,6 +519,31 @@ def _rk4(zT, KT, h, A0T, BpT, BoT, Klqr_z, CeT, n_x, ix0, p, adapt_y, obs_applie
                 if obs_applied:
                     for c in range(m):
                         uo[c, i] = ua[c, i]
+        if one:                                     # BLAS products (one member)
+            a3, a4, a5, z1 = acc[0, :N], acc[1, :N], acc[2, :N], acc[4, :N]
+            u1, o1 = acc[3, :m], acc[5, :m]
+            for k in range(N):
+                z1[k] = zs[k, 0]
+            for c in range(m):
+                u1[c] = ua[c, 0]
+                o1[c] = uo[c, 0]
+            np.dot(A0c, z1, a3)
+            if same:
+                np.dot(Buc, u1, a4)
+                for r in range(N):
+                    ks[st, r, 0] = a3[r] + a4[r]
+            else:
+                np.dot(Bpc, u1, a4)
+                np.dot(Boc, o1, a5)
+                for r in range(N):
+                    ks[st, r, 0] = (a3[r] + a4[r]) + a5[r]
+            if has_ez:
+                for r in range(N):
+                    ez = 0.0
+                    for j in range(q):
+                        ez += rr[j] * Ez[r, j]
+                    ks[st, r, 0] += ez
+            continue
         for r in range(N):
             for i in range(b):
                 tmp[3, i] = 0.0
@@ -585,7 +586,7 @@ def _rk4(zT, KT, h, A0T, BpT, BoT, Klqr_z, CeT, n_x, ix0, p, adapt_y, obs_applie
 @_jit
 def _linear(zT, KT, h, A0T, BpT, BoT, Klqr_z, PhiT, T, G, v, w):
     """The Horner step ``z ← Σ_{k≤4} (A_z h)^k / k! z`` of the linear loop
-    (``_Rk4.linear_step``), every member."""
+    (the numpy Horner step of :mod:`ocmsweep.core.fixed_step`), every member."""
     N, b = zT.shape
     S, m, d = KT.shape[0], KT.shape[1], KT.shape[2]
     for c in range(m):
@@ -644,59 +645,6 @@ def _matvec_t(AT, x, out):
 
 
 @_jit
-def _cexpm1_over(X):
-    """``expm1(X)/X`` as numpy's ``np.where(|X| > 1e-12, expm1(X)/X, 1 + X/2)``; numpy's
-    complex ``expm1`` formula."""
-    if abs(X) > 1e-12:
-        x, y = X.real, X.imag
-        a = np.sin(y / 2.0)
-        e = complex(np.expm1(x) * np.cos(y) - 2.0 * a * a, np.exp(x) * np.sin(y))
-        return e / X
-    return 1.0 + X / 2.0
-
-
-@_jit
-def _flutter_gain(w, xr, K, hh, phi_idx, Gam, BtP, Mm, lam, W, Wi, nu_x, xb, gx):
-    d = phi_idx.shape[0]
-    mk = K.shape[0]
-    for j in range(d):
-        xb[j] = w[phi_idx[j]]
-        gx[j] = Gam[j] * xb[j]
-    sigma = 0.0
-    for j in range(d):
-        sigma += xb[j] * gx[j]
-    kx = np.empty(mk)
-    for i in range(mk):
-        a = 0.0
-        for j in range(d):
-            a += K[i, j] * xb[j]
-        kx[i] = a
-    r0 = np.empty(mk)
-    for i in range(mk):
-        a = 0.0
-        for j in range(d):
-            a += BtP[i, j] * (xr[j] - xb[j])
-        m = 0.0
-        for c in range(mk):
-            m += Mm[i, c] * kx[c]
-        r0[i] = a + nu_x * m
-    q = np.empty(mk, dtype=np.complex128)
-    for i in range(mk):
-        a = 0j
-        for c in range(mk):
-            a += Wi[i, c] * r0[c]
-        X = hh * nu_x * sigma * lam[i]
-        q[i] = _cexpm1_over(X) * a
-    for i in range(mk):
-        a = 0j
-        for c in range(mk):
-            a += W[i, c] * q[c]
-        v = hh * a.real
-        for j in range(d):
-            K[i, j] += v * gx[j]
-
-
-@_jit
 def _chains(v, chain_idx, chain_step, chain_ptr, chain_diff):
     """The relative chains of :meth:`InputLimits.apply`, in order, on one input ``v`` (m,)."""
     for c in range(chain_ptr.shape[0] - 1):
@@ -709,105 +657,3 @@ def _chains(v, chain_idx, chain_step, chain_ptr, chain_diff):
             else:
                 prev = v[chain_idx[q - 1]]
                 v[i] = prev + min(max(v[i] - prev, -r), r)
-
-
-@_jit
-def _flutter_limit(u, ua, lower, upper, chain_idx, chain_step, chain_ptr, chain_diff):
-    for i in range(u.shape[0]):
-        ua[i] = min(max(u[i], lower[i]), upper[i])
-    _chains(ua, chain_idx, chain_step, chain_ptr, chain_diff)
-
-
-@_jit
-def _flutter_deriv(w, xr, K, r, FwT, BpT, BoT, G_uT, A_refT, B_ref, g_r, phi_idx, n_p,
-                   has_lim, lower, upper, chain_idx, chain_step, chain_ptr, chain_diff,
-                   u, ua, tmp, dw, dxr):
-    m = u.shape[0]
-    mk, d = K.shape
-    _matvec_t(G_uT, w, u)
-    for i in range(m):
-        u[i] += g_r[i] * r
-    for i in range(mk):
-        a = 0.0
-        for j in range(d):
-            a += K[i, j] * w[phi_idx[j]]
-        u[i + 1] += a
-    if has_lim:
-        _flutter_limit(u, ua, lower, upper, chain_idx, chain_step, chain_ptr, chain_diff)
-    else:
-        for i in range(m):
-            ua[i] = u[i]
-    _matvec_t(FwT, w, dw)
-    _matvec_t(BpT, ua, tmp)
-    for k in range(dw.shape[0]):
-        dw[k] += tmp[k]
-    _matvec_t(BoT, u, tmp)
-    for k in range(dw.shape[0]):
-        dw[k] += tmp[k]
-    dw[n_p] -= r
-    _matvec_t(A_refT, xr, dxr)
-    for k in range(dxr.shape[0]):
-        dxr[k] += B_ref[k] * r
-
-
-@_jit
-def _flutter_steps(n_steps, h, FwT, BpT, BoT, G_uT, A_refT, B_ref, g_r, phi_idx, Gam, BtP,
-                   Mm, lam, W, Wi, nu_x, n_p, r0, rm, r1, has_lim, lower, upper, chain_idx,
-                   chain_step, chain_ptr, chain_diff, rec_slot, zs, Ks):
-    N = FwT.shape[0]
-    nr = A_refT.shape[0]
-    m = BpT.shape[0]
-    mk, d = Ks.shape[1], Ks.shape[2]
-    w = np.zeros(N)
-    xr = np.zeros(nr)
-    K = np.zeros((mk, d))
-    kw = np.empty((4, N))
-    kr = np.empty((4, nr))
-    ws = np.empty(N)
-    xs = np.empty(nr)
-    u = np.empty(m)
-    ua = np.empty(m)
-    tmp = np.empty(N)
-    xb = np.empty(d)
-    gx = np.empty(d)
-    for k in range(n_steps):
-        _flutter_gain(w, xr, K, h / 2, phi_idx, Gam, BtP, Mm, lam, W, Wi, nu_x, xb, gx)
-        for st in range(4):
-            if st == 0:
-                c, r = 0.0, r0[k]
-            elif st == 3:
-                c, r = h, r1[k]
-            else:
-                c, r = h / 2, rm[k]
-            if st == 0:
-                for i in range(N):
-                    ws[i] = w[i]
-                for i in range(nr):
-                    xs[i] = xr[i]
-            else:
-                for i in range(N):
-                    ws[i] = w[i] + c * kw[st - 1, i]
-                for i in range(nr):
-                    xs[i] = xr[i] + c * kr[st - 1, i]
-            _flutter_deriv(ws, xs, K, r, FwT, BpT, BoT, G_uT, A_refT, B_ref, g_r, phi_idx,
-                           n_p, has_lim, lower, upper, chain_idx, chain_step, chain_ptr,
-                           chain_diff, u, ua, tmp, kw[st], kr[st])
-        c6 = h / 6
-        for i in range(N):
-            w[i] = w[i] + c6 * (kw[0, i] + 2 * kw[1, i] + 2 * kw[2, i] + kw[3, i])
-        for i in range(nr):
-            xr[i] = xr[i] + c6 * (kr[0, i] + 2 * kr[1, i] + 2 * kr[2, i] + kr[3, i])
-        _flutter_gain(w, xr, K, h / 2, phi_idx, Gam, BtP, Mm, lam, W, Wi, nu_x, xb, gx)
-        for i in range(N):
-            if not np.isfinite(w[i]):
-                return k
-        j = rec_slot[k + 1]
-        if j >= 0:
-            for i in range(N):
-                zs[j, i] = w[i]
-            for i in range(nr):
-                zs[j, N + i] = xr[i]
-            for i in range(mk):
-                for q in range(d):
-                    Ks[j, i, q] = K[i, q]
-    return n_steps

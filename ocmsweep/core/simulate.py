@@ -41,13 +41,17 @@ no interpolation).  See ``docs/simulation.md``.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Sequence
+from typing import Optional, Sequence
 
 import numpy as np
 
 from ..errors import DesignError
 from ..models.linear_model import LinearModel
-from .integrator import LoopSystem, default_scheme, integrate_adaptive
+from .inputs import InputLimits, RelativeChain, eq33_limits
+from .convergence import Convergence
+from .fixed_step import integrate_fixed
+from .integrator import default_scheme, integrate_adaptive
+from .loop import LoopSystem
 from .ocm import OcmDesign
 
 __all__ = [
@@ -69,196 +73,6 @@ __all__ = [
 #: on the Fig. 5 run they give a final state within 3e-7 relative (``docs/simulation.md``).
 DEFAULT_RTOL = 3e-6
 DEFAULT_ATOL = 1e-9
-
-
-@dataclass(frozen=True)
-class RelativeChain:
-    """A chain of neighbouring control surfaces with limited relative deflection.
-
-    Attributes
-    ----------
-    channels : tuple of int
-        Input indices ``(i_0, i_1, ..., i_k)`` in chain order.
-    max_step : tuple of float
-        ``k`` limits ``r_1..r_k`` (same units as ``u``, > 0), one per link.
-    mode : {"position", "difference"}
-        ``"position"``: the channels are absolute positions; walking the chain,
-        ``δ_{i_0} = v_{i_0}`` and ``δ_{i_j} = δ_{i_{j-1}} + sat_{r_j}(v_{i_j} - δ_{i_{j-1}})``
-        (``v`` the input after the per-channel bounds), so ``|δ_{i_j} - δ_{i_{j-1}}| ≤ r_j``.
-        ``"difference"`` (Eq. 33 as printed): channel ``i_j, j ≥ 1`` *is* the difference
-        from its neighbour, ``δ_{i_j} = sat_{r_j}(v_{i_j})``; the surface positions are the
-        running sums (:meth:`InputLimits.positions`).
-    """
-
-    channels: tuple
-    max_step: tuple
-    mode: str = "position"
-
-
-@dataclass(frozen=True)
-class InputLimits:
-    """Input limits applied to what reaches the plant (not seen by the controller).
-
-    ``lim(u)``: first per-channel saturation ``v = clip(u, lower, upper)``, then each
-    :class:`RelativeChain` in order.
-
-    Attributes
-    ----------
-    lower, upper : ndarray, shape (m,)
-        Per-channel bounds on the input (``-inf``/``inf`` for none).
-    chains : tuple of RelativeChain
-    """
-
-    lower: np.ndarray
-    upper: np.ndarray
-    chains: tuple = ()
-
-    @classmethod
-    def build(cls, m: int, *, lower=None, upper=None, bound=None,
-              chains: Sequence[RelativeChain] = ()) -> "InputLimits":
-        """Validated limits for ``m`` inputs.
-
-        Parameters
-        ----------
-        m : int
-            Number of inputs.
-        lower, upper : float or array_like, optional
-            Per-channel bounds (default unbounded).
-        bound : float or array_like, optional
-            Symmetric bound: ``lower = -bound``, ``upper = bound``.
-        chains : sequence of RelativeChain
-
-        Raises
-        ------
-        DesignError
-            On bad shapes, ``lower > upper``, bad channel indices or limits ≤ 0.
-        """
-        if bound is not None:
-            if lower is not None or upper is not None:
-                raise DesignError("give either bound or lower/upper", key="simulate.limits")
-            b = np.broadcast_to(np.asarray(bound, dtype=float), (m,))
-            lower, upper = -b, b
-        lo = np.full(m, -np.inf) if lower is None else np.asarray(lower, dtype=float)
-        hi = np.full(m, np.inf) if upper is None else np.asarray(upper, dtype=float)
-        if lo.ndim > 1 or hi.ndim > 1 or lo.size not in (1, m) or hi.size not in (1, m):
-            raise DesignError(f"bounds must be scalars or have {m} entries", key="simulate.limits")
-        lo, hi = np.broadcast_to(lo, (m,)).copy(), np.broadcast_to(hi, (m,)).copy()
-        if np.isnan(lo).any() or np.isnan(hi).any() or np.any(lo > hi):
-            raise DesignError("input bounds must satisfy lower <= upper", key="simulate.limits")
-        out = []
-        for ch in chains:
-            idx = tuple(int(i) for i in ch.channels)
-            steps = tuple(float(r) for r in np.atleast_1d(ch.max_step))
-            if len(steps) == 1 and len(idx) > 2:
-                steps = steps * (len(idx) - 1)
-            if ch.mode not in ("position", "difference"):
-                raise DesignError(f"chain mode must be 'position' or 'difference', got {ch.mode!r}",
-                                  key="simulate.limits")
-            if len(idx) < 2 or len(steps) != len(idx) - 1 or len(set(idx)) != len(idx) \
-                    or min(idx) < 0 or max(idx) >= m:
-                raise DesignError(f"chain {idx} must list >= 2 distinct inputs in 0..{m - 1} and "
-                                  "one max_step per link", key="simulate.limits")
-            if not all(r > 0 for r in steps):
-                raise DesignError("chain max_step must be > 0", key="simulate.limits")
-            out.append(RelativeChain(idx, steps, ch.mode))
-        return cls(lo, hi, tuple(out))
-
-    def apply(self, u) -> np.ndarray:
-        """Applied input ``lim(u)`` for ``u`` of shape ``(..., m)``.
-
-        First the per-channel clip to ``[lower, upper]``, then every chain in order
-        (Eq. 33 for :func:`eq33_limits`).  This is what the plant receives; the controller
-        and, by default, the observer see the unlimited ``u`` (Section IV.A).
-
-        Parameters
-        ----------
-        u : array_like, shape (..., m)
-            Commanded input, last axis the ``m`` input channels [units of ``u``, e.g. deg
-            for the flaps of Eq. (33)]; any leading (batch, time) axes.
-
-        Returns
-        -------
-        ndarray, shape (..., m)
-            Limited input in the same channel convention as ``u`` (for a
-            ``"difference"`` chain its channels stay differences; see :meth:`positions`).
-
-        Examples
-        --------
-        >>> lim = eq33_limits(4)                        # ±35° first flap, ±2° neighbours
-        >>> lim.apply([40.0, 5.0, -1.0, 0.0])
-        array([35.,  2., -1.,  0.])
-        >>> InputLimits.build(2, bound=1.0).apply([[2.0, -0.5], [0.3, -3.0]])
-        array([[ 1. , -0.5],
-               [ 0.3, -1. ]])
-        """
-        v = np.clip(np.asarray(u, dtype=float), self.lower, self.upper)
-        for ch in self.chains:
-            idx = ch.channels
-            if ch.mode == "difference":
-                for i, r in zip(idx[1:], ch.max_step):
-                    v[..., i] = np.clip(v[..., i], -r, r)
-            else:
-                for prev, i, r in zip(idx[:-1], idx[1:], ch.max_step):
-                    v[..., i] = v[..., prev] + np.clip(v[..., i] - v[..., prev], -r, r)
-        return v
-
-    def positions(self, u_applied) -> np.ndarray:
-        """Surface positions of an applied input (running sums along "difference" chains).
-
-        Along each ``"difference"`` chain (Eq. 33: ``[u_1, δ_2, δ_3, δ_4]``) the position of
-        surface ``j`` is ``u_1 + δ_2 + … + δ_j``; all other channels (including those of
-        ``"position"`` chains) are returned unchanged.
-
-        Parameters
-        ----------
-        u_applied : array_like, shape (..., m)
-            Applied input, e.g. from :meth:`apply` or ``SimulationResult.u_applied``
-            [units of ``u``, e.g. deg]; any leading axes.
-
-        Returns
-        -------
-        ndarray, shape (..., m)
-            A new array of absolute surface positions [units of ``u``].
-
-        Examples
-        --------
-        >>> lim = eq33_limits(4)
-        >>> lim.positions(lim.apply([40.0, 5.0, -1.0, 0.0]))
-        array([35., 37., 36., 36.])
-        """
-        d = np.array(u_applied, dtype=float)
-        for ch in self.chains:
-            if ch.mode == "difference":
-                idx = list(ch.channels)
-                d[..., idx] = np.cumsum(d[..., idx], axis=-1)
-        return d
-
-
-def eq33_limits(m: int, channels=(0, 1, 2, 3), *, absolute: float = 35.0,
-                relative: float = 2.0, mode: str = "difference") -> InputLimits:
-    """The flap limits of Eq. (33): first flap ``±absolute``, neighbours ``±relative``.
-
-    Parameters
-    ----------
-    m : int
-        Number of plant inputs.
-    channels : sequence of int
-        Flap channels in chain order (default flaps 1-4 as inputs 0-3).
-    absolute, relative : float
-        Limits in the units of ``u`` (the paper: 35° and 2°).
-    mode : {"difference", "position"}
-        ``"difference"``: the paper's channels ``[u_1, δ_2, δ_3, δ_4]`` (differences);
-        ``"position"``: all channels are absolute flap deflections (each also ``±absolute``).
-    """
-    ch = tuple(int(i) for i in channels)
-    lo = np.full(m, -np.inf)
-    hi = np.full(m, np.inf)
-    if mode == "difference":
-        lo[ch[0]], hi[ch[0]] = -absolute, absolute
-    else:
-        lo[list(ch)], hi[list(ch)] = -absolute, absolute
-    return InputLimits.build(m, lower=lo, upper=hi,
-                             chains=[RelativeChain(ch, (relative,) * (len(ch) - 1), mode)])
 
 
 @dataclass(frozen=True)
@@ -511,6 +325,9 @@ class SimulationResult:
         Largest real part of ``frozen_eigenvalues`` [1/s].
     method : {"fixed", "adaptive"}
         Engine that produced the run.
+    convergence : Convergence or None
+        Set by :func:`ocmsweep.sweeps.simulation.run_cases`: the same run at half the step
+        compared with this one (single-member results).
     stats : dict
         Engine counters (adaptive: ``n_accepted``, ``n_rejected``, ``n_stages``, ``h_min``,
         ``h_max`` [s]).
@@ -543,6 +360,7 @@ class SimulationResult:
     frozen_abscissa: np.ndarray
     method: str = "fixed"
     stats: dict = field(default_factory=dict)
+    convergence: Optional[Convergence] = None
 
     @property
     def state_norm(self) -> np.ndarray:
@@ -647,9 +465,9 @@ def simulate(design: OcmDesign, plant, *, t_final: float, x0, gamma_x, gamma_y=N
     rec_idx = list(range(0, n_steps, int(record_every))) + [n_steps]
     thr = float(divergence_threshold)
     if st.engine == "adaptive":
-        rec = _run_adaptive(design, st, lp, h, rec_idx, thr)
+        rec = _run_adaptive(st, lp, h, rec_idx, thr)
     else:
-        rec = _run_fixed(design, st, lp, h, n_steps, rec_idx, thr)
+        rec = _run_fixed(st, lp, h, n_steps, rec_idx, thr)
     return _assemble(design, st, lp, rec, h, ts, growth_fraction, growth_windows)
 
 
@@ -838,6 +656,7 @@ class _Loop:
     S: int
     d: int
     Klqr_z: np.ndarray
+    system: LoopSystem
 
 
 @dataclass(frozen=True)
@@ -960,8 +779,28 @@ def _loop_matrices(design, st: _Setup) -> _Loop:
         Phi[1, :, :p] = Ce
         G_s[1, :, :p, :p] = st.Gy * scale.reshape(-1, 1, 1) if scale.size > 1 else st.Gy * scale[0]
         nu_s[1] = st.nu_y
+    weight = np.zeros((S, m, d))
+    weight[0, :, :n] = 1.0
+    if st.adapt_y:
+        weight[1, :, :p] = 1.0
+    cmd = st.command
+    Ez = Kff = None
+    if cmd is not None:
+        Ez = np.zeros((N, cmd.n_channels))
+        if cmd.B_plant is not None:
+            Ez[:n_p] = cmd.B_plant
+        if cmd.B_obs is not None:
+            Ez[ix] = cmd.B_obs
+        Ez[n_p + n:] = cmd.B_ref
+        Kff = cmd.K_ff
+    Klqr_z = design.K_lqr @ Sx
+    system = LoopSystem(
+        A0=A0, Bp=Bp_z, Bo=Bo_z, K0=Klqr_z, E=None, Phi=Phi, Gam=G_s, nu=nu_s, M=M, C_e=BtPz,
+        limits=st.limits, obs_applied=st.obs_applied,
+        Ce_eps=Ce if (st.adapt_y or has_D) else None, Dp=Dp, Dc=Dc, p=p, Ez=Ez, Kff=Kff,
+        weight=weight)
     return _Loop(mats, N, ix, A0, Bp_z, Bo_z, Ce, Dp, Dc, has_D, BtP, BtPz, M, Phi, G_s, nu_s,
-                 S, d, design.K_lqr @ Sx)
+                 S, d, Klqr_z, system)
 
 
 def _sample_step(design, st: _Setup, lp: _Loop, dt, step_safety, t_final):
@@ -971,7 +810,8 @@ def _sample_step(design, st: _Setup, lp: _Loop, dt, step_safety, t_final):
         r_scale = float(np.abs(st.command.evaluate(np.linspace(0.0, t_final, 201))).max())
     ts = _time_scale(design, lp.A0, lp.Bp_z + lp.Bo_z, lp.BtP, lp.Ce, st.Gx,
                      st.Gy if st.adapt_y else 0 * st.Gy, st.scale.max(), st.x0, st.xh0, st.xr0,
-                     st.command, r_scale, st.n_p)
+                     st.command, r_scale, st.n_p,
+                     float(max(np.max(st.nu_x), np.max(st.nu_y) if st.adapt_y else 0.0)))
     if dt is None:
         h = min(default_step(ts, safety=step_safety), t_final / 100.0)
     else:
@@ -983,177 +823,45 @@ def _sample_step(design, st: _Setup, lp: _Loop, dt, step_safety, t_final):
     return h, int(np.ceil(t_final / h - 1e-9)), ts
 
 
-def _gain_eig(M):
-    if M.shape[0] == 1:
-        return float(M[0, 0]), None
-    lam, V = np.linalg.eig(M)
-    if np.linalg.cond(V) > 1e8:
-        raise DesignError("B_c^T A_ref^-T P B_c is not diagonalizable (needed by the exact "
-                          "gain flow)", key="model.B")
-    return None, (lam, V, np.linalg.inv(V))
+def _initial_state(st: _Setup, lp: _Loop) -> np.ndarray:
+    z = np.zeros((st.b, lp.N))
+    z[:, :st.n_p] = st.x0
+    z[:, lp.ix] = st.xh0
+    z[:, st.n_p + st.n:] = st.xr0
+    return z
 
 
-def _run_fixed(design, st: _Setup, lp: _Loop, h, n_steps, rec_idx, thr) -> _Records:
-    """The fixed-step Strang splitting engine (exact gain half steps around RK4/Taylor)."""
-    b, m, N, S, d, n_p, n = st.b, st.m, lp.N, lp.S, lp.d, st.n_p, st.n
+def _run_fixed(st: _Setup, lp: _Loop, h, n_steps, rec_idx, thr) -> _Records:
+    """The fixed-step engine (:func:`~ocmsweep.core.fixed_step.integrate_fixed`)."""
     n_delay = int(round(st.delay / h)) if st.delay > 0 else 0
-    z = np.zeros((b, N, 1))
-    z[:, :n_p, 0] = st.x0
-    z[:, lp.ix, 0] = st.xh0
-    z[:, n_p + n:, 0] = st.xr0
-    K = np.zeros((S, b, m, lp.d))
-    mu, eig = _gain_eig(lp.M)
-    lim = st.limits.apply if st.limits is not None else None
-    rk = _Rk4(lp.Klqr_z, lp.A0, lp.Bp_z, lp.Bo_z, lp.Ce, lp.Dp, lp.Dc, lp.has_D, lim,
-              st.obs_applied, n, st.p, m, lp.ix, st.adapt_y, st.command, b)
-    n_rec = len(rec_idx)
-    rec_z = np.full((b, n_rec, N), np.nan)
-    rec_K = np.full((S, b, n_rec, m, d), np.nan)
-    rec_udel = np.zeros((b, n_rec, m)) if n_delay else None
-    is_rec = np.zeros(n_steps + 1, dtype=bool)
-    is_rec[rec_idx] = True
-    r_tab = None
-    if st.command is not None:
-        t_grid = np.arange(n_steps + 1) * h
-        r_tab = (st.command.evaluate(t_grid), st.command.evaluate(t_grid[:-1] + h / 2))
-    hA0, hBu = h * lp.A0, h * (lp.Bp_z + lp.Bo_z)
-    gain = _GainFlow(lp.Phi, lp.G_s, lp.nu_s, lp.M, mu, eig, lp.BtPz, h, m, S)
-    alive = np.ones(b, dtype=bool)
-    div_t = np.full(b, np.nan)
-    div_norm = np.full(b, np.nan)
-    last_rec = np.zeros(b, dtype=int)
-    thr2 = thr ** 2
-    has_D = lp.has_D
-
-    def boundary_eps(step):
-        """ε at a step boundary (for the gain flow; only needed with D terms)."""
-        if not has_D:
-            return None
-        u_del = hist[step % n_delay, 0] if n_delay else None
-        r = r_tab[0][step] if r_tab is not None else None
-        return rk.inputs(z, K, u_del, r)[3]
-
-    def record(j, step):
-        rec_z[:, j] = z[:, :, 0]
-        rec_K[:, :, j] = K
-        if n_delay:
-            rec_udel[:, j] = hist[step % n_delay, 0, :, :, 0]
-        last_rec[alive] = j
-
-    from .kernels import fixed_strang_steps, kernel_supports
-    if kernel_supports(has_D=has_D):
-        # the same steps compiled (ocmsweep.core.kernels); the loop below is the reference
-        c = np.ascontiguousarray
-        zc = c(z[:, :, 0])
-        lo = st.limits.lower if st.limits is not None else np.full(m, -np.inf)
-        hi = st.limits.upper if st.limits is not None else np.full(m, np.inf)
-        if mu is not None:
-            numu = lp.nu_s * mu
-            nulam, V, Vi = np.zeros((S, b, m), complex), np.eye(m, dtype=complex), \
-                np.eye(m, dtype=complex)
-        else:
-            numu = np.zeros_like(lp.nu_s)
-            lam, V, Vi = eig
-            nulam = lp.nu_s[:, :, None] * np.asarray(lam, dtype=complex)
-        n_steps, j = fixed_strang_steps(
-            z=zc, K=K, h=h, n_steps=n_steps, is_rec=is_rec, A0=c(lp.A0), Bp=c(lp.Bp_z),
-            Bo=c(lp.Bo_z), Klqr_z=c(lp.Klqr_z), Ce=c(lp.Ce), Phi=c(lp.Phi), G_s=c(lp.G_s),
-            numM=c(lp.nu_s[:, :, None, None] * lp.M), hnumu_half=c(0.5 * h * numu),
-            hnumu_full=c(h * numu), use_mu=mu is not None, nulam=c(nulam),
-            V=c(V, dtype=complex), Vi=c(Vi, dtype=complex), BtPz=c(lp.BtPz),
-            any_nu=gain.any_nu, n_x=n, ix0=lp.ix.start, p=st.p, adapt_y=st.adapt_y,
-            obs_applied=st.obs_applied, use_rk4=st.use_rk4, n_delay=n_delay,
-            has_lim=st.limits is not None, lower=c(lo, dtype=float), upper=c(hi, dtype=float),
-            thr2=thr2, rec_z=rec_z, rec_K=rec_K,
-            rec_udel=rec_udel if n_delay else np.zeros((b, 1, m)), alive=alive, div_t=div_t,
-            div_norm=div_norm, last_rec=last_rec,
-            r_steps=None if r_tab is None else c(np.reshape(r_tab[0], (n_steps + 1, -1))),
-            r_half=None if r_tab is None else c(np.reshape(r_tab[1], (n_steps, -1))),
-            Ez=rk.Ez, Kff=rk.Kff, chains=st.limits.chains if st.limits is not None else ())
-        n_keep = j + 1
-        t = np.asarray(rec_idx[:n_keep], dtype=float) * h
-        udel = rec_udel[:, :n_keep] if n_delay else None
-        return _Records(t, rec_z[:, :n_keep], rec_K[:, :, :n_keep], udel, alive, div_t,
-                        div_norm, last_rec, n_steps, rk.inputs, {"method": "fixed"})
-    hist = np.zeros((max(n_delay, 1), 4, b, m, 1)) if n_delay else None
-    with np.errstate(all="ignore"):
-        j = 0
-        record(0, 0)
-        gain.advance(z, K, boundary_eps(0), 0.5)
-        for step in range(n_steps):
-            if st.use_rk4:
-                rk.step(z, K, h, step, hist, n_delay, r_tab)
-            else:
-                rk.linear_step(z, K, lp.Phi, hA0, hBu)
-            nrm = (z.mT @ z).ravel()
-            if not nrm.max() <= thr2:
-                bad = alive & ~(nrm <= thr2)
-                div_t[bad] = (step + 1) * h
-                div_norm[bad] = np.sqrt(nrm[bad])
-                alive &= ~bad
-                z[bad] = 0.0
-                K[:, bad] = 0.0
-                if not alive.any():
-                    n_steps = step + 1
-                    break
-            last = step + 1 == n_steps
-            if is_rec[step + 1]:
-                gain.advance(z, K, boundary_eps(step + 1), 0.5)
-                j += 1
-                record(j, step + 1)
-                if not last:
-                    gain.advance(z, K, boundary_eps(step + 1), 0.5)
-            else:
-                gain.advance(z, K, boundary_eps(step + 1), 1.0)
-    n_keep = j + 1
-    t = np.asarray(rec_idx[:n_keep], dtype=float) * h
-    udel = rec_udel[:, :n_keep] if n_delay else None
-    return _Records(t, rec_z[:, :n_keep], rec_K[:, :, :n_keep], udel, alive, div_t, div_norm,
-                    last_rec, n_steps, rk.inputs, {"method": "fixed"})
+    sol = integrate_fixed(lp.system, _initial_state(st, lp), h=h, n_steps=n_steps,
+                          rec_idx=rec_idx, divergence_threshold=thr, delay_steps=n_delay,
+                          command=None if st.command is None else st.command.evaluate,
+                          use_rk4=st.use_rk4)
+    return _Records(sol.t, sol.z, sol.K, sol.u_del, sol.alive, sol.diverged_time,
+                    sol.diverged_norm, sol.last_sample, sol.n_steps, lp.system.inputs,
+                    {"method": "fixed"})
 
 
-def _run_adaptive(design, st: _Setup, lp: _Loop, h, rec_idx, thr) -> _Records:
-    """The error-controlled ARK4(3)6L[2]SA engine (:func:`integrate_adaptive`)."""
-    b, m, N, S, n_p, n, p = st.b, st.m, lp.N, lp.S, st.n_p, st.n, st.p
-    z = np.zeros((b, N, 1))
-    z[:, :n_p, 0] = st.x0
-    z[:, lp.ix, 0] = st.xh0
-    z[:, n_p + n:, 0] = st.xr0
-    weight = np.zeros((S, m, lp.d))
-    weight[0, :, :n] = 1.0
-    if st.adapt_y:
-        weight[1, :, :p] = 1.0
+def _run_adaptive(st: _Setup, lp: _Loop, h, rec_idx, thr) -> _Records:
+    """The error-controlled engine (:func:`integrate_adaptive`)."""
+    b, m, N, S = st.b, st.m, lp.N, lp.S
+    system = lp.system
     cmd = st.command
-    Ez = Kff = None
-    if cmd is not None:
-        Ez = np.zeros((N, cmd.n_channels))
-        if cmd.B_plant is not None:
-            Ez[:n_p] = cmd.B_plant
-        if cmd.B_obs is not None:
-            Ez[lp.ix] = cmd.B_obs
-        Ez[n_p + n:] = cmd.B_ref
-        Kff = cmd.K_ff
-    system = LoopSystem(
-        A0=lp.A0, Bp=lp.Bp_z, Bo=lp.Bo_z, K0=lp.Klqr_z, E=None, Phi=lp.Phi, Gam=lp.G_s,
-        nu=lp.nu_s, M=lp.M, C_e=lp.BtPz, lim=st.limits.apply if st.limits is not None else None,
-        obs_applied=st.obs_applied, Ce_eps=lp.Ce if (st.adapt_y or lp.has_D) else None,
-        Dp=lp.Dp, Dc=lp.Dc, p=p, Ez=Ez, Kff=Kff, weight=weight)
     t_out = np.asarray(rec_idx, dtype=float) * h
     scheme = default_scheme(system, N, (S, b, m, lp.d))
     sol = integrate_adaptive(
-        system, z, np.zeros((S, b, m, lp.d)), t_out=t_out, rtol=st.rtol, atol=st.atol,
-        delay=st.delay, command=None if cmd is None else (lambda t: cmd.evaluate([t])[0]),
+        system, _initial_state(st, lp)[..., None], np.zeros((S, b, m, lp.d)), t_out=t_out,
+        rtol=st.rtol, atol=st.atol, delay=st.delay,
+        command=None if cmd is None else (lambda t: cmd.evaluate([t])[0]),
         breakpoints=_command_breakpoints(cmd), divergence_threshold=thr,
         h_init=0.1 * h, scheme=scheme)
     n_steps = int(round(sol.t[-1] / h)) if sol.t.size else 0
-
-    def inputs(zk, Kk, u_del, r):
-        return system.inputs(zk, Kk, u_del, r)
-
-    stats = {"method": "adaptive", "scheme": scheme, "n_accepted": sol.n_steps, "n_rejected": sol.n_rejected,
-             "n_stages": sol.n_stages, "h_min": sol.h_min, "h_max": sol.h_max}
+    stats = {"method": "adaptive", "scheme": scheme, "n_accepted": sol.n_steps,
+             "n_rejected": sol.n_rejected, "n_stages": sol.n_stages, "h_min": sol.h_min,
+             "h_max": sol.h_max}
     return _Records(sol.t, sol.z, sol.K, sol.u_del, sol.alive, sol.diverged_time,
-                    sol.diverged_norm, sol.last_sample, n_steps, inputs, stats)
+                    sol.diverged_norm, sol.last_sample, n_steps, system.inputs, stats)
 
 
 def _command_breakpoints(cmd):
@@ -1215,192 +923,8 @@ def _assemble(design, st: _Setup, lp: _Loop, rec: _Records, h, ts, growth_fracti
 
 
 
-class _GainFlow:
-    """Exact flow of the OCM gain equations (Eqs. 6-7) with the states frozen.
-
-    For each stacked gain ``K_s`` (s = 0: ``K_x`` with ``φ = x̂``; s = 1: ``K_y`` with
-    ``φ = ε``): ``K += h φ1(h nu σ M) (c + nu M K φ) (Γ φ)^T``, ``c = B_c^T P e``.
-    """
-
-    def __init__(self, Phi, G_s, nu_s, M, mu, eig, BtPz, h, m, S):
-        self.Phi = Phi                                   # (S, b, d, N)
-        self.G = G_s                                     # (S, b, d, d)
-        self.BtPz = BtPz
-        self.h = h
-        self.mu = mu
-        self.eig = eig
-        self.numM = nu_s[:, :, None, None] * M           # (S, b, m, m)
-        self.any_nu = bool(np.any(nu_s > 0))
-        if mu is not None:
-            numu = nu_s[:, :, None, None] * mu            # (S, b, 1, 1), ≤ 0
-            self.hnumu = {0.5: 0.5 * h * numu, 1.0: h * numu}
-        else:
-            self.nulam = nu_s[:, :, None, None] * eig[0][:, None]   # (S, b, m, 1)
-
-    def advance(self, z, K, eps, frac):
-        """``K ← K(t + frac·h)`` in place, states ``z`` frozen (ε given when D ≠ 0)."""
-        phi = self.Phi @ z                                # (S, b, d, 1)
-        if eps is not None and phi.shape[0] > 1:
-            phi[1, :, :eps.shape[1]] = eps
-        g = self.G @ phi
-        hh = frac * self.h
-        if self.any_nu:
-            X = phi.mT @ g                                # σ = φ^T Γ φ, (S, b, 1, 1)
-            r0 = self.numM @ (K @ phi)
-            r0 += self.BtPz @ z
-            if self.mu is not None:
-                X *= self.hnumu[frac]
-                X -= 1e-300
-                ph = np.expm1(X)
-                ph /= X
-                ph *= hh
-                r0 *= ph
-            else:
-                lam, V, Vi = self.eig
-                X = X * (hh * self.nulam) - 1e-300
-                q = (Vi @ r0) * (np.expm1(X) / X)
-                r0 = (V @ q).real
-                r0 *= hh
-        else:
-            r0 = hh * (self.BtPz @ z)
-        K += r0 @ g.mT
-
-
-class _Rk4:
-    """State sub-flow with frozen gains: input evaluation and one step."""
-
-    def __init__(self, Klqr_z, A0, Bp_z, Bo_z, Ce, Dp, Dc, has_D, lim, obs_applied,
-                 n, p, m, ix, adapt_y, command, b):
-        self.Klqr_z, self.A0, self.Bp, self.Bo, self.Ce = Klqr_z, A0, Bp_z, Bo_z, Ce
-        self.Bu = Bp_z + Bo_z
-        self.Dp, self.Dc, self.dD = Dp, Dc, Dp - Dc
-        self.has_D, self.lim, self.obs_applied = has_D, lim, obs_applied
-        self.n, self.p, self.m, self.ix, self.adapt_y = n, p, m, ix, adapt_y
-        self.eye = np.eye(m)
-        self.Kff = self.Ez = None
-        if command is not None:
-            q = command.n_channels
-            N = A0.shape[1]
-            n_p = N - 2 * n
-            Ez = np.zeros((N, q))
-            if command.B_plant is not None:
-                Ez[:n_p] = command.B_plant
-            if command.B_obs is not None:
-                Ez[ix] = command.B_obs
-            Ez[n_p + n:] = command.B_ref
-            self.Ez = Ez
-            if command.K_ff is not None:
-                self.Kff = command.K_ff
-
-    def _gains(self, K):
-        Kt = K[0, ..., :self.n]
-        Ky = K[1, ..., :self.p] if self.adapt_y else None
-        return Kt, Ky
-
-    def _limit(self, u):
-        return self.lim(u[..., 0])[..., None]
-
-    def inputs(self, z, K, u_del, r, gains=None):
-        """Commanded u, observer input u_o, applied u_a and ε = y - ŷ (all (b, ·, 1))."""
-        Kt, Ky = gains if gains is not None else self._gains(K)
-        xh = z[..., self.ix, :]
-        base = self.Klqr_z @ z
-        base += Kt @ xh
-        if self.Kff is not None:
-            base += (r @ self.Kff.T)[..., None, :, None]
-        eps0 = self.Ce @ z
-        lim = self.lim
-        if u_del is not None:
-            ua = self._limit(u_del) if lim else u_del
-            uo = ua if self.obs_applied else u_del
-            eps = eps0 + self.Dp @ ua - self.Dc @ uo if self.has_D else eps0
-            u = base + Ky @ eps if Ky is not None else base
-            return u, uo, ua, eps
-        if not self.has_D or Ky is None:
-            u = base + Ky @ eps0 if Ky is not None else base
-            ua = self._limit(u) if lim else u
-            uo = ua if self.obs_applied else u
-            eps = eps0 + self.Dp @ ua - self.Dc @ uo if self.has_D else eps0
-            return u, uo, ua, eps
-        # direct feed-through with K_y and no delay: algebraic loop in u
-        u = np.linalg.solve(self.eye - Ky @ self.dD, base + Ky @ eps0)
-        if not lim:
-            return u, u, u, eps0 + self.dD @ u
-        for _ in range(50):                        # fixed point through the limits
-            ua = self._limit(u)
-            uo = ua if self.obs_applied else u
-            eps = eps0 + self.Dp @ ua - self.Dc @ uo
-            u_new = base + Ky @ eps
-            done = np.allclose(u_new, u, rtol=1e-13, atol=1e-300)
-            u = u_new
-            if done:
-                break
-        ua = self._limit(u)
-        uo = ua if self.obs_applied else u
-        return u, uo, ua, eps0 + self.Dp @ ua - self.Dc @ uo
-
-    def _deriv(self, z, gains, u_del, r):
-        u, uo, ua, _ = self.inputs(z, None, u_del, r, gains)
-        if ua is uo:
-            dz = self.A0 @ z + self.Bu @ ua
-        else:
-            dz = self.A0 @ z + self.Bp @ ua + self.Bo @ uo
-        if self.Ez is not None:
-            dz += (r @ self.Ez.T)[..., None, :, None]
-        return dz, u
-
-    def step(self, z, K, h, step, hist, n_delay, r_tab):
-        """One classical RK4 step of the state flow (frozen gains), in place."""
-        gains = self._gains(K)
-        if r_tab is not None:
-            r0, rm, r1 = r_tab[0][step], r_tab[1][step], r_tab[0][step + 1]
-        else:
-            r0 = rm = r1 = None
-        if n_delay:
-            buf = hist[step % n_delay]
-            d0, d1, d2, d3 = buf[0], buf[1], buf[2], buf[3]
-        else:
-            buf = None
-            d0 = d1 = d2 = d3 = None
-        k1, u1 = self._deriv(z, gains, d0, r0)
-        k2, u2 = self._deriv(z + (0.5 * h) * k1, gains, d1, rm)
-        k3, u3 = self._deriv(z + (0.5 * h) * k2, gains, d2, rm)
-        k4, u4 = self._deriv(z + h * k3, gains, d3, r1)
-        if buf is not None:
-            buf[0], buf[1], buf[2], buf[3] = u1, u2, u3, u4
-        k2 += k3
-        k2 *= 2.0
-        k1 += k4
-        k1 += k2
-        k1 *= h / 6.0
-        z += k1
-
-    def linear_step(self, z, K, Phi, hA0, hBu):
-        """Same step for the linear loop: ``z ← Σ_{k≤4} (A_z h)^k / k! z`` (Horner).
-
-        ``u = G z`` with ``G = K_lqr S_x + Σ_s K_s Φ_s`` (Φ_s picks x̂ and ε = C_p x - C_c x̂).
-        """
-        G = (K @ Phi).sum(axis=0) if K.shape[0] > 1 else K[0] @ Phi[0]
-        G += self.Klqr_z
-        if self.adapt_y and self.has_D:
-            Ky = K[1, :, :, :self.p]
-            G = np.linalg.solve(self.eye - Ky @ self.dD, G)
-        T = hBu @ G
-        T += hA0
-        v = T @ z
-        v *= 0.25
-        v += z
-        v = T @ v
-        v *= 1.0 / 3.0
-        v += z
-        v = T @ v
-        v *= 0.5
-        v += z
-        v = T @ v
-        z += v
-
-
-def _time_scale(design, A0, Bu, BtP, Ce, Gx, Gy, gmax, x0, xh0, xr0, command, r_scale, n_p):
+def _time_scale(design, A0, Bu, BtP, Ce, Gx, Gy, gmax, x0, xh0, xr0, command, r_scale, n_p,
+                nu_max=0.0):
     mdl = design.model
     base = A0 + Bu @ (design.K_lqr @ np.eye(A0.shape[1])[n_p:n_p + mdl.n_states])
     rho_lin = float(np.abs(np.linalg.eigvals(base)).max())
@@ -1410,8 +934,12 @@ def _time_scale(design, A0, Bu, BtP, Ce, Gx, Gy, gmax, x0, xh0, xr0, command, r_
         X = max(X, r_scale * np.linalg.norm(np.linalg.solve(design.A_ref, command.B_ref), 2))
     c_norm = float(np.linalg.norm(Ce, 2, axis=(1, 2)).max()) if Ce.size else 0.0
     rb = float(np.abs(np.linalg.eigvals(mdl.B.T @ design.P @ mdl.B)).max())
-    w2 = rb * gmax * (np.linalg.norm(Gx, 2) + np.linalg.norm(Gy, 2) * c_norm ** 2) * X ** 2
-    return max(10.0 * rho_lin, float(np.sqrt(w2)), 1e-9)
+    sigma = gmax * (np.linalg.norm(Gx, 2) + np.linalg.norm(Gy, 2) * c_norm ** 2) * X ** 2
+    w2 = rb * sigma
+    # the frozen-state gain flow turns at nu σ Im λ(M) (complex λ: several inputs)
+    M = mdl.B.T @ np.linalg.solve(design.A_ref.T, design.P @ mdl.B)
+    w_osc = nu_max * sigma * float(np.abs(np.linalg.eigvals(M).imag).max())
+    return max(10.0 * rho_lin, float(np.sqrt(w2)), w_osc, 1e-9)
 
 
 def learning_rate_matrix(G, k, key):

@@ -36,8 +36,10 @@ from ..models.linear_model import LinearModel
 from ..core.lqg import kalman, lqr, ltr_process_noise
 from ..models.ase.aircraft import GTMParams, gtm_like
 from ..core.ocm import asymptotic_gain, lyapunov_P
-from ..core.integrator import LoopSystem, default_scheme, integrate_adaptive
-from ..core.simulate import InputLimits
+from ..core.fixed_step import integrate_fixed
+from ..core.inputs import InputLimits
+from ..core.integrator import default_scheme, integrate_adaptive
+from ..core.loop import LoopSystem
 from ..core.stability import StableIntervals, stable_s_intervals
 
 __all__ = [
@@ -66,6 +68,8 @@ __all__ = [
     "closed_loop",
     "stable_nu_x",
     "elastic_poles",
+    "flutter_loop_system",
+    "gain_oscillation_rate",
     "simulate_adaptive",
     "doublet",
 ]
@@ -485,6 +489,16 @@ class AdaptiveRun:
         Final adaptive gain.
     state_norm : ndarray, shape (k,)
         ``||[x; x_int; x̂; x_ref]||_2``.
+    z : ndarray, shape (k, N)
+        The loop state ``[x; x_int; x̂; x_ref]`` of :func:`flutter_loop_system` at the samples.
+    dt : float
+        Fixed step (``method="fixed"``) or sample step [s].
+    stats : dict
+        Engine statistics (``method``; fixed: ``n_steps``, ``compiled``; adaptive:
+        ``n_accepted``, ``n_rejected``).
+    u_cmd_abs_max : ndarray, shape (5,)
+        Largest ``|u_cmd|`` per input over every step of the fixed engine (over the
+        samples with the adaptive one) [rad].
     """
 
     t: np.ndarray
@@ -497,6 +511,10 @@ class AdaptiveRun:
     K_x_norm: np.ndarray
     K_x: np.ndarray
     state_norm: np.ndarray
+    z: np.ndarray
+    dt: float
+    stats: dict
+    u_cmd_abs_max: np.ndarray
 
 
 def flap_channel_map(n_flaps: int = 4) -> np.ndarray:
@@ -1136,29 +1154,153 @@ def doublet(amplitude: float, width: float, t_start: float = 1.0):
     return gamma_c
 
 
+def flutter_loop_system(design: FlutterDesign, reference: ReferenceModel, plant: AsePlant, *,
+                        nu_x: float, gamma_x, limits: InputLimits | None = None,
+                        observer_input: str = "commanded") -> LoopSystem:
+    """The flutter-suppression loop (Eqs. 32, 42-49) as the core :class:`LoopSystem`.
+
+    State ``z = [x (n_p); x_int; x̂ (n_c); x_ref (n_c + 1)]``, command ``gamma_c``::
+
+        u       = [K^rb; K_f] x̄ + [K_r^rb; 0] gamma_c + [0; K_x] x̄        (Eqs. 41, 46, 49)
+        x'      = A_p x + B_p u_a                                           (Eq. 32)
+        x_int'  = C_p^t x - gamma_c                                         (Eq. 34)
+        x̂'      = A_c x̂ + B_c u_o + L (y - ŷ),  y = C_p x + D_p u_a,  ŷ = C_c x̂ + D_c u_o
+        x_ref'  = A_ref x_ref + B_ref gamma_c
+        K_x'    = B_wf^T (P e + nu_x A_ref^-T P B_wf K_x x̄) x̄^T Γ_x         (Eq. 47)
+
+    with ``x̄ = [x_int; x_rb; x̂_e]``, ``e = x_ref - x̄``, ``u_a = lim(u)`` (Eq. 33) reaching
+    the plant *and its sensors* (the accelerometers' ``D_p u_a``), and ``u_o`` the commanded
+    ``u`` (``observer_input="commanded"``, the paper: the limits are not known to the
+    controller) or ``u_a`` (``"applied"``).  ``K_x`` is carried as a 5-row gain whose
+    elevator row stays zero (``B^T P e`` and ``M`` padded with a zero row/column).
+
+    Parameters
+    ----------
+    design, reference, plant
+        As in :func:`simulate_adaptive`.
+    nu_x : float
+        OCM modification parameter [-].
+    gamma_x : array_like, shape (n_c + 1,)
+        Diagonal of ``Γ_x`` (zeros: not adapting).
+    limits : InputLimits, optional
+        Limits on the 5 plant inputs.
+    observer_input : {"commanded", "applied"}
+        What the observer's model receives.
+
+    Returns
+    -------
+    LoopSystem
+
+    Raises
+    ------
+    DesignError
+        Bad ``gamma_x`` or ``observer_input``.
+
+    Examples
+    --------
+    >>> sys = flutter_loop_system(d, ref, plant, nu_x=35.0, gamma_x=g)   # doctest: +SKIP
+    >>> sys.A0.shape                                                     # doctest: +SKIP
+    (1, 255, 255)
+    """
+    if observer_input not in ("commanded", "applied"):
+        raise DesignError("observer_input must be 'commanded' or 'applied'",
+                          key="suppression.runs.observer_input")
+    loop = closed_loop(design, reference, plant)
+    ctl, p = design.plant.model, plant.model
+    n_p, n_c, m = loop.n_p, loop.n_c, ctl.n_inputs
+    Gam = np.asarray(gamma_x, dtype=float)
+    if Gam.shape != (n_c + 1,) or np.any(Gam < 0) or not np.all(np.isfinite(Gam)):
+        raise DesignError(f"gamma_x must be {n_c + 1} finite non-negative entries",
+                          key="simulate.gamma_x")
+    N = loop.F_0.shape[0]
+    Nz = N + n_c + 1
+    ix = slice(n_p + 1, N)                              # x̂
+    B = design.B_wf
+    P, A_ref = reference.P, reference.A_ref
+    L = design.L
+    A0 = np.zeros((1, Nz, Nz))
+    A0[0, :n_p, :n_p] = p.A
+    A0[0, n_p, :n_p] = p.C[0]                           # x_int' = gamma (the plant's)
+    A0[0, ix, :n_p] = L @ p.C
+    A0[0, ix, ix] = ctl.A - L @ ctl.C
+    A0[0, N:, N:] = A_ref
+    Bp = np.zeros((1, Nz, m))                           # what u_a reaches: plant, sensors
+    Bp[0, :n_p] = p.B
+    Bp[0, ix] = L @ p.D
+    Bo = np.zeros((1, Nz, m))                           # the observer's model input u_o
+    Bo[0, ix] = ctl.B - L @ ctl.D
+    K0 = np.zeros((m, Nz))
+    K0[:, :N] = loop.G_u
+    Phi = np.zeros((1, 1, n_c + 1, Nz))
+    Phi[0, 0, :, :N] = loop.Phi
+    BtP = B.T @ P
+    C_e = np.zeros((m, Nz))                             # B^T P e (flap rows), e = x_ref - x̄
+    C_e[1:, :N] = -BtP @ loop.Phi
+    C_e[1:, N:] = BtP
+    M = np.zeros((m, m))
+    M[1:, 1:] = B.T @ np.linalg.solve(A_ref.T, P @ B)
+    Ez = np.zeros((Nz, 1))
+    Ez[n_p, 0] = -1.0                                   # x_int' = gamma - gamma_c
+    Ez[N:, 0] = reference.B_ref[:, 0]
+    weight = np.ones((1, m, n_c + 1))
+    weight[0, 0] = 0.0
+    return LoopSystem(A0=A0, Bp=Bp, Bo=Bo, K0=K0, E=None, Phi=Phi,
+                      Gam=np.diag(Gam)[None, None], nu=np.full((1, 1), float(nu_x)), M=M,
+                      C_e=C_e, limits=limits, obs_applied=observer_input == "applied",
+                      Ce_eps=None, Dp=None, Dc=None, p=0, Ez=Ez, Kff=loop.g_r,
+                      weight=weight)
+
+
+def gain_oscillation_rate(design: FlutterDesign, reference: ReferenceModel, gamma_x, *,
+                          nu_x: float, amplitude: float) -> float:
+    """A-priori rate of the adaptive gains' oscillation ``nu_x σ |λ(M)|_max`` [rad/s].
+
+    ``M = B_wf^T A_ref^-T P B_wf`` (complex eigenvalues: the frozen-state gain flow of
+    Eq. (47) relaxes and oscillates at ``nu_x σ λ(M)``), ``σ = x̄^T Γ_x x̄`` evaluated at
+    the reference model's steady state for a constant command of ``amplitude`` [rad]
+    (``x̄ ≈ x_ref = -A_ref^-1 B_ref amplitude``, which ``x̄`` tracks).
+
+    Parameters
+    ----------
+    design, reference
+        As in :func:`simulate_adaptive`.
+    gamma_x : array_like, shape (n_c + 1,)
+        Diagonal of ``Γ_x``.
+    nu_x : float
+        OCM modification parameter.
+    amplitude : float
+        Command amplitude [rad].
+
+    Returns
+    -------
+    float
+        [rad/s] (0 without adaptation).
+
+    Examples
+    --------
+    >>> w = gain_oscillation_rate(d, ref, g, nu_x=35.0, amplitude=np.radians(2))  # doctest: +SKIP
+    """
+    B, P, A_ref = design.B_wf, reference.P, reference.A_ref
+    M = B.T @ np.linalg.solve(A_ref.T, P @ B)
+    x_ss = -np.linalg.solve(A_ref, reference.B_ref[:, 0]) * float(amplitude)
+    sigma = float(x_ss @ (np.asarray(gamma_x, dtype=float) * x_ss))
+    return float(nu_x) * sigma * float(np.abs(np.linalg.eigvals(M)).max())
+
+
 def simulate_adaptive(design: FlutterDesign, reference: ReferenceModel, plant: AsePlant, *,
                       nu_x: float, gamma_x, gamma_c, t_final: float, dt: float = 1e-3,
                       limits: InputLimits | None = None, record_every: int = 10,
                       method: str = "fixed", rtol: float = 1e-6,
-                      atol: float = 1e-9) -> AdaptiveRun:
+                      atol: float = 1e-9, observer_input: str = "commanded") -> AdaptiveRun:
     """Finite learning-rate OCM flutter loop (Eqs. 46, 47, 49) in the time domain.
 
-    ``u = [K^rb x̄ + K_r gamma_c; K_f x̄ + K_x x̄]``, the plant receives ``lim(u)``, the
-    observer the commanded ``u``; ``K_x(0) = 0`` and::
-
-        K_x' = B_wf^T (P e + nu_x A_ref^-T P B_wf K_x x̄) x̄^T Γ_x        (Eq. 47)
-
-    Integration.  ``method="adaptive"``: the shared error-controlled engine of
-    :mod:`ocmsweep.core.integrator` (ARK4(3)6L[2]SA for this 447-unknown loop, see
-    :func:`~ocmsweep.core.integrator.default_scheme`; the stiff ``nu_x`` gain term implicit
-    and solved exactly, steps ending at the command switches
-    ``gamma_c.breakpoints`` when given, saturation switches by step rejection).
-    ``method="fixed"`` (default; faster on this model, see ``docs/simulation.md``): Strang
-    splitting of fixed step ``dt`` [s] — half a step of the exact
-    gain flow (states frozen: ``K += h φ1(h nu σ M) (B^T P e + nu M K x̄) (Γ x̄)^T`` with
-    ``M = B_wf^T A_ref^-T P B_wf``, ``σ = x̄^T Γ x̄``, ``φ1(X) = (e^X - I) X^-1``), a classical
-    RK4 step of the states with frozen gains (command sampled at the stage times), another
-    half gain step.
+    The loop is :func:`flutter_loop_system` (the plant and its accelerometers receive the
+    limited ``u_a``; the observer's model the commanded ``u``, or ``u_a`` with
+    ``observer_input="applied"``), run by the core engines: ``method="fixed"`` (default):
+    :func:`ocmsweep.core.fixed_step.integrate_fixed` (Strang splitting: exact gain half
+    steps around RK4, step ``dt``); ``method="adaptive"``: the error-controlled
+    :func:`ocmsweep.core.integrator.integrate_adaptive` (steps end at the command switches
+    ``gamma_c.breakpoints`` when given).
 
     Parameters
     ----------
@@ -1190,6 +1332,8 @@ def simulate_adaptive(design: FlutterDesign, reference: ReferenceModel, plant: A
         Integrator (above).
     rtol, atol : float
         Local error tolerances of the adaptive method (relative; absolute [rad, rad/s]).
+    observer_input : {"commanded", "applied"}
+        What the observer's model receives (the sensors always see the applied input).
 
     Returns
     -------
@@ -1198,7 +1342,7 @@ def simulate_adaptive(design: FlutterDesign, reference: ReferenceModel, plant: A
     Raises
     ------
     DesignError
-        Bad ``gamma_x`` or ``method``, or the run diverged.
+        Bad ``gamma_x``, ``dt``, ``t_final`` or ``method``, or the run diverged.
 
     Examples
     --------
@@ -1210,200 +1354,58 @@ def simulate_adaptive(design: FlutterDesign, reference: ReferenceModel, plant: A
     """
     if method not in ("adaptive", "fixed"):
         raise DesignError("method must be 'adaptive' or 'fixed'", key="simulate.method")
-    loop = closed_loop(design, reference, plant)
-    n_c = loop.n_c
-    Gam = np.asarray(gamma_x, dtype=float)
-    if Gam.shape != (n_c + 1,) or np.any(Gam < 0):
-        raise DesignError(f"gamma_x must be {n_c + 1} non-negative entries",
-                          key="simulate.gamma_x")
-    system = _flutter_loop_system(design, reference, plant, loop, nu_x, Gam, limits)
-    n_steps = int(round(t_final / dt))
-    nu_x = float(nu_x)
-    t_rec = np.arange(0, n_steps + 1, int(record_every)) * dt
-    t_out = t_rec if t_rec[-1] == n_steps * dt else np.append(t_rec, n_steps * dt)
-    r_of = (lambda t: np.atleast_1d(np.asarray(gamma_c(t), dtype=float)).reshape(-1)[:1])
-    if method == "adaptive":
-        z, K = _flutter_adaptive(system, t_out, r_of, gamma_c, rtol, atol, dt)
-    else:
-        z, K = _flutter_fixed(design, reference, plant, loop, nu_x, Gam, limits, gamma_c,
-                              n_steps, dt, t_out)
-    if not np.all(np.isfinite(z)):
-        raise DesignError("the simulation diverged", key="simulate")
-    K_end = K[-1]
-    z, K = z[:t_rec.size], K[:t_rec.size]
-    return _flutter_run(system, reference, plant, loop, t_rec, z, K, K_end, gamma_c)
-
-
-def _flutter_loop_system(design, reference, plant, loop, nu_x, Gam, limits) -> LoopSystem:
-    """The flutter loop (state ``z = [w; x_ref]``) as a core :class:`LoopSystem`."""
-    ctl, p = design.plant.model, plant.model
-    n_p, n_c, m = loop.n_p, loop.n_c, ctl.n_inputs
-    N = loop.F_0.shape[0]
-    Nz = N + n_c + 1
-    B = design.B_wf
-    P, A_ref = reference.P, reference.A_ref
-    B_t = ctl.B + design.L @ (p.D - ctl.D)
-    Fw = loop.F_0 - np.vstack([p.B, np.zeros((1, m)), B_t]) @ loop.G_u
-    A0 = np.zeros((1, Nz, Nz))
-    A0[0, :N, :N] = Fw
-    A0[0, N:, N:] = A_ref
-    Bp = np.zeros((1, Nz, m))
-    Bp[0, :n_p] = p.B
-    Bo = np.zeros((1, Nz, m))
-    Bo[0, n_p + 1:N] = B_t
-    K0 = np.zeros((m, Nz))
-    K0[:, :N] = loop.G_u
-    E = np.zeros((m, m - 1))
-    E[1:] = np.eye(m - 1)
-    Phi = np.zeros((1, 1, n_c + 1, Nz))
-    Phi[0, 0, :, :N] = loop.Phi
-    BtP = B.T @ P
-    C_e = np.zeros((m - 1, Nz))                         # B^T P e, e = x_ref - x̄
-    C_e[:, :N] = -BtP @ loop.Phi
-    C_e[:, N:] = BtP
-    Ez = np.zeros((Nz, 1))
-    Ez[n_p, 0] = -1.0                                   # x_int' = gamma - gamma_c
-    Ez[N:, 0] = reference.B_ref[:, 0]
-    return LoopSystem(A0=A0, Bp=Bp, Bo=Bo, K0=K0, E=E, Phi=Phi,
-                      Gam=np.diag(Gam)[None, None], nu=np.full((1, 1), float(nu_x)),
-                      M=B.T @ np.linalg.solve(A_ref.T, P @ B), C_e=C_e,
-                      lim=limits.apply if limits is not None else None, obs_applied=False,
-                      Ce_eps=None, Dp=None, Dc=None, p=0, Ez=Ez, Kff=loop.g_r,
-                      weight=np.ones((1, m - 1, n_c + 1)))
-
-
-def _flutter_adaptive(system, t_out, r_of, gamma_c, rtol, atol, dt):
+    if not (np.isfinite(t_final) and t_final > 0):
+        raise DesignError(f"t_final must be > 0, got {t_final}", key="simulate.t_final")
+    if not (np.isfinite(dt) and 0 < dt <= t_final):
+        raise DesignError(f"dt must be in (0, t_final], got {dt}", key="simulate.dt")
+    if int(record_every) < 1:
+        raise DesignError("record_every must be >= 1", key="simulate.record_every")
+    system = flutter_loop_system(design, reference, plant, nu_x=nu_x, gamma_x=gamma_x,
+                                 limits=limits, observer_input=observer_input)
     Nz = system.A0.shape[1]
-    m_K, d = system.weight.shape[1:]
-    bp = tuple(getattr(gamma_c, "breakpoints", ()))
-    sol = integrate_adaptive(system, np.zeros((1, Nz, 1)), np.zeros((1, 1, m_K, d)),
-                             t_out=t_out, rtol=rtol, atol=atol, command=r_of, breakpoints=bp,
-                             h_init=dt, divergence_threshold=1e12,
-                             scheme=default_scheme(system, Nz, (1, 1, m_K, d)))
-    z = np.full((t_out.size, Nz), np.nan)
-    K = np.full((t_out.size, m_K, d), np.nan)
-    k = sol.t.size if sol.alive[0] else sol.last_sample[0] + 1
-    z[:k] = sol.z[0, :k]
-    K[:k] = sol.K[0, 0, :k]
-    return z, K
-
-
-def _flutter_fixed(design, reference, plant, loop, nu_x, Gam, limits, gamma_c, n_steps, dt,
-                   t_out):
-    """Fixed-step Strang splitting (exact gain half steps around RK4), samples at ``t_out``;
-    returns ``z = [w; x_ref]`` (k, Nz) and ``K`` (k, 4, n_c + 1)."""
-    ctl, p = design.plant.model, plant.model
-    n_p, n_c, m = loop.n_p, loop.n_c, ctl.n_inputs
-    N = loop.F_0.shape[0]
-    B = design.B_wf
-    P, A_ref = reference.P, reference.A_ref
-    Mm = B.T @ np.linalg.solve(A_ref.T, P @ B)
-    lam, W = np.linalg.eig(Mm)
-    Wi = np.linalg.inv(W)
-    BtP = B.T @ P
-    B_t = ctl.B + design.L @ (p.D - ctl.D)
-    Fw = loop.F_0 - np.vstack([p.B, np.zeros((1, m)), B_t]) @ loop.G_u
-    Bp = np.vstack([p.B, np.zeros((1, m)), np.zeros((n_c, m))])
-    Bo = np.vstack([np.zeros((n_p + 1, m)), B_t])
-    Phi, G_u, g_r = loop.Phi, loop.G_u, loop.g_r
-    lim = limits.apply if limits is not None else None
-
-    def deriv(w, xr, K, r):
-        u = G_u @ w + g_r[:, 0] * r
-        u[1:] += K @ (Phi @ w)
-        ua = lim(u) if lim is not None else u
-        dw = Fw @ w + Bp @ ua + Bo @ u
-        dw[n_p] -= r
-        return dw, A_ref @ xr + reference.B_ref[:, 0] * r
-
-    def gain_flow(w, xr, K, h):
-        xb = Phi @ w
-        gx = Gam * xb
-        sigma = float(xb @ gx)
-        r0 = BtP @ (xr - xb) + nu_x * (Mm @ (K @ xb))
-        X = h * nu_x * sigma * lam
-        with np.errstate(invalid="ignore", divide="ignore"):
-            ph = np.where(np.abs(X) > 1e-12, np.expm1(X) / np.where(X == 0, 1, X), 1.0 + X / 2)
-        return K + np.outer(h * (W @ (ph * (Wi @ r0))).real, gx)
-
-    w, xr, K = np.zeros(N), np.zeros(n_c + 1), np.zeros((m - 1, n_c + 1))
-    zs = np.full((t_out.size, N + n_c + 1), np.nan)
-    Ks = np.full((t_out.size, m - 1, n_c + 1), np.nan)
-    slot = {int(k): i for i, k in enumerate(np.round(t_out / dt).astype(int))}
-    zs[0], Ks[0] = 0.0, 0.0
-    h = dt
-    compiled = _flutter_fixed_compiled(Fw, Bp, Bo, G_u, g_r, Phi, Gam, A_ref, reference.B_ref,
-                                       BtP, Mm, lam, W, Wi, nu_x, n_p, limits, gamma_c,
-                                       n_steps, h, slot, zs, Ks)
-    if compiled:
-        return zs, Ks
-    for k in range(n_steps):
-        t = k * h
-        r0, rm, r1 = (float(gamma_c(v)) for v in (t, t + h / 2, t + h))
-        K = gain_flow(w, xr, K, h / 2)
-        k1 = deriv(w, xr, K, r0)
-        k2 = deriv(w + h / 2 * k1[0], xr + h / 2 * k1[1], K, rm)
-        k3 = deriv(w + h / 2 * k2[0], xr + h / 2 * k2[1], K, rm)
-        k4 = deriv(w + h * k3[0], xr + h * k3[1], K, r1)
-        w = w + h / 6 * (k1[0] + 2 * k2[0] + 2 * k3[0] + k4[0])
-        xr = xr + h / 6 * (k1[1] + 2 * k2[1] + 2 * k3[1] + k4[1])
-        K = gain_flow(w, xr, K, h / 2)
-        if not np.all(np.isfinite(w)):
-            raise DesignError("the simulation diverged", key="simulate")
-        if k + 1 in slot:
-            zs[slot[k + 1], :N], zs[slot[k + 1], N:], Ks[slot[k + 1]] = w, xr, K
-    return zs, Ks
-
-
-def _flutter_fixed_compiled(Fw, Bp, Bo, G_u, g_r, Phi, Gam, A_ref, B_ref, BtP, Mm, lam, W, Wi,
-                            nu_x, n_p, limits, gamma_c, n_steps, h, slot, zs, Ks) -> bool:
-    """The steps of :func:`_flutter_fixed` in compiled code
-    (:func:`~ocmsweep.core.kernels.flutter_strang_steps`); ``False`` (nothing done) when the
-    regressor is not a plain selection of the states or ``gamma_c`` does not evaluate on a
-    time array."""
-    from ..core.kernels import flutter_strang_steps
-    idx = np.argmax(Phi, axis=1)
-    sel = np.zeros_like(Phi)
-    sel[np.arange(Phi.shape[0]), idx] = 1.0
-    if not np.array_equal(sel, Phi) or np.ndim(Gam) != 1:
-        return False
-    t = np.arange(n_steps) * h
-    try:
-        r = [np.asarray(gamma_c(v), dtype=float) for v in (t, t + h / 2, t + h)]
-    except Exception:                                   # a scalar-only command function
-        return False
-    if any(a.shape != t.shape for a in r):
-        return False
-    c = np.ascontiguousarray
-    m = Bp.shape[1]
-    rec_slot = np.full(n_steps + 1, -1, dtype=np.int64)
-    for k, i in slot.items():
-        if 0 <= k <= n_steps:
-            rec_slot[k] = i
-    done = flutter_strang_steps(
-        n_steps=n_steps, h=h, FwT=c(Fw.T), BpT=c(Bp.T), BoT=c(Bo.T), G_uT=c(G_u.T),
-        A_refT=c(A_ref.T), B_ref=c(B_ref[:, 0]), g_r=c(g_r[:, 0]), phi_idx=c(idx),
-        Gam=c(Gam, dtype=float), BtP=c(BtP), Mm=c(Mm), lam=c(lam, dtype=complex),
-        W=c(W, dtype=complex), Wi=c(Wi, dtype=complex), nu_x=nu_x, n_p=n_p,
-        r0=c(r[0]), rm=c(r[1]), r1=c(r[2]), has_lim=limits is not None,
-        lower=c(limits.lower if limits is not None else np.full(m, -np.inf), dtype=float),
-        upper=c(limits.upper if limits is not None else np.full(m, np.inf), dtype=float),
-        chains=limits.chains if limits is not None else (), rec_slot=rec_slot, zs=zs, Ks=Ks)
-    if done < n_steps:
+    gain_shape = (1, 1) + system.weight.shape[1:]
+    n_steps = int(round(t_final / dt))
+    rec_idx = list(range(0, n_steps + 1, int(record_every)))
+    if rec_idx[-1] != n_steps:
+        rec_idx.append(n_steps)
+    if method == "adaptive":
+        t_out = np.asarray(rec_idx, dtype=float) * dt
+        r_of = (lambda t: np.atleast_1d(np.asarray(gamma_c(t), dtype=float)).reshape(-1)[:1])
+        sol = integrate_adaptive(system, np.zeros((1, Nz, 1)), np.zeros(gain_shape),
+                                 t_out=t_out, rtol=rtol, atol=atol, command=r_of,
+                                 breakpoints=tuple(getattr(gamma_c, "breakpoints", ())),
+                                 h_init=dt, divergence_threshold=1e12,
+                                 scheme=default_scheme(system, Nz, gain_shape))
+        stats = {"method": "adaptive", "n_accepted": sol.n_steps, "n_rejected": sol.n_rejected}
+        u_max = None
+    else:
+        sol = integrate_fixed(
+            system, np.zeros((1, Nz)), h=float(dt), n_steps=n_steps, rec_idx=rec_idx,
+            divergence_threshold=1e12,
+            command=lambda t: np.asarray(gamma_c(t), dtype=float).reshape(-1, 1))
+        stats = {"method": "fixed", "n_steps": sol.n_steps, "compiled": sol.compiled}
+        u_max = sol.u_abs_max[0]
+    if not sol.alive[0] or sol.t.size < len(rec_idx):
         raise DesignError("the simulation diverged", key="simulate")
-    return True
+    return _flutter_run(system, reference, plant, sol.t, sol.z[0], sol.K[0, 0], gamma_c,
+                        float(dt), stats, u_max)
 
 
-def _flutter_run(system, reference, plant, loop, t, z, K, K_end, gamma_c) -> AdaptiveRun:
-    """The :class:`AdaptiveRun` fields from samples ``z (k, Nz)``, ``K (k, 4, n_c + 1)``."""
+def _flutter_run(system, reference, plant, t, z, K, gamma_c, dt, stats, u_max) -> AdaptiveRun:
+    """The :class:`AdaptiveRun` fields from samples ``z (k, Nz)``, ``K (k, 5, n_c + 1)``."""
     p = plant.model
-    n_p, N = loop.n_p, loop.F_0.shape[0]
+    n_p = p.n_states
+    n_x = K.shape[-1]
     r = np.asarray(gamma_c(t), dtype=float).reshape(-1, 1)
     u, _, ua, _ = system.inputs(z[:, None, :, None], K[None, :, None], None, r)
     u, ua = u[:, 0, :, 0], ua[:, 0, :, 0]
     y = z[:, :n_p] @ p.C.T + ua @ p.D.T
-    xr = z[:, N:]
+    xr = z[:, -n_x:]
+    Kf = K[:, 1:]
     return AdaptiveRun(t=t, gamma=y[:, 0], gamma_c=r[:, 0],
                        gamma_ref=xr @ reference.design.servo.C_w[0], accel=y[:, 1:],
-                       u_cmd=u, u_applied=ua, K_x_norm=np.linalg.norm(K, axis=(1, 2)),
-                       K_x=K_end, state_norm=np.linalg.norm(z, axis=1))
+                       u_cmd=u, u_applied=ua, K_x_norm=np.linalg.norm(Kf, axis=(1, 2)),
+                       K_x=Kf[-1], state_norm=np.linalg.norm(z, axis=1), z=z, dt=dt,
+                       stats=stats,
+                       u_cmd_abs_max=np.abs(u).max(0) if u_max is None else np.maximum(
+                           u_max, np.abs(u).max(0)))

@@ -154,6 +154,10 @@ def _write_case(g, run: ResolvedRun, res: SimulationResult):
     a["frozen_abscissa"] = float(res.frozen_abscissa[0])
     a["frozen_eigenvalues_real"] = res.frozen_eigenvalues[0].real
     a["frozen_eigenvalues_imag"] = res.frozen_eigenvalues[0].imag
+    if res.convergence is not None:                   # the half-step check of the run
+        a["dt_check"] = res.convergence.dt_check
+        a["max_relative_change"] = res.convergence.max_relative_change
+        a["converged"] = int(res.convergence.converged)
 
 
 def write_transient(result: TransientResult, path, *, summary: dict | None = None) -> Path:

@@ -53,6 +53,11 @@ def write_suppression_runs(path, *, name: str, config_yaml: str, cases, summary:
                 g.attrs["growth_rate"] = c.growth_rate
                 if c.gain_drift is not None:
                     g.attrs["gain_drift_last_window"] = c.gain_drift
+                g.attrs["dt"] = c.dt
+                if c.convergence is not None:
+                    g.attrs["dt_check"] = c.convergence.dt_check
+                    g.attrs["max_relative_change"] = c.convergence.max_relative_change
+                    g.attrs["converged"] = int(c.convergence.converged)
                 r = c.run
                 if r is None:
                     continue

@@ -10,6 +10,8 @@ from __future__ import annotations
 import numpy as np
 from matplotlib.figure import Figure
 
+from ..core.convergence import not_converged_label
+
 __all__ = ["FIGURE_NUMBERS", "case_figure", "accel_comparison_figure", "transient_map_figure"]
 
 #: Paper figure of each run.
@@ -65,9 +67,15 @@ def case_figure(case, *, title: str | None = None) -> Figure:
     for a in ax:
         a.grid(alpha=0.3)
     status = "diverged" if case.diverged else "bounded"
+    step = f"dt = {1e3 * case.dt:.3g} ms" if np.isfinite(case.dt) else ""
+    conv = case.convergence
+    if conv is not None:
+        step += (f", converged ({100 * conv.max_relative_change:.2g} % at dt/2)"
+                 if conv.converged else ", " + not_converged_label(conv))
     fig.suptitle(title or f"Fig. {FIGURE_NUMBERS.get(case.name, '?')} — "
                  f"{_TITLES.get(case.name, case.name)} ({status}; accel RMS last window "
-                 f"{case.accel_rms:.3g} m/s²)", fontsize=10)
+                 f"{case.accel_rms:.3g} m/s²)\n{step}", fontsize=10,
+                 color="k" if conv is None or conv.converged else "red")
     return fig
 
 
@@ -90,8 +98,9 @@ def accel_comparison_figure(cases, *, window: float = 15.0) -> Figure:
         if c.run is None:
             continue
         late = c.run.t >= c.run.t[-1] - window
+        flag = not_converged_label(c.convergence)
         ax.semilogy(c.run.t[late], np.abs(c.run.accel[late, 0]) + 1e-12, lw=0.6,
-                    label=f"{c.name} (RMS {c.accel_rms:.3g} m/s²)")
+                    label=f"{c.name} (RMS {c.accel_rms:.3g} m/s²{', ' + flag if flag else ''})")
     ax.set_xlabel("t [s]")
     ax.set_ylabel("|forward accelerometer| [m/s²]")
     ax.set_title(f"last {window:g} s of level flight", fontsize=10)
@@ -102,7 +111,7 @@ def accel_comparison_figure(cases, *, window: float = 15.0) -> Figure:
 
 def transient_map_figure(tmap) -> Figure:
     """Accelerometer RMS of run (c) over ``Γ_x`` scale × ``nu_x``, relative to run (b);
-    diverged cells marked ×.
+    diverged cells marked ×, cells not run (over the step budget) and not converged labelled.
 
     Parameters
     ----------
@@ -125,7 +134,12 @@ def transient_map_figure(tmap) -> Figure:
     ax.set_yticks(range(tmap.gamma_scale.size), [f"{v:g}" for v in tmap.gamma_scale])
     for i in range(rel.shape[0]):
         for j in range(rel.shape[1]):
-            txt = "×" if tmap.diverged[i, j] else f"{rel[i, j]:.3g}"
+            if np.isnan(rel[i, j]):
+                txt = "not run"
+            else:
+                txt = "×" if tmap.diverged[i, j] else f"{rel[i, j]:.3g}"
+                if tmap.converged is not None and not tmap.converged[i, j]:
+                    txt += "\n(not conv.)"
             ax.text(j, i, txt, ha="center", va="center", fontsize=8, color="black")
     ax.set_xlabel("ν_x")
     ax.set_ylabel("Γ_x scale (× paper, physical units)")

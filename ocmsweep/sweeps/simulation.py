@@ -19,6 +19,7 @@ module-level pure functions, as the sweep engine requires.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -27,6 +28,7 @@ from typing import Callable, Optional
 import numpy as np
 
 from ..config.spec import Config, config_to_yaml
+from ..core.convergence import compare_metrics
 from ..core.delay import delay_margin, delay_margin_ocm
 from ..errors import ConfigError, DesignError, OcmSweepError
 from ..models.linear_model import LinearModel, perturb
@@ -44,6 +46,7 @@ __all__ = [
     "resolve_run",
     "resolve_cases",
     "run_cases",
+    "case_metrics",
     "case_summary",
     "finite_or_none",
     "PointTask",
@@ -485,11 +488,13 @@ def resolve_cases(cfg: Config, *, nu=None, tau=None, gamma_scale=None,
 
 def run_cases(runs: list[ResolvedRun],
               progress: Optional[Callable[[int, int], None]] = None, *,
-              jobs: int = 1) -> list[SimulationResult]:
+              jobs: int = 1, check: bool = True) -> list[SimulationResult]:
     """Simulate each resolved case (one :func:`simulate` call per case), in case order.
 
     With ``jobs`` > 1 the cases run in that many worker processes (one case per chunk, the
     same pure function, so the results are identical); ``progress(done, total)`` per case.
+    With ``check`` each fixed-step case is run again at half its step and
+    :attr:`SimulationResult.convergence` compares the metrics of :func:`case_metrics`.
 
     Parameters
     ----------
@@ -499,6 +504,8 @@ def run_cases(runs: list[ResolvedRun],
         ``progress(done, total)`` in cases.
     jobs : int
         Worker processes (1: in this process).
+    check : bool
+        Rerun each case at half its step (``--no-check`` turns this off).
 
     Returns
     -------
@@ -526,19 +533,59 @@ def run_cases(runs: list[ResolvedRun],
     [(100, True), (200, True)]
     """
     if jobs > 1 and len(runs) > 1:
-        return run_chunks(_case_item, None, list(runs), backend=Backend("loky", jobs),
+        return run_chunks(_case_item, bool(check), list(runs), backend=Backend("loky", jobs),
                           chunk_size=1, progress=progress)
     out = []
     for i, run in enumerate(runs):
-        out.append(_simulate(run))
+        out.append(_case_item(bool(check), run))
         if progress:
             progress(i + 1, len(runs))
     return out
 
 
-def _case_item(task, run: ResolvedRun) -> SimulationResult:
+def case_metrics(res: SimulationResult) -> dict:
+    """The metrics of a single-member result compared under step refinement.
+
+    Parameters
+    ----------
+    res : SimulationResult
+
+    Returns
+    -------
+    dict
+        ``diverged``, ``growth_rate`` [1/s], ``max_abs_output``, ``final_gain_norm``,
+        ``frozen_abscissa`` [1/s] and, for a diverged run, ``diverged_time`` [s].
+
+    Examples
+    --------
+    See :func:`run_cases`.
+    """
+    out = {"diverged": bool(res.diverged[0]), "growth_rate": res.growth_rate[0],
+           "max_abs_output": res.max_abs_output[0], "final_gain_norm": res.final_gain_norm[0],
+           "frozen_abscissa": res.frozen_abscissa[0]}
+    if res.diverged[0]:
+        out["diverged_time"] = res.diverged_time[0]
+    return out
+
+
+def _case_item(check, run: ResolvedRun) -> SimulationResult:
     """Worker of :func:`run_cases` (module level: pickled to the processes)."""
-    return _simulate(run)
+    res = _simulate(run)
+    if not check or res.method != "fixed":
+        return res
+    every = int(run.kwargs.get("record_every", 1))
+    fine = _simulate(run, dt=res.dt / 2, record_every=2 * every)
+    a, b = case_metrics(res), case_metrics(fine)
+    conv = compare_metrics(a, b, dt=res.dt, dt_check=fine.dt)
+    # rates and abscissae near zero: relative to at least 0.01 1/s
+    ch = dict(conv.changes)
+    for k in ("growth_rate", "frozen_abscissa"):
+        if np.isfinite(a[k]) and np.isfinite(b[k]):
+            ch[k] = abs(b[k] - a[k]) / max(abs(a[k]), abs(b[k]), 0.01)
+    mrc = max(ch.values())
+    conv = dataclasses.replace(conv, changes=ch, max_relative_change=mrc,
+                               converged=bool(mrc <= conv.rtol))
+    return dataclasses.replace(res, convergence=conv)
 
 
 def case_summary(run: ResolvedRun, res: SimulationResult) -> dict:
@@ -588,7 +635,8 @@ def case_summary(run: ResolvedRun, res: SimulationResult) -> dict:
             "gamma_x_norm": run.params["gamma_x_norm"], "gamma_y_norm": run.params["gamma_y_norm"],
             "t_final": float(run.params["t_final"]), "t_end": float(res.t[-1]),
             "dt": float(res.dt), "n_steps": int(res.n_steps),
-            "allow_divergence": run.allow_divergence}
+            "allow_divergence": run.allow_divergence,
+            "convergence": None if res.convergence is None else res.convergence.to_dict()}
 
 
 # ---- verify -------------------------------------------------------------------------------

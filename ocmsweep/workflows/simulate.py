@@ -76,7 +76,7 @@ def simulate_cases(*, config, out_dir="results", nu: Optional[float] = None,
                    plot: bool = True, write: bool = True, raise_on_divergence: bool = False,
                    progress: Optional[Callable[[int, int], None]] = None,
                    status: Optional[Callable[[str], None]] = None,
-                   jobs: int = 1) -> SimulateRun:
+                   jobs: int = 1, check: bool = True) -> SimulateRun:
     """Run the config's ``simulation`` cases; write ``<name>_sim.h5`` and plots.
 
     Each case is resolved by :func:`ocmsweep.sweeps.simulation.resolve_cases` (defaults
@@ -105,6 +105,9 @@ def simulate_cases(*, config, out_dir="results", nu: Optional[float] = None,
         ``status(text)`` before writing and plotting.
     jobs : int
         Worker processes; the cases run in parallel (results identical to ``jobs=1``).
+    check : bool
+        Rerun each case at half its step; each case's ``convergence`` (``dt``,
+        ``dt_check``, ``max_relative_change``, ``converged``) compares the two.
 
     Returns
     -------
@@ -149,7 +152,7 @@ def simulate_cases(*, config, out_dir="results", nu: Optional[float] = None,
                       + ([Path(out_dir) / f"{cfg.name}_{r.name}.png" for r in runs]
                          + [Path(out_dir) / f"{cfg.name}_sim.png"] if plot else []))
     out = ensure_out_dir(out_dir) if write else None
-    results = run_cases(runs, progress=progress, jobs=jobs)
+    results = run_cases(runs, progress=progress, jobs=jobs, check=check)
     summary = {"name": cfg.name, "cases": [case_summary(r, s) for r, s in zip(runs, results)]}
     h5, pngs = None, []
     if out is not None:

@@ -47,7 +47,8 @@ class SuppressionRun:
 
 
 def flutter_suppression(*, config, out_dir="results", write: bool = True,
-                        simulate: bool = False) -> SuppressionRun:
+                        simulate: bool = False, jobs: int = 2,
+                        check: bool = True) -> SuppressionRun:
     """Tracking + flutter LQG, OCM reference model and the exact stable ``nu_x`` set.
 
     The controller model is ``model`` (``builtin: gtm_like`` parameters), the true plant is
@@ -73,8 +74,15 @@ def flutter_suppression(*, config, out_dir="results", write: bool = True,
         Write ``<name>_suppression.h5`` (and, with ``simulate``, the runs' HDF5 file and
         PNGs); without it nothing is written.
     simulate : bool
-        Also run the three time-domain cases of Figs. 12-14 (``--simulate``; about a
-        minute) and, when ``suppression.runs.map`` is set, the transient map.
+        Also run the three time-domain cases of Figs. 12-14 (``--simulate``) and, when
+        set, ``suppression.runs.readings`` and ``suppression.runs.map``; each run at the
+        step of :func:`ocmsweep.flutter.runs.case_step` unless ``suppression.runs.dt``
+        is given.
+    jobs : int
+        Worker processes for the runs (``--jobs``).
+    check : bool
+        Repeat every run at half its step and report the change of its metrics
+        (``convergence`` per case; ``--no-check`` skips it).
 
     Returns
     -------
@@ -175,47 +183,57 @@ def flutter_suppression(*, config, out_dir="results", write: bool = True,
                                    nu_x=nu, spectral_abscissa=alpha, summary=summary)
     if not simulate:
         return SuppressionRun(summary=summary, h5_path=h5)
-    return _simulate(cfg, design, ref, plant, pp, common, h5, summary, out_dir, write)
+    return _simulate(cfg, design, ref, plant, pp, common, h5, summary, out_dir, write,
+                     jobs, check)
 
 
-def _simulate(cfg, design, ref, plant, pp, common, h5, summary, out_dir, write):
+def _simulate(cfg, design, ref, plant, pp, common, h5, summary, out_dir, write, jobs, check):
     from ..flutter import runs as R
     from ..flutter import servo as S
     from ..io.suppression_runs import write_suppression_runs
     from ..models.ase.aircraft import flutter_mach
+    from ..sweeps.engine import Backend
+    from ..sweeps.suppression import run_suppression_cases
 
     rs = cfg.suppression.runs
-    settings = R.RunSettings(**{k: getattr(rs, k) for k in (
+    settings = R.RunSettings(check=check, **{k: getattr(rs, k) for k in (
         "t_final", "dt", "amplitude_deg", "width", "t_start", "nu_x", "gamma_x_int",
-        "gamma_x_elastic", "gamma_scale", "normalise", "limits", "window")})
-    cases = R.run_cases(design, ref, plant, settings)
+        "gamma_x_elastic", "gamma_scale", "normalise", "limits", "window", "observer_input")})
+    out = run_suppression_cases(
+        design, ref, plant, settings, readings=tuple(rs.readings),
+        map_gamma_scale=rs.map.gamma_scale if rs.map is not None else (),
+        map_nu_x=rs.map.nu_x if rs.map is not None else (),
+        backend=Backend("loky", jobs=jobs), max_steps=cfg.limits.max_simulation_steps)
+    cases, tmap = out.cases, out.transient_map
     fm = flutter_mach(pp.get("altitude_ft", common["altitude_ft"]),
                       pp.get("fuel_fraction", common["fuel_fraction"]),
                       n_modes=pp.get("n_modes", common["n_modes"]),
                       calibration=pp.get("calibration", common["calibration"]))
     ol = S.elastic_poles(plant.model.A, plant)
-    tmap = None
-    if rs.map is not None:
-        tmap = R.transient_map(design, ref, plant, rs.map.gamma_scale, rs.map.nu_x, settings,
-                               reference_rms=cases[1].accel_rms)
     runs = {
         "open_loop": {"flutter_mach": fm.mach,
                       "unstable_pair": {"re": float(ol[0].real), "im": float(ol[0].imag)}},
         "cases": [_case_json(c) for c in cases],
     }
+    if out.readings:
+        runs["readings"] = [dict(_case_json(c), reading=r) if c is not None else
+                            {"reading": r, "name": "adaptive", "skipped": why}
+                            for r, c, why in out.readings]
     if tmap is not None:
         g, nu, ratio = tmap.best
         runs["transient_map"] = {
             "gamma_scale": tmap.gamma_scale.tolist(), "nu_x": tmap.nu_x.tolist(),
             "accel_rms": [[_num(v) for v in row] for row in tmap.accel_rms],
+            "not_run": np.isnan(tmap.accel_rms).tolist(),
+            "converged": None if tmap.converged is None else tmap.converged.tolist(),
             "reference_rms": tmap.reference_rms,
             "best": {"gamma_scale": g, "nu_x": nu, "rms_ratio_to_nominal": _num(ratio)}}
     runs_h5, figs = None, ()
     if write:
         from ..plots.suppression import (FIGURE_NUMBERS, accel_comparison_figure, case_figure,
                                          transient_map_figure)
-        out = ensure_out_dir(out_dir)
-        runs_h5 = write_suppression_runs(out / f"{cfg.name}_suppression_runs.h5", name=cfg.name,
+        od = ensure_out_dir(out_dir)
+        runs_h5 = write_suppression_runs(od / f"{cfg.name}_suppression_runs.h5", name=cfg.name,
                                          config_yaml=config_to_yaml(cfg), cases=cases,
                                          summary=runs, transient_map=tmap)
         made = [(case_figure(c), f"fig{FIGURE_NUMBERS[c.name]}_{c.name}")
@@ -225,7 +243,7 @@ def _simulate(cfg, design, ref, plant, pp, common, h5, summary, out_dir, write):
             made.append((transient_map_figure(tmap), "transient_map"))
         paths = []
         for fig, stem in made:
-            p = out / f"{cfg.name}_{stem}.png"
+            p = od / f"{cfg.name}_{stem}.png"
             with atomic_path(p) as tmp:
                 fig.savefig(tmp, dpi=110, format="png")
             paths.append(p)
@@ -246,5 +264,7 @@ def _case_json(c) -> dict:
             "saturated_fraction": _num(c.saturated_fraction),
             "least_damped_elastic_pole": {"re": _num(c.least_damped_elastic_pole.real),
                                           "im": _num(c.least_damped_elastic_pole.imag)},
-            "gain_drift_last_15s": None if c.gain_drift is None else _num(c.gain_drift)}
+            "gain_drift_last_15s": None if c.gain_drift is None else _num(c.gain_drift),
+            "dt": c.dt,
+            "convergence": None if c.convergence is None else c.convergence.to_dict()}
 
