@@ -356,7 +356,7 @@ def transient_cli(config: ConfigArg, out: OutOpt = OUT, jobs: JobsOpt = JOBS,
                   json_out: JsonOpt = False, fmt: FormatOpt = None, no_plot: NoPlotOpt = False,
                   progress: ProgressOpt = True, backend: BackendOpt = BackendName.loky,
                   scheduler: SchedulerOpt = None, chunk_size: ChunkSizeOpt = None,
-                  resume: ResumeOpt = False) -> None:
+                  resume: ResumeOpt = False, no_check: NoCheckOpt = False) -> None:
     """Map transient metrics (peak |u|, |y|, settling, activity, gains) over ν, Γ scale, τ.
 
     Writes NAME_transient.h5 and NAME_transient.png; the table has one row per grid point.
@@ -394,6 +394,8 @@ def transient_cli(config: ConfigArg, out: OutOpt = OUT, jobs: JobsOpt = JOBS,
     resume : bool, optional
         ``--resume``: continue an interrupted sweep from the chunks saved in
         ``NAME*.h5.partial/`` (default off: start afresh).
+    no_check : bool, optional
+        ``--no-check``: skip the half-step rerun of each batch (``step_change``).
 
     Raises
     ------
@@ -440,7 +442,8 @@ def transient_cli(config: ConfigArg, out: OutOpt = OUT, jobs: JobsOpt = JOBS,
         with reporter("transient", enabled=progress) as rep:
             run = transient(config=config, out_dir=out, jobs=jobs, plot=not no_plot,
                             backend=backend.value, scheduler=scheduler, chunk_size=chunk_size,
-                            resume=resume, progress=rep, status=rep.status)
+                            resume=resume, progress=rep, status=rep.status,
+                            check=not no_check)
         tables, notes = transient_tables(run.summary)
         emit(f, summary=run.summary, tables=tables, notes=notes,
              files=[run.h5_path, *run.png_paths])
@@ -448,7 +451,8 @@ def transient_cli(config: ConfigArg, out: OutOpt = OUT, jobs: JobsOpt = JOBS,
 
 _METRIC_HEADERS = {"peak_abs_u": "peak |u|", "peak_abs_y": "peak |y|",
                    "settling_time": "settling [s]", "control_activity": "activity",
-                   "final_gain_norm": "‖K‖ final", "growth_rate": "growth [1/s]"}
+                   "final_gain_norm": "‖K‖ final", "growth_rate": "growth [1/s]",
+                   "step_change": "change at dt/2"}
 
 
 def transient_tables(s: dict):
@@ -484,13 +488,16 @@ def transient_tables(s: dict):
     ...                   "nu": [0.0, 1.0], "gamma_scale": [1.0], "tau": [0.0]}})
     >>> (table,), notes = transient_tables(transient(config=cfg, write=False, jobs=1).summary)
     >>> [c.header for c in table.columns]
-    ['τ [s]', 'Γ scale', 'ν', 'peak |u|', 'peak |y|', 'settling [s]', 'activity', '‖K‖ final', 'growth [1/s]', 'diverged']
+    ['τ [s]', 'Γ scale', 'ν', 'peak |u|', 'peak |y|', 'settling [s]', 'activity', '‖K‖ final', 'growth [1/s]', 'diverged', 'change at dt/2', 'converged']
     >>> for row in table.rows:
-    ...     print([c.fmt(v) for c, v in zip(table.columns, row)])
+    ...     print([c.fmt(v) for c, v in zip(table.columns, row)][:10])
     ['0', '1', '0', '0.953', '1.036', '—', '0.00438', '0.7845', '-1.381', 'no']
     ['0', '1', '1', '0.6652', '1.043', '—', '0.004994', '0.8646', '-1.42', 'no']
-    >>> notes
-    ['1 τ × 1 Γ scale × 2 ν = 2 points; diverged: 0; unstable (growth ≥ 0 or diverged): 0']
+    >>> [row[-1] for row in table.rows]                    # within 1 % at half the step
+    [True, True]
+    >>> notes[0]
+    '1 τ × 1 Γ scale × 2 ν = 2 points; diverged: 0; unstable (growth ≥ 0 or diverged): 0'
+
     """
     from ._output import Column, TableData, num_text
 
@@ -506,4 +513,12 @@ def transient_tables(s: dict):
     n_uns = sum(1 for p in pts if p.get("growth_rate") is None or p["growth_rate"] >= 0)
     notes = [f"{len(ax['tau'])} τ × {len(ax['gamma_scale'])} Γ scale × {len(ax['nu'])} ν = "
              f"{len(pts)} points; diverged: {n_div}; unstable (growth ≥ 0 or diverged): {n_uns}"]
+    cv = s.get("convergence")
+    if cv is None:
+        notes.append("convergence: not checked (--no-check)")
+    else:
+        worst = cv["max_relative_change"]
+        notes.append(f"convergence at dt/2: largest change "
+                     f"{'a verdict flip' if worst is None else f'{100 * worst:.2g} %'}; "
+                     f"{cv['n_not_converged']} point(s) NOT CONVERGED (> 1 %)")
     return [TableData(f"{s['name']}: transient metrics", cols, rows)], notes

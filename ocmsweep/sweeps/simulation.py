@@ -1194,6 +1194,9 @@ TRANSIENT_METRICS = {
     "final_gain_norm": ("1", "sqrt(|K_x|_F^2 + |K_y|_F^2) at the end"),
     "growth_rate": ("1/s", "envelope growth rate of |[x; x_hat]| over the last part"),
     "diverged": ("1", "1 where the run exceeded the divergence threshold"),
+    "step_change": ("1", "largest relative change of the point's metrics when its batch is "
+                    "rerun at half the step (diverged points: 0 if both diverge, inf if the "
+                    "verdict flips; NaN: not checked); above 0.01 the point is not converged"),
 }
 
 
@@ -1204,6 +1207,7 @@ class TransientTask:
     run: ResolvedRun
     settling_fraction: float
     activity_frequency: float
+    check: bool = True
 
 
 @dataclass(frozen=True)
@@ -1361,14 +1365,42 @@ def evaluate_transient_batch(task: TransientTask, params: dict) -> dict:
     (array([2.9093, 3.0358]), array([0, 1]))
     """
     nu = np.asarray(params["nu"], dtype=float)
-    res = _simulate(task.run, delay=float(params["tau"]), nu_x=nu, nu_y=nu,
-                    gamma_scale=np.asarray(params["gamma_scale"], dtype=float))
-    m = transient_metrics(res, settling_fraction=task.settling_fraction,
-                          activity_frequency=task.activity_frequency,
-                          tracking=task.run.kwargs["command"] is not None)
+    kw = dict(delay=float(params["tau"]), nu_x=nu, nu_y=nu,
+              gamma_scale=np.asarray(params["gamma_scale"], dtype=float))
+    res = _simulate(task.run, **kw)
+    mkw = dict(settling_fraction=task.settling_fraction,
+               activity_frequency=task.activity_frequency,
+               tracking=task.run.kwargs["command"] is not None)
+    m = transient_metrics(res, **mkw)
+    m["step_change"] = np.full(nu.size, np.nan)
+    if task.check and res.method == "fixed":
+        every = int(task.run.kwargs.get("record_every", 1))
+        fine = transient_metrics(_simulate(task.run, dt=res.dt / 2, record_every=2 * every,
+                                           **kw), **mkw)
+        m["step_change"] = _point_changes(m, fine)
     m["index"] = np.asarray(params["index"])
     m["dt"] = res.dt
     return m
+
+
+def _point_changes(a: dict, b: dict) -> np.ndarray:
+    """Per-point largest relative change between the metrics of a batch and its half-step
+    rerun (rates relative to at least 0.01 1/s; diverged points: the verdict only)."""
+    flip = a["diverged"] != b["diverged"]
+    both = (a["diverged"] > 0) & (b["diverged"] > 0)
+    out = np.zeros(a["diverged"].shape)
+    with np.errstate(all="ignore"):
+        for k, floor in (("peak_abs_u", 1e-12), ("peak_abs_y", 1e-12),
+                         ("final_gain_norm", 1e-12), ("growth_rate", 0.01),
+                         ("settling_time", 1e-12)):
+            x, y = a[k], b[k]
+            ch = np.abs(y - x) / np.maximum(np.maximum(np.abs(x), np.abs(y)), floor)
+            ch = np.where(x == y, 0.0, ch)                      # equal (also inf = inf)
+            ch = np.where(np.isfinite(x) != np.isfinite(y), np.inf, ch)
+            out = np.maximum(out, np.nan_to_num(ch, nan=0.0, posinf=np.inf))
+    out[both] = 0.0
+    out[flip] = np.inf
+    return out
 
 
 def _axis_values(spec) -> np.ndarray:
@@ -1421,7 +1453,8 @@ def count_transient_batches(cfg: Config, *, base_dir=None) -> int:
 def run_transient(cfg: Config, *, base_dir=None, jobs: int = 2, backend: Optional[Backend] = None,
                   chunk_size: Optional[int] = 1, completed: Optional[dict] = None,
                   on_chunk: Optional[Callable[[int, list], None]] = None,
-                  progress: Optional[Callable[[int, int], None]] = None) -> TransientResult:
+                  progress: Optional[Callable[[int, int], None]] = None,
+                  check: bool = True) -> TransientResult:
     """Transient metrics over the config's ``transient`` grid, batched and in parallel.
 
     Items are the simulation batches; ``backend``, ``chunk_size`` (batches per chunk),
@@ -1450,6 +1483,9 @@ def run_transient(cfg: Config, *, base_dir=None, jobs: int = 2, backend: Optiona
         ``on_chunk(chunk_id, results)`` as each chunk arrives.
     progress : callable, optional
         ``progress(done, total)`` in batches.
+    check : bool
+        Rerun every batch at half its step; ``metrics["step_change"]`` is each point's
+        largest relative change (docs/simulation.md).
 
     Returns
     -------
@@ -1485,7 +1521,7 @@ def run_transient(cfg: Config, *, base_dir=None, jobs: int = 2, backend: Optiona
     run = resolve_run(cfg, merged, name="transient", key="transient.run", base_dir=base_dir)
     taus, gs, nus, batches = transient_batches(cfg, run, tr)
     task = TransientTask(run=run, settling_fraction=tr.settling_fraction,
-                         activity_frequency=tr.activity_frequency)
+                         activity_frequency=tr.activity_frequency, check=bool(check))
     backend = backend or Backend("loky", jobs=jobs)
     shape = (taus.size, gs.size, nus.size)
     metrics = {k: np.full(int(np.prod(shape)), np.nan) for k in TRANSIENT_METRICS}

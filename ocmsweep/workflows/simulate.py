@@ -9,8 +9,11 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable, Optional
 
+import numpy as np
+
 from ..config.spec import Config, config_to_yaml, load_config
 from ..io.hdf5 import check_targets, config_hash, ensure_out_dir
+from ..core.convergence import CONVERGENCE_RTOL
 from ..sweeps.simulation import (SimulationDiverged, TransientResult, VerifyResult, case_summary,
                          finite_or_none, count_transient_batches, resolve_cases, run_cases,
                          run_transient, run_verify)
@@ -266,7 +269,8 @@ def transient(*, config, out_dir="results", jobs: int = 2, plot: bool = True,
               write: bool = True, backend: str = "loky", scheduler: Optional[str] = None,
               chunk_size: Optional[int] = None, resume: bool = False,
               progress: Optional[Callable[[int, int], None]] = None,
-              status: Optional[Callable[[str], None]] = None) -> TransientRun:
+              status: Optional[Callable[[str], None]] = None,
+              check: bool = True) -> TransientRun:
     """Transient metrics over the config's (τ, Γ scale, ν) grid; ``<name>_transient.h5``/``.png``.
 
     ``backend``, ``scheduler``, ``chunk_size`` (simulation batches per saved chunk, default 1)
@@ -300,6 +304,8 @@ def transient(*, config, out_dir="results", jobs: int = 2, plot: bool = True,
         ``progress(done, total)`` in batches.
     status : callable, optional
         ``status(text)`` before writing and plotting.
+    check : bool
+        Rerun every batch at half its step (``step_change`` per point, ``convergence``).
 
     Returns
     -------
@@ -336,7 +342,7 @@ def transient(*, config, out_dir="results", jobs: int = 2, plot: bool = True,
     check_transient(cfg, base_dir=base)
     be = make_backend(backend, jobs, scheduler, chunk_size)
     if not write:
-        res = run_transient(cfg, base_dir=base, backend=be, progress=progress)
+        res = run_transient(cfg, base_dir=base, backend=be, progress=progress, check=check)
         return TransientRun(result=res, summary=transient_summary(res), h5_path=None, png_paths=[])
     n_batches = count_transient_batches(cfg, base_dir=base)
     h5 = Path(out_dir) / f"{cfg.name}_transient.h5"
@@ -349,7 +355,8 @@ def transient(*, config, out_dir="results", jobs: int = 2, plot: bool = True,
         chunk_size=chunk_size or 1, resume=resume, command="transient",
         compute=lambda done, save, size: run_transient(cfg, base_dir=base, backend=be,
                                                        chunk_size=size, completed=done,
-                                                       on_chunk=save, progress=progress),
+                                                       on_chunk=save, progress=progress,
+                                                       check=check),
         finish=lambda r: _tell(status, f"writing {h5}")
         or write_then_summary(write_transient, r, h5, transient_summary(r)))
     if res is None:
@@ -375,8 +382,11 @@ def transient_summary(res: TransientResult) -> dict:
     dict
         ``name``, ``axes`` (``tau`` [s], ``gamma_scale``, ``nu`` lists),
         ``settling_fraction``, ``activity_frequency_hz`` and ``points``: one dict per grid
-        point in (tau, gamma_scale, nu) C order with the axis values and every metric of
-        :data:`~ocmsweep.sweeps.simulation.TRANSIENT_METRICS` (``diverged`` as a bool).
+        point in (tau, gamma_scale, nu) C order with the axis values, every metric of
+        :data:`~ocmsweep.sweeps.simulation.TRANSIENT_METRICS` (``diverged`` as a bool) and
+        ``converged`` (its ``step_change`` ≤ 1 %; ``None`` unchecked); ``convergence``
+        (``max_relative_change``, ``n_not_converged``, ``converged``) or ``None`` without
+        the half-step check.
 
     Examples
     --------
@@ -401,12 +411,21 @@ def transient_summary(res: TransientResult) -> dict:
                 for k, v in res.metrics.items():
                     val = v[i_t, i_g, i_n]
                     pt[k] = bool(val) if k == "diverged" else finite_or_none(val)
+                ch = res.metrics["step_change"][i_t, i_g, i_n]
+                pt["converged"] = None if np.isnan(ch) else bool(ch <= CONVERGENCE_RTOL)
                 points.append(pt)
+    ch = res.metrics["step_change"]
+    checked = bool(np.all(np.isfinite(ch) | np.isinf(ch)))
+    worst = float(np.max(ch)) if checked and ch.size else None
     return {"name": res.name, "axes": {"tau": res.tau.tolist(),
                                        "gamma_scale": res.gamma_scale.tolist(),
                                        "nu": res.nu.tolist()},
             "settling_fraction": res.settling_fraction,
-            "activity_frequency_hz": res.activity_frequency, "points": points}
+            "activity_frequency_hz": res.activity_frequency, "points": points,
+            "convergence": None if not checked else {
+                "max_relative_change": finite_or_none(worst),
+                "n_not_converged": int(np.sum(ch > CONVERGENCE_RTOL)),
+                "converged": bool(worst <= CONVERGENCE_RTOL)}}
 
 
 def _tell(status, text):
