@@ -54,7 +54,8 @@ def transient_1000(repeat: int = 1, jobs: int = 2) -> dict:
         "run": {"gamma_x": 1e4, "gamma_y": 1e4, "x0": [10.0, -1.0], "t_final": 10.0},
         "nu": {"log": [0.01, 1.5], "num": 10}, "gamma_scale": {"log": [0.1, 3.0], "num": 10},
         "tau": {"linear": [0.0, 0.009], "num": 10}}})
-    med, runs_s, res = median_time(lambda: run_transient(cfg, jobs=jobs), max(1, repeat))
+    med, runs_s, res = median_time(lambda: run_transient(cfg, jobs=jobs, check=False),
+                                   max(1, repeat))
     return {"grid_points": int(res.metrics["peak_abs_u"].size), "batches": res.n_batches,
             "median_s": med, "runs_s": runs_s, "jobs": jobs,
             "diverged": int(res.metrics["diverged"].sum()), "target_s": 60.0,
@@ -215,8 +216,8 @@ def transient_1000_adaptive(repeat: int = 1, jobs: int = 2) -> dict:
             "tau": [0.0, 0.001, 0.009]}
     fixed = _cfg({"transient": {"run": base, **grid}})
     adapt = _cfg({"transient": {"run": {**base, "method": "adaptive"}, **grid}})
-    t_f, _, rf = median_time(lambda: run_transient(fixed, jobs=jobs), repeat)
-    t_a, runs, ra = median_time(lambda: run_transient(adapt, jobs=jobs), repeat)
+    t_f, _, rf = median_time(lambda: run_transient(fixed, jobs=jobs, check=False), repeat)
+    t_a, runs, ra = median_time(lambda: run_transient(adapt, jobs=jobs, check=False), repeat)
     same = int((rf.metrics["diverged"] == ra.metrics["diverged"]).sum())
     return {"grid_points": 300, "subset": "tau in {0, 1 ms, 9 ms} of the 1,000-point grid",
             "jobs": jobs, "median_s": t_a, "runs_s": runs,

@@ -30,8 +30,12 @@ cfg = sim_cases._cfg({"transient": {
     "run": {"gamma_x": 1e4, "gamma_y": 1e4, "x0": [10.0, -1.0], "t_final": 10.0},
     "nu": {"log": [0.01, 1.5], "num": 10}, "gamma_scale": {"log": [0.1, 3.0], "num": 10},
     "tau": {"linear": [0.0, 0.009], "num": 10}}})
+import inspect  # noqa: E402
+
+# the same work on both sides: without the half-step check (issue 19) the issue-time code lacks
+kw = {"check": False} if "check" in inspect.signature(run_transient).parameters else {}
 t0 = time.perf_counter()
-res = run_transient(cfg, jobs=jobs)
+res = run_transient(cfg, jobs=jobs, **kw)
 sec = time.perf_counter() - t0
 np.savez(out, diverged=np.asarray(res.metrics["diverged"]),
          peak_abs_u=np.asarray(res.metrics["peak_abs_u"]))

@@ -96,7 +96,8 @@ def transient(config, *, jobs: int = 1, progress: Optional[Callable[[int, int], 
     return run(config=config, jobs=jobs, write=False, plot=False, progress=progress)
 
 
-def flutter_suppression(config, *, out_dir=None):
+def flutter_suppression(config, *, out_dir=None, simulate: bool = False, jobs: int = 2,
+                        check: bool = True):
     """Flutter suppression on ``gtm_like`` (Sections IV.B-V): designs and exact ``nu_x`` set.
 
     Parameters
@@ -105,6 +106,12 @@ def flutter_suppression(config, *, out_dir=None):
         A config with a ``suppression`` section.
     out_dir : str or Path, optional
         Also write ``<name>_suppression.h5`` there (default: write nothing).
+    simulate : bool
+        Also run Figs. 12-14 (``cases``: each with its ``dt`` and ``convergence``).
+    jobs : int
+        Worker processes for the runs.
+    check : bool
+        Repeat every run at half its step (the ``convergence`` of each case).
 
     Returns
     -------
@@ -119,9 +126,10 @@ def flutter_suppression(config, *, out_dir=None):
     True
     """
     from ..workflows.suppression import flutter_suppression as run
+    kw = dict(simulate=simulate, jobs=jobs, check=check)
     if out_dir is None:
-        return run(config=config, write=False)
-    return run(config=config, out_dir=out_dir, write=True)
+        return run(config=config, write=False, **kw)
+    return run(config=config, out_dir=out_dir, write=True, **kw)
 
 
 def model_export(config, *, fmt: str = "mat", out_dir="results") -> Path:
