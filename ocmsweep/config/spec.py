@@ -26,6 +26,7 @@ from ..errors import ConfigError
 from .base import Perturbation, RangeAxis, Strict
 from ..models.linear_model import LinearModel
 from .simulation import SimulationSpec, TransientSpec, VerifySpec
+from .tune import TuneSpec
 from .limits import MAX_CONFIG_BYTES, MAX_CONFIG_NODES, Limits
 
 __all__ = [
@@ -349,6 +350,7 @@ class Config(_Strict):
     simulation: Optional[SimulationSpec] = None
     verify: Optional[VerifySpec] = None
     transient: Optional[TransientSpec] = None
+    tune: Optional[TuneSpec] = None
     limits: Limits = Field(default_factory=Limits, exclude=True)   # not part of the results
 
     @field_validator("name")
