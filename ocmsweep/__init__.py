@@ -25,7 +25,8 @@ import types
 _LAZY = {
     **{n: ".api" for n in ("DelayStudy", "FlutterStudy", "RegionStudy", "SimulationStudy",
                            "delay_margin", "flutter", "flutter_suppression", "lyapunov",
-                           "model_export", "region", "simulate", "transient", "verify")},
+                           "model_export", "region", "simulate", "transient", "verify",
+                           "tune", "TuneStudy")},
     **{n: ".config" for n in ("Config", "load_config", "parse_config")},
     **{n: ".models" for n in ("LinearModel", "perturb")},
     "models": ".models",
@@ -53,4 +54,4 @@ sys.modules[__name__].__class__ = _Package
 __all__ = ["region", "delay_margin", "simulate", "flutter", "perturb", "load_config",
            "parse_config", "Config", "LinearModel", "models", "lyapunov", "verify", "transient",
            "flutter_suppression", "model_export", "RegionStudy", "DelayStudy", "SimulationStudy",
-           "FlutterStudy", "ConfigError", "DesignError", "OcmSweepError"]
+           "FlutterStudy", "tune", "TuneStudy", "ConfigError", "DesignError", "OcmSweepError"]

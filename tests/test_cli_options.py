@@ -54,6 +54,7 @@ EXPECTED = {   # which shared options each command has (where they mean somethin
     "verify": {"jobs", "out", "progress", "json_out", "fmt"},
     "lyapunov": {"jobs", "out", "progress", "json_out", "fmt"},
     "flutter-suppression": {"out", "progress", "json_out", "fmt"},
+    "tune": {"jobs", "out", "progress", "json_out", "fmt", "no_plot"},
 }
 
 

@@ -56,7 +56,7 @@ def _run(args):
 def test_every_command_has_a_schema():
     names = {p.name.removesuffix(".schema.json") for p in SCHEMAS.glob("*.schema.json")}
     assert names == {"region", "delay-margin", "lyapunov", "flutter", "flutter-suppression",
-                     "simulate", "verify", "transient"}
+                     "simulate", "verify", "transient", "tune"}
 
 
 @pytest.mark.parametrize("config", ["two_state.yaml", "two_state_ltr.yaml", "scalar.yaml"])
@@ -160,3 +160,19 @@ def test_encoding_rules():
     assert json.loads(jsonenc.dumps({"a": np.arange(3), "b": np.float64(0.5), "c": np.bool_(True),
                                      "z": np.complex128(1j)})) == \
         {"a": [0, 1, 2], "b": 0.5, "c": True, "z": {"re": 0.0, "im": 1.0}}
+
+
+def test_tune(tmp_path):
+    cfg = {"name": "tiny", "model": {"A": [[1, 2], [1, 0.5]], "B": [[1], [0]], "C": [[0, 1]]},
+           "tune": {"perturbations": {"delta_A": [0.0, 0.05], "delta_B": [-0.05, 0.0],
+                                      "delta_C": -0.05},
+                    "nu": [0.2, 0.9, 2.0], "search": {"audit": 4},
+                    "require": {"delay_margin": 0.05},
+                    "check": {"gamma_x": 1.0e4, "gamma_y": 1.0e4, "x0": [10.0, -1.0],
+                              "t_final": 10.0}}}
+    path = tmp_path / "tiny.yaml"
+    path.write_text(yaml.safe_dump(cfg))
+    doc = _validate("tune", _run(["tune", str(path), "--out", str(tmp_path), "--json",
+                                  "--no-plot", "--jobs", "1"]))
+    assert doc["robust_nu_stable"][0][1] == pytest.approx(1.1767434, abs=1e-7)
+    assert doc["verification"]["verdict"] == "agrees"

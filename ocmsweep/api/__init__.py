@@ -10,7 +10,8 @@ from .commands import flutter_suppression, lyapunov, model_export, transient, ve
 from .configure import build_config
 from .results import DelayStudy, FlutterStudy, RegionStudy, SimulationStudy
 from .studies import delay_margin, flutter, region, simulate
+from .tune import TuneStudy, tune
 
 __all__ = ["region", "delay_margin", "simulate", "flutter", "lyapunov", "verify", "transient",
            "flutter_suppression", "model_export", "build_config", "RegionStudy", "DelayStudy",
-           "SimulationStudy", "FlutterStudy"]
+           "SimulationStudy", "FlutterStudy", "tune", "TuneStudy"]

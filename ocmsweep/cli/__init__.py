@@ -53,3 +53,4 @@ from . import region as _region  # noqa: E402,F401
 from . import flutter as _flutter  # noqa: E402,F401
 from . import suppression as _suppression  # noqa: E402,F401
 from . import export as _export  # noqa: E402,F401
+from . import tune as _tune  # noqa: E402,F401

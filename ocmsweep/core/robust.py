@@ -145,12 +145,33 @@ class PerturbationBox:
         return len(self.names)
 
     def values(self, u) -> np.ndarray:
-        """Free-axis values ``δ`` [-] at unit coordinates ``u`` (shape (k,))."""
+        """Free-axis values ``δ`` [-] at unit coordinates ``u``.
+
+        Parameters
+        ----------
+        u : array_like, shape (k,)
+            Unit coordinates in ``[0, 1]`` (clipped).
+
+        Returns
+        -------
+        ndarray, shape (k,)
+        """
         u = np.clip(np.asarray(u, dtype=float).reshape(self.k), 0.0, 1.0)
         return self.lower + u * (self.upper - self.lower)
 
     def delta(self, u) -> dict:
-        """All four perturbations at unit coordinates ``u`` (canonical order)."""
+        """All four perturbations at unit coordinates ``u`` (canonical order).
+
+        Parameters
+        ----------
+        u : array_like, shape (k,)
+            Unit coordinates in ``[0, 1]``.
+
+        Returns
+        -------
+        dict
+            ``delta_A`` … ``delta_D`` [-].
+        """
         free = dict(zip(self.names, map(float, self.values(u))))
         return {n: free.get(n, self.fixed.get(n, 0.0)) for n in PERTURBATION_NAMES}
 
@@ -160,7 +181,17 @@ class PerturbationBox:
                         ).reshape(-1, self.k)
 
     def grid(self, n: int) -> np.ndarray:
-        """``n`` points per axis (ends included), shape (n^k, k), in unit coordinates."""
+        """``n`` points per axis (ends included), in unit coordinates.
+
+        Parameters
+        ----------
+        n : int
+            Points per axis (at least 2 are used).
+
+        Returns
+        -------
+        ndarray, shape (n^k, k)
+        """
         ax = np.linspace(0.0, 1.0, max(int(n), 2))
         return np.array(list(itertools.product(ax, repeat=self.k)), dtype=float
                         ).reshape(-1, self.k)
@@ -193,29 +224,87 @@ class RobustProblem:
     max_pencil_states: int = 20
 
     def plant(self, u) -> LinearModel:
-        """The true plant at unit coordinates ``u`` (Section III.B)."""
+        """The true plant at unit coordinates ``u`` (Section III.B).
+
+        Parameters
+        ----------
+        u : array_like, shape (k,)
+            Unit coordinates in the box.
+
+        Returns
+        -------
+        LinearModel
+        """
         return perturb(self.plant_base, **self.box.delta(u))
 
     def intervals(self, u) -> np.ndarray:
-        """Exact stable ``s`` intervals (shape (k, 2)) of A_cl∞ (Eq. 18) at ``u``."""
+        """Exact stable ``s`` intervals of A_cl∞ (Eq. 18) at ``u``.
+
+        Parameters
+        ----------
+        u : array_like, shape (k,)
+            Unit coordinates in the box.
+
+        Returns
+        -------
+        ndarray, shape (j, 2)
+            :func:`~ocmsweep.core.stability.stable_s_intervals` of the plant at ``u``.
+        """
         cl = asymptotic_closed_loop(self.design, self.plant(u))
         if spectral_abscissa(self.design.A_ref) >= 0:
             return np.empty((0, 2))
         return stable_s_intervals(cl.F_0, cl.U, cl.Vt).intervals
 
     def delay_margin(self, u, s: float) -> float:
-        """Delay margin ``t_d`` [s] at ``(s, u)`` (0: unstable without delay; inf: any delay)."""
+        """Delay margin ``t_d`` [s] at ``(s, u)`` (Eq. 22).
+
+        Parameters
+        ----------
+        u : array_like, shape (k,)
+            Unit coordinates in the box.
+        s : float
+            ``s = 1/nu_x + 1/nu_y`` [-] (Eq. 17).
+
+        Returns
+        -------
+        float
+            0 when unstable without delay, ``inf`` when stable for every delay.
+        """
         loop = delayed_closed_loop(self.design, self.plant(u), s, at=self.at,
                                    include_reference=False)
         return delay_margin(loop.A0, B_u=loop.B_u, K_u=loop.K_u, method=self.method,
                             max_pencil_states=self.max_pencil_states).tau
 
     def tracking(self, u, s: float) -> float:
-        """Tracking measure at ``(s, u)``: :func:`tracking_h2` (inf where unstable)."""
+        """Tracking measure at ``(s, u)``: :func:`tracking_h2` (inf where unstable).
+
+        Parameters
+        ----------
+        u : array_like, shape (k,)
+            Unit coordinates in the box.
+        s : float
+            ``s = 1/nu_x + 1/nu_y`` [-] (Eq. 17).
+
+        Returns
+        -------
+        float
+        """
         return tracking_h2(self.design, self.plant(u), s)
 
     def abscissa(self, u, s: float) -> float:
-        """Spectral abscissa of A_cl∞ (Eq. 18) at ``(s, u)`` [1/s]."""
+        """Spectral abscissa of A_cl∞ (Eq. 18) at ``(s, u)`` [1/s].
+
+        Parameters
+        ----------
+        u : array_like, shape (k,)
+            Unit coordinates in the box.
+        s : float
+            ``s = 1/nu_x + 1/nu_y`` [-] (Eq. 17).
+
+        Returns
+        -------
+        float
+        """
         cl = asymptotic_closed_loop(self.design, self.plant(u))
         return float(spectral_abscissa(cl.A_0 + s * cl.A_1))
 

@@ -290,10 +290,20 @@ class TuneResult:
         return np.array([float(getattr(c, attr)) for c in self.candidates])
 
     def delta_array(self, attr: str) -> np.ndarray:
-        """The ``δ`` of ``delay_delta``/``tracking_delta`` per candidate, shape (n, 4)."""
+        """The ``δ`` of ``delay_delta``/``tracking_delta`` per candidate.
+
+        Parameters
+        ----------
+        attr : {"delay_delta", "tracking_delta"}
+
+        Returns
+        -------
+        ndarray, shape (n_candidates, 4)
+            ``delta_A`` … ``delta_D`` (NaN where a candidate has none).
+        """
         from ..core.robust import PERTURBATION_NAMES
-        return np.array([[getattr(c, attr)[n] for n in PERTURBATION_NAMES]
-                         for c in self.candidates], dtype=float)
+        return np.array([[getattr(c, attr).get(n, np.nan) for n in PERTURBATION_NAMES]
+                         for c in self.candidates], dtype=float).reshape(-1, 4)
 
 
 def build_tune_task(cfg: Config):
@@ -353,7 +363,7 @@ def build_tune_task(cfg: Config):
     return problem, tune_nu_values(tn), mode
 
 
-def evaluate_candidate(task: TuneTask, item: tuple) -> CandidateResult:
+def evaluate_candidate(task: TuneTask, item: tuple, tracking: bool = True) -> CandidateResult:
     """Worst-case delay margin and tracking over the box at one candidate ``(nu, s)``.
 
     Outside the robust stable set the delay margin is 0 (some ``δ`` of the box is unstable
@@ -365,6 +375,8 @@ def evaluate_candidate(task: TuneTask, item: tuple) -> CandidateResult:
     task : TuneTask
     item : tuple of float
         ``(nu, s)``.
+    tracking : bool
+        Also search the worst tracking (``False``: only the delay margin, tracking NaN).
 
     Returns
     -------
@@ -381,6 +393,11 @@ def evaluate_candidate(task: TuneTask, item: tuple) -> CandidateResult:
                                tracking_nominal=nominal, n_evaluations=0)
     td = worst_case(lambda u: p.delay_margin(u, s), box.k, grid=task.candidate_grid,
                     starts=task.candidate_starts, sense="min")
+    if not tracking:
+        return CandidateResult(nu=nu, s=s, robust_stable=True, delay_margin=td.value,
+                               delay_delta=box.delta(td.u), delay_source=td.source,
+                               tracking=float("nan"), tracking_delta={}, tracking_nominal=nominal,
+                               n_evaluations=td.n_evaluations)
     tr = worst_case(lambda u: p.tracking(u, s), box.k, grid=task.candidate_grid,
                     starts=task.candidate_starts, sense="max")
     return CandidateResult(nu=nu, s=s, robust_stable=True, delay_margin=td.value,
@@ -546,20 +563,20 @@ def _refine_best(task, cands, i, best, mode, tn, robust_s, req):
         if not (bool(in_intervals(s, robust_s))
                 and _inside(nu, tn.boundary_factor, mode, tn, robust_s)):
             return 0.0
-        c = evaluate_candidate(task, (nu, s))
+        c = evaluate_candidate(task, (nu, s), tracking=False)
         seen[lognu] = c
         return -c.delay_margin
 
     minimize_scalar(worst, bounds=(np.log(lo), np.log(hi)), method="bounded",
-                    options={"xatol": 1e-4, "maxiter": 25})
+                    options={"xatol": 1e-3, "maxiter": 16})
     need = _meets(best.delay_margin, best.tracking, req)     # keep a met requirement met
-    good = [c for c in seen.values() if np.isfinite(c.delay_margin)
-            and c.delay_margin > best.delay_margin
-            and (not need or _meets(c.delay_margin, c.tracking, req))]
-    if not good:
-        return best
-    c = max(good, key=lambda c: c.delay_margin)
-    return _choice(c, refined=True)
+    for c in sorted(seen.values(), key=lambda c: -c.delay_margin):
+        if not (np.isfinite(c.delay_margin) and c.delay_margin > best.delay_margin):
+            break
+        full = evaluate_candidate(task, (c.nu, c.s))         # with the worst tracking
+        if not need or _meets(full.delay_margin, full.tracking, req):
+            return _choice(full, refined=True)
+    return best
 
 
 def _margins(problem, best, boundaries, sr) -> TuneChoice:

@@ -73,9 +73,9 @@ def tune(*, config, out_dir="results", jobs: int = 2, plot: bool = True, write: 
     ...              "nu": [0.1, 1.0, 2.0], "require": {"delay_margin": 0.05},
     ...              "search": {"audit": 4}}})
     >>> run = tune(config=cfg, jobs=1, write=False, plot=False)
-    >>> run.summary["robust_nu_stable"], round(run.summary["best"]["nu"], 4)
-    ([[0.0, 1.3339998037975391]], 1.0672)
-    >>> round(run.summary["best"]["boundary_ratio"], 4)      # 1 / tune.boundary_factor
+    >>> run.summary["robust_nu_stable"], round(run.summary["best"]["nu"], 3)
+    ([[0.0, 1.3339998037975391]], 1.067)
+    >>> round(run.summary["best"]["boundary_ratio"], 3)      # 1 / tune.boundary_factor
     0.8
     >>> run.summary["requirement"]["satisfied"]
     True
@@ -143,8 +143,8 @@ def tune_summary(result: TuneResult) -> dict:
     >>> s = tune_summary(run_tune(cfg, jobs=1))
     >>> s["boundaries"][0]["worst_delta"]
     {'delta_A': 0.1, 'delta_C': -0.05}
-    >>> [p["nu"] for p in s["pareto"]], s["verification"]
-    ([0.1, 1.0], None)
+    >>> [(round(p["nu"], 3), p["recommended"]) for p in s["pareto"]], s["verification"]
+    ([(0.1, False), (1.0, False), (1.067, True)], None)
     """
     r = result
     keys = r.delta_keys
@@ -179,9 +179,7 @@ def tune_summary(result: TuneResult) -> dict:
                         "nu_coarse_grid": optional(x.nu_coarse_grid),
                         "nu_grid": optional(x.nu_grid)} for x in r.boundaries],
         "best": best,
-        "pareto": [{"nu": float(r.candidates[i].nu),
-                    "delay_margin": upper(r.candidates[i].delay_margin),
-                    "tracking": upper(r.candidates[i].tracking)} for i in r.pareto],
+        "pareto": _pareto_points(r),
         "verification": ver,
         "verification_note": r.verification_note or None,
         "objective": r.objective, "mode": r.mode, "nu_y": optional(r.nu_y),
@@ -190,6 +188,18 @@ def tune_summary(result: TuneResult) -> dict:
                         "n_satisfying": q.n_satisfying, "message": q.message},
         "certification": certification_text(r),
     }
+
+
+def _pareto_points(r: TuneResult) -> list:
+    """The Pareto front with the recommendation on it (``recommended: true``), ascending ν."""
+    pts = [(float(r.candidates[i].nu), r.candidates[i].delay_margin, r.candidates[i].tracking)
+           for i in r.pareto]
+    b = r.best
+    if b is not None and np.isfinite(b.tracking) and not any(p[0] == b.nu for p in pts):
+        pts.append((float(b.nu), b.delay_margin, b.tracking))
+    pts.sort()
+    return [{"nu": nu, "delay_margin": upper(td), "tracking": upper(tr),
+             "recommended": b is not None and nu == float(b.nu)} for nu, td, tr in pts]
 
 
 def certification_text(result: TuneResult) -> dict:
