@@ -401,6 +401,57 @@ def sim_two_state_adaptive(repeat):
                lsoda=lambda T, nu, rtol, atol: _solve_ivp_baseline(T, nu, rtol=rtol, atol=atol))
 
 
+@case
+def tune_two_state_vs_brute_force(repeat):
+    """Issue 23: ``ocmsweep tune`` on configs/two_state_tune.yaml (201 candidates, the
+    2-axis box; the time check off) against a brute-force grid over the box: the exact
+    stable set at 21 x 21 plants (robust set) and t_d, tracking at 11 x 11 plants for every
+    robust candidate.  Same answer: robust end, worst cases (the search's worst is at least
+    as bad as every grid point) and the best candidate."""
+    from ocmsweep.core.robust import intersect_intervals, s_intervals_to_nu
+    from ocmsweep.core.stability import in_intervals
+    from ocmsweep.sweeps.tune import build_tune_task, run_tune
+    cfg = load_config(ROOT / "configs" / "two_state_tune.yaml")
+    cfg.tune.check = None
+    t, runs, r = median_time(lambda: run_tune(cfg, jobs=1), repeat)
+    problem, nu, mode = build_tune_task(cfg)
+    t0 = time.perf_counter()
+    robust_s = intersect_intervals(problem.intervals(u) for u in problem.box.grid(21))
+    g = problem.box.grid(11)
+    brute = []
+    for c in r.candidates:
+        if not bool(in_intervals(c.s, robust_s)):
+            brute.append((c.nu, 0.0, np.inf))
+            continue
+        brute.append((c.nu, min(problem.delay_margin(u, c.s) for u in g),
+                      max(problem.tracking(u, c.s) for u in g)))
+    t_brute = time.perf_counter() - t0
+    robust_nu = s_intervals_to_nu(robust_s)
+    td = np.array([b[1] for b in brute])
+    tr = np.array([b[2] for b in brute])
+    ours_td, ours_tr = r.array("delay_margin"), r.array("tracking")
+    rs = r.array("robust_stable").astype(bool)
+    f = cfg.tune.boundary_factor
+    eligible = rs & (nu * f <= robust_nu[0, 1])
+    brute_best = float(nu[eligible][np.argmax(td[eligible])])
+    ours_best_candidate = float(nu[eligible][np.argmax(ours_td[eligible])])
+    return {"median_s": t, "runs_s": runs, "baseline": "brute force: 21 x 21 exact stable "
+            "sets + 11 x 11 delay margins and H2 norms per robust candidate",
+            "baseline_median_s": t_brute, "ratio": t_brute / t,
+            "robust_nu_end": float(r.robust_nu[0, 1]),
+            "brute_robust_nu_end": float(robust_nu[0, 1]),
+            "robust_end_rel_diff": float(abs(r.robust_nu[0, 1] / robust_nu[0, 1] - 1)),
+            "same_robust_candidates": bool(np.array_equal(rs, np.isfinite(tr))),
+            "worst_td_never_above_brute": bool(np.all(ours_td[rs] <= td[rs] * (1 + 1e-9))),
+            "worst_td_max_rel_diff": float(np.max(np.abs(ours_td[rs] / td[rs] - 1))),
+            "worst_tracking_never_below_brute": bool(np.all(ours_tr[rs] >= tr[rs] * (1 - 1e-9))),
+            "worst_tracking_max_rel_diff": float(np.max(np.abs(ours_tr[rs] / tr[rs] - 1))),
+            "best_candidate": ours_best_candidate, "brute_best_candidate": brute_best,
+            "best_refined_nu": float(r.best.nu), "best_delay_margin_s": float(r.best.delay_margin),
+            "exact_stable_sets": r.robust.n_evaluations,
+            "candidate_evaluations": int(sum(c.n_evaluations for c in r.candidates))}
+
+
 def _adaptive_cases():
     from sim_cases import ADAPTIVE_CASES
     for name, fn in ADAPTIVE_CASES.items():

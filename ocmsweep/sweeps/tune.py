@@ -135,7 +135,8 @@ class TuneChoice:
         Worst-case relative H2 tracking error [-].
     tracking_delta : dict
     refined : bool
-        Whether ν was refined between the candidates (objective ``delay_margin``).
+        Whether ν was refined between the candidates (objective ``delay_margin``; bounded
+        golden-section search in log ν, reported to 4 significant digits).
     worst_abscissa : float
         Largest spectral abscissa of A_cl∞ (Eq. 18) over the box [1/s] (the slowest decay
         rate; sampled like the delay margin), NaN until computed.
@@ -570,11 +571,22 @@ def _refine_best(task, cands, i, best, mode, tn, robust_s, req):
     minimize_scalar(worst, bounds=(np.log(lo), np.log(hi)), method="bounded",
                     options={"xatol": 1e-3, "maxiter": 16})
     need = _meets(best.delay_margin, best.tracking, req)     # keep a met requirement met
-    for c in sorted(seen.values(), key=lambda c: -c.delay_margin):
-        if not (np.isfinite(c.delay_margin) and c.delay_margin > best.delay_margin):
-            break
-        full = evaluate_candidate(task, (c.nu, c.s))         # with the worst tracking
-        if not need or _meets(full.delay_margin, full.tracking, req):
+    if not seen:
+        return best
+    top = max(seen.values(), key=lambda c: c.delay_margin).nu
+    # The optimum is known to ~1e-3 (xatol in log nu): report it to 4 significant digits, so
+    # that another CPU's rounding (a different optimiser path) gives the same nu.
+    e = np.floor(np.log10(top)) - 3
+    for nu in sorted({np.floor(top / 10 ** e) * 10 ** e, np.ceil(top / 10 ** e) * 10 ** e},
+                     key=lambda v: abs(v - top)):
+        nu = float(f"{nu:.4g}")
+        s = float(nu_to_s(nu, mode=mode, nu_y=tn.nu_y))
+        if not (lo <= nu <= hi and bool(in_intervals(s, robust_s))
+                and _inside(nu, tn.boundary_factor, mode, tn, robust_s)):
+            continue
+        full = evaluate_candidate(task, (nu, s))             # with the worst tracking
+        if full.delay_margin > best.delay_margin and (
+                not need or _meets(full.delay_margin, full.tracking, req)):
             return _choice(full, refined=True)
     return best
 
