@@ -641,8 +641,11 @@ def _requirement(req, cands, ok, best, stable_idx) -> TuneRequirement:
     bits = []
     if req.delay_margin is not None:
         j = stable_idx[int(np.argmax(tds))]
-        top = max(max(tds), best.delay_margin if best else 0.0)
-        bits.append(f"the largest worst-case t_d over the robust set is {top:.4g} s "
+        if best is not None:
+            bits.append(f"the recommendation nu = {best.nu:.4g} (kept the boundary factor "
+                        f"inside the robust set) has a worst-case t_d of "
+                        f"{best.delay_margin:.4g} s")
+        bits.append(f"the largest worst-case t_d over the robust set is {max(tds):.4g} s "
                     f"(at nu = {cands[j].nu:.4g}), below the required {req.delay_margin:g} s")
     if req.tracking is not None:
         bits.append(f"the smallest worst-case tracking is {min(trs):.4g} "
