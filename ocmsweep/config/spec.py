@@ -26,7 +26,7 @@ from ..errors import ConfigError
 from .base import Perturbation, RangeAxis, Strict
 from ..models.linear_model import LinearModel
 from .simulation import SimulationSpec, TransientSpec, VerifySpec
-from .tune import TuneSpec
+from .tune import DeltaBoundarySpec, TuneSpec
 from .limits import MAX_CONFIG_BYTES, MAX_CONFIG_NODES, Limits
 
 __all__ = [
@@ -351,6 +351,7 @@ class Config(_Strict):
     verify: Optional[VerifySpec] = None
     transient: Optional[TransientSpec] = None
     tune: Optional[TuneSpec] = None
+    delta_boundary: Optional[DeltaBoundarySpec] = None
     limits: Limits = Field(default_factory=Limits, exclude=True)   # not part of the results
 
     @field_validator("name")

@@ -19,7 +19,7 @@ from .base import RangeAxis, Strict
 from .limits import Limits, axis_length
 from .simulation import RunSpec
 
-__all__ = ["TuneSpec", "TuneSearchSpec", "TuneRequireSpec", "tune_nu_values",
+__all__ = ["TuneSpec", "TuneSearchSpec", "TuneRequireSpec", "DeltaBoundarySpec", "tune_nu_values",
            "tune_evaluations", "check_tune_size"]
 
 _NAMES = ("delta_A", "delta_B", "delta_C", "delta_D")
@@ -228,3 +228,34 @@ def check_tune_size(tune: Optional[TuneSpec], limits: Limits) -> None:
         raise ConfigError(f"{e['total']:.3g} exact evaluations ({e['candidates']} candidates x "
                           f"{e['per_candidate']}) exceeds limits.max_model_evaluations "
                           f"({lim:.3g})", key=key)
+
+
+class DeltaBoundarySpec(Strict):
+    """``delta_boundary:`` — with ``region`` on exactly two ``delta_*`` sweep axes: the exact
+    stability boundary of A_cl∞ in that plane at one fixed ν, as curves (docs/tune.md).
+
+    ``nu`` (on ``nu_x = nu_y``; ``nu_x`` alone without ``K_y``) or ``nu_x`` and ``nu_y``;
+    ``step``: initial continuation step as a fraction of the plane's box; ``max_points``:
+    most curve points.
+    """
+
+    nu: Optional[float] = Field(default=None, gt=0)
+    nu_x: Optional[float] = Field(default=None, gt=0)
+    nu_y: Optional[float] = Field(default=None, gt=0)
+    step: float = Field(default=0.01, gt=0, le=0.1)
+    max_points: int = Field(default=5000, ge=10, le=1_000_000)
+
+    @field_validator("nu", "nu_x", "nu_y")
+    @classmethod
+    def _finite(cls, v):
+        if v is not None and not math.isfinite(v):
+            raise ValueError("must be a finite number > 0")
+        return v
+
+    @model_validator(mode="after")
+    def _one_nu(self):
+        if (self.nu is None) == (self.nu_x is None):
+            raise ValueError("give nu (nu_x = nu_y) or nu_x (with nu_y)")
+        if self.nu is not None and self.nu_y is not None:
+            raise ValueError("give either nu or nu_x/nu_y")
+        return self

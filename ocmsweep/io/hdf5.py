@@ -295,7 +295,8 @@ def package_versions() -> dict:
     return out
 
 
-def write_region(result: RegionResult, path, *, summary: dict | None = None) -> Path:
+def write_region(result: RegionResult, path, *, summary: dict | None = None,
+                 extra=None) -> Path:
     """Write a region sweep to ``path`` (HDF5) atomically.
 
     Datasets: ``spectral_abscissa`` [1/s] of A_cl∞ (Eq. 18) and ``stable`` over (extra
@@ -316,6 +317,9 @@ def write_region(result: RegionResult, path, *, summary: dict | None = None) -> 
         Target ``.h5`` file (replaced atomically, see :func:`atomic_path`).
     summary : dict, optional
         The command's JSON summary, stored as the attribute ``summary_json``.
+    extra : callable, optional
+        ``extra(f)`` adds datasets to the open file before it is renamed into place (the
+        ``delta_boundary`` curves, :func:`ocmsweep.io.delta_boundary.write_delta_boundary`).
 
     Returns
     -------
@@ -360,6 +364,8 @@ def write_region(result: RegionResult, path, *, summary: dict | None = None) -> 
             _write_region(f, result)
             if summary is not None:
                 f.attrs["summary_json"] = json.dumps(summary, allow_nan=False)
+            if extra is not None:
+                extra(f)
     return path
 
 

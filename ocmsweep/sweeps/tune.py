@@ -28,7 +28,7 @@ from ..config.base import Perturbation
 from ..config.simulation import merge_runs
 from ..config.spec import Config, config_to_yaml
 from ..config.tune import tune_nu_values
-from ..core.ocm import design_ocm
+from ..core.ocm import OcmDesign, design_ocm
 from ..core.robust import (PerturbationBox, RobustProblem, RobustSet, robust_s_intervals,
                            s_intervals_to_nu, s_to_nu, nu_to_s, tracking_h2, worst_case)
 from ..core.stability import in_intervals
@@ -40,7 +40,7 @@ from .region import build_region_task
 
 __all__ = ["TuneTask", "CandidateResult", "TuneBoundary", "TuneChoice", "TuneRequirement",
            "TuneVerification", "TuneResult", "build_tune_task", "evaluate_candidate",
-           "run_tune"]
+           "run_tune", "task_design"]
 
 
 @dataclass(frozen=True)
@@ -351,10 +351,7 @@ def build_tune_task(cfg: Config):
     mode = "no_K_y" if not cfg.design.adapt_y else ("fixed_nu_y" if tn.nu_y is not None
                                                     else "diagonal")
     region, _, _, _ = build_region_task(cfg)
-    w = region.weights
-    rho = w.rho
-    design = design_ocm(region.model, Q_lqr=w.Q_lqr, R_lqr=w.R_lqr, Q_est=w.Q_est,
-                        R_est=w.R_est, Q_lyap=w.Q_lyap, rho=rho, G_x=w.G_x, A_ref=w.A_ref)
+    design = task_design(region)
     ranges = {k: (v if isinstance(v, (int, float)) else tuple(v))
               for k, v in tn.perturbations.items()}
     box = PerturbationBox.from_ranges(ranges, base=region.perturbation)
@@ -362,6 +359,23 @@ def build_tune_task(cfg: Config):
     problem = RobustProblem(design=design, plant_base=region.plant_base, box=box, at=d.at,
                             method=d.method, max_pencil_states=d.max_pencil_states)
     return problem, tune_nu_values(tn), mode
+
+
+def task_design(region) -> "OcmDesign":
+    """The OCM design of a resolved region task at the config's LTR ``rho`` (Eq. 31).
+
+    Parameters
+    ----------
+    region : RegionTask
+        From :func:`~ocmsweep.sweeps.region.build_region_task`.
+
+    Returns
+    -------
+    OcmDesign
+    """
+    w = region.weights
+    return design_ocm(region.model, Q_lqr=w.Q_lqr, R_lqr=w.R_lqr, Q_est=w.Q_est,
+                      R_est=w.R_est, Q_lyap=w.Q_lyap, rho=w.rho, G_x=w.G_x, A_ref=w.A_ref)
 
 
 def evaluate_candidate(task: TuneTask, item: tuple, tracking: bool = True) -> CandidateResult:

@@ -13,6 +13,7 @@ from ..config.limits import check_config_size
 from ..errors import ConfigError
 from ..io.jsonenc import intervals, number, upper
 from ..io.hdf5 import check_targets, config_hash, ensure_out_dir, write_region
+from ..sweeps.delta_boundary import check_delta_boundary
 from ..sweeps.region import RegionResult, run_region, scenario_grid, validate_region
 from ..sweeps.resumable import Interrupted, make_backend, run_resumable, write_then_summary
 
@@ -99,14 +100,17 @@ def region(*, config, out_dir="results", jobs: int = 2, plot: bool = True,
                                     "a single perturbation axis (delta_A..delta_D)")
     want_ltr = _curve_wanted(cfg, "ltr_trend", ("rho",), "a single rho axis")
     validate_region(cfg)
+    want_db = bool(check_delta_boundary(cfg))    # delta_boundary: two delta axes (issue 23)
     n = len(scenario_grid(resolve_axes(cfg)[0]))
     h5 = Path(out_dir) / f"{cfg.name}.h5"
     plots = ([f"{cfg.name}_region.png"]
              + [f"{cfg.name}_max_nu_vs_norm.png"] * want_norm_curve
-             + [f"{cfg.name}_ltr_trend.png"] * want_ltr) if plot else []
+             + [f"{cfg.name}_ltr_trend.png"] * want_ltr
+             + [f"{cfg.name}_delta_boundary.png"] * want_db) if plot else []
     check_targets([h5] + [h5.parent / p for p in plots], partial_dirs=[Path(f"{h5}.partial")])
     out = ensure_out_dir(out_dir)              # only once the config is known to be valid
     text = config_to_yaml(cfg)                 # serialised once: hashed and stored as is
+    boundary: list = []                        # the delta_boundary curves, once computed
     result, summary = run_resumable(
         h5=h5, digest=config_hash(text), n_items=n, backend=be,
         chunk_size=chunk_size, resume=resume, command="region",
@@ -114,7 +118,7 @@ def region(*, config, out_dir="results", jobs: int = 2, plot: bool = True,
                                                     completed=done, on_chunk=save,
                                                     progress=progress, config_yaml=text),
         finish=lambda r: _tell(status, f"writing {h5}")
-        or write_then_summary(write_region, r, h5, region_summary(r)))
+        or _write(r, h5, cfg, boundary))
     if result is None:
         return RegionRun(result=None, summary=summary, h5_path=h5)
     pngs = []
@@ -130,7 +134,25 @@ def region(*, config, out_dir="results", jobs: int = 2, plot: bool = True,
                                     out / f"{cfg.name}_max_nu_vs_norm.png"))
         if want_ltr:
             pngs.append(save_figure(ltr_trend_figure(result), out / f"{cfg.name}_ltr_trend.png"))
+        if boundary:
+            from ..plots.delta_boundary import delta_boundary_figure
+            pngs.append(save_figure(delta_boundary_figure(boundary[0], name=cfg.name),
+                                    out / f"{cfg.name}_delta_boundary.png"))
     return RegionRun(result=result, summary=summary, h5_path=h5, png_paths=pngs)
+
+
+def _write(result, h5, cfg, boundary) -> dict:
+    """Write the region file (with the ``delta_boundary`` curves when configured)."""
+    summary = region_summary(result)
+    if cfg.delta_boundary is None:
+        return write_then_summary(write_region, result, h5, summary)
+    from ..io.delta_boundary import delta_boundary_json, write_delta_boundary
+    from ..sweeps.delta_boundary import run_delta_boundary
+    db = run_delta_boundary(cfg, result)
+    boundary.append(db)
+    summary["delta_boundary"] = delta_boundary_json(db)
+    write_region(result, h5, summary=summary, extra=lambda f: write_delta_boundary(f, db))
+    return summary
 
 
 def region_summary(result: RegionResult) -> dict:
