@@ -513,7 +513,7 @@ def _figs12_14(ctx):
         if "converged" in c:                    # the half-step check of the run
             ours += (f"; dt {1e3 * c['dt']:.3g} ms, "
                      + ("converged" if c["converged"] else "NOT CONVERGED")
-                     + f" ({100 * c['max_relative_change']:.2g} % change at dt/2)")
+                     + f" ({100 * c['max_relative_change']:.2g} % change against 2 dt)")
         if n == "12":
             ours += (f"; open-loop plant: flutter Mach {_short(ol['flutter_mach'])}, unstable "
                      f"pair {pair['re']:.4g} ± {abs(pair['im']):.4g}j")

@@ -257,12 +257,12 @@ def convergence_text(cv) -> str:
 
     Examples
     --------
-    >>> convergence_text({"dt": 1e-3, "dt_check": 5e-4, "max_relative_change": 0.002,
+    >>> convergence_text({"dt": 5e-4, "dt_check": 1e-3, "max_relative_change": 0.002,
     ...                   "converged": True})
-    'yes, 0.2 % at dt/2'
-    >>> convergence_text({"dt": 1e-3, "dt_check": 5e-4, "max_relative_change": None,
+    'yes, 0.2 % against 2 dt'
+    >>> convergence_text({"dt": 5e-4, "dt_check": 1e-3, "max_relative_change": None,
     ...                   "converged": False})
-    'NOT CONVERGED, verdict changes at dt/2'
+    'NOT CONVERGED, verdict changes against 2 dt'
     >>> convergence_text(None)
     'not checked'
     """
@@ -270,5 +270,5 @@ def convergence_text(cv) -> str:
         return "not checked"
     mrc = cv["max_relative_change"]
     change = "verdict changes" if mrc is None else f"{100 * mrc:.2g} %"
-    return ("yes, " if cv["converged"] else "NOT CONVERGED, ") + change + " at dt/2"
+    return ("yes, " if cv["converged"] else "NOT CONVERGED, ") + change + " against 2 dt"
 

@@ -160,7 +160,7 @@ def simulate_tables(s: dict) -> list:
     >>> [c.header for c in table.columns][:5], [c.header for c in table.columns][8:]
     (['case', 'ν_x', 'ν_y', 'τ [s]', 'Γ scale'], ['growth [1/s]', 'max |y|', '‖K‖ final', 'frozen α', 'diverged at [s]', 'dt [s]', 'converged'])
     >>> [c.fmt(v) for c, v in zip(table.columns, table.rows[0])]
-    ['ocm', '1', '1', '0.01', '1', '100', 'none', '2', '-1.418', '1.052', '0.865', '-1.414', 'no', '0.01', 'yes, 0.015 % at dt/2']
+    ['ocm', '1', '1', '0.01', '1', '100', 'none', '2', '-1.418', '1.052', '0.8649', '-1.414', 'no', '0.005', 'yes, 0.015 % against 2 dt']
     """
     from ._output import Column, TableData, num_text
 
@@ -452,7 +452,7 @@ def transient_cli(config: ConfigArg, out: OutOpt = OUT, jobs: JobsOpt = JOBS,
 _METRIC_HEADERS = {"peak_abs_u": "peak |u|", "peak_abs_y": "peak |y|",
                    "settling_time": "settling [s]", "control_activity": "activity",
                    "final_gain_norm": "‖K‖ final", "growth_rate": "growth [1/s]",
-                   "step_change": "change at dt/2"}
+                   "step_change": "change vs 2 dt"}
 
 
 def transient_tables(s: dict):
@@ -488,11 +488,11 @@ def transient_tables(s: dict):
     ...                   "nu": [0.0, 1.0], "gamma_scale": [1.0], "tau": [0.0]}})
     >>> (table,), notes = transient_tables(transient(config=cfg, write=False, jobs=1).summary)
     >>> [c.header for c in table.columns]
-    ['τ [s]', 'Γ scale', 'ν', 'peak |u|', 'peak |y|', 'settling [s]', 'activity', '‖K‖ final', 'growth [1/s]', 'diverged', 'change at dt/2', 'converged']
+    ['τ [s]', 'Γ scale', 'ν', 'peak |u|', 'peak |y|', 'settling [s]', 'activity', '‖K‖ final', 'growth [1/s]', 'diverged', 'change vs 2 dt', 'converged']
     >>> for row in table.rows:
     ...     print([c.fmt(v) for c, v in zip(table.columns, row)][:10])
-    ['0', '1', '0', '0.953', '1.036', '—', '0.00438', '0.7845', '-1.381', 'no']
-    ['0', '1', '1', '0.6652', '1.043', '—', '0.004994', '0.8646', '-1.42', 'no']
+    ['0', '1', '0', '0.9517', '1.035', '—', '0.004377', '0.7838', '-1.38', 'no']
+    ['0', '1', '1', '0.6643', '1.043', '—', '0.004967', '0.8642', '-1.42', 'no']
     >>> [row[-1] for row in table.rows]                    # within 1 % at half the step
     [True, True]
     >>> notes[0]
@@ -518,7 +518,7 @@ def transient_tables(s: dict):
         notes.append("convergence: not checked (--no-check)")
     else:
         worst = cv["max_relative_change"]
-        notes.append(f"convergence at dt/2: largest change "
+        notes.append(f"convergence (each batch also run at twice its step): largest change "
                      f"{'a verdict flip' if worst is None else f'{100 * worst:.2g} %'}; "
                      f"{cv['n_not_converged']} point(s) NOT CONVERGED (> 1 %)")
     return [TableData(f"{s['name']}: transient metrics", cols, rows)], notes

@@ -1,9 +1,10 @@
 """Step-refinement checks of time-domain results.
 
-A fixed-step result is reported with its step ``dt`` and the same run repeated at
-``dt_check`` (half the step by default): every reported metric is compared, and the result
-is *converged* when the largest relative change is at most :data:`CONVERGENCE_RTOL`.
-Verdicts (diverged or not) must agree exactly.
+A fixed-step result is reported at its step ``dt`` and the same run is made at
+``dt_check = 2 dt``: every reported metric is compared, and the result is *converged* when
+the largest relative change is at most :data:`CONVERGENCE_RTOL`.  Reporting the finer run
+makes the change an upper bound of its own error for any order ≥ 1 (Richardson: the error of
+the finer run is the change / (2^p − 1)).  Verdicts (diverged or not) must agree exactly.
 """
 
 from __future__ import annotations
@@ -26,7 +27,7 @@ class Convergence:
     Attributes
     ----------
     dt, dt_check : float
-        Step of the reported run and of the check run [s].
+        Step of the reported run and of the check run (``2 dt``) [s].
     max_relative_change : float
         Largest ``|m_check - m| / max(|m|, |m_check|, floor)`` over the metrics
         (``inf`` when a verdict flips or a metric is finite in one run only).
@@ -55,7 +56,7 @@ class Convergence:
 
         Examples
         --------
-        >>> Convergence(1e-3, 5e-4, 0.002).to_dict()["max_relative_change"]
+        >>> Convergence(5e-4, 1e-3, 0.002).to_dict()["max_relative_change"]
         0.002
         """
         mrc = self.max_relative_change
@@ -90,11 +91,14 @@ def compare_metrics(metrics: dict, check: dict, *, dt: float, dt_check: float,
     Examples
     --------
     >>> c = compare_metrics({"rms": 1.0, "diverged": False}, {"rms": 1.004, "diverged": False},
-    ...                     dt=1e-3, dt_check=5e-4)
+    ...                     dt=5e-4, dt_check=1e-3)
     >>> round(c.max_relative_change, 6), c.converged
     (0.003984, True)
-    >>> compare_metrics({"rms": 1.0}, {"rms": 1.1}, dt=1e-3, dt_check=5e-4).converged
+    >>> compare_metrics({"rms": 1.0}, {"rms": 1.1}, dt=5e-4, dt_check=1e-3).converged
     False
+    >>> compare_metrics({"sat": float("nan")}, {"sat": float("nan")}, dt=5e-4,
+    ...                 dt_check=1e-3).converged       # both undefined: they agree
+    True
     """
     changes = {}
     for k, a in metrics.items():
@@ -107,7 +111,8 @@ def compare_metrics(metrics: dict, check: dict, *, dt: float, dt_check: float,
             continue
         a, b = float(a), float(b)
         if not (np.isfinite(a) and np.isfinite(b)):
-            changes[k] = 0.0 if a == b else float("inf")
+            same = a == b or (np.isnan(a) and np.isnan(b))     # inf = inf, NaN = NaN
+            changes[k] = 0.0 if same else float("inf")
             continue
         changes[k] = abs(b - a) / max(abs(a), abs(b), floor)
     mrc = max(changes.values()) if changes else 0.0
@@ -128,8 +133,8 @@ def not_converged_label(conv: Convergence | None) -> str:
 
     Examples
     --------
-    >>> not_converged_label(Convergence(1e-3, 5e-4, 0.05, converged=False))
-    'NOT CONVERGED (5.0 % change at dt/2)'
+    >>> not_converged_label(Convergence(5e-4, 1e-3, 0.05, converged=False))
+    'NOT CONVERGED (5.0 % change against 2 dt)'
     >>> not_converged_label(None)
     ''
     """
@@ -137,6 +142,6 @@ def not_converged_label(conv: Convergence | None) -> str:
         return ""
     mrc = conv.max_relative_change
     how = f"{100 * mrc:.1f} % change" if np.isfinite(mrc) else "verdict changes"
-    ratio = conv.dt / conv.dt_check
-    at = "dt/2" if abs(ratio - 2) < 1e-9 else f"dt={conv.dt_check:.3g} s"
-    return f"NOT CONVERGED ({how} at {at})"
+    ratio = conv.dt_check / conv.dt
+    at = "2 dt" if abs(ratio - 2) < 1e-9 else f"dt={conv.dt_check:.3g} s"
+    return f"NOT CONVERGED ({how} against {at})"

@@ -112,8 +112,8 @@ def integrate_fixed(system: LoopSystem, z0, *, h: float, n_steps: int, rec_idx,
         Input delay ``τ / h`` (0: none).
     command : callable, optional
         ``command(t)`` for a time array ``t`` (k,) returns ``r`` (k, q) (e.g.
-        :meth:`ocmsweep.core.simulate.Command.evaluate`); sampled at the steps and half
-        steps.
+        :meth:`ocmsweep.core.simulate.Command.evaluate`), right-continuous at switches;
+        sampled at the steps, the half steps and just before each step's end.
     use_rk4 : bool
         RK4 state steps (required with delay, limits or a command); ``False``: the Horner
         step of the linear loop.
@@ -150,8 +150,11 @@ def integrate_fixed(system: LoopSystem, z0, *, h: float, n_steps: int, rec_idx,
     r_tab = None
     if command is not None:
         t_grid = np.arange(n_steps + 1) * h
+        # a switch on the step grid belongs to the step it starts: each step's last stage
+        # reads the command's left limit at its end (else the scheme drops to first order)
         r_tab = (np.asarray(command(t_grid), dtype=float).reshape(n_steps + 1, -1),
-                 np.asarray(command(t_grid[:-1] + h / 2), dtype=float).reshape(n_steps, -1))
+                 np.asarray(command(t_grid[:-1] + h / 2), dtype=float).reshape(n_steps, -1),
+                 np.asarray(command(t_grid[1:] - 1e-9 * h), dtype=float).reshape(n_steps, -1))
     alive = np.ones(b, dtype=bool)
     div_t = np.full(b, np.nan)
     div_norm = np.full(b, np.nan)
@@ -192,6 +195,7 @@ def integrate_fixed(system: LoopSystem, z0, *, h: float, n_steps: int, rec_idx,
             div_t=div_t, div_norm=div_norm, last_rec=last_rec,
             r_steps=None if r_tab is None else c(r_tab[0]),
             r_half=None if r_tab is None else c(r_tab[1]),
+            r_end=None if r_tab is None else c(r_tab[2]),
             Ez=s.Ez, Kff=s.Kff, chains=s.limits.chains if s.limits is not None else (),
             u_max=u_max)
         return _solution(rec_idx, h, j, rec_z, rec_K, rec_udel, alive, div_t, div_norm,
@@ -315,7 +319,7 @@ def _rk4_step(s: LoopSystem, z, K, h, step, hist, n_delay, r_tab):
     """One classical RK4 step of the states with frozen gains, in place (the loop's input
     path :meth:`LoopSystem.inputs` at each stage); returns ``u`` at its start."""
     if r_tab is not None:
-        r0, rm, r1 = r_tab[0][step], r_tab[1][step], r_tab[0][step + 1]
+        r0, rm, r1 = r_tab[0][step], r_tab[1][step], r_tab[2][step]
     else:
         r0 = rm = r1 = None
     if n_delay:

@@ -1,22 +1,21 @@
-"""Compiled step loops of the fixed-step engines (numba).
+"""Compiled step loops of the fixed-step engine (numba).
 
-:func:`fixed_strang_steps` runs the whole step loop of :func:`ocmsweep.core.simulate.simulate`'s
-fixed-step engine — the Strang splitting of the OCM loop into the exact gain flow
-(Eqs. 6-7 with the states frozen: ``K += h φ1(h nu σ M) (c + nu M K φ) (Γφ)^T``) and a
-classical RK4 step of the states with frozen gains (Eqs. 1-5; the Horner form of the same
-step for the linear loop), with delay history, input limits (Eq. 33), commands and divergence
-stops — for every member of a batch, the members being the innermost (SIMD) loop.
-:func:`flutter_strang_steps` does the same for the flutter-suppression loop of
-:func:`ocmsweep.flutter.servo.simulate_adaptive` (Eqs. 46-49).  Both compute what the numpy
-implementations compute, operation by operation in the same order per member, so they agree
-to rounding (``tests/test_kernels.py``); the numpy implementations stay the reference and
-serve what :func:`kernel_supports` excludes: direct feed-through (an algebraic loop in ``u``).
+:func:`fixed_strang_steps` runs the whole step loop of
+:func:`ocmsweep.core.fixed_step.integrate_fixed` for any :class:`~ocmsweep.core.loop.LoopSystem`
+it covers (:func:`kernel_supports`) — the Strang splitting into the exact gain flow (Eqs. 6-7
+/ 47 with the states frozen: ``K += h φ1(h nu σ M) (c + nu M K φ) (Γφ)^T``) and a classical
+RK4 step of the states with frozen gains (the Horner form of the same step for the linear
+loop), with delay history, input limits (Eq. 33), commands and divergence stops — for every
+member of a batch, the members being the innermost (SIMD) loop; a batch of one member (the
+flutter-suppression loop, 191 + 64 states) sends its large products to BLAS (``np.dot``).  It
+computes what the numpy steps of :mod:`ocmsweep.core.fixed_step` compute, so the two agree to
+rounding (``tests/test_kernels.py``, ``tests/test_flutter_loop.py``); the numpy steps stay the
+reference and serve what :func:`kernel_supports` excludes.
 
 Why: a batched numpy step of the two-state loop is ~60 small array operations, each costing
 its call overhead rather than its arithmetic (~6 µs per member and step); compiled, it is
-0.1-0.2 µs (``make bench``: ``transient_1000_vs_issue_time``,
-``gtm_suppression_20s_vs_issue_time``).  numba caches the machine code in this package's
-``__pycache__``; the first call after an install or a change compiles (seconds).
+0.1-0.2 µs (``make bench``: ``transient_1000_vs_issue_time``).  numba caches the machine code
+(the first call after an install or a change compiles, seconds).
 """
 
 from __future__ import annotations
@@ -30,15 +29,17 @@ __all__ = ["kernel_supports", "fixed_strang_steps"]
 def kernel_supports(*, has_D: bool) -> bool:
     """Whether :func:`fixed_strang_steps` covers a loop.
 
-    Every loop without direct feed-through is covered — any number of inputs (one input: the
-    scalar ``B_c^T A_ref^-T P B_c`` of the exact gain flow; more: its eigen-decomposition, as
-    the numpy steps do), commands, per-channel bounds and relative chains (Eq. 33).
+    Every loop is covered — any number of inputs (one input: the scalar
+    ``B_c^T A_ref^-T P B_c`` of the exact gain flow; more: its eigen-decomposition, as the
+    numpy steps do), commands, per-channel bounds and relative chains (Eq. 33), direct
+    feed-through into the observer — except direct feed-through into an adapted ``K_y``'s
+    regressor ``ε`` (``integrate_fixed`` also needs ``E = None`` and ``Φ_0`` a selection).
 
     Parameters
     ----------
     has_D : bool
-        Plant or model has direct feed-through (not covered: ``u`` is then an algebraic
-        loop, solved by the numpy steps).
+        ``K_y`` adapts on an ``ε`` with direct feed-through (not covered: ``u`` is then an
+        algebraic loop, solved by the numpy steps).
 
     Returns
     -------
@@ -58,7 +59,8 @@ def fixed_strang_steps(*, z, K, h, n_steps, is_rec, A0, Bp, Bo, Klqr_z, Ce, Phi,
                        hnumu_half, hnumu_full, use_mu, nulam, V, Vi, BtPz, any_nu, phi_idx,
                        p, adapt_y, obs_applied, use_rk4, n_delay, has_lim, lower, upper,
                        thr2, rec_z, rec_K, rec_udel, alive, div_t, div_norm, last_rec,
-                       r_steps=None, r_half=None, Ez=None, Kff=None, chains=(), u_max=None):
+                       r_steps=None, r_half=None, Ez=None, Kff=None, chains=(), u_max=None,
+                       r_end=None):
     """Run the fixed-step engine's step loop in compiled code (arrays updated in place).
 
     Parameters
@@ -119,6 +121,9 @@ def fixed_strang_steps(*, z, K, h, n_steps, is_rec, A0, Bp, Bo, Klqr_z, Ce, Phi,
     r_steps, r_half : ndarray, shapes (n_steps + 1, q), (n_steps, q), optional
         A command ``r`` at the steps ``k h`` and half steps ``k h + h/2`` [units of ``r``]
         (``None``: no command).
+    r_end : ndarray, shape (n_steps, q), optional
+        The command at the end of each step as seen from inside it (its left limit: a
+        switch on the step grid belongs to the next step); default ``r_steps[1:]``.
     Ez, Kff : ndarray, shapes (N, q), (m, q), optional
         Where the command enters the states and the control law (``u += K_ff r``).
     chains : sequence of RelativeChain
@@ -141,6 +146,8 @@ def fixed_strang_steps(*, z, K, h, n_steps, is_rec, A0, Bp, Bo, Klqr_z, Ce, Phi,
     has_cmd = r_steps is not None
     if not has_cmd:
         r_steps, r_half = np.zeros((n_steps + 1, 1)), np.zeros((max(n_steps, 1), 1))
+    if r_end is None:
+        r_end = r_steps[1:] if n_steps else r_half
     q = r_steps.shape[1]
     has_ez, has_kff = has_cmd and Ez is not None, has_cmd and Kff is not None
     Ez = np.ascontiguousarray(Ez, dtype=float) if has_ez else np.zeros((N, q))
@@ -153,7 +160,8 @@ def fixed_strang_steps(*, z, K, h, n_steps, is_rec, A0, Bp, Bo, Klqr_z, Ce, Phi,
                   bool(use_rk4), int(n_delay), bool(has_lim), lower, upper, float(thr2),
                   rec_z, rec_K, rec_udel, alive, div_t, div_norm, last_rec,
                   np.ascontiguousarray(r_steps, dtype=float),
-                  np.ascontiguousarray(r_half, dtype=float), Ez, Kff, has_ez, has_kff,
+                  np.ascontiguousarray(r_half, dtype=float),
+                  np.ascontiguousarray(r_end, dtype=float), Ez, Kff, has_ez, has_kff,
                   *_flat_chains(chains), u_max)
 
 
@@ -173,7 +181,7 @@ _jit = numba.njit(cache=True, fastmath=False, error_model="numpy")
 def _steps(z, K, h, n_steps, is_rec, A0, Bp, Bo, Klqr_z, Ce, Phi, G_s, numM, hnumu_half,
            hnumu_full, use_mu, nulam, V, Vi, BtPz, any_nu, phi_idx, p, adapt_y, obs_applied,
            use_rk4, n_delay, has_lim, lower, upper, thr2, rec_z, rec_K, rec_udel, alive,
-           div_t, div_norm, last_rec, r_steps, r_half, Ez, Kff, has_ez, has_kff, chain_idx,
+           div_t, div_norm, last_rec, r_steps, r_half, r_end, Ez, Kff, has_ez, has_kff, chain_idx,
            chain_step, chain_ptr, chain_diff, u_max):
     # Member-last copies: every innermost loop runs over the members, which are independent
     # (SIMD lanes); per member the operations and their order are those of the numpy steps.
@@ -258,7 +266,7 @@ def _steps(z, K, h, n_steps, is_rec, A0, Bp, Bo, Klqr_z, Ce, Phi, G_s, numM, hnu
         if use_rk4:
             _rk4(zT, KT, h, A0T, BpT, BoT, Klqr_z, CeT, phi_idx, p, adapt_y, obs_applied,
                  n_delay, hist, slot, has_lim, lower, upper, ks, us, zs, u, ua, uo, e, tmp,
-                 r_steps[step], r_half[step], r_steps[step + 1], Ez, Kff, has_ez, has_kff,
+                 r_steps[step], r_half[step], r_end[step], Ez, Kff, has_ez, has_kff,
                  chain_idx, chain_step, chain_ptr, chain_diff, one, A0c, Buc, Bpc, Boc, acc)
             for c in range(m):                  # |u| at every step (stage 1)
                 for i in range(b):

@@ -71,8 +71,8 @@ class RunSettings:
     step_factor : float
         Automatic step ``dt = step_factor / ω_max`` [-] (:func:`case_step`).
     check : bool
-        Repeat each run at ``dt/2`` and report the change of its metrics
-        (:attr:`CaseResult.convergence`).
+        Make each run at its step and at half of it, report the half-step run and the
+        change of its metrics (:attr:`CaseResult.convergence`).
     observer_input : {"commanded", "applied"}
         What the observer's model receives (the plant and its sensors always receive the
         limited input).
@@ -129,7 +129,7 @@ class CaseResult:
     dt : float
         The fixed step of the run [s].
     convergence : Convergence or None
-        The same run at ``dt/2`` compared with this one (:func:`with_convergence`);
+        This run compared with the same run at ``2 dt`` (:func:`with_convergence`);
         ``None`` when not checked.
     """
 
@@ -195,8 +195,11 @@ class TransientMap:
 
     @property
     def best(self) -> tuple[float, float, float]:
-        """``(gamma_scale, nu_x, accel_rms / reference_rms)`` of the lowest RMS."""
+        """``(gamma_scale, nu_x, accel_rms / reference_rms)`` of the lowest RMS among the
+        converged cells (all cells when none was checked)."""
         rms = np.where(np.isnan(self.accel_rms), np.inf, self.accel_rms)
+        if self.converged is not None and self.converged.any():
+            rms = np.where(self.converged, rms, np.inf)      # only converged cells count
         i, j = np.unravel_index(int(np.argmin(rms)), rms.shape)
         return (float(self.gamma_scale[i]), float(self.nu_x[j]),
                 float(self.accel_rms[i, j] / self.reference_rms))
@@ -443,7 +446,7 @@ def run_case(name: str, design: S.FlutterDesign, reference: S.ReferenceModel,
 
 
 def with_convergence(case: CaseResult, check: CaseResult) -> CaseResult:
-    """``case`` with :attr:`CaseResult.convergence` from its refined-step ``check``.
+    """``case`` with :attr:`CaseResult.convergence`: its metrics against those of ``check``.
 
     The metrics of :meth:`CaseResult.metrics` are compared
     (:func:`ocmsweep.core.convergence.compare_metrics`); the gain drift, a small difference
@@ -452,7 +455,9 @@ def with_convergence(case: CaseResult, check: CaseResult) -> CaseResult:
     Parameters
     ----------
     case, check : CaseResult
-        The same run at ``dt`` and at a smaller step.
+        The reported run and the same run at another step (the runs of
+        :func:`ocmsweep.sweeps.suppression.run_suppression_cases`: ``case`` at half the step
+        of ``check``, so the reported run is the finer one).
 
     Returns
     -------

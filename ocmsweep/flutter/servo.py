@@ -69,7 +69,6 @@ __all__ = [
     "stable_nu_x",
     "elastic_poles",
     "flutter_loop_system",
-    "gain_oscillation_rate",
     "simulate_adaptive",
     "doublet",
 ]
@@ -1249,42 +1248,6 @@ def flutter_loop_system(design: FlutterDesign, reference: ReferenceModel, plant:
                       C_e=C_e, limits=limits, obs_applied=observer_input == "applied",
                       Ce_eps=None, Dp=None, Dc=None, p=0, Ez=Ez, Kff=loop.g_r,
                       weight=weight)
-
-
-def gain_oscillation_rate(design: FlutterDesign, reference: ReferenceModel, gamma_x, *,
-                          nu_x: float, amplitude: float) -> float:
-    """A-priori rate of the adaptive gains' oscillation ``nu_x σ |λ(M)|_max`` [rad/s].
-
-    ``M = B_wf^T A_ref^-T P B_wf`` (complex eigenvalues: the frozen-state gain flow of
-    Eq. (47) relaxes and oscillates at ``nu_x σ λ(M)``), ``σ = x̄^T Γ_x x̄`` evaluated at
-    the reference model's steady state for a constant command of ``amplitude`` [rad]
-    (``x̄ ≈ x_ref = -A_ref^-1 B_ref amplitude``, which ``x̄`` tracks).
-
-    Parameters
-    ----------
-    design, reference
-        As in :func:`simulate_adaptive`.
-    gamma_x : array_like, shape (n_c + 1,)
-        Diagonal of ``Γ_x``.
-    nu_x : float
-        OCM modification parameter.
-    amplitude : float
-        Command amplitude [rad].
-
-    Returns
-    -------
-    float
-        [rad/s] (0 without adaptation).
-
-    Examples
-    --------
-    >>> w = gain_oscillation_rate(d, ref, g, nu_x=35.0, amplitude=np.radians(2))  # doctest: +SKIP
-    """
-    B, P, A_ref = design.B_wf, reference.P, reference.A_ref
-    M = B.T @ np.linalg.solve(A_ref.T, P @ B)
-    x_ss = -np.linalg.solve(A_ref, reference.B_ref[:, 0]) * float(amplitude)
-    sigma = float(x_ss @ (np.asarray(gamma_x, dtype=float) * x_ss))
-    return float(nu_x) * sigma * float(np.abs(np.linalg.eigvals(M)).max())
 
 
 def simulate_adaptive(design: FlutterDesign, reference: ReferenceModel, plant: AsePlant, *,

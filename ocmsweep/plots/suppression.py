@@ -70,7 +70,7 @@ def case_figure(case, *, title: str | None = None) -> Figure:
     step = f"dt = {1e3 * case.dt:.3g} ms" if np.isfinite(case.dt) else ""
     conv = case.convergence
     if conv is not None:
-        step += (f", converged ({100 * conv.max_relative_change:.2g} % at dt/2)"
+        step += (f", converged ({100 * conv.max_relative_change:.2g} % against 2 dt)"
                  if conv.converged else ", " + not_converged_label(conv))
     fig.suptitle(title or f"Fig. {FIGURE_NUMBERS.get(case.name, '?')} — "
                  f"{_TITLES.get(case.name, case.name)} ({status}; accel RMS last window "

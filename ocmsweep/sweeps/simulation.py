@@ -493,8 +493,9 @@ def run_cases(runs: list[ResolvedRun],
 
     With ``jobs`` > 1 the cases run in that many worker processes (one case per chunk, the
     same pure function, so the results are identical); ``progress(done, total)`` per case.
-    With ``check`` each fixed-step case is run again at half its step and
-    :attr:`SimulationResult.convergence` compares the metrics of :func:`case_metrics`.
+    With ``check`` each fixed-step case is also run at half its step; that run is returned
+    and :attr:`SimulationResult.convergence` compares its metrics (:func:`case_metrics`)
+    with those of the run at the full step (``dt_check = 2 dt``).
 
     Parameters
     ----------
@@ -530,7 +531,7 @@ def run_cases(runs: list[ResolvedRun],
     ...                              {"name": "ocm", "nu": 1.0, "tau": 0.01}]}})
     >>> results = run_cases(resolve_cases(cfg))
     >>> [(r.n_steps, bool(r.growth_rate[0] < 0)) for r in results]
-    [(100, True), (200, True)]
+    [(200, True), (400, True)]
     """
     if jobs > 1 and len(runs) > 1:
         return run_chunks(_case_item, bool(check), list(runs), backend=Backend("loky", jobs),
@@ -573,10 +574,11 @@ def _case_item(check, run: ResolvedRun) -> SimulationResult:
     res = _simulate(run)
     if not check or res.method != "fixed":
         return res
+    # the reported run is the one at half the step; the run at the step is its check
     every = int(run.kwargs.get("record_every", 1))
     fine = _simulate(run, dt=res.dt / 2, record_every=2 * every)
-    a, b = case_metrics(res), case_metrics(fine)
-    conv = compare_metrics(a, b, dt=res.dt, dt_check=fine.dt)
+    a, b = case_metrics(fine), case_metrics(res)
+    conv = compare_metrics(a, b, dt=fine.dt, dt_check=res.dt)
     # rates and abscissae near zero: relative to at least 0.01 1/s
     ch = dict(conv.changes)
     for k in ("growth_rate", "frozen_abscissa"):
@@ -585,7 +587,7 @@ def _case_item(check, run: ResolvedRun) -> SimulationResult:
     mrc = max(ch.values())
     conv = dataclasses.replace(conv, changes=ch, max_relative_change=mrc,
                                converged=bool(mrc <= conv.rtol))
-    return dataclasses.replace(res, convergence=conv)
+    return dataclasses.replace(fine, convergence=conv)
 
 
 def case_summary(run: ResolvedRun, res: SimulationResult) -> dict:
@@ -619,7 +621,7 @@ def case_summary(run: ResolvedRun, res: SimulationResult) -> dict:
     >>> runs = resolve_cases(cfg)
     >>> s = case_summary(runs[0], run_cases(runs)[0])
     >>> s["name"], s["diverged"], s["diverged_time"], s["dt"], s["n_steps"]
-    ('mrac', False, None, 0.02, 100)
+    ('mrac', False, None, 0.01, 200)
     >>> round(s["frozen_abscissa"], 6)          # -sqrt(2) = A_c - L C_c (plant = model)
     -1.414214
     """
@@ -1194,9 +1196,10 @@ TRANSIENT_METRICS = {
     "final_gain_norm": ("1", "sqrt(|K_x|_F^2 + |K_y|_F^2) at the end"),
     "growth_rate": ("1/s", "envelope growth rate of |[x; x_hat]| over the last part"),
     "diverged": ("1", "1 where the run exceeded the divergence threshold"),
-    "step_change": ("1", "largest relative change of the point's metrics when its batch is "
-                    "rerun at half the step (diverged points: 0 if both diverge, inf if the "
-                    "verdict flips; NaN: not checked); above 0.01 the point is not converged"),
+    "step_change": ("1", "largest relative change of the point's metrics (reported at half the "
+                    "step) against the same batch at the full step (diverged points: 0 if "
+                    "both diverge, inf if the verdict flips; NaN: not checked); above 0.01 the "
+                    "point is not converged"),
 }
 
 
@@ -1373,13 +1376,15 @@ def evaluate_transient_batch(task: TransientTask, params: dict) -> dict:
                tracking=task.run.kwargs["command"] is not None)
     m = transient_metrics(res, **mkw)
     m["step_change"] = np.full(nu.size, np.nan)
-    if task.check and res.method == "fixed":
+    dt = res.dt
+    if task.check and res.method == "fixed":    # report the half-step run, check against res
         every = int(task.run.kwargs.get("record_every", 1))
-        fine = transient_metrics(_simulate(task.run, dt=res.dt / 2, record_every=2 * every,
-                                           **kw), **mkw)
-        m["step_change"] = _point_changes(m, fine)
+        fine = _simulate(task.run, dt=res.dt / 2, record_every=2 * every, **kw)
+        coarse, m = m, transient_metrics(fine, **mkw)
+        m["step_change"] = _point_changes(m, coarse)
+        dt = fine.dt
     m["index"] = np.asarray(params["index"])
-    m["dt"] = res.dt
+    m["dt"] = dt
     return m
 
 
@@ -1392,7 +1397,7 @@ def _point_changes(a: dict, b: dict) -> np.ndarray:
     with np.errstate(all="ignore"):
         for k, floor in (("peak_abs_u", 1e-12), ("peak_abs_y", 1e-12),
                          ("final_gain_norm", 1e-12), ("growth_rate", 0.01),
-                         ("settling_time", 1e-12)):
+                         ("settling_time", 1e-12), ("control_activity", 1e-12)):
             x, y = a[k], b[k]
             ch = np.abs(y - x) / np.maximum(np.maximum(np.abs(x), np.abs(y)), floor)
             ch = np.where(x == y, 0.0, ch)                      # equal (also inf = inf)
@@ -1484,8 +1489,9 @@ def run_transient(cfg: Config, *, base_dir=None, jobs: int = 2, backend: Optiona
     progress : callable, optional
         ``progress(done, total)`` in batches.
     check : bool
-        Rerun every batch at half its step; ``metrics["step_change"]`` is each point's
-        largest relative change (docs/simulation.md).
+        Run every batch also at half its step and report that run;
+        ``metrics["step_change"]`` is each point's largest relative change against the
+        full-step run (docs/simulation.md).
 
     Returns
     -------

@@ -1,7 +1,8 @@
 """The flutter-suppression runs (Figs. 12-14) on the parallel engine, each with its check.
 
-Every run is made at its automatic step (:func:`ocmsweep.flutter.runs.case_step`) and again
-at half that step; :func:`ocmsweep.flutter.runs.with_convergence` compares the two.  The
+Every run is made at its automatic step (:func:`ocmsweep.flutter.runs.case_step`) and at
+half that step; the half-step run is reported and
+:func:`ocmsweep.flutter.runs.with_convergence` compares it with the other.  The
 adaptive runs take the gain-oscillation rate from the nominal run (b), so they start once
 (b) is done (:func:`run_suppression_cases`).
 """
@@ -53,7 +54,7 @@ def run_suppression_cases(design: S.FlutterDesign, reference: S.ReferenceModel,
                           cases=R.CASE_NAMES, readings=(), map_gamma_scale=(), map_nu_x=(),
                           backend: Backend = Backend("loky", jobs=1),
                           max_steps: int = 10_000_000) -> SuppressionCases:
-    """The runs of Figs. 12-14 (and optional readings and map), each checked at ``dt/2``.
+    """The runs of Figs. 12-14 (and optional readings and map), each checked by step halving.
 
     Phase 1 runs (a) and (b) (and their checks); phase 2 the adaptive runs, each at the
     step set by its gain-oscillation rate along run (b) (:func:`R.nominal_sigma`,
@@ -75,7 +76,7 @@ def run_suppression_cases(design: S.FlutterDesign, reference: S.ReferenceModel,
     backend : Backend
         Where the runs go (``jobs`` processes).
     max_steps : int
-        Budget: integration steps of one run (its half-step check counted).
+        Budget: integration steps of one run (with the check: at dt and dt/2, 3 t_final/dt).
 
     Returns
     -------
@@ -97,13 +98,13 @@ def run_suppression_cases(design: S.FlutterDesign, reference: S.ReferenceModel,
     task = (design, reference, plant)
     fixed = settings.dt is not None
     def steps(st, dt):
-        return int(np.ceil(st.t_final / dt - 1e-9)) * (2 if st.check else 1)
+        return int(np.ceil(st.t_final / dt - 1e-9)) * (3 if st.check else 1)
 
     def item(name, st, dt):
         n = steps(st, dt)
         if n > max_steps:
             raise ConfigError(f"run {name!r} needs {n:,} integration steps (dt = {dt:.3g} s"
-                              f"{', checked at dt/2' if st.check else ''}), more than "
+                              f"{' and dt/2' if st.check else ''}), more than "
                               f"{max_steps:,}; raise the limit or set suppression.runs.dt",
                               key="limits.max_simulation_steps")
         out = [(name, st, dt)]
@@ -119,8 +120,8 @@ def run_suppression_cases(design: S.FlutterDesign, reference: S.ReferenceModel,
         out, k = [], 0
         for _ in range(n):
             c = results[k]
-            if settings.check:
-                c = R.with_convergence(c, results[k + 1])
+            if settings.check:                         # report the run at half the step
+                c = R.with_convergence(results[k + 1], c)
                 k += 2
             else:
                 k += 1

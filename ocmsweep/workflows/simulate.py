@@ -143,7 +143,7 @@ def simulate_cases(*, config, out_dir="results", nu: Optional[float] = None,
     >>> run.h5_path.name
     'scalar_sim_sim.h5'
     >>> [(c["name"], c["diverged"], c["n_steps"]) for c in run.summary["cases"]]
-    [('mrac', False, 100), ('ocm', False, 200)]
+    [('mrac', False, 200), ('ocm', False, 400)]
     >>> run.unexpected_divergence
     []
     """
