@@ -66,6 +66,7 @@ from .ocm import OcmDesign
 
 __all__ = [
     "IDEAL_GAIN_DEFINITIONS",
+    "DEGENERATE_RTOL",
     "BoundReading",
     "LyapunovBounds",
     "observer_lyapunov_W",
@@ -75,6 +76,13 @@ __all__ = [
 
 IDEAL_GAIN_DEFINITIONS = ("observer", "plant")
 """Names accepted by ``ideal`` in :func:`ideal_gains` and :func:`lyapunov_bounds`."""
+
+DEGENERATE_RTOL = 1e-10
+"""Relative tolerance of every emptiness decision of Eq. (14): a quantity that must be
+positive (``c1``, ``c2``, ``c5``, ``c1 - 2c11 - c12 - c8``, ``c4 - 2c7 - c8 - c9 - c12``,
+a discriminant) counts as positive only above this fraction of the terms it is computed
+from; at or below it the inequality is tangent or fails, and the range is empty (None),
+never a sliver decided by rounding (docs/verified.md)."""
 
 
 @dataclass(frozen=True)
@@ -406,6 +414,9 @@ def lyapunov_bounds(design: OcmDesign, plant: LinearModel, *, R=None,
         "c9": c9,
         "c10": c9 * nC,
     }
+    scale = {"c1": float(np.abs(np.linalg.eigvalsh(Q)).max()),   # what c1, c2 are zero
+             "c2": float(np.abs(np.linalg.eigvalsh((N + N.T) / 2)).max()),  # against
+             "C": nC}
     c_cross = {"c11": _norm(P @ B_c @ K_xs),
                "c12": _norm(P @ (B_c @ K_ys + design.L) @ C_c)}
 
@@ -421,78 +432,93 @@ def lyapunov_bounds(design: OcmDesign, plant: LinearModel, *, R=None,
     return LyapunovBounds(
         c=MappingProxyType(c), c_cross=MappingProxyType(c_cross), K_x_star=K_xs,
         K_y_star=K_ys, ideal=ideal_name, W=W, Q=Q, R=R,
-        literal=_reading("literal", c, c_cross), corrected=_reading("corrected", c, c_cross),
+        literal=_reading("literal", c, c_cross, scale),
+        corrected=_reading("corrected", c, c_cross, scale),
         assumptions_hold=not notes, notes=tuple(notes))
 
 
-def _reading(name: str, c: dict, x: dict) -> BoundReading:
+def _positive(value: float, *terms: float) -> bool:
+    """``value > 0`` decided with :data:`DEGENERATE_RTOL`: it must exceed that fraction of
+    the magnitudes it is computed from (``terms``), else it is zero to rounding."""
+    return bool(value > DEGENERATE_RTOL * sum(abs(t) for t in terms))
+
+
+def _reading(name: str, c: dict, x: dict, scale: dict) -> BoundReading:
     c1, c2, c3, c4, c5, c6, c7, c8, c9, c10 = (c[f"c{i}"] for i in range(1, 11))
     corrected = name == "corrected"
     reasons = []
-    if not c1 > 0:
+    if not _positive(c1, scale["c1"]):
         reasons.append(f"(14a) fails: c1 = λmin(Q) = {c1:.4g} ≤ 0")
 
-    # x: (14b)/(14b') with (14c); multiplied by nu_x c2 - c9 > 0 both become
-    #    c3² ν² - a c2 ν + a c9 < 0,  a = c1 - 2c11 - c12 - c8 (corrected) or -c8 (literal).
+    # x: (14b)/(14b') with (14c), in d = nu_x c2 - c9 > 0:  (c3 d + c3 c9)² < a c2² d,
+    #    a = c1 - 2c11 - c12 - c8 (corrected) or -c8 (literal).
     nu_x = None
-    if not c2 > 0:
+    if not _positive(c2, scale["c2"]):
         reasons.append(f"(14c) fails for every nu_x: c2 = {c2:.4g} ≤ 0")
     else:
+        terms = (c1, 2 * x["c11"], x["c12"], c8) if corrected else (c8,)
         a = c1 - 2 * x["c11"] - x["c12"] - c8 if corrected else -c8
-        nu_x = _convex_quadratic_negative(c3 ** 2, -a * c2, a * c9, lower=c9 / c2)
-        if nu_x is None:
+        if not _positive(a, *terms):
             if not corrected:
                 reasons.append(
                     f"(14b) cannot hold with (14c): c8 = {c8:.4g} ≥ 0 and "
                     "nu_x² c3²/(nu_x c2 - c9) ≥ 0 whenever nu_x c2 - c9 > 0, so the left "
                     "side of (14b) is never negative (misprint; see the corrected reading)")
-            elif a <= 0:
+            else:
                 reasons.append(
                     f"(14b') fails for every nu_x: c1 = {c1:.4g} ≤ 2 c11 + c12 + c8 = "
                     f"{2 * x['c11'] + x['c12'] + c8:.4g}")
-            else:
+        else:
+            d = _quadratic_gap(a * c2 ** 2, c3, c3 * c9)
+            if d is None:
                 reasons.append(
                     "(14b') fails for every nu_x: (c1 - 2c11 - c12 - c8) c2² ≤ 4 c3² c9 "
-                    f"({a * c2 ** 2:.4g} ≤ {4 * c3 ** 2 * c9:.4g})")
+                    f"({a * c2 ** 2:.4g} ≤ {4 * c3 ** 2 * c9:.4g}; equality within "
+                    f"{DEGENERATE_RTOL:g} is a tangency, at most one nu_x)")
+            else:
+                nu_x = ((d[0] + c9) / c2, (d[1] + c9) / c2)
 
-    # y: (14d)/(14d') times nu_y c5 > 0:  c6² ν² + (2 c6 c10 - b c5) ν + c10² < 0, ν > 0.
+    # y: (14d)/(14d') times nu_y c5 > 0:  (c6 ν + c10)² < b c5 ν, ν > 0.
     nu_y = None
+    terms = (c4, 2 * c7, c8, c9) + ((x["c12"],) if corrected else ())
     b = c4 - 2 * c7 - c8 - c9 - (x["c12"] if corrected else 0.0)
     label = "(14d')" if corrected else "(14d)"
-    if not c5 > 0:
+    if not _positive(c5, scale["c2"] * scale["C"] ** 2):
         reasons.append(f"{label} fails for every nu_y: c5 = {c5:.4g} ≤ 0")
+    elif not _positive(b, *terms):
+        names = "2c7 + c8 + c9" + (" + c12" if corrected else "")
+        reasons.append(f"{label} fails for every nu_y: c4 = {c4:.4g} ≤ {names} = "
+                       f"{c4 - b:.4g}")
     else:
-        nu_y = _convex_quadratic_negative(c6 ** 2, 2 * c6 * c10 - b * c5, c10 ** 2, lower=0.0)
+        nu_y = _quadratic_gap(b * c5, c6, c10)
         if nu_y is None:
-            if b <= 0:
-                terms = "2c7 + c8 + c9" + (" + c12" if corrected else "")
-                reasons.append(f"{label} fails for every nu_y: c4 = {c4:.4g} ≤ {terms} = "
-                               f"{c4 - b:.4g}")
-            else:
-                reasons.append(f"{label} fails for every nu_y: its quadratic "
-                               "c6² ν² + (2 c6 c10 - b c5) ν + c10² has no negative part "
-                               f"(b = {b:.4g}, b c5 ≤ 4 c6 c10)")
+            reasons.append(f"{label} fails for every nu_y: (c6 ν + c10)² < b c5 ν has no "
+                           f"solution (b = {b:.4g}, b c5 ≤ 4 c6 c10; equality within "
+                           f"{DEGENERATE_RTOL:g} is a tangency, at most one nu_y)")
     feasible = not reasons
     return BoundReading(name=name, feasible=feasible, nu_x_range=nu_x, nu_y_range=nu_y,
                         reason="; ".join(reasons))
 
 
-def _convex_quadratic_negative(qa: float, qb: float, qc: float, *, lower: float):
-    """Open interval ``{ν > lower : qa ν² + qb ν + qc < 0}`` (``qa ≥ 0``), or None."""
-    if qa == 0.0:
-        if qb == 0.0:
-            return (lower, np.inf) if qc < 0 else None
-        root = -qc / qb
-        if qb < 0:
-            return (max(lower, root), np.inf)
-        return (lower, root) if root > lower else None
-    disc = qb * qb - 4.0 * qa * qc
-    if not disc > 0:
+def _quadratic_gap(k: float, p: float, q: float):
+    """Open interval ``{u > 0 : (p u + q)² < k u}`` for ``k > 0``, ``p, q ≥ 0``, or None.
+
+    Both (14b')-(14c) (``u = nu_x c2 - c9``, ``k = a c2²``, ``p = c3``, ``q = c3 c9``) and
+    (14d') (``u = nu_y``, ``k = b c5``, ``p = c6``, ``q = c10``) have this form.  The roots
+    of ``p² u² + (2 p q - k) u + q² = 0`` have the discriminant ``k (k - 4 p q)``, formed
+    without cancellation; it is decided positive only when ``k - 4 p q`` exceeds
+    :data:`DEGENERATE_RTOL` ``· k`` (below that the parabola at most touches zero: a
+    tangency, one point at most, reported empty).  The small root is computed as
+    ``2 q² / (B + √disc)``, ``B = k - 2 p q`` (no cancellation), so ``p = 0`` gives
+    ``(q² / k, ∞)`` and ``q = 0`` gives ``(0, k / p²)`` exactly.
+    """
+    rest = k - 4.0 * p * q
+    if not rest > DEGENERATE_RTOL * k:
         return None
-    q = -0.5 * (qb + np.copysign(np.sqrt(disc), qb))
-    r1, r2 = sorted((q / qa, qc / q))
-    lo = max(lower, r1)
-    return (float(lo), float(r2)) if r2 > lo else None
+    B = k - 2.0 * p * q
+    top = B + np.sqrt(k * rest)
+    hi = top / (2.0 * p * p) if p > 0 else np.inf
+    return (float(2.0 * q * q / top), float(hi))
 
 
 def _inside(v, rng) -> bool:

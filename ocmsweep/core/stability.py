@@ -29,7 +29,22 @@ import numpy as np
 import scipy.linalg as sla
 from scipy.optimize import brentq
 
+SIGN_MARGIN = 1000.0
+"""A fast (continuation/modal) spectral abscissa decides a sign only beyond this many
+``N ε ||F(s)||_1``; closer to zero LAPACK decides (the fast methods converge to 1e-13
+relative, below ``1000 ε``)."""
+ON_AXIS = 8.0
+"""A LAPACK spectral abscissa within this many ``N ε ||F(s)||_1`` of zero is on the
+imaginary axis to rounding: the point is not used to decide a sign."""
+DEGENERATE_RTOL = 1e-9
+"""Relative width below which a stable interval is empty (tangency from above) and an
+unstable gap a single point (tangency from below); also the stated precision of the
+boundaries across machines and 1e-14 input perturbations (docs/verified.md)."""
+
 __all__ = [
+    "SIGN_MARGIN",
+    "ON_AXIS",
+    "DEGENERATE_RTOL",
     "StableIntervals",
     "spectral_abscissa",
     "spectral_abscissa_of_s",
@@ -314,22 +329,93 @@ def stable_s_intervals(F_0, U, Vt, *, method: str = "auto", scan_per_decade: int
         both = spectral_abscissa_of_s(F_0, F_1, np.concatenate([t, extra.ravel()]),
                                       method=abscissa_method)
         a, at = both[:t.size], both[t.size:].reshape(extra.shape)
-    stable = a < 0
-
-    def alpha(s):
-        return float(spectral_abscissa(F_0 + s * F_1))
+    alpha = _LapackAbscissa(F_0, F_1)
+    t, stable, stable_at_zero = _classify(t, a, alpha)
 
     boundaries, missed = [], 0
     for i in np.nonzero(stable[:-1] != stable[1:])[0]:
         lo, hi = t[i], t[i + 1]
-        inside = cands[(cands > lo) & (cands < hi)]
-        if inside.size == 0:
-            missed += 1
         root = brentq(alpha, lo, hi, xtol=1e-300, rtol=4 * np.finfo(float).eps, maxiter=200)
+        near = (cands >= lo) & (cands <= hi) | (np.abs(cands - root) <= 1e-8 * root)
+        missed += int(not near.any())
         boundaries.append(root)
-    boundaries = np.array(boundaries)
-    intervals, start = [], (0.0 if stable[0] else None)
-    for b in boundaries:
+    intervals, boundaries = _intervals(np.array(boundaries), bool(stable[0]))
+    return StableIntervals(intervals=intervals, boundaries=boundaries,
+                           stable_at_zero=stable_at_zero, method=method,
+                           n_candidates=int(cands.size), n_missed=missed,
+                           candidates=cands, abscissa_at=at)
+
+
+class _LapackAbscissa:
+    """``s ↦ max Re λ(F_0 + s F_1)`` by LAPACK, memoised: every sign that decides a bracket
+    and every value Brent's method sees come from this one function, evaluated once per
+    ``s`` (so a bracket checked here is the bracket Brent gets)."""
+
+    def __init__(self, F_0, F_1):
+        self.F_0, self.F_1, self.values = F_0, F_1, {}
+        self.n0, self.n1 = np.linalg.norm(F_0, 1), np.linalg.norm(F_1, 1)
+
+    def __call__(self, s: float) -> float:
+        s = float(s)
+        if s not in self.values:
+            self.values[s] = float(spectral_abscissa(self.F_0 + s * self.F_1))
+        return self.values[s]
+
+    def scale(self, s):
+        """``N ε ||F(s)||_1`` bound [1/s]: the size of LAPACK's backward error."""
+        return self.F_0.shape[0] * np.finfo(float).eps * (self.n0 + np.abs(s) * self.n1)
+
+
+def _classify(t, a, alpha):
+    """Signs of the spectral abscissa at the test points ``t``, certified against rounding.
+
+    A fast value ``a`` decides the sign only when ``|a| > SIGN_MARGIN · N ε ||F(s)||_1``;
+    inside that margin (or NaN) the point is evaluated by ``alpha`` (LAPACK).  A point whose
+    LAPACK value is within ``ON_AXIS · N ε ||F(s)||_1`` of zero lies on the imaginary axis to
+    rounding (a boundary or tangency through the test point itself): it is dropped, its
+    neighbours bracket the boundary.  Every bracket endpoint is then checked with ``alpha``
+    and re-classified until all brackets have a LAPACK sign change.  Returns the kept points,
+    their stability and whether ``s = 0`` is stable (False when on the axis: marginal).
+    """
+    a = np.array(a, dtype=float)
+    scale = alpha.scale(t)
+    lapack = np.zeros(t.size, dtype=bool)
+    for i in np.nonzero(~(np.abs(a) > SIGN_MARGIN * scale))[0]:
+        a[i], lapack[i] = alpha(t[i]), True
+    while True:
+        keep = ~(lapack & (np.abs(a) <= ON_AXIS * scale))
+        stable_at_zero = bool(keep[0] and a[0] < 0)
+        tk, ak, lk = t[keep], a[keep], np.nonzero(keep)[0]
+        st = ak < 0
+        ends = np.unique(np.concatenate([(i, i + 1) for i in np.nonzero(st[:-1] != st[1:])[0]]
+                                        + [np.empty(0, dtype=int)])).astype(int)
+        todo = lk[ends][~lapack[lk[ends]]]
+        if todo.size == 0:
+            return tk, st, stable_at_zero
+        for i in todo:
+            a[i], lapack[i] = alpha(t[i]), True
+
+
+def _intervals(boundaries, stable_first):
+    """Stable intervals from the sorted boundaries, degenerate (zero-width) pieces decided.
+
+    A stable piece narrower than ``DEGENERATE_RTOL`` (relative) is a tangency from above:
+    it is removed with its two boundaries (empty).  An unstable piece that narrow is a
+    tangency from below: its two boundaries become their mean ``t``, listed twice, so the
+    stable set is ``(…, t) ∪ (t, …)`` with a single-point hole.
+    """
+    edges = [float(b) for b in boundaries]
+    i = 0
+    while i + 1 < len(edges):
+        lo, hi = edges[i], edges[i + 1]
+        if hi - lo <= DEGENERATE_RTOL * hi:
+            if (i % 2 == 1) == stable_first:                  # (lo, hi) is a stable piece
+                del edges[i:i + 2]
+                continue
+            edges[i] = edges[i + 1] = lo + (hi - lo) / 2
+        i += 1
+    intervals, start = [], (0.0 if stable_first else None)
+    for b in edges:
         if start is None:
             start = b
         else:
@@ -337,10 +423,7 @@ def stable_s_intervals(F_0, U, Vt, *, method: str = "auto", scan_per_decade: int
             start = None
     if start is not None:
         intervals.append((start, np.inf))
-    return StableIntervals(intervals=np.array(intervals, dtype=float).reshape(-1, 2),
-                           boundaries=boundaries, stable_at_zero=bool(stable[0]),
-                           method=method, n_candidates=int(cands.size), n_missed=missed,
-                           candidates=cands, abscissa_at=at)
+    return np.array(intervals, dtype=float).reshape(-1, 2), np.array(edges, dtype=float)
 
 
 def nu_diagonal_intervals(intervals: np.ndarray, *, adapt_y: bool = True) -> np.ndarray:
