@@ -238,16 +238,22 @@ def crossing_candidates(F_0, U, Vt, *, method: str = "lowrank") -> np.ndarray:
     >>> crossing_candidates(F_0, U, Vt, method="kronecker").round(12)
     array([1., 3.])
     """
+    return _candidates(F_0, U, Vt, method)[0]
+
+
+def _candidates(F_0, U, Vt, method):
+    """(all candidates, those at λ = 0), each sorted, finite and > 0."""
     F_0, U, Vt = (np.asarray(x, dtype=float) for x in (F_0, U, Vt))
     U, Vt = _compress(U, Vt)
+    real = _real_axis_candidates(F_0, U, Vt)
     if method == "lowrank":
-        cands = np.concatenate([_real_axis_candidates(F_0, U, Vt), _imag_axis_candidates(F_0, U, Vt)])
+        cands = np.concatenate([real, _imag_axis_candidates(F_0, U, Vt)])
     elif method == "kronecker":
         cands = _kronecker_candidates(F_0, U @ Vt)
     else:
         raise ValueError(f"unknown method {method!r}; use 'lowrank' or 'kronecker'")
-    cands = cands[np.isfinite(cands) & (cands > 0)]
-    return _dedupe(np.sort(cands))
+    cands, real = (c[np.isfinite(c) & (c > 0)] for c in (cands, real))
+    return _dedupe(np.sort(cands)), np.sort(real)
 
 
 def stable_s_intervals(F_0, U, Vt, *, method: str = "auto", scan_per_decade: int = 4,
@@ -313,7 +319,7 @@ def stable_s_intervals(F_0, U, Vt, *, method: str = "auto", scan_per_decade: int
     F_0, U, Vt = (np.asarray(x, dtype=float) for x in (F_0, U, Vt))
     method = "lowrank" if method == "auto" else method
     F_1 = -U @ Vt
-    cands = crossing_candidates(F_0, U, Vt, method=method)
+    cands, at_zero = _candidates(F_0, U, Vt, method)
     tests = [np.zeros(1)]
     if cands.size:
         tests += [cands[:1] / 2, np.sqrt(cands[:-1] * cands[1:]), cands[-1:] * 2]
@@ -338,12 +344,30 @@ def stable_s_intervals(F_0, U, Vt, *, method: str = "auto", scan_per_decade: int
         root = brentq(alpha, lo, hi, xtol=1e-300, rtol=4 * np.finfo(float).eps, maxiter=200)
         near = (cands >= lo) & (cands <= hi) | (np.abs(cands - root) <= 1e-8 * root)
         missed += int(not near.any())
-        boundaries.append(root)
+        boundaries.append(_polish_at_zero(root, lo, hi, at_zero, F_0, F_1))
     intervals, boundaries = _intervals(np.array(boundaries), bool(stable[0]))
     return StableIntervals(intervals=intervals, boundaries=boundaries,
                            stable_at_zero=stable_at_zero, method=method,
                            n_candidates=int(cands.size), n_missed=missed,
                            candidates=cands, abscissa_at=at)
+
+
+def _polish_at_zero(root, lo, hi, at_zero, F_0, F_1):
+    """A boundary where a real eigenvalue crosses ``λ = 0``: the pencil's eigenvalue.
+
+    Brent's root of the LAPACK abscissa is only as exact as ``N ε ||F(s)||_1 / |dα/ds|``,
+    poor when a slow real eigenvalue crosses at large ``s`` (``||F(s)||`` large, the slope
+    small).  There ``det(F_0 + s F_1) = 0`` exactly, and the finite eigenvalue of the pencil
+    ``(F_0, U Vt)`` (QZ, backward stable in ``F_0`` and ``U Vt`` separately) is the
+    better-conditioned value: it replaces the root when the eigenvalue of largest real part
+    at the root is real and one such candidate lies in the bracket within 1e-6 of the root.
+    """
+    lam = np.linalg.eigvals(F_0 + root * F_1)
+    top = lam[np.argmax(lam.real)]
+    if abs(top.imag) > 1e-8 * (np.linalg.norm(F_0, 1) + root * np.linalg.norm(F_1, 1)):
+        return root
+    c = at_zero[(at_zero > lo) & (at_zero < hi) & (np.abs(at_zero - root) <= 1e-6 * root)]
+    return float(c[np.argmin(np.abs(c - root))]) if c.size else root
 
 
 class _LapackAbscissa:
