@@ -232,6 +232,59 @@ def test_eq29_critical_nu_unchanged(native):
         assert native[f"fig5/{draw}"]["nu_critical"] == pytest.approx([lo], rel=BOUNDARY_RTOL)
 
 
+# --- the issue's sweep, reduced to the scenarios that crashed ----------------------------
+
+@pytest.mark.slow
+def test_issue_sweep_runs_and_matches_per_point_eigenvalues(tmp_path):
+    """``ocmsweep region`` on Eq. (29), rho [None, 1], nu_x, nu_y 101 points over [1e-2, 1e2].
+
+    The issue's sweep (delta_A, delta_B 41 points each over [-0.15, 0.15], 5 rho, --jobs 2)
+    died on an AVX2-only machine.  Running the old code over all 8405 scenarios with
+    OPENBLAS_CORETYPE=Haswell and numpy's AVX-512 kernels off, exactly two crashed:
+    (rho None, delta_A = -0.045, delta_B = -0.1275) and (rho 1, delta_A = 0.12,
+    delta_B = 0.015), indices (14, 3) and (36, 22) of the 41-point axes.  This sweep keeps
+    those two values of each axis (the same floats, from the same linspace) and both rho
+    values: 8 scenarios, the same grid (which decides the continuation path); under that
+    emulation the old code crashes on it.  Every grid point's stability equals LAPACK
+    eigenvalues of F(s) at that point (independent of the candidates and of Brent's
+    method), away from rounding distance of a boundary.
+    """
+    import h5py
+    import yaml
+    from typer.testing import CliRunner
+
+    from ocmsweep.cli import app
+    from ocmsweep.core.stability import spectral_abscissa
+
+    dA, dB, rhos = _D41[[14, 36]], _D41[[3, 22]], [None, 1.0]
+    cfg = {"name": "issue20", "model": dict(zip("ABC", TWO_STATE)),
+           "sweep": {"nu_x": {"log": [1e-2, 1e2], "num": 101},
+                     "nu_y": {"log": [1e-2, 1e2], "num": 101},
+                     "delta_A": dA.tolist(), "delta_B": dB.tolist(), "rho": rhos}}
+    path = tmp_path / "issue20.yaml"
+    path.write_text(yaml.safe_dump(cfg))
+    res = CliRunner().invoke(app, ["region", str(path), "--out", str(tmp_path / "out"),
+                                   "--jobs", "2", "--no-plot", "--no-progress", "--json"])
+    assert res.exit_code == 0, res.output
+    with h5py.File(tmp_path / "out" / "issue20.h5") as f:
+        stable, bounds = f["stable"][()].astype(bool), f["s_boundaries"][()]
+    assert stable.shape == (2, 2, 2, 101, 101)
+    m = LinearModel.from_matrices(*TWO_STATE)
+    n_checked = 0
+    for i, j, k in np.ndindex(2, 2, 2):
+        d = _design(m, rhos[k])
+        cl = asymptotic_closed_loop(d, perturb(m, delta_A=dA[i], delta_B=dB[j]))
+        F = cl.F_0[None] + S_GRID.ravel()[:, None, None] * cl.F_1[None]
+        alpha = np.maximum(spectral_abscissa(F), spectral_abscissa(d.A_ref)).reshape(S_GRID.shape)
+        b = bounds[i, j, k][np.isfinite(bounds[i, j, k])]
+        far = np.all(np.abs(S_GRID[..., None] - b) > BOUNDARY_RTOL * b, axis=-1)
+        far &= np.abs(alpha) > 1e-12
+        np.testing.assert_array_equal(stable[i, j, k][far], (alpha < 0)[far])
+        n_checked += far.sum()
+    assert n_checked > 0.99 * stable.size
+    assert stable.any() and not stable.all()
+
+
 # --- other CPU kernels, in subprocesses -----------------------------------------------------
 
 CORETYPES = ("Haswell", "SkylakeX", "Sandybridge", "Nehalem", "Prescott")
