@@ -332,3 +332,61 @@ def _assert_matches(scan, grid, rng):
     closed = (grid > lo) & (grid < hi)
     assert np.array_equal(scan[~near], closed[~near])
     assert closed.any() or hi / max(lo, 1e-300) < 1.003   # the grid resolves the interval
+
+
+# --- degenerate (tangent) cases decided with the stated tolerance (issue 20) ---------------
+
+def _x_margin(res):
+    """(c1 - 2c11 - c12 - c8) c2² - 4 c3² c9: (14b')-(14c) have solutions iff > 0."""
+    c, x = res.c, res.c_cross
+    a = c["c1"] - 2 * x["c11"] - x["c12"] - c["c8"]
+    return a * c["c2"] ** 2 - 4 * c["c3"] ** 2 * c["c9"], a * c["c2"] ** 2
+
+
+def test_tangent_14b_is_empty_and_says_so_just_off_it_is_not():
+    """Scalar Eqs. (19)-(20), δA = 0.1, δB = -0.1, given K_y* = observer matching (c12 = 0)
+    and K_x* = k: at the k where the (14b') parabola touches zero (found by Brent's method
+    on the margin itself) the range is empty on every machine, with a tangency note; 1e-6
+    (relative) inside it the range is non-empty and its midpoint satisfies the inequalities
+    evaluated directly."""
+    from scipy.optimize import brentq
+
+    from ocmsweep.core.lyapunov import DEGENERATE_RTOL
+    d, plant = design(SCALAR), perturb(SCALAR, delta_A=0.1, delta_B=-0.1)
+    K_y = -d.L / -3.0
+
+    def at(k):
+        return lyapunov_bounds(d, plant, ideal=(np.array([[k]]), K_y))
+
+    def rel_margin(k):                  # normalised by the gap at k = 0 (c3 = 0)
+        return _x_margin(at(k))[0] / _x_margin(at(0.0))[0]
+
+    k_hi = 1e-3
+    while rel_margin(k_hi) > 0:
+        k_hi *= 2
+    k_t = brentq(rel_margin, 0.0, k_hi, xtol=1e-300, rtol=4 * np.finfo(float).eps)
+    gap, scale = _x_margin(at(k_t))
+    assert scale > 0 and abs(gap) < 1e-3 * DEGENERATE_RTOL * scale    # tangent to rounding
+    tangent = at(k_t).corrected
+    assert tangent.nu_x_range is None and not tangent.feasible
+    assert "tangency" in tangent.reason and "(14b') fails for every nu_x" in tangent.reason
+    k_in = brentq(lambda k: np.divide(*_x_margin(at(k))) - 1e-6, 0.0, k_t, xtol=1e-300,
+                  rtol=1e-14)
+    near = at(k_in)
+    lo, hi = near.corrected.nu_x_range
+    assert 0 < lo < hi and hi / lo - 1 == pytest.approx(2 * np.sqrt(1e-6), rel=1e-2)
+    ny = _interp(near.corrected.nu_y_range, 0.5)
+    assert near.satisfies((lo + hi) / 2, ny) and not near.satisfies(lo * (1 - 1e-3), ny)
+
+
+def test_zero_cross_terms_give_exact_range_ends():
+    """K_x* = 0 (observer matching): c3 = c11 = 0, so (14b') is c1 - c12 - c8 > 0 and the
+    ν_x range is exactly (c9/c2, ∞); (14b) as printed is exactly empty (c8 ≥ 0), never a
+    1-ulp interval (the AVX2 failure of issue 20)."""
+    for dA, dB in [(0.1, -0.1), (0.05, 0.05), (-0.2, 0.3)]:
+        res = lyapunov_bounds(design(SCALAR), perturb(SCALAR, delta_A=dA, delta_B=dB))
+        assert res.c["c3"] == 0 and res.c_cross["c11"] == 0
+        assert res.corrected.nu_x_range == (res.c["c9"] / res.c["c2"], np.inf)
+        assert res.literal.nu_x_range is None
+    plant = perturb(TWO_STATE, delta_A=0.05, delta_B=-0.05)
+    assert lyapunov_bounds(design(TWO_STATE), plant).literal.nu_x_range is None

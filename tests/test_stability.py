@@ -216,3 +216,88 @@ def test_modal_abscissa_falls_back_to_lapack_on_double_eigenvalues():
     s = np.logspace(-2, 2, 101)
     np.testing.assert_array_equal(spectral_abscissa_of_s(F_0, F_1, s, method="modal"),
                                   spectral_abscissa_of_s(F_0, F_1, s, method="eig"))
+
+
+# --- decisions robust to rounding (issue 20) ------------------------------------------------
+
+def _chunkstore_loop(two_state_model):
+    """Eq. (29), delta_A = 0.1, delta_B = -0.1018..., delta_C = -0.05: its two candidates
+    coincide to 1e-12, so their mean is a test point exactly on the boundary (brentq crashed
+    there on an AVX2-only machine)."""
+    return asymptotic_closed_loop(unit_design(two_state_model),
+                                  perturb(two_state_model, delta_A=0.1,
+                                          delta_B=np.linspace(-0.02, -0.12, 12)[9], delta_C=-0.05))
+
+
+def test_fast_signs_flipped_inside_the_margin_change_nothing(monkeypatch, two_state_model):
+    """A fast abscissa decides a sign only beyond SIGN_MARGIN · N ε ||F(s)||_1.  An evaluation
+    that gets the sign wrong anywhere inside that margin (as another CPU's rounding may)
+    gives the same intervals, never a crash: those points are re-decided by LAPACK."""
+    from ocmsweep.core import stability
+    real = stability.spectral_abscissa_of_s
+    cl = _chunkstore_loop(two_state_model)
+    cases = [(cl.F_0, cl.U, cl.Vt), (np.array([[0.0, 1.0], [-3.0, 1.0]]), np.array([[0.0], [1.0]]),
+                                     np.array([[-1.0, 1.0]]))]
+    cases += [_random_loop(seed, 2 + seed % 6, 1 + seed % 3) for seed in range(8)]
+    n_flipped = []
+
+    def flipped(F_0, F_1, s, **kw):
+        a = real(F_0, F_1, s, **kw)
+        margin = stability.SIGN_MARGIN * F_0.shape[0] * np.finfo(float).eps * (
+            np.linalg.norm(F_0, 1) + np.abs(s) * np.linalg.norm(F_1, 1))
+        near = np.abs(a) <= margin / 2
+        n_flipped.append(int(near.sum()))
+        return np.where(near, -a - np.copysign(margin / 4, a), a)
+
+    grid = s_from_nu(*np.meshgrid(np.logspace(-2, 2, 101), np.logspace(-2, 2, 101)))
+    for F_0, U, Vt in cases:
+        ref = stable_s_intervals(F_0, U, Vt, abscissa_method="eig")
+        monkeypatch.setattr(stability, "spectral_abscissa_of_s", flipped)
+        got = stable_s_intervals(F_0, U, Vt, abscissa_at=grid)
+        monkeypatch.undo()
+        np.testing.assert_array_equal(got.boundaries, ref.boundaries)
+        np.testing.assert_array_equal(got.intervals, ref.intervals)
+        assert (got.stable_at_zero, got.n_missed) == (ref.stable_at_zero, ref.n_missed)
+    assert sum(n_flipped) >= 2            # the on-boundary test points of the first two cases
+
+
+def test_test_point_on_a_boundary_is_not_a_missed_boundary():
+    """F(s) = [[0, 1], [s - 3, 1 - s]]: the safety scan's s = 1 is a boundary (eigenvalues
+    ±j√2 exactly); it decides no sign, so the boundaries are the algebra's 1 and 3."""
+    F_0, U, Vt = np.array([[0.0, 1.0], [-3.0, 1.0]]), np.array([[0.0], [1.0]]), np.array([[-1.0, 1.0]])
+    si = stable_s_intervals(F_0, U, Vt)
+    assert 1.0 in np.logspace(-8, 8, 65)
+    np.testing.assert_allclose(si.boundaries, [1.0, 3.0], rtol=1e-14)
+    assert si.n_missed == 0
+
+
+@pytest.mark.parametrize("width, kept", [(1e-12, False), (1e-6, True)])
+def test_stable_sliver_below_the_stated_tolerance_is_empty(width, kept):
+    """Abscissa max(1 - s, s - 1 - w): stable exactly on (1, 1 + w).  Narrower than
+    DEGENERATE_RTOL it is a tangency to rounding and reported empty; wider it is kept."""
+    from ocmsweep.core.stability import DEGENERATE_RTOL
+    assert (width > DEGENERATE_RTOL) == kept
+    F_0, U, Vt = np.diag([1.0, -1.0 - width]), np.eye(2), np.diag([1.0, -1.0])
+    si = stable_s_intervals(F_0, U, Vt)
+    if kept:
+        np.testing.assert_allclose(si.intervals, [[1.0, 1.0 + width]], rtol=1e-14)
+    else:
+        assert si.intervals.shape == (0, 2) and si.boundaries.size == 0
+    s = np.array([1 + width / 2])
+    assert _brute_force_mask(F_0, U, Vt, s)[0]      # the sliver exists, below the tolerance
+
+
+def test_unstable_gap_below_the_stated_tolerance_is_a_single_point():
+    """Boundaries 1 and 1 + 1e-12 around an unstable gap: one point ``t``, listed twice,
+    so the stable set is (0, t) ∪ (t, ∞) (what ``_intervals`` is for; such a gap needs a
+    test point inside it, so it is exercised directly)."""
+    from ocmsweep.core.stability import _intervals
+    iv, b = _intervals(np.array([1.0, 1.0 + 1e-12]), True)
+    assert b[0] == b[1] and 1.0 < b[0] < 1.0 + 1e-12
+    np.testing.assert_array_equal(iv, [[0.0, b[0]], [b[0], np.inf]])
+    iv, b = _intervals(np.array([1.0, 2.0, 2.0 + 1e-12, 3.0]), False)
+    assert b[1] == b[2]
+    np.testing.assert_array_equal(iv, [[1.0, b[1]], [b[1], 3.0]])
+    iv, b = _intervals(np.array([1.0, 1.0 + 1e-12, 5.0]), False)      # stable sliver: empty
+    np.testing.assert_array_equal(iv, [[5.0, np.inf]])
+    np.testing.assert_array_equal(b, [5.0])
