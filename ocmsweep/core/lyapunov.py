@@ -35,6 +35,9 @@ Two readings of the stability conditions (14a)-(14d) are evaluated, both in clos
     With these, ``V' ≤ -α ||e||^2 - β ||e_p||^2`` (α, β > 0) for any choice of ``K_x*``,
     ``K_y*``, which is a certificate of stability for every learning rate.
 
+Emptiness is decided with ``DEGENERATE_RTOL``: a tangent case (a quadratic that only
+touches zero) is empty on every machine, never a 1-ulp range (docs/verified.md).
+
 Ideal gains ``K_x*``, ``K_y*`` (not defined precisely in the paper; see
 ``docs/lyapunov_bounds.md``): by default (``ideal="observer"``) they are the model-matching
 gains *between the controller and the observer*, i.e. those that make the observer
@@ -97,9 +100,10 @@ class BoundReading:
         True when (14a) holds and both ``nu_x_range`` and ``nu_y_range`` are non-empty.
     nu_x_range : tuple of float or None
         Open interval ``(lo, hi)`` of ``nu_x`` satisfying (14b)/(14b') and (14c);
-        ``hi`` may be ``inf``; None when empty.
+        ``hi`` may be ``inf``; None when empty (or tangent within ``DEGENERATE_RTOL``).
     nu_y_range : tuple of float or None
-        Open interval ``(lo, hi)`` of ``nu_y > 0`` satisfying (14d)/(14d'); None when empty.
+        Open interval ``(lo, hi)`` of ``nu_y > 0`` satisfying (14d)/(14d'); None when empty
+        (or tangent within ``DEGENERATE_RTOL``).
     reason : str
         Plain statement of which inequality fails and why (empty when feasible).
     """

@@ -18,6 +18,10 @@ A second, independent algorithm (method ``"kronecker"``) uses the Kronecker sum:
 N².  Either way every candidate is kept only as a possible boundary; stability is then
 decided by eigenvalues at test points between candidates, and each true boundary is
 refined by Brent's method on the spectral abscissa to full precision.
+
+Every sign is certified against rounding (``SIGN_MARGIN``, ``ON_AXIS``) and zero-width
+pieces are decided with ``DEGENERATE_RTOL``, so the answer is the same on any CPU and under
+1e-14 input perturbations (docs/verified.md, "Exact decisions").
 """
 
 from __future__ import annotations
@@ -67,7 +71,8 @@ class StableIntervals:
         Disjoint, sorted open intervals ``(lo, hi)`` of stable ``s``; ``hi`` may be ``inf``;
         ``lo == 0`` with ``stable_at_zero`` means the baseline (``s = 0``) is included.
     boundaries : ndarray
-        Sorted ``s > 0`` where stability changes.
+        Sorted ``s > 0`` where stability changes (a single unstable point, an unstable gap
+        narrower than ``DEGENERATE_RTOL``, is listed twice).
     stable_at_zero : bool
         Whether the baseline LQG loop (``nu → ∞``) is stable.
     method : str
@@ -75,7 +80,8 @@ class StableIntervals:
     n_candidates : int
         Number of candidate crossings examined.
     n_missed : int
-        Boundaries found only by the safety scan (should be 0; reported for audit).
+        Boundaries found only by the safety scan: no candidate in their bracket or within
+        1e-8 of them (should be 0; reported for audit).
     candidates : ndarray
         The candidate crossings examined.
     abscissa_at : ndarray or None
@@ -268,6 +274,15 @@ def stable_s_intervals(F_0, U, Vt, *, method: str = "auto", scan_per_decade: int
     candidates of :func:`crossing_candidates` and at the scan points; each change of sign
     of the spectral abscissa is refined by Brent's method.
 
+    Decisions do not depend on rounding: a fast abscissa decides a sign only beyond
+    ``SIGN_MARGIN · N ε ||F(s)||_1``, LAPACK inside it; a point whose LAPACK abscissa is
+    within ``ON_AXIS · N ε ||F(s)||_1`` of zero is on a boundary and decides nothing (at
+    ``s = 0`` the baseline is then marginal, not stable); every bracket is checked with the
+    LAPACK abscissa Brent's method evaluates before it is refined (never a bracket without
+    a sign change); a boundary where a real eigenvalue crosses 0 is the pencil eigenvalue
+    of ``det(F(s)) = 0``; a stable interval narrower than ``DEGENERATE_RTOL`` (relative) is
+    empty, an unstable gap that narrow a single point.
+
     Parameters
     ----------
     F_0 : ndarray, shape (N, N)
@@ -285,8 +300,9 @@ def stable_s_intervals(F_0, U, Vt, *, method: str = "auto", scan_per_decade: int
         points (ignored when ``scan_per_decade`` is 0).
     abscissa_method : {"auto", "eig", "continuation", "modal"}
         How the spectral abscissa at the test points is evaluated (see
-        :func:`spectral_abscissa_of_s`); only its sign is used.  Each boundary is then
-        refined by Brent's method on LAPACK eigenvalues whatever this is.
+        :func:`spectral_abscissa_of_s`); only its sign is used, and only beyond
+        ``SIGN_MARGIN``.  Each boundary is then refined by Brent's method on LAPACK
+        eigenvalues whatever this is.
     abscissa_at : array_like, optional
         Also return the spectral abscissa of ``F(s)`` [1/s] at these ``s`` (any shape) in
         ``StableIntervals.abscissa_at``; they are evaluated in one call together with the
