@@ -301,3 +301,10 @@ def test_unstable_gap_below_the_stated_tolerance_is_a_single_point():
     iv, b = _intervals(np.array([1.0, 1.0 + 1e-12, 5.0]), False)      # stable sliver: empty
     np.testing.assert_array_equal(iv, [[5.0, np.inf]])
     np.testing.assert_array_equal(b, [5.0])
+
+
+def test_marginal_everywhere_is_stable_nowhere():
+    """F(s) = [[0]] for every s (U = 0): every test point is on the imaginary axis, so no
+    point decides a sign; the answer is 'never asymptotically stable', not a crash."""
+    si = stable_s_intervals(np.zeros((1, 1)), np.zeros((1, 1)), np.ones((1, 1)))
+    assert si.intervals.shape == (0, 2) and si.boundaries.size == 0 and not si.stable_at_zero

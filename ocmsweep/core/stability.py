@@ -361,7 +361,8 @@ def stable_s_intervals(F_0, U, Vt, *, method: str = "auto", scan_per_decade: int
         near = (cands >= lo) & (cands <= hi) | (np.abs(cands - root) <= 1e-8 * root)
         missed += int(not near.any())
         boundaries.append(_polish_at_zero(root, lo, hi, at_zero, F_0, F_1))
-    intervals, boundaries = _intervals(np.array(boundaries), bool(stable[0]))
+    # No kept point at all: F(s) is on the axis at every test point (marginal, never stable).
+    intervals, boundaries = _intervals(np.array(boundaries), bool(stable.size and stable[0]))
     return StableIntervals(intervals=intervals, boundaries=boundaries,
                            stable_at_zero=stable_at_zero, method=method,
                            n_candidates=int(cands.size), n_missed=missed,
