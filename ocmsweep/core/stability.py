@@ -18,6 +18,10 @@ A second, independent algorithm (method ``"kronecker"``) uses the Kronecker sum:
 N².  Either way every candidate is kept only as a possible boundary; stability is then
 decided by eigenvalues at test points between candidates, and each true boundary is
 refined by Brent's method on the spectral abscissa to full precision.
+
+Every sign is certified against rounding (``SIGN_MARGIN``, ``ON_AXIS``) and zero-width
+pieces are decided with ``DEGENERATE_RTOL``, so the answer is the same on any CPU and under
+1e-14 input perturbations (docs/verified.md, "Exact decisions").
 """
 
 from __future__ import annotations
@@ -29,7 +33,22 @@ import numpy as np
 import scipy.linalg as sla
 from scipy.optimize import brentq
 
+SIGN_MARGIN = 1000.0
+"""A fast (continuation/modal) spectral abscissa decides a sign only beyond this many
+``N ε ||F(s)||_1``; closer to zero LAPACK decides (the fast methods converge to 1e-13
+relative, below ``1000 ε``)."""
+ON_AXIS = 8.0
+"""A LAPACK spectral abscissa within this many ``N ε ||F(s)||_1`` of zero is on the
+imaginary axis to rounding: the point is not used to decide a sign."""
+DEGENERATE_RTOL = 1e-9
+"""Relative width below which a stable interval is empty (tangency from above) and an
+unstable gap a single point (tangency from below); also the stated precision of the
+boundaries across machines and 1e-14 input perturbations (docs/verified.md)."""
+
 __all__ = [
+    "SIGN_MARGIN",
+    "ON_AXIS",
+    "DEGENERATE_RTOL",
     "StableIntervals",
     "spectral_abscissa",
     "spectral_abscissa_of_s",
@@ -52,7 +71,8 @@ class StableIntervals:
         Disjoint, sorted open intervals ``(lo, hi)`` of stable ``s``; ``hi`` may be ``inf``;
         ``lo == 0`` with ``stable_at_zero`` means the baseline (``s = 0``) is included.
     boundaries : ndarray
-        Sorted ``s > 0`` where stability changes.
+        Sorted ``s > 0`` where stability changes (a single unstable point, an unstable gap
+        narrower than ``DEGENERATE_RTOL``, is listed twice).
     stable_at_zero : bool
         Whether the baseline LQG loop (``nu → ∞``) is stable.
     method : str
@@ -60,7 +80,8 @@ class StableIntervals:
     n_candidates : int
         Number of candidate crossings examined.
     n_missed : int
-        Boundaries found only by the safety scan (should be 0; reported for audit).
+        Boundaries found only by the safety scan: no candidate in their bracket or within
+        1e-8 of them (should be 0; reported for audit).
     candidates : ndarray
         The candidate crossings examined.
     abscissa_at : ndarray or None
@@ -223,16 +244,22 @@ def crossing_candidates(F_0, U, Vt, *, method: str = "lowrank") -> np.ndarray:
     >>> crossing_candidates(F_0, U, Vt, method="kronecker").round(12)
     array([1., 3.])
     """
+    return _candidates(F_0, U, Vt, method)[0]
+
+
+def _candidates(F_0, U, Vt, method):
+    """(all candidates, those at λ = 0), each sorted, finite and > 0."""
     F_0, U, Vt = (np.asarray(x, dtype=float) for x in (F_0, U, Vt))
     U, Vt = _compress(U, Vt)
+    real = _real_axis_candidates(F_0, U, Vt)
     if method == "lowrank":
-        cands = np.concatenate([_real_axis_candidates(F_0, U, Vt), _imag_axis_candidates(F_0, U, Vt)])
+        cands = np.concatenate([real, _imag_axis_candidates(F_0, U, Vt)])
     elif method == "kronecker":
         cands = _kronecker_candidates(F_0, U @ Vt)
     else:
         raise ValueError(f"unknown method {method!r}; use 'lowrank' or 'kronecker'")
-    cands = cands[np.isfinite(cands) & (cands > 0)]
-    return _dedupe(np.sort(cands))
+    cands, real = (c[np.isfinite(c) & (c > 0)] for c in (cands, real))
+    return _dedupe(np.sort(cands)), np.sort(real)
 
 
 def stable_s_intervals(F_0, U, Vt, *, method: str = "auto", scan_per_decade: int = 4,
@@ -246,6 +273,15 @@ def stable_s_intervals(F_0, U, Vt, *, method: str = "auto", scan_per_decade: int
     is Hurwitz.  Stability is decided by eigenvalues at ``s = 0``, between consecutive
     candidates of :func:`crossing_candidates` and at the scan points; each change of sign
     of the spectral abscissa is refined by Brent's method.
+
+    Decisions do not depend on rounding: a fast abscissa decides a sign only beyond
+    ``SIGN_MARGIN · N ε ||F(s)||_1``, LAPACK inside it; a point whose LAPACK abscissa is
+    within ``ON_AXIS · N ε ||F(s)||_1`` of zero is on a boundary and decides nothing (at
+    ``s = 0`` the baseline is then marginal, not stable); every bracket is checked with the
+    LAPACK abscissa Brent's method evaluates before it is refined (never a bracket without
+    a sign change); a boundary where a real eigenvalue crosses 0 is the pencil eigenvalue
+    of ``det(F(s)) = 0``; a stable interval narrower than ``DEGENERATE_RTOL`` (relative) is
+    empty, an unstable gap that narrow a single point.
 
     Parameters
     ----------
@@ -264,8 +300,9 @@ def stable_s_intervals(F_0, U, Vt, *, method: str = "auto", scan_per_decade: int
         points (ignored when ``scan_per_decade`` is 0).
     abscissa_method : {"auto", "eig", "continuation", "modal"}
         How the spectral abscissa at the test points is evaluated (see
-        :func:`spectral_abscissa_of_s`); only its sign is used.  Each boundary is then
-        refined by Brent's method on LAPACK eigenvalues whatever this is.
+        :func:`spectral_abscissa_of_s`); only its sign is used, and only beyond
+        ``SIGN_MARGIN``.  Each boundary is then refined by Brent's method on LAPACK
+        eigenvalues whatever this is.
     abscissa_at : array_like, optional
         Also return the spectral abscissa of ``F(s)`` [1/s] at these ``s`` (any shape) in
         ``StableIntervals.abscissa_at``; they are evaluated in one call together with the
@@ -298,7 +335,7 @@ def stable_s_intervals(F_0, U, Vt, *, method: str = "auto", scan_per_decade: int
     F_0, U, Vt = (np.asarray(x, dtype=float) for x in (F_0, U, Vt))
     method = "lowrank" if method == "auto" else method
     F_1 = -U @ Vt
-    cands = crossing_candidates(F_0, U, Vt, method=method)
+    cands, at_zero = _candidates(F_0, U, Vt, method)
     tests = [np.zeros(1)]
     if cands.size:
         tests += [cands[:1] / 2, np.sqrt(cands[:-1] * cands[1:]), cands[-1:] * 2]
@@ -314,22 +351,112 @@ def stable_s_intervals(F_0, U, Vt, *, method: str = "auto", scan_per_decade: int
         both = spectral_abscissa_of_s(F_0, F_1, np.concatenate([t, extra.ravel()]),
                                       method=abscissa_method)
         a, at = both[:t.size], both[t.size:].reshape(extra.shape)
-    stable = a < 0
-
-    def alpha(s):
-        return float(spectral_abscissa(F_0 + s * F_1))
+    alpha = _LapackAbscissa(F_0, F_1)
+    t, stable, stable_at_zero = _classify(t, a, alpha)
 
     boundaries, missed = [], 0
     for i in np.nonzero(stable[:-1] != stable[1:])[0]:
         lo, hi = t[i], t[i + 1]
-        inside = cands[(cands > lo) & (cands < hi)]
-        if inside.size == 0:
-            missed += 1
         root = brentq(alpha, lo, hi, xtol=1e-300, rtol=4 * np.finfo(float).eps, maxiter=200)
-        boundaries.append(root)
-    boundaries = np.array(boundaries)
-    intervals, start = [], (0.0 if stable[0] else None)
-    for b in boundaries:
+        near = (cands >= lo) & (cands <= hi) | (np.abs(cands - root) <= 1e-8 * root)
+        missed += int(not near.any())
+        boundaries.append(_polish_at_zero(root, lo, hi, at_zero, F_0, F_1))
+    # No kept point at all: F(s) is on the axis at every test point (marginal, never stable).
+    intervals, boundaries = _intervals(np.array(boundaries), bool(stable.size and stable[0]))
+    return StableIntervals(intervals=intervals, boundaries=boundaries,
+                           stable_at_zero=stable_at_zero, method=method,
+                           n_candidates=int(cands.size), n_missed=missed,
+                           candidates=cands, abscissa_at=at)
+
+
+def _polish_at_zero(root, lo, hi, at_zero, F_0, F_1):
+    """A boundary where a real eigenvalue crosses ``λ = 0``: the pencil's eigenvalue.
+
+    Brent's root of the LAPACK abscissa is only as exact as ``N ε ||F(s)||_1 / |dα/ds|``,
+    poor when a slow real eigenvalue crosses at large ``s`` (``||F(s)||`` large, the slope
+    small).  There ``det(F_0 + s F_1) = 0`` exactly, and the finite eigenvalue of the pencil
+    ``(F_0, U Vt)`` (QZ, backward stable in ``F_0`` and ``U Vt`` separately) is the
+    better-conditioned value: it replaces the root when the eigenvalue of largest real part
+    at the root is real and one such candidate lies in the bracket within 1e-6 of the root.
+    """
+    lam = np.linalg.eigvals(F_0 + root * F_1)
+    top = lam[np.argmax(lam.real)]
+    if abs(top.imag) > 1e-8 * (np.linalg.norm(F_0, 1) + root * np.linalg.norm(F_1, 1)):
+        return root
+    c = at_zero[(at_zero > lo) & (at_zero < hi) & (np.abs(at_zero - root) <= 1e-6 * root)]
+    return float(c[np.argmin(np.abs(c - root))]) if c.size else root
+
+
+class _LapackAbscissa:
+    """``s ↦ max Re λ(F_0 + s F_1)`` by LAPACK, memoised: every sign that decides a bracket
+    and every value Brent's method sees come from this one function, evaluated once per
+    ``s`` (so a bracket checked here is the bracket Brent gets)."""
+
+    def __init__(self, F_0, F_1):
+        self.F_0, self.F_1, self.values = F_0, F_1, {}
+        self.n0, self.n1 = np.linalg.norm(F_0, 1), np.linalg.norm(F_1, 1)
+
+    def __call__(self, s: float) -> float:
+        s = float(s)
+        if s not in self.values:
+            self.values[s] = float(spectral_abscissa(self.F_0 + s * self.F_1))
+        return self.values[s]
+
+    def scale(self, s):
+        """``N ε ||F(s)||_1`` bound [1/s]: the size of LAPACK's backward error."""
+        return self.F_0.shape[0] * np.finfo(float).eps * (self.n0 + np.abs(s) * self.n1)
+
+
+def _classify(t, a, alpha):
+    """Signs of the spectral abscissa at the test points ``t``, certified against rounding.
+
+    A fast value ``a`` decides the sign only when ``|a| > SIGN_MARGIN · N ε ||F(s)||_1``;
+    inside that margin (or NaN) the point is evaluated by ``alpha`` (LAPACK).  A point whose
+    LAPACK value is within ``ON_AXIS · N ε ||F(s)||_1`` of zero lies on the imaginary axis to
+    rounding (a boundary or tangency through the test point itself): it is dropped, its
+    neighbours bracket the boundary.  Every bracket endpoint is then checked with ``alpha``
+    and re-classified until all brackets have a LAPACK sign change.  Returns the kept points,
+    their stability and whether ``s = 0`` is stable (False when on the axis: marginal).
+    """
+    a = np.array(a, dtype=float)
+    scale = alpha.scale(t)
+    lapack = np.zeros(t.size, dtype=bool)
+    for i in np.nonzero(~(np.abs(a) > SIGN_MARGIN * scale))[0]:
+        a[i], lapack[i] = alpha(t[i]), True
+    while True:
+        keep = ~(lapack & (np.abs(a) <= ON_AXIS * scale))
+        stable_at_zero = bool(keep[0] and a[0] < 0)
+        tk, ak, lk = t[keep], a[keep], np.nonzero(keep)[0]
+        st = ak < 0
+        ends = np.unique(np.concatenate([(i, i + 1) for i in np.nonzero(st[:-1] != st[1:])[0]]
+                                        + [np.empty(0, dtype=int)])).astype(int)
+        todo = lk[ends][~lapack[lk[ends]]]
+        if todo.size == 0:
+            return tk, st, stable_at_zero
+        for i in todo:
+            a[i], lapack[i] = alpha(t[i]), True
+
+
+def _intervals(boundaries, stable_first):
+    """Stable intervals from the sorted boundaries, degenerate (zero-width) pieces decided.
+
+    A stable piece narrower than ``DEGENERATE_RTOL`` (relative) is a tangency from above:
+    it is removed with its two boundaries (empty).  An unstable piece that narrow is a
+    tangency from below: its two boundaries become their mean ``t``, listed twice, so the
+    stable set is ``(…, t) ∪ (t, …)`` with a single-point hole.
+    """
+    edges = [float(b) for b in boundaries]
+    i = 0
+    while i + 1 < len(edges):
+        lo, hi = edges[i], edges[i + 1]
+        if hi - lo <= DEGENERATE_RTOL * hi:
+            if (i % 2 == 1) == stable_first:                  # (lo, hi) is a stable piece
+                del edges[i:i + 2]
+                continue
+            edges[i] = edges[i + 1] = lo + (hi - lo) / 2
+        i += 1
+    intervals, start = [], (0.0 if stable_first else None)
+    for b in edges:
         if start is None:
             start = b
         else:
@@ -337,10 +464,7 @@ def stable_s_intervals(F_0, U, Vt, *, method: str = "auto", scan_per_decade: int
             start = None
     if start is not None:
         intervals.append((start, np.inf))
-    return StableIntervals(intervals=np.array(intervals, dtype=float).reshape(-1, 2),
-                           boundaries=boundaries, stable_at_zero=bool(stable[0]),
-                           method=method, n_candidates=int(cands.size), n_missed=missed,
-                           candidates=cands, abscissa_at=at)
+    return np.array(intervals, dtype=float).reshape(-1, 2), np.array(edges, dtype=float)
 
 
 def nu_diagonal_intervals(intervals: np.ndarray, *, adapt_y: bool = True) -> np.ndarray:
