@@ -4,7 +4,9 @@
 # delta_A = 0.005, delta_B = -0.005, reference model at Mach 0.70, LTR rho = 0.5, only K_x
 # adapted on x_int and the elastic positions (Eqs. 49-50).
 # `ocmsweep flutter-suppression configs/gtm_suppression.yaml --simulate` also runs the three
-# cases of Figs. 12-14 (suppression.runs; about a minute) and writes their figures.
+# cases of Figs. 12-14 (suppression.runs; each run at a step resolving the adaptive gains'
+# oscillation and checked against twice that step; under a minute on 2 cores) and writes
+# their figures.
 name: gtm_suppression
 model:
   builtin: gtm_like

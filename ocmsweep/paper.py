@@ -521,7 +521,8 @@ def _figs12_14(ctx):
         elif n == "13":
             claim, checked = not c["diverged"], "stays bounded (its damping: the pole above)"
         else:
-            checked = "stays bounded and its accelerometer RMS is below Fig. 13's"
+            checked = ("stays bounded and its accelerometer RMS over the last window is below "
+                       "Fig. 13's (during the doublet it is not: docs/flutter_suppression.md § 8)")
             claim = (not c["diverged"] and rms["adaptive"] is not None
                      and rms["nominal_flutter"] is not None
                      and rms["adaptive"] < rms["nominal_flutter"])
