@@ -3,18 +3,109 @@
 from __future__ import annotations
 
 import math
-from typing import Optional
+import typing
+from typing import Any, Literal, Optional, Union
 
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
 
-__all__ = ["Strict", "RangeAxis", "Perturbation"]
+__all__ = ["Strict", "RangeAxis", "Perturbation", "BooleanInput"]
+
+
+class BooleanInput:
+    """Stands for a boolean given where the schema expects a number (never validates).
+
+    pydantic would read ``true`` (and YAML 1.1's ``yes``/``on``) as 1 in a number field;
+    :class:`Strict` puts this marker in its place, so the field fails with its own key and
+    :func:`ocmsweep.config.spec.parse_config` says "expected a number, got a boolean".
+
+    Parameters
+    ----------
+    value : bool
+        The boolean given.
+    """
+
+    def __init__(self, value: bool):
+        self.value = value
+
+    def __repr__(self) -> str:
+        return repr(self.value)
 
 
 class Strict(BaseModel):
-    """Base of every config model: unknown keys are errors."""
+    """Base of every config model: unknown keys are errors; booleans are not numbers.
+
+    Examples
+    --------
+    >>> from pydantic import ValidationError
+    >>> class M(Strict):
+    ...     x: list[float]
+    ...     flag: bool = False
+    >>> M(x=[1.0], flag=True).flag
+    True
+    >>> try:
+    ...     M(x=[True, 2.0])
+    ... except ValidationError as exc:
+    ...     print(exc.errors()[0]["loc"], type(exc.errors()[0]["input"]).__name__)
+    ('x', 0) BooleanInput
+    """
 
     model_config = ConfigDict(extra="forbid")
+
+    @model_validator(mode="before")
+    @classmethod
+    def _no_boolean_numbers(cls, data):
+        if not isinstance(data, dict):
+            return data
+        out = None
+        for name, value in data.items():
+            field = cls.model_fields.get(name) if isinstance(name, str) else None
+            if field is None or not _has_bool(value) or _accepts_bool(field.annotation, value):
+                continue
+            out = dict(data) if out is None else out
+            out[name] = _mark_bools(value)
+        return data if out is None else out
+
+
+def _has_bool(v) -> bool:
+    if isinstance(v, bool):
+        return True
+    return isinstance(v, (list, tuple)) and any(_has_bool(x) for x in v)
+
+
+def _mark_bools(v):
+    if isinstance(v, bool):
+        return BooleanInput(v)
+    if isinstance(v, (list, tuple)):
+        return [_mark_bools(x) for x in v]
+    return v
+
+
+def _accepts_bool(ann, value) -> bool:
+    """Whether ``value`` (holding a bool) fits an arm of ``ann`` that admits booleans."""
+    if ann is Any or ann is object:
+        return True
+    if ann is bool:
+        return isinstance(value, bool)
+    origin, args = typing.get_origin(ann), typing.get_args(ann)
+    if origin is typing.Annotated:
+        return _accepts_bool(args[0], value)
+    if origin is Union or str(origin) == "<class 'types.UnionType'>":
+        return any(_accepts_bool(a, value) for a in args)
+    if origin is Literal:
+        return isinstance(value, bool) and any(a is value for a in args)
+    if origin in (list, tuple, set, frozenset) or (
+            origin is not None and getattr(origin, "__name__", "") in ("Sequence",)):
+        if not isinstance(value, (list, tuple)):
+            return False
+        if origin is tuple and args and args[-1] is not Ellipsis:
+            return len(args) == len(value) and all(
+                not _has_bool(x) or _accepts_bool(a, x) for a, x in zip(args, value))
+        elem = args[0] if args else Any
+        return all(not _has_bool(x) or _accepts_bool(elem, x) for x in value)
+    if origin is dict or (isinstance(ann, type) and issubclass(ann, BaseModel)):
+        return isinstance(value, dict)
+    return False
 
 
 class RangeAxis(Strict):

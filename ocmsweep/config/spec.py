@@ -23,8 +23,9 @@ from pydantic import (Field, PrivateAttr, ValidationError, field_validator,
                       model_validator)
 
 from ..errors import ConfigError
-from .base import Perturbation, RangeAxis, Strict
+from .base import BooleanInput, Perturbation, RangeAxis, Strict
 from ..models.linear_model import LinearModel
+from ..models.reader import read_text
 from .simulation import SimulationSpec, TransientSpec, VerifySpec
 from .limits import MAX_CONFIG_BYTES, MAX_CONFIG_NODES, Limits
 
@@ -407,21 +408,7 @@ def load_config(path, *, max_nodes: int = MAX_CONFIG_NODES) -> Config:
     """
     path = Path(path)
     key = str(path)
-    try:
-        size = path.stat().st_size
-        if size > MAX_CONFIG_BYTES:
-            raise ConfigError(f"the config file has {size} bytes; at most {MAX_CONFIG_BYTES} "
-                              "are read", key=key)
-        raw = path.read_bytes()
-    except OSError as exc:
-        raise ConfigError(f"cannot read config file: {exc.strerror}", key=key) from None
-    try:
-        text = raw.decode("utf-8")
-    except UnicodeDecodeError as exc:
-        raise ConfigError(f"not a UTF-8 text file (byte 0x{raw[exc.start]:02x} at offset "
-                          f"{exc.start})", key=key) from None
-    if "\x00" in text:
-        raise ConfigError(f"not a text file (NUL byte at offset {text.index(chr(0))})", key=key)
+    text = read_text(path, key=key, max_bytes=MAX_CONFIG_BYTES, what="config file")
     try:
         data = _safe_load_bounded(text, max_nodes, key)
     except yaml.YAMLError as exc:
@@ -434,9 +421,57 @@ def load_config(path, *, max_nodes: int = MAX_CONFIG_NODES) -> Config:
     return parse_config(data, base_dir=path.resolve().parent)
 
 
+class ConfigLoader(yaml.SafeLoader):
+    """PyYAML's safe loader with two YAML 1.1 traps closed.
+
+    * A mapping with the same key twice is an error (PyYAML keeps the last one silently):
+      ``duplicate key 'name' (line 1 and line 2)``.
+    * Only ``true``/``false`` (any case) are booleans, as in YAML 1.2; YAML 1.1's ``yes``,
+      ``no``, ``on``, ``off``, ``y``, ``n`` stay strings, so ``nu_x: [yes, 2.0]`` is refused
+      as not a number instead of read as 1 (``adapt_y: yes`` still works: the schema reads
+      the string as a boolean where it expects one).
+
+    Examples
+    --------
+    >>> yaml.load("a: [yes, on, true]", Loader=ConfigLoader)
+    {'a': ['yes', 'on', True]}
+    >>> yaml.load("name: t\\nname: u", Loader=ConfigLoader)   # doctest: +ELLIPSIS
+    Traceback (most recent call last):
+    ...
+    yaml.constructor.ConstructorError: while constructing a mapping...found duplicate key 'name' (first at line 1)...
+    """
+
+    def construct_mapping(self, node, deep=False):
+        if isinstance(node, yaml.MappingNode):
+            self.flatten_mapping(node)
+            seen = {}
+            for key_node, _ in node.value:
+                key = self.construct_object(key_node, deep=deep)
+                try:
+                    first = seen.get(key)
+                except TypeError:            # an unhashable key: the base class reports it
+                    continue
+                if first is not None:
+                    raise yaml.constructor.ConstructorError(
+                        "while constructing a mapping", node.start_mark,
+                        f"found duplicate key {key!r} (first at line {first.line + 1})",
+                        key_node.start_mark)
+                seen[key] = key_node.start_mark
+        return super().construct_mapping(node, deep=deep)
+
+
+ConfigLoader.yaml_implicit_resolvers = {
+    ch: [(tag, rx) for tag, rx in rs if tag != "tag:yaml.org,2002:bool"]
+    for ch, rs in yaml.SafeLoader.yaml_implicit_resolvers.items()}
+ConfigLoader.add_implicit_resolver("tag:yaml.org,2002:bool",
+                                   re.compile(r"^(?:true|True|TRUE|false|False|FALSE)$"),
+                                   list("tTfF"))
+
+
 def _safe_load_bounded(text: str, max_nodes: int, key: str):
-    """``yaml.safe_load`` that first counts the composed graph's nodes, aliases expanded."""
-    loader = yaml.SafeLoader(text)
+    """``yaml.safe_load`` (:class:`ConfigLoader`) that first counts the composed graph's
+    nodes, aliases expanded."""
+    loader = ConfigLoader(text)
     try:
         node = loader.get_single_node()
         if node is None:
@@ -521,12 +556,36 @@ def parse_config(data: dict, *, base_dir=None) -> Config:
         cfg._base_dir = Path(base_dir) if base_dir is not None else Path.cwd()
         return cfg
     except ValidationError as exc:
-        err = exc.errors()[0]
+        err = _main_error(exc.errors())
         loc = ".".join(str(p) for p in err["loc"] if not _is_union_tag(p)) or "config"
         msg = err["msg"].replace("Value error, ", "")
         if err["type"] == "extra_forbidden":
             msg = "unknown key"
+        elif isinstance(err.get("input"), BooleanInput):
+            msg = (f"expected a number, got the boolean {str(err['input'].value).lower()}")
+        elif (err["type"] in ("float_parsing", "int_parsing") and isinstance(err.get("input"), str)
+              and err["input"].lower() in _YAML11_BOOLEANS):
+            msg = f"expected a number, got {err['input']!r} (a YAML 1.1 boolean word)"
         raise ConfigError(msg.splitlines()[0], key=loc) from None
+
+
+_YAML11_BOOLEANS = {"yes", "no", "on", "off", "y", "n"}
+
+
+def _main_error(errors: list) -> dict:
+    """The error to report: a boolean given for a number first; for a list given to a
+    union of a model and a list, the list arm's (deeper) error rather than "not a dict"."""
+    for e in errors:
+        if isinstance(e.get("input"), BooleanInput):
+            return e
+    err = errors[0]
+    if err["type"] in ("model_type", "dict_type", "model_attributes_type") \
+            and isinstance(err.get("input"), list):
+        deeper = [e for e in errors[1:] if len(e["loc"]) > len(err["loc"])
+                  and e["loc"][:len(err["loc"]) - 1] == err["loc"][:-1]]
+        if deeper:
+            return deeper[0]
+    return err
 
 
 def config_to_yaml(cfg: Config) -> str:

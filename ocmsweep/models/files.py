@@ -13,7 +13,10 @@ transposed, which :func:`read_arrays` undoes.
 from __future__ import annotations
 
 import math
+import os
+import struct
 import zipfile
+import zlib
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Optional
@@ -24,12 +27,17 @@ import scipy.io
 
 from ..errors import ConfigError
 from .linear_model import LinearModel
+from .reader import check_hdf5, check_mat5, check_zip, open_regular
 
 __all__ = ["NamedModel", "read_arrays", "variable_names", "load_model", "select_trim",
-           "resolve_groups", "write_model", "MAX_VARIABLE_BYTES"]
+           "resolve_groups", "write_model", "MAX_VARIABLE_BYTES", "MAX_MODEL_FILE_BYTES"]
 
 #: Largest variable [bytes] read from a model file (its declared shape x dtype, checked first).
 MAX_VARIABLE_BYTES = 2 ** 30
+#: Largest model file [bytes] opened at all (only the named variables are read from it).
+MAX_MODEL_FILE_BYTES = 2 ** 40
+
+_HDF5_SIGNATURE = b"\x89HDF\r\n\x1a\n"
 
 _MATRICES = ("A", "B", "C", "D")
 _NAME_KEYS = ("state_names", "input_names", "output_names")
@@ -87,24 +95,25 @@ def read_arrays(path, *, key: str = "model.file", names=None,
     ['A']
     """
     path = Path(path)
-    if not path.is_file():
+    if not path.exists():
         raise ConfigError(f"file not found: {path}", key=key)
     suffix = path.suffix.lower()
     wanted = None if names is None else set(names)
-    try:
-        if suffix == ".npz":
-            return _read_npz(path, wanted, max_bytes, key)
-        if suffix == ".mat" and not h5py.is_hdf5(path):
-            return _read_mat5(path, wanted, max_bytes, key)
-        if h5py.is_hdf5(path):
-            return _read_hdf5(path, matlab=(suffix == ".mat"), wanted=wanted,
+    if suffix not in (".npz", ".mat", ".h5", ".hdf5"):
+        raise ConfigError(f"unsupported model file type {suffix!r} (use .mat, .npz, .h5 or "
+                          ".hdf5)", key=key)
+    with open_regular(path, key=key, max_bytes=MAX_MODEL_FILE_BYTES, what="model file") as fh:
+        try:
+            if suffix == ".npz":
+                return _read_npz(fh, path, wanted, max_bytes, key)
+            if suffix == ".mat" and not _is_hdf5(fh):
+                return _read_mat5(fh, path, wanted, max_bytes, key)
+            return _read_hdf5(fh, path, matlab=(suffix == ".mat"), wanted=wanted,
                               max_bytes=max_bytes, key=key)
-    except (OSError, ValueError, NotImplementedError, EOFError, KeyError, TypeError,
-            zipfile.BadZipFile) as exc:
-        why = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
-        raise ConfigError(f"cannot read {path}: {why}", key=key) from None
-    raise ConfigError(f"unsupported model file type {suffix!r} (use .mat, .npz, .h5 or .hdf5)",
-                      key=key)
+        except (OSError, ValueError, NotImplementedError, EOFError, KeyError, TypeError,
+                RuntimeError, zipfile.BadZipFile, struct.error, zlib.error) as exc:
+            why = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+            raise ConfigError(f"cannot read {path}: {why}", key=key) from None
 
 
 def variable_names(path, *, key: str = "model.file") -> list:
@@ -459,21 +468,36 @@ def _mat_value(v):
     return np.asarray(v)
 
 
-def _read_hdf5(path, *, matlab: bool, wanted=None, max_bytes=MAX_VARIABLE_BYTES,
+def _is_hdf5(fh) -> bool:
+    """HDF5 signature at offset 0, 512, 1024, ... (MATLAB v7.3 has a 512-byte user block)."""
+    size = os.fstat(fh.fileno()).st_size
+    offset = 0
+    while offset + 8 <= size:
+        fh.seek(offset)
+        if fh.read(8) == _HDF5_SIGNATURE:
+            fh.seek(0)
+            return True
+        offset = 512 if offset == 0 else 2 * offset
+    fh.seek(0)
+    return False
+
+
+def _read_hdf5(fh, path, *, matlab: bool, wanted=None, max_bytes=MAX_VARIABLE_BYTES,
                key="model.file") -> dict:
     out = {}
-    found = []
-    with h5py.File(path, "r") as f:
+    with h5py.File(fh, "r") as f:
+        found = [n for n in check_hdf5(f, path=path, key=key, max_bytes=max_bytes,
+                                       names=wanted, matlab_complex=True)
+                 if not n.startswith("#refs#")]
+
         def visit(name, obj):
             if not isinstance(obj, h5py.Dataset) or name.startswith("#refs#"):
                 return
-            found.append(name)
             if wanted is not None and name not in wanted:
                 return                       # never read what the config does not name
             if obj.dtype.names is not None and {"real", "imag"} <= set(obj.dtype.names):
                 raise ConfigError(f"variable {name!r} in {path} is complex; state-space "
                                   "matrices must be real", key=key)
-            _check_size(name, obj.shape, obj.dtype.itemsize, max_bytes, path, key)
             data = obj[()]
             if obj.dtype.kind in "OSU" or h5py.check_string_dtype(obj.dtype):
                 vals = np.atleast_1d(data).ravel()
@@ -493,9 +517,12 @@ def _read_hdf5(path, *, matlab: bool, wanted=None, max_bytes=MAX_VARIABLE_BYTES,
     return out
 
 
-def _read_npz(path, wanted, max_bytes, key) -> dict:
+def _read_npz(fh, path, wanted, max_bytes, key) -> dict:
     out = {}
-    with np.load(path, allow_pickle=False) as z:
+    members = None if wanted is None else {n + ".npy" for n in wanted} | set(wanted)
+    check_zip(zipfile.ZipFile(fh), path=path, key=key, max_bytes=max_bytes, names=members)
+    fh.seek(0)
+    with np.load(fh, allow_pickle=False) as z:
         members = set(z.zip.namelist())
         for name in z.files:
             if wanted is not None and name not in wanted:
@@ -516,11 +543,13 @@ def _read_npz(path, wanted, max_bytes, key) -> dict:
     return out
 
 
-def _read_mat5(path, wanted, max_bytes, key) -> dict:
-    info = scipy.io.whosmat(path)
+def _read_mat5(fh, path, wanted, max_bytes, key) -> dict:
+    info = scipy.io.whosmat(fh)
+    fh.seek(0)
     names = [n for n, _, _ in info]
     if wanted is not None and not wanted:
         return {"__names__": names}
+    check_mat5(fh, path=path, key=key, max_bytes=max_bytes, names=wanted)
     for name, shape, cls in info:
         if wanted is None or name in wanted:
             _check_size(name, shape, 16 if cls in ("cell", "struct", "object") else 8,
@@ -528,7 +557,7 @@ def _read_mat5(path, wanted, max_bytes, key) -> dict:
     pick = names if wanted is None else [n for n in names if n in wanted]
     if not pick:
         return {}
-    raw = scipy.io.loadmat(path, squeeze_me=False, chars_as_strings=True, variable_names=pick)
+    raw = scipy.io.loadmat(fh, squeeze_me=False, chars_as_strings=True, variable_names=pick)
     return {k: _mat_value(v) for k, v in raw.items() if not k.startswith("__")}
 
 
