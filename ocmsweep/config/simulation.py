@@ -207,6 +207,14 @@ class CaseSpec(RunSpec):
     name: str = Field(pattern=r"^[A-Za-z0-9_.-]+$")
     description: str = ""
 
+    @field_validator("name")
+    @classmethod
+    def _not_reserved(cls, v):
+        if v == "sim":
+            raise ValueError("'sim' is reserved: <name>_sim.png is the plot of all cases "
+                             "(a case's plot is <name>_<case>.png)")
+        return v
+
 
 class SimulationSpec(_Strict):
     """``simulation:`` — cases run by ``ocmsweep simulate`` (defaults merged into each)."""

@@ -114,8 +114,9 @@ def check_targets(paths=(), *, partial_dirs=(), key: str = "--out") -> None:
     Parameters
     ----------
     paths : iterable of path
-        Result and plot files (``<name>.h5``, ``<name>_region.png``): each must not exist, or
-        be a regular file (it is then replaced).
+        Every result and plot file the command writes (``<name>.h5``,
+        ``<name>_region.png``), named up front: each must not exist, or be a regular file
+        (it is then replaced), and no two may be the same file.
     partial_dirs : iterable of path
         ``<name>.h5.partial`` folders of resumable runs: each must not exist, or be a directory.
     key : str
@@ -137,7 +138,13 @@ def check_targets(paths=(), *, partial_dirs=(), key: str = "--out") -> None:
     ...
     ocmsweep.errors.ConfigError: --out: '...' is a directory; remove it or choose another ...
     """
+    seen = set()
     for p in map(Path, paths):
+        if os.path.abspath(p) in seen:
+            raise ConfigError(f"{str(p)!r} would be written twice by this command (two of its "
+                              "outputs have the same name: rename a case or the config)",
+                              key=key)
+        seen.add(os.path.abspath(p))
         if p.exists() and not p.is_file():
             what = "a directory" if p.is_dir() else "not a regular file"
             raise ConfigError(f"{str(p)!r} is {what}; remove it or choose another name or "

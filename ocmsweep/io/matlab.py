@@ -23,7 +23,7 @@ import numpy as np
 from .hdf5 import atomic_path
 
 __all__ = ["DESIGN_VARIABLES", "design_variables", "write_mat", "export_result_mat",
-           "mat_name"]
+           "mat_name", "RESERVED_NAMES", "MAX_EXPORT_BYTES"]
 
 #: ``design_*`` variable → meaning (also written into the file as ``design_description``).
 DESIGN_VARIABLES = {
@@ -38,6 +38,11 @@ DESIGN_VARIABLES = {
     "design_A_1": "dA_cl_inf/ds, so A_cl_inf = A_0 + s A_1 (Eq. 18)",
     "design_rho": "LTR parameter rho of the observer design (NaN: no LTR)",
 }
+
+#: Names :func:`export_result_mat` gives its own variables (datasets so named get a suffix).
+RESERVED_NAMES = ("attrs", "meta", "source_file")
+#: Largest sum of the datasets' declared sizes [bytes] :func:`export_result_mat` converts.
+MAX_EXPORT_BYTES = 4 * 2 ** 30
 
 _H5_INTERNAL = {"DIMENSION_LIST", "REFERENCE_LIST", "CLASS", "NAME", "_Netcdf4Dimid",
                 "_Netcdf4Coordinates"}
@@ -156,8 +161,9 @@ def export_result_mat(h5_path, mat_path) -> Path:
     ConfigError
         When ``h5_path`` is not a readable HDF5 file (key ``RESULT``), or ``mat_path``
         cannot be written (key ``--out``).
-    ValueError
-        For a compound-type dataset (ocmsweep writes none).
+        A dataset with external or virtual storage, a type that is not a number or a string,
+        a null dataspace or a declared size above 1 GiB (4 GiB in all) is refused before
+        anything is read (:func:`ocmsweep.models.reader.check_hdf5`).
 
     Examples
     --------
@@ -176,37 +182,48 @@ def export_result_mat(h5_path, mat_path) -> Path:
     >>> export_result_mat("no_such_file.h5", "x.mat")     # doctest: +ELLIPSIS
     Traceback (most recent call last):
     ...
-    ocmsweep.errors.ConfigError: RESULT: cannot read no_such_file.h5 as HDF5: ...
+    ocmsweep.errors.ConfigError: RESULT: cannot read result file 'no_such_file.h5': No such file or directory
     """
     import h5py
 
     from ..errors import ConfigError
+    from ..models.files import MAX_MODEL_FILE_BYTES, MAX_VARIABLE_BYTES
+    from ..models.reader import check_hdf5, open_regular
 
     h5_path = Path(h5_path)
-    try:
-        f = h5py.File(h5_path, "r")
-    except (OSError, ValueError) as exc:
-        raise ConfigError(f"cannot read {h5_path} as HDF5: {str(exc).splitlines()[0]}",
-                          key="RESULT") from None
-    variables, meta, used = {}, {}, set()
-    with f:
-        attrs = {mat_name(k): _attr(v) for k, v in f.attrs.items() if k not in _H5_INTERNAL}
+    variables, meta = {}, {}
+    used = set(RESERVED_NAMES)             # a dataset named attrs/meta gets attrs_2, ...
+    with open_regular(h5_path, key="RESULT", max_bytes=MAX_MODEL_FILE_BYTES,
+                      what="result file") as fh:
+        try:
+            f = h5py.File(fh, "r")
+        except (OSError, ValueError) as exc:
+            raise ConfigError(f"cannot read {h5_path} as HDF5: {str(exc).splitlines()[0]}",
+                              key="RESULT") from None
+        with f:
+            check_hdf5(f, path=h5_path, key="RESULT", max_bytes=MAX_VARIABLE_BYTES,
+                       max_total=MAX_EXPORT_BYTES)
+            try:
+                attrs = _attrs(f, h5_path)
 
-        def visit(name, obj):
-            if not isinstance(obj, h5py.Dataset):
-                return
-            var = _unique(mat_name(name.replace("/", "_")), used)
-            variables[var] = _dataset_value(obj)
-            info = {mat_name(k): _attr(v) for k, v in obj.attrs.items() if k not in _H5_INTERNAL}
-            dims = [d[0].name.rsplit("/", 1)[-1] if len(d) else "" for d in obj.dims]
-            info["dims"] = ",".join(dims)
-            info["h5_path"] = "/" + name
-            for k, v in obj.parent.attrs.items() if obj.parent.name != "/" else ():
-                if k not in _H5_INTERNAL:
-                    info.setdefault(mat_name(f"group_{k}"), _attr(v))
-            meta[var] = info
+                def visit(name, obj):
+                    if not isinstance(obj, h5py.Dataset):
+                        return
+                    var = _unique(mat_name(name.replace("/", "_")), used)
+                    variables[var] = _dataset_value(obj)
+                    info = _attrs(obj, h5_path)
+                    dims = [d[0].name.rsplit("/", 1)[-1] if len(d) else "" for d in obj.dims]
+                    info["dims"] = ",".join(dims)
+                    info["h5_path"] = "/" + name
+                    if obj.parent.name != "/":
+                        for k, v in _attrs(obj.parent, h5_path).items():
+                            info.setdefault(mat_name(f"group_{k}"), v)
+                    meta[var] = info
 
-        f.visititems(visit)
+                f.visititems(visit)
+            except (OSError, ValueError, TypeError, KeyError, RuntimeError) as exc:
+                why = (str(exc).splitlines() or [type(exc).__name__])[0]
+                raise ConfigError(f"cannot read {h5_path}: {why}", key="RESULT") from None
     variables["attrs"] = attrs
     variables["meta"] = meta
     variables["source_file"] = str(h5_path.name)
@@ -257,24 +274,80 @@ def _dataset_value(ds):
     import h5py
 
     if h5py.check_string_dtype(ds.dtype) is not None:
-        data = ds.asstr()[()]
-        return np.array(data, dtype=object) if np.ndim(data) else str(data)
+        data = ds[()]
+        return (np.array([_text(x) for x in np.ravel(data)], dtype=object).reshape(np.shape(data))
+                if np.ndim(data) else _text(data))
     arr = ds[()]
     if isinstance(arr, np.ndarray) and arr.dtype.kind == "b":
         return arr.astype(np.uint8)
     if isinstance(arr, np.ndarray) and arr.dtype.kind == "c":
         return arr
-    if isinstance(arr, np.ndarray) and arr.dtype.kind == "V":
-        raise ValueError(f"compound dataset {ds.name} is not supported")
     return arr
 
 
-def _attr(v):
-    if isinstance(v, bytes):
-        return v.decode("utf-8", "replace")
-    if isinstance(v, np.ndarray) and v.dtype.kind in "SO":
-        return np.array([x.decode() if isinstance(x, bytes) else str(x) for x in v.ravel()],
-                        dtype=object)
+def _attrs(obj, path) -> dict:
+    """The attributes of an HDF5 object as MATLAB values (internal ones left out).
+
+    Each attribute's declared size is checked before it is read (at most
+    :data:`MAX_EXPORT_BYTES`); byte strings that are not UTF-8 keep their bytes as
+    ``\\xNN`` escapes; a type that is not a number or a string is refused.
+    """
+    from ..errors import ConfigError
+
+    out = {}
+    for k in obj.attrs:
+        if k in _H5_INTERNAL:
+            continue
+        aid = obj.attrs.get_id(k)
+        shape = aid.shape or ()
+        if int(np.prod(shape, dtype=float)) * aid.dtype.itemsize > MAX_EXPORT_BYTES:
+            raise ConfigError(f"attribute {k!r} of {obj.name} in {path} is too large",
+                              key="RESULT")
+        try:
+            v = obj.attrs[k]
+        except UnicodeDecodeError:
+            v = _raw_attr(aid)
+        except (OSError, TypeError, ValueError) as exc:
+            raise ConfigError(f"attribute {k!r} of {obj.name} in {path} cannot be read "
+                              f"({(str(exc).splitlines() or [type(exc).__name__])[0]})",
+                              key="RESULT") from None
+        out[mat_name(k)] = _attr(v, f"attribute {k!r} of {obj.name} in {path}")
+    return out
+
+
+def _text(v) -> str:
+    """UTF-8 text of a stored string; undecodable bytes kept as ``\\xNN`` escapes."""
+    if isinstance(v, str):
+        v = v.encode("utf-8", "surrogateescape")
+    elif not isinstance(v, bytes):
+        return str(v)
+    return v.decode("utf-8", "backslashreplace")
+
+
+def _raw_attr(aid):
+    import h5py
+
+    raw = np.empty(aid.shape or (), dtype=h5py.string_dtype(encoding="ascii"))
+    aid.read(raw, mtype=h5py.h5t.py_create(raw.dtype))
+    return raw[()] if raw.ndim == 0 else raw
+
+
+def _attr(v, where=""):
+    from ..errors import ConfigError
+
+    if isinstance(v, (bytes, str)):
+        return _text(v)
+    if isinstance(v, np.ndarray) and v.dtype.kind in "SOU":
+        return np.array([_text(x) for x in v.ravel()], dtype=object)
+    if isinstance(v, np.ndarray) and v.dtype.kind not in "biufcU":
+        raise ConfigError(f"{where} has a {v.dtype} type; only numbers and strings are read",
+                          key="RESULT")
     if isinstance(v, np.generic):
+        if v.dtype.kind not in "biufcUS":
+            raise ConfigError(f"{where} has a {v.dtype} type; only numbers and strings are read",
+                              key="RESULT")
         return v.item()
+    if not isinstance(v, (str, int, float, complex, np.ndarray)):
+        raise ConfigError(f"{where} has a {type(v).__name__} value; only numbers and strings "
+                          "are read", key="RESULT")
     return v

@@ -7,7 +7,7 @@ from typing import Callable, Optional
 
 from ..config.spec import Config, load_config, resolve_named_models
 from ..errors import ConfigError
-from ..io.hdf5 import atomic_path, ensure_out_dir
+from ..io.hdf5 import atomic_path, check_targets, ensure_out_dir
 from ..models.linear_model import perturb
 from ..models.files import NamedModel, write_model
 from ..sweeps.lock import result_lock
@@ -74,6 +74,14 @@ def model_export(*, config, fmt: str = "mat", out_dir="results", design: Optiona
     cfg = config if isinstance(config, Config) else load_config(config)
     if fmt not in _SUFFIX:
         raise ConfigError(f"unknown format {fmt!r}; use mat, npz or h5", key="--format")
+    path = Path(out_dir) / f"{cfg.name}_models{_SUFFIX[fmt]}"
+    return _write_models(cfg, path, fmt=fmt, design=design, note=note)
+
+
+def _write_models(cfg, path: Path, *, fmt: str, design, note) -> Path:
+    """Write the models (and design) of ``cfg`` to exactly ``path``: checked before any work,
+    written atomically under the result lock."""
+    check_targets([path])                                      # before any work
     named_model, named_plant = resolve_named_models(cfg)
     plant = NamedModel(model=perturb(named_plant.model, **cfg.plant.perturbation.model_dump()),
                        state_names=named_plant.state_names, input_names=named_plant.input_names,
@@ -90,12 +98,18 @@ def model_export(*, config, fmt: str = "mat", out_dir="results", design: Optiona
                 raise
             if note is not None:
                 note(f"no design written ({exc})")
-    out = ensure_out_dir(out_dir)
-    path = out / f"{cfg.name}_models{_SUFFIX[fmt]}"
+    ensure_out_dir(path.parent)
     with result_lock(path), atomic_path(path) as tmp:          # one writer per result
         tmp_fmt = tmp.with_suffix(_SUFFIX[fmt])
-        write_model({"model": named_model, "plant": plant}, tmp_fmt, fmt=fmt, extra=extra)
-        tmp_fmt.replace(tmp)
+        try:
+            write_model({"model": named_model, "plant": plant}, tmp_fmt, fmt=fmt, extra=extra)
+            tmp_fmt.replace(tmp)
+        except OSError as exc:
+            raise ConfigError(f"cannot write {str(path)!r}: {exc.strerror or exc}",
+                              key="--out") from None
+        finally:
+            if tmp_fmt != tmp:
+                tmp_fmt.unlink(missing_ok=True)
     return path
 
 
@@ -187,24 +201,21 @@ def export_mat(*, source, out: Optional[Path] = None, design: Optional[bool] = N
     ocmsweep.errors.ConfigError: RESULT: no such result file: ...missing.h5
     """
     source = Path(source)
+    named = out is not None and Path(out).suffix.lower() == ".mat"
     if source.suffix.lower() in (".yaml", ".yml"):
-        if out is not None and Path(out).suffix.lower() == ".mat":
-            path = model_export(config=source, fmt="mat", out_dir=Path(out).parent,
-                                design=design, note=note)
-            if path.resolve() != Path(out).resolve():
-                path.replace(out)
-            return Path(out)
-        return model_export(config=source, fmt="mat", out_dir=out or "results", design=design,
-                            note=note)
+        cfg = load_config(source)
+        target = (Path(out) if named else
+                  Path(out or "results") / f"{cfg.name}_models.mat")
+        return _write_models(cfg, target, fmt="mat", design=design, note=note)
     from ..io.matlab import export_result_mat
 
-    if not source.is_file():
+    if not source.exists():
         raise ConfigError(f"no such result file: {source}", key="RESULT")
-    if out is not None and Path(out).suffix.lower() == ".mat":
-        target = Path(out)
-        ensure_out_dir(target.parent)
-    else:
-        target = ensure_out_dir(out if out is not None else source.parent) / (source.stem + ".mat")
+    target = Path(out) if named else Path(out if out is not None else source.parent) / (
+        source.stem + ".mat")
+    check_targets([target])                                    # before anything is read
     if target.resolve() == source.resolve():
         raise ConfigError("the .mat file would replace the result file", key="--out")
-    return export_result_mat(source, target)
+    ensure_out_dir(target.parent)
+    with result_lock(target):
+        return export_result_mat(source, target)
