@@ -105,14 +105,14 @@ def build_config(*, name: str, model, plant=None, perturbation: Optional[dict] =
     data: dict[str, Any] = {"name": name, "model": model_section(model, key="model")}
     plant_data = {} if plant is None else model_section(plant, key="plant")
     if perturbation is not None:
-        plant_data["perturbation"] = to_plain(perturbation)
+        plant_data["perturbation"] = to_plain(perturbation, "plant.perturbation")
     if plant_data:
         data["plant"] = plant_data
     if design:
-        data["design"] = to_plain(design)
+        data["design"] = to_plain(design, "design")
     if sweep:
-        data["sweep"] = to_plain(sweep)
-    data.update({k: to_plain(v) for k, v in sections.items() if v is not None})
+        data["sweep"] = to_plain(sweep, "sweep")
+    data.update({k: to_plain(v, k) for k, v in sections.items() if v is not None})
     return parse_config(data)
 
 
@@ -146,7 +146,7 @@ def design_section(*, lqr=None, kalman=None, lyapunov_Q=None, reference_A=None,
     """
     items = (("lqr", lqr), ("kalman", kalman), ("lyapunov_Q", lyapunov_Q),
              ("reference_A", reference_A), ("adapt_y", adapt_y), ("adapt_mask", adapt_mask))
-    return {k: to_plain(v) for k, v in items if v is not None}
+    return {k: to_plain(v, f"design.{k}") for k, v in items if v is not None}
 
 
 def model_section(model, *, key: str = "model") -> dict:
@@ -177,34 +177,65 @@ def model_section(model, *, key: str = "model") -> dict:
         return model.to_config()
     if isinstance(model, (Config, str, Path)):
         raise ConfigError("expected a model here, got a config", key=key)
+    mats = (list(model) if isinstance(model, (tuple, list))
+            else [getattr(model, k, None) for k in "ABCD"])
+    for name, mat in zip("ABCD", mats):
+        if mat is not None:
+            _refuse_complex(np.asarray(mat) if not np.isscalar(mat) else np.asarray([mat]),
+                            f"{key}.{name}")
     m = as_linear_model(model, key=key)
     return {k: getattr(m, k).tolist() for k in "ABCD"}
 
 
-def to_plain(value):
+def to_plain(value, key: str = "value"):
     """Numpy arrays and scalars (nested in dicts/lists) as plain Python lists and numbers.
+
+    Complex numbers are refused (numpy would drop the imaginary part with only a
+    ``ComplexWarning`` when the schema reads them as floats).
 
     Parameters
     ----------
     value : object
         Anything YAML-like, possibly holding numpy arrays or scalars.
+    key : str
+        Config path of ``value`` (error messages).
 
     Returns
     -------
     object
         The same structure with ``ndarray → list`` and ``numpy scalar → float/int/bool``.
 
+    Raises
+    ------
+    ConfigError
+        For a complex number or array, naming its key path.
+
     Examples
     --------
     >>> to_plain({"nu_x": np.array([1.0, 2.0]), "rho": [None, np.float64(1.0)]})
     {'nu_x': [1.0, 2.0], 'rho': [None, 1.0]}
+    >>> to_plain({"nu_x": np.array([1.0, 2.0j])}, key="sweep")
+    Traceback (most recent call last):
+    ...
+    ocmsweep.errors.ConfigError: sweep.nu_x: must be real numbers, got complex128 values
     """
     if isinstance(value, dict):
-        return {k: to_plain(v) for k, v in value.items()}
+        return {k: to_plain(v, f"{key}.{k}") for k, v in value.items()}
+    if isinstance(value, (np.ndarray, np.generic, complex)):
+        _refuse_complex(value, key)
     if isinstance(value, np.ndarray):
+        if value.dtype.hasobject:
+            return [to_plain(v, f"{key}.{i}") for i, v in enumerate(value.tolist())]
         return value.tolist()
     if isinstance(value, (list, tuple)):
-        return [to_plain(v) for v in value]
+        return [to_plain(v, f"{key}.{i}") for i, v in enumerate(value)]
     if isinstance(value, np.generic):
         return value.item()
     return value
+
+
+def _refuse_complex(value, key: str) -> None:
+    dtype = getattr(value, "dtype", None)
+    if isinstance(value, complex) or (dtype is not None and dtype.kind == "c"):
+        what = dtype.name if dtype is not None else "complex"
+        raise ConfigError(f"must be real numbers, got {what} values", key=key)

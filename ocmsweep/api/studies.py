@@ -14,12 +14,14 @@ from typing import Callable, Optional
 
 import numpy as np
 
+from ..config.limits import check_config_size
 from ..config.spec import Config
 from ..errors import ConfigError
 from ..models.builtin import BuiltinModel
 from ..sweeps.delay import run_delay
 from ..sweeps.engine import Backend
-from ..sweeps.flutter import run_flutter
+from ..sweeps.budget import check_cases
+from ..sweeps.flutter import run_flutter, validate_flutter
 from ..sweeps.region import run_region
 from ..sweeps.simulation import resolve_cases, run_cases
 from .configure import as_config, build_config, design_section
@@ -109,6 +111,7 @@ def region(model, *, plant=None, perturbation: Optional[dict] = None, nu_x=None,
         cfg = build_config(name=name, model=model, plant=plant, perturbation=perturbation,
                            design=design, sweep=_sweep(sweep, nu_x=nu_x, nu_y=nu_y),
                            norm=norm, lyapunov=lyapunov)
+    check_config_size(cfg, "region")             # the CLI's limits, before allocating
     return RegionStudy(config=cfg, result=run_region(cfg, backend=_backend(jobs),
                                                      progress=progress))
 
@@ -186,6 +189,7 @@ def delay_margin(model, *, plant=None, perturbation: Optional[dict] = None, nu=N
         cfg = build_config(name=name, model=model, plant=plant, perturbation=perturbation,
                            design=design, sweep=_sweep(sweep, names={"nu_x": "nu"}, nu_x=nu),
                            delay=delay)
+    check_config_size(cfg, "delay-margin")       # the CLI's limits, before allocating
     return DelayStudy(config=cfg, result=run_delay(cfg, backend=_backend(jobs),
                                                    progress=progress))
 
@@ -315,6 +319,7 @@ def simulate(model, *, plant=None, perturbation: Optional[dict] = None, nu=None,
         raise ConfigError("simulate(config) needs a simulation section with exactly one case "
                           "(use ocmsweep simulate for several)", key="simulation.cases")
     runs = resolve_cases(cfg)
+    check_cases(runs, cfg.limits)                # the CLI's limits, before allocating
     return SimulationStudy(config=cfg, run=runs[0], result=run_cases(runs)[0])
 
 
@@ -374,6 +379,8 @@ def flutter(model, *, density: Optional[float] = None, speed=None, mach=None,
               "n_modes": n_modes}
         cfg = build_config(name=name, model=_with_flight_condition(model, density, axis),
                            flutter={k: v for k, v in fl.items() if v is not None})
+    check_config_size(cfg, "flutter")            # the CLI's limits, before allocating
+    validate_flutter(cfg)
     return FlutterStudy(config=cfg, result=run_flutter(cfg, backend=_backend(jobs)))
 
 

@@ -72,7 +72,15 @@ _OUTPUT = "Output"
 ConfigArg = Annotated[Path, typer.Argument(help="YAML scenario file.", show_default=False)]
 OutOpt = Annotated[Path, typer.Option("--out", "-o", help="Output directory (created if missing).",
                                       rich_help_panel=_OUTPUT)]
-JobsOpt = Annotated[int, typer.Option("--jobs", "-j", min=1, help="Parallel worker processes.",
+def _cap_jobs(value):
+    """``--jobs`` capped at the CPUs this process may use, before anything is sized."""
+    from ..sweeps.engine import cap_jobs
+
+    return value if value is None else cap_jobs(value)
+
+
+JobsOpt = Annotated[int, typer.Option("--jobs", "-j", min=1, callback=_cap_jobs,
+                                      help="Parallel worker processes (at most the CPUs).",
                                       rich_help_panel=_SWEEP)]
 JsonOpt = Annotated[bool, typer.Option("--json", help="Print the JSON summary (= --format json).",
                                        rich_help_panel=_OUTPUT)]

@@ -366,6 +366,23 @@ class Config(_Strict):
                 raise ConfigError(str(exc), key=f"simulation.cases.{i}.name") from None
         return self
 
+    @model_validator(mode="after")
+    def _flutter_axes_fit_the_model(self):
+        fl, kind = self.flutter, self.model.builtin
+        if fl is None or kind not in ("wing", "gtm_like"):
+            return self
+        given = fl.model_fields_set
+        wrong = (("altitude_ft", "mach", "n_modes") if kind == "wing"
+                 else ("density", "speed"))
+        for name in wrong:
+            if name in given and getattr(fl, name) not in (None, []):
+                what = ("an aircraft map axis (model.builtin: gtm_like); a wing's flutter "
+                        "search runs over flutter.speed at flutter.density" if kind == "wing"
+                        else "a wing search setting (model.builtin: wing); an aircraft's map "
+                        "runs over flutter.altitude_ft x flutter.mach")
+                raise ConfigError(f"is {what}", key=f"flutter.{name}")
+        return self
+
 
 @dataclass(frozen=True)
 class ResolvedAxis:

@@ -19,9 +19,9 @@ from ..config.base import RangeAxis
 from ..config.limits import Limits, check_simulation, simulation_estimate
 from ..config.simulation import merge_runs
 from ..core.simulate import simulate
-from ..errors import OcmSweepError
+from ..errors import ConfigError, OcmSweepError
 
-__all__ = ["check_run", "check_cases", "check_transient", "check_verify"]
+__all__ = ["check_run", "check_cases", "check_transient", "check_verify", "check_fixed_steps"]
 
 
 def check_run(run, limits: Limits, *, batch: int = 1, tau: float | None = None,
@@ -43,7 +43,8 @@ def check_run(run, limits: Limits, *, batch: int = 1, tau: float | None = None,
     Raises
     ------
     ConfigError
-        ``<run key>.t_final`` / ``.tau``: the estimate and the limit.
+        ``<run key>.t_final`` / ``.tau``: the estimate and the limit; ``<run key>.dt``: a
+        given step longer than ``t_final``.
 
     Examples
     --------
@@ -67,6 +68,10 @@ def check_run(run, limits: Limits, *, batch: int = 1, tau: float | None = None,
     why = ""
     if kw.get("dt") is not None:
         step = float(kw["dt"])
+        if step > t_final:
+            raise ConfigError(f"dt = {step:g} s is longer than the run (t_final = {t_final:g} "
+                              "s); the run would end at t = dt, past t_final",
+                              key=f"{run.key}.dt")
     else:
         ts = _time_scale(run, kw, t_final)
         if ts is None:
@@ -132,6 +137,81 @@ def check_verify(cfg, *, base_dir=None) -> None:
     run = resolve_run(cfg, merged, name="verify", key="verify.run", base_dir=base_dir)
     batch = max(len(vs.factors), vs.search.points) * len(vs.amplitudes)
     check_run(run, cfg.limits, batch=batch)
+
+
+def check_fixed_steps(*, t_final: float, dt: float, n_runs: int = 1, limits: Limits,
+                      key: str, n_state: int = 2, n_gain: int = 2, n_inputs: int = 1,
+                      record_every: int = 1) -> dict:
+    """Refuse ``n_runs`` fixed-step simulations of ``t_final`` [s] at step ``dt`` [s] that
+    exceed ``limits``; return the estimate.
+
+    For loops whose step is given rather than learned (the flutter-suppression runs of
+    Figs. 12-14: ``suppression.runs.t_final`` / ``dt``, run one after another).  Each run
+    is ``ceil(t_final / dt)`` steps, checked against ``limits.max_simulation_steps``; its
+    recorded history (``n_state`` + ``n_gain`` values per recorded step,
+    :func:`~ocmsweep.config.limits.simulation_estimate`) against
+    ``limits.max_memory_bytes``; the number of runs against ``limits.max_simulations``.
+
+    Parameters
+    ----------
+    t_final : float
+        Length of each run [s] (> 0).
+    dt : float
+        Integration step [s] (> 0, at most ``t_final``).
+    n_runs : int
+        Runs of that length (simulated one at a time).
+    limits : Limits
+        The config's ``limits`` section.
+    key : str
+        Config path of the runs (``suppression.runs``); errors name ``<key>.t_final``,
+        ``<key>.dt``.
+    n_state, n_gain, n_inputs : int
+        Loop state size, adapted gain entries and inputs of one run (memory estimate).
+    record_every : int
+        Recording stride of the history.
+
+    Returns
+    -------
+    dict
+        :func:`~ocmsweep.config.limits.simulation_estimate` of one run (``step``,
+        ``n_steps``, ``n_delay``, ``bytes``) plus ``n_runs`` and ``total_steps``.
+
+    Raises
+    ------
+    ConfigError
+        ``<key>.dt``: not a finite step > 0 or longer than ``t_final``; ``<key>.t_final``:
+        not finite > 0; ``<key>.dt``: too many steps per run; ``<key>.t_final``: history
+        over the memory limit; ``<key>``: more runs than ``limits.max_simulations``.
+
+    Examples
+    --------
+    The paper's runs (30 s at 1 ms) pass; 600 s at 10 µs is 6e7 steps:
+
+    >>> lim = Limits()
+    >>> check_fixed_steps(t_final=30.0, dt=1e-3, n_runs=3, limits=lim,
+    ...                   key="suppression.runs")["total_steps"]
+    90000
+    >>> check_fixed_steps(t_final=600.0, dt=1e-5, n_runs=3, limits=lim,
+    ...                   key="suppression.runs")
+    Traceback (most recent call last):
+    ...
+    ocmsweep.errors.ConfigError: suppression.runs.dt: t_final / step 1e-05 s ≈ 6e+07 integration steps exceeds limits.max_simulation_steps (1e+07)
+    """
+    t_final, dt = float(t_final), float(dt)
+    if not (math.isfinite(t_final) and t_final > 0):
+        raise ConfigError(f"must be a finite time > 0 [s], got {t_final:g}", key=f"{key}.t_final")
+    if not (math.isfinite(dt) and dt > 0):
+        raise ConfigError(f"must be a finite step > 0 [s], got {dt:g}", key=f"{key}.dt")
+    if dt > t_final:
+        raise ConfigError(f"dt = {dt:g} s is longer than the run (t_final = {t_final:g} s)",
+                          key=f"{key}.dt")
+    if n_runs > limits.max_simulations:
+        raise ConfigError(f"{n_runs:.3g} runs exceeds limits.max_simulations "
+                          f"({limits.max_simulations:.3g})", key=key)
+    est = simulation_estimate(t_final=t_final, step=dt, n_state=n_state, n_gain=n_gain,
+                              n_inputs=n_inputs, record_every=record_every)
+    check_simulation(est, limits, key=key, step_key="dt")
+    return dict(est, n_runs=int(n_runs), total_steps=int(n_runs) * int(est["n_steps"]))
 
 
 # ---- private helpers -------------------------------------------------------------------------

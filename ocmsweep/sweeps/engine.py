@@ -20,8 +20,11 @@ from threadpoolctl import threadpool_limits
 
 from ..errors import ConfigError
 
-__all__ = ["Backend", "check_scheduler", "make_chunks", "n_workers", "run_chunks",
-           "iter_chunks"]
+__all__ = ["Backend", "check_scheduler", "probe_scheduler", "make_chunks", "n_workers",
+           "run_chunks", "iter_chunks", "cap_jobs", "CONNECT_TIMEOUT"]
+
+#: Seconds allowed for a dask scheduler to accept a connection and send its handshake.
+CONNECT_TIMEOUT = 5.0
 
 
 @dataclass(frozen=True)
@@ -49,8 +52,8 @@ class Backend:
 
     Examples
     --------
-    >>> Backend("loky", jobs=4).jobs
-    4
+    >>> Backend("loky", jobs=10 ** 23).jobs == cpu_count()    # capped at the CPUs
+    True
     """
 
     kind: str = "loky"
@@ -63,6 +66,7 @@ class Backend:
         if isinstance(self.jobs, bool) or not isinstance(self.jobs, numbers.Integral) \
                 or self.jobs < 1:
             raise ConfigError(f"must be an integer >= 1, got {self.jobs!r}", key="--jobs")
+        object.__setattr__(self, "jobs", cap_jobs(self.jobs))
         if self.kind == "dask" and not self.scheduler:
             raise ConfigError("the dask backend needs --scheduler tcp://HOST:PORT",
                               key="--scheduler")
@@ -102,6 +106,31 @@ def check_scheduler(address: str) -> str:
         raise ConfigError(f"expected tcp://HOST:PORT (port 1-65535), got {shown!r}",
                           key="--scheduler")
     return address
+
+
+def cap_jobs(jobs: int) -> int:
+    """``jobs`` capped at the CPUs this process may use (:func:`joblib.cpu_count`).
+
+    Applied to ``--jobs`` and to every :class:`Backend` before anything is sized by the
+    job count (chunk layouts, worker pools), so ``--jobs 99999999999999999999999`` costs
+    nothing.
+
+    Parameters
+    ----------
+    jobs : int
+        Requested worker processes (>= 1).
+
+    Returns
+    -------
+    int
+        ``max(1, min(jobs, cpu_count()))``.
+
+    Examples
+    --------
+    >>> cap_jobs(10 ** 23) == cpu_count(), cap_jobs(1)
+    (True, 1)
+    """
+    return max(1, min(int(jobs), cpu_count()))
 
 
 def n_workers(backend: Backend, n_pending: int) -> int:
@@ -163,7 +192,7 @@ def make_chunks(n: int, *, chunk_size: Optional[int] = None, workers: int = 2) -
     [[0, 1], [2, 3], [4]]
     """
     if chunk_size is None:
-        w = max(1, workers)
+        w = max(1, min(workers, n))
         largest = max(1, -(-n // (4 * w)))
         chunk_size = min(range(largest, 0, -1), key=lambda c: _makespan(n, c, w))
     return [list(range(i, min(n, i + chunk_size))) for i in range(0, n, chunk_size)]
@@ -327,12 +356,87 @@ def _dask_client(address):
     except ImportError:
         raise ConfigError("the dask backend needs the 'distributed' package "
                           "(pip install 'ocmsweep[cluster]')", key="--backend") from None
+    probe_scheduler(address)
+    box: dict = {}
+
+    def connect():
+        try:
+            box["client"] = Client(address, timeout=f"{CONNECT_TIMEOUT}s", set_as_default=False)
+        except Exception as exc:      # OSError, TimeoutError, or dask's own connection errors
+            box["error"] = exc
+
+    # dask's own timeout does not cover a server that accepts and never completes the
+    # handshake: the connection runs in a daemon thread this process stops waiting for
+    t = threading.Thread(target=connect, name="ocmsweep-dask-connect", daemon=True)
+    t.start()
+    t.join(3 * CONNECT_TIMEOUT)
+    if "client" in box:
+        return box["client"]
+    exc = box.get("error")
+    why = ((str(exc).strip().splitlines() or [type(exc).__name__])[0] if exc is not None
+           else f"no Dask handshake within {3 * CONNECT_TIMEOUT:g} s")
+    raise ConfigError(f"cannot reach the dask scheduler at {address}: {why}",
+                      key="--scheduler")
+
+
+def probe_scheduler(address: str, timeout: float = None) -> None:
+    """Refuse, within ``timeout`` seconds, a ``tcp://`` address that does not speak Dask.
+
+    A dask scheduler sends its handshake as soon as it accepts a connection, so a server
+    that accepts and stays silent (an HTTP server, a stuck process) is refused here
+    instead of blocking the run.  ``tls://`` addresses are left to dask's own connection
+    timeout (a TLS server waits for the client to speak first).
+
+    Parameters
+    ----------
+    address : str
+        ``tcp://HOST:PORT`` (validated by :func:`check_scheduler`).
+    timeout : float, optional
+        Seconds for the connection and for the first bytes (default
+        :data:`CONNECT_TIMEOUT`).
+
+    Raises
+    ------
+    ConfigError
+        Key ``--scheduler``: nothing listens, the connection times out, or the server sends
+        nothing.
+
+    Examples
+    --------
+    A local server that accepts and never answers:
+
+    >>> import socket
+    >>> srv = socket.socket(); srv.bind(("127.0.0.1", 0)); srv.listen(1)
+    >>> port = srv.getsockname()[1]
+    >>> probe_scheduler(f"tcp://127.0.0.1:{port}", timeout=0.5)   # doctest: +ELLIPSIS
+    Traceback (most recent call last):
+    ...
+    ocmsweep.errors.ConfigError: --scheduler: tcp://127.0.0.1:... accepted the connection but sent no Dask handshake within 0.5 s; is it a dask scheduler?
+    >>> srv.close()
+    """
+    import socket
+
+    timeout = CONNECT_TIMEOUT if timeout is None else float(timeout)
+    m = _SCHEDULER.fullmatch(address)
+    if m is None or address.startswith("tls://"):
+        return
+    host = m["host"].strip("[]")
     try:
-        return Client(address, timeout="5s", set_as_default=False)
-    except Exception as exc:          # OSError, TimeoutError, or dask's own connection errors
-        why = (str(exc).strip().splitlines() or [type(exc).__name__])[0]
+        with socket.create_connection((host, int(m["port"])), timeout=timeout) as sock:
+            sock.settimeout(timeout)
+            try:
+                first = sock.recv(1)
+            except socket.timeout:
+                raise ConfigError(f"{address} accepted the connection but sent no Dask "
+                                  f"handshake within {timeout:g} s; is it a dask scheduler?",
+                                  key="--scheduler") from None
+    except OSError as exc:
+        why = exc.strerror or str(exc) or type(exc).__name__
         raise ConfigError(f"cannot reach the dask scheduler at {address}: {why}",
                           key="--scheduler") from None
+    if not first:
+        raise ConfigError(f"{address} closed the connection without a Dask handshake",
+                          key="--scheduler")
 
 
 def _close_quietly(client):
