@@ -26,13 +26,15 @@ from pydantic import Field, field_validator
 from ..errors import ConfigError
 from .base import RangeAxis, Strict
 
-__all__ = ["Limits", "MAX_CONFIG_NODES", "MAX_CONFIG_BYTES", "parse_bytes", "format_bytes",
+__all__ = ["Limits", "MAX_CONFIG_NODES", "MAX_CONFIG_BYTES", "MAX_COMMAND_FILE_BYTES", "parse_bytes", "format_bytes",
            "axis_length", "check_config_size", "simulation_estimate", "check_simulation"]
 
 #: Largest number of YAML nodes (aliases counted with multiplicity) a config may expand to.
 MAX_CONFIG_NODES = 1_000_000
 #: Largest config file [bytes].
 MAX_CONFIG_BYTES = 16 * 2 ** 20
+#: Largest command-samples file (``command: {kind: samples, file: ...}``) [bytes].
+MAX_COMMAND_FILE_BYTES = 64 * 2 ** 20
 
 _UNITS = {"": 1, "b": 1, "k": 10 ** 3, "kb": 10 ** 3, "m": 10 ** 6, "mb": 10 ** 6,
           "g": 10 ** 9, "gb": 10 ** 9, "t": 10 ** 12, "tb": 10 ** 12, "kib": 2 ** 10,

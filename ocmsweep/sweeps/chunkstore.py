@@ -56,7 +56,7 @@ _SIDECAR_KEYS = {"format", "config_sha256", "chunk", "n_results", "payload", "pa
                  "payload_bytes", "n_arrays", "tree"}
 
 
-def check_complete_result(path: Path, digest: str) -> dict:
+def check_complete_result(path: Path, digest: str, command: str = "") -> dict:
     """Validate an existing result file for ``--resume``; return its stored summary.
 
     Only the root attributes are read: ``config_sha256`` must equal ``digest`` and
@@ -68,6 +68,9 @@ def check_complete_result(path: Path, digest: str) -> dict:
         The complete result file (``<name>.h5``).
     digest : str
         SHA-256 (hex) of this run's resolved config.
+    command : str
+        The command that wrote it (``region``, ...): its summary schema
+        (:func:`~ocmsweep.sweeps.summaries.validate_summary`) is checked.
 
     Returns
     -------
@@ -78,7 +81,8 @@ def check_complete_result(path: Path, digest: str) -> dict:
     ------
     ConfigError
         Key ``--resume``: if the file is not readable HDF5, not an ocmsweep result (no
-        ``config_sha256``/``summary_json`` attribute), or from another config.
+        ``config_sha256``/``summary_json`` attribute), from another config, or its summary
+        does not fit the command's schema (not JSON, a field missing or of another type).
 
     Examples
     --------
@@ -94,19 +98,34 @@ def check_complete_result(path: Path, digest: str) -> dict:
     ...
     ocmsweep.errors.ConfigError: --resume: ...toy.h5 was computed from a different config; ...
     """
-    try:
-        with h5py.File(path, "r") as f:
-            attrs = dict(f.attrs)
-    except (OSError, ValueError) as exc:
-        raise ConfigError(f"{path} is not a readable HDF5 file ({str(exc).splitlines()[0]}); "
-                          "remove it or run without --resume", key="--resume") from None
+    from ..models.files import MAX_MODEL_FILE_BYTES
+    from ..models.reader import open_regular
+    from .summaries import validate_summary
+
+    with open_regular(path, key="--resume", max_bytes=MAX_MODEL_FILE_BYTES,
+                      what="result file") as fh:
+        try:
+            with h5py.File(fh, "r") as f:
+                attrs = {}
+                for k in ("config_sha256", "summary_json"):
+                    if k in f.attrs:
+                        aid = f.attrs.get_id(k)
+                        if aid.get_storage_size() > _MAX_JSON_BYTES:
+                            raise ValueError(f"attribute {k} is larger than {_MAX_JSON_BYTES} bytes")
+                        attrs[k] = f.attrs[k]
+        except (OSError, ValueError, TypeError, KeyError, UnicodeDecodeError) as exc:
+            raise ConfigError(f"{path} is not a readable HDF5 file ({str(exc).splitlines()[0]});"
+                              " remove it or run without --resume", key="--resume") from None
     if "config_sha256" not in attrs or "summary_json" not in attrs:
         raise ConfigError(f"{path} is not an ocmsweep result file; remove it or run without "
                           "--resume", key="--resume")
-    if attrs["config_sha256"] != digest:
+    stored = attrs["config_sha256"]
+    if isinstance(stored, bytes):
+        stored = stored.decode("utf-8", "replace")
+    if not isinstance(stored, str) or stored != digest:
         raise ConfigError(f"{path} was computed from a different config; refusing to resume "
                           "(run without --resume to recompute)", key="--resume")
-    return json.loads(attrs["summary_json"])
+    return validate_summary(command, attrs["summary_json"], path=path)
 
 
 def encode_results(obj) -> tuple[object, list]:
@@ -396,8 +415,45 @@ def _decode(node, arrays, classes):
             kw[k] = _decode(v, arrays, classes)
         if set(kw) != {f.name for f in dataclasses.fields(cls)}:
             raise ValueError(f"fields of {node['dataclass']} do not match")
+        hints = _field_types(cls)
+        for k, v in kw.items():
+            if not _fits(v, hints[k]):
+                raise ValueError(f"field {node['dataclass']}.{k} holds a {type(v).__name__}, "
+                                 f"not {hints[k]}")
         return cls(**kw)
     raise ValueError("unknown node")
+
+
+def _field_types(cls) -> dict:
+    """Resolved annotations of a result dataclass (a fixed table per class)."""
+    import typing
+    return typing.get_type_hints(cls)
+
+
+def _fits(value, hint) -> bool:
+    """Whether a decoded value has the type its dataclass field declares."""
+    import typing
+    if hint is typing.Any:
+        return True
+    origin, args = typing.get_origin(hint), typing.get_args(hint)
+    if origin is typing.Union:
+        return any(_fits(value, a) for a in args)
+    if hint is type(None):
+        return value is None
+    if origin is not None:
+        hint = origin
+    if hint is np.ndarray:
+        return isinstance(value, np.ndarray)
+    if hint is bool:
+        return isinstance(value, (bool, np.bool_))
+    if hint is int:
+        return isinstance(value, (int, np.integer)) and not isinstance(value, (bool, np.bool_))
+    if hint is float:
+        return isinstance(value, (int, float, np.integer, np.floating)) and \
+            not isinstance(value, (bool, np.bool_))
+    if isinstance(hint, type):
+        return isinstance(value, hint)
+    return True
 
 
 def _read_npz(data: bytes, n_arrays: int) -> list:

@@ -144,7 +144,7 @@ def run_resumable(*, h5: Path, digest: str, n_items: int, backend: Backend,
     with result_lock(h5):
         partial = Path(str(h5) + ".partial")
         if resume and not partial.exists() and h5.exists():
-            return None, check_complete_result(h5, digest)
+            return None, check_complete_result(h5, digest, command)
         chunks = make_chunks(n_items, chunk_size=chunk_size,
                              workers=backend.jobs if backend.kind == "loky" else 4)
         store = ChunkStore(h5, digest, chunks, resume=resume)
@@ -163,8 +163,13 @@ def run_resumable(*, h5: Path, digest: str, n_items: int, backend: Backend,
                                 f"{store.n_saved()} of {len(store.chunks)} chunks are saved in "
                                 f"{store.dir}; run the same command with --resume to continue",
                                 key=command) from None
-        except Exception:                    # an internal error: a resume would fail again,
+        except Exception as exc:             # an internal error: a resume would fail again,
             store.remove()                   # so no partial folder is left behind
+            if done:                         # most likely saved chunks that decode but do not fit
+                why = (str(exc).splitlines() or [type(exc).__name__])[0]
+                raise ConfigError(f"the saved chunks in {store.dir} could not be used "
+                                  f"({type(exc).__name__}: {why}); they were removed, run "
+                                  "again to recompute", key="--resume") from None
             raise
         summary = finish(result)
         store.remove()

@@ -30,6 +30,8 @@ from ..config.spec import Config, config_to_yaml
 from ..core.delay import delay_margin, delay_margin_ocm
 from ..errors import ConfigError, DesignError, OcmSweepError
 from ..models.linear_model import LinearModel, perturb
+from ..models.reader import read_text
+from ..config.limits import MAX_COMMAND_FILE_BYTES
 from ..core.ocm import OcmDesign, asymptotic_closed_loop, design_ocm, s_from_nu
 from ..config.simulation import RangeAxisSpec, TransientSpec, VerifySpec, merge_runs
 from ..core.simulate import (DEFAULT_ATOL, DEFAULT_RTOL, Command, InputLimits, RelativeChain,
@@ -361,11 +363,7 @@ def _read_command_file(name, q, key, base_dir):
     path = Path(name)
     if not path.is_absolute() and base_dir is not None:
         path = Path(base_dir) / path
-    try:
-        text = path.read_text()
-    except OSError as exc:
-        raise ConfigError(f"cannot read command file {str(path)!r}: {exc.strerror}",
-                          key=key) from None
+    text = read_text(path, key=key, max_bytes=MAX_COMMAND_FILE_BYTES, what="command file")
     rows = []
     for i, line in enumerate(text.splitlines(), start=1):
         line = line.split("#", 1)[0].strip()
