@@ -182,8 +182,9 @@ def atomic_path(path) -> Iterator[Path]:
     Raises
     ------
     ConfigError
-        If ``path`` is a directory or cannot be replaced, or no temporary file can be
-        created in its directory (key ``--out``).
+        If ``path`` is a directory or cannot be replaced, no temporary file can be created
+        in its directory, or writing it fails with an operating-system error (disk full,
+        file too large: ``cannot write 'PATH': File too large``; key ``--out``).
 
     Examples
     --------
@@ -208,7 +209,12 @@ def atomic_path(path) -> Iterator[Path]:
     remove_stale_temps(path)
     tmp = _create_temp(path)
     try:
-        yield tmp
+        try:
+            yield tmp
+        except (OSError, RuntimeError) as exc:   # disk full, file too large: name the file
+            if isinstance(exc, RuntimeError) and "errno =" not in str(exc):
+                raise                  # not an I/O error (h5py reports those as RuntimeError)
+            raise ConfigError(f"cannot write {str(path)!r}: {_why(exc)}", key="--out") from None
         try:
             os.replace(tmp, path)
         except OSError as exc:
@@ -216,6 +222,20 @@ def atomic_path(path) -> Iterator[Path]:
     finally:
         with contextlib.suppress(FileNotFoundError):
             tmp.unlink()
+
+
+def _why(exc: Exception) -> str:
+    """The reason of an OS error in a few words (h5py's messages are long and nested)."""
+    if getattr(exc, "strerror", None):
+        return exc.strerror
+    text = str(exc)
+    for marker in ("errno = 27", "File too large"):
+        if marker in text:
+            return "File too large"
+    for marker in ("errno = 28", "No space left"):
+        if marker in text:
+            return "No space left on device"
+    return (text.splitlines() or [type(exc).__name__])[0][:200]
 
 
 def remove_stale_temps(path) -> list:

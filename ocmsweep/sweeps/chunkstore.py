@@ -538,7 +538,10 @@ def _pair(v):
 
 
 def _atomic_write(path: Path, data: bytes, sync: bool = True) -> None:
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    try:
+        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    except OSError as exc:
+        raise ConfigError(f"cannot write {str(path)!r}: {exc.strerror}", key="--out") from None
     try:
         with os.fdopen(fd, "wb") as fh:
             fh.write(data)
@@ -546,6 +549,8 @@ def _atomic_write(path: Path, data: bytes, sync: bool = True) -> None:
             if sync:
                 os.fsync(fh.fileno())
         os.replace(tmp, path)
+    except OSError as exc:             # disk full, file too large: name the file
+        raise ConfigError(f"cannot write {str(path)!r}: {exc.strerror}", key="--out") from None
     finally:
         if os.path.exists(tmp):
             os.unlink(tmp)

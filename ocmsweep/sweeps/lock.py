@@ -16,11 +16,13 @@ import fcntl
 import json
 import os
 import socket
+import stat
 import time
 from pathlib import Path
 from typing import Iterator
 
 from ..errors import ConfigError
+from ..models.reader import file_kind
 
 __all__ = ["result_lock", "lock_path"]
 
@@ -85,10 +87,16 @@ def result_lock(result, *, key: str = "--out") -> Iterator[Path]:
 def _acquire(path: Path, result: Path, key: str) -> int:
     for _ in range(100):
         try:
-            fd = os.open(path, os.O_RDWR | os.O_CREAT | os.O_CLOEXEC | os.O_NOFOLLOW, 0o666)
+            fd = os.open(path, os.O_RDWR | os.O_CREAT | os.O_CLOEXEC | os.O_NOFOLLOW
+                         | os.O_NONBLOCK | getattr(os, "O_NOCTTY", 0), 0o666)
         except OSError as exc:
             raise ConfigError(f"cannot create the lock file {path}: {exc.strerror}",
                               key=key) from None
+        mode = os.fstat(fd).st_mode
+        if not stat.S_ISREG(mode):
+            os.close(fd)
+            raise ConfigError(f"the lock file {path} is {file_kind(mode)}, not a regular file; "
+                              "remove it", key=key)
         try:
             fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
         except OSError:

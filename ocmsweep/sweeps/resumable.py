@@ -171,7 +171,11 @@ def run_resumable(*, h5: Path, digest: str, n_items: int, backend: Backend,
                                   f"({type(exc).__name__}: {why}); they were removed, run "
                                   "again to recompute", key="--resume") from None
             raise
-        summary = finish(result)
+        try:
+            summary = finish(result)
+        except OcmSweepError:                # e.g. disk full while writing: nothing is left
+            store.remove()                   # half-written, the partial folder included
+            raise
         store.remove()
         return result, summary
 
