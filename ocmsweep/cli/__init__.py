@@ -43,7 +43,37 @@ def _root(version: bool = typer.Option(False, "--version", "-V", is_eager=True,
 def main() -> None:
     """Console-script entry point (figures are drawn off-screen: a non-interactive backend)."""
     os.environ.setdefault("MPLBACKEND", "Agg")
+    _matplotlib_config_dir()
     app(prog_name="ocmsweep")         # OneLineErrors: one-line usage errors, exit codes
+
+
+def _matplotlib_config_dir() -> None:
+    """A writable ``MPLCONFIGDIR`` when matplotlib's own (``~/.config/matplotlib``) is not.
+
+    matplotlib then falls back to a new temporary directory per process and prints a
+    two-line warning on stderr; a per-user folder in the temporary directory (mode 0700)
+    is quieter and keeps its font cache.  A user's ``MPLCONFIGDIR`` is left alone.
+    """
+    import tempfile
+
+    if os.environ.get("MPLCONFIGDIR"):
+        return
+    base = os.environ.get("XDG_CONFIG_HOME") or os.path.join(os.path.expanduser("~"), ".config")
+    own = os.path.join(base, "matplotlib")
+    try:
+        os.makedirs(own, exist_ok=True)
+        if os.access(own, os.W_OK | os.X_OK):
+            return
+    except OSError:
+        pass
+    tmp = os.path.join(tempfile.gettempdir(), f"ocmsweep-matplotlib-{os.getuid()}")
+    try:
+        os.makedirs(tmp, mode=0o700, exist_ok=True)
+        st = os.stat(tmp)
+        if st.st_uid == os.getuid() and not st.st_mode & 0o022:
+            os.environ["MPLCONFIGDIR"] = tmp
+    except OSError:
+        pass
 
 
 from . import delay_margin as _delay_margin  # noqa: E402,F401  (registers the commands)

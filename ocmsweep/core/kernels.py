@@ -21,7 +21,7 @@ its call overhead rather than its arithmetic (~6 µs per member and step); compi
 
 from __future__ import annotations
 
-import numba
+from .jit import njit
 import numpy as np
 
 __all__ = ["kernel_supports", "fixed_strang_steps", "flutter_strang_steps"]
@@ -223,7 +223,7 @@ def _flat_chains(chains):
     return idx, step, ptr, diff
 
 
-_jit = numba.njit(cache=True, fastmath=False, error_model="numpy")
+_jit = njit(fastmath=False, error_model="numpy")      # cached where writable (core.jit)
 
 
 @_jit
