@@ -20,6 +20,9 @@ from pydantic import Field, field_validator, model_validator
 
 from .base import Perturbation, RangeAxis, Strict
 
+#: Largest ``verify.factors`` / ``search.max_factor`` (multiples of a predicted boundary).
+MAX_VERIFY_FACTOR = 100.0
+
 __all__ = [
     "RunSpec",
     "CaseSpec",
@@ -236,7 +239,7 @@ class SearchSpec(_Strict):
     rounds, searching from the predicted boundary up to ``max_factor`` times it."""
 
     enabled: bool = True
-    max_factor: float = Field(default=4.0, gt=1)
+    max_factor: float = Field(default=4.0, gt=1, le=MAX_VERIFY_FACTOR)
     points: int = Field(default=8, ge=2)
     rounds: int = Field(default=2, ge=1)
 
@@ -268,6 +271,9 @@ class VerifySpec(_Strict):
     @field_validator("factors")
     @classmethod
     def _not_one(cls, v):
+        if any(x > MAX_VERIFY_FACTOR for x in v):
+            raise ValueError(f"factors multiply the predicted boundary; at most "
+                             f"{MAX_VERIFY_FACTOR:g} (got {max(v):.3g})")
         if any(x == 1 for x in v):
             raise ValueError("a factor of exactly 1 sits on the boundary; use e.g. 0.8, 1.25")
         return v

@@ -684,6 +684,26 @@ def resolve_matrix(spec, shape: tuple[int, int], key: str) -> np.ndarray:
     ...
     ocmsweep.errors.ConfigError: design.lqr.Q: must have shape (2, 2), got (1, 2)
     """
+    return _representable(_resolve_matrix(spec, shape, key), key)
+
+
+#: Magnitudes a design matrix entry may have (beyond them products and inverses of the
+#: weights under- or overflow float64: an LQR ``R`` of 1e-320 has an infinite inverse).
+MATRIX_MAGNITUDE = (1e-150, 1e150)
+
+
+def _representable(arr: np.ndarray, key: str) -> np.ndarray:
+    mag = np.abs(arr[arr != 0])
+    lo, hi = MATRIX_MAGNITUDE
+    if mag.size and (mag.min() < lo or mag.max() > hi):
+        bad = mag.min() if mag.min() < lo else mag.max()
+        raise ConfigError(f"entries must be 0 or between {lo:g} and {hi:g} in magnitude, got "
+                          f"{bad:.3g} (its products and inverse would under- or overflow)",
+                          key=key)
+    return arr
+
+
+def _resolve_matrix(spec, shape: tuple[int, int], key: str) -> np.ndarray:
     n, m = shape
     if isinstance(spec, str):
         if spec.strip().lower() not in ("identity", "eye", "i"):

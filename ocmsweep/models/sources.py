@@ -62,6 +62,11 @@ def build_named_model(spec, *, base_dir: Path, key: str) -> NamedModel:
             named = _builtin(spec, key)
         except ConfigError as exc:
             raise ConfigError(exc.message, key=_builtin_key(exc.key, key)) from None
+        except (TypeError, ValueError, AttributeError, KeyError, IndexError,
+                ArithmeticError) as exc:     # a parameter of a type the generator cannot use
+            why = (str(exc).splitlines() or [type(exc).__name__])[0]
+            raise ConfigError(f"the {spec.builtin} generator cannot use these parameters "
+                              f"({type(exc).__name__}: {why})", key=f"{key}.parameters") from None
     else:
         model = LinearModel.from_matrices(spec.A, spec.B, spec.C, spec.D, key=key)
         named = NamedModel(model=model, state_names=_opt(spec.state_names),
@@ -332,7 +337,11 @@ def _builtin(spec, key):
                                                         "altitude_ft": ac.trim.altitude_ft,
                                                         "fuel_fraction": ac.trim.fuel_fraction})
     # builtin: wing
-    wing_args = dict(p.pop("wing", {"preset": "goland"}))
+    wing_args = p.pop("wing", {"preset": "goland"})
+    if not isinstance(wing_args, dict):
+        raise ConfigError(f"must be a mapping ({{preset: goland}} or the wing's properties), got "
+                          f"{type(wing_args).__name__}", key=f"{key}.parameters.wing")
+    wing_args = dict(wing_args)
     flow = {k: p.pop(k) for k in ("speed", "density", "mach") if k in p}
     n_modes = p.pop("n_modes", 4)
     _only(p, set(), key)

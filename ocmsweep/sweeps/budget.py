@@ -10,6 +10,7 @@ line if it exceeds the config's ``limits`` (steps, delay buffer, memory).
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import warnings
 
@@ -136,6 +137,10 @@ def check_verify(cfg, *, base_dir=None) -> None:
     merged = merge_runs(cfg.simulation.defaults if cfg.simulation else None, vs.run)
     run = resolve_run(cfg, merged, name="verify", key="verify.run", base_dir=base_dir)
     batch = max(len(vs.factors), vs.search.points) * len(vs.amplitudes)
+    amp = max(abs(float(a)) for a in vs.amplitudes)        # the runs start at amplitude x x0
+    x0 = run.kwargs.get("x0")
+    if x0 is not None and amp != 1.0:
+        run = dataclasses.replace(run, kwargs=dict(run.kwargs, x0=np.asarray(x0, float) * amp))
     check_run(run, cfg.limits, batch=batch)
 
 
