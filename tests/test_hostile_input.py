@@ -305,32 +305,54 @@ def test_resume_a_genuine_complete_result_passes_the_summary_schema(complete_reg
     assert json.loads(res.stdout)["scenarios"][0]["baseline_stable"] in (True, False)
 
 
-def test_chunk_sidecar_with_a_wrong_typed_field(tmp_path, monkeypatch):
-    """The SHA-256 covers only the .npz: a sidecar's result tree is checked field by field."""
+@pytest.fixture
+def interrupted_region(tmp_path, monkeypatch):
+    """A region run stopped by Ctrl-C after its first chunk: (command line, partial folder)."""
     from ocmsweep.sweeps import chunkstore
 
     data = dict(SCALAR, sweep=dict(SCALAR["sweep"], delta_A=[0.0, 0.1, 0.2]))
     cfg = _cfg(tmp_path, data)
     out = tmp_path / "o"
-    original, calls = chunkstore.ChunkStore.save, []
+    original = chunkstore.ChunkStore.save
 
     def save_then_interrupt(self, cid, results):
         original(self, cid, results)
-        calls.append(cid)
         raise KeyboardInterrupt
     monkeypatch.setattr(chunkstore.ChunkStore, "save", save_then_interrupt)
     args = ["region", str(cfg), "-o", str(out), "--no-plot", "--chunk-size", "1", "--jobs", "1"]
     assert runner.invoke(app, args).exit_code == 130
     monkeypatch.setattr(chunkstore.ChunkStore, "save", original)
-    side = out / "scalar.h5.partial" / "chunk_000000.json"
+    return args, out / "scalar.h5.partial"
+
+
+def test_chunk_sidecar_with_a_wrong_typed_field(interrupted_region):
+    """The SHA-256 covers only the .npz: a sidecar's result tree is checked field by field."""
+    args, partial = interrupted_region
+    side = partial / "chunk_000000.json"
     meta = json.loads(side.read_text())
-    fields = meta["tree"]["list"][0]["fields"]
-    for pair in fields:
+    for pair in meta["tree"]["list"][0]["fields"]:
         if pair[0] == "observer_gain_norm":
             pair[1] = "not a number"
     side.write_text(json.dumps(meta))
     res = runner.invoke(app, args + ["--resume"])
     assert "observer_gain_norm holds a str" in _refused(res, "--resume")
+
+
+def test_chunk_payload_with_an_encrypted_member(interrupted_region):
+    """An .npz member flagged encrypted (zipfile raises RuntimeError reading it), with a
+    sidecar whose size and SHA-256 match the tampered payload."""
+    args, partial = interrupted_region
+    npz, side = partial / "chunk_000000.npz", partial / "chunk_000000.json"
+    raw = bytearray(npz.read_bytes())
+    for sig, off in ((b"PK\x03\x04", 6), (b"PK\x01\x02", 8)):
+        i = raw.find(sig)
+        raw[i + off] |= 0x1
+    npz.write_bytes(bytes(raw))
+    meta = json.loads(side.read_text())
+    meta["payload_sha256"] = hashlib.sha256(bytes(raw)).hexdigest()
+    side.write_text(json.dumps(meta))
+    res = runner.invoke(app, args + ["--resume"])
+    assert "is encrypted" in _refused(res, "--resume")
 
 
 def test_non_utf8_command_samples_file(tmp_path):

@@ -335,7 +335,8 @@ class ChunkStore:
         try:
             arrays = _read_npz(data, n_arrays)
             results = decode_results(meta["tree"], arrays)
-        except (ValueError, TypeError, KeyError, RecursionError, zipfile.BadZipFile) as exc:
+        except (ValueError, TypeError, KeyError, RecursionError, RuntimeError, EOFError,
+                zipfile.BadZipFile) as exc:
             raise bad(f"malformed payload ({str(exc).splitlines()[0] if str(exc) else type(exc).__name__})") from None
         if not isinstance(results, list) or len(results) != len(self.chunks[cid]):
             raise bad("the payload does not hold the chunk's results")
@@ -465,6 +466,8 @@ def _read_npz(data: bytes, n_arrays: int) -> list:
     out = []
     for i in range(n_arrays):
         info = infos[f"a{i}.npy"]
+        if info.flag_bits & 0x1:
+            raise ValueError(f"member {info.filename} is encrypted")
         if (info.compress_type != zipfile.ZIP_STORED or info.file_size != info.compress_size
                 or info.file_size > len(data)):
             raise ValueError("compressed or oversized member")
