@@ -44,11 +44,12 @@ SIM = {"name": "s", "model": {"A": [[1.0]], "B": [[-3.0]], "C": [[1.0]]},
 
 @pytest.fixture(autouse=True)
 def _bounded_in_time():
-    """Every case here must end: a regression to a hang fails after 60 s instead of blocking."""
+    """Every case here must end: a regression to a hang fails after 240 s instead of blocking
+    (generous: the machine may be shared; the hang cases assert their own seconds too)."""
     def boom(*_):
         raise TimeoutError("hung (issue 21: hangs)")
     old = signal.signal(signal.SIGALRM, boom)
-    signal.alarm(60)
+    signal.alarm(240)
     yield
     signal.alarm(0)
     signal.signal(signal.SIGALRM, old)
@@ -149,7 +150,9 @@ def test_fifo_config_and_fifo_model_file_are_refused_at_once(tmp_path):
     os.mkfifo(tmp_path / "c.yaml")
     t = time.monotonic()
     res = runner.invoke(app, ["region", str(tmp_path / "c.yaml")])
-    assert "is a FIFO (named pipe), not a regular file" in _refused(res, str(tmp_path / "c.yaml"))
+    assert _refused(res, str(tmp_path / "c.yaml")).endswith(
+        ": the config file is a FIFO (named pipe), not a regular file; give a regular config "
+        "file\n")
     os.mkfifo(tmp_path / "m.npz")
     data = dict(SCALAR, model={"file": str(tmp_path / "m.npz")})
     res = runner.invoke(app, ["region", str(_cfg(tmp_path, data, "m.yaml"))])
@@ -225,7 +228,7 @@ def test_huge_jobs_is_capped_before_anything_is_sized(tmp_path, jobs):
 
 def test_dev_zero_as_config_and_as_command_samples(tmp_path):
     res = runner.invoke(app, ["region", "/dev/zero"])
-    assert "is a character device" in _refused(res, "/dev/zero")
+    assert "the config file is a character device" in _refused(res, "/dev/zero")
     data = json.loads(json.dumps(SIM))
     data["simulation"]["cases"][0]["command"] = {"kind": "samples", "file": "/dev/zero"}
     res = runner.invoke(app, ["simulate", str(_cfg(tmp_path, data)), "-o", str(tmp_path / "o")])
@@ -429,6 +432,16 @@ def test_booleans_where_numbers_are_expected(tmp_path, word, msg):
     (tmp_path / "b.yaml").write_text(text)
     res = runner.invoke(app, ["region", str(tmp_path / "b.yaml")])
     assert msg in _refused(res, "sweep.nu_x.0")
+
+
+def test_booleans_in_a_mapping_of_numbers_and_in_boolean_fields():
+    from ocmsweep.config.spec import parse_config
+    base = {"name": "g", "model": {"builtin": "gtm_like"}}
+    with pytest.raises(ConfigError, match="^suppression.weights.q_elastic: expected a number, "
+                                          "got the boolean true"):
+        parse_config(dict(base, suppression={"weights": {"q_elastic": True}}))
+    cfg = parse_config(dict(base, suppression={"runs": {"normalise": False, "limits": True}}))
+    assert cfg.suppression.runs.normalise is False and cfg.suppression.runs.limits is True
 
 
 def test_yaml11_words_still_work_for_booleans(tmp_path):

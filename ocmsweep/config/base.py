@@ -70,12 +70,16 @@ class Strict(BaseModel):
 def _has_bool(v) -> bool:
     if isinstance(v, bool):
         return True
+    if isinstance(v, dict):
+        return any(_has_bool(x) for x in v.values())
     return isinstance(v, (list, tuple)) and any(_has_bool(x) for x in v)
 
 
 def _mark_bools(v):
     if isinstance(v, bool):
         return BooleanInput(v)
+    if isinstance(v, dict):
+        return {k: _mark_bools(x) for k, x in v.items()}
     if isinstance(v, (list, tuple)):
         return [_mark_bools(x) for x in v]
     return v
@@ -83,8 +87,8 @@ def _mark_bools(v):
 
 def _accepts_bool(ann, value) -> bool:
     """Whether ``value`` (holding a bool) fits an arm of ``ann`` that admits booleans."""
-    if ann is Any or ann is object:
-        return True
+    if ann is Any or ann is object or isinstance(ann, (str, typing.ForwardRef)):
+        return True                              # unresolved names: the nested model checks
     if ann is bool:
         return isinstance(value, bool)
     origin, args = typing.get_origin(ann), typing.get_args(ann)
@@ -103,9 +107,14 @@ def _accepts_bool(ann, value) -> bool:
                 not _has_bool(x) or _accepts_bool(a, x) for a, x in zip(args, value))
         elem = args[0] if args else Any
         return all(not _has_bool(x) or _accepts_bool(elem, x) for x in value)
-    if origin is dict or (isinstance(ann, type) and issubclass(ann, BaseModel)):
-        return isinstance(value, dict)
-    return False
+    if origin is dict:
+        if not isinstance(value, dict):
+            return False
+        vt = args[1] if len(args) == 2 else Any
+        return all(not _has_bool(x) or _accepts_bool(vt, x) for x in value.values())
+    if isinstance(ann, type) and issubclass(ann, BaseModel):
+        return isinstance(value, dict)           # the nested model checks its own fields
+    return isinstance(value, dict)               # unknown container types: not ours to judge
 
 
 class RangeAxis(Strict):

@@ -117,7 +117,7 @@ def njit(**options):
         if cache:
             try:
                 return numba.njit(cache=True, **options)(fn)
-            except RuntimeError:              # "cannot cache function ...: no locator"
+            except (RuntimeError, OSError):   # "cannot cache function ...: no locator"
                 pass
         return numba.njit(cache=False, **options)(fn)
 

@@ -107,19 +107,21 @@ def open_regular(path, *, key: str, max_bytes: int, what: str = "file") -> Itera
         Missing or unreadable file, not a regular file, larger than ``max_bytes``.
     """
     path = Path(path)
+    subject = _subject(path, key, what)
     flags = os.O_RDONLY | os.O_NONBLOCK | getattr(os, "O_CLOEXEC", 0) | getattr(os, "O_NOCTTY", 0)
     try:
         fd = os.open(path, flags)
     except OSError as exc:
-        raise ConfigError(f"cannot read {what} {str(path)!r}: {exc.strerror}", key=key) from None
+        where = what if key == str(path) else f"{what} {str(path)!r}"
+        raise ConfigError(f"cannot read {where}: {exc.strerror}", key=key) from None
     try:
         st = os.fstat(fd)
         if not stat.S_ISREG(st.st_mode):
-            raise ConfigError(f"{path} is {file_kind(st.st_mode)}, not a regular file; "
+            raise ConfigError(f"{subject} is {file_kind(st.st_mode)}, not a regular file; "
                               f"give a regular {what}", key=key)
         if st.st_size > max_bytes:
-            raise ConfigError(f"the {what} {path} has {st.st_size} bytes; at most "
-                              f"{max_bytes} are read", key=key)
+            raise ConfigError(f"{subject} has {st.st_size} bytes; at most {max_bytes} are read",
+                              key=key)
         fcntl.fcntl(fd, fcntl.F_SETFL, fcntl.fcntl(fd, fcntl.F_GETFL) & ~os.O_NONBLOCK)
         fh = os.fdopen(fd, "rb")
     except BaseException:
@@ -149,15 +151,14 @@ def read_bytes(path, *, key: str, max_bytes: int, what: str = "file") -> bytes:
     ...
     ocmsweep.errors.ConfigError: CONFIG: /dev/zero is a character device, not a regular file; ...
     """
+    subject = _subject(path, key, what)
     with open_regular(path, key=key, max_bytes=max_bytes, what=what) as fh:
         try:
             data = fh.read(max_bytes + 1)
         except OSError as exc:
-            raise ConfigError(f"cannot read {what} {str(path)!r}: {exc.strerror}",
-                              key=key) from None
+            raise ConfigError(f"cannot read {subject}: {exc.strerror}", key=key) from None
     if len(data) > max_bytes:
-        raise ConfigError(f"the {what} {path} grew past {max_bytes} bytes while it was read",
-                          key=key)
+        raise ConfigError(f"{subject} grew past {max_bytes} bytes while it was read", key=key)
     return data
 
 
@@ -191,15 +192,21 @@ def read_text(path, *, key: str, max_bytes: int, what: str = "file") -> str:
     ocmsweep.errors.ConfigError: cmd.file: ...latin1.txt is not a UTF-8 text file (byte 0xe9 at offset 9)
     """
     raw = read_bytes(path, key=key, max_bytes=max_bytes, what=what)
+    subject = _subject(path, key, what)
     try:
         text = raw.decode("utf-8")
     except UnicodeDecodeError as exc:
-        raise ConfigError(f"{path} is not a UTF-8 text file (byte 0x{raw[exc.start]:02x} at offset "
-                          f"{exc.start})", key=key) from None
+        raise ConfigError(f"{subject} is not a UTF-8 text file (byte 0x{raw[exc.start]:02x} at "
+                          f"offset {exc.start})", key=key) from None
     if "\x00" in text:
-        raise ConfigError(f"{path} is not a text file (NUL byte at offset "
+        raise ConfigError(f"{subject} is not a text file (NUL byte at offset "
                           f"{text.index(chr(0))})", key=key)
     return text
+
+
+def _subject(path, key: str, what: str) -> str:
+    """The file as named in a message: "the config file" when the key is its path already."""
+    return f"the {what}" if key == str(path) else str(path)
 
 
 # ---- .npz (zip) ----------------------------------------------------------------------------
