@@ -505,12 +505,12 @@ def test_unwritable_home_subprocess_stderr_is_one_line(tmp_path):
     env.pop("MPLCONFIGDIR", None)
     env.pop("XDG_CONFIG_HOME", None)
     proc = subprocess.run([sys.executable, "-c", code, "simulate", str(cfg), "-o",
-                           str(tmp_path / "o")], env=env, capture_output=True, text=True,
-                          timeout=300)
+                           str(tmp_path / "o"), "--no-progress"], env=env, capture_output=True,
+                          text=True, timeout=300)
     assert proc.returncode == 0 and proc.stderr == "", proc.stderr
     (tmp_path / "o" / "s_a.png").unlink()
     (tmp_path / "o" / "s_a.png").mkdir()                 # the case plot cannot be replaced
     proc = subprocess.run([sys.executable, "-c", code, "simulate", str(cfg), "-o",
-                           str(tmp_path / "o")], env=env, capture_output=True, text=True,
-                          timeout=300)
+                           str(tmp_path / "o"), "--no-progress"], env=env, capture_output=True,
+                          text=True, timeout=300)
     assert proc.returncode == 2 and proc.stderr.count("\n") == 1, proc.stderr
