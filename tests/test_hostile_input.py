@@ -358,6 +358,17 @@ def test_chunk_payload_with_an_encrypted_member(interrupted_region):
     assert "is encrypted" in _refused(res, "--resume")
 
 
+def test_values_beyond_floating_point_range_are_one_line(tmp_path):
+    """Found by tests/test_property_configs.py: A_11 = 1.34e154 and delta_A = 1.34e154 make
+    the plant infinite; the design's LAPACK call raises LinAlgError."""
+    data = json.loads(json.dumps(SCALAR))
+    data["model"]["A"] = [[1.3407807929942597e154]]
+    data["plant"] = {"perturbation": {"delta_A": 1.3407807929942597e154}}
+    res = runner.invoke(app, ["region", str(_cfg(tmp_path, data)), "-o", str(tmp_path / "o"),
+                              "--no-plot"])
+    assert "beyond floating-point range" in _refused(res, "numerics")
+
+
 def test_non_utf8_command_samples_file(tmp_path):
     (tmp_path / "cmd.txt").write_bytes(b"0 0\n1 1\n# caf\xe9\n")
     data = json.loads(json.dumps(SIM))

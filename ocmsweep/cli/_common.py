@@ -109,13 +109,22 @@ CHUNK_SIZE = typer.Option(None, "--chunk-size", help="Items per saved chunk (res
 RESUME = typer.Option(False, "--resume", help="Continue an interrupted sweep.")
 
 
+def _linalg_error():
+    """``numpy.linalg.LinAlgError`` (numpy imported only when an error is being handled)."""
+    import numpy as np
+
+    return np.linalg.LinAlgError
+
+
 @contextlib.contextmanager
 def user_errors():
     """Turn :class:`OcmSweepError` into ``error: key: message`` on stderr and exit status 2.
 
     The message is always one line.  An operating-system error (disk full, permission denied
     on a file the workflow opens) and running out of memory are reported the same way:
-    ``error: <file>: <reason>`` / ``error: memory: ...``, exit status 2.
+    ``error: <file>: <reason>`` / ``error: memory: ...``, exit status 2; so is a numerical
+    failure caused by values beyond floating-point range (an overflow, a ``LinAlgError``
+    "Array must not contain infs or NaNs"): ``error: numerics: ...``.
     """
     try:
         yield
@@ -125,6 +134,11 @@ def user_errors():
     except MemoryError:
         typer.echo("error: memory: out of memory; use a smaller grid or fewer points",
                    err=True)
+        raise typer.Exit(code=2) from None
+    except (OverflowError, FloatingPointError, _linalg_error()) as exc:   # out-of-range input
+        why = _one_line(str(exc) or type(exc).__name__)
+        typer.echo(f"error: numerics: {why}; the model, plant, weights or settings hold values "
+                   "beyond floating-point range", err=True)
         raise typer.Exit(code=2) from None
     except OSError as exc:
         where = exc.filename if exc.filename is not None else "io"
