@@ -72,7 +72,15 @@ _OUTPUT = "Output"
 ConfigArg = Annotated[Path, typer.Argument(help="YAML scenario file.", show_default=False)]
 OutOpt = Annotated[Path, typer.Option("--out", "-o", help="Output directory (created if missing).",
                                       rich_help_panel=_OUTPUT)]
-JobsOpt = Annotated[int, typer.Option("--jobs", "-j", min=1, help="Parallel worker processes.",
+def _cap_jobs(value):
+    """``--jobs`` capped at the CPUs this process may use, before anything is sized."""
+    from ..sweeps.engine import cap_jobs
+
+    return value if value is None else cap_jobs(value)
+
+
+JobsOpt = Annotated[int, typer.Option("--jobs", "-j", min=1, callback=_cap_jobs,
+                                      help="Parallel worker processes (at most the CPUs).",
                                       rich_help_panel=_SWEEP)]
 JsonOpt = Annotated[bool, typer.Option("--json", help="Print the JSON summary (= --format json).",
                                        rich_help_panel=_OUTPUT)]
@@ -104,13 +112,22 @@ CHUNK_SIZE = typer.Option(None, "--chunk-size", help="Items per saved chunk (res
 RESUME = typer.Option(False, "--resume", help="Continue an interrupted sweep.")
 
 
+def _linalg_error():
+    """``numpy.linalg.LinAlgError`` (numpy imported only when an error is being handled)."""
+    import numpy as np
+
+    return np.linalg.LinAlgError
+
+
 @contextlib.contextmanager
 def user_errors():
     """Turn :class:`OcmSweepError` into ``error: key: message`` on stderr and exit status 2.
 
     The message is always one line.  An operating-system error (disk full, permission denied
     on a file the workflow opens) and running out of memory are reported the same way:
-    ``error: <file>: <reason>`` / ``error: memory: ...``, exit status 2.
+    ``error: <file>: <reason>`` / ``error: memory: ...``, exit status 2; so is a numerical
+    failure caused by values beyond floating-point range (an overflow, a ``LinAlgError``
+    "Array must not contain infs or NaNs"): ``error: numerics: ...``.
     """
     try:
         yield
@@ -120,6 +137,11 @@ def user_errors():
     except MemoryError:
         typer.echo("error: memory: out of memory; use a smaller grid or fewer points",
                    err=True)
+        raise typer.Exit(code=2) from None
+    except (OverflowError, FloatingPointError, _linalg_error()) as exc:   # out-of-range input
+        why = _one_line(str(exc) or type(exc).__name__)
+        typer.echo(f"error: numerics: {why}; the model, plant, weights or settings hold values "
+                   "beyond floating-point range", err=True)
         raise typer.Exit(code=2) from None
     except OSError as exc:
         where = exc.filename if exc.filename is not None else "io"

@@ -114,8 +114,9 @@ def check_targets(paths=(), *, partial_dirs=(), key: str = "--out") -> None:
     Parameters
     ----------
     paths : iterable of path
-        Result and plot files (``<name>.h5``, ``<name>_region.png``): each must not exist, or
-        be a regular file (it is then replaced).
+        Every result and plot file the command writes (``<name>.h5``,
+        ``<name>_region.png``), named up front: each must not exist, or be a regular file
+        (it is then replaced), and no two may be the same file.
     partial_dirs : iterable of path
         ``<name>.h5.partial`` folders of resumable runs: each must not exist, or be a directory.
     key : str
@@ -137,7 +138,13 @@ def check_targets(paths=(), *, partial_dirs=(), key: str = "--out") -> None:
     ...
     ocmsweep.errors.ConfigError: --out: '...' is a directory; remove it or choose another ...
     """
+    seen = set()
     for p in map(Path, paths):
+        if os.path.abspath(p) in seen:
+            raise ConfigError(f"{str(p)!r} would be written twice by this command (two of its "
+                              "outputs have the same name: rename a case or the config)",
+                              key=key)
+        seen.add(os.path.abspath(p))
         if p.exists() and not p.is_file():
             what = "a directory" if p.is_dir() else "not a regular file"
             raise ConfigError(f"{str(p)!r} is {what}; remove it or choose another name or "
@@ -175,8 +182,9 @@ def atomic_path(path) -> Iterator[Path]:
     Raises
     ------
     ConfigError
-        If ``path`` is a directory or cannot be replaced, or no temporary file can be
-        created in its directory (key ``--out``).
+        If ``path`` is a directory or cannot be replaced, no temporary file can be created
+        in its directory, or writing it fails with an operating-system error (disk full,
+        file too large: ``cannot write 'PATH': File too large``; key ``--out``).
 
     Examples
     --------
@@ -201,7 +209,12 @@ def atomic_path(path) -> Iterator[Path]:
     remove_stale_temps(path)
     tmp = _create_temp(path)
     try:
-        yield tmp
+        try:
+            yield tmp
+        except (OSError, RuntimeError) as exc:   # disk full, file too large: name the file
+            if isinstance(exc, RuntimeError) and "errno =" not in str(exc):
+                raise                  # not an I/O error (h5py reports those as RuntimeError)
+            raise ConfigError(f"cannot write {str(path)!r}: {_why(exc)}", key="--out") from None
         try:
             os.replace(tmp, path)
         except OSError as exc:
@@ -209,6 +222,20 @@ def atomic_path(path) -> Iterator[Path]:
     finally:
         with contextlib.suppress(FileNotFoundError):
             tmp.unlink()
+
+
+def _why(exc: Exception) -> str:
+    """The reason of an OS error in a few words (h5py's messages are long and nested)."""
+    if getattr(exc, "strerror", None):
+        return exc.strerror
+    text = str(exc)
+    for marker in ("errno = 27", "File too large"):
+        if marker in text:
+            return "File too large"
+    for marker in ("errno = 28", "No space left"):
+        if marker in text:
+            return "No space left on device"
+    return (text.splitlines() or [type(exc).__name__])[0][:200]
 
 
 def remove_stale_temps(path) -> list:
