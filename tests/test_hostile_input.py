@@ -525,3 +525,20 @@ def test_unwritable_home_subprocess_stderr_is_one_line(tmp_path):
                            str(tmp_path / "o"), "--no-progress"], env=env, capture_output=True,
                           text=True, timeout=300)
     assert proc.returncode == 2 and proc.stderr.count("\n") == 1, proc.stderr
+
+
+def test_flutter_suppression_refuses_a_step_over_the_budget_before_designing(tmp_path):
+    """The issue's case through the CLI: `suppression.runs: {t_final: 600, dt: 1e-5}` with
+    --simulate is refused in seconds (before the ~10 s design), one line, exit 2."""
+    from typer.testing import CliRunner
+    from ocmsweep.cli import app
+    cfg = tmp_path / "fs.yaml"
+    cfg.write_text("name: fs\nmodel: {builtin: gtm_like, parameters: {mach: 0.78}}\n"
+                   "plant: {builtin: gtm_like, parameters: {mach: 0.80}}\n"
+                   "suppression: {runs: {t_final: 600, dt: 1.0e-5}}\n")
+    t = time.monotonic()
+    res = CliRunner().invoke(app, ["flutter-suppression", str(cfg), "--simulate",
+                                   "--out", str(tmp_path / "out")])
+    assert res.exit_code == 2 and time.monotonic() - t < 8
+    assert res.stderr.startswith("error: suppression.runs.dt: ") and res.stderr.count("\n") == 1
+    assert not (tmp_path / "out").exists()

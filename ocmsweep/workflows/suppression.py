@@ -131,6 +131,14 @@ def flutter_suppression(*, config, out_dir="results", write: bool = True,
         raise ConfigError(f"unknown weight(s) {sorted(bad)}; known: {sorted(known)}",
                           key="suppression.weights")
     w = S.FlutterWeights(**sp.weights)
+    rs = sp.runs
+    if simulate and rs.dt is not None:         # a given step: its runs bounded before the design
+        from ..sweeps.budget import check_fixed_steps
+        n_map = len(rs.map.gamma_scale) * len(rs.map.nu_x) if rs.map is not None else 0
+        check_fixed_steps(t_final=rs.t_final, dt=rs.dt / 2 if check else rs.dt,
+                          n_runs=(3 + len(rs.readings) + n_map) * (2 if check else 1),
+                          limits=cfg.limits, key="suppression.runs", n_state=255, n_gain=320,
+                          n_inputs=5, record_every=max(1, int(round(0.01 / rs.dt))))
     if write:
         check_targets([Path(out_dir) / f"{cfg.name}_suppression.h5"]
                       + ([Path(out_dir) / f"{cfg.name}_suppression_runs.h5"] if simulate else []))
