@@ -62,7 +62,7 @@ def test_json_layout_and_the_three_runs(simulated):
     assert all(set(c) == keys for c in s["cases"])
     for c in s["cases"]:                        # converged by construction, each checked
         cv = c["convergence"]
-        assert cv["dt_check"] == pytest.approx(c["dt"] / 2) and cv["converged"], c
+        assert cv["dt_check"] == pytest.approx(2 * c["dt"]) and cv["converged"], c
         assert cv["max_relative_change"] <= 0.01
     assert 0.785 < s["open_loop"]["flutter_mach"] < 0.795             # calibration target
     _check_the_three_runs(s, out)

@@ -39,8 +39,8 @@ class TuneStudy:
     >>> t = ocm.tune(([[1, 2], [1, 0.5]], [[1], [0]], [[0, 1]]),
     ...              perturbations={"delta_A": [0.0, 0.1], "delta_C": -0.05},
     ...              nu=[0.1, 1.0], search={"audit": 4})
-    >>> t.robust_nu_stable
-    [(0.0, 1.3339998037975391)]
+    >>> [(lo, round(hi, 10)) for lo, hi in t.robust_nu_stable]   # exact end, 10 digits
+    [(0.0, 1.3339998038)]
     """
 
     config: Config

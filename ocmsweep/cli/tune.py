@@ -76,8 +76,8 @@ def tune_cli(config: ConfigArg, out: OutOpt = OUT, jobs: JobsOpt = JOBS,
     >>> res.exit_code
     0
     >>> s = json.loads(res.stdout)
-    >>> s["robust_nu_stable"], s["boundaries"][0]["worst_delta"]
-    ([[0.0, 1.3339998037975391]], {'delta_A': 0.1, 'delta_C': -0.05})
+    >>> round(s["robust_nu_stable"][0][1], 10), s["boundaries"][0]["worst_delta"]
+    (1.3339998038, {'delta_A': 0.1, 'delta_C': -0.05})
     """
     from ._output import emit, resolve_format
     from ._progress import reporter

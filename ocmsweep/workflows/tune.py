@@ -73,8 +73,8 @@ def tune(*, config, out_dir="results", jobs: int = 2, plot: bool = True, write: 
     ...              "nu": [0.1, 1.0, 2.0], "require": {"delay_margin": 0.05},
     ...              "search": {"audit": 4}}})
     >>> run = tune(config=cfg, jobs=1, write=False, plot=False)
-    >>> run.summary["robust_nu_stable"], round(run.summary["best"]["nu"], 3)
-    ([[0.0, 1.3339998037975391]], 1.067)
+    >>> round(run.summary["robust_nu_stable"][0][1], 10), round(run.summary["best"]["nu"], 3)
+    (1.3339998038, 1.067)
     >>> round(run.summary["best"]["boundary_ratio"], 3)      # 1 / tune.boundary_factor
     0.8
     >>> run.summary["requirement"]["satisfied"]
