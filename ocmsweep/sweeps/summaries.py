@@ -102,11 +102,18 @@ class _TransientPoint(BaseModel):
     gamma_scale: Num
     nu: Num
     diverged: StrictBool
+    converged: Optional[StrictBool] = None
 
     def model_post_init(self, _context) -> None:
         for k, v in (self.model_extra or {}).items():
             if v is not None and (isinstance(v, bool) or not isinstance(v, (int, float))):
                 raise ValueError(f"metric {k!r} must be a number or null")
+
+
+class _TransientConvergence(_Summary):
+    max_relative_change: OptNum
+    n_not_converged: StrictInt
+    converged: StrictBool
 
 
 class TransientSummary(_Summary):
@@ -117,6 +124,7 @@ class TransientSummary(_Summary):
     settling_fraction: Optional[Num] = None
     activity_frequency_hz: Optional[Num] = None
     points: list[_TransientPoint]
+    convergence: Optional[_TransientConvergence] = None
     files: Optional[list[StrictStr]] = None
 
 
