@@ -552,19 +552,19 @@ def case_metrics(res: SimulationResult) -> dict:
     Returns
     -------
     dict
-        ``diverged``, ``growth_rate`` [1/s], ``max_abs_output``, ``final_gain_norm``,
-        ``frozen_abscissa`` [1/s] and, for a diverged run, ``diverged_time`` [s].
+        ``diverged`` and, for a run that did not diverge, ``growth_rate`` [1/s],
+        ``max_abs_output``, ``final_gain_norm``, ``frozen_abscissa`` [1/s]; for a diverged
+        run only ``diverged_time`` [s] (the values read at the blow-up are not metrics).
 
     Examples
     --------
     See :func:`run_cases`.
     """
-    out = {"diverged": bool(res.diverged[0]), "growth_rate": res.growth_rate[0],
-           "max_abs_output": res.max_abs_output[0], "final_gain_norm": res.final_gain_norm[0],
-           "frozen_abscissa": res.frozen_abscissa[0]}
-    if res.diverged[0]:
-        out["diverged_time"] = res.diverged_time[0]
-    return out
+    if res.diverged[0]:          # what is read at the blow-up is no metric: verdict and time
+        return {"diverged": True, "diverged_time": res.diverged_time[0]}
+    return {"diverged": False, "growth_rate": res.growth_rate[0],
+            "max_abs_output": res.max_abs_output[0], "final_gain_norm": res.final_gain_norm[0],
+            "frozen_abscissa": res.frozen_abscissa[0]}
 
 
 def _case_item(check, run: ResolvedRun) -> SimulationResult:
@@ -580,7 +580,7 @@ def _case_item(check, run: ResolvedRun) -> SimulationResult:
     # rates and abscissae near zero: relative to at least 0.01 1/s
     ch = dict(conv.changes)
     for k in ("growth_rate", "frozen_abscissa"):
-        if np.isfinite(a[k]) and np.isfinite(b[k]):
+        if k in a and k in b and np.isfinite(a[k]) and np.isfinite(b[k]):
             ch[k] = abs(b[k] - a[k]) / max(abs(a[k]), abs(b[k]), 0.01)
     mrc = max(ch.values())
     conv = dataclasses.replace(conv, changes=ch, max_relative_change=mrc,
