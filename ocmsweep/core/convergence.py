@@ -66,7 +66,7 @@ class Convergence:
 
 
 def compare_metrics(metrics: dict, check: dict, *, dt: float, dt_check: float,
-                    verdicts=("diverged",), floor: float = 1e-12,
+                    verdicts=("diverged",), floor: float = 1e-12, floors=None,
                     rtol: float = CONVERGENCE_RTOL) -> Convergence:
     """Compare the metrics of a run with those of its refined-step check.
 
@@ -81,6 +81,9 @@ def compare_metrics(metrics: dict, check: dict, *, dt: float, dt_check: float,
         Names compared exactly (a flip makes the change infinite).
     floor : float
         Absolute floor of the denominator (metrics that are zero in both runs).
+    floors : dict, optional
+        Per-metric floors instead of ``floor`` (e.g. rates near zero relative to at least
+        0.01 1/s).
     rtol : float
         Convergence threshold.
 
@@ -96,6 +99,9 @@ def compare_metrics(metrics: dict, check: dict, *, dt: float, dt_check: float,
     (0.003984, True)
     >>> compare_metrics({"rms": 1.0}, {"rms": 1.1}, dt=5e-4, dt_check=1e-3).converged
     False
+    >>> compare_metrics({"rate": 0.001}, {"rate": 0.002}, dt=5e-4, dt_check=1e-3,
+    ...                 floors={"rate": 0.01}).max_relative_change     # 0.001 / 0.01
+    0.1
     >>> compare_metrics({"sat": float("nan")}, {"sat": float("nan")}, dt=5e-4,
     ...                 dt_check=1e-3).converged       # both undefined: they agree
     True
@@ -114,7 +120,7 @@ def compare_metrics(metrics: dict, check: dict, *, dt: float, dt_check: float,
             same = a == b or (np.isnan(a) and np.isnan(b))     # inf = inf, NaN = NaN
             changes[k] = 0.0 if same else float("inf")
             continue
-        changes[k] = abs(b - a) / max(abs(a), abs(b), floor)
+        changes[k] = abs(b - a) / max(abs(a), abs(b), (floors or {}).get(k, floor))
     mrc = max(changes.values()) if changes else 0.0
     return Convergence(dt=float(dt), dt_check=float(dt_check), max_relative_change=mrc,
                        changes=changes, converged=bool(mrc <= rtol), rtol=rtol)

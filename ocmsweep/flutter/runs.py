@@ -470,15 +470,8 @@ def with_convergence(case: CaseResult, check: CaseResult) -> CaseResult:
     >>> with_convergence(a, b).convergence.converged
     False
     """
-    ma, mb = case.metrics(), check.metrics()
-    conv = compare_metrics(ma, mb, dt=case.dt, dt_check=check.dt)
-    if ma["gain_drift"] is not None and mb["gain_drift"] is not None:
-        ch = dict(conv.changes)
-        ch["gain_drift"] = abs(mb["gain_drift"] - ma["gain_drift"]) / max(
-            abs(ma["gain_drift"]), abs(mb["gain_drift"]), 0.01)
-        mrc = max(ch.values())
-        conv = dataclasses.replace(conv, changes=ch, max_relative_change=mrc,
-                                   converged=bool(mrc <= conv.rtol))
+    conv = compare_metrics(case.metrics(), check.metrics(), dt=case.dt, dt_check=check.dt,
+                           floors={"gain_drift": 0.01})
     return dataclasses.replace(case, convergence=conv)
 
 

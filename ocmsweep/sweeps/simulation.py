@@ -575,16 +575,9 @@ def _case_item(check, run: ResolvedRun) -> SimulationResult:
     # the reported run is the one at half the step; the run at the step is its check
     every = int(run.kwargs.get("record_every", 1))
     fine = _simulate(run, dt=res.dt / 2, record_every=2 * every)
-    a, b = case_metrics(fine), case_metrics(res)
-    conv = compare_metrics(a, b, dt=fine.dt, dt_check=res.dt)
     # rates and abscissae near zero: relative to at least 0.01 1/s
-    ch = dict(conv.changes)
-    for k in ("growth_rate", "frozen_abscissa"):
-        if k in a and k in b and np.isfinite(a[k]) and np.isfinite(b[k]):
-            ch[k] = abs(b[k] - a[k]) / max(abs(a[k]), abs(b[k]), 0.01)
-    mrc = max(ch.values())
-    conv = dataclasses.replace(conv, changes=ch, max_relative_change=mrc,
-                               converged=bool(mrc <= conv.rtol))
+    conv = compare_metrics(case_metrics(fine), case_metrics(res), dt=fine.dt, dt_check=res.dt,
+                           floors={"growth_rate": 0.01, "frozen_abscissa": 0.01})
     return dataclasses.replace(fine, convergence=conv)
 
 
