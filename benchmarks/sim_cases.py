@@ -170,7 +170,7 @@ def suppression_simulate_converged(repeat: int = 1) -> dict:
     nothing written; target ≤ 30 s with every run converged to 1 %.  Reference, in the same
     bench run: the same three runs at a quarter of each step, their metrics compared."""
     import dataclasses
-    from ocmsweep.flutter import runs as R
+    from ocmsweep.suppression import runs as R
     from ocmsweep.sweeps.engine import Backend
     from ocmsweep.sweeps.suppression import run_suppression_cases
     from ocmsweep.workflows.suppression import flutter_suppression
@@ -180,7 +180,7 @@ def suppression_simulate_converged(repeat: int = 1) -> dict:
     cases = run.cases
     converged = all(c.convergence is not None and c.convergence.converged for c in cases)
     # the reference: each run at a quarter of its step (no check), 2 jobs
-    from ocmsweep.flutter import servo as S
+    from ocmsweep.suppression import servo as S
     ctl = S.ase_plant(0.78, calibration="paper")
     plant = S.ase_plant(0.80, delta_A=0.005, delta_B=-0.005, calibration="paper")
     w = S.FlutterWeights(rho=0.5)

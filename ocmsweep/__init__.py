@@ -16,12 +16,9 @@ Layers (each imports only from those below; docs/architecture.md): ``core`` (num
 __version__ = "0.1.0"
 
 import importlib
-import sys
-import types
 
 # The names below load on first use (PEP 562), so ``import ocmsweep`` and the command line's
-# ``--help`` do not pay for numpy/scipy/control.  ``flutter`` is both a subpackage and an API
-# function: the module class keeps the function when the import system binds the subpackage.
+# ``--help`` do not pay for numpy/scipy/control.
 _LAZY = {
     **{n: ".api" for n in ("DelayStudy", "FlutterStudy", "RegionStudy", "SimulationStudy",
                            "delay_margin", "flutter", "flutter_suppression", "lyapunov",
@@ -34,22 +31,19 @@ _LAZY = {
 from .errors import ConfigError, DesignError, OcmSweepError  # noqa: E402  (light)
 
 
-class _Package(types.ModuleType):
-    def __getattr__(self, name):
-        if name not in _LAZY:
-            raise AttributeError(f"module 'ocmsweep' has no attribute {name!r}")
-        mod = importlib.import_module(_LAZY[name], __name__)
-        value = mod if name == "models" else getattr(mod, name)
-        types.ModuleType.__setattr__(self, name, value)
-        return value
-
-    def __setattr__(self, name, value):
-        if name == "flutter" and isinstance(value, types.ModuleType):
-            return                          # the subpackage; ``ocmsweep.flutter`` is the API
-        types.ModuleType.__setattr__(self, name, value)
+def __getattr__(name):
+    if name not in _LAZY:
+        raise AttributeError(f"module 'ocmsweep' has no attribute {name!r}")
+    mod = importlib.import_module(_LAZY[name], __name__)
+    value = mod if name == "models" else getattr(mod, name)
+    globals()[name] = value
+    return value
 
 
-sys.modules[__name__].__class__ = _Package
+def __dir__():
+    """The public API (lazy names included), for ``dir(ocmsweep)`` and tab completion."""
+    return sorted(set(__all__) | {"__version__"})
+
 
 __all__ = ["region", "delay_margin", "simulate", "flutter", "perturb", "load_config",
            "parse_config", "Config", "LinearModel", "models", "lyapunov", "verify", "transient",

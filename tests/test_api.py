@@ -353,7 +353,7 @@ def test_public_namespace():
     for name in ocm.__all__:
         assert hasattr(ocm, name), name
     assert callable(ocm.flutter)                 # the function, not the flutter/ subpackage
-    from ocmsweep.flutter import servo           # noqa: F401  the subpackage still imports
+    from ocmsweep.suppression import servo           # noqa: F401  the subpackage still imports
     assert callable(ocm.flutter)
 
 
@@ -389,3 +389,15 @@ def test_simulate_method_adaptive_matches_fixed():
     with pytest.raises(ConfigError) as ei:
         ocm.simulate(m, method="rk45", **kw)
     assert "method" in str(ei.value)
+
+
+def test_dir_lists_the_whole_public_api():
+    """``dir(ocm)`` (and so tab completion) shows every public name, lazy ones included,
+    before any of them was touched (a fresh interpreter)."""
+    import subprocess
+    import sys
+    out = subprocess.run([sys.executable, "-c", "import ocmsweep as o; print(' '.join(dir(o)))"],
+                         capture_output=True, text=True, check=True).stdout.split()
+    import ocmsweep as ocm
+    assert set(ocm.__all__) <= set(out)
+    assert "region" in out and "ConfigError" in out and "_LAZY" not in out

@@ -15,10 +15,10 @@ BELOW = {
     "models": {"errors"},
     "core": {"errors", "models"},
     "config": {"errors", "models"},
-    "sweeps": {"errors", "models", "core", "config", "flutter"},
-    "flutter": {"errors", "models", "core"},
-    "io": {"errors", "models", "core", "config", "sweeps", "flutter"},
-    "plots": {"errors", "models", "core", "config", "sweeps", "flutter", "io"},
+    "sweeps": {"errors", "models", "core", "config", "suppression"},
+    "suppression": {"errors", "models", "core"},
+    "io": {"errors", "models", "core", "config", "sweeps", "suppression"},
+    "plots": {"errors", "models", "core", "config", "sweeps", "suppression", "io"},
 }
 BELOW["workflows"] = set(BELOW) | {"paper"}
 BELOW["paper"] = set(BELOW) - {"paper"}

@@ -1,4 +1,4 @@
-"""The flutter-suppression loop as one core LoopSystem (ocmsweep.flutter.servo.flutter_loop_system).
+"""The flutter-suppression loop as one core LoopSystem (ocmsweep.suppression.servo.flutter_loop_system).
 
 Reference: the observer of Eqs. (2), (42)-(43), written out independently here,
 ``x̂' = A_c x̂ + B_c u_o + L (y - C_c x̂ - D_c u_o)`` with the *reported* measurement
@@ -12,8 +12,8 @@ import numpy as np
 import pytest
 
 from ocmsweep.core import kernels as KR
-from ocmsweep.flutter import runs as R
-from ocmsweep.flutter import servo as S
+from ocmsweep.suppression import runs as R
+from ocmsweep.suppression import servo as S
 
 RTOL_OBS = 1e-9       # observer rows vs the written-out formula (rounding of 191-term sums)
 RTOL_KERNEL = 1e-10   # compiled vs numpy steps, 191 + 64 states, 2,000 steps

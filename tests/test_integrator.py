@@ -184,7 +184,7 @@ def test_flutter_suppression_adaptive_matches_fixed_step():
     """``simulate_adaptive`` (Eqs. 46-49, gtm_like) with both methods, paper Γ_x, ν_x = 3500,
     2° doublet, no limits: the adaptive run agrees with the fixed 0.25 ms run better than
     the default 1 ms run does (or to 1e-4)."""
-    from ocmsweep.flutter import servo as S
+    from ocmsweep.suppression import servo as S
     plant = S.ase_plant(0.80, delta_A=0.005, delta_B=-0.005)
     d = S.design_flutter_suppression(S.ase_plant(0.78))
     ref = S.reference_model_at(S.design_flutter_suppression(S.ase_plant(0.70)))
@@ -441,7 +441,7 @@ def test_structured_solve_on_the_flutter_loop(monkeypatch):
     zero elevator row, one gain block): structured and dense solves agree at a random point
     and ν_x = 3500."""
     from ocmsweep.core import integrator as I
-    from ocmsweep.flutter import servo as S
+    from ocmsweep.suppression import servo as S
     runs = []
     orig = I._RodasRun.solve
     monkeypatch.setattr(I._RodasRun, "solve", lambda self: (runs.append(self), orig(self))[1])

@@ -1,4 +1,4 @@
-"""Aeroservoelastic flutter suppression on gtm_like (Sections IV.B-E, V; ocmsweep.flutter.servo).
+"""Aeroservoelastic flutter suppression on gtm_like (Sections IV.B-E, V; ocmsweep.suppression.servo).
 
 Reference values: the paper prints numbers for its proprietary GTM model (0.1848 ± 39.69j,
 stable for nu_x > 32); gtm_like is a different model, so those are not asserted.  The
@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 import scipy.linalg
 
-from ocmsweep.flutter import servo as S
+from ocmsweep.suppression import servo as S
 from ocmsweep.errors import DesignError
 from ocmsweep.models.ase.aircraft import gtm_like, gtm_structural_eigenvalues
 from ocmsweep.core.simulate import eq33_limits
@@ -189,7 +189,7 @@ def test_adaptive_run_bounded_without_limits(setup):
     """Finite Γ_x (the paper's entries mapped to physical deflection, Section V.B), nu_x = 35,
     2° doublet, no Eq. 33 limits, at the automatic step (gain oscillation resolved): the gains
     stay bounded and gamma returns to 0 (integral action), tracking the reference model."""
-    from ocmsweep.flutter import runs as R
+    from ocmsweep.suppression import runs as R
     d, ref, plant = setup["design"], setup["ref"], setup["plant"]
     st = R.RunSettings(t_final=10.0, t_start=1.0, limits=False, check=False)
     nominal = R.run_case("nominal_flutter", d, ref, plant, st)
@@ -218,7 +218,7 @@ def test_nominal_loop_is_stable_with_eq33_limits(setup):
     at the automatic step (0.5 / ρ(A_lin)): bounded and settling, and the same at half the step
     (the verdict is converged)."""
     from ocmsweep.core.simulate import eq33_limits
-    from ocmsweep.flutter import runs as R
+    from ocmsweep.suppression import runs as R
     d, ref, plant = setup["design"], setup["ref"], setup["plant"]
     lim = eq33_limits(5, (1, 2, 3, 4), absolute=np.radians(35.0), relative=np.radians(2.0))
     dt = R.case_step("nominal_flutter", d, ref, plant, R.RunSettings())

@@ -1,4 +1,4 @@
-"""The three runs of Figs. 12-14 (ocmsweep.flutter.runs, plots.suppression, `--simulate`).
+"""The three runs of Figs. 12-14 (ocmsweep.suppression.runs, plots.suppression, `--simulate`).
 
 Reference values: the paper's claims (Section V): (a) tracking only diverges by flutter;
 (b) with the nominal flutter LQR the loop is stable; (c) with OCM the gains converge over the
@@ -20,7 +20,7 @@ from typer.testing import CliRunner
 
 from ocmsweep.cli import app
 from ocmsweep.errors import DesignError
-from ocmsweep.flutter import runs as R
+from ocmsweep.suppression import runs as R
 
 runner = CliRunner()
 

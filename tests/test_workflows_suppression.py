@@ -27,7 +27,7 @@ def test_shipped_config_json(tmp_path):
     assert s["nominal_abscissa"] < 0 and s["reference_abscissa"] < 0   # Fig. 13; Section V.B
     (lo, hi), = s["nu_x_stable"]
     # the library's exact set on the same design (tests/test_servo.py re-checks it by eigenvalues)
-    from ocmsweep.flutter import servo as S
+    from ocmsweep.suppression import servo as S
     ctl = S.ase_plant(0.78, calibration="paper")
     plant = S.ase_plant(0.80, delta_A=0.005, delta_B=-0.005, calibration="paper")
     ref = S.reference_model_at(S.design_flutter_suppression(S.ase_plant(0.70, calibration="paper")))

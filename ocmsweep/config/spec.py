@@ -299,11 +299,11 @@ class SuppressionMapSpec(_Strict):
 
 class SuppressionRunsSpec(_Strict):
     """The three runs of Figs. 12-14 (``flutter-suppression --simulate``); fields of
-    :class:`ocmsweep.flutter.runs.RunSettings` (defaults: ±2° doublet, 30 s, the paper's
+    :class:`ocmsweep.suppression.runs.RunSettings` (defaults: ±2° doublet, 30 s, the paper's
     ``Γ_x`` mapped to physical deflection, ``nu_x`` = 35, Eq. 33 limits on, the step chosen
     from the loop's fastest rate (``dt: null``), each run checked at half its step).
     ``readings``: also run (c) under these readings of the paper's ``Γ_x`` units
-    (:data:`ocmsweep.flutter.runs.GAMMA_READINGS`)."""
+    (:data:`ocmsweep.suppression.runs.GAMMA_READINGS`)."""
 
     t_final: float = Field(default=30.0, gt=0, le=600)
     dt: Optional[float] = Field(default=None, gt=0, le=0.01)

@@ -127,7 +127,7 @@ def integrate_fixed(system: LoopSystem, z0, *, h: float, n_steps: int, rec_idx,
     Examples
     --------
     See :func:`ocmsweep.core.simulate.simulate` and
-    :func:`ocmsweep.flutter.servo.simulate_adaptive`, which build the :class:`LoopSystem`.
+    :func:`ocmsweep.suppression.servo.simulate_adaptive`, which build the :class:`LoopSystem`.
     """
     from .kernels import fixed_strang_steps, kernel_supports
 

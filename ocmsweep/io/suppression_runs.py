@@ -16,8 +16,8 @@ __all__ = ["write_suppression_runs"]
 
 def write_suppression_runs(path, *, name: str, config_yaml: str, cases, summary: dict,
                            transient_map=None) -> Path:
-    """Write the runs (:class:`ocmsweep.flutter.runs.CaseResult`) and an optional
-    :class:`ocmsweep.flutter.runs.TransientMap` atomically (temp file + rename).
+    """Write the runs (:class:`ocmsweep.suppression.runs.CaseResult`) and an optional
+    :class:`ocmsweep.suppression.runs.TransientMap` atomically (temp file + rename).
 
     Parameters
     ----------

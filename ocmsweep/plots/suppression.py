@@ -1,7 +1,7 @@
 """Figures of the flutter-suppression runs laid out as the paper's Figs. 12-14.
 
-Each function takes results (:class:`ocmsweep.flutter.runs.CaseResult`,
-:class:`ocmsweep.flutter.runs.TransientMap`) and returns a ``matplotlib`` figure; nothing
+Each function takes results (:class:`ocmsweep.suppression.runs.CaseResult`,
+:class:`ocmsweep.suppression.runs.TransientMap`) and returns a ``matplotlib`` figure; nothing
 is computed here beyond unit conversion.
 """
 

@@ -1,8 +1,8 @@
 """The flutter-suppression runs (Figs. 12-14) on the parallel engine, each with its check.
 
-Every run is made at its automatic step (:func:`ocmsweep.flutter.runs.case_step`) and at
+Every run is made at its automatic step (:func:`ocmsweep.suppression.runs.case_step`) and at
 half that step; the half-step run is reported and
-:func:`ocmsweep.flutter.runs.with_convergence` compares it with the other.  The
+:func:`ocmsweep.suppression.runs.with_convergence` compares it with the other.  The
 adaptive runs take the gain-oscillation rate from the nominal run (b), so they start once
 (b) is done (:func:`run_suppression_cases`).
 """
@@ -15,8 +15,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..errors import ConfigError
-from ..flutter import runs as R
-from ..flutter import servo as S
+from ..suppression import runs as R
+from ..suppression import servo as S
 from .engine import Backend, run_chunks
 
 __all__ = ["SuppressionCases", "run_suppression_cases"]
@@ -29,7 +29,7 @@ class SuppressionCases:
     Attributes
     ----------
     cases : tuple of CaseResult
-        The requested runs of :data:`ocmsweep.flutter.runs.CASE_NAMES`, in that order.
+        The requested runs of :data:`ocmsweep.suppression.runs.CASE_NAMES`, in that order.
     readings : tuple of (str, CaseResult or None, str or None)
         Run (c) under each requested reading of the paper's ``Γ_x`` units, or why it was
         skipped (a converged run needs more steps than the budget).
@@ -64,13 +64,13 @@ def run_suppression_cases(design: S.FlutterDesign, reference: S.ReferenceModel,
     Parameters
     ----------
     design, reference, plant
-        As in :func:`ocmsweep.flutter.runs.run_case`.
+        As in :func:`ocmsweep.suppression.runs.run_case`.
     settings : RunSettings
         Common settings (``check=False`` skips the half-step runs).
     cases : sequence of str
-        Names from :data:`~ocmsweep.flutter.runs.CASE_NAMES`.
+        Names from :data:`~ocmsweep.suppression.runs.CASE_NAMES`.
     readings : sequence of str
-        Keys of :data:`~ocmsweep.flutter.runs.GAMMA_READINGS` to run (c) under.
+        Keys of :data:`~ocmsweep.suppression.runs.GAMMA_READINGS` to run (c) under.
     map_gamma_scale, map_nu_x : sequence of float
         Axes of a transient map of run (c) (both empty: none).
     backend : Backend

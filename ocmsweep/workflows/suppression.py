@@ -34,7 +34,7 @@ class SuppressionRun:
     figures : tuple of Path
         PNGs of Figs. 12-14, the accelerometer comparison and the transient map.
     cases : tuple
-        :class:`ocmsweep.flutter.runs.CaseResult` of the three runs (empty without
+        :class:`ocmsweep.suppression.runs.CaseResult` of the three runs (empty without
         ``simulate``).
     """
 
@@ -59,7 +59,7 @@ def flutter_suppression(*, config, out_dir="results", write: bool = True,
     positions) and, on the ``suppression.nu_x`` axis, the spectral abscissa of A_cl∞.
 
     With ``simulate``: the three runs of Figs. 12-14 (``suppression.runs``,
-    :mod:`ocmsweep.flutter.runs`), written to ``<name>_suppression_runs.h5`` and
+    :mod:`ocmsweep.suppression.runs`), written to ``<name>_suppression_runs.h5`` and
     ``<name>_fig12_tracking_only.png`` … ``<name>_fig14_adaptive.png``.
 
     Parameters
@@ -67,7 +67,7 @@ def flutter_suppression(*, config, out_dir="results", write: bool = True,
     config : str, Path or Config
         YAML path or a validated config with ``model.builtin`` and ``plant.builtin``
         ``gtm_like`` and a ``suppression`` section (``reference_mach``, ``weights``: fields of
-        :class:`ocmsweep.flutter.servo.FlutterWeights`, ``nu_x`` axis, ``runs``).
+        :class:`ocmsweep.suppression.servo.FlutterWeights`, ``nu_x`` axis, ``runs``).
     out_dir : str or Path
         Output directory (created if missing, only with ``write``).
     write : bool
@@ -76,7 +76,7 @@ def flutter_suppression(*, config, out_dir="results", write: bool = True,
     simulate : bool
         Also run the three time-domain cases of Figs. 12-14 (``--simulate``) and, when
         set, ``suppression.runs.readings`` and ``suppression.runs.map``; each run at the
-        step of :func:`ocmsweep.flutter.runs.case_step` unless ``suppression.runs.dt``
+        step of :func:`ocmsweep.suppression.runs.case_step` unless ``suppression.runs.dt``
         is given.
     jobs : int
         Worker processes for the runs (``--jobs``).
@@ -116,7 +116,7 @@ def flutter_suppression(*, config, out_dir="results", write: bool = True,
     ...                                                                 # doctest: +SKIP
     {'re': 0.18496485925269646, 'im': 39.89954417556782}
     """
-    from ..flutter import servo as S
+    from ..suppression import servo as S
 
     cfg = config if isinstance(config, Config) else load_config(config)
     check_config_size(cfg, "flutter-suppression")  # sizes bounded before any allocation
@@ -196,8 +196,8 @@ def flutter_suppression(*, config, out_dir="results", write: bool = True,
 
 
 def _simulate(cfg, design, ref, plant, pp, common, h5, summary, out_dir, write, jobs, check):
-    from ..flutter import runs as R
-    from ..flutter import servo as S
+    from ..suppression import runs as R
+    from ..suppression import servo as S
     from ..io.suppression_runs import write_suppression_runs
     from ..models.ase.aircraft import flutter_mach
     from ..sweeps.engine import Backend

@@ -362,7 +362,7 @@ class FlutterClosedLoop:
         A scalar toy loop, ``F(s) = -1 + 32 s``:
 
         >>> import numpy as np
-        >>> from ocmsweep.flutter.servo import FlutterClosedLoop
+        >>> from ocmsweep.suppression.servo import FlutterClosedLoop
         >>> z = np.zeros((1, 1))
         >>> loop = FlutterClosedLoop(F_0=np.array([[-1.0]]), U=np.array([[32.0]]),
         ...                          Vt=np.array([[-1.0]]), K_unit=np.array([[0.5]]),
@@ -395,7 +395,7 @@ class FlutterClosedLoop:
         32 * 0.5 / 16 = 1``) and without adaptation:
 
         >>> import numpy as np
-        >>> from ocmsweep.flutter.servo import FlutterClosedLoop
+        >>> from ocmsweep.suppression.servo import FlutterClosedLoop
         >>> z = np.zeros((1, 1))
         >>> loop = FlutterClosedLoop(F_0=np.array([[-1.0]]), U=np.array([[32.0]]),
         ...                          Vt=np.array([[-1.0]]), K_unit=np.array([[0.5]]),
@@ -455,7 +455,7 @@ class NuStableSet:
         (the paper sets ``nu_x = 35``, Section V.B):
 
         >>> import numpy as np
-        >>> from ocmsweep.flutter.servo import FlutterClosedLoop, stable_nu_x
+        >>> from ocmsweep.suppression.servo import FlutterClosedLoop, stable_nu_x
         >>> z = np.zeros((1, 1))
         >>> loop = FlutterClosedLoop(F_0=np.array([[-1.0]]), U=np.array([[32.0]]),
         ...                          Vt=np.array([[-1.0]]), K_unit=np.array([[0.5]]),
@@ -536,7 +536,7 @@ def flap_channel_map(n_flaps: int = 4) -> np.ndarray:
     Examples
     --------
     >>> import numpy as np
-    >>> from ocmsweep.flutter.servo import flap_channel_map
+    >>> from ocmsweep.suppression.servo import flap_channel_map
     >>> flap_channel_map(3)
     array([[1., 0., 0.],
            [1., 1., 0.],
@@ -610,7 +610,7 @@ def servo_augmentation(A, B_rb, C_t) -> ServoAugmentation:
     --------
     An integrator plant ``x' = u``, ``gamma = x``:
 
-    >>> from ocmsweep.flutter.servo import servo_augmentation
+    >>> from ocmsweep.suppression.servo import servo_augmentation
     >>> sv = servo_augmentation([[0.0]], [[1.0]], [[1.0]])
     >>> sv.A_w.tolist(), sv.B_w.tolist(), sv.B_r.tolist(), sv.C_w.tolist()
     ([[0.0, 1.0], [0.0, 0.0]], [[0.0], [1.0]], [[-1.0], [0.0]], [[0.0, 1.0]])
@@ -666,7 +666,7 @@ def tracking_lqr(servo: ServoAugmentation, q_p: float, q_int: float, R: float) -
     and the integrator makes the DC gain from ``gamma_c`` to ``gamma`` exactly 1:
 
     >>> import numpy as np
-    >>> from ocmsweep.flutter.servo import servo_augmentation, tracking_lqr
+    >>> from ocmsweep.suppression.servo import servo_augmentation, tracking_lqr
     >>> sv = servo_augmentation([[0.0]], [[1.0]], [[1.0]])
     >>> trk = tracking_lqr(sv, q_p=1.0, q_int=1.0, R=1.0)
     >>> print(trk.K.round(6), trk.K_r.round(6))
@@ -720,7 +720,7 @@ def elastic_weight(plant: AsePlant, q_eta: float, q_eta_dot: float) -> np.ndarra
     A 5-state toy plant with one mode of ``Ω = 10`` rad/s (``A[eta_dot, eta] = -100``):
 
     >>> import numpy as np
-    >>> from ocmsweep.flutter.servo import AsePlant, elastic_weight
+    >>> from ocmsweep.suppression.servo import AsePlant, elastic_weight
     >>> from ocmsweep.models.linear_model import LinearModel
     >>> A = np.zeros((5, 5))
     >>> A[:2, :2] = [[-1.0, 1.0], [-4.0, -1.0]]; A[2, 1] = 1.0          # alpha, q, theta
@@ -845,7 +845,7 @@ def adaptation_mask(plant: AsePlant, *, x_int: bool = True,
     (Section V.B):
 
     >>> import numpy as np
-    >>> from ocmsweep.flutter.servo import adaptation_mask, ase_plant
+    >>> from ocmsweep.suppression.servo import adaptation_mask, ase_plant
     >>> g = adaptation_mask(ase_plant(0.78, calibration="paper"))
     >>> g.size, np.flatnonzero(g).tolist()
     (64, [0, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13])
@@ -1021,7 +1021,7 @@ def stable_nu_x(loop: FlutterClosedLoop, **kw) -> NuStableSet:
     ``nu_x > 32`` (the paper's GTM bound, Section V.B, on a hand-checkable case):
 
     >>> import numpy as np
-    >>> from ocmsweep.flutter.servo import FlutterClosedLoop, stable_nu_x
+    >>> from ocmsweep.suppression.servo import FlutterClosedLoop, stable_nu_x
     >>> z = np.zeros((1, 1))
     >>> loop = FlutterClosedLoop(F_0=np.array([[-1.0]]), U=np.array([[32.0]]),
     ...                          Vt=np.array([[-1.0]]), K_unit=np.array([[0.5]]),
@@ -1080,7 +1080,7 @@ def elastic_poles(A_cl: np.ndarray, plant: AsePlant) -> np.ndarray:
     mode is ``-0.5 ± 9.987j``; the short-period pair ``-1 ± 2j`` is rigid:
 
     >>> import numpy as np
-    >>> from ocmsweep.flutter.servo import AsePlant, elastic_poles
+    >>> from ocmsweep.suppression.servo import AsePlant, elastic_poles
     >>> from ocmsweep.models.linear_model import LinearModel
     >>> A = np.zeros((5, 5))
     >>> A[:2, :2] = [[-1.0, 1.0], [-4.0, -1.0]]; A[2, 1] = 1.0
@@ -1138,7 +1138,7 @@ def doublet(amplitude: float, width: float, t_start: float = 1.0):
     Examples
     --------
     >>> import numpy as np
-    >>> from ocmsweep.flutter.servo import doublet
+    >>> from ocmsweep.suppression.servo import doublet
     >>> g = doublet(0.035, 3.0, t_start=1.0)
     >>> g(np.array([0.5, 1.0, 3.9, 4.0, 6.9, 7.0])).tolist()
     [0.0, 0.035, 0.035, -0.035, -0.035, 0.0]

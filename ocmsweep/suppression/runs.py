@@ -6,9 +6,9 @@
 
 Each run tracks a flight-path-angle doublet on the true plant with the Eq. (33) limits applied
 to what reaches the plant (the controller and observer see the commanded input).  All three
-use :func:`ocmsweep.flutter.servo.simulate_adaptive` through its public signature: (a) with
+use :func:`ocmsweep.suppression.servo.simulate_adaptive` through its public signature: (a) with
 ``K_f = 0`` and ``Γ_x = 0``, (b) with ``Γ_x = 0``, (c) with the paper's ``Γ_x`` mapped to
-``gtm_like``'s state units (:func:`ocmsweep.flutter.servo.paper_gamma_x`).
+``gtm_like``'s state units (:func:`ocmsweep.suppression.servo.paper_gamma_x`).
 
 Metrics over the last ``window`` seconds (the paper's "last 15 seconds of level flight"):
 RMS of both accelerometers [m/s^2], relative range of ``||K_x||_F``, and the growth rate of
