@@ -93,3 +93,18 @@ def test_compiled_steps_equal_the_numpy_steps(loop, monkeypatch):
     assert not b.stats["compiled"]
     assert np.abs(a.z - b.z).max() <= RTOL_KERNEL * np.abs(b.z).max()
     assert np.abs(a.K_x - b.K_x).max() <= RTOL_KERNEL * np.abs(b.K_x).max()
+
+
+def test_sparse_plus_low_rank_split_of_the_loop_matrix(loop):
+    """``A0 = A_s + U V`` (the observer's output injection kept apart for the compiled
+    steps) reproduces the assembled loop matrix; a split that does not is refused."""
+    import dataclasses
+    L = loop
+    system = S.flutter_loop_system(L["d"], L["ref"], L["plant"], nu_x=35.0, gamma_x=L["g"],
+                                   limits=L["lim"])
+    A_s, U, V = system.A0_split
+    n_y = L["plant"].model.C.shape[0]
+    assert U.shape[1] == n_y and np.count_nonzero(A_s) < 0.5 * np.count_nonzero(system.A0)
+    np.testing.assert_allclose(A_s + U @ V, system.A0[0], rtol=0, atol=1e-12 * np.abs(system.A0).max())
+    with pytest.raises(ValueError, match="A0_split"):
+        dataclasses.replace(system, A0_split=(A_s, U, 2 * V))

@@ -161,3 +161,20 @@ def test_kernel_matches_the_numpy_engine_with_relative_limits(mode, monkeypatch)
         assert np.any(a.u_applied != a.u)                   # the limits act
         for name in ("x", "x_hat", "K_x", "K_y", "u", "u_applied"):
             _close(getattr(a, name), getattr(b, name))
+
+
+@pytest.mark.parametrize("max_gap", [0, 3, 100])
+def test_column_segments_reproduce_the_dense_product(max_gap):
+    """The runs of ``column_segments`` multiply like the dense matrix (numpy's ``@`` as the
+    reference), for sparse, empty-column and dense matrices, ``out =`` and ``out +=``."""
+    rng = np.random.default_rng(4)
+    for shape, density in (((40, 30), 0.15), ((5, 7), 1.0), ((6, 4), 0.0), ((1, 9), 0.5)):
+        A = rng.standard_normal(shape) * (rng.random(shape) < density)
+        x = rng.standard_normal(shape[1])
+        out = np.full(shape[0], np.nan)
+        seg = KR.column_segments(A, max_gap=max_gap)
+        assert seg[4].size >= np.count_nonzero(A)
+        KR.segment_matvec(seg, x, out, False)
+        np.testing.assert_allclose(out, A @ x, rtol=1e-13, atol=1e-13)
+        KR.segment_matvec(seg, x, out, True)
+        np.testing.assert_allclose(out, 2 * (A @ x), rtol=1e-13, atol=1e-13)

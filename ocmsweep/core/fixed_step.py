@@ -197,7 +197,7 @@ def integrate_fixed(system: LoopSystem, z0, *, h: float, n_steps: int, rec_idx,
             r_half=None if r_tab is None else c(r_tab[1]),
             r_end=None if r_tab is None else c(r_tab[2]),
             Ez=s.Ez, Kff=s.Kff, chains=s.limits.chains if s.limits is not None else (),
-            u_max=u_max)
+            u_max=u_max, A0_split=s.A0_split)
         return _solution(rec_idx, h, j, rec_z, rec_K, rec_udel, alive, div_t, div_norm,
                          last_rec, n_done, True, u_max)
     gain = _GainFlow(s, mu, eig, h)

@@ -6,8 +6,11 @@ it covers (:func:`kernel_supports`) — the Strang splitting into the exact gain
 / 47 with the states frozen: ``K += h φ1(h nu σ M) (c + nu M K φ) (Γφ)^T``) and a classical
 RK4 step of the states with frozen gains (the Horner form of the same step for the linear
 loop), with delay history, input limits (Eq. 33), commands and divergence stops — for every
-member of a batch, the members being the innermost (SIMD) loop; a batch of one member (the
-flutter-suppression loop, 191 + 64 states) sends its large products to BLAS (``np.dot``).  It
+member of a batch, the members being the innermost (SIMD) loop.  A batch of one member (the
+flutter-suppression loop, 191 states) multiplies through the nonzero runs of its matrices
+(:func:`column_segments`, :func:`segment_matvec`: ``[A_s; K_lqr] z`` in one pass, the
+observer's output injection ``U (V z)`` of rank n_y apart, ``φ_0`` gathered, a diagonal Γ
+elementwise): 3.5k multiply-adds per stage instead of a dense 191² (36k).  It
 computes what the numpy steps of :mod:`ocmsweep.core.fixed_step` compute, so the two agree to
 rounding (``tests/test_kernels.py``, ``tests/test_flutter_loop.py``); the numpy steps stay the
 reference and serve what :func:`kernel_supports` excludes.
@@ -23,7 +26,7 @@ from __future__ import annotations
 from .jit import njit
 import numpy as np
 
-__all__ = ["kernel_supports", "fixed_strang_steps"]
+__all__ = ["kernel_supports", "fixed_strang_steps", "column_segments", "segment_matvec"]
 
 
 def kernel_supports(*, has_D: bool) -> bool:
@@ -60,7 +63,7 @@ def fixed_strang_steps(*, z, K, h, n_steps, is_rec, A0, Bp, Bo, Klqr_z, Ce, Phi,
                        p, adapt_y, obs_applied, use_rk4, n_delay, has_lim, lower, upper,
                        thr2, rec_z, rec_K, rec_udel, alive, div_t, div_norm, last_rec,
                        r_steps=None, r_half=None, Ez=None, Kff=None, chains=(), u_max=None,
-                       r_end=None):
+                       r_end=None, A0_split=None):
     """Run the fixed-step engine's step loop in compiled code (arrays updated in place).
 
     Parameters
@@ -131,6 +134,9 @@ def fixed_strang_steps(*, z, K, h, n_steps, is_rec, A0, Bp, Bo, Klqr_z, Ce, Phi,
     u_max : ndarray, shape (b, m), optional
         Updated in place with the largest ``|u|`` (commanded input at the start of every
         RK4 step) of each member while it runs.
+    A0_split : tuple of ndarray, optional
+        ``(A_s, U, V)``, ``A0[0] = A_s + U V`` (:class:`~ocmsweep.core.loop.LoopSystem`):
+        one member's ``A0 z`` as ``A_s z + U (V z)``.
 
     Returns
     -------
@@ -154,6 +160,24 @@ def fixed_strang_steps(*, z, K, h, n_steps, is_rec, A0, Bp, Bo, Klqr_z, Ce, Phi,
     Kff = np.ascontiguousarray(Kff, dtype=float) if has_kff else np.zeros((m, q))
     if u_max is None:
         u_max = np.zeros((z.shape[0], Bp.shape[2]))
+    b, d = z.shape[0], K.shape[3]
+    # One member: its products through the nonzero runs of the matrices (column_segments):
+    # [A_s; K_lqr; Ce] z in one pass per stage (+ U V z), the input columns, B^T P e; a
+    # diagonal Γ.
+    if b == 1:
+        A_s, U_lr, V_lr = A0_split if A0_split is not None else (
+            A0[0], np.zeros((N, 0)), np.zeros((0, N)))
+        W = np.vstack([A_s, Klqr_z, Ce[0][:p] if adapt_y else np.zeros((0, N))])
+        segs = (column_segments(W), column_segments(Bp[0] + Bo[0]), column_segments(Bp[0]),
+                column_segments(Bo[0]), column_segments(BtPz), column_segments(V_lr),
+                column_segments(U_lr))
+        gdiag = all(np.array_equal(G_s[s, 0], np.diag(np.diag(G_s[s, 0])))
+                    for s in range(G_s.shape[0]))
+        gd = np.ascontiguousarray([np.diag(G_s[s, 0]) for s in range(G_s.shape[0])],
+                                  dtype=float).reshape(G_s.shape[0], d)
+    else:
+        segs = (column_segments(np.zeros((0, 0))),) * 7
+        gdiag, gd = False, np.zeros((K.shape[0], d))
     return _steps(z, K, float(h), int(n_steps), is_rec, A0, Bp, Bo, Klqr_z, Ce, Phi, G_s,
                   numM, hnumu_half, hnumu_full, bool(use_mu), nulam, V, Vi, BtPz,
                   bool(any_nu), np.ascontiguousarray(phi_idx, dtype=np.int64), int(p), bool(adapt_y), bool(obs_applied),
@@ -162,7 +186,51 @@ def fixed_strang_steps(*, z, K, h, n_steps, is_rec, A0, Bp, Bo, Klqr_z, Ce, Phi,
                   np.ascontiguousarray(r_steps, dtype=float),
                   np.ascontiguousarray(r_half, dtype=float),
                   np.ascontiguousarray(r_end, dtype=float), Ez, Kff, has_ez, has_kff,
-                  *_flat_chains(chains), u_max)
+                  *_flat_chains(chains), u_max, segs, bool(gdiag), gd)
+
+
+def column_segments(A, *, max_gap: int = 8):
+    """The nonzeros of a matrix as runs of consecutive rows in each column.
+
+    ``A @ x`` is then ``out[r0:r0 + n] += vals[p:p + n] * x[col]`` over the runs (contiguous,
+    vectorisable updates that skip the zero blocks); gaps of at most ``max_gap`` zeros inside
+    a column are kept in their run.
+
+    Parameters
+    ----------
+    A : ndarray, shape (r, c)
+    max_gap : int
+        Longest run of zeros kept inside a run.
+
+    Returns
+    -------
+    tuple of ndarray
+        ``(col, row0, length, ptr, vals)``: per run its column, first row, length and offset
+        into ``vals`` (``ptr``, one more entry than runs).
+
+    Examples
+    --------
+    >>> col, row0, n, ptr, vals = column_segments(np.array([[1.0, 0], [2, 0], [0, 0], [0, 3]]))
+    >>> col.tolist(), row0.tolist(), n.tolist(), vals.tolist()
+    ([0, 1], [0, 3], [2, 1], [1.0, 2.0, 3.0])
+    """
+    A = np.asarray(A, dtype=float)
+    col, row0, length, vals = [], [], [], []
+    for k in range(A.shape[1]):
+        rows = np.flatnonzero(A[:, k])
+        if not rows.size:
+            continue
+        cut = np.flatnonzero(np.diff(rows) > max_gap + 1) + 1
+        for run in np.split(rows, cut):
+            col.append(k)
+            row0.append(run[0])
+            length.append(run[-1] - run[0] + 1)
+            vals.append(A[run[0]:run[-1] + 1, k])
+    ptr = np.cumsum([0] + length)
+    i64 = np.int64
+    return (np.array(col, dtype=i64), np.array(row0, dtype=i64), np.array(length, dtype=i64),
+            np.asarray(ptr, dtype=i64),
+            np.concatenate(vals) if vals else np.zeros(0))
 
 
 def _flat_chains(chains):
@@ -182,7 +250,7 @@ def _steps(z, K, h, n_steps, is_rec, A0, Bp, Bo, Klqr_z, Ce, Phi, G_s, numM, hnu
            hnumu_full, use_mu, nulam, V, Vi, BtPz, any_nu, phi_idx, p, adapt_y, obs_applied,
            use_rk4, n_delay, has_lim, lower, upper, thr2, rec_z, rec_K, rec_udel, alive,
            div_t, div_norm, last_rec, r_steps, r_half, r_end, Ez, Kff, has_ez, has_kff, chain_idx,
-           chain_step, chain_ptr, chain_diff, u_max):
+           chain_step, chain_ptr, chain_diff, u_max, segs, gdiag, gd):
     # Member-last copies: every innermost loop runs over the members, which are independent
     # (SIMD lanes); per member the operations and their order are those of the numpy steps.
     b, N = z.shape
@@ -220,20 +288,16 @@ def _steps(z, K, h, n_steps, is_rec, A0, Bp, Bo, Klqr_z, Ce, Phi, G_s, numM, hnu
                     PhiT[s, r, k, i] = Phi[s, i, r, k]
                 for c in range(d):
                     GT[s, r, c, i] = G_s[s, i, r, c]
-    # One member (a single large loop): contiguous copies, so that the large products go
-    # to BLAS (np.dot) instead of loops over a batch of one.
+    # One member (a single large loop): its products go through the nonzero runs of the
+    # matrices (``segs``) instead of loops over a batch of one.
     one = 1 if b == 1 else 0
-    A0c = np.ascontiguousarray(A0[0]) if one else np.empty((0, N))
-    Buc = np.ascontiguousarray(Bp[0] + Bo[0]) if one else np.empty((0, m))
-    Bpc = np.ascontiguousarray(Bp[0]) if one else np.empty((0, m))
-    Boc = np.ascontiguousarray(Bo[0]) if one else np.empty((0, m))
     PhiC = np.empty((S, d * one, N))
     GC = np.empty((S, d * one, d))
     if one:
         for s in range(S):
             PhiC[s] = Phi[s, 0]
             GC[s] = G_s[s, 0]
-    acc = np.empty((6, max(N, d) * one))
+    acc = np.empty((7, max(N + m + p, d) * one))
     hist = np.zeros((max(n_delay, 1), 4, m, b))
     ks = np.empty((4, N, b))
     us = np.empty((4, m, b))
@@ -259,7 +323,8 @@ def _steps(z, K, h, n_steps, is_rec, A0, Bp, Bo, Klqr_z, Ce, Phi, G_s, numM, hnu
     j = 0
     _record(zT, KT, hist, n_delay, 0, 0, rec_z, rec_K, rec_udel, alive, last_rec)
     _advance(zT, KT, 0.5, h, PhiT, GT, nMT, hnumu_half, use_mu, nlT, V, Vi, BtPz, any_nu,
-             False, phi, g, c0, ph, fac, r0, kp, q, tmp, one, PhiC, GC, acc)
+             False, phi, g, c0, ph, fac, r0, kp, q, tmp, one, PhiC, GC, acc,
+             phi_idx, segs[4], gdiag, gd)
     steps_done = n_steps
     for step in range(n_steps):
         slot = step % n_delay if n_delay else 0
@@ -267,7 +332,7 @@ def _steps(z, K, h, n_steps, is_rec, A0, Bp, Bo, Klqr_z, Ce, Phi, G_s, numM, hnu
             _rk4(zT, KT, h, A0T, BpT, BoT, Klqr_z, CeT, phi_idx, p, adapt_y, obs_applied,
                  n_delay, hist, slot, has_lim, lower, upper, ks, us, zs, u, ua, uo, e, tmp,
                  r_steps[step], r_half[step], r_end[step], Ez, Kff, has_ez, has_kff,
-                 chain_idx, chain_step, chain_ptr, chain_diff, one, A0c, Buc, Bpc, Boc, acc)
+                 chain_idx, chain_step, chain_ptr, chain_diff, one, segs, acc)
             for c in range(m):                  # |u| at every step (stage 1)
                 for i in range(b):
                     av = abs(us[0, c, i])
@@ -306,17 +371,19 @@ def _steps(z, K, h, n_steps, is_rec, A0, Bp, Bo, Klqr_z, Ce, Phi, G_s, numM, hnu
         last = step + 1 == n_steps
         if is_rec[step + 1]:
             _advance(zT, KT, 0.5, h, PhiT, GT, nMT, hnumu_half, use_mu, nlT, V, Vi, BtPz,
-                     any_nu, False, phi, g, c0, ph, fac, r0, kp, q, tmp, one, PhiC, GC, acc)
+                     any_nu, False, phi, g, c0, ph, fac, r0, kp, q, tmp, one, PhiC, GC, acc,
+             phi_idx, segs[4], gdiag, gd)
             j += 1
             _record(zT, KT, hist, n_delay, j, step + 1, rec_z, rec_K, rec_udel, alive,
                     last_rec)
             if not last:
                 _advance(zT, KT, 0.5, h, PhiT, GT, nMT, hnumu_half, use_mu, nlT, V, Vi, BtPz,
                          any_nu, True, phi, g, c0, ph, fac, r0, kp, q, tmp, one, PhiC, GC,
-                         acc)
+                         acc, phi_idx, segs[4], gdiag, gd)
         else:
             _advance(zT, KT, 1.0, h, PhiT, GT, nMT, hnumu_full, use_mu, nlT, V, Vi, BtPz,
-                     any_nu, False, phi, g, c0, ph, fac, r0, kp, q, tmp, one, PhiC, GC, acc)
+                     any_nu, False, phi, g, c0, ph, fac, r0, kp, q, tmp, one, PhiC, GC, acc,
+             phi_idx, segs[4], gdiag, gd)
     for i in range(b):
         for k in range(N):
             z[i, k] = zT[k, i]
@@ -347,12 +414,15 @@ def _record(zT, KT, hist, n_delay, j, step, rec_z, rec_K, rec_udel, alive, last_
 
 @_jit
 def _advance(zT, KT, frac, h, PhiT, GT, nMT, hnumu, use_mu, nlT, V, Vi, BtPz, any_nu, reuse,
-             phi, g, c0, ph, fac, r0, kp, q, tmp, one, PhiC, GC, acc):
+             phi, g, c0, ph, fac, r0, kp, q, tmp, one, PhiC, GC, acc, phi_idx, bt_seg, gdiag,
+             gd):
     """Exact gain flow over ``frac·h`` with the states frozen (the numpy gain flow of :mod:`ocmsweep.core.fixed_step`).
 
     ``reuse``: the states have not changed since the last call with the same ``frac``
     (the second half step around a stored sample), so ``φ``, ``Γφ``, ``B^T P e`` and the
     ``φ1`` factors kept in ``phi, g, c0, ph, fac`` are the values a recomputation would give.
+    One member (``one``): ``φ_0 = z[phi_idx]``, ``B^T P e`` through ``bt_seg`` and, with
+    ``gdiag``, ``Γφ`` elementwise with the diagonals ``gd``.
     """
     N, b = zT.shape
     S, m, d = KT.shape[0], KT.shape[1], KT.shape[2]
@@ -362,12 +432,22 @@ def _advance(zT, KT, frac, h, PhiT, GT, nMT, hnumu, use_mu, nlT, V, Vi, BtPz, an
             z1, av = acc[4, :N], acc[5, :d]
             for k in range(N):
                 z1[k] = zT[k, 0]
-            np.dot(PhiC[s], z1, av)
+            if s == 0:
+                for r in range(d):
+                    av[r] = 0.0
+                for r in range(phi_idx.shape[0]):
+                    av[r] = z1[phi_idx[r]]
+            else:
+                np.dot(PhiC[s], z1, av)
             for r in range(d):
                 phi[s, r, 0] = av[r]
-            np.dot(GC[s], av, acc[0, :d])
-            for r in range(d):
-                g[s, r, 0] = acc[0, r]
+            if gdiag:
+                for r in range(d):
+                    g[s, r, 0] = gd[s, r] * av[r]
+            else:
+                np.dot(GC[s], av, acc[0, :d])
+                for r in range(d):
+                    g[s, r, 0] = acc[0, r]
         elif not reuse:
             for r in range(d):
                 for i in range(b):
@@ -382,13 +462,18 @@ def _advance(zT, KT, frac, h, PhiT, GT, nMT, hnumu, use_mu, nlT, V, Vi, BtPz, an
                     for i in range(b):
                         g[s, r, i] += GT[s, r, c, i] * phi[s, c, i]
         if not reuse:
-            for c in range(m):
-                for i in range(b):
-                    c0[s, c, i] = 0.0
-                for k in range(N):
-                    a = BtPz[c, k]
+            if one:
+                segment_matvec(bt_seg, acc[4, :N], acc[0, :m], False)
+                for c in range(m):
+                    c0[s, c, 0] = acc[0, c]
+            else:
+                for c in range(m):
                     for i in range(b):
-                        c0[s, c, i] += a * zT[k, i]
+                        c0[s, c, i] = 0.0
+                    for k in range(N):
+                        a = BtPz[c, k]
+                        for i in range(b):
+                            c0[s, c, i] += a * zT[k, i]
             if any_nu:
                 for i in range(b):
                     tmp[0, i] = 0.0
@@ -454,8 +539,7 @@ def _advance(zT, KT, frac, h, PhiT, GT, nMT, hnumu, use_mu, nlT, V, Vi, BtPz, an
 @_jit
 def _rk4(zT, KT, h, A0T, BpT, BoT, Klqr_z, CeT, phi_idx, p, adapt_y, obs_applied, n_delay,
          hist, slot, has_lim, lower, upper, ks, us, zs, u, ua, uo, e, tmp, r0, rm, r1, Ez, Kff,
-         has_ez, has_kff, chain_idx, chain_step, chain_ptr, chain_diff, one, A0c, Buc, Bpc,
-         Boc, acc):
+         has_ez, has_kff, chain_idx, chain_step, chain_ptr, chain_diff, one, segs, acc):
     """One RK4 step of every member with frozen gains (the numpy RK4 step of :mod:`ocmsweep.core.fixed_step`), in place; the command
     is ``r0`` at the start, ``rm`` in the middle and ``r1`` at the end of the step."""
     N, b = zT.shape
@@ -474,21 +558,33 @@ def _rk4(zT, KT, h, A0T, BpT, BoT, Klqr_z, CeT, phi_idx, p, adapt_y, obs_applied
             else:
                 for i in range(b):
                     zs[k, i] = zT[k, i] + (0.5 * h) * ks[st - 1, k, i]
+        wz = acc[0, :N + m + p]
+        if one:                                     # [A0; K_lqr; Ce] zs (one member)
+            z1 = acc[4, :N]
+            for k in range(N):
+                z1[k] = zs[k, 0]
+            segment_matvec(segs[0], z1, wz, False)
+            if segs[5][0].shape[0]:                 # + U (V z)
+                lr = acc[6, :N]                     # V z in its first r entries
+                segment_matvec(segs[5], z1, lr, False)
+                segment_matvec(segs[6], lr, wz, True)
         if adapt_y:
             for r in range(p):
                 for i in range(b):
-                    e[r, i] = 0.0
-                for k in range(N):
-                    for i in range(b):
-                        e[r, i] += CeT[r, k, i] * zs[k, i]
+                    e[r, i] = wz[N + m + r] if one else 0.0
+                if not one:
+                    for k in range(N):
+                        for i in range(b):
+                            e[r, i] += CeT[r, k, i] * zs[k, i]
         for c in range(m):
             for i in range(b):
-                tmp[0, i] = 0.0                               # base
+                tmp[0, i] = wz[N + c] if one else 0.0         # base
                 tmp[1, i] = 0.0                               # K_x x̂
-            for k in range(N):
-                a = Klqr_z[c, k]
-                for i in range(b):
-                    tmp[0, i] += a * zs[k, i]
+            if not one:
+                for k in range(N):
+                    a = Klqr_z[c, k]
+                    for i in range(b):
+                        tmp[0, i] += a * zs[k, i]
             for k in range(phi_idx.shape[0]):
                 ik = phi_idx[k]
                 for i in range(b):
@@ -527,24 +623,21 @@ def _rk4(zT, KT, h, A0T, BpT, BoT, Klqr_z, CeT, phi_idx, p, adapt_y, obs_applied
                 if obs_applied:
                     for c in range(m):
                         uo[c, i] = ua[c, i]
-        if one:                                     # BLAS products (one member)
-            a3, a4, a5, z1 = acc[0, :N], acc[1, :N], acc[2, :N], acc[4, :N]
+        if one:                                     # the input columns (one member)
+            a4, a5 = acc[1, :N], acc[2, :N]
             u1, o1 = acc[3, :m], acc[5, :m]
-            for k in range(N):
-                z1[k] = zs[k, 0]
             for c in range(m):
                 u1[c] = ua[c, 0]
                 o1[c] = uo[c, 0]
-            np.dot(A0c, z1, a3)
             if same:
-                np.dot(Buc, u1, a4)
+                segment_matvec(segs[1], u1, a4, False)
                 for r in range(N):
-                    ks[st, r, 0] = a3[r] + a4[r]
+                    ks[st, r, 0] = wz[r] + a4[r]
             else:
-                np.dot(Bpc, u1, a4)
-                np.dot(Boc, o1, a5)
+                segment_matvec(segs[2], u1, a4, False)
+                segment_matvec(segs[3], o1, a5, False)
                 for r in range(N):
-                    ks[st, r, 0] = (a3[r] + a4[r]) + a5[r]
+                    ks[st, r, 0] = (wz[r] + a4[r]) + a5[r]
             if has_ez:
                 for r in range(N):
                     ez = 0.0
@@ -642,14 +735,35 @@ def _cexpm1_div(X):
 
 
 @_jit
-def _matvec_t(AT, x, out):
-    """``out = A x`` from ``AT = A^T`` (C order): column by column (vectorisable)."""
-    for r in range(out.shape[0]):
-        out[r] = 0.0
-    for k in range(AT.shape[0]):
-        xk = x[k]
-        for r in range(AT.shape[1]):
-            out[r] += AT[k, r] * xk
+def segment_matvec(seg, x, out, add):
+    """``out = A x`` (``add``: ``out += A x``) from the runs of :func:`column_segments`.
+
+    Parameters
+    ----------
+    seg : tuple of ndarray
+        :func:`column_segments` of ``A`` (r, c).
+    x : ndarray, shape (c,)
+    out : ndarray, shape (r,)
+        Written (or added to) in place.
+    add : bool
+
+    Examples
+    --------
+    >>> A = np.array([[1.0, 0.0], [0.0, 2.0]]); out = np.zeros(2)
+    >>> segment_matvec(column_segments(A), np.array([3.0, 4.0]), out, False); out
+    array([3., 8.])
+    """
+    col, row0, length, ptr, vals = seg
+    if not add:
+        for r in range(out.shape[0]):
+            out[r] = 0.0
+    for j in range(col.shape[0]):
+        xk = x[col[j]]
+        n = length[j]
+        o = out[row0[j]:row0[j] + n]            # views: the update loop vectorises
+        v = vals[ptr[j]:ptr[j] + n]
+        for r in range(n):
+            o[r] += v[r] * xk
 
 
 @_jit

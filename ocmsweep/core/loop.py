@@ -98,6 +98,10 @@ class LoopSystem:
     Kff : ndarray, shape (m, q) or None
     weight : ndarray, shape (S, m_K, d)
         1 for the real gain entries (0 for padding), used in the error norm.
+    A0_split : tuple of ndarray, optional
+        ``(A_s, U, V)`` with ``A0[0] = A_s + U V`` (one member; shapes (N, N), (N, r),
+        (r, N)): a sparse part and a low-rank one (an observer's output injection
+        ``L C``), which the compiled steps multiply separately; checked to rounding.
     """
 
     A0: np.ndarray
@@ -119,10 +123,17 @@ class LoopSystem:
     Ez: Optional[np.ndarray]
     Kff: Optional[np.ndarray]
     weight: np.ndarray
+    A0_split: Optional[tuple] = None
 
     def __post_init__(self):
         has_D = self.Dp is not None and bool(np.any(self.Dp != 0) or np.any(self.Dc != 0))
         object.__setattr__(self, "has_D", has_D)
+        if self.A0_split is not None:
+            A_s, U, V = self.A0_split
+            scale = np.abs(self.A0).max(initial=0.0)
+            if self.A0.shape[0] != 1 or not np.allclose(A_s + U @ V, self.A0[0], rtol=0.0,
+                                                        atol=1e-12 * max(scale, 1.0)):
+                raise ValueError("A0_split does not reproduce A0 (one member, to rounding)")
 
     @property
     def lim(self) -> Optional[Callable]:

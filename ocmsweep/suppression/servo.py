@@ -1223,6 +1223,14 @@ def flutter_loop_system(design: FlutterDesign, reference: ReferenceModel, plant:
     A0[0, ix, :n_p] = L @ p.C
     A0[0, ix, ix] = ctl.A - L @ ctl.C
     A0[0, N:, N:] = A_ref
+    A_s = A0[0].copy()                                  # A0 = A_s + U V: the observer's
+    A_s[ix, :n_p] = 0.0                                 # output injection L (C_p x - C_c x̂)
+    A_s[ix, ix] = ctl.A                                 # kept apart (rank n_y, dense)
+    U = np.zeros((Nz, L.shape[1]))
+    U[ix] = L
+    V = np.zeros((L.shape[1], Nz))
+    V[:, :n_p] = p.C
+    V[:, ix] = -ctl.C
     Bp = np.zeros((1, Nz, m))                           # what u_a reaches: plant, sensors
     Bp[0, :n_p] = p.B
     Bp[0, ix] = L @ p.D
@@ -1247,7 +1255,7 @@ def flutter_loop_system(design: FlutterDesign, reference: ReferenceModel, plant:
                       Gam=np.diag(Gam)[None, None], nu=np.full((1, 1), float(nu_x)), M=M,
                       C_e=C_e, limits=limits, obs_applied=observer_input == "applied",
                       Ce_eps=None, Dp=None, Dc=None, p=0, Ez=Ez, Kff=loop.g_r,
-                      weight=weight)
+                      weight=weight, A0_split=(A_s, U, V))
 
 
 def simulate_adaptive(design: FlutterDesign, reference: ReferenceModel, plant: AsePlant, *,
