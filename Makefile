@@ -18,6 +18,8 @@ $(BIN)/python:
 
 $(VENV)/.installed: pyproject.toml | $(BIN)/python
 	$(BIN)/python -m pip install --quiet -e ".[test]"
+	@echo "compiling the simulation kernels into numba's cache (once, about a minute)"
+	$(BIN)/python -c "from ocmsweep.core.kernels import warm_up; warm_up()"
 	touch $@
 
 install: $(VENV)/.installed

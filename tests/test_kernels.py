@@ -178,3 +178,33 @@ def test_column_segments_reproduce_the_dense_product(max_gap):
         np.testing.assert_allclose(out, A @ x, rtol=1e-13, atol=1e-13)
         KR.segment_matvec(seg, x, out, True)
         np.testing.assert_allclose(out, 2 * (A @ x), rtol=1e-13, atol=1e-13)
+
+
+def test_compiled_loop_is_found_in_the_cache_after_a_run(monkeypatch):
+    """After a compiled run the on-disk cache holds the loop (``kernels_cached``), so a new
+    process neither compiles again nor announces it; with no cached loop and nothing
+    compiled in the process, one line says that compiling starts."""
+    import logging
+    from ocmsweep.core.jit import cache_dir
+    _run(True, monkeypatch, nu_x=0.5, t_final=0.05)
+    if cache_dir() is not None:
+        assert KR.kernels_cached()
+    records = []
+    handler = logging.Handler()
+    handler.emit = records.append
+    log = logging.getLogger("ocmsweep")
+    log.addHandler(handler)
+    try:
+        orig = KR._steps
+
+        class Fresh:                             # a loop compiled in no process yet
+            signatures = []
+
+            def __call__(self, *a):
+                return orig(*a)
+        monkeypatch.setattr(KR, "_steps", Fresh())
+        monkeypatch.setattr(KR, "kernels_cached", lambda: False)
+        _run(True, monkeypatch, nu_x=0.5, t_final=0.05)
+    finally:
+        log.removeHandler(handler)
+    assert len(records) == 1 and "compiling the simulation kernels" in records[0].getMessage()

@@ -23,10 +23,16 @@ its call overhead rather than its arithmetic (~6 µs per member and step); compi
 
 from __future__ import annotations
 
-from .jit import njit
+import logging
+
 import numpy as np
 
-__all__ = ["kernel_supports", "fixed_strang_steps", "column_segments", "segment_matvec"]
+from .jit import cache_dir, njit
+
+__all__ = ["kernel_supports", "fixed_strang_steps", "column_segments", "segment_matvec",
+           "kernels_cached", "warm_up"]
+
+_log = logging.getLogger("ocmsweep")
 
 
 def kernel_supports(*, has_D: bool) -> bool:
@@ -178,6 +184,9 @@ def fixed_strang_steps(*, z, K, h, n_steps, is_rec, A0, Bp, Bo, Klqr_z, Ce, Phi,
     else:
         segs = (column_segments(np.zeros((0, 0))),) * 7
         gdiag, gd = False, np.zeros((K.shape[0], d))
+    if not _steps.signatures and not kernels_cached():
+        _log.warning("ocmsweep: compiling the simulation kernels once (about a minute; "
+                     "cached in %s)", cache_dir() or "memory only: no writable cache")
     return _steps(z, K, float(h), int(n_steps), is_rec, A0, Bp, Bo, Klqr_z, Ce, Phi, G_s,
                   numM, hnumu_half, hnumu_full, bool(use_mu), nulam, V, Vi, BtPz,
                   bool(any_nu), np.ascontiguousarray(phi_idx, dtype=np.int64), int(p), bool(adapt_y), bool(obs_applied),
@@ -187,6 +196,49 @@ def fixed_strang_steps(*, z, K, h, n_steps, is_rec, A0, Bp, Bo, Klqr_z, Ce, Phi,
                   np.ascontiguousarray(r_half, dtype=float),
                   np.ascontiguousarray(r_end, dtype=float), Ez, Kff, has_ez, has_kff,
                   *_flat_chains(chains), u_max, segs, bool(gdiag), gd)
+
+
+def kernels_cached() -> bool:
+    """Whether numba's on-disk cache holds the compiled step loop (no compile on first use).
+
+    Returns
+    -------
+    bool
+        An index of :func:`fixed_strang_steps`' compiled loop for this source and Python is
+        in :func:`ocmsweep.core.jit.cache_dir` (numba still checks it when loading).
+
+    Examples
+    --------
+    >>> isinstance(kernels_cached(), bool)
+    True
+    """
+    import inspect
+    import os
+    import sys
+    where = getattr(getattr(_steps, "_cache", None), "cache_path", None)   # numba's choice
+    if not where or not os.path.isdir(where):
+        return False
+    line = inspect.getsourcelines(_steps.py_func)[1]
+    index = f"kernels._steps-{line}.py{sys.version_info[0]}{sys.version_info[1]}.nbi"
+    return os.path.isfile(os.path.join(where, index))
+
+
+def warm_up() -> None:
+    """Compile the step loop into the on-disk cache now (``make install`` calls it), so that
+    the first simulation does not spend a minute compiling.
+
+    Examples
+    --------
+    >>> warm_up()                                              # doctest: +SKIP
+    """
+    from .ocm import design_ocm
+    from .simulate import simulate
+    from ..models.linear_model import LinearModel
+    m = LinearModel.from_matrices([[1.0]], [[-3.0]], [[1.0]])
+    one = np.eye(1)
+    d = design_ocm(m, Q_lqr=one, R_lqr=one, Q_est=one, R_est=one, Q_lyap=one)
+    simulate(d, m, x0=[1.0], gamma_x=1.0, nu_x=np.array([0.1, 0.5]), t_final=0.01,
+             method="rk4")
 
 
 def column_segments(A, *, max_gap: int = 8):

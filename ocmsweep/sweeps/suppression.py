@@ -56,10 +56,11 @@ def run_suppression_cases(design: S.FlutterDesign, reference: S.ReferenceModel,
                           max_steps: int = 10_000_000) -> SuppressionCases:
     """The runs of Figs. 12-14 (and optional readings and map), each checked by step halving.
 
-    Phase 1 runs (a) and (b) (and their checks); phase 2 the adaptive runs, each at the
-    step set by its gain-oscillation rate along run (b) (:func:`R.nominal_sigma`,
-    :func:`R.case_step`), unless ``settings.dt`` fixes the step.  Runs are spread over
-    ``backend`` (one task per run and step).
+    Phase 1 runs (a) and (b) at their steps; phase 2 the adaptive runs, each at the step
+    set by its gain-oscillation rate along run (b) (:func:`R.nominal_sigma`,
+    :func:`R.case_step`; unless ``settings.dt`` fixes the step), together with every
+    half-step check, longest first.  Runs are spread over ``backend`` (one task per run and
+    step).
 
     Parameters
     ----------
@@ -100,45 +101,37 @@ def run_suppression_cases(design: S.FlutterDesign, reference: S.ReferenceModel,
     def steps(st, dt):
         return int(np.ceil(st.t_final / dt - 1e-9)) * (3 if st.check else 1)
 
-    def item(name, st, dt):
+    def budget(name, st, dt):
         n = steps(st, dt)
         if n > max_steps:
             raise ConfigError(f"run {name!r} needs {n:,} integration steps (dt = {dt:.3g} s"
                               f"{' and dt/2' if st.check else ''}), more than "
                               f"{max_steps:,}; raise the limit or set suppression.runs.dt",
                               key="limits.max_simulation_steps")
-        out = [(name, st, dt)]
-        if st.check:
-            out.append((name, st, dt / 2))
-        return out
 
     def run(items):
-        return run_chunks(_case_worker, task, items, backend=backend, chunk_size=1)
+        """``{key: CaseResult}`` of ``{key: (name, settings, dt)}``, longest runs first."""
+        keys = sorted(items, key=lambda k: -items[k][1].t_final / items[k][2])
+        res = run_chunks(_case_worker, task, [items[k] for k in keys], backend=backend,
+                         chunk_size=1)
+        return dict(zip(keys, res))
 
-    def checked(results, n):
-        """Pair each run with its check (items were appended run, check)."""
-        out, k = [], 0
-        for _ in range(n):
-            c = results[k]
-            if settings.check:                         # report the run at half the step
-                c = R.with_convergence(results[k + 1], c)
-                k += 2
-            else:
-                k += 1
-            out.append(c)
-        return out
+    def paired(res, key):
+        """The run at dt/2 reported with its check against dt (or the run alone)."""
+        return R.with_convergence(res[key, "dt/2"], res[key, "dt"]) if settings.check \
+            else res[key, "dt"]
 
     want = [c for c in R.CASE_NAMES if c in cases]
     first = [c for c in want if c != "adaptive"]
     if "adaptive" in want or readings or len(map_gamma_scale):
         if "nominal_flutter" not in first:
             first.append("nominal_flutter")           # the pilot of the adaptive runs
-    items = []
+    step = {c: settings.dt if fixed else R.case_step(c, design, reference, plant, settings)
+            for c in first}
     for c in first:
-        items += item(c, settings, settings.dt if fixed else
-                      R.case_step(c, design, reference, plant, settings))
-    done = dict(zip(first, checked(run(items), len(first))))
-    nominal = done.get("nominal_flutter")
+        budget(c, settings, step[c])
+    res = run({((c,), "dt"): (c, settings, step[c]) for c in first})
+    pilot = res.get((("nominal_flutter",), "dt"))       # (b) at its step
     system = S.flutter_loop_system(design, reference, plant, nu_x=settings.nu_x,
                                    gamma_x=np.zeros(design.plant.model.n_states + 1))
 
@@ -146,31 +139,41 @@ def run_suppression_cases(design: S.FlutterDesign, reference: S.ReferenceModel,
         if fixed:
             return st.dt
         sigma = 0.0
-        if nominal is not None and nominal.run is not None:
-            sigma = R.nominal_sigma(nominal.run, system, R.case_gamma_x(design.plant, st))
+        if pilot is not None and pilot.run is not None:
+            sigma = R.nominal_sigma(pilot.run, system, R.case_gamma_x(design.plant, st))
         return R.case_step("adaptive", design, reference, plant, st, sigma=sigma)
 
     # the readings and map cells a run within the budget allows are run, the others skipped
-    main = [settings] if "adaptive" in want else []
     optional = ([("reading", r, dataclasses.replace(settings, reading=r)) for r in readings]
                 + [("map", (float(g), float(nu)),
                     dataclasses.replace(settings, gamma_scale=float(g), nu_x=float(nu)))
                    for g in map_gamma_scale for nu in map_nu_x])
-    items2, kept, skipped = [], [], {}
-    for st in main:
-        items2 += item("adaptive", st, adaptive_dt(st))
+    runs2 = [(("main",), settings)] if "adaptive" in want else []
+    skipped = {}
+    if runs2:
+        budget("adaptive", settings, adaptive_dt(settings))
     for kind, key, st in optional:
         dt = adaptive_dt(st)
         if steps(st, dt) > max_steps:
             skipped[(kind, key)] = (f"needs {steps(st, dt):,} steps (dt = {dt:.3g} s), more "
                                     f"than limits.max_simulation_steps = {max_steps:,}")
             continue
-        items2 += item("adaptive", st, dt)
-        kept.append((kind, key))
-    res2 = checked(run(items2), len(main) + len(kept)) if items2 else []
-    if main:
-        done["adaptive"] = res2[0]
-    got = dict(zip(kept, res2[len(main):]))
+        runs2.append(((kind, key), st))
+    items2 = {}
+    for key, st in runs2:
+        dt = adaptive_dt(st)
+        items2[key, "dt"] = ("adaptive", st, dt)
+        if st.check:
+            items2[key, "dt/2"] = ("adaptive", st, dt / 2)
+    if settings.check:                                  # the checks of phase 1
+        items2.update({((c,), "dt/2"): (c, settings, step[c] / 2) for c in first})
+    res2 = run(items2) if items2 else {}
+    res.update(res2)
+    done = {c: paired(res, (c,)) for c in first}
+    nominal = done.get("nominal_flutter")
+    if "adaptive" in want:
+        done["adaptive"] = paired(res, ("main",))
+    got = {key: paired(res, key) for key, _ in runs2 if key != ("main",)}
     reads = tuple((r, got.get(("reading", r)), skipped.get(("reading", r)))
                   for r in readings)
     tmap = None
