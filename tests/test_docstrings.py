@@ -7,8 +7,7 @@ Two scopes:
   ``ocmsweep.models.linear_model``: a numpydoc docstring, every parameter under
   ``Parameters``, an ``Examples`` section, and the examples run (doctest).
 * The house — every public function of every module's ``__all__``: every parameter is
-  documented, and every module's examples run as doctests.  ``HOUSE_DEBT`` (the ratchet of
-  functions that predated this test) is now empty: every public function is documented.
+  documented, and every module's examples run as doctests.
 """
 
 from __future__ import annotations
@@ -17,9 +16,12 @@ import doctest
 import importlib
 import inspect
 import pkgutil
+import typing
 from pathlib import Path
+from typing import Annotated
 
 import pytest
+import typer
 
 import ocmsweep
 
@@ -30,12 +32,6 @@ ROOT = Path(__file__).resolve().parents[1]
 API_MODULES = ("ocmsweep", "ocmsweep.api.studies", "ocmsweep.api.results",
                "ocmsweep.api.commands", "ocmsweep.api.configure", "ocmsweep.models.builtin",
                "ocmsweep.models.linear_model")
-
-# Public functions with undocumented parameters when this test was written (issue 11): a
-# ratchet, paid off in full (196 entries; the last 168 in session 4).  A new entry needs a
-# reason; test_house_debt_is_not_stale fails on an entry that has been documented.
-HOUSE_DEBT: dict[str, set[str]] = {}
-
 
 def _public_modules():
     names = []
@@ -66,10 +62,31 @@ def _documented(doc) -> set:
     return names
 
 
+def _declared_help(func) -> set:
+    """Parameters of a typer command whose help is declared with the argument or option
+    (``Annotated[..., typer.Option(help=...)]`` or a ``typer.Option(...)`` default).
+
+    ``--help`` shows that text, so the command's docstring does not repeat it (the shared
+    options are declared once, in ``ocmsweep.cli._common``).
+    """
+    import typer.models
+
+    try:
+        hints = typing.get_type_hints(func, include_extras=True)
+    except Exception:                                   # not resolvable: nothing declared
+        hints = {}
+    out = set()
+    for name, p in inspect.signature(func).parameters.items():
+        infos = [m for m in getattr(hints.get(name), "__metadata__", ())] + [p.default]
+        if any(isinstance(i, typer.models.ParameterInfo) and i.help for i in infos):
+            out.add(name)
+    return out
+
+
 def _undocumented(func) -> list:
     doc = numpydoc.NumpyDocString(inspect.getdoc(func) or "")
     params = [n for n in inspect.signature(func).parameters if n not in ("self", "cls")]
-    have = _documented(doc)
+    have = _documented(doc) | _declared_help(func)
     return [n for n in params if n not in have]
 
 
@@ -149,15 +166,12 @@ def test_core_examples_run(modname):
 @pytest.mark.parametrize("modname", _public_modules())
 def test_house_parameters_documented(modname):
     mod = importlib.import_module(modname)
-    debt = HOUSE_DEBT.get(modname, set())
     bad = {}
     for name, obj in _own_public(mod):
         funcs = [(name, obj)] if inspect.isfunction(obj) else \
             [(f"{name}.{m}", (f.__func__ if isinstance(f, classmethod) else f))
              for m, f in _methods(obj)]
         for fname, f in funcs:
-            if fname in debt:
-                continue
             missing = _undocumented(f)
             if missing:
                 bad[fname] = missing
@@ -167,7 +181,7 @@ def test_house_parameters_documented(modname):
 @pytest.mark.parametrize("modname", [m for m in _public_modules()
                                      if m not in API_MODULES and m not in CORE_MODULES])
 def test_house_examples_run(modname, monkeypatch):
-    """The Examples of every other module (CLI, config, sweeps, io, plots, models, flutter,
+    """The Examples of every other module (CLI, config, sweeps, io, plots, models, suppression,
     workflows) are doctests and pass from the repository root; slow ones (the GTM
     stable set, a whole flutter-suppression run) are marked ``+SKIP`` with the output of a
     real run."""
@@ -176,18 +190,6 @@ def test_house_examples_run(modname, monkeypatch):
     res = doctest.testmod(mod, optionflags=doctest.ELLIPSIS | doctest.NORMALIZE_WHITESPACE,
                           verbose=False, report=True)
     assert res.failed == 0
-
-
-def test_house_debt_is_not_stale():
-    """Every HOUSE_DEBT entry is still undocumented (a documented one must leave the list)."""
-    for modname, names in HOUSE_DEBT.items():
-        mod = importlib.import_module(modname)
-        for name in names:
-            obj = mod
-            for part in name.split("."):
-                obj = getattr(obj, part)
-            f = obj.__func__ if isinstance(obj, classmethod) else obj
-            assert _undocumented(f), f"{modname}.{name} is documented: remove it from HOUSE_DEBT"
 
 
 def test_dataclass_field_defaults_are_not_methods():
@@ -233,3 +235,13 @@ def test_checker_catches_an_undocumented_parameter():
             Key.
         """
     assert _undocumented(g) == []
+
+
+def test_checker_takes_a_command_option_help_from_its_declaration():
+    """A typer command's option is documented by its declared help (what ``--help`` shows);
+    an option declared without help and not in the docstring is reported."""
+    def cmd(a: Annotated[int, typer.Option("--a", help="A.")] = 1,
+            b: Annotated[int, typer.Option("--b")] = 2,
+            c: int = typer.Option(3, "--c", help="C.")):
+        """Do something."""
+    assert _undocumented(cmd) == ["b"]

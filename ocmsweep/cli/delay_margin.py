@@ -27,7 +27,8 @@ def delay_margin_cli(
     chunk_size: ChunkSizeOpt = None, resume: ResumeOpt = False,
     method: Annotated[Optional[DelayMethod], typer.Option(
         "--method", case_sensitive=False, show_default="delay.method of the config",
-        help="Delay-margin algorithm.")] = None,
+        help="Delay-margin algorithm: pencil (Chen-Gu-Nett), frequency (broken loop), "
+             "auto (pencil up to delay.max_pencil_states states, else frequency).")] = None,
 ) -> None:
     """Time-delay margins t_d (s) of A_cl∞ and crossing frequencies ω (rad/s) versus ν.
 
@@ -38,51 +39,6 @@ def delay_margin_cli(
     Calls :func:`ocmsweep.workflows.delay_margin.delay_margin` and prints
     :func:`delay_tables` of its summary (or the summary itself with ``--format json``).
     ``NAME_delay.png`` (Fig. 1) is drawn for a sweep with one ν axis only.
-
-    Parameters
-    ----------
-    config : Path
-        CONFIG argument (required): the YAML scenario file.
-    nu : list of float, optional
-        ``--nu V`` (repeatable): evaluate only the diagonal points ν_x = ν_y = V (> 0)
-        and write them to ``NAME_delay_nu.h5``; no figure, and ``--resume`` does not
-        apply.  Default: the config's whole sweep, written to ``NAME_delay.h5``.
-    out : Path, optional
-        ``--out``/``-o``: output directory, created if missing (default ``results``).
-    jobs : int, optional
-        ``--jobs``/``-j``: parallel worker processes, >= 1 (default 2).
-    json_out : bool, optional
-        ``--json``: print the JSON summary, same as ``--format json`` (default off).
-    fmt : OutputFormat, optional
-        ``--format``/``-f``: what stdout gets, ``table`` (default; full width when piped),
-        ``csv`` or ``json``; ``--json`` with another ``--format`` is an error.
-    no_plot : bool, optional
-        ``--no-plot``: do not write PNG figures (default: write them).
-    progress : bool, optional
-        ``--progress/--no-progress``: progress on stderr, a bar with ETA on a terminal,
-        else a line every 10 s (default on).
-    backend : BackendName, optional
-        ``--backend``: ``loky`` (default: local processes) or ``dask`` (a
-        dask.distributed cluster, needs ``--scheduler``).
-    scheduler : str, optional
-        ``--scheduler``: dask scheduler address ``tcp://HOST:PORT`` (default none).
-    chunk_size : int, optional
-        ``--chunk-size``: items per saved chunk, >= 1, the unit of ``--resume`` (default:
-        chosen from the grid size and ``--jobs``, about four chunks per worker).
-    resume : bool, optional
-        ``--resume``: continue an interrupted sweep from the chunks saved in
-        ``NAME*.h5.partial/`` (default off: start afresh).
-    method : DelayMethod, optional
-        ``--method``: ``auto`` (pencil up to ``delay.max_pencil_states`` states, the
-        frequency method above), ``pencil`` (Chen-Gu-Nett matrix pencil) or ``frequency``
-        (broken-loop frequency method); default: ``delay.method`` of the config.
-
-    Raises
-    ------
-    typer.Exit
-        Exit status 2 after one line ``error: <key>: <message>`` on stderr for input the
-        user can fix (a bad config value or option, an unreadable file, out of memory);
-        nothing is half-written.  Exit status 130 on Ctrl-C.
 
     Examples
     --------

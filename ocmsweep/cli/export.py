@@ -38,31 +38,6 @@ def export_cli(source: _Source, out: _MatOut = None,
     Calls :func:`ocmsweep.workflows.model_export.export_mat` and prints ``wrote PATH``
     on stdout.
 
-    Parameters
-    ----------
-    source : Path
-        SOURCE argument (required): a result file (``.h5``, written by any command) or a
-        YAML config (``.yaml``/``.yml``: its models and design).
-    out : Path, optional
-        ``--out``/``-o``: a ``.mat`` file name, or a directory for ``STEM.mat``
-        (default: beside the result file; ``results/`` for a config, where the file is
-        ``NAME_models.mat``).
-    fmt : ExportFormat, optional
-        ``--format``/``-f``: the target format; ``mat`` (MATLAB v5, the default and only
-        choice).
-    design : bool, optional
-        ``--design/--no-design``, for a config only: ``--design`` includes the OCM design
-        and fails when it has no solution; ``--no-design`` leaves it out; default
-        (neither): include it when the design succeeds, else ``note: ...`` on stderr.
-
-    Raises
-    ------
-    typer.Exit
-        Exit status 2 after one line ``error: <key>: <message>`` on stderr for input the
-        user can fix (a bad config value or option, an unreadable file, out of memory);
-        nothing is half-written.  Exit status 130 on Ctrl-C.  A missing result file is
-        ``error: RESULT: no such result file: PATH``.
-
     Examples
     --------
     In a shell::
@@ -99,27 +74,6 @@ def export_cli(source: _Source, out: _MatOut = None,
 def export_mat_cli(source: _Source, out: _MatOut = None, design: _Design = None) -> None:
     """Same as ``ocmsweep export SOURCE --format mat``.
     \f
-    Parameters
-    ----------
-    source : Path
-        SOURCE argument (required): a result file (``.h5``, written by any command) or a
-        YAML config (``.yaml``/``.yml``: its models and design).
-    out : Path, optional
-        ``--out``/``-o``: a ``.mat`` file name, or a directory for ``STEM.mat``
-        (default: beside the result file; ``results/`` for a config, where the file is
-        ``NAME_models.mat``).
-    design : bool, optional
-        ``--design/--no-design``, for a config only: ``--design`` includes the OCM design
-        and fails when it has no solution; ``--no-design`` leaves it out; default
-        (neither): include it when the design succeeds, else ``note: ...`` on stderr.
-
-    Raises
-    ------
-    typer.Exit
-        Exit status 2 after one line ``error: <key>: <message>`` on stderr for input the
-        user can fix (a bad config value or option, an unreadable file, out of memory);
-        nothing is half-written.  Exit status 130 on Ctrl-C.
-
     Examples
     --------
     In a shell::
@@ -150,20 +104,6 @@ def schema_cli(
     \f
     The schema is pydantic's ``Config.model_json_schema()`` with a ``$schema`` key
     (draft 2020-12) added.
-
-    Parameters
-    ----------
-    out : Path, optional
-        ``--out``/``-o``: write the schema to this file (its directory is created;
-        written atomically) and print ``wrote PATH`` on stderr; default: print the
-        schema on stdout.
-
-    Raises
-    ------
-    typer.Exit
-        Exit status 2 after one line ``error: <key>: <message>`` on stderr for input the
-        user can fix (a bad config value or option, an unreadable file, out of memory);
-        nothing is half-written.  Exit status 130 on Ctrl-C.
 
     Examples
     --------

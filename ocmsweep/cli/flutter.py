@@ -32,43 +32,6 @@ def flutter_cli(config: ConfigArg, out: OutOpt = OUT, jobs: JobsOpt = JOBS,
     runs one altitude per item (``--jobs``, ``--backend``, ``--resume`` apply); the wing's
     flutter-speed search runs in this process (``--backend dask`` is refused).
 
-    Parameters
-    ----------
-    config : Path
-        CONFIG argument (required): the YAML scenario file.
-    out : Path, optional
-        ``--out``/``-o``: output directory, created if missing (default ``results``).
-    jobs : int, optional
-        ``--jobs``/``-j``: parallel worker processes, >= 1 (default 2).
-    json_out : bool, optional
-        ``--json``: print the JSON summary, same as ``--format json`` (default off).
-    fmt : OutputFormat, optional
-        ``--format``/``-f``: what stdout gets, ``table`` (default; full width when piped),
-        ``csv`` or ``json``; ``--json`` with another ``--format`` is an error.
-    no_plot : bool, optional
-        ``--no-plot``: do not write PNG figures (default: write them).
-    progress : bool, optional
-        ``--progress/--no-progress``: progress on stderr, a bar with ETA on a terminal,
-        else a line every 10 s (default on).
-    backend : BackendName, optional
-        ``--backend``: ``loky`` (default: local processes) or ``dask`` (a
-        dask.distributed cluster, needs ``--scheduler``).
-    scheduler : str, optional
-        ``--scheduler``: dask scheduler address ``tcp://HOST:PORT`` (default none).
-    chunk_size : int, optional
-        ``--chunk-size``: items per saved chunk, >= 1, the unit of ``--resume`` (default:
-        chosen from the grid size and ``--jobs``, about four chunks per worker).
-    resume : bool, optional
-        ``--resume``: continue an interrupted sweep from the chunks saved in
-        ``NAME*.h5.partial/`` (default off: start afresh).
-
-    Raises
-    ------
-    typer.Exit
-        Exit status 2 after one line ``error: <key>: <message>`` on stderr for input the
-        user can fix (a bad config value or option, an unreadable file, out of memory);
-        nothing is half-written.  Exit status 130 on Ctrl-C.
-
     Examples
     --------
     In a shell::
@@ -193,28 +156,6 @@ def model_export_cli(
     ``design_A_ref``, ``design_K_ad_inf_unit``, ``design_G_x``, ``design_A_0``,
     ``design_A_1`` (A_cl∞ = A_0 + s A_1, Eq. 18) and ``design_rho``; in ``h5`` they form
     the group ``design``.
-
-    Parameters
-    ----------
-    config : Path
-        CONFIG argument (required): the YAML scenario file.
-    fmt : ModelFormat, optional
-        ``--format``/``-f``: ``mat`` (default; MATLAB v5, ``load`` reads it), ``npz`` or
-        ``h5``.
-    out : Path, optional
-        ``--out``/``-o``: output directory, created if missing (default ``results``).
-    design : bool, optional
-        ``--design/--no-design``: ``--design`` includes the OCM design and fails when the
-        design has no solution; ``--no-design`` leaves it out; default (neither): include
-        it when the design succeeds, else print ``note: no design written (...)`` on
-        stderr and write the models only.
-
-    Raises
-    ------
-    typer.Exit
-        Exit status 2 after one line ``error: <key>: <message>`` on stderr for input the
-        user can fix (a bad config value or option, an unreadable file, out of memory);
-        nothing is half-written.  Exit status 130 on Ctrl-C.
 
     Examples
     --------

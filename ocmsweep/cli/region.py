@@ -28,43 +28,6 @@ def region_cli(config: ConfigArg, out: OutOpt = OUT, jobs: JobsOpt = JOBS,
     ``NAME_max_nu_vs_norm.png`` (one perturbation axis, Fig. 7) and ``NAME_ltr_trend.png``
     (one ``rho`` axis).
 
-    Parameters
-    ----------
-    config : Path
-        CONFIG argument (required): the YAML scenario file.
-    out : Path, optional
-        ``--out``/``-o``: output directory, created if missing (default ``results``).
-    jobs : int, optional
-        ``--jobs``/``-j``: parallel worker processes, >= 1 (default 2).
-    json_out : bool, optional
-        ``--json``: print the JSON summary, same as ``--format json`` (default off).
-    fmt : OutputFormat, optional
-        ``--format``/``-f``: what stdout gets, ``table`` (default; full width when piped),
-        ``csv`` or ``json``; ``--json`` with another ``--format`` is an error.
-    no_plot : bool, optional
-        ``--no-plot``: do not write PNG figures (default: write them).
-    progress : bool, optional
-        ``--progress/--no-progress``: progress on stderr, a bar with ETA on a terminal,
-        else a line every 10 s (default on).
-    backend : BackendName, optional
-        ``--backend``: ``loky`` (default: local processes) or ``dask`` (a
-        dask.distributed cluster, needs ``--scheduler``).
-    scheduler : str, optional
-        ``--scheduler``: dask scheduler address ``tcp://HOST:PORT`` (default none).
-    chunk_size : int, optional
-        ``--chunk-size``: items per saved chunk, >= 1, the unit of ``--resume`` (default:
-        chosen from the grid size and ``--jobs``, about four chunks per worker).
-    resume : bool, optional
-        ``--resume``: continue an interrupted sweep from the chunks saved in
-        ``NAME*.h5.partial/`` (default off: start afresh).
-
-    Raises
-    ------
-    typer.Exit
-        Exit status 2 after one line ``error: <key>: <message>`` on stderr for input the
-        user can fix (a bad config value or option, an unreadable file, out of memory);
-        nothing is half-written.  Exit status 130 on Ctrl-C.
-
     Examples
     --------
     In a shell::

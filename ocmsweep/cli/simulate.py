@@ -19,10 +19,10 @@ __all__ = ["simulate_cli", "verify_cli", "transient_cli", "simulate_tables", "ve
 def simulate_cli(
     config: ConfigArg, out: OutOpt = OUT, jobs: JobsOpt = JOBS, json_out: JsonOpt = False,
     fmt: FormatOpt = None, no_plot: NoPlotOpt = False, progress: ProgressOpt = True,
-    nu: Annotated[Optional[float], typer.Option("--nu", help="Override ν_x = ν_y of every case.")] = None,
-    tau: Annotated[Optional[float], typer.Option("--tau", help="Override the input delay τ (s).")] = None,
+    nu: Annotated[Optional[float], typer.Option("--nu", help="Override ν_x = ν_y of every case (>= 0; 0 is MRAC).")] = None,
+    tau: Annotated[Optional[float], typer.Option("--tau", help="Override the input delay τ (s) of every case (>= 0).")] = None,
     gamma_scale: Annotated[Optional[float], typer.Option(
-        "--gamma-scale", help="Override the factor on Γ_x, Γ_y.")] = None,
+        "--gamma-scale", help="Override the factor on Γ_x, Γ_y of every case (>= 0).")] = None,
     no_check: NoCheckOpt = False,
 ) -> None:
     """Simulate the full OCM adaptive loop (Eqs. 1-7) for each case of the simulation section.
@@ -34,44 +34,6 @@ def simulate_cli(
     :func:`simulate_tables` of its summary (or the summary itself with ``--format json``).
     The files: ``NAME_sim.h5`` and, unless ``--no-plot``, ``NAME_sim.png`` (all cases)
     and ``NAME_CASE.png`` per case.
-
-    Parameters
-    ----------
-    config : Path
-        CONFIG argument (required): the YAML scenario file.
-    out : Path, optional
-        ``--out``/``-o``: output directory, created if missing (default ``results``).
-    jobs : int, optional
-        ``--jobs``/``-j``: parallel worker processes, >= 1 (default 2).
-    json_out : bool, optional
-        ``--json``: print the JSON summary, same as ``--format json`` (default off).
-    fmt : OutputFormat, optional
-        ``--format``/``-f``: what stdout gets, ``table`` (default; full width when piped),
-        ``csv`` or ``json``; ``--json`` with another ``--format`` is an error.
-    no_plot : bool, optional
-        ``--no-plot``: do not write PNG figures (default: write them).
-    progress : bool, optional
-        ``--progress/--no-progress``: progress on stderr, a bar with ETA on a terminal,
-        else a line every 10 s (default on).
-    nu : float, optional
-        ``--nu``: set ν_x = ν_y of every case (>= 0; 0 is MRAC); default: each case's own.
-    tau : float, optional
-        ``--tau``: set the input delay τ [s] of every case (>= 0); default: each case's.
-    gamma_scale : float, optional
-        ``--gamma-scale``: set the factor on Γ_x and Γ_y of every case (>= 0); default:
-        each case's.
-    no_check : bool, optional
-        ``--no-check``: skip the half-step rerun of each case (its ``convergence``).
-
-    Raises
-    ------
-    typer.Exit
-        Exit status 2 after one line ``error: <key>: <message>`` on stderr for input the
-        user can fix (a bad config value or option, an unreadable file, out of memory);
-        nothing is half-written.  Exit status 130 on Ctrl-C.
-        Exit status 3 after the output when a case without ``allow_divergence`` blew up
-        (``error: simulation.cases.K: case 'NAME' blew up at t = ... s ...``; the file
-        with the computed part is kept).
 
     Examples
     --------
@@ -196,32 +158,6 @@ def verify_cli(config: ConfigArg, out: OutOpt = OUT, jobs: JobsOpt = JOBS,
     Calls :func:`ocmsweep.workflows.simulate.verify` (the config's ``verify`` section),
     writes its summary atomically to ``NAME_verify.json`` and prints :func:`verify_tables`
     of it (or the summary with ``--format json``).
-
-    Parameters
-    ----------
-    config : Path
-        CONFIG argument (required): the YAML scenario file.
-    out : Path, optional
-        ``--out``/``-o``: output directory, created if missing (default ``results``).
-    jobs : int, optional
-        ``--jobs``/``-j``: parallel worker processes, >= 1 (default 2).
-    json_out : bool, optional
-        ``--json``: print the JSON summary, same as ``--format json`` (default off).
-    fmt : OutputFormat, optional
-        ``--format``/``-f``: what stdout gets, ``table`` (default; full width when piped),
-        ``csv`` or ``json``; ``--json`` with another ``--format`` is an error.
-    progress : bool, optional
-        ``--progress/--no-progress``: progress on stderr, a bar with ETA on a terminal,
-        else a line every 10 s (default on).
-
-    Raises
-    ------
-    typer.Exit
-        Exit status 2 after one line ``error: <key>: <message>`` on stderr for input the
-        user can fix (a bad config value or option, an unreadable file, out of memory);
-        nothing is half-written.  Exit status 130 on Ctrl-C.
-        Exit status 1 after the output when a comparison failed (``error: verify: N
-        comparison(s) failed ...``).
 
     Examples
     --------
@@ -364,45 +300,6 @@ def transient_cli(config: ConfigArg, out: OutOpt = OUT, jobs: JobsOpt = JOBS,
     Calls :func:`ocmsweep.workflows.simulate.transient` (the config's ``transient``
     section) and prints :func:`transient_tables` of its summary (or the summary itself
     with ``--format json``).
-
-    Parameters
-    ----------
-    config : Path
-        CONFIG argument (required): the YAML scenario file.
-    out : Path, optional
-        ``--out``/``-o``: output directory, created if missing (default ``results``).
-    jobs : int, optional
-        ``--jobs``/``-j``: parallel worker processes, >= 1 (default 2).
-    json_out : bool, optional
-        ``--json``: print the JSON summary, same as ``--format json`` (default off).
-    fmt : OutputFormat, optional
-        ``--format``/``-f``: what stdout gets, ``table`` (default; full width when piped),
-        ``csv`` or ``json``; ``--json`` with another ``--format`` is an error.
-    no_plot : bool, optional
-        ``--no-plot``: do not write PNG figures (default: write them).
-    progress : bool, optional
-        ``--progress/--no-progress``: progress on stderr, a bar with ETA on a terminal,
-        else a line every 10 s (default on).
-    backend : BackendName, optional
-        ``--backend``: ``loky`` (default: local processes) or ``dask`` (a
-        dask.distributed cluster, needs ``--scheduler``).
-    scheduler : str, optional
-        ``--scheduler``: dask scheduler address ``tcp://HOST:PORT`` (default none).
-    chunk_size : int, optional
-        ``--chunk-size``: simulation batches per saved chunk, >= 1, the unit of
-        ``--resume`` (default 1).
-    resume : bool, optional
-        ``--resume``: continue an interrupted sweep from the chunks saved in
-        ``NAME*.h5.partial/`` (default off: start afresh).
-    no_check : bool, optional
-        ``--no-check``: skip the half-step rerun of each batch (``step_change``).
-
-    Raises
-    ------
-    typer.Exit
-        Exit status 2 after one line ``error: <key>: <message>`` on stderr for input the
-        user can fix (a bad config value or option, an unreadable file, out of memory);
-        nothing is half-written.  Exit status 130 on Ctrl-C.
 
     Examples
     --------

@@ -36,36 +36,6 @@ def flutter_suppression_cli(config: ConfigArg, out: OutOpt = OUT, json_out: Json
     the figures also include ``NAME_accel_last_window.png`` and, when
     ``suppression.runs.map`` is set, ``NAME_transient_map.png``.
 
-    Parameters
-    ----------
-    config : Path
-        CONFIG argument (required): the YAML scenario file.
-    out : Path, optional
-        ``--out``/``-o``: output directory, created if missing (default ``results``).
-    json_out : bool, optional
-        ``--json``: print the JSON summary, same as ``--format json`` (default off).
-    fmt : OutputFormat, optional
-        ``--format``/``-f``: what stdout gets, ``table`` (default; full width when piped),
-        ``csv`` or ``json``; ``--json`` with another ``--format`` is an error.
-    progress : bool, optional
-        ``--progress/--no-progress``: progress on stderr, a bar with ETA on a terminal,
-        else a line every 10 s (default on).
-    simulate : bool, optional
-        ``--simulate``: also run the three time-domain cases of Figs. 12-14 (tracking
-        LQG only, + nominal flutter LQR, + OCM adaptive; ``suppression.runs``); default
-        off (the asymptotic analysis only, about 10 s on ``configs/gtm_suppression.yaml``).
-    jobs : int, optional
-        ``--jobs``/``-j``: worker processes for the runs (default 2).
-    no_check : bool, optional
-        ``--no-check``: skip the half-step rerun of each run (its ``convergence``).
-
-    Raises
-    ------
-    typer.Exit
-        Exit status 2 after one line ``error: <key>: <message>`` on stderr for input the
-        user can fix (a bad config value or option, an unreadable file, out of memory);
-        nothing is half-written.  Exit status 130 on Ctrl-C.
-
     Examples
     --------
     In a shell::

@@ -28,32 +28,9 @@ def tune_cli(config: ConfigArg, out: OutOpt = OUT, jobs: JobsOpt = JOBS,
     Writes NAME_tune.h5 and NAME_tune.png.
     \f
     Calls :func:`ocmsweep.workflows.tune.tune` and prints :func:`tune_tables` of its
-    summary (or the summary itself with ``--format json``).
-
-    Parameters
-    ----------
-    config : Path
-        CONFIG argument (required): the YAML scenario file with a ``tune`` section.
-    out : Path, optional
-        ``--out``/``-o``: output directory, created if missing (default ``results``).
-    jobs : int, optional
-        ``--jobs``/``-j``: parallel worker processes for the candidates, >= 1 (default 2).
-    json_out : bool, optional
-        ``--json``: print the JSON summary, same as ``--format json`` (default off).
-    fmt : OutputFormat, optional
-        ``--format``/``-f``: ``table`` (default), ``csv`` or ``json``.
-    no_plot : bool, optional
-        ``--no-plot``: do not write the PNG figure (default: write it).
-    progress : bool, optional
-        ``--progress/--no-progress``: progress on stderr (default on).
-
-    Raises
-    ------
-    typer.Exit
-        Exit status 2 after one line ``error: <key>: <message>`` on stderr for input the
-        user can fix; nothing is half-written.  Exit status 1 after the output when no
-        candidate meets ``tune.require`` (``error: tune.require: ...``) or the simulation
-        of the recommendation disagrees with the prediction.  130 on Ctrl-C.
+    summary (or the summary itself with ``--format json``).  Exit status 1 after the
+    output when no candidate meets ``tune.require`` or the simulation of the
+    recommendation disagrees with the prediction.
 
     Examples
     --------
