@@ -370,7 +370,7 @@ def transient_1000(repeat):
 @case
 def cli_help(repeat):
     """``ocmsweep --help`` and a usage error (fresh processes) vs ``python -c "import typer"``:
-    the CLI imports numpy/scipy/sweeps only inside the commands (issue 12)."""
+    the CLI imports numpy/scipy/sweeps only inside the commands."""
     import subprocess
 
     exe = [sys.executable, "-m", "ocmsweep"]
@@ -394,7 +394,7 @@ def cli_help(repeat):
 
 @case
 def sim_two_state_adaptive(repeat):
-    """Issue 14: the adaptive engine (RODAS5P, default tolerances) vs LSODA (rtol 1e-8) and
+    """The adaptive engine (RODAS5P, default tolerances) vs LSODA (rtol 1e-8) and
     the fixed engine, 30 s two-state runs, interleaved."""
     from sim_cases import sim_two_state_adaptive as run
     return run(max(3, repeat),
@@ -403,7 +403,7 @@ def sim_two_state_adaptive(repeat):
 
 @case
 def tune_two_state_vs_brute_force(repeat):
-    """Issue 23: ``ocmsweep tune`` on configs/two_state_tune.yaml (201 candidates, the
+    """``ocmsweep tune`` on configs/two_state_tune.yaml (201 candidates, the
     2-axis box; the time check off) against a brute-force grid over the box: the exact
     stable set at 21 x 21 plants (robust set) and t_d, tracking at 11 x 11 plants for every
     robust candidate.  Same answer: robust end, worst cases (the search's worst is at least

@@ -1,4 +1,4 @@
-"""Speed cases of issue 5 (wire into benchmarks/run.py with ``CASES.update(...)``).
+"""Speed cases of the simulation commands (wire into benchmarks/run.py with ``CASES.update(...)``).
 
 * ``sim_two_state_30s`` — one 30 s Fig. 5 run (Eq. 29 perturbed, Γ_x = 1e4 I, Γ_y = 1e4,
   x(0) = [10, -1], ν = 0.1); target < 1 s.  Baseline: the same run with explicit RK4 on the
@@ -74,7 +74,7 @@ if __name__ == "__main__":
                      indent=2))
 
 
-# ---- issue 14: the adaptive engine against the fixed-step engine and LSODA (same run) -------
+# ---- the adaptive engine against the fixed-step engine and LSODA (same run) ----------------
 
 def _two_state(nu, t_final, **kw):
     import numpy as np
@@ -90,7 +90,7 @@ def _two_state(nu, t_final, **kw):
 
 
 def sim_two_state_adaptive(repeat: int = 5, lsoda=None) -> dict:
-    """30 s two-state runs (Γ = 1e4, x0 = [10, -1], ν = 0.1 — the Fig. 5 case of the issue —
+    """30 s two-state runs (Γ = 1e4, x0 = [10, -1], ν = 0.1 — a Fig. 5 case —
     and the harder unstable ν = 1.5): the adaptive engine at its default tolerances vs
     ``lsoda(t_final, nu, rtol, atol)`` (scipy LSODA, rtol 1e-8, the script a user would
     write) vs the fixed-step engine (dt = 1 ms, ending at 30 s exactly), interleaved, best of
@@ -100,7 +100,7 @@ def sim_two_state_adaptive(repeat: int = 5, lsoda=None) -> dict:
     import numpy as np
     from timing import interleaved_times
     out = {"t_final_s": 30.0, "target": "adaptive at least as fast as LSODA (ratio >= 1) with "
-           "the final state within 1e-6 relative of the reference (the issue's run: nu = 0.1)",
+           "the final state within 1e-6 relative of the reference (the run at nu = 0.1)",
            "timing": f"best of {repeat}, the three interleaved"}
     T, dt = 30.0, 30.0 / 3000                     # samples every 10 ms, t_end = 30 s exactly
     for nu in (0.1, 1.5):
@@ -165,7 +165,7 @@ def scalar_delayed_adaptive(repeat: int = 1) -> dict:
 
 
 def suppression_simulate_converged(repeat: int = 1) -> dict:
-    """Issue 19: ``flutter-suppression configs/gtm_suppression.yaml --simulate`` (the three
+    """``flutter-suppression configs/gtm_suppression.yaml --simulate`` (the three
     runs of Figs. 12-14 at their automatic steps, each checked at half its step), 2 jobs,
     nothing written; target ≤ 30 s with every run converged to 1 %.  Reference, in the same
     bench run: the same three runs at a quarter of each step, their metrics compared."""
@@ -268,8 +268,8 @@ def rosenbrock_structured_solve(repeat: int = 3) -> dict:
             "max_rel_state_difference": diff}
 
 
-#: main when issue 14 was filed (the last commit of the session that filed it): the
-#: "today" of its targets.
+#: The baseline commit of the transient speed target: the code before the compiled
+#: fixed-step kernels and the adaptive engine, against which the ≥ 3× target is measured.
 ISSUE14_COMMIT = "6f456e1"
 
 
@@ -278,7 +278,7 @@ def transient_1000_vs_issue_time(repeat: int = 1, jobs: int = 2) -> dict:
     :data:`ISSUE14_COMMIT` (``git archive`` into a temporary folder), each in a fresh
     process (``transient_driver.py``), interleaved, best of at least two rounds (each
     includes process start-up and loading the compiled kernels; the first after a source
-    change also compiles them); issue 14's target is ≥ 3×."""
+    change also compiles them); the target is ≥ 3×."""
     import json
     import subprocess
     import sys

@@ -23,7 +23,7 @@ import sim_cases  # noqa: E402
 
 try:
     from ocmsweep.sweeps.simulation import run_transient
-except ImportError:                                   # the layout before the house redesign
+except ImportError:                                   # the baseline commit's module layout
     from ocmsweep.sim_sweep import run_transient
 
 cfg = sim_cases._cfg({"transient": {
@@ -32,7 +32,7 @@ cfg = sim_cases._cfg({"transient": {
     "tau": {"linear": [0.0, 0.009], "num": 10}}})
 import inspect  # noqa: E402
 
-# the same work on both sides: without the half-step check (issue 19) the issue-time code lacks
+# the same work on both sides: the baseline code has no half-step check, so it is off here too
 kw = {"check": False} if "check" in inspect.signature(run_transient).parameters else {}
 t0 = time.perf_counter()
 res = run_transient(cfg, jobs=jobs, **kw)

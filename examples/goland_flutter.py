@@ -1,4 +1,4 @@
-"""Flutter and divergence speed of the Goland wing at sea level (REFERENCE.md: 137.2 m/s).
+"""Flutter and divergence speed of the Goland wing at sea level (Goland & Luke 1948: 137.2 m/s).
 
 Run:  python examples/goland_flutter.py [OUT_DIR]        (writes goland_flutter.png/.h5)
 """

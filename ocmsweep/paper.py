@@ -475,7 +475,7 @@ def _figs12_14(ctx):
                    "accelerometer oscillation well below Fig. 13's"}
     if not has_sim:
         return [FigureRow(n, t, [], cmd, paper[n], "—",
-                          "pending: `flutter-suppression --simulate` (issue 13 items 1-3) is "
+                          "pending: `flutter-suppression --simulate` (the runs of Figs. 12-14) is "
                           "not available in this build yet")
                 for n, t in titles.items()]
     run = flutter_suppression(config=cfg, out_dir=ctx.work, simulate=True)

@@ -13,7 +13,8 @@ CONFIGS = ROOT / "configs"
 
 
 def unit_design(model, rho=None, **kw):
-    """Q = R = I for LQR, Kalman and Lyapunov: the paper's toy-problem choice (REFERENCE.md)."""
+    """Q = R = I for LQR, Kalman and Lyapunov: the choice behind the paper's printed toy-problem
+    gains (k_lqr = 1.3874, l = 2.4142, Section III.A; L = [8.3, 4.7], Section III.B.3)."""
     n, m, p = model.n_states, model.n_inputs, model.n_outputs
     return design_ocm(model, Q_lqr=np.eye(n), R_lqr=np.eye(m), Q_est=np.eye(n), R_est=np.eye(p),
                       Q_lyap=np.eye(n), rho=rho, **kw)

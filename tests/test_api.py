@@ -1,4 +1,4 @@
-"""The public Python API (ocmsweep/__init__.py, ocmsweep/api/): the issue-11 block verbatim,
+"""The public Python API (ocmsweep/__init__.py, ocmsweep/api/): the docs/api.md quick start,
 one code path with the CLI (identical arrays and HDF5), models in every form, errors with
 YAML key paths, typed results (to_xarray, plot, save)."""
 
@@ -27,15 +27,16 @@ from ocmsweep.workflows.simulate import simulate_cases
 ROOT = Path(__file__).resolve().parents[1]
 CONFIGS = ROOT / "configs"
 
-# Eq. (29) and its Fig. 5 / 6(b) perturbation (REFERENCE.md).
+# Eq. (29) and its Fig. 5 / 6(b) perturbation (paper Section III.B).
 A, B, C = [[1, 2], [1, 0.5]], [[1], [0]], [[0, 1]]
 PERT = dict(delta_A=0.05, delta_B=-0.05, delta_C=-0.05)
 # Paper: neutral at nu_x = nu_y = 1.175 (Fig. 5, 6b); exact value 1.17674 (configs/two_state.yaml,
 # checked against the eigenvalue map in test_nu_critical_matches_spectral_abscissa_map).
 NU_CRIT = 1.17674338
 
-# The block of issue 11, verbatim (it must run from a fresh interpreter).
-ISSUE_BLOCK = '''\
+# The quick-start block of docs/api.md (there with measured outputs in the comments); it must
+# run from a fresh interpreter.
+QUICK_START_BLOCK = '''\
 import numpy as np, control as ct, ocmsweep as ocm
 m = ct.ss([[1, 2], [1, 0.5]], [[1], [0]], [[0, 1]], 0)   # also: ocm.LinearModel, or (A, B, C[, D])
 p = ocm.perturb(m, delta_A=0.05, delta_B=-0.05, delta_C=-0.05)
@@ -83,7 +84,7 @@ def test_issue_block_runs_verbatim_in_a_fresh_interpreter(tmp_path):
     shutil.copy(CONFIGS / "two_state.yaml", tmp_path / "configs")
     env = {k: v for k, v in os.environ.items() if k != "MPLBACKEND"}
     env["MPLBACKEND"] = "Agg"           # the test machine has no display
-    out = subprocess.run([sys.executable, "-c", ISSUE_BLOCK + CHECKS], cwd=tmp_path, env=env,
+    out = subprocess.run([sys.executable, "-c", QUICK_START_BLOCK + CHECKS], cwd=tmp_path, env=env,
                          capture_output=True, text=True, timeout=600)
     assert out.returncode == 0, out.stderr
     lines = dict(line.split(" ", 1) for line in out.stdout.splitlines())
@@ -96,7 +97,7 @@ def test_issue_block_runs_verbatim_in_a_fresh_interpreter(tmp_path):
     g = float(lines["GROWTH"])
     assert g > 0          # nu = 1.5 > 1.17674: the adaptive loop grows (Fig. 5)
     U_F = float(lines["FLUTTER"].split()[0])
-    assert 135.0 <= U_F <= 141.0    # strip-theory range of the Goland wing (REFERENCE.md)
+    assert 135.0 <= U_F <= 141.0    # strip-theory range of the Goland wing (docs/ase_model.md Sec. 5)
 
 
 def test_nu_critical_and_intervals(two_state):
@@ -300,7 +301,7 @@ def test_goland_flutter_matches_the_shipped_config(tmp_path):
     assert f.flutter_speed == ref.result.flutter_speed
     assert f.flutter_omega == ref.result.flutter_omega
     assert f.divergence_speed == ref.result.divergence_speed
-    assert 135.0 <= f.flutter_speed <= 141.0 and 69.0 <= f.flutter_omega <= 71.0   # REFERENCE.md
+    assert 135.0 <= f.flutter_speed <= 141.0 and 69.0 <= f.flutter_omega <= 71.0   # docs/ase_model.md Sec. 5
     _assert_same_h5(f.save(tmp_path / "f.h5"), ref.h5_path)
     assert f.to_xarray()["growth_rate"].dims == ("speed",)
     with pytest.raises(AttributeError, match="aircraft"):

@@ -15,7 +15,7 @@ from ocmsweep.models.ase.atmosphere import isa, isa_ft
 from ocmsweep.models.ase.beam import beam_modes, uniform_beam
 from ocmsweep.models.ase.wing import (Flap, flutter_speed, goland_wing, wing_modal, wing_model)
 
-# Goland wing, SI data of REFERENCE.md (Goland 1945; Goland & Luke 1948)
+# Goland wing, SI data (Goland 1945; Goland & Luke 1948; docs/ase_model.md Sec. 5)
 SPAN, CHORD, EI, GJ, MASS, I_ALPHA = 6.096, 1.8288, 9.77e6, 0.99e6, 35.71, 8.64
 X_CG = 0.10 * CHORD                  # c.g. 43 % chord, EA 33 % chord
 RHO_SL = 1.225                       # ISA sea level [kg/m^3]
@@ -140,7 +140,7 @@ def goland_sea_level():
 
 def test_goland_flutter_at_sea_level(goland_sea_level):
     """Goland (1945) / Goland & Luke (1948): 137.2 m/s at 70.7 rad/s; strip-theory codes
-    135-141 m/s, 69-71 rad/s (REFERENCE.md).  The strip-theory numbers are for sea-level
+    135-141 m/s, 69-71 rad/s (docs/ase_model.md Sec. 5).  The strip-theory numbers are for sea-level
     density: strip-theory codes of the Goland example after Bisplinghoff, Ashley & Halfman
     use rho = 0.002378 slug/ft^3 (docs/ase_model.md, Sec. 5).
     """

@@ -1,6 +1,6 @@
-"""Issue 10, classes 4 and 5: ordinary bad input ends in ONE line ``error: <key>: <problem>``
-and exit status 2 (never a traceback, a usage block or a warning), and input that used to be
-silently accepted or ignored is refused.
+"""Ordinary bad input ends in ONE line ``error: <key>: <problem>`` and exit status 2 (never
+a traceback, a usage block or a warning), and input that would otherwise be silently
+accepted or ignored is refused.
 
 Every case runs through typer's CliRunner; the stderr-is-exactly-one-line contract is also
 checked on real subprocesses (the console script's ``main()``), where Python warnings and
@@ -165,8 +165,7 @@ def test_help_still_works():
 
 
 def test_one_point_axes_plot_without_warnings(tmp_path):
-    """The cause is fixed: a one-point ν axis no longer gives matplotlib singular limits
-    (two UserWarnings before)."""
+    """A one-point ν axis gives the plot non-singular limits: matplotlib warns nothing."""
     from ocmsweep.workflows import region
     cfg = _cfg(tmp_path, {**SCALAR, "sweep": {"nu_x": [1.0], "nu_y": [1.0]}})
     with warnings.catch_warnings(record=True) as seen:

@@ -1,4 +1,4 @@
-"""Command-line conventions (issue 12): shared options, formats, piped tables, names, schema."""
+"""Command-line conventions (docs/cli.md): shared options, formats, piped tables, names, schema."""
 
 import csv
 import io

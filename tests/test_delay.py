@@ -49,15 +49,28 @@ def k_star(des, nu):
     return float(des.K_lqr[0, 0] - (2.0 / nu) * des.K_unit[0, 0])
 
 
+def scalar_dde_margin(a, b):
+    """Closed form for x' = a x + b x(t - tau), |b| > |a| (stable at tau = 0).
+
+    A root at j omega needs j omega - a = b e^{-j omega tau}: the moduli give
+    omega = sqrt(b^2 - a^2) and the phases omega tau = -arg((j omega - a) / b) mod 2 pi.
+    """
+    omega = np.sqrt(b * b - a * a)
+    return (-np.angle((1j * omega - a) / b)) % (2 * np.pi) / omega, omega
+
+
 LITERATURE = [
-    # x' = -x(t - tau): tau* = pi/2 at omega = 1 (REFERENCE.md; classical).
-    pytest.param([[0.0]], [[-1.0]], np.pi / 2, 1.0, id="minus_x_delayed"),
-    # x' = -x - 2 x(t - tau): tau* = 2 pi / (3 sqrt 3) at omega = sqrt 3 (REFERENCE.md).
-    pytest.param([[-1.0]], [[-2.0]], 2 * np.pi / (3 * np.sqrt(3)), np.sqrt(3.0), id="scalar_a_b"),
-    # Chen-Gu-Nett example (REFERENCE.md: tau* ~ 6.1726); the digits are computed here by
-    # both methods (agreeing to 1e-14); omega = sqrt(0.19).
-    pytest.param([[-2.0, 0.0], [0.0, -0.9]], [[-1.0, 0.0], [-1.0, -1.0]], 6.172581371221289,
-                 np.sqrt(0.19), id="chen_gu_nett"),
+    # x' = -x(t - tau): the classical tau* = pi/2 at omega = 1.
+    pytest.param([[0.0]], [[-1.0]], *scalar_dde_margin(0.0, -1.0), id="minus_x_delayed"),
+    # x' = -x - 2 x(t - tau): tau* = 2 pi / (3 sqrt 3) at omega = sqrt 3.
+    pytest.param([[-1.0]], [[-2.0]], *scalar_dde_margin(-1.0, -2.0), id="scalar_a_b"),
+    # The 2-state example used with the Chen-Gu-Nett pencil (tau* ~ 6.1726 in the
+    # literature, docs/delay_margins.md Sec. 5).  A_0 diagonal and A_1 lower triangular: the
+    # characteristic function factors into x' = -2 x - x(t - tau) (|b| < |a|: stable for
+    # every delay) and x' = -0.9 x - x(t - tau), whose closed form gives tau* and
+    # omega = sqrt(0.19).
+    pytest.param([[-2.0, 0.0], [0.0, -0.9]], [[-1.0, 0.0], [-1.0, -1.0]],
+                 *scalar_dde_margin(-0.9, -1.0), id="chen_gu_nett"),
 ]
 
 
@@ -104,6 +117,15 @@ def test_literature_cases(A0, A1, tau_ref, omega_ref, method):
     assert dm.status == "finite" and dm.method == method
     assert abs(dm.tau - tau_ref) < TAU_TOL
     assert dm.omega == pytest.approx(omega_ref, rel=OMEGA_TOL)
+
+
+def test_closed_form_gives_the_published_margins():
+    """The closed form above reproduces the printed values: pi/2, 2 pi/(3 sqrt 3) and the
+    literature's 6.1726 (4 digits printed)."""
+    assert scalar_dde_margin(0.0, -1.0) == pytest.approx((np.pi / 2, 1.0), rel=1e-15)
+    assert scalar_dde_margin(-1.0, -2.0) == pytest.approx(
+        (2 * np.pi / (3 * np.sqrt(3)), np.sqrt(3)), rel=1e-15)
+    assert scalar_dde_margin(-0.9, -1.0)[0] == pytest.approx(6.1726, abs=5e-5)
 
 
 def test_delay_independent_and_unstable_at_zero():

@@ -1,4 +1,4 @@
-"""Exact stability boundaries in a plane of two perturbations (issue 23, item 2).
+"""Exact stability boundaries in a plane of two perturbations (docs/tune.md).
 
 Independent checks in the tests: the spectral abscissa at every curve point (LAPACK
 eigenvalues), its sign on either side of the curve along the normal, and the stability of
@@ -22,7 +22,7 @@ from ocmsweep.models.linear_model import LinearModel
 from ocmsweep.sweeps.delta_boundary import check_delta_boundary, run_delta_boundary
 from ocmsweep.sweeps.region import run_region
 
-RESIDUAL = 1e-9          # |max Re λ(A_cl∞)| [1/s] at a boundary point (issue 23)
+RESIDUAL = 1e-9          # |max Re λ(A_cl∞)| [1/s] at a boundary point
 
 
 def _design(m):

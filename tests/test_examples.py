@@ -43,7 +43,7 @@ def test_delay_margin_curve(tmp_path):
 @pytest.mark.slow
 def test_goland_flutter(tmp_path):
     out = _main("goland_flutter")(tmp_path)
-    # Goland wing: strip-theory codes give 135-141 m/s at 69-71 rad/s (REFERENCE.md)
+    # Goland wing: strip-theory codes give 135-141 m/s at 69-71 rad/s (docs/ase_model.md Sec. 5)
     assert 135.0 <= out["flutter_speed"] <= 141.0
     assert 69.0 <= out["flutter_omega"] <= 71.0
     assert out["stiff_flutter_speed"] > out["flutter_speed"]      # more GJ, later flutter

@@ -1,6 +1,6 @@
-"""Issue 10, class 6: what a run leaves on disk.
+"""What a run leaves on disk.
 
-* results honour the umask (``.h5``/``.png`` used to be 0600, ``tempfile.mkstemp``'s mode);
+* results honour the umask (not ``tempfile.mkstemp``'s 0600 mode of the temporary file);
 * a temporary file left by a kill during the final write is removed by the next run;
 * bad input is refused before the output directory is created;
 * an internal error that a resume could not fix leaves no partial folder (a dead worker,

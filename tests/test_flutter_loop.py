@@ -4,8 +4,8 @@ Reference: the observer of Eqs. (2), (42)-(43), written out independently here,
 ``x̂' = A_c x̂ + B_c u_o + L (y - C_c x̂ - D_c u_o)`` with the *reported* measurement
 ``y = C_p x + D_p u_a`` (Eq. 32: the sensors see what reaches the plant, the limited input).
 Whenever the Eq. (33) limits bind, the observer rows of the loop must equal this formula,
-in both engines; the formula with the commanded input in place of ``u_a`` (the defect of
-issue 19) must differ.  The compiled fixed steps are held to the numpy steps (the oracle).
+in both engines; the formula with the commanded input in place of ``u_a`` (sensors that would see the
+command, not the applied input) must differ.  The compiled fixed steps are held to the numpy steps (the oracle).
 """
 
 import numpy as np

@@ -1,6 +1,6 @@
 """The ``calibration="paper"`` preset of gtm_like (ocmsweep.models.ase.aircraft, docs/ase_model.md §4).
 
-Targets (issue 13 from the paper, Section V.A and Fig. 11; 25,000 ft, 80 % fuel, 10 modes):
+Targets (from the paper, Section V.A and Fig. 11; 25,000 ft, 80 % fuel, 10 modes):
 flutter Mach in [0.785, 0.795]; at Mach 0.80 exactly one unstable elastic pair with real part
 in [0.15, 0.22] 1/s and imaginary part in [38, 41] rad/s (paper: 0.1848 ± 39.69j); stable at
 Mach 0.78; the 10-mode boundary agrees with a 20-mode one.  Every number is computed here.

@@ -59,7 +59,7 @@ def test_atomic_path_leaves_nothing_on_failure(tmp_path):
     assert [p.name for p in tmp_path.iterdir()] == ["x.h5"]
 
 
-# ---- attribute conventions (issue 12): xarray labels, numeric flags, integer axes ----------
+# ---- attribute conventions: xarray labels, numeric flags, integer axes ----------
 
 SMALL_SIM = """
 name: t

@@ -1,4 +1,4 @@
-"""Issue 21, hostile input second round: one test (at least) per class of the issue.
+"""Hostile input: one test (at least) per class of failure.
 
 1 data loss on export · 2 files outside the output · 3 hangs · 4 memory · 5 tracebacks ·
 6 nonsense accepted · 7 messages that do not name the thing.  Each CLI case checks the
@@ -47,7 +47,7 @@ def _bounded_in_time():
     """Every case here must end: a regression to a hang fails after 240 s instead of blocking
     (generous: the machine may be shared; the hang cases assert their own seconds too)."""
     def boom(*_):
-        raise TimeoutError("hung (issue 21: hangs)")
+        raise TimeoutError("hung: a hostile-input case did not end")
     old = signal.signal(signal.SIGALRM, boom)
     signal.alarm(240)
     yield
@@ -528,7 +528,7 @@ def test_unwritable_home_subprocess_stderr_is_one_line(tmp_path):
 
 
 def test_flutter_suppression_refuses_a_step_over_the_budget_before_designing(tmp_path):
-    """The issue's case through the CLI: `suppression.runs: {t_final: 600, dt: 1e-5}` with
+    """Through the CLI: `suppression.runs: {t_final: 600, dt: 1e-5}` with
     --simulate is refused in seconds (before the ~10 s design), one line, exit 2."""
     from typer.testing import CliRunner
     from ocmsweep.cli import app

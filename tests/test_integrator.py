@@ -300,7 +300,7 @@ def test_default_scheme_is_rodas5p_for_small_loops_and_ark_otherwise():
 
 
 def test_two_state_30s_default_tolerances_within_1e6_of_lsoda():
-    """Issue 14's accuracy target: the Fig. 5 run (ν = 0.1, 30 s) at the default tolerances
+    """The adaptive engine's accuracy target: the Fig. 5 run (ν = 0.1, 30 s) at the default tolerances
     ends within 1e-6 relative of an independent LSODA solution at rtol 1e-11."""
     ref = _lsoda(0.1, 30.0)[:2]
     a = _run(0.1, t_final=30.0, dt=0.01, method="adaptive")

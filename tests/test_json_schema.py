@@ -1,4 +1,4 @@
-"""Every command's ``--json`` output validates against its schema in docs/json/ (issue 12).
+"""Every command's ``--json`` output validates against its schema in docs/json/.
 
 The schemas are the documentation of the encoding (docs/cli.md); these tests fail when an
 output gains, loses or re-types a field without the schema saying so.

@@ -1,6 +1,6 @@
-"""Issue 10, class 2: sizes are bounded before anything is allocated or computed.
+"""Sizes are bounded before anything is allocated or computed.
 
-Each hostile input of the issue (an alias bomb, ``num: 1e8`` on both ν axes, ``t_final: 1e12``,
+Each hostile input (an alias bomb, ``num: 1e8`` on both ν axes, ``t_final: 1e12``,
 ``t_final: 1e5``, ``dt: 1e-12``, ``tau: 1e6``, ``--gamma-scale 1e300``, a transient axis with
 ``num: 1e9``, an HDF5 model file declaring a 1e5 x 1e5 dataset) must end in exit 2 and one
 ``error: <key>: ...`` line naming the estimate and the limit, quickly and without writing

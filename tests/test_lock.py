@@ -1,4 +1,4 @@
-"""Issue 10, class 3: one writer per result; a second run refuses at once and touches nothing."""
+"""One writer per result; a second run refuses at once and touches nothing."""
 
 import json
 import multiprocessing as mp

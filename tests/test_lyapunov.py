@@ -334,7 +334,7 @@ def _assert_matches(scan, grid, rng):
     assert closed.any() or hi / max(lo, 1e-300) < 1.003   # the grid resolves the interval
 
 
-# --- degenerate (tangent) cases decided with the stated tolerance (issue 20) ---------------
+# --- degenerate (tangent) cases decided with the stated tolerance ------------------------
 
 def _x_margin(res):
     """(c1 - 2c11 - c12 - c8) c2² - 4 c3² c9: (14b')-(14c) have solutions iff > 0."""
@@ -382,7 +382,7 @@ def test_tangent_14b_is_empty_and_says_so_just_off_it_is_not():
 def test_zero_cross_terms_give_exact_range_ends():
     """K_x* = 0 (observer matching): c3 = c11 = 0, so (14b') is c1 - c12 - c8 > 0 and the
     ν_x range is exactly (c9/c2, ∞); (14b) as printed is exactly empty (c8 ≥ 0), never a
-    1-ulp interval (the AVX2 failure of issue 20)."""
+    1-ulp interval (which AVX2 rounding would otherwise produce)."""
     for dA, dB in [(0.1, -0.1), (0.05, 0.05), (-0.2, 0.3)]:
         res = lyapunov_bounds(design(SCALAR), perturb(SCALAR, delta_A=dA, delta_B=dB))
         assert res.c["c3"] == 0 and res.c_cross["c11"] == 0

@@ -1,4 +1,4 @@
-"""MATLAB export (issue 12): result files and designs to ``.mat``, read back and compared."""
+"""MATLAB export: result files and designs to ``.mat``, read back and compared."""
 
 import h5py
 import numpy as np
@@ -22,7 +22,7 @@ C = np.array([[0.0, 1.0]])
 def _reference_design():
     """The design computed here from textbook formulas with scipy (independent of ocmsweep)."""
     X = sla.solve_continuous_are(A, B, np.eye(2), np.eye(1))
-    K = -B.T @ X                     # LQR, R = I; paper's sign u = K_lqr x (REFERENCE.md)
+    K = -B.T @ X                     # LQR, R = I; paper's sign: u = K_lqr x (Eq. 3), K = -R^-1 B^T P
     Y = sla.solve_continuous_are(A.T, C.T, np.eye(2), np.eye(1))
     L = Y @ C.T                                               # Kalman gain, R = I
     A_ref = A + B @ K                                         # Eq. (4)

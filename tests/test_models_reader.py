@@ -85,11 +85,11 @@ def test_mat_builder_is_read_by_scipy(tmp_path):
 
 
 def test_mat_cell_holding_a_big_array_is_refused_before_scipy_reads_it(tmp_path):
-    """A 1x1 cell (whosmat: shape (1, 1), 16 bytes by the old rule) holding 2e5 doubles."""
+    """A 1x1 cell (whosmat: shape (1, 1), 16 bytes by its header) holding 2e5 doubles."""
     p = tmp_path / "m.mat"
     inner = _double((200_000, 1), "", np.zeros(200_000))
     p.write_bytes(_mat_file(_matrix(MX_CELL, (1, 1), "A", inner)))
-    assert scipy.io.whosmat(p) == [("A", (1, 1), "cell")]      # what the old check trusted
+    assert scipy.io.whosmat(p) == [("A", (1, 1), "cell")]      # what a header-only check would trust
     assert os.path.getsize(p) < 10_000                          # zeros compress ~1000:1
     with pytest.raises(ConfigError, match=r"model.file: variable 'A' in .*declares 1.6e\+06 "
                                           r"bytes .*more than the 1e\+06 bytes"):

@@ -1,4 +1,4 @@
-"""Figures: what a reviewer checks, asserted on the matplotlib objects (issue 12).
+"""Figures: what a reviewer checks, asserted on the matplotlib objects.
 
 Reference values: the exact boundary ν = 1.1767434 of Fig. 6(b) (docs/verified.md); the
 Fig. 9 scenarios with no stable ν (no LTR and ρ = 1 with δA = 0.15, δB = -0.15, docs/verified.md);

@@ -1,4 +1,4 @@
-"""Exact decisions do not depend on the machine's rounding (issue 20).
+"""Exact decisions do not depend on the machine's rounding.
 
 The exact functions (:func:`~ocmsweep.core.stability.stable_s_intervals` and
 :func:`~ocmsweep.core.lyapunov.lyapunov_bounds`) run on the paper's cases, on the sweep
@@ -38,7 +38,7 @@ from ocmsweep.core.stability import DEGENERATE_RTOL, nu_critical, stable_s_inter
 from ocmsweep.errors import DesignError
 from ocmsweep.models.linear_model import LinearModel, perturb
 
-JITTER = 1e-14                   # relative size of the input perturbations (issue 20)
+JITTER = 1e-14                   # relative size of the input perturbations (the house standard)
 DRAWS = 3                        # perturbed draws besides the unperturbed inputs
 BOUNDARY_RTOL = DEGENERATE_RTOL  # stated precision of the exact boundaries (docs/verified.md)
 RANGE_RTOL = 1e-8                # Lyapunov range ends (square-root sensitivity near tangency)
@@ -48,14 +48,15 @@ RANGE_ATOL = 1e-12               # ... or equal ν within this, or equal 1/ν wi
 
 SCALAR = ([[1.0]], [[-3.0]], [[1.0]])                              # Eqs. (19)-(20)
 TWO_STATE = ([[1.0, 2.0], [1.0, 0.5]], [[1.0], [0.0]], [[0.0, 1.0]])  # Eq. (29)
-NU = np.logspace(-2, 2, 101)     # the issue's sweep grid: the continuation path of the sweep
+NU = np.logspace(-2, 2, 101)     # the sweep grid of the AVX2 cases: the continuation path
 S_GRID = s_from_nu(NU[:, None], NU[None, :])
-_D41 = np.linspace(-0.15, 0.15, 41)          # the issue's delta_A, delta_B axes
+_D41 = np.linspace(-0.15, 0.15, 41)          # delta_A, delta_B axes of the AVX2 cases
 _D12 = np.linspace(-0.02, -0.12, 12)         # delta_B of tests/test_chunkstore.py
 
-# (name, model, plant perturbation, rho).  The last three crashed brentq on an AVX2-only
-# machine (OPENBLAS_CORETYPE=Haswell, numpy AVX-512 off) before issue 20: a test point at a
-# boundary whose fast abscissa and LAPACK abscissa had different signs.
+# (name, model, plant perturbation, rho).  The last three put a test point at a boundary
+# where the fast abscissa and the LAPACK abscissa have different signs on an AVX2-only
+# machine (OPENBLAS_CORETYPE=Haswell, numpy AVX-512 off): a sign that must be decided
+# with the stated tolerance, not by brentq on rounding noise.
 MODEL_CASES = [
     ("scalar", SCALAR, {}, None),
     ("scalar_perturbed", SCALAR, dict(delta_A=0.1, delta_B=-0.1), None),
@@ -232,20 +233,19 @@ def test_eq29_critical_nu_unchanged(native):
         assert native[f"fig5/{draw}"]["nu_critical"] == pytest.approx([lo], rel=BOUNDARY_RTOL)
 
 
-# --- the issue's sweep, reduced to the scenarios that crashed ----------------------------
+# --- the AVX2 sweep, reduced to its degenerate scenarios ----------------------------------
 
 @pytest.mark.slow
 def test_issue_sweep_runs_and_matches_per_point_eigenvalues(tmp_path):
     """``ocmsweep region`` on Eq. (29), rho [None, 1], nu_x, nu_y 101 points over [1e-2, 1e2].
 
-    The issue's sweep (delta_A, delta_B 41 points each over [-0.15, 0.15], 5 rho, --jobs 2)
-    died on an AVX2-only machine.  Running the old code over all 8405 scenarios with
-    OPENBLAS_CORETYPE=Haswell and numpy's AVX-512 kernels off, exactly two crashed:
-    (rho None, delta_A = -0.045, delta_B = -0.1275) and (rho 1, delta_A = 0.12,
-    delta_B = 0.015), indices (14, 3) and (36, 22) of the 41-point axes.  This sweep keeps
+    Of the 8405 scenarios of the sweep delta_A, delta_B 41 points each over [-0.15, 0.15],
+    5 rho, two are degenerate under OPENBLAS_CORETYPE=Haswell with numpy's AVX-512 kernels
+    off (an AVX2-only machine's rounding): (rho None, delta_A = -0.045, delta_B = -0.1275)
+    and (rho 1, delta_A = 0.12, delta_B = 0.015), indices (14, 3) and (36, 22) of the
+    41-point axes; a sign decided without a tolerance there fails the run.  This sweep keeps
     those two values of each axis (the same floats, from the same linspace) and both rho
-    values: 8 scenarios, the same grid (which decides the continuation path); under that
-    emulation the old code crashes on it.  Every grid point's stability equals LAPACK
+    values: 8 scenarios, the same grid (which decides the continuation path).  Every grid point's stability equals LAPACK
     eigenvalues of F(s) at that point (independent of the candidates and of Brent's
     method), away from rounding distance of a boundary.
     """

@@ -1,4 +1,4 @@
-"""Property: whatever a config holds, every command keeps the error contract (issue 21).
+"""Property: whatever a config holds, every command keeps the error contract.
 
 hypothesis mutates the shipped configs — a value replaced by another type, a size, NaN/±inf,
 unicode, an empty or nested container; a key deleted, added or renamed; a value nested one

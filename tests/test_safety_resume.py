@@ -1,8 +1,8 @@
-"""Issue 10, class 1: nothing in a resume folder is ever executed; chunks round-trip exactly.
+"""Nothing in a resume folder is ever executed; chunks round-trip exactly.
 
 Chunks are stored as a plain ``.npz`` plus a JSON sidecar (:mod:`ocmsweep.sweeps.chunkstore`).
 These tests plant hostile files (pickles whose ``__reduce__`` would create a marker directory)
-in every place the old format read with ``pickle.load``, and tamper with the manifest and the
+in every place a chunk, the manifest or a sidecar is read, and tamper with the manifest and the
 sidecars; each must end in exit 2 and one ``error: --resume:`` line, and the marker must not
 exist.  The round-trip tests store the real chunk results of every resumable sweep (region,
 delay margin, flutter map, transient) and compare them bit for bit after reloading.

@@ -7,7 +7,7 @@ Reference values and their sources:
   spectral abscissa of A_cl∞ (Eq. 18) from ``ocmsweep.core.ocm.asymptotic_closed_loop``;
   its exact critical value is nu ≈ 1.1767 (Brent's method below; the paper prints 1.175).
 * Baseline LQG of the perturbed plant: unstable without LTR (Fig. 3), stable with
-  LTR rho = 1e-4 (Fig. 8), observer gains [8.3, 4.7] and [117, 16] (REFERENCE.md); the
+  LTR rho = 1e-4 (Fig. 8), observer gains [8.3, 4.7] and [117, 16] (paper Section III.B.3); the
   exact rates are the eigenvalues of the baseline closed loop F_0.
 * Scalar system Eqs. (19)-(20), Gamma = 1e6 (Fig. 2): MRAC regulates without delay,
   is unstable with tau = 0.001 s; OCM nu = 1 handles tau = 0.001 s (margin 0.160 s, Fig. 1).

@@ -9,7 +9,7 @@ from ocmsweep.core.ocm import asymptotic_closed_loop, s_from_nu
 from ocmsweep.core.stability import (boundary_curve, in_intervals, nu_critical, nu_diagonal_intervals,
                                 spectral_abscissa, spectral_abscissa_of_s, stable_s_intervals)
 
-REL_BOUNDARY = 1e-9     # the issue's precision target for exact boundaries
+REL_BOUNDARY = 1e-9     # stated precision of exact boundaries (docs/verified.md)
 REL_METHODS = 1e-9      # lowrank vs kronecker candidate algorithms
 
 
@@ -218,7 +218,7 @@ def test_modal_abscissa_falls_back_to_lapack_on_double_eigenvalues():
                                   spectral_abscissa_of_s(F_0, F_1, s, method="eig"))
 
 
-# --- decisions robust to rounding (issue 20) ------------------------------------------------
+# --- decisions robust to rounding -------------------------------------------------------
 
 def _chunkstore_loop(two_state_model):
     """Eq. (29), delta_A = 0.1, delta_B = -0.1018..., delta_C = -0.05: its two candidates

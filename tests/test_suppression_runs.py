@@ -4,8 +4,8 @@ Reference values: the paper's claims (Section V): (a) tracking only diverges by 
 (b) with the nominal flutter LQR the loop is stable; (c) with OCM the gains converge over the
 last 15 s and the accelerometers are quieter than in (b).  Every run must be converged: its
 metrics within 1 % at half its step (each run is repeated at dt/2 in the same command).  The
-size of (c)'s improvement is the independent measurement of issue 19 (the loop rewired so the
-sensors see the applied input, steps 2.5e-4 / 1e-4 / 5e-5 s: (c)/(b) RMS = 0.71-0.73).
+size of (c)'s improvement is an independent measurement (sensors seeing the applied input,
+steps 2.5e-4 / 1e-4 / 5e-5 s: (c)/(b) RMS = 0.71-0.73).
 Independent cross-checks: the time-domain envelope growth of run (a) against the eigenvalue of
 its linear loop, the Eq. (33) limits against the applied inputs stored in the HDF5.
 """
@@ -86,7 +86,7 @@ def _check_the_three_runs(s, out):
     assert not b["diverged"] and b["least_damped_elastic_pole"]["re"] < 0
     assert b["accel_rms_last_15s"] < 1e-2 * a["accel_rms_last_15s"]
     # (c) Fig. 14: bounded with the limits, gains converged over the last 15 s, and the
-    # accelerometers quieter than (b)'s, by the margin measured independently (issue 19)
+    # accelerometers quieter than (b)'s, by the margin measured independently (module docstring)
     assert not c["diverged"] and c["gain_drift_last_15s"] < 0.01
     assert c["least_damped_elastic_pole"]["re"] < 0                  # frozen final gain
     assert 0.65 < c["accel_rms_last_15s"] / b["accel_rms_last_15s"] < 0.8

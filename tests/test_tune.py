@@ -1,4 +1,4 @@
-"""``ocmsweep tune`` end to end: sweep, workflow, HDF5, figure, CLI, API (issue 23).
+"""``ocmsweep tune`` end to end: sweep, workflow, HDF5, figure, CLI, API (docs/tune.md).
 
 Reference values are independent computations in the tests: brute-force grids over the box
 with core.stability / core.delay at every point, and the exact Fig. 5 boundary

@@ -22,8 +22,8 @@ def test_goland_flutter_json(tmp_path):
     res = runner.invoke(app, ["flutter", str(CONFIGS / "goland.yaml"), "--out", str(tmp_path), "--json"])
     assert res.exit_code == 0, res.output
     out = json.loads(res.stdout)
-    # Strip-theory literature: 135-141 m/s, 69-71 rad/s at sea level (REFERENCE.md);
-    # Goland & Luke: 137.2 m/s, 70.7 rad/s. 3 % band of the issue.
+    # Strip-theory literature: 135-141 m/s, 69-71 rad/s at sea level (docs/ase_model.md
+    # Sec. 5); Goland & Luke (1948): 137.2 m/s, 70.7 rad/s; a 3 % band about the latter.
     assert out["flutter_speed"] == pytest.approx(137.2, rel=0.03)
     assert out["flutter_omega"] == pytest.approx(70.7, rel=0.03)
     # Divergence: closed form pi^2 GJ / (4 L^2 c e a0) = 252.7 m/s (docs/ase_model.md).
@@ -185,4 +185,4 @@ def test_tapered_stations_equal_uniform_when_constant(tmp_path):
             "flutter": {"density": 1.225, "speed": {"linear": [100, 160], "num": 13}}})
         out.append(run_flutter(cfg).flutter_speed)
     assert out[0] == pytest.approx(out[1], rel=1e-9)
-    assert out[0] == pytest.approx(137.2, rel=0.03)      # Goland & Luke (REFERENCE.md)
+    assert out[0] == pytest.approx(137.2, rel=0.03)      # Goland & Luke (1948)

@@ -1,6 +1,6 @@
 """``ocmsweep simulate | verify | transient`` end to end (CliRunner) and their bad input.
 
-Reference values: the verdicts on the shipped configs must contain no ``failed`` (issue 5);
+Reference values: the verdicts on the shipped configs must contain no ``failed`` (no instability where stability is predicted);
 the Fig. 2 claims (MRAC with τ = 1 ms diverges, OCM ν = 1 does not) are from Section III.A.2;
 t_d = 0.141325 s at ν = 1 from docs/delay_margins.md.
 """
@@ -177,7 +177,7 @@ def test_shipped_configs_simulate(tmp_path):
 @pytest.mark.slow
 @pytest.mark.parametrize("name", ["scalar_sim", "two_state_sim"])
 def test_shipped_configs_verify_no_failed(name):
-    """No 'failed' verdict on the shipped configs (issue 5); the search is skipped for speed."""
+    """No 'failed' verdict on the shipped configs; the search is skipped for speed."""
     cfg = load_config(CONFIGS / f"{name}.yaml")
     cfg.verify.search.enabled = False
     v = run_verify(cfg, jobs=2)
@@ -201,7 +201,7 @@ def test_verify_cli_json(tmp_path):
 
 
 def test_transient_resume_and_chunking(tmp_path):
-    """Issue 7 for transient: chunked, resumable, and the same numbers whatever the chunking."""
+    """transient is chunked, resumable, and the same numbers whatever the chunking."""
     import json as _json
     import yaml as _yaml
     from typer.testing import CliRunner as _Runner

@@ -21,8 +21,7 @@ from ..errors import OcmSweepError
 __all__ = ["BackendName", "DelayMethod", "OutputFormat", "ModelFormat", "ExportFormat",
            "OUT", "JOBS", "ConfigArg", "OutOpt", "JobsOpt", "JsonOpt", "FormatOpt",
            "ProgressOpt", "NoPlotOpt", "BackendOpt", "SchedulerOpt", "ChunkSizeOpt", "ResumeOpt",
-           "BACKEND", "CHUNK_SIZE", "RESUME", "SCHEDULER", "fmt_interval", "print_json",
-           "progress_bar", "user_errors"]
+           "fmt_interval", "print_json", "user_errors"]
 
 
 class BackendName(str, Enum):
@@ -104,12 +103,6 @@ ResumeOpt = Annotated[bool, typer.Option("--resume", rich_help_panel=_SWEEP,
 NoCheckOpt = Annotated[bool, typer.Option(
     "--no-check", rich_help_panel=_SWEEP,
     help="Skip the half-step rerun that checks convergence of time-domain results.")]
-
-# Older spellings (typer.Option defaults), kept for code that still uses them.
-BACKEND = typer.Option("loky", "--backend", help="loky (local processes) or dask.")
-SCHEDULER = typer.Option(None, "--scheduler", help="Dask scheduler, tcp://HOST:PORT.")
-CHUNK_SIZE = typer.Option(None, "--chunk-size", help="Items per saved chunk (resume unit).")
-RESUME = typer.Option(False, "--resume", help="Continue an interrupted sweep.")
 
 
 def _linalg_error():
@@ -215,49 +208,6 @@ def print_json(obj) -> None:
     from ..io.jsonenc import dumps
 
     sys.stdout.write(dumps(obj) + "\n")
-
-
-@contextlib.contextmanager
-def progress_bar(label: str, enabled: bool, min_total: int = 1):
-    """A :class:`._progress.Reporter` (kept for older commands; ``min_total`` is ignored).
-
-    Same as ``reporter(label, enabled=enabled)`` of :mod:`._progress`: the reporter is
-    closed (a terminal bar removed) however the block ends.
-
-    Parameters
-    ----------
-    label : str
-        Name shown at the start of the bar / progress line (the command name).
-    enabled : bool
-        ``False``: the reporter prints nothing (``--no-progress``).
-    min_total : int, optional
-        Ignored (default 1); kept so older call sites still work.
-
-    Yields
-    ------
-    Reporter
-        The ``progress(done, total)`` callback, with ``.status(text)``.
-
-    Examples
-    --------
-    >>> with progress_bar("region", enabled=False) as rep:
-    ...     rep(3, 10)                  # disabled: prints nothing
-    >>> type(rep).__name__, rep.enabled
-    ('Reporter', False)
-    """
-    from ._progress import reporter
-
-    with reporter(label, enabled=enabled) as rep:
-        yield rep
-
-
-def __getattr__(name):
-    # ``stdout`` (a rich Console) for commands not yet moved to :mod:`._output`; built lazily.
-    if name == "stdout":
-        from rich.console import Console
-
-        return Console()
-    raise AttributeError(name)
 
 
 def _one_line(msg: str) -> str:

@@ -5,7 +5,7 @@ fields.  Every model forbids unknown keys.  A *run* (:class:`RunSpec`) holds the
 one adaptive simulation (Eqs. 1-7); every field is optional so that a case can override the
 section's ``defaults`` key by key (what is set explicitly in a case wins; ``rho: null`` set
 explicitly means "no LTR").  Shapes (Γ against the number of states, x(0) against the
-plant) are checked later, when the model is known (:mod:`ocmsweep.sim_sweep`).
+plant) are checked later, when the model is known (:mod:`ocmsweep.sweeps.simulation`).
 
 This module must not import :mod:`ocmsweep.config` (which imports it).
 """
@@ -142,7 +142,7 @@ class RunSpec(_Strict):
     gamma_scale : factor on both Γ.
     tau : input delay [s] at the plant and observer inputs.
     t_final : run length [s]; x0, x_hat0 : initial plant/observer states.
-    limits, command, observer_input : see :mod:`ocmsweep.simulate`.
+    limits, command, observer_input : see :mod:`ocmsweep.core.simulate`.
     step_safety, dt, record_every : integrator step control.
     method : ``fixed`` (default: Strang splitting, step ``dt``) or ``adaptive``
         (error-controlled ARK4(3)6L[2]SA, samples every ``record_every · dt``).

@@ -260,7 +260,7 @@ class FlutterSpec(_Strict):
 
 class SuppressionSpec(_Strict):
     """``ocmsweep flutter-suppression`` (Sections IV.B-V on ``gtm_like``): reference trim Mach
-    (Section V.B: 0.70), design weights (fields of :class:`ocmsweep.servo.FlutterWeights`) and a
+    (Section V.B: 0.70), design weights (fields of :class:`ocmsweep.suppression.servo.FlutterWeights`) and a
     ``nu_x`` axis on which the closed loop is also evaluated point by point."""
 
     reference_mach: float = Field(default=0.70, gt=0, lt=1)

@@ -25,7 +25,7 @@ def build_named_model(spec, *, base_dir: Path, key: str) -> NamedModel:
 
     Parameters
     ----------
-    spec : ocmsweep.config.ModelSpec
+    spec : ocmsweep.config.spec.ModelSpec
     base_dir : Path
         Directory that relative ``file`` paths are relative to (the config's).
     key : str

@@ -15,7 +15,7 @@ The workflow on the built-in :func:`ocmsweep.models.ase.aircraft.gtm_like` model
 5. The closed loop of the true plant, integrator, observer, reference model, tracking,
    nominal flutter control and the asymptotic OCM term ``K_ad∞ = s K_unit`` (Eq. 50,
    ``s = 1/nu_x``), written as ``F(s) = F_0 - s U Vt`` plus the decoupled ``A_ref`` block,
-   so that :func:`ocmsweep.stability.stable_s_intervals` gives the exact stable ``nu_x``.
+   so that :func:`ocmsweep.core.stability.stable_s_intervals` gives the exact stable ``nu_x``.
 6. A time-domain run of the finite learning-rate loop (Eqs. 47, 49) with the Eq. (33)
    flap limits applied to what reaches the plant.
 
@@ -424,7 +424,7 @@ class NuStableSet:
     Attributes
     ----------
     s : StableIntervals
-        Stable intervals of ``s = 1/nu_x`` (from :func:`ocmsweep.stability.stable_s_intervals`).
+        Stable intervals of ``s = 1/nu_x`` (from :func:`ocmsweep.core.stability.stable_s_intervals`).
     nu_intervals : ndarray, shape (k, 2)
         Stable open intervals of ``nu_x`` (ascending; ``inf`` upper bound for ``s → 0``).
     nu_boundaries : ndarray

@@ -123,7 +123,7 @@ def run_flutter(cfg: Config, *, jobs: int = 2, backend: Optional[Backend] = None
     Examples
     --------
     The Goland wing at sea level (``configs/goland.yaml``; published flutter 137.2 m/s at
-    70.7 rad/s, strip-theory codes 135-141 m/s, 69-71 rad/s, see REFERENCE.md):
+    70.7 rad/s, strip-theory codes 135-141 m/s, 69-71 rad/s, see docs/ase_model.md Sec. 5):
 
     >>> from ocmsweep.config.spec import parse_config
     >>> cfg = parse_config({"name": "goland", "model": {"builtin": "wing", "parameters": {

@@ -106,7 +106,7 @@ class ResolvedRun:
     plant : LinearModel
         True plant with the run's perturbation.
     kwargs : dict
-        Keyword arguments of :func:`ocmsweep.simulate.simulate` (without design/plant).
+        Keyword arguments of :func:`ocmsweep.core.simulate.simulate` (without design/plant).
     allow_divergence : bool
     params : dict
         JSON-ready summary of the run's parameters.

@@ -100,7 +100,7 @@ def region(*, config, out_dir="results", jobs: int = 2, plot: bool = True,
                                     "a single perturbation axis (delta_A..delta_D)")
     want_ltr = _curve_wanted(cfg, "ltr_trend", ("rho",), "a single rho axis")
     validate_region(cfg)
-    want_db = bool(check_delta_boundary(cfg))    # delta_boundary: two delta axes (issue 23)
+    want_db = bool(check_delta_boundary(cfg))    # delta_boundary: two delta axes
     n = len(scenario_grid(resolve_axes(cfg)[0]))
     h5 = Path(out_dir) / f"{cfg.name}.h5"
     plots = ([f"{cfg.name}_region.png"]
@@ -156,7 +156,7 @@ def _write(result, h5, cfg, boundary) -> dict:
 
 
 def region_summary(result: RegionResult) -> dict:
-    """JSON-ready summary (encoding: :mod:`ocmsweep.io.jsonenc`, schema: docs/json/region).
+    """JSON-ready summary (encoding: :mod:`ocmsweep.io.jsonenc`, schema: docs/json/region.schema.json).
 
     ``sigma`` (common to the sweep) is at the top level; in intervals an upper bound ``null``
     is +inf and a lower bound is a number (0 stays 0); a ``params`` value ``null`` is the axis

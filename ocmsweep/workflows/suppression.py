@@ -28,7 +28,7 @@ class SuppressionRun:
         The analysis summary (exact stable ``nu_x`` set, poles).
     h5_path : Path or None
     runs : dict or None
-        With ``simulate``: the JSON layout of issue 13 (``open_loop``, ``cases``; plus
+        With ``simulate``: the JSON of the runs (``open_loop``, ``cases``; plus
         ``transient_map`` if ``suppression.runs.map`` is set).
     runs_h5_path : Path or None
     figures : tuple of Path

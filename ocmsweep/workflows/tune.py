@@ -119,8 +119,8 @@ def tune(*, config, out_dir="results", jobs: int = 2, plot: bool = True, write: 
 def tune_summary(result: TuneResult) -> dict:
     """JSON-ready (encoding :mod:`ocmsweep.io.jsonenc`, schema docs/json/tune.schema.json).
 
-    The keys of issue 23 (``name``, ``robust_nu_stable``, ``boundaries``, ``best``,
-    ``pareto``, ``verification``), plus ``objective``, ``mode``, ``nu_y``,
+    The keys ``name``, ``robust_nu_stable``, ``boundaries``, ``best``,
+    ``pareto``, ``verification``, ``objective``, ``mode``, ``nu_y``,
     ``requirement`` and ``certification``.  ``null`` is +∞ for upper ends, delay margins
     (stable for every delay) and tracking (unstable).
 

@@ -317,7 +317,7 @@ def uniform_beam(span: float, EI: float, GJ: float, mass: float, I_alpha: float,
 
     Examples
     --------
-    The Goland (1945) wing's beam (SI data of REFERENCE.md; c.g. 10 % chord aft of the EA):
+    The Goland (1945) wing's beam (SI data, docs/ase_model.md Sec. 5; c.g. 10 % chord aft of the EA):
 
     >>> from ocmsweep.models.ase.beam import uniform_beam
     >>> p = uniform_beam(6.096, EI=9.77e6, GJ=0.99e6, mass=35.71, I_alpha=8.64,

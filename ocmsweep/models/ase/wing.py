@@ -341,7 +341,7 @@ def uniform_wing(span: float, chord: float, ea_fraction: float, cg_fraction: flo
 
     Examples
     --------
-    The Goland data (REFERENCE.md): c.g. 10 % chord aft of the EA, ``x_cg = 0.18288`` m:
+    The Goland data (docs/ase_model.md Sec. 5): c.g. 10 % chord aft of the EA, ``x_cg = 0.18288`` m:
 
     >>> from ocmsweep.models.ase.wing import uniform_wing
     >>> w = uniform_wing(6.096, 1.8288, 0.33, 0.43, EI=9.77e6, GJ=0.99e6, mass=35.71,
@@ -356,7 +356,7 @@ def uniform_wing(span: float, chord: float, ea_fraction: float, cg_fraction: flo
 
 
 def goland_wing(**overrides) -> Wing:
-    """The Goland (1945) wing, SI data as in REFERENCE.md: 6.096 m x 1.8288 m, EA 33 %,
+    """The Goland (1945) wing, SI data (docs/ase_model.md Sec. 5): 6.096 m x 1.8288 m, EA 33 %,
     c.g. 43 % chord, EI 9.77e6 N m^2, GJ 0.99e6 N m^2, m 35.71 kg/m, I_alpha 8.64 kg m.
 
     Keyword arguments override any argument of :func:`uniform_wing`.
@@ -380,7 +380,7 @@ def goland_wing(**overrides) -> Wing:
 
     Examples
     --------
-    Goland (1945) flutter at sea level is 137.2 m/s at 70.7 rad/s (REFERENCE.md); see
+    Goland (1945) flutter at sea level is 137.2 m/s at 70.7 rad/s (Goland & Luke 1948); see
     :func:`flutter_speed`.  With a flap and structural damping:
 
     >>> from ocmsweep.models.ase.wing import Flap, goland_wing
@@ -699,7 +699,7 @@ def flutter_speed(wing: Wing | WingModal, density: float, *, speed_of_sound: flo
     Examples
     --------
     Goland wing at sea level (1.225 kg/m^3): published 137.2 m/s at 70.7 rad/s, strip
-    theory 135-141 m/s and 69-71 rad/s (REFERENCE.md); the torsional divergence speed is
+    theory 135-141 m/s and 69-71 rad/s (docs/ase_model.md Sec. 5); the torsional divergence speed is
     about 253 m/s:
 
     >>> from ocmsweep.models.ase.wing import flutter_speed, goland_wing
