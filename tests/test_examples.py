@@ -1,7 +1,9 @@
-"""The scripts in examples/ run and give the paper's / literature's numbers (files in tmp_path)."""
+"""The scripts and the notebook in examples/ run and give the paper's / literature's numbers
+(files in tmp_path)."""
 
 from __future__ import annotations
 
+import json
 import os
 import runpy
 import subprocess
@@ -56,3 +58,48 @@ def test_example_runs_as_a_script(tmp_path):
                          capture_output=True, text=True, timeout=600, env=env)
     assert res.returncode == 0, res.stderr
     assert "t_d =" in res.stdout and (tmp_path / "two_state_delay.png").is_file()
+
+
+def _venv_kernel(tmp_path: Path):
+    """A kernel manager whose ``python3`` kernel is this interpreter (the venv's python).
+
+    The kernelspec is written to a folder of its own, so neither a user-wide nor a
+    system-wide ``python3`` kernel of another Python can be picked up.
+    """
+    from jupyter_client.kernelspec import KernelSpecManager
+    from jupyter_client.manager import KernelManager
+
+    spec = tmp_path / "kernels" / "python3"
+    spec.mkdir(parents=True)
+    (spec / "kernel.json").write_text(json.dumps({
+        "argv": [sys.executable, "-m", "ipykernel_launcher", "-f", "{connection_file}"],
+        "display_name": "Python 3 (ipykernel)", "language": "python"}))
+    ksm = KernelSpecManager(kernel_dirs=[str(spec.parent)])
+    return KernelManager(kernel_name="python3", kernel_spec_manager=ksm)
+
+
+@pytest.mark.slow
+def test_paper_studies_notebook_executes_in_a_fresh_kernel(tmp_path):
+    """examples/paper_studies.ipynb runs top to bottom in a new kernel of the venv's python:
+    any cell error (its physics asserts included) fails the test, and it writes nothing."""
+    import nbformat
+    from nbclient import NotebookClient
+
+    nb = nbformat.read(EXAMPLES / "paper_studies.ipynb", as_version=4)
+    assert nb.metadata.kernelspec.name == "python3"
+    n_code = sum(c.cell_type == "code" for c in nb.cells)
+    assert n_code >= 6 and all(c.outputs for c in nb.cells if c.cell_type == "code")  # stored executed
+    nb.cells.append(nbformat.v4.new_code_cell("import sys; print(sys.executable)"))
+    work = tmp_path / "run"
+    work.mkdir()
+    env = {k: v for k, v in os.environ.items() if k != "MPLBACKEND"}    # the kernel's default
+    km = _venv_kernel(tmp_path)
+    client = NotebookClient(nb, km=km, timeout=600, allow_errors=False,
+                            resources={"metadata": {"path": str(work)}})
+    client.execute(env=env)                            # raises CellExecutionError on an error
+    out = "".join(o.get("text", "") for o in nb.cells[-1].outputs)
+    assert out.strip() == sys.executable               # the venv's python ran the notebook
+    assert not any(o.output_type == "error" for c in nb.cells if c.cell_type == "code"
+                   for o in c.outputs)
+    assert list(work.iterdir()) == []                  # the notebook writes no files
+
