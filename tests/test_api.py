@@ -353,9 +353,9 @@ def test_import_does_not_touch_matplotlib_or_xarray():
 def test_public_namespace():
     for name in ocm.__all__:
         assert hasattr(ocm, name), name
-    assert callable(ocm.flutter)                 # the function, not the flutter/ subpackage
-    from ocmsweep.suppression import servo           # noqa: F401  the subpackage still imports
-    assert callable(ocm.flutter)
+    assert callable(ocm.flutter)                 # the function: no sub-package shares its name
+    from ocmsweep.suppression import servo           # noqa: F401  importing a sub-package ...
+    assert callable(ocm.flutter)                     # ... leaves the public names alone
 
 
 def test_to_xarray_without_xarray_says_so(two_state, monkeypatch):
