@@ -1,6 +1,6 @@
 """Baseline LQG design: LQR gain, Kalman observer gain and loop transfer recovery.
 
-Conventions follow the paper (Section II and ``REFERENCE.md``): the state feedback is
+Conventions follow the paper (Section II, Eqs. 1-3): the state feedback is
 ``u = K x`` with ``K = -R^-1 B^T P``, so ``A + B K`` is Hurwitz (python-control's ``lqr``
 returns the opposite sign).  The observer is ``x̂' = A x̂ + B u + L (y - ŷ)`` (Eq. 2).
 """
