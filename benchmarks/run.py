@@ -452,6 +452,52 @@ def tune_two_state_vs_brute_force(repeat):
             "candidate_evaluations": int(sum(c.n_evaluations for c in r.candidates))}
 
 
+@case
+def figure_fig7_21_panels(repeat):
+    """Issue 22: drawing + saving the 21-panel δB region figure (Fig. 7's sweep,
+    configs/two_state_fig7.yaml, 121 × 121 ν grid per panel) against computing it, both
+    in this run, interleaved.  Here ``ratio`` = drawing time / compute time (lower is
+    better; target ≤ 3)."""
+    import tempfile
+
+    from ocmsweep.plots.common import save_figure
+    from ocmsweep.plots.region import max_nu_vs_norm_figure, region_figure, region_figures
+    from ocmsweep.sweeps.region import run_region
+
+    cfg = load_config(ROOT / "configs" / "two_state_fig7.yaml")
+    result = run_region(cfg, jobs=1)            # warm-up (imports, caches) outside the timing
+    with tempfile.TemporaryDirectory() as d:
+        png = Path(d) / "fig7_region.png"
+
+        def compute():
+            return run_region(cfg, jobs=1)
+
+        def draw():                              # what r.plot() + fig.savefig cost a user
+            return save_figure(region_figure(result), png)
+
+        def cli_figures():                       # what `ocmsweep region` draws: 2 pages + Fig. 7
+            for k, fig in enumerate(region_figures(result)):
+                save_figure(fig, Path(d) / f"page{k}.png")
+            return save_figure(max_nu_vs_norm_figure(result), Path(d) / "fig7.png")
+
+        draw()
+        got = interleaved_times({"compute": compute, "draw": draw, "cli": cli_figures},
+                                max(3, repeat))
+        size = png.stat().st_size
+    (t_c, runs_c, res), (t_d, runs_d, _), (t_cli, runs_cli, _) = (
+        got["compute"], got["draw"], got["cli"])
+    ratio = t_d / t_c
+    return {"panels": len(res.scenarios), "grid_points_per_panel": int(res.nu_x.values.size
+                                                                       * res.nu_y.values.size),
+            "median_s": t_d, "runs_s": runs_d, "png_bytes": size,
+            "baseline": "computing the same sweep (run_region, 1 job)",
+            "baseline_median_s": t_c, "baseline_runs_s": runs_c,
+            "cli_figures_s": t_cli, "cli_figures_runs_s": runs_cli,
+            "cli_figures_ratio": t_cli / t_c,
+            "ratio": ratio, "ratio_meaning": "drawing + saving time / compute time (best runs)",
+            "target_ratio_max": 3.0, "meets_target": ratio <= 3.0}
+
+
 def _adaptive_cases():
     from sim_cases import ADAPTIVE_CASES
     for name, fn in ADAPTIVE_CASES.items():

@@ -1,21 +1,29 @@
-"""Shared plotting pieces: colours, scenario labels, log-axis cell edges, atomic PNG saving.
+"""Shared plotting pieces: colours, scenario labels, log-axis cell edges, atomic PNG saving,
+figures that pyplot does not hold, and a fixed (layout-engine free) grid of panels.
 
 Nothing here computes a result; these helpers only format and lay out what results hold.
+
+Every figure of :mod:`ocmsweep.plots` is a :class:`matplotlib.figure.Figure` made by
+:func:`new_figure`: it is never registered with ``pyplot``, so a notebook shows a returned
+figure once (through its display hook) and nothing has to be closed.
 """
 
 from __future__ import annotations
 
 from pathlib import Path
 
-import matplotlib.pyplot as plt
 import numpy as np
+from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.colors import ListedColormap
+from matplotlib.figure import Figure
 from matplotlib.patches import Patch
+from matplotlib.ticker import LogLocator, NullLocator
 
 from ..io.hdf5 import atomic_path
 
 __all__ = ["STABLE_COLOUR", "UNSTABLE_COLOUR", "BOUNDARY_COLOUR", "CRITICAL_COLOUR",
-           "STABLE_CMAP", "save_figure", "scenario_label", "common_and_varying", "log_edges",
+           "STABLE_CMAP", "new_figure", "panel_grid", "bottom_legend", "decade_ticks",
+           "save_figure", "scenario_label", "common_and_varying", "log_edges",
            "linear_edges", "stability_handles", "fmt"]
 
 STABLE_COLOUR = "#9ecae1"
@@ -28,16 +36,185 @@ _SYMBOLS = {"delta_A": r"$\delta_A$", "delta_B": r"$\delta_B$", "delta_C": r"$\d
             "delta_D": r"$\delta_D$", "rho": r"$\rho$"}
 
 
-def save_figure(fig, path, dpi: int = 130) -> Path:
-    """Save ``fig`` as PNG atomically (temporary file renamed into place) and close it.
+def new_figure(figsize, **kwargs) -> Figure:
+    """A figure on its own Agg canvas, not registered with ``pyplot``.
 
-    The canvas is cropped/grown to the drawn content (``bbox_inches="tight"``, 0.05 in
-    padding), so a figure-level legend or title wider than the axes is kept.
+    ``pyplot`` keeps no reference to it: returned as the last value of a notebook cell it
+    is shown once, and it is garbage-collected like any object (nothing to close).
+
+    Parameters
+    ----------
+    figsize : (float, float)
+        Width and height [in].
+    **kwargs
+        Passed to :class:`matplotlib.figure.Figure` (e.g. ``layout="constrained"``).
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+
+    Examples
+    --------
+    >>> import matplotlib.pyplot as plt
+    >>> fig = new_figure((2, 2))
+    >>> _ = fig.subplots().plot([0, 1], [0, 1])
+    >>> plt.get_fignums(), type(fig.canvas).__name__
+    ([], 'FigureCanvasAgg')
+    """
+    fig = Figure(figsize=figsize, **kwargs)
+    FigureCanvasAgg(fig)
+    return fig
+
+
+def panel_grid(nrow: int, ncol: int, *, n=None, panel=(3.0, 2.6), left=0.7, right=0.25,
+               wgap=0.25, hgap=0.85, top=0.5, bottom=0.55, sharex=True, sharey=True):
+    """A figure of ``nrow × ncol`` equal panels laid out once, in inches (no layout engine).
+
+    A layout engine (constrained/tight) measures every tick label of every axes at each
+    draw, which dominates the drawing time of many-panel figures; here the margins are
+    fixed: ``left`` holds the y tick labels and label, ``hgap`` a panel title above and x
+    tick labels below each panel, ``top`` the figure title, ``bottom`` the x labels and a
+    figure legend (:func:`bottom_legend` grows it when needed).
+
+    Parameters
+    ----------
+    nrow, ncol : int
+        Grid shape (≥ 1).
+    n : int, optional
+        Number of panels, filled row by row (default ``nrow * ncol``); the cells after
+        the ``n``-th stay empty (no axes is made for them).
+    panel : (float, float), optional
+        Width and height of one panel [in].
+    left, right, wgap, hgap, top, bottom : float, optional
+        Margins and gaps between panels [in].
+    sharex, sharey : bool, optional
+        Share the x / y axis between all panels.
+
+    Returns
+    -------
+    fig : matplotlib.figure.Figure
+        From :func:`new_figure`, sized to hold the grid.
+    axes : list of Axes
+        ``n`` axes in row-major order.
+
+    Examples
+    --------
+    >>> fig, axes = panel_grid(2, 3, n=5, panel=(2.0, 1.5))
+    >>> len(axes), [round(float(v), 2) for v in fig.get_size_inches()]
+    (5, [7.45, 4.9])
+    """
+    pw, ph = panel
+    n = nrow * ncol if n is None else n
+    W = left + right + ncol * pw + (ncol - 1) * wgap
+    H = top + bottom + nrow * ph + (nrow - 1) * hgap
+    fig = new_figure((W, H))
+    gs = fig.add_gridspec(nrow, ncol, left=left / W, right=1 - right / W, bottom=bottom / H,
+                          top=1 - top / H, wspace=wgap / pw, hspace=hgap / ph)
+    axes = []
+    for k in range(n):
+        first = axes[0] if axes else None
+        axes.append(fig.add_subplot(gs[k // ncol, k % ncol], sharex=first if sharex else None,
+                                    sharey=first if sharey else None))
+    return fig, axes
+
+
+def bottom_legend(fig, handles, *, ncol: int, fontsize=8, pad=0.08):
+    """A figure legend centred below the panels, inside the canvas.
+
+    The legend is measured once: ``ncol`` is reduced until it fits the figure width (the
+    figure widens if one column does not fit), and the figure grows at the bottom by the
+    legend height, the panels keeping their size in inches.  The legend therefore lies
+    inside the figure, so ``savefig`` with or without ``bbox_inches="tight"`` keeps it.
 
     Parameters
     ----------
     fig : matplotlib.figure.Figure
-        The figure; it is closed (``plt.close(fig)``) after a successful save.
+        From :func:`panel_grid` (its axes on one grid, no layout engine).
+    handles : list of Artist
+        Legend handles carrying their labels.
+    ncol : int
+        Largest number of columns.
+    fontsize : float, optional
+        Legend font size [pt].
+    pad : float, optional
+        Space below and above the legend [in].
+
+    Returns
+    -------
+    matplotlib.legend.Legend
+
+    Examples
+    --------
+    >>> fig, _ = panel_grid(1, 1, panel=(1.5, 1.5))
+    >>> leg = bottom_legend(fig, stability_handles("a long legend entry", "another one"),
+    ...                     ncol=2)
+    >>> len(leg.get_texts()), bool(leg.get_window_extent().width <= fig.bbox.width)
+    (2, True)
+    """
+    W, H = fig.get_size_inches()
+    gs = fig.axes[0].get_gridspec()
+    left_in, right_in = gs.left * W, (1 - gs.right) * W
+    bottom_in, top_in = gs.bottom * H, (1 - gs.top) * H
+    renderer = fig.canvas.get_renderer()
+    for n in range(max(1, ncol), 0, -1):
+        leg = fig.legend(handles=handles, loc="lower center", ncol=n, fontsize=fontsize,
+                         frameon=False, borderaxespad=0)
+        w, h = (leg.get_window_extent(renderer).size / fig.dpi)
+        if w <= W - 0.1 or n == 1:
+            break
+        leg.remove()
+    new_W = max(W, w + 0.2)
+    new_H = H + h + pad
+    extra_w = new_W - W
+    fig.set_size_inches(new_W, new_H)
+    gs.update(left=(left_in + extra_w / 2) / new_W, right=1 - (right_in + extra_w / 2) / new_W,
+              bottom=(bottom_in + h + pad) / new_H, top=1 - top_in / new_H)
+    leg.set_bbox_to_anchor((0.5, pad / new_H), transform=fig.transFigure)
+    return leg
+
+
+def decade_ticks(axis, lo: float, hi: float) -> None:
+    """Major ticks at the decades of a log axis and no minor ticks (over ≥ 2 decades).
+
+    Minor ticks of a log axis are eight Tick objects per decade, each measured and drawn;
+    across many panels they cost more than the data.  Over fewer than two decades the
+    default locators are kept (a decade-only axis would have too few ticks to read).
+
+    Parameters
+    ----------
+    axis : matplotlib.axis.Axis
+        ``ax.xaxis`` or ``ax.yaxis`` of a log-scaled axes.
+    lo, hi : float
+        Axis limits (> 0).
+
+    Examples
+    --------
+    >>> fig = new_figure((2, 2))
+    >>> ax = fig.subplots()
+    >>> ax.set_xscale("log")
+    >>> decade_ticks(ax.xaxis, 1e-3, 1e3)
+    >>> type(ax.xaxis.get_minor_locator()).__name__
+    'NullLocator'
+    """
+    if hi / lo >= 100.0:
+        axis.set_major_locator(LogLocator(base=10.0, numticks=5))
+        axis.set_minor_locator(NullLocator())
+
+
+def save_figure(fig, path, dpi: int = 130) -> Path:
+    """Save ``fig`` as PNG atomically (temporary file renamed into place).
+
+    A figure with a layout engine (constrained) is cropped/grown to the drawn content
+    (``bbox_inches="tight"``, 0.05 in padding), so a figure-level legend or title wider
+    than the axes is kept.  A figure laid out once in inches (:func:`panel_grid`,
+    :func:`bottom_legend`; no layout engine) already holds everything inside its canvas
+    and is saved as it is, in one draw instead of two.
+
+    Parameters
+    ----------
+    fig : matplotlib.figure.Figure
+        The figure (from :func:`new_figure`: pyplot holds no reference, so nothing is
+        left open).
     path : str or Path
         Target ``.png`` file (replaced atomically, see :func:`~ocmsweep.io.hdf5.atomic_path`).
     dpi : int, optional
@@ -51,24 +228,25 @@ def save_figure(fig, path, dpi: int = 130) -> Path:
     Raises
     ------
     ConfigError
-        If ``path`` is a directory or cannot be written (key ``--out``); the figure is
-        then left open.
+        If ``path`` is a directory or cannot be written (key ``--out``).
 
     Examples
     --------
-    >>> import matplotlib.pyplot as plt, tempfile, pathlib
-    >>> fig, ax = plt.subplots(figsize=(2, 2))
-    >>> _ = ax.plot([0, 1], [0, 1])
+    >>> import tempfile, pathlib
+    >>> fig = new_figure((2, 2))
+    >>> _ = fig.subplots().plot([0, 1], [0, 1])
     >>> with tempfile.TemporaryDirectory() as d:
     ...     p = save_figure(fig, pathlib.Path(d) / "a.png")
-    ...     print(p.name, p.read_bytes()[1:4], plt.fignum_exists(fig.number))
-    a.png b'PNG' False
+    ...     print(p.name, p.read_bytes()[1:4])
+    a.png b'PNG'
     """
     path = Path(path)
+    # a figure laid out by panel_grid/bottom_legend (no layout engine) holds everything
+    # inside its canvas: saved as it is, in one draw; others are cropped/grown to fit
+    tight = fig.get_layout_engine() is not None
     with atomic_path(path) as tmp:
-        # "tight": the canvas grows to hold a figure-level legend or title wider than the axes
-        fig.savefig(tmp, dpi=dpi, format="png", bbox_inches="tight", pad_inches=0.05)
-    plt.close(fig)
+        fig.savefig(tmp, dpi=dpi, format="png", bbox_inches="tight" if tight else None,
+                    pad_inches=0.05)
     return path
 
 

@@ -9,11 +9,10 @@
 
 from __future__ import annotations
 
-import matplotlib.pyplot as plt
 import numpy as np
 from matplotlib.lines import Line2D
 
-from .common import scenario_label
+from .common import new_figure, scenario_label
 from ..sweeps.delay import DelayResult
 
 __all__ = ["delay_figure"]
@@ -43,10 +42,10 @@ def delay_figure(result: DelayResult, *, max_lines: int = 8, tau_bounds=None):
     nu = np.asarray(result.nu_axes[0].values, dtype=float)
     scen = result.scenarios
     pick = np.unique(np.linspace(0, len(scen) - 1, min(len(scen), max_lines)).round().astype(int))
-    fig, (ax, axw) = plt.subplots(2, 1, figsize=(6.4, 6.0), sharex=True, layout="constrained",
-                                  height_ratios=[3, 2])
+    fig = new_figure((6.4, 6.0), layout="constrained")
+    ax, axw = fig.subplots(2, 1, sharex=True, height_ratios=[3, 2])
     n_pick = len(pick)
-    any_zero = any_inf = False
+    zero_colours, inf_colours = [], []          # the colours of the bars drawn, in order
     for k, i in enumerate(pick):
         sc = scen[i]
         finite = (sc.status == "finite") & np.isfinite(sc.tau)
@@ -59,13 +58,14 @@ def delay_figure(result: DelayResult, *, max_lines: int = 8, tau_bounds=None):
         # bars: one row per scenario, stacked from the edge
         h = 0.012 + 0.018 * k
         for lo, hi in _runs(nu, sc.status == "unstable_at_zero"):
-            any_zero = True
+            zero_colours.append(c)
             ax.plot([lo, hi], [h, h], color=c, lw=3, solid_capstyle="butt",
                     transform=ax.get_xaxis_transform(), clip_on=False)
         for lo, hi in _runs(nu, sc.status == "delay_independent"):
-            any_inf = True
+            inf_colours.append(c)
             ax.plot([lo, hi], [1 - h, 1 - h], color=c, lw=3, ls=(0, (1, 1)),
                     transform=ax.get_xaxis_transform(), clip_on=False)
+    any_zero, any_inf = bool(zero_colours), bool(inf_colours)
     ax.set_xscale("log")
     ax.set_ylabel(r"time-delay margin $t_d$ [s]")
     if tau_bounds is not None:
@@ -88,12 +88,15 @@ def delay_figure(result: DelayResult, *, max_lines: int = 8, tau_bounds=None):
     for a in (ax, axw):
         a.grid(alpha=0.3, which="both")
     handles, labels = ax.get_legend_handles_labels()
-    if any_zero:
-        handles.append(Line2D([], [], color="0.3", lw=3))
-        labels.append(r"unstable at $\tau$ = 0 ($t_d$ = 0)")
-    if any_inf:
-        handles.append(Line2D([], [], color="0.3", lw=3, ls=(0, (1, 1))))
-        labels.append("stable for every delay")
+    # a bar's legend entry has the bars' colour when they share one, else a neutral
+    # grey and the label says the colour is the scenario's
+    for colours, ls, text in ((zero_colours, "-", r"unstable at $\tau$ = 0 ($t_d$ = 0)"),
+                              (inf_colours, (0, (1, 1)), "stable for every delay")):
+        if not colours:
+            continue
+        one = len(set(colours)) == 1
+        handles.append(Line2D([], [], color=colours[0] if one else "0.3", lw=3, ls=ls))
+        labels.append(text if one else text + " (scenario colour)")
     if handles:
         ax.legend(handles, labels, fontsize=7, loc="upper left", framealpha=0.9)
     at = "plant and observer inputs" if result.at == "both" else "plant input only"

@@ -2,10 +2,10 @@
 
 from __future__ import annotations
 
-import matplotlib.pyplot as plt
 import numpy as np
+from matplotlib.colors import ListedColormap
 
-from .common import linear_edges
+from .common import linear_edges, new_figure
 from ..sweeps.delta_boundary import DeltaBoundaryResult
 
 __all__ = ["delta_boundary_figure"]
@@ -29,11 +29,12 @@ def delta_boundary_figure(db: DeltaBoundaryResult, *, name: str = ""):
     >>> fig = delta_boundary_figure(db)              # doctest: +SKIP
     """
     a, b = db.axes
-    fig, ax = plt.subplots(figsize=(5.6, 4.6), layout="constrained")
+    fig = new_figure((5.6, 4.6), layout="constrained")
+    ax = fig.subplots()
     ia, ib = np.argsort(a.values), np.argsort(b.values)
     st = db.stable[np.ix_(ia, ib)].astype(float)
     ax.pcolormesh(linear_edges(a.values[ia]), linear_edges(b.values[ib]), st.T,
-                  cmap=plt.matplotlib.colors.ListedColormap(["#f4c7c3", "#cde8cd"]),
+                  cmap=ListedColormap(["#f4c7c3", "#cde8cd"]),
                   vmin=0, vmax=1, shading="flat")
     for k, c in enumerate(db.curves):
         ax.plot(c[:, 0], c[:, 1], "-", color="k", lw=1.4,

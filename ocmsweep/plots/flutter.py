@@ -7,11 +7,10 @@
 
 from __future__ import annotations
 
-import matplotlib.pyplot as plt
 import numpy as np
 from matplotlib.lines import Line2D
 
-from .common import STABLE_CMAP, STABLE_COLOUR, fmt, linear_edges, stability_handles
+from .common import STABLE_CMAP, STABLE_COLOUR, fmt, linear_edges, new_figure, stability_handles
 
 __all__ = ["flutter_figure"]
 
@@ -50,7 +49,6 @@ def flutter_figure(result):
     altitude (flutter Mach 0.8, 39 rad/s) for 10 and 20 modes, and a wing with growth
     rate ``U - 137`` [1/s]:
 
-    >>> import matplotlib.pyplot as plt
     >>> from ocmsweep.config.spec import ResolvedAxis
     >>> from ocmsweep.sweeps.flutter import AircraftFlutterResult, WingFlutterResult
     >>> M, h = np.linspace(0.6, 0.9, 7), np.array([1e4, 2e4, 3e4])
@@ -65,16 +63,15 @@ def flutter_figure(result):
     (1, 'demo: flutter boundary, fuel 80%')
     >>> [t.get_text() for t in ax.get_legend().get_texts()]
     ['stable (10 modes)', 'flutter', 'boundary, 10 modes', 'boundary, 20 modes']
-    >>> plt.close(fig)
     >>> U = np.linspace(50.0, 200.0, 16)
     >>> wing = WingFlutterResult("w", "", 1.0, ResolvedAxis("speed", U, "m/s", "speed"),
     ...                          U - 137.0, 137.0, 70.0, 180.0)
     >>> fig = flutter_figure(wing)
     >>> [t.get_text() for t in fig.axes[0].get_legend().get_texts()][1:]
     ['flutter $U_F$ = 137 m/s, $\\\\omega_F$ = 70 rad/s', 'divergence $U_D$ = 180 m/s']
-    >>> plt.close(fig)
     """
-    fig, ax = plt.subplots(figsize=(6.0, 4.3), layout="constrained")
+    fig = new_figure((6.0, 4.3), layout="constrained")
+    ax = fig.subplots()
     if hasattr(result, "altitude"):
         _aircraft(ax, result)
     else:

@@ -14,13 +14,13 @@ from __future__ import annotations
 import math
 import string
 
-import matplotlib.pyplot as plt
 import numpy as np
 import yaml
 from matplotlib.lines import Line2D
 
 from .common import (BOUNDARY_COLOUR, CRITICAL_COLOUR, STABLE_CMAP, STABLE_COLOUR,
-                     common_and_varying, fmt, log_edges, scenario_label, stability_handles)
+                     bottom_legend, common_and_varying, decade_ticks, fmt, log_edges,
+                     new_figure, panel_grid, scenario_label, stability_handles)
 from ..sweeps.region import RegionResult
 
 __all__ = ["region_figures", "region_figure", "max_nu_vs_norm_figure", "ltr_trend_figure",
@@ -47,7 +47,6 @@ def region_figures(result: RegionResult, *, per_page: int = PANELS_PER_PAGE) -> 
     --------
     The five LTR scenarios of Fig. 9 (Eq. (29), coarse 7 × 7 grid), four to a page:
 
-    >>> import matplotlib.pyplot as plt
     >>> from ocmsweep.config.spec import parse_config
     >>> from ocmsweep.sweeps.region import run_region
     >>> result = run_region(parse_config({"name": "two_state_ltr",
@@ -57,13 +56,11 @@ def region_figures(result: RegionResult, *, per_page: int = PANELS_PER_PAGE) -> 
     ...               "nu_y": {"log": [1e-3, 1e3], "num": 7},
     ...               "rho": [None, 1.0, 0.1, 0.01, 0.001]}}), jobs=1)
     >>> figs = region_figures(result, per_page=4)
-    >>> len(figs), [sum(ax.get_visible() for ax in f.axes) for f in figs]
+    >>> len(figs), [len(f.axes) for f in figs]
     (2, [4, 1])
     >>> print(figs[0].get_suptitle())
     two_state_ltr: $\\delta_A$ = 0.15, $\\delta_B$ = -0.15
     page 1 of 2: scenarios 1–4 of 5
-    >>> for f in figs:
-    ...     plt.close(f)
     """
     n = len(result.scenarios)
     pages = max(1, math.ceil(n / per_page))
@@ -92,7 +89,6 @@ def region_figure(result: RegionResult, *, indices=None, page=None):
     One panel of the Fig. 6(b) case (Eq. (29), coarse 7 × 7 grid) with its critical
     diagonal ``nu = 1.17674`` annotated:
 
-    >>> import matplotlib.pyplot as plt
     >>> from ocmsweep.config.spec import parse_config
     >>> from ocmsweep.sweeps.region import run_region
     >>> result = run_region(parse_config({"name": "two_state",
@@ -103,7 +99,6 @@ def region_figure(result: RegionResult, *, indices=None, page=None):
     >>> fig = region_figure(result)
     >>> len(fig.axes), [t.get_text() for t in fig.axes[0].texts]
     (1, ['$\\\\nu$ = 1.177'])
-    >>> plt.close(fig)
     """
     scen = result.scenarios
     idx = list(range(len(scen)) if indices is None else indices)
@@ -111,19 +106,8 @@ def region_figure(result: RegionResult, *, indices=None, page=None):
     ncol = min(n, 4)
     nrow = math.ceil(n / ncol)
     two_d = result.nu_y is not None
-    fig, axes = plt.subplots(nrow, ncol, figsize=(3.5 * ncol + 0.3, 3.3 * nrow + 0.9),
-                             squeeze=False, layout="constrained")
-    for ax in axes.ravel()[n:]:
-        ax.set_visible(False)
     same_norm, norm = common_and_varying([sc.observer_gain_norm for sc in scen])
     single_axes = {a.name for a in result.extra_axes if len(a.values) == 1}
-    for j, (ax, i) in enumerate(zip(axes.ravel(), idx)):
-        sc = scen[i]
-        (_panel_2d if two_d else _panel_1d)(ax, result, sc)
-        label = scenario_label(sc.params, None if same_norm else sc.observer_gain_norm,
-                               skip=single_axes)
-        letter = f"({_letter(i)})" if n > 1 or len(scen) > 1 else ""
-        ax.set_title(f"{letter} {label}".strip(), fontsize=9)
     common = [scenario_label({k: v}) for k, v in _plant_perturbation(result).items()
               if k not in {a.name for a in result.extra_axes}]
     for a in result.extra_axes:
@@ -135,7 +119,29 @@ def region_figure(result: RegionResult, *, indices=None, page=None):
     if page is not None and page[1] > 1:
         title += (f"\npage {page[0]} of {page[1]}: scenarios {idx[0] + 1}–{idx[-1] + 1} "
                   f"of {len(scen)}")
-    fig.suptitle(title, fontsize=10)
+    # fixed layout (no layout engine: it would measure every tick of every panel at each
+    # draw); the 2-D panels share both axes, so only the outer ones carry tick labels
+    fig, axes = panel_grid(nrow, ncol, n=n, panel=(3.0, 2.5), left=0.75, right=0.2,
+                           wgap=0.3 if two_d else 0.85,
+                           hgap=0.85 if n < nrow * ncol or not two_d else 0.4,
+                           top=0.45 + 0.19 * title.count("\n"), bottom=0.55,
+                           sharex=True, sharey=two_d)
+    for j, (ax, i) in enumerate(zip(axes, idx)):
+        sc = scen[i]
+        # the axes are shared: scales and limits are set once, on the first panel
+        (_panel_2d if two_d else _panel_1d)(ax, result, sc, set_axes=j == 0)
+        label = scenario_label(sc.params, None if same_norm else sc.observer_gain_norm,
+                               skip=single_axes)
+        letter = f"({_letter(i)})" if n > 1 or len(scen) > 1 else ""
+        # a fixed title position: matplotlib would otherwise measure the tick labels of
+        # every panel at each draw to keep the title clear of them
+        ax.set_title(f"{letter} {label}".strip(), fontsize=9, y=1.0, pad=4)
+        below = j + ncol < n                  # a visible panel below carries the x ticks
+        ax.tick_params(labelbottom=not below, labelleft=(j % ncol == 0) or not two_d)
+        if below:
+            ax.set_xlabel("")
+        if two_d and j % ncol:
+            ax.set_ylabel("")
     handles = stability_handles(r"stable ($A_{cl}^\infty$ Hurwitz)", "unstable")
     if two_d:
         handles += [Line2D([], [], color=BOUNDARY_COLOUR, lw=1.2,
@@ -146,9 +152,8 @@ def region_figure(result: RegionResult, *, indices=None, page=None):
     else:
         handles += [Line2D([], [], color="k", lw=1.2, label="spectral abscissa"),
                     Line2D([], [], color=CRITICAL_COLOUR, lw=0.8, label=r"critical $\nu_x$")]
-    fig.legend(handles=handles, loc="outside lower center",
-               ncol=min(len(handles), {1: 2, 2: 3, 3: 3}.get(ncol, 5)),
-               fontsize=8, frameon=False)
+    bottom_legend(fig, handles, ncol=5)
+    fig.suptitle(title, fontsize=10, y=1 - 0.08 / fig.get_size_inches()[1], va="top")
     return fig
 
 
@@ -156,8 +161,8 @@ def max_nu_vs_norm_figure(result: RegionResult):
     """Max stable diagonal ``nu`` against the model-difference norm (Fig. 7).
 
     ``result`` must have exactly one extra (perturbation) axis.  Scenarios stable for every
-    ``nu`` are drawn at the top edge with an upward marker; those stable for none are marked
-    at the bottom edge.
+    ``nu`` (▲) or for none (×) have no value to plot: they are marked in a labelled strip
+    above the axes (same x axis, no y scale), so they cannot be read as values.
 
     Each scenario is one point: x is its ``model_difference_norm`` ``||G_p - G_c||_σ-2``
     (Eq. 30, at the sweep's common ``σ``, shown in the axis label), y its
@@ -172,7 +177,7 @@ def max_nu_vs_norm_figure(result: RegionResult):
     Returns
     -------
     matplotlib.figure.Figure
-        One axes.
+        The value axes first, then the marker strip when a scenario needs it.
 
     Raises
     ------
@@ -185,7 +190,6 @@ def max_nu_vs_norm_figure(result: RegionResult):
     scenarios are stable for every ``nu``; the max stable ``nu`` then falls as the norm
     grows:
 
-    >>> import matplotlib.pyplot as plt
     >>> from ocmsweep.config.spec import parse_config
     >>> from ocmsweep.sweeps.region import run_region
     >>> result = run_region(parse_config({"name": "two_state_fig7",
@@ -196,37 +200,34 @@ def max_nu_vs_norm_figure(result: RegionResult):
     >>> [round(sc.max_stable_nu, 3) for sc in result.scenarios]
     [inf, inf, 6.657, 0.89, 0.168]
     >>> fig = max_nu_vs_norm_figure(result)
-    >>> ax = fig.axes[0]
-    >>> len(fig.axes), ax.get_title()
-    (1, 'two_state_fig7: $\\\\delta_B$ from 0 to -0.2')
+    >>> ax, strip = fig.axes
+    >>> fig.get_suptitle()
+    'two_state_fig7: $\\\\delta_B$ from 0 to -0.2'
     >>> [t.get_text() for t in ax.get_legend().get_texts()]
-    ['max stable $\\\\nu$', 'stable for every $\\\\nu$']
-    >>> plt.close(fig)
+    ['max stable $\\\\nu$']
+    >>> [t.get_text() for t in strip.get_yticklabels()], len(strip.get_lines()[0].get_xdata())
+    (['stable for every $\\\\nu$'], 2)
     """
     axis = result.extra_axes[0]
     norm = np.array([sc.model_difference_norm for sc in result.scenarios])
     nu_max = np.array([sc.max_stable_nu for sc in result.scenarios])
-    fig, ax = plt.subplots(figsize=(5.4, 4.0), layout="constrained")
+    every, none = np.isinf(nu_max), np.isnan(nu_max)
+    n_strip = int(every.any()) + int(none.any())
+    fig = new_figure((5.4, 4.0 + 0.25 * n_strip), layout="constrained")
+    gs = fig.add_gridspec(2, 1, height_ratios=[0.5 + 0.5 * n_strip, 10], hspace=0.02)
+    ax = fig.add_subplot(gs[1])
     finite = np.isfinite(nu_max)
     ax.plot(norm[finite], nu_max[finite], "o-", color="#1f4e79", ms=4,
             label=r"max stable $\nu$")
     ax.set_yscale("log")
-    every = np.isinf(nu_max)
-    if every.any():
-        lo, hi = ax.get_ylim()                   # headroom: the markers sit above the data
-        ax.set_ylim(lo, hi * (hi / lo) ** 0.15)
-        ax.plot(norm[every], np.full(every.sum(), 0.97), "^", color="#1f4e79",
-                transform=ax.get_xaxis_transform(), label=r"stable for every $\nu$")
-    none = np.isnan(nu_max)
-    if none.any():
-        ax.plot(norm[none], np.full(none.sum(), 0.03), "v", color="0.5",
-                transform=ax.get_xaxis_transform(), label=r"no stable $\nu$")
+    if n_strip:
+        _marker_strip(fig.add_subplot(gs[0], sharex=ax), norm, every, none)
     ax.legend(fontsize=8)
     ax.grid(alpha=0.3, which="both")
     ax.set_xlabel(rf"$\|G_p - G_c\|_{{\sigma-2}}$   ($\sigma$ = {result.sigma:.4g})")
     ax.set_ylabel(r"max stable $\nu$ ($\nu_x = \nu_y$)")
     sym = scenario_label({axis.name: 0.0}).split(" =")[0]
-    ax.set_title(f"{result.name}: {sym} from {axis.values[0]:g} to {axis.values[-1]:g}",
+    fig.suptitle(f"{result.name}: {sym} from {axis.values[0]:g} to {axis.values[-1]:g}",
                  fontsize=10)
     return fig
 
@@ -237,8 +238,9 @@ def ltr_trend_figure(result: RegionResult):
     ``rho = inf`` (no LTR) has no place on a log axis and is written in the title instead.
 
     The ``rho`` axis is inverted (decreasing ``rho``, i.e. more loop-transfer recovery, to
-    the right).  Scenarios stable for every ``nu`` get an upward marker at the top edge,
-    those with no stable ``nu`` a cross at the bottom edge.
+    the right).  Scenarios stable for every ``nu`` (▲) or for none (×) have no value to
+    plot: they are marked in a labelled strip above the top axes (same ``rho`` axis, no
+    y scale), so they cannot be read as values.
 
     Parameters
     ----------
@@ -249,7 +251,8 @@ def ltr_trend_figure(result: RegionResult):
     Returns
     -------
     matplotlib.figure.Figure
-        Two axes sharing the ``rho`` axis: max stable ``nu`` (top), ``||L||_2`` (bottom).
+        Axes sharing the ``rho`` axis: max stable ``nu`` (first), ``||L||_2`` (second),
+        then the marker strip when a scenario needs it.
 
     Raises
     ------
@@ -262,7 +265,6 @@ def ltr_trend_figure(result: RegionResult):
     stable ``nu`` without LTR (``||L||_2 = 9.53``, i.e. L ≈ [8.3, 4.7]^T), a growing
     stable range as ``rho`` decreases:
 
-    >>> import matplotlib.pyplot as plt
     >>> from ocmsweep.config.spec import parse_config
     >>> from ocmsweep.sweeps.region import run_region
     >>> result = run_region(parse_config({"name": "two_state_ltr",
@@ -274,36 +276,30 @@ def ltr_trend_figure(result: RegionResult):
     >>> [round(sc.max_stable_nu, 3) for sc in result.scenarios]
     [nan, nan, 0.416, 5.691, inf]
     >>> fig = ltr_trend_figure(result)
-    >>> len(fig.axes), bool(fig.axes[1].xaxis_inverted())
-    (2, True)
-    >>> fig.axes[0].get_title()
+    >>> ax, ax2, strip = fig.axes
+    >>> bool(ax2.xaxis_inverted()), [t.get_text() for t in strip.get_yticklabels()]
+    (True, ['stable for every $\\\\nu$', 'no stable $\\\\nu$'])
+    >>> fig.get_suptitle()
     'two_state_ltr: LTR trend (no LTR: max stable $\\\\nu$ = none, $\\\\|L\\\\|_2$ = 9.53)'
-    >>> plt.close(fig)
     """
     rho = np.asarray(result.extra_axes[0].values, dtype=float)
     crit = np.array([sc.max_stable_nu for sc in result.scenarios])
     gain = np.array([sc.observer_gain_norm for sc in result.scenarios])
     finite_rho = np.isfinite(rho)
-    fig, (ax, ax2) = plt.subplots(2, 1, figsize=(5.4, 5.4), sharex=True, layout="constrained",
-                                  height_ratios=[3, 2])
+    every = finite_rho & np.isinf(crit)
+    none = finite_rho & np.isnan(crit)
+    n_strip = int(every.any()) + int(none.any())
+    fig = new_figure((5.4, 5.4 + 0.25 * n_strip), layout="constrained")
+    gs = fig.add_gridspec(3, 1, height_ratios=[0.3 + 0.3 * n_strip, 3, 2], hspace=0.02)
+    ax = fig.add_subplot(gs[1])
+    ax2 = fig.add_subplot(gs[2], sharex=ax)
     ok = finite_rho & np.isfinite(crit)
     ax.plot(rho[ok], crit[ok], "o-", color="#1f4e79", label=r"max stable $\nu$ (diagonal)")
-    ax.set_yscale("log")
-    every = finite_rho & np.isinf(crit)
-    if every.any():
-        lo, hi = ax.get_ylim()
-        ax.set_ylim(lo, hi * (hi / lo) ** 0.15)
-        ax.plot(rho[every], np.full(every.sum(), 0.95), "^", color="#1f4e79", ms=8,
-                transform=ax.get_xaxis_transform(), clip_on=False,
-                label=r"stable for every $\nu$")
-    none = finite_rho & np.isnan(crit)
-    if none.any():
-        ax.plot(rho[none], np.full(none.sum(), 0.05), "x", color="0.3", ms=8,
-                transform=ax.get_xaxis_transform(), label=r"no stable $\nu$")
     ax.set_yscale("log")
     ax.set_ylabel(r"max stable $\nu$")
     ax.legend(fontsize=8, loc="center left")
     ax.grid(alpha=0.3, which="both")
+    ax.tick_params(labelbottom=False)
     ax2.plot(rho[finite_rho], gain[finite_rho], "s--", color="crimson", ms=5)
     ax2.set_xscale("log")
     ax2.set_yscale("log")
@@ -311,16 +307,35 @@ def ltr_trend_figure(result: RegionResult):
     ax2.set_xlabel(r"LTR $\rho$ (decreasing $\rightarrow$)")
     ax2.set_ylabel(r"$\|L\|_2$")
     ax2.grid(alpha=0.3, which="both")
+    if n_strip:
+        _marker_strip(fig.add_subplot(gs[0], sharex=ax), rho, every, none)
     title = f"{result.name}: LTR trend"
     if (~finite_rho).any():
         k = int(np.flatnonzero(~finite_rho)[0])
         title += (rf" (no LTR: max stable $\nu$ = {_nu_text(crit[k])}, "
                   rf"$\|L\|_2$ = {gain[k]:.3g})")
-    ax.set_title(title, fontsize=9)
+    fig.suptitle(title, fontsize=9)
     return fig
 
 
-def _panel_2d(ax, result, sc):
+def _marker_strip(strip, x, every, none):
+    """Scenarios without a max stable nu, one labelled row each, on an axes with no y scale."""
+    rows = [(r"stable for every $\nu$", every, "^", "#1f4e79"),
+            (r"no stable $\nu$", none, "x", "0.3")]
+    rows = [r for r in rows if r[1].any()]
+    for k, (_, mask, marker, colour) in enumerate(rows):
+        strip.plot(x[mask], np.full(int(mask.sum()), float(k)), marker, color=colour, ms=7,
+                   ls="", clip_on=False)
+    strip.set_yticks(range(len(rows)), [r[0] for r in rows], fontsize=8)
+    strip.set_ylim(len(rows) - 0.4, -0.6)                # first row on top
+    strip.tick_params(axis="x", which="both", labelbottom=False, bottom=False)
+    strip.tick_params(axis="y", length=0)
+    for side in ("left", "right", "top"):
+        strip.spines[side].set_visible(False)
+    strip.grid(alpha=0.3, axis="x", which="both")
+
+
+def _panel_2d(ax, result, sc, set_axes=True):
     nx, ny = result.nu_x.values, result.nu_y.values
     alpha = np.asarray(sc.spectral_abscissa, dtype=float)
     stable = np.where(np.isfinite(alpha), alpha < 0, False).astype(float)
@@ -346,16 +361,22 @@ def _panel_2d(ax, result, sc):
         _note(ax, r"no stable $\nu$")
     elif stable.all() and np.asarray(sc.s_boundaries).size == 0:
         _note(ax, r"stable for every $\nu$", fc=STABLE_COLOUR)
+    ax.set_xlabel(r"$\nu_x$")
+    ax.set_ylabel(r"$\nu_y$")
+    if not set_axes:
+        return
     ax.set_xscale("log")
     ax.set_yscale("log")
     pad = 10.0                     # a one-point axis gets a decade either side of its value
-    ax.set_xlim(*((lo_x, hi_x) if lo_x < hi_x else (lo_x / pad, hi_x * pad)))
-    ax.set_ylim(*((lo_y, hi_y) if lo_y < hi_y else (lo_y / pad, hi_y * pad)))
-    ax.set_xlabel(r"$\nu_x$")
-    ax.set_ylabel(r"$\nu_y$")
+    xlim = (lo_x, hi_x) if lo_x < hi_x else (lo_x / pad, hi_x * pad)
+    ylim = (lo_y, hi_y) if lo_y < hi_y else (lo_y / pad, hi_y * pad)
+    ax.set_xlim(*xlim)
+    ax.set_ylim(*ylim)
+    decade_ticks(ax.xaxis, *xlim)
+    decade_ticks(ax.yaxis, *ylim)
 
 
-def _panel_1d(ax, result, sc):
+def _panel_1d(ax, result, sc, set_axes=True):
     nx = result.nu_x.values
     a = sc.spectral_abscissa
     ax.plot(nx, a, color="k", lw=1.2)
@@ -369,9 +390,11 @@ def _panel_1d(ax, result, sc):
                     fontsize=8, color=CRITICAL_COLOUR)
     if not np.any(a < 0) and np.asarray(sc.nu_diagonal_stable).size == 0:
         _note(ax, r"no stable $\nu_x$")
-    ax.set_xscale("log")
     ax.set_xlabel(r"$\nu_x$")
     ax.set_ylabel("spectral abscissa [1/s]")
+    if set_axes:
+        ax.set_xscale("log")
+        decade_ticks(ax.xaxis, nx.min(), nx.max())
 
 
 def _boundary_curve(s_b, lo_x, hi_x, lo_y, hi_y, n=400):

@@ -13,14 +13,15 @@
 
 from __future__ import annotations
 
-import matplotlib.pyplot as plt
+import matplotlib
 import numpy as np
 from matplotlib.colors import LogNorm, Normalize
 from matplotlib.lines import Line2D
 from matplotlib.patches import Patch, Rectangle
 from matplotlib.ticker import LogFormatterSciNotation, LogLocator, MaxNLocator
 
-from .common import fmt, save_figure
+from .common import fmt, new_figure, save_figure
+from ..models.linear_model import perturb
 from ..sweeps.simulation import TransientResult
 
 __all__ = ["cases_figure", "case_figure", "transient_figure", "case_title", "is_baseline",
@@ -63,8 +64,10 @@ def case_title(run) -> str:
     Parts, comma separated after ``"<name>: "``: the kind (baseline LQG when
     :func:`is_baseline`, MRAC when ``nu_x = nu_y = 0``, else OCM with its ``nu``), the LTR
     ``rho`` when finite, ``||Γ_x||`` times the Γ scale for adaptive cases, ``tau`` [s] when
-    non-zero, and the non-zero ``delta_*`` of the perturbation ("unperturbed plant" when
-    all are zero).
+    non-zero, "given plant (≠ model)" when the run's plant is not the controller's model
+    (a plant passed on its own, e.g. ``ocm.simulate(model, plant=...)``), and the non-zero
+    ``delta_*`` of the perturbation ("unperturbed plant" when all are zero and the plant is
+    the model).
 
     Parameters
     ----------
@@ -111,12 +114,32 @@ def case_title(run) -> str:
         parts.append(rf"$\tau$ = {p['tau']:g} s")
     pert = p.get("perturbation")
     if isinstance(pert, dict):
-        nonzero = {k: v for k, v in pert.items() if isinstance(v, (int, float)) and v}
+        nonzero = {k: v for k, v in pert.items()
+                   if k.startswith("delta_") and isinstance(v, (int, float)) and v}
+        given = _plant_is_not_the_model(run, nonzero)
+        if given:
+            parts.append(r"given plant ($\neq$ model)")
         if nonzero:
             parts.append(", ".join(rf"$\delta_{k[-1]}$ = {v:g}" for k, v in nonzero.items()))
-        else:
+        elif not given:
             parts.append("unperturbed plant")
     return f"{run.name}: " + ", ".join(parts)
+
+
+def _plant_is_not_the_model(run, perturbation) -> bool:
+    """True when the run's plant is not the controller's model times the perturbation.
+
+    A plant passed on its own (``plant=`` or a ``plant:`` source) is then named as such
+    instead of "unperturbed plant".  Runs without ``design``/``plant`` (hand-made) count
+    as the model.
+    """
+    design, plant = getattr(run, "design", None), getattr(run, "plant", None)
+    if design is None or plant is None:
+        return False
+    expected = perturb(design.model, **perturbation)
+    return not all(np.shape(a) == np.shape(b) and np.array_equal(a, b)
+                   for a, b in zip((plant.A, plant.B, plant.C, plant.D),
+                                   (expected.A, expected.B, expected.C, expected.D)))
 
 
 def cases_figure(name: str, runs, results, *, select=None, title=None):
@@ -148,7 +171,6 @@ def cases_figure(name: str, runs, results, *, select=None, title=None):
     The scalar system of Eqs. (19)-(20), a baseline and an OCM case (with a gains panel,
     because one case adapts):
 
-    >>> import matplotlib.pyplot as plt
     >>> from ocmsweep.config.spec import parse_config
     >>> from ocmsweep.sweeps.simulation import resolve_cases, run_cases
     >>> cfg = parse_config({"name": "scalar_sim",
@@ -162,11 +184,9 @@ def cases_figure(name: str, runs, results, *, select=None, title=None):
     >>> fig = cases_figure(cfg.name, runs, results, title="demo")
     >>> len(fig.axes), fig.get_suptitle(), len(fig.legends[0].get_texts())
     (3, 'demo', 2)
-    >>> plt.close(fig)
     >>> fig = cases_figure(cfg.name, runs, results, select=["lqg"])   # baseline only
     >>> len(fig.axes)
     2
-    >>> plt.close(fig)
     """
     pairs = list(zip(runs, results))
     if select is not None:
@@ -178,8 +198,8 @@ def cases_figure(name: str, runs, results, *, select=None, title=None):
     adaptive = any(not is_baseline(r) for r, _ in pairs)
     n_ax = 3 if adaptive else 2
     n_rows = (len(pairs) + 1 + 1) // 2                      # legend rows (2 columns)
-    fig, axes = plt.subplots(n_ax, 1, figsize=(8.6, 2.4 * n_ax + 0.6 + 0.32 * n_rows),
-                             sharex=True, layout="constrained")
+    fig = new_figure((8.6, 2.4 * n_ax + 0.6 + 0.32 * n_rows), layout="constrained")
+    axes = fig.subplots(n_ax, 1, sharex=True)
     grows = [bool(s.diverged[0]) or not (s.growth_rate[0] < 0) for _, s in pairs]
     y_top = _settled_range([s.y[0] for _, s in pairs], grows)
     u_top = _settled_range([s.u[0] for _, s in pairs], grows)
@@ -252,7 +272,6 @@ def case_figure(run, res):
 
     Examples
     --------
-    >>> import matplotlib.pyplot as plt
     >>> from ocmsweep.config.spec import parse_config
     >>> from ocmsweep.sweeps.simulation import resolve_cases, run_cases
     >>> cfg = parse_config({"name": "scalar_sim",
@@ -266,18 +285,16 @@ def case_figure(run, res):
     >>> fig = case_figure(runs[0], results[0])          # baseline: no gains panel
     >>> [ax.get_ylabel() for ax in fig.axes]
     ['output', 'control input']
-    >>> plt.close(fig)
     >>> fig = case_figure(runs[1], results[1])          # OCM, tau = 0.01 s
     >>> [ax.get_ylabel() for ax in fig.axes]
     ['output', 'control input', 'adaptive gains']
     >>> [t.get_text() for t in fig.axes[1].get_legend().get_texts()]
     ['$u_1$', '$u_1$ applied']
-    >>> plt.close(fig)
     """
     baseline = is_baseline(run)
     n_ax = 2 if baseline else 3
-    fig, axes = plt.subplots(n_ax, 1, figsize=(8.2, 2.4 * n_ax + 0.7), sharex=True,
-                             layout="constrained")
+    fig = new_figure((8.2, 2.4 * n_ax + 0.7), layout="constrained")
+    axes = fig.subplots(n_ax, 1, sharex=True)
     t = res.t
     for j in range(res.y.shape[2]):
         axes[0].plot(t, res.y[0, :, j], lw=1.0, label=f"$y_{j + 1}$")
@@ -348,7 +365,6 @@ def transient_figure(result: TransientResult, *, max_rows: int = 4):
     The scalar system of Eqs. (19)-(20) over 3 ``nu``, 2 Γ scales and 6 delays ``tau``
     [s]; with ``max_rows=2`` only the first and last ``tau`` are drawn:
 
-    >>> import matplotlib.pyplot as plt
     >>> from ocmsweep.config.spec import parse_config
     >>> from ocmsweep.sweeps.simulation import run_transient
     >>> result = run_transient(parse_config({"name": "scalar_transient",
@@ -362,13 +378,12 @@ def transient_figure(result: TransientResult, *, max_rows: int = 4):
     20
     >>> [ax.get_ylabel() for ax in fig.axes if ax.get_ylabel()]
     ['$\\\\Gamma$ scale ($\\\\tau$ = 0 s)', '$\\\\Gamma$ scale ($\\\\tau$ = 0.05 s)']
-    >>> plt.close(fig)
     """
     n_tau = result.tau.size
     rows = np.unique(np.linspace(0, n_tau - 1, min(n_tau, max_rows)).round().astype(int))
     ncol = len(_PLOTTED)
-    fig, axes = plt.subplots(rows.size, ncol, figsize=(3.3 * ncol, 2.9 * rows.size + 0.8),
-                             squeeze=False, layout="constrained")
+    fig = new_figure((3.3 * ncol, 2.9 * rows.size + 0.8), layout="constrained")
+    axes = fig.subplots(rows.size, ncol, squeeze=False)
     nu = result.nu
     gs = result.gamma_scale
     xi = np.arange(nu.size)
@@ -385,7 +400,7 @@ def transient_figure(result: TransientResult, *, max_rows: int = 4):
             img = np.ma.masked_array(v, mask=div | ~np.isfinite(v))
             shown = img.compressed()
             norm, log = _norm(shown)
-            cmap = plt.get_cmap("viridis").with_extremes(bad="0.82")
+            cmap = matplotlib.colormaps["viridis"].with_extremes(bad="0.82")
             im = ax.imshow(img, origin="lower", aspect="auto", norm=norm, cmap=cmap,
                            interpolation="nearest")
             for (gy, gx) in zip(*np.nonzero(undefined)):      # white cell: not the grey

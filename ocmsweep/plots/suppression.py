@@ -8,8 +8,10 @@ is computed here beyond unit conversion.
 from __future__ import annotations
 
 import numpy as np
+from matplotlib.colors import LogNorm
 from matplotlib.figure import Figure
 
+from .common import new_figure
 from ..core.convergence import not_converged_label
 
 __all__ = ["FIGURE_NUMBERS", "case_figure", "accel_comparison_figure", "transient_map_figure"]
@@ -42,7 +44,7 @@ def case_figure(case, *, title: str | None = None) -> Figure:
         raise ValueError("the run has no time history (it became non-finite)")
     adaptive = case.name == "adaptive"
     n = 5 if adaptive else 4
-    fig = Figure(figsize=(8.0, 2.0 * n + 0.6), layout="constrained")
+    fig = new_figure((8.0, 2.0 * n + 0.6), layout="constrained")
     ax = fig.subplots(n, 1, sharex=True)
     t = run.t
     ax[0].plot(t, np.degrees(run.gamma_c), "k--", lw=1, label="γ_c")
@@ -92,7 +94,7 @@ def accel_comparison_figure(cases, *, window: float = 15.0) -> Figure:
     --------
     >>> fig = accel_comparison_figure(cases)      # doctest: +SKIP
     """
-    fig = Figure(figsize=(8.0, 3.2), layout="constrained")
+    fig = new_figure((8.0, 3.2), layout="constrained")
     ax = fig.subplots()
     for c in cases:
         if c.run is None:
@@ -121,9 +123,8 @@ def transient_map_figure(tmap) -> Figure:
     --------
     >>> fig = transient_map_figure(tmap)          # doctest: +SKIP
     """
-    fig = Figure(figsize=(6.4, 4.4), layout="constrained")
+    fig = new_figure((6.4, 4.4), layout="constrained")
     ax = fig.subplots()
-    from matplotlib.colors import LogNorm
 
     rel = tmap.accel_rms / tmap.reference_rms
     shown = np.where(np.isfinite(rel), rel, np.nan)

@@ -8,9 +8,9 @@
 
 from __future__ import annotations
 
-import matplotlib.pyplot as plt
 import numpy as np
 
+from .common import new_figure
 from ..sweeps.tune import TuneResult
 
 __all__ = ["tune_figure"]
@@ -45,8 +45,8 @@ def tune_figure(result: TuneResult):
     td = r.array("delay_margin")
     tr = r.array("tracking")
     rs = r.array("robust_stable").astype(bool)
-    fig, (ax, axp) = plt.subplots(1, 2, figsize=(11.0, 4.4), layout="constrained",
-                                  width_ratios=[3, 2])
+    fig = new_figure((11.0, 4.4), layout="constrained")
+    ax, axp = fig.subplots(1, 2, width_ratios=[3, 2])
     lo_nu, hi_nu = nu.min(), nu.max()
     for a, b in r.robust_nu:
         a = max(a, lo_nu / 10) if a > 0 else lo_nu / 10
