@@ -484,6 +484,14 @@ def figure_fig7_21_panels(repeat):
         got = interleaved_times({"compute": compute, "draw": draw, "cli": cli_figures},
                                 max(3, repeat))
         size = png.stat().st_size
+        cpu = {}                                 # CPU time: less moved by other sessions' load
+        for name, fn in (("compute", compute), ("draw", draw)):
+            ts = []
+            for _ in range(max(3, repeat)):
+                t0 = time.process_time()
+                fn()
+                ts.append(time.process_time() - t0)
+            cpu[name] = min(ts)
     (t_c, runs_c, res), (t_d, runs_d, _), (t_cli, runs_cli, _) = (
         got["compute"], got["draw"], got["cli"])
     ratio = t_d / t_c
@@ -495,6 +503,8 @@ def figure_fig7_21_panels(repeat):
             "cli_figures_s": t_cli, "cli_figures_runs_s": runs_cli,
             "cli_figures_ratio": t_cli / t_c,
             "ratio": ratio, "ratio_meaning": "drawing + saving time / compute time (best runs)",
+            "cpu_compute_s": cpu["compute"], "cpu_draw_s": cpu["draw"],
+            "ratio_cpu": cpu["draw"] / cpu["compute"],
             "target_ratio_max": 3.0, "meets_target": ratio <= 3.0}
 
 

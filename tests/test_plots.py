@@ -101,8 +101,8 @@ def _strip(fig):
 def test_ltr_blank_panels_say_no_stable_nu_and_trend_markers_visible(ltr):
     (fig,) = region_figures(ltr)
     notes = [[t.get_text() for t in ax.texts] for ax in fig.axes]
-    assert notes[0] == [r"no stable $\nu$"] and notes[1] == [r"no stable $\nu$"]   # no LTR, ρ=1
-    assert notes[-1] == [r"stable for every $\nu$"]                               # ρ = 1e-3
+    assert notes[0] == ["no stable ν"] and notes[1] == ["no stable ν"]   # no LTR, ρ = 1
+    assert notes[-1] == ["stable for every ν"]                          # ρ = 1e-3
     trend = ltr_trend_figure(ltr)
     top, bottom = trend.axes[:2]
     strip = _strip(trend)

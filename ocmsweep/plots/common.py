@@ -16,15 +16,16 @@ import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.colors import ListedColormap
 from matplotlib.figure import Figure
+from matplotlib.path import Path as MplPath
 from matplotlib.patches import Patch
-from matplotlib.ticker import LogLocator, NullLocator
+from matplotlib.ticker import FixedFormatter, FixedLocator, NullLocator
 
 from ..io.hdf5 import atomic_path
 
 __all__ = ["STABLE_COLOUR", "UNSTABLE_COLOUR", "BOUNDARY_COLOUR", "CRITICAL_COLOUR",
-           "STABLE_CMAP", "new_figure", "panel_grid", "bottom_legend", "decade_ticks",
+           "STABLE_CMAP", "new_figure", "panel_grid", "legend_and_title", "decade_ticks",
            "save_figure", "scenario_label", "common_and_varying", "log_edges",
-           "linear_edges", "stability_handles", "fmt"]
+           "linear_edges", "stability_handles", "stable_cells_path", "fmt"]
 
 STABLE_COLOUR = "#9ecae1"
 UNSTABLE_COLOUR = "#ffffff"
@@ -74,7 +75,7 @@ def panel_grid(nrow: int, ncol: int, *, n=None, panel=(3.0, 2.6), left=0.7, righ
     draw, which dominates the drawing time of many-panel figures; here the margins are
     fixed: ``left`` holds the y tick labels and label, ``hgap`` a panel title above and x
     tick labels below each panel, ``top`` the figure title, ``bottom`` the x labels and a
-    figure legend (:func:`bottom_legend` grows it when needed).
+    figure legend (:func:`legend_and_title` grows both for the figure's legend and title).
 
     Parameters
     ----------
@@ -118,26 +119,31 @@ def panel_grid(nrow: int, ncol: int, *, n=None, panel=(3.0, 2.6), left=0.7, righ
     return fig, axes
 
 
-def bottom_legend(fig, handles, *, ncol: int, fontsize=8, pad=0.08):
-    """A figure legend centred below the panels, inside the canvas.
+def legend_and_title(fig, handles, *, ncol: int, title: str, fontsize=8, title_size=10,
+                     pad=0.08):
+    """A figure legend centred below the panels and a title above them, inside the canvas.
 
-    The legend is measured once: ``ncol`` is reduced until it fits the figure width (the
-    figure widens if one column does not fit), and the figure grows at the bottom by the
-    legend height, the panels keeping their size in inches.  The legend therefore lies
-    inside the figure, so ``savefig`` with or without ``bbox_inches="tight"`` keeps it.
+    Both are measured once: the legend's ``ncol`` is reduced until it fits the figure
+    width; the figure widens when the title or a one-column legend is wider, and grows at
+    the bottom by the legend height and at the top by the title height, the panels keeping
+    their size in inches.  Legend and title therefore lie inside the figure, so
+    ``savefig`` with or without ``bbox_inches="tight"`` keeps them.
 
     Parameters
     ----------
     fig : matplotlib.figure.Figure
-        From :func:`panel_grid` (its axes on one grid, no layout engine).
+        From :func:`panel_grid` (its axes on one grid, no layout engine); its ``top``
+        margin holds the panel titles only.
     handles : list of Artist
         Legend handles carrying their labels.
     ncol : int
-        Largest number of columns.
-    fontsize : float, optional
-        Legend font size [pt].
+        Largest number of legend columns.
+    title : str
+        Figure title (``fig.suptitle``; may have several lines).
+    fontsize, title_size : float, optional
+        Legend and title font sizes [pt].
     pad : float, optional
-        Space below and above the legend [in].
+        Space below the legend and above the title [in].
 
     Returns
     -------
@@ -146,10 +152,12 @@ def bottom_legend(fig, handles, *, ncol: int, fontsize=8, pad=0.08):
     Examples
     --------
     >>> fig, _ = panel_grid(1, 1, panel=(1.5, 1.5))
-    >>> leg = bottom_legend(fig, stability_handles("a long legend entry", "another one"),
-    ...                     ncol=2)
-    >>> len(leg.get_texts()), bool(leg.get_window_extent().width <= fig.bbox.width)
-    (2, True)
+    >>> leg = legend_and_title(fig, stability_handles("a long legend entry", "another one"),
+    ...                        ncol=2, title="a title wider than the one small panel")
+    >>> r = fig.canvas.get_renderer()
+    >>> [bool(fig.bbox.contains(*a.get_window_extent(r).corners()[k]))
+    ...  for a in (leg, fig._suptitle) for k in (0, 3)]
+    [True, True, True, True]
     """
     W, H = fig.get_size_inches()
     gs = fig.axes[0].get_gridspec()
@@ -163,13 +171,18 @@ def bottom_legend(fig, handles, *, ncol: int, fontsize=8, pad=0.08):
         if w <= W - 0.1 or n == 1:
             break
         leg.remove()
-    new_W = max(W, w + 0.2)
-    new_H = H + h + pad
+    sup = fig.suptitle(title, fontsize=title_size, va="top")
+    w_t, h_t = sup.get_window_extent(renderer).size / fig.dpi
+    new_W = max(W, w + 0.2, w_t + 0.2)
+    new_H = H + h + pad + h_t + pad
     extra_w = new_W - W
     fig.set_size_inches(new_W, new_H)
     gs.update(left=(left_in + extra_w / 2) / new_W, right=1 - (right_in + extra_w / 2) / new_W,
-              bottom=(bottom_in + h + pad) / new_H, top=1 - top_in / new_H)
+              bottom=(bottom_in + h + pad) / new_H, top=1 - (top_in + h_t + pad) / new_H)
+    for ax in fig.axes:                  # GridSpec.update moves only pyplot's figures' axes
+        ax.set_position(ax.get_subplotspec().get_position(fig))
     leg.set_bbox_to_anchor((0.5, pad / new_H), transform=fig.transFigure)
+    sup.set_y(1 - pad / new_H)
     return leg
 
 
@@ -177,8 +190,10 @@ def decade_ticks(axis, lo: float, hi: float) -> None:
     """Major ticks at the decades of a log axis and no minor ticks (over ≥ 2 decades).
 
     Minor ticks of a log axis are eight Tick objects per decade, each measured and drawn;
-    across many panels they cost more than the data.  Over fewer than two decades the
-    default locators are kept (a decade-only axis would have too few ticks to read).
+    across many panels they cost more than the data.  At most five decades are labelled
+    (every second one over 5-9 decades), as plain text ``10⁻³`` with Unicode superscripts
+    (no mathtext to typeset).  Over fewer than two decades the default locators are kept
+    (a decade-only axis would have too few ticks to read).
 
     Parameters
     ----------
@@ -193,12 +208,26 @@ def decade_ticks(axis, lo: float, hi: float) -> None:
     >>> ax = fig.subplots()
     >>> ax.set_xscale("log")
     >>> decade_ticks(ax.xaxis, 1e-3, 1e3)
-    >>> type(ax.xaxis.get_minor_locator()).__name__
-    'NullLocator'
+    >>> ax.get_xticks().tolist(), type(ax.xaxis.get_minor_locator()).__name__
+    ([0.001, 0.1, 10.0, 1000.0], 'NullLocator')
+    >>> [ax.xaxis.get_major_formatter()(v, i) for i, v in enumerate(ax.get_xticks())]
+    ['10⁻³', '10⁻¹', '10¹', '10³']
     """
-    if hi / lo >= 100.0:
-        axis.set_major_locator(LogLocator(base=10.0, numticks=5))
-        axis.set_minor_locator(NullLocator())
+    if hi / lo < 100.0:
+        return
+    k = np.arange(np.ceil(np.log10(lo) - 1e-9), np.floor(np.log10(hi) + 1e-9) + 1)
+    k = k[::int(np.ceil(k.size / 5))]                      # at most 5 labelled decades
+    axis.set_major_locator(FixedLocator(10.0 ** k))
+    axis.set_major_formatter(FixedFormatter([_power_of_ten(int(e)) for e in k]))
+    axis.set_minor_locator(NullLocator())
+
+
+_SUPERSCRIPT = str.maketrans("-0123456789", "⁻⁰¹²³⁴⁵⁶⁷⁸⁹")
+
+
+def _power_of_ten(e: int) -> str:
+    """``10⁻³``: plain text with Unicode superscripts (no mathtext to typeset per label)."""
+    return "10" + str(e).translate(_SUPERSCRIPT)
 
 
 def save_figure(fig, path, dpi: int = 130) -> Path:
@@ -207,7 +236,7 @@ def save_figure(fig, path, dpi: int = 130) -> Path:
     A figure with a layout engine (constrained) is cropped/grown to the drawn content
     (``bbox_inches="tight"``, 0.05 in padding), so a figure-level legend or title wider
     than the axes is kept.  A figure laid out once in inches (:func:`panel_grid`,
-    :func:`bottom_legend`; no layout engine) already holds everything inside its canvas
+    :func:`legend_and_title`; no layout engine) already holds everything inside its canvas
     and is saved as it is, in one draw instead of two.
 
     Parameters
@@ -241,7 +270,7 @@ def save_figure(fig, path, dpi: int = 130) -> Path:
     a.png b'PNG'
     """
     path = Path(path)
-    # a figure laid out by panel_grid/bottom_legend (no layout engine) holds everything
+    # a figure laid out by panel_grid/legend_and_title (no layout engine) holds everything
     # inside its canvas: saved as it is, in one draw; others are cropped/grown to fit
     tight = fig.get_layout_engine() is not None
     with atomic_path(path) as tmp:
@@ -432,3 +461,62 @@ def stability_handles(stable_label="stable", unstable_label="unstable") -> list:
     """
     return [Patch(facecolor=STABLE_COLOUR, edgecolor="0.5", label=stable_label),
             Patch(facecolor=UNSTABLE_COLOUR, edgecolor="0.5", label=unstable_label)]
+
+
+def stable_cells_path(x_edges, y_edges, mask) -> MplPath:
+    """The cells ``mask[i, j]`` (x cell i, y cell j) as one path of merged rectangles.
+
+    Each y row's runs of consecutive cells become one rectangle, and consecutive rows with
+    the same runs are merged into one; the union is exactly the set of cells a
+    ``pcolormesh(x_edges, y_edges, mask.T)`` would colour, in a handful of rectangles
+    instead of one quadrilateral per cell.
+
+    Parameters
+    ----------
+    x_edges : array_like, shape (nx + 1,)
+        Cell edges along x (sorted).
+    y_edges : array_like, shape (ny + 1,)
+        Cell edges along y (sorted).
+    mask : array_like of bool, shape (nx, ny)
+        The cells to cover.
+
+    Returns
+    -------
+    matplotlib.path.Path
+        Closed rectangles (5 vertices each), none for an all-false ``mask``.
+
+    Examples
+    --------
+    An L-shaped set of three cells on a 2 × 2 grid is two rectangles: the bottom row
+    (both cells) and the top row's left cell:
+
+    >>> p = stable_cells_path([0, 1, 2], [0, 1, 2], [[True, True], [True, False]])
+    >>> p.vertices.reshape(-1, 5, 2)[:, :4].tolist()
+    [[[0.0, 0.0], [2.0, 0.0], [2.0, 1.0], [0.0, 1.0]], [[0.0, 1.0], [1.0, 1.0], [1.0, 2.0], [0.0, 2.0]]]
+    """
+    xe = np.asarray(x_edges, dtype=float)
+    ye = np.asarray(y_edges, dtype=float)
+    m = np.asarray(mask, dtype=bool)
+    rects = []                                   # (x0, x1, y0, y1)
+    open_runs = {}                               # run (i0, i1) -> first row j0
+    prev = ()
+    for j in range(m.shape[1] + 1):
+        if 0 < j < m.shape[1] and np.array_equal(m[:, j], m[:, j - 1]):
+            continue                             # same cells as the row below
+        runs = ()
+        if j < m.shape[1]:
+            d = np.diff(np.concatenate([[0], m[:, j].astype(np.int8), [0]]))
+            runs = tuple(zip(np.flatnonzero(d == 1).tolist(), np.flatnonzero(d == -1).tolist()))
+        if runs != prev:                         # the block of identical rows ends here
+            for i0, i1 in prev:
+                rects.append((xe[i0], xe[i1], ye[open_runs[(i0, i1)]], ye[j]))
+            open_runs = {r: j for r in runs}
+            prev = runs
+    if not rects:
+        return MplPath(np.zeros((0, 2)))
+    r = np.array(rects)
+    verts = np.stack([r[:, [0, 2]], r[:, [1, 2]], r[:, [1, 3]], r[:, [0, 3]], r[:, [0, 2]]],
+                     axis=1).reshape(-1, 2)
+    codes = np.tile([MplPath.MOVETO, MplPath.LINETO, MplPath.LINETO, MplPath.LINETO,
+                     MplPath.CLOSEPOLY], len(rects))
+    return MplPath(verts, codes)

@@ -17,10 +17,12 @@ import string
 import numpy as np
 import yaml
 from matplotlib.lines import Line2D
+from matplotlib.patches import PathPatch
 
 from .common import (BOUNDARY_COLOUR, CRITICAL_COLOUR, STABLE_CMAP, STABLE_COLOUR,
-                     bottom_legend, common_and_varying, decade_ticks, fmt, log_edges,
-                     new_figure, panel_grid, scenario_label, stability_handles)
+                     common_and_varying, decade_ticks, fmt, legend_and_title,
+                     log_edges, new_figure, panel_grid, scenario_label, stability_handles,
+                     stable_cells_path)
 from ..sweeps.region import RegionResult
 
 __all__ = ["region_figures", "region_figure", "max_nu_vs_norm_figure", "ltr_trend_figure",
@@ -98,7 +100,7 @@ def region_figure(result: RegionResult, *, indices=None, page=None):
     ...               "nu_y": {"log": [1e-3, 1e3], "num": 7}}}), jobs=1)
     >>> fig = region_figure(result)
     >>> len(fig.axes), [t.get_text() for t in fig.axes[0].texts]
-    (1, ['$\\\\nu$ = 1.177'])
+    (1, ['ν = 1.177'])
     """
     scen = result.scenarios
     idx = list(range(len(scen)) if indices is None else indices)
@@ -122,9 +124,9 @@ def region_figure(result: RegionResult, *, indices=None, page=None):
     # fixed layout (no layout engine: it would measure every tick of every panel at each
     # draw); the 2-D panels share both axes, so only the outer ones carry tick labels
     fig, axes = panel_grid(nrow, ncol, n=n, panel=(3.0, 2.5), left=0.75, right=0.2,
-                           wgap=0.3 if two_d else 0.85,
+                           wgap=0.45 if two_d else 0.85,
                            hgap=0.85 if n < nrow * ncol or not two_d else 0.4,
-                           top=0.45 + 0.19 * title.count("\n"), bottom=0.55,
+                           top=0.3, bottom=0.55,
                            sharex=True, sharey=two_d)
     for j, (ax, i) in enumerate(zip(axes, idx)):
         sc = scen[i]
@@ -152,8 +154,7 @@ def region_figure(result: RegionResult, *, indices=None, page=None):
     else:
         handles += [Line2D([], [], color="k", lw=1.2, label="spectral abscissa"),
                     Line2D([], [], color=CRITICAL_COLOUR, lw=0.8, label=r"critical $\nu_x$")]
-    bottom_legend(fig, handles, ncol=5)
-    fig.suptitle(title, fontsize=10, y=1 - 0.08 / fig.get_size_inches()[1], va="top")
+    legend_and_title(fig, handles, ncol=5, title=title)
     return fig
 
 
@@ -338,9 +339,11 @@ def _marker_strip(strip, x, every, none):
 def _panel_2d(ax, result, sc, set_axes=True):
     nx, ny = result.nu_x.values, result.nu_y.values
     alpha = np.asarray(sc.spectral_abscissa, dtype=float)
-    stable = np.where(np.isfinite(alpha), alpha < 0, False).astype(float)
-    ax.pcolormesh(log_edges(nx), log_edges(ny), stable.T, cmap=STABLE_CMAP, vmin=0, vmax=1,
-                  shading="flat", rasterized=True)
+    stable = np.where(np.isfinite(alpha), alpha < 0, False)
+    # the stable cells as one path of merged rectangles: the same cells as a pcolormesh
+    # of the grid, drawn as a few rectangles instead of one quad per grid point
+    ax.add_patch(PathPatch(stable_cells_path(log_edges(nx), log_edges(ny), stable),
+                           facecolor=STABLE_COLOUR, edgecolor="none", lw=0))
     lo_x, hi_x, lo_y, hi_y = nx.min(), nx.max(), ny.min(), ny.max()
     for s_b in np.asarray(sc.s_boundaries, dtype=float):
         cx, cy = _boundary_curve(s_b, lo_x, hi_x, lo_y, hi_y)
@@ -353,14 +356,14 @@ def _panel_2d(ax, result, sc, set_axes=True):
             ax.plot([nu], [nu], "o", color=CRITICAL_COLOUR, ms=4, zorder=5)
             # the boundary crosses the diagonal with slope -1 (log-log): put the label off
             # the curve, along the diagonal, on a white box
-            ax.annotate(rf"$\nu$ = {nu:.4g}", (nu, nu), xytext=(-9, -9),
+            ax.annotate(f"ν = {nu:.4g}", (nu, nu), xytext=(-9, -9),
                         textcoords="offset points", ha="right", va="top", fontsize=8,
                         color=CRITICAL_COLOUR, zorder=6,
                         bbox=dict(boxstyle="round,pad=0.15", fc="white", ec="none", alpha=0.85))
     if not stable.any() and np.asarray(sc.s_stable).size == 0:
-        _note(ax, r"no stable $\nu$")
+        _note(ax, "no stable ν")
     elif stable.all() and np.asarray(sc.s_boundaries).size == 0:
-        _note(ax, r"stable for every $\nu$", fc=STABLE_COLOUR)
+        _note(ax, "stable for every ν", fc=STABLE_COLOUR)
     ax.set_xlabel(r"$\nu_x$")
     ax.set_ylabel(r"$\nu_y$")
     if not set_axes:
