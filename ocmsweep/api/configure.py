@@ -184,7 +184,11 @@ def model_section(model, *, key: str = "model") -> dict:
             _refuse_complex(np.asarray(mat) if not np.isscalar(mat) else np.asarray([mat]),
                             f"{key}.{name}")
     m = as_linear_model(model, key=key)
-    return {k: getattr(m, k).tolist() for k in "ABCD"}
+    section = {k: getattr(m, k).tolist() for k in "ABCD"}
+    for k in ("state_names", "input_names", "output_names"):    # python-control's names
+        if getattr(m, k) is not None:
+            section[k] = list(getattr(m, k))
+    return section
 
 
 def to_plain(value, key: str = "value"):

@@ -55,6 +55,10 @@ class NamedModel:
         ``{"states": {group: [indices]}, "inputs": {...}, "outputs": {...}}``.
     trim : dict
         Trim point of this model (e.g. ``{"mach": 0.78}``), empty when not from a family.
+
+    The names given here are also set on ``model`` (its ``state_names``, ``input_names``,
+    ``output_names``), so they travel with the :class:`LinearModel` into designs, results
+    and figures; names not given here are taken from ``model``.
     """
 
     model: LinearModel
@@ -63,6 +67,13 @@ class NamedModel:
     output_names: Optional[tuple] = None
     groups: dict = field(default_factory=dict)
     trim: dict = field(default_factory=dict)
+
+    def __post_init__(self):
+        model = self.model.with_names(states=self.state_names, inputs=self.input_names,
+                                      outputs=self.output_names)
+        object.__setattr__(self, "model", model)
+        for k in _NAME_KEYS:
+            object.__setattr__(self, k, getattr(model, k))
 
 
 def read_arrays(path, *, key: str = "model.file", names=None,

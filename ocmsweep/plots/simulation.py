@@ -25,7 +25,7 @@ from ..models.linear_model import perturb
 from ..sweeps.simulation import TransientResult
 
 __all__ = ["cases_figure", "case_figure", "transient_figure", "case_title", "is_baseline",
-           "save_figure"]
+           "signal_labels", "save_figure"]
 
 
 def is_baseline(run) -> bool:
@@ -246,16 +246,70 @@ def cases_figure(name: str, runs, results, *, select=None, title=None):
     return fig
 
 
+def signal_labels(run, kind: str, count: int) -> list:
+    """Legend labels of a run's ``"inputs"``, ``"outputs"`` or ``"states"``.
+
+    The signal names of the run's models (plant first, then the controller's model; see
+    :class:`~ocmsweep.models.linear_model.LinearModel`) when they are named and there are
+    ``count`` of them, else ``$u_1$``, ``$y_1$``, ``$x_1$`` … (1-based).
+
+    Parameters
+    ----------
+    run : ResolvedRun
+        A resolved case (or any object; one without ``plant``/``design`` gets the
+        defaults).
+    kind : {"inputs", "outputs", "states"}
+    count : int
+        Number of signals drawn.
+
+    Returns
+    -------
+    list of str
+
+    Examples
+    --------
+    >>> from types import SimpleNamespace as NS
+    >>> from ocmsweep.models.linear_model import LinearModel
+    >>> m = LinearModel.from_matrices([[-1.0]], [[1.0]], [[1.0]], output_names=["speed"])
+    >>> run = NS(plant=m, design=NS(model=m))
+    >>> signal_labels(run, "outputs", 1), signal_labels(run, "inputs", 1)
+    (['speed'], ['$u_{1}$'])
+    """
+    names = _signal_names(run, kind, count)
+    if names is not None:
+        return list(names)
+    symbol = {"inputs": "u", "outputs": "y", "states": "x"}[kind]
+    return [f"${symbol}_{{{j + 1}}}$" for j in range(count)]
+
+
+def _signal_names(run, kind, count):
+    """The run's names of ``count`` signals of ``kind`` (plant first, then the model)."""
+    for model in (getattr(run, "plant", None), getattr(getattr(run, "design", None), "model",
+                                                       None)):
+        names = getattr(model, kind[:-1] + "_names", None)
+        if names is not None and len(names) == count:
+            return names
+    return None
+
+
+def _gain_index(run, kind, count):
+    """Row/column labels of a gain matrix: signal names, or 1-based indices."""
+    names = _signal_names(run, kind, count)
+    return list(names) if names is not None else [str(j + 1) for j in range(count)]
+
+
 def case_figure(run, res):
     """One case: output, control input (commanded and applied) and each gain entry.
 
     A baseline case (Γ = 0) has only the output and input panels; a diverged case is drawn
     as magnitudes on log y axes so its growth and its early transient both stay readable.
 
-    Every output ``y_j`` and input ``u_j`` is drawn against time [s]; the applied input
+    Every output ``y_j`` and input ``u_j`` is drawn against time [s], labelled with the
+    model's signal names when it has them (:func:`signal_labels`); the applied input
     (after the delay ``tau`` and limits) is drawn dashed where it differs from the
     commanded one; the gains panel shows every entry of ``K_x`` and the entries of
-    ``K_y`` that are not identically zero.  The title is :func:`case_title`.
+    ``K_y`` that are not identically zero, indexed [input, state] / [input, output] by
+    name or number.  The title is :func:`case_title`.
 
     Parameters
     ----------
@@ -289,29 +343,35 @@ def case_figure(run, res):
     >>> [ax.get_ylabel() for ax in fig.axes]
     ['output', 'control input', 'adaptive gains']
     >>> [t.get_text() for t in fig.axes[1].get_legend().get_texts()]
-    ['$u_1$', '$u_1$ applied']
+    ['$u_{1}$', '$u_{1}$ applied']
     """
     baseline = is_baseline(run)
     n_ax = 2 if baseline else 3
     fig = new_figure((8.2, 2.4 * n_ax + 0.7), layout="constrained")
     axes = fig.subplots(n_ax, 1, sharex=True)
     t = res.t
+    y_names = signal_labels(run, "outputs", res.y.shape[2])
+    u_names = signal_labels(run, "inputs", res.u.shape[2])
     for j in range(res.y.shape[2]):
-        axes[0].plot(t, res.y[0, :, j], lw=1.0, label=f"$y_{j + 1}$")
+        axes[0].plot(t, res.y[0, :, j], lw=1.0, label=y_names[j])
     for j in range(res.u.shape[2]):
-        axes[1].plot(t, res.u[0, :, j], lw=1.0, label=f"$u_{j + 1}$")
+        axes[1].plot(t, res.u[0, :, j], lw=1.0, label=u_names[j])
         if not np.allclose(res.u_applied[0, :, j], res.u[0, :, j], equal_nan=True):
             axes[1].plot(t, res.u_applied[0, :, j], lw=0.8, ls="--",
-                         label=f"$u_{j + 1}$ applied")
+                         label=f"{u_names[j]} applied")
     if not baseline:
         m, n = res.K_x.shape[2:]
+        rows = _gain_index(run, "inputs", m)
+        x_cols = _gain_index(run, "states", n)
+        y_cols = _gain_index(run, "outputs", res.K_y.shape[3])
         for i in range(m):
             for j in range(n):
-                axes[2].plot(t, res.K_x[0, :, i, j], lw=1.0, label=f"$K_x[{i + 1},{j + 1}]$")
+                axes[2].plot(t, res.K_x[0, :, i, j], lw=1.0,
+                             label=f"$K_x$[{rows[i]}, {x_cols[j]}]")
             for j in range(res.K_y.shape[3]):
                 if np.any(res.K_y[0, :, i, j] != 0):
                     axes[2].plot(t, res.K_y[0, :, i, j], lw=1.0, ls="-.",
-                                 label=f"$K_y[{i + 1},{j + 1}]$")
+                                 label=f"$K_y$[{rows[i]}, {y_cols[j]}]")
         axes[2].set_ylabel("adaptive gains")
     axes[0].set_ylabel("output")
     axes[1].set_ylabel("control input")
