@@ -475,14 +475,19 @@ def figure_fig7_21_panels(repeat):
         def draw():                              # what r.plot() + fig.savefig cost a user
             return save_figure(region_figure(result), png)
 
+        def notebook():                          # the inline backend's display: png, tight bbox
+            import io
+            return region_figure(result).savefig(io.BytesIO(), format="png",
+                                                 bbox_inches="tight")
+
         def cli_figures():                       # what `ocmsweep region` draws: 2 pages + Fig. 7
             for k, fig in enumerate(region_figures(result)):
                 save_figure(fig, Path(d) / f"page{k}.png")
             return save_figure(max_nu_vs_norm_figure(result), Path(d) / "fig7.png")
 
         draw()
-        got = interleaved_times({"compute": compute, "draw": draw, "cli": cli_figures},
-                                max(3, repeat))
+        got = interleaved_times({"compute": compute, "draw": draw, "cli": cli_figures,
+                                 "notebook": notebook}, max(3, repeat))
         size = png.stat().st_size
         cpu = {}                                 # CPU time: less moved by other sessions' load
         for name, fn in (("compute", compute), ("draw", draw)):
@@ -502,6 +507,8 @@ def figure_fig7_21_panels(repeat):
             "baseline_median_s": t_c, "baseline_runs_s": runs_c,
             "cli_figures_s": t_cli, "cli_figures_runs_s": runs_cli,
             "cli_figures_ratio": t_cli / t_c,
+            "notebook_display_s": got["notebook"][0],
+            "notebook_display_ratio": got["notebook"][0] / t_c,
             "ratio": ratio, "ratio_meaning": "drawing + saving time / compute time (best runs)",
             "cpu_compute_s": cpu["compute"], "cpu_draw_s": cpu["draw"],
             "ratio_cpu": cpu["draw"] / cpu["compute"],
