@@ -19,7 +19,7 @@ import yaml
 from matplotlib.lines import Line2D
 from matplotlib.patches import PathPatch
 
-from .common import (BOUNDARY_COLOUR, CRITICAL_COLOUR, STABLE_CMAP, STABLE_COLOUR,
+from .common import (BOUNDARY_COLOUR, CRITICAL_COLOUR, STABLE_COLOUR,
                      common_and_varying, decade_ticks, fmt, legend_and_title,
                      log_edges, new_figure, panel_grid, scenario_label, stability_handles,
                      stable_cells_path)
