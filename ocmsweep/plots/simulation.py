@@ -13,18 +13,19 @@
 
 from __future__ import annotations
 
-import matplotlib.pyplot as plt
+import matplotlib
 import numpy as np
 from matplotlib.colors import LogNorm, Normalize
 from matplotlib.lines import Line2D
 from matplotlib.patches import Patch, Rectangle
 from matplotlib.ticker import LogFormatterSciNotation, LogLocator, MaxNLocator
 
-from .common import fmt, save_figure
+from .common import fmt, new_figure, save_figure
+from ..models.linear_model import perturb
 from ..sweeps.simulation import TransientResult
 
 __all__ = ["cases_figure", "case_figure", "transient_figure", "case_title", "is_baseline",
-           "save_figure"]
+           "signal_labels", "save_figure"]
 
 
 def is_baseline(run) -> bool:
@@ -63,8 +64,10 @@ def case_title(run) -> str:
     Parts, comma separated after ``"<name>: "``: the kind (baseline LQG when
     :func:`is_baseline`, MRAC when ``nu_x = nu_y = 0``, else OCM with its ``nu``), the LTR
     ``rho`` when finite, ``||Γ_x||`` times the Γ scale for adaptive cases, ``tau`` [s] when
-    non-zero, and the non-zero ``delta_*`` of the perturbation ("unperturbed plant" when
-    all are zero).
+    non-zero, "given plant (≠ model)" when the run's plant is not the controller's model
+    (a plant passed on its own, e.g. ``ocm.simulate(model, plant=...)``), and the non-zero
+    ``delta_*`` of the perturbation ("unperturbed plant" when all are zero and the plant is
+    the model).
 
     Parameters
     ----------
@@ -111,12 +114,32 @@ def case_title(run) -> str:
         parts.append(rf"$\tau$ = {p['tau']:g} s")
     pert = p.get("perturbation")
     if isinstance(pert, dict):
-        nonzero = {k: v for k, v in pert.items() if isinstance(v, (int, float)) and v}
+        nonzero = {k: v for k, v in pert.items()
+                   if k.startswith("delta_") and isinstance(v, (int, float)) and v}
+        given = _plant_is_not_the_model(run, nonzero)
+        if given:
+            parts.append(r"given plant ($\neq$ model)")
         if nonzero:
             parts.append(", ".join(rf"$\delta_{k[-1]}$ = {v:g}" for k, v in nonzero.items()))
-        else:
+        elif not given:
             parts.append("unperturbed plant")
     return f"{run.name}: " + ", ".join(parts)
+
+
+def _plant_is_not_the_model(run, perturbation) -> bool:
+    """True when the run's plant is not the controller's model times the perturbation.
+
+    A plant passed on its own (``plant=`` or a ``plant:`` source) is then named as such
+    instead of "unperturbed plant".  Runs without ``design``/``plant`` (hand-made) count
+    as the model.
+    """
+    design, plant = getattr(run, "design", None), getattr(run, "plant", None)
+    if design is None or plant is None:
+        return False
+    expected = perturb(design.model, **perturbation)
+    return not all(np.shape(a) == np.shape(b) and np.array_equal(a, b)
+                   for a, b in zip((plant.A, plant.B, plant.C, plant.D),
+                                   (expected.A, expected.B, expected.C, expected.D)))
 
 
 def cases_figure(name: str, runs, results, *, select=None, title=None):
@@ -148,7 +171,6 @@ def cases_figure(name: str, runs, results, *, select=None, title=None):
     The scalar system of Eqs. (19)-(20), a baseline and an OCM case (with a gains panel,
     because one case adapts):
 
-    >>> import matplotlib.pyplot as plt
     >>> from ocmsweep.config.spec import parse_config
     >>> from ocmsweep.sweeps.simulation import resolve_cases, run_cases
     >>> cfg = parse_config({"name": "scalar_sim",
@@ -162,11 +184,9 @@ def cases_figure(name: str, runs, results, *, select=None, title=None):
     >>> fig = cases_figure(cfg.name, runs, results, title="demo")
     >>> len(fig.axes), fig.get_suptitle(), len(fig.legends[0].get_texts())
     (3, 'demo', 2)
-    >>> plt.close(fig)
     >>> fig = cases_figure(cfg.name, runs, results, select=["lqg"])   # baseline only
     >>> len(fig.axes)
     2
-    >>> plt.close(fig)
     """
     pairs = list(zip(runs, results))
     if select is not None:
@@ -178,8 +198,8 @@ def cases_figure(name: str, runs, results, *, select=None, title=None):
     adaptive = any(not is_baseline(r) for r, _ in pairs)
     n_ax = 3 if adaptive else 2
     n_rows = (len(pairs) + 1 + 1) // 2                      # legend rows (2 columns)
-    fig, axes = plt.subplots(n_ax, 1, figsize=(8.6, 2.4 * n_ax + 0.6 + 0.32 * n_rows),
-                             sharex=True, layout="constrained")
+    fig = new_figure((8.6, 2.4 * n_ax + 0.6 + 0.32 * n_rows), layout="constrained")
+    axes = fig.subplots(n_ax, 1, sharex=True)
     grows = [bool(s.diverged[0]) or not (s.growth_rate[0] < 0) for _, s in pairs]
     y_top = _settled_range([s.y[0] for _, s in pairs], grows)
     u_top = _settled_range([s.u[0] for _, s in pairs], grows)
@@ -226,16 +246,70 @@ def cases_figure(name: str, runs, results, *, select=None, title=None):
     return fig
 
 
+def signal_labels(run, kind: str, count: int) -> list:
+    """Legend labels of a run's ``"inputs"``, ``"outputs"`` or ``"states"``.
+
+    The signal names of the run's models (plant first, then the controller's model; see
+    :class:`~ocmsweep.models.linear_model.LinearModel`) when they are named and there are
+    ``count`` of them, else ``$u_1$``, ``$y_1$``, ``$x_1$`` … (1-based).
+
+    Parameters
+    ----------
+    run : ResolvedRun
+        A resolved case (or any object; one without ``plant``/``design`` gets the
+        defaults).
+    kind : {"inputs", "outputs", "states"}
+    count : int
+        Number of signals drawn.
+
+    Returns
+    -------
+    list of str
+
+    Examples
+    --------
+    >>> from types import SimpleNamespace as NS
+    >>> from ocmsweep.models.linear_model import LinearModel
+    >>> m = LinearModel.from_matrices([[-1.0]], [[1.0]], [[1.0]], output_names=["speed"])
+    >>> run = NS(plant=m, design=NS(model=m))
+    >>> signal_labels(run, "outputs", 1), signal_labels(run, "inputs", 1)
+    (['speed'], ['$u_{1}$'])
+    """
+    names = _signal_names(run, kind, count)
+    if names is not None:
+        return list(names)
+    symbol = {"inputs": "u", "outputs": "y", "states": "x"}[kind]
+    return [f"${symbol}_{{{j + 1}}}$" for j in range(count)]
+
+
+def _signal_names(run, kind, count):
+    """The run's names of ``count`` signals of ``kind`` (plant first, then the model)."""
+    for model in (getattr(run, "plant", None), getattr(getattr(run, "design", None), "model",
+                                                       None)):
+        names = getattr(model, kind[:-1] + "_names", None)
+        if names is not None and len(names) == count:
+            return names
+    return None
+
+
+def _gain_index(run, kind, count):
+    """Row/column labels of a gain matrix: signal names, or 1-based indices."""
+    names = _signal_names(run, kind, count)
+    return list(names) if names is not None else [str(j + 1) for j in range(count)]
+
+
 def case_figure(run, res):
     """One case: output, control input (commanded and applied) and each gain entry.
 
     A baseline case (Γ = 0) has only the output and input panels; a diverged case is drawn
     as magnitudes on log y axes so its growth and its early transient both stay readable.
 
-    Every output ``y_j`` and input ``u_j`` is drawn against time [s]; the applied input
+    Every output ``y_j`` and input ``u_j`` is drawn against time [s], labelled with the
+    model's signal names when it has them (:func:`signal_labels`); the applied input
     (after the delay ``tau`` and limits) is drawn dashed where it differs from the
     commanded one; the gains panel shows every entry of ``K_x`` and the entries of
-    ``K_y`` that are not identically zero.  The title is :func:`case_title`.
+    ``K_y`` that are not identically zero, indexed [input, state] / [input, output] by
+    name or number.  The title is :func:`case_title`.
 
     Parameters
     ----------
@@ -252,7 +326,6 @@ def case_figure(run, res):
 
     Examples
     --------
-    >>> import matplotlib.pyplot as plt
     >>> from ocmsweep.config.spec import parse_config
     >>> from ocmsweep.sweeps.simulation import resolve_cases, run_cases
     >>> cfg = parse_config({"name": "scalar_sim",
@@ -266,35 +339,39 @@ def case_figure(run, res):
     >>> fig = case_figure(runs[0], results[0])          # baseline: no gains panel
     >>> [ax.get_ylabel() for ax in fig.axes]
     ['output', 'control input']
-    >>> plt.close(fig)
     >>> fig = case_figure(runs[1], results[1])          # OCM, tau = 0.01 s
     >>> [ax.get_ylabel() for ax in fig.axes]
     ['output', 'control input', 'adaptive gains']
     >>> [t.get_text() for t in fig.axes[1].get_legend().get_texts()]
-    ['$u_1$', '$u_1$ applied']
-    >>> plt.close(fig)
+    ['$u_{1}$', '$u_{1}$ applied']
     """
     baseline = is_baseline(run)
     n_ax = 2 if baseline else 3
-    fig, axes = plt.subplots(n_ax, 1, figsize=(8.2, 2.4 * n_ax + 0.7), sharex=True,
-                             layout="constrained")
+    fig = new_figure((8.2, 2.4 * n_ax + 0.7), layout="constrained")
+    axes = fig.subplots(n_ax, 1, sharex=True)
     t = res.t
+    y_names = signal_labels(run, "outputs", res.y.shape[2])
+    u_names = signal_labels(run, "inputs", res.u.shape[2])
     for j in range(res.y.shape[2]):
-        axes[0].plot(t, res.y[0, :, j], lw=1.0, label=f"$y_{j + 1}$")
+        axes[0].plot(t, res.y[0, :, j], lw=1.0, label=y_names[j])
     for j in range(res.u.shape[2]):
-        axes[1].plot(t, res.u[0, :, j], lw=1.0, label=f"$u_{j + 1}$")
+        axes[1].plot(t, res.u[0, :, j], lw=1.0, label=u_names[j])
         if not np.allclose(res.u_applied[0, :, j], res.u[0, :, j], equal_nan=True):
             axes[1].plot(t, res.u_applied[0, :, j], lw=0.8, ls="--",
-                         label=f"$u_{j + 1}$ applied")
+                         label=f"{u_names[j]} applied")
     if not baseline:
         m, n = res.K_x.shape[2:]
+        rows = _gain_index(run, "inputs", m)
+        x_cols = _gain_index(run, "states", n)
+        y_cols = _gain_index(run, "outputs", res.K_y.shape[3])
         for i in range(m):
             for j in range(n):
-                axes[2].plot(t, res.K_x[0, :, i, j], lw=1.0, label=f"$K_x[{i + 1},{j + 1}]$")
+                axes[2].plot(t, res.K_x[0, :, i, j], lw=1.0,
+                             label=f"$K_x$[{rows[i]}, {x_cols[j]}]")
             for j in range(res.K_y.shape[3]):
                 if np.any(res.K_y[0, :, i, j] != 0):
                     axes[2].plot(t, res.K_y[0, :, i, j], lw=1.0, ls="-.",
-                                 label=f"$K_y[{i + 1},{j + 1}]$")
+                                 label=f"$K_y$[{rows[i]}, {y_cols[j]}]")
         axes[2].set_ylabel("adaptive gains")
     axes[0].set_ylabel("output")
     axes[1].set_ylabel("control input")
@@ -348,7 +425,6 @@ def transient_figure(result: TransientResult, *, max_rows: int = 4):
     The scalar system of Eqs. (19)-(20) over 3 ``nu``, 2 Γ scales and 6 delays ``tau``
     [s]; with ``max_rows=2`` only the first and last ``tau`` are drawn:
 
-    >>> import matplotlib.pyplot as plt
     >>> from ocmsweep.config.spec import parse_config
     >>> from ocmsweep.sweeps.simulation import run_transient
     >>> result = run_transient(parse_config({"name": "scalar_transient",
@@ -362,13 +438,12 @@ def transient_figure(result: TransientResult, *, max_rows: int = 4):
     20
     >>> [ax.get_ylabel() for ax in fig.axes if ax.get_ylabel()]
     ['$\\\\Gamma$ scale ($\\\\tau$ = 0 s)', '$\\\\Gamma$ scale ($\\\\tau$ = 0.05 s)']
-    >>> plt.close(fig)
     """
     n_tau = result.tau.size
     rows = np.unique(np.linspace(0, n_tau - 1, min(n_tau, max_rows)).round().astype(int))
     ncol = len(_PLOTTED)
-    fig, axes = plt.subplots(rows.size, ncol, figsize=(3.3 * ncol, 2.9 * rows.size + 0.8),
-                             squeeze=False, layout="constrained")
+    fig = new_figure((3.3 * ncol, 2.9 * rows.size + 0.8), layout="constrained")
+    axes = fig.subplots(rows.size, ncol, squeeze=False)
     nu = result.nu
     gs = result.gamma_scale
     xi = np.arange(nu.size)
@@ -385,7 +460,7 @@ def transient_figure(result: TransientResult, *, max_rows: int = 4):
             img = np.ma.masked_array(v, mask=div | ~np.isfinite(v))
             shown = img.compressed()
             norm, log = _norm(shown)
-            cmap = plt.get_cmap("viridis").with_extremes(bad="0.82")
+            cmap = matplotlib.colormaps["viridis"].with_extremes(bad="0.82")
             im = ax.imshow(img, origin="lower", aspect="auto", norm=norm, cmap=cmap,
                            interpolation="nearest")
             for (gy, gx) in zip(*np.nonzero(undefined)):      # white cell: not the grey
