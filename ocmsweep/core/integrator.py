@@ -742,13 +742,13 @@ class _RodasRun(_Run):
                 u = self.hist(t - self.delay)
             else:
                 u = self._u_now(z, Kphi, t)
-            ua = s.lim(u[..., 0])[..., None] if s.lim else u
+            uo, ua = s.route(u)
             dz = s.A0 @ z
-            if ua is u:
-                dz += self.Bu @ u
+            if ua is uo:
+                dz += self.Bu @ ua
             else:
                 dz += s.Bp @ ua
-                dz += s.Bo @ (ua if s.obs_applied else u)
+                dz += s.Bo @ uo
             if s.Ez is not None and self.command is not None:
                 dz += (s.Ez @ self._r(t))[:, None]
             out[:, :N] = dz[..., 0]

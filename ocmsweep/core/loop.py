@@ -212,6 +212,41 @@ class LoopSystem:
             return None
         return idx.astype(np.int64)
 
+    def route(self, u):
+        """What each part receives of the input ``u`` (..., m, 1): ``(u_o, u_a)``.
+
+        The plant and its sensors get ``u_a = lim(u)`` (Eq. 33 limits, if any); the
+        observer's model gets ``u``, or ``u_a`` when ``obs_applied``.  ``u`` is the commanded
+        input, delayed when the loop has a delay.  The one place that decides it (the
+        compiled steps of :mod:`ocmsweep.core.kernels` do the same, tested against it).
+
+        Parameters
+        ----------
+        u : ndarray, shape (..., m, 1)
+            Commanded (or delayed commanded) input [units of ``u``].
+
+        Returns
+        -------
+        u_o, u_a : ndarray, shape (..., m, 1)
+            What the observer's model and what the plant and its sensors receive.
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> from ocmsweep.core.inputs import InputLimits
+        >>> from ocmsweep.core.loop import LoopSystem
+        >>> s = LoopSystem(A0=np.zeros((1, 1, 1)), Bp=np.ones((1, 1, 1)), Bo=np.zeros((1, 1, 1)),
+        ...                K0=np.zeros((1, 1)), E=None, Phi=np.zeros((0, 1, 1, 1)),
+        ...                Gam=np.zeros((0, 1, 1, 1)), nu=np.zeros((0, 1)), M=np.zeros((1, 1)),
+        ...                C_e=np.zeros((1, 1)), limits=InputLimits.build(1, bound=2.0),
+        ...                obs_applied=False, Ce_eps=None, Dp=None, Dc=None, p=0, Ez=None,
+        ...                Kff=None, weight=np.zeros((0, 1, 1)))
+        >>> [v.ravel().tolist() for v in s.route(np.full((1, 1, 1), 5.0))]
+        [[5.0], [2.0]]
+        """
+        ua = self.lim(u[..., 0])[..., None] if self.lim else u
+        return (ua if self.obs_applied else u), ua
+
     def inputs(self, z, K, u_del=None, r=None):
         """Commanded ``u``, observer ``u_o``, applied ``u_a`` inputs and ε, shapes (·, ·, 1).
 
@@ -255,11 +290,9 @@ class LoopSystem:
             rr = r @ self.Kff.T
             base = base + (rr[:, None] if rr.ndim == 1 else rr[:, None, :, None])
         Ky = K[1, ..., :self.p] if K.shape[0] > 1 else None
-        lim = self.lim
         eps0 = self.Ce_eps @ z if self.Ce_eps is not None else None
         if u_del is not None:
-            ua = lim(u_del[..., 0])[..., None] if lim else u_del
-            uo = ua if self.obs_applied else u_del
+            uo, ua = self.route(u_del)
             eps = eps0 + self.Dp @ ua - self.Dc @ uo if (eps0 is not None and self.has_D) else eps0
             if Ky is not None:
                 adj = adj + Ky @ eps
@@ -268,8 +301,7 @@ class LoopSystem:
             if Ky is not None:
                 adj = adj + Ky @ eps0
             u = base + self._rows(adj) if adj is not None else base
-            ua = lim(u[..., 0])[..., None] if lim else u
-            uo = ua if self.obs_applied else u
+            uo, ua = self.route(u)
             eps = eps0 + self.Dp @ ua - self.Dc @ uo if (eps0 is not None and self.has_D) else eps0
             return u, uo, ua, eps
         return self._feedthrough_inputs(base + self._rows(adj + Ky @ eps0), Ky, eps0)
@@ -286,15 +318,13 @@ class LoopSystem:
         if not self.lim:
             return u, u, u, eps0 + dD @ u
         for _ in range(50):
-            ua = self.lim(u[..., 0])[..., None]
-            uo = ua if self.obs_applied else u
+            uo, ua = self.route(u)
             u_new = base + Ky @ (eps0 + self.Dp @ ua - self.Dc @ uo)
             done = np.allclose(u_new, u, rtol=1e-13, atol=1e-300)
             u = u_new
             if done:
                 break
-        ua = self.lim(u[..., 0])[..., None]
-        uo = ua if self.obs_applied else u
+        uo, ua = self.route(u)
         return u, uo, ua, eps0 + self.Dp @ ua - self.Dc @ uo
 
     def phi(self, z, eps):
