@@ -15,6 +15,7 @@ import control as ct
 import h5py
 import numpy as np
 import pytest
+import yaml
 
 import ocmsweep as ocm
 from ocmsweep.config import load_config
@@ -56,7 +57,7 @@ r2 = ocm.region(cfg)
 CHECKS = '''
 import matplotlib.figure, xarray
 assert isinstance(fig, matplotlib.figure.Figure) and isinstance(ds, xarray.Dataset)
-assert ds["stable"].dims == ("nu_x", "nu_y") and ds["spectral_abscissa"].dims == ("nu_x", "nu_y")
+assert ds["stable"].dims == ("nu_y", "nu_x") and ds["spectral_abscissa"].dims == ("nu_y", "nu_x")
 print("NU_CRIT", r.nu_critical.tolist())
 print("NU_CRIT_CONFIG", r2.nu_critical.tolist())
 print("DIAG", repr(r.nu_diagonal_stable))
@@ -159,9 +160,11 @@ def test_design_and_sweep_kwargs_mirror_the_yaml(model):
                    lqr={"Q": np.eye(2), "R": 1.0}, kalman={"Q": {"diag": [1, 1]}})
     assert r.result.shape == (3, 3)
     ds = r.to_xarray()
-    assert ds["stable"].dims == ("delta_B", "rho", "nu_x", "nu_y")
+    assert ds["stable"].dims == ("delta_B", "rho", "nu_y", "nu_x")   # nu_x last: plot's x
     assert ds["max_stable_nu"].dims == ("delta_B", "rho")
-    assert np.isinf(ds["rho"].values[0])                     # None: no LTR
+    assert np.isinf(ds["rho"].values[0])                     # None: no LTR ...
+    assert ds["ltr"].values.tolist() == [False, True, True]  # ... flagged by the ltr coordinate
+    assert ds["max_stable_nu"].sel(rho=np.inf).dims == ("delta_B",)
     assert len(r.nu_critical) == 9 and len(r.nu_diagonal_stable) == 9
     # the same sweep from YAML text gives the same maps
     cfg = ocm.parse_config({"name": "y", "model": {"A": A, "B": B, "C": C},
@@ -213,13 +216,14 @@ def test_yaml_path_is_accepted():
 def test_to_xarray_matches_the_saved_file(two_state, tmp_path):
     xr = pytest.importorskip("xarray")
     ds = two_state.to_xarray()
-    assert ds.attrs["lqr_Q"] == '"identity"' and np.isnan(ds.attrs["kalman_rho"])
+    assert ocm.parse_config(yaml.safe_load(ds.attrs["config_yaml"])).design.lqr.Q == "identity"
     assert ds["nu_x"].attrs["units"] == "1"
     path = two_state.save(tmp_path / "r.h5")
     with xr.open_dataset(path, engine="h5netcdf", phony_dims="sort") as f:
         np.testing.assert_array_equal(f["spectral_abscissa"].values,
                                       ds["spectral_abscissa"].values)
-        np.testing.assert_array_equal(f["stable"].values.astype(bool), ds["stable"].values)
+        np.testing.assert_array_equal(f["stable"].values, ds["stable"].values)
+        assert f["stable"].dtype == ds["stable"].dtype == bool
 
 
 def test_save_writes_the_same_hdf5_as_the_cli(tmp_path):
@@ -269,7 +273,7 @@ def test_simulate_matches_the_cli_case(model, tmp_path):
     np.testing.assert_array_equal(s.y, ref.y[0])
     assert s.growth_rate > 0 and not s.diverged      # unstable above nu = 1.17674 (Fig. 5)
     ds = s.to_xarray()
-    assert ds["K_x"].dims == ("time", "input", "state") and ds.attrs["nu_x"] == 1.5
+    assert ds["K_x"].dims == ("time", "input_channel", "model_state") and ds.attrs["nu_x"] == 1.5
     assert s.save(tmp_path / "s.h5").is_file()
     with h5py.File(tmp_path / "s.h5") as f:
         assert "run" in f["cases"]

@@ -254,7 +254,7 @@ def test_simulate_jobs_do_not_change_results(tmp_path):
 def test_delay_table_row_limit(n_points, limit):
     """At most ``limit`` rows, evenly spaced, the first point always shown, and a note
     whenever points were left out (79 points once gave 79 rows, 121 gave 41)."""
-    from ocmsweep.cli.delay_margin import delay_tables
+    from ocmsweep.workflows.delay_margin import delay_tables
     pts = [{"params": {}, "nu_x": float(i), "nu_y": float(i), "delay_margin": 0.1,
             "omega": 1.0, "status": "finite"} for i in range(n_points)]
     s = {"name": "t", "delay_at": "both", "method": "pencil", "points": pts}

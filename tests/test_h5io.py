@@ -26,7 +26,7 @@ def test_dimension_scales_and_attributes(ltr_file):
         ds = f["spectral_abscissa"]
         assert ds.shape == (5, 121, 121)
         names = [ds.dims[i][0].name.lstrip("/") for i in range(3)]
-        assert names == ["rho", "nu_x", "nu_y"]
+        assert names == ["rho", "nu_y", "nu_x"]          # nu_x last: xarray's plot x axis
         for axis in names:
             assert f[axis].attrs["units"] and f[axis].attrs["long_name"]
         cfg = yaml.safe_load(f.attrs["config_yaml"])
@@ -38,8 +38,9 @@ def test_dimension_scales_and_attributes(ltr_file):
 def test_opens_in_xarray(ltr_file):
     path, result = ltr_file
     with xr.open_dataset(path, engine="h5netcdf") as ds:
-        assert ds["stable"].dims == ("rho", "nu_x", "nu_y")
-        np.testing.assert_array_equal(ds["stable"].values, result.stable.astype(np.int8))
+        assert ds["stable"].dims == ("rho", "nu_y", "nu_x")
+        assert ds["stable"].dtype == bool                 # int8 + dtype="bool" in the file
+        np.testing.assert_array_equal(ds["stable"].values, result.stable.swapaxes(-1, -2))
         np.testing.assert_allclose(ds["nu_x"].values, result.nu_x.values)
         assert ds["s_stable"].dims == ("rho", "interval", "bound")
         # The exact intervals stored in the file agree with the stored grid mask.

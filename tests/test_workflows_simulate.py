@@ -63,7 +63,7 @@ def test_simulate_json_and_files(tmp_path):
     assert {p.name for p in out.iterdir()} == {"t_sim.h5", "t_sim.png", "t_mrac.png", "t_ocm.png"}
     with h5py.File(out / "t_sim.h5") as f:
         g = f["cases/ocm"]
-        assert g["output"].dims[0][0].name.endswith("time")
+        assert g["y"].dims[0][0].name.endswith("time")
         assert g["time"].attrs["units"] == "s"
         assert g["K_x"].shape[1:] == (1, 2) and g.attrs["nu_x"] == 0.1
         assert json.loads(f.attrs["summary_json"])["cases"][1]["name"] == "ocm"

@@ -1,14 +1,21 @@
-"""Typed results of the public API: the sweep result plus ``to_xarray``, ``plot``, ``save``.
+"""Typed results of the public API: one interface over every study.
 
 Each class wraps the result of the sweep the CLI runs (``result``) and the validated
-config (``config``).  ``to_xarray()`` needs the optional ``xarray`` package (imported
-lazily); ``plot()`` draws with :mod:`ocmsweep.plots` and returns the figure (it computes and
-writes nothing); ``save(path)`` writes the same HDF5 file the CLI writes (with the same
-JSON summary attribute), atomically.
+config (``config``; ``None`` for a study read by :func:`ocmsweep.open` whose stored config
+no longer validates, e.g. a model file that moved).  Every study has
+
+* ``data()``: its declared variables (:mod:`ocmsweep.io.declarations`), the one model behind
+  the HDF5 file, ``to_xarray()`` and the table columns;
+* ``to_xarray()`` (needs the optional ``xarray``), ``plot()`` (a figure; nothing is written),
+  ``save(path)`` (the HDF5 file the CLI writes, atomically), ``summary()`` (the JSON summary
+  the CLI prints with ``--json`` and stores as ``summary_json``), ``to_mat(path)`` (MATLAB);
+* a short ``repr`` (what was computed and the headline numbers) and ``_repr_html_``.
 """
 
 from __future__ import annotations
 
+import html
+import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Optional
@@ -22,11 +29,87 @@ from ..sweeps.flutter import AircraftFlutterResult, WingFlutterResult
 from ..sweeps.region import RegionResult, ScenarioResult
 from ..sweeps.simulation import ResolvedRun
 
-__all__ = ["RegionStudy", "DelayStudy", "SimulationStudy", "FlutterStudy"]
+__all__ = ["Study", "RegionStudy", "DelayStudy", "SimulationStudy", "FlutterStudy"]
+
+_MAX_ROWS = 8                     # rows of the repr table (the rest is counted)
 
 
-@dataclass(frozen=True)
-class RegionStudy:
+class Study:
+    """The interface every study shares (subclasses give ``data``, ``summary``, ``save``)."""
+
+    #: What the study computed, for the first line of the repr.
+    def data(self):
+        """The declared variables (:class:`~ocmsweep.io.variables.ResultData`)."""
+        raise NotImplementedError
+
+    def summary(self) -> dict:
+        """The JSON summary (what ``--json`` prints and ``summary_json`` stores)."""
+        raise NotImplementedError
+
+    def save(self, path) -> Path:
+        """Write the study's HDF5 file (atomically); returns ``path``."""
+        raise NotImplementedError
+
+    def to_xarray(self):
+        """The declared variables as an :class:`xarray.Dataset` (same names, dims, units,
+        long_names and dtypes as ``xarray.open_dataset`` of the saved file).
+
+        Raises
+        ------
+        ImportError
+            When xarray is not installed.
+        """
+        return self.data().to_xarray()
+
+    def to_mat(self, path) -> Path:
+        """Write the saved file's content as MATLAB v5 ``.mat`` (atomically).
+
+        Every variable of the HDF5 file becomes a MATLAB variable (see
+        :func:`ocmsweep.io.matlab.export_result_mat`).
+
+        Parameters
+        ----------
+        path : str or Path
+            Target ``.mat`` file (its folder must exist).
+
+        Returns
+        -------
+        Path
+        """
+        from ..io.matlab import export_result_mat
+        with tempfile.TemporaryDirectory() as tmp:
+            h5 = self.save(Path(tmp) / "study.h5")
+            return export_result_mat(h5, path)
+
+    def _headline(self) -> tuple[str, list, list]:
+        """(first line, column headers, rows of text) of the repr."""
+        raise NotImplementedError
+
+    def __repr__(self) -> str:
+        title, headers, rows = self._headline()
+        lines = [title]
+        if headers:
+            shown = rows[:_MAX_ROWS]
+            widths = [max(len(str(h)), *(len(r[i]) for r in shown)) for i, h in enumerate(headers)]
+            lines.append("  " + "  ".join(h.ljust(w) for h, w in zip(headers, widths)).rstrip())
+            lines += ["  " + "  ".join(c.ljust(w) for c, w in zip(r, widths)).rstrip()
+                      for r in shown]
+            if len(rows) > _MAX_ROWS:
+                lines.append(f"  … {len(rows) - _MAX_ROWS} more (.summary(), .to_xarray())")
+        return "\n".join(lines)
+
+    def _repr_html_(self) -> str:
+        title, headers, rows = self._headline()
+        head = "".join(f"<th>{html.escape(h)}</th>" for h in headers)
+        body = "".join("<tr>" + "".join(f"<td>{html.escape(c)}</td>" for c in r) + "</tr>"
+                       for r in rows[:50])
+        more = (f"<p>… {len(rows) - 50} more rows</p>" if len(rows) > 50 else "")
+        table = f"<table><tr>{head}</tr>{body}</table>" if headers else ""
+        return f"<div><b>{html.escape(title)}</b>{table}{more}</div>"
+
+
+@dataclass(frozen=True, repr=False)
+class RegionStudy(Study):
     """Exact stability of ``A_cl∞`` (Eq. 18) over ``(nu_x, nu_y)`` and the scenario axes.
 
     Attributes
@@ -99,57 +182,50 @@ class RegionStudy:
         """Largest real part of the eigenvalues of ``A_cl∞`` [1/s], (extra…, nu_x, nu_y)."""
         return self.result.spectral_abscissa
 
-    def to_xarray(self):
-        """The maps and per-scenario results as an :class:`xarray.Dataset`.
+    def data(self):
+        """The declared variables (:func:`ocmsweep.io.declarations.region_data`).
 
-        Returns
-        -------
-        xarray.Dataset
-            ``stable`` and ``spectral_abscissa`` over (extra axes…, ``nu_x``, ``nu_y``)
-            (``nu_y`` absent without ``K_y`` adaptation); ``max_stable_nu``,
-            ``baseline_stable``, ``observer_gain_norm``, ``model_difference_norm`` over the
-            extra axes.  Attributes: ``name``, ``adapt_y``, ``sigma``, the design
-            (``lqr_Q``, ``kalman_rho``, ...) and ``config_yaml``.
-
-        Raises
-        ------
-        ImportError
-            When xarray is not installed.
+        Maps over (extra axes…, ``nu_y``, ``nu_x``) (``nu_y`` absent without ``K_y``
+        adaptation); per scenario over the extra axes ``baseline_stable``,
+        ``nu_diagonal_stable``, ``nu_critical``, ``max_stable_nu`` with
+        ``max_stable_nu_status``, ``observer_gain_norm``, ``model_difference_norm``,
+        ``L``, ``K_lqr`` and the Lyapunov bounds; a boolean coordinate ``ltr`` over ``rho``.
 
         Examples
         --------
         >>> import ocmsweep as ocm
         >>> r = ocm.region(([[-1.0]], [[1.0]], [[1.0]]), nu_x=[0.1, 1.0])
         >>> ds = r.to_xarray()
-        >>> ds["stable"].dims
-        ('nu_x', 'nu_y')
+        >>> ds["stable"].dims, str(ds["max_stable_nu_status"].attrs["flag_meanings"])
+        (('nu_y', 'nu_x'), 'bounded unbounded none')
         """
-        xr = _xarray()
+        from ..io.declarations import region_data
+        return region_data(self.result)
+
+    def summary(self) -> dict:
+        """The JSON summary of ``ocmsweep region --json`` (docs/json/region.schema.json).
+
+        Examples
+        --------
+        >>> import ocmsweep as ocm
+        >>> r = ocm.region(([[-1.0]], [[1.0]], [[1.0]]), nu_x=[0.1, 1.0])
+        >>> r.summary()["scenarios"][0]["max_stable_nu_status"]
+        'unbounded'
+        """
+        from ..workflows.region import region_summary
+        return region_summary(self.result)
+
+    def _headline(self):
+        from ..io.tables import table_text
+        from ..workflows.region import region_tables
         r = self.result
-        extra = [a.name for a in r.extra_axes]
-        grid = ["nu_x"] + (["nu_y"] if r.nu_y is not None else [])
-        axes = list(r.extra_axes) + [r.nu_x] + ([r.nu_y] if r.nu_y is not None else [])
-        coords = {a.name: (a.name, a.values, {"units": a.units, "long_name": a.long_name})
-                  for a in axes}
-        alpha = r.spectral_abscissa
-        data = {
-            "spectral_abscissa": (extra + grid, alpha,
-                                  {"units": "1/s",
-                                   "long_name": "spectral abscissa of A_cl_inf (Eq. 18)"}),
-            "stable": (extra + grid, alpha < 0, {"long_name": "A_cl_inf is Hurwitz"}),
-            "max_stable_nu": (extra, np.array([sc.max_stable_nu for sc in r.scenarios])
-                              .reshape(r.shape),
-                              {"long_name": "sup of the stable diagonal nu (inf: unbounded)"}),
-            "baseline_stable": (extra, r.stacked("baseline_stable").astype(bool),
-                                {"long_name": "non-adaptive LQG loop stable"}),
-            "observer_gain_norm": (extra, r.stacked("observer_gain_norm"),
-                                   {"long_name": "2-norm of the Kalman gain L"}),
-            "model_difference_norm": (extra, r.stacked("model_difference_norm"),
-                                      {"long_name": "H_sigma-2 norm of G_p - G_c (Eq. 30)"}),
-        }
-        attrs = {"name": r.name, "adapt_y": int(r.adapt_y), "sigma": float(r.sigma),
-                 **_design_attrs(self.config), "config_yaml": r.config_yaml}
-        return xr.Dataset(data, coords=coords, attrs=attrs)
+        grid = f"{r.nu_x.values.size}" + (f" × {r.nu_y.values.size} (ν_x, ν_y)"
+                                          if r.nu_y is not None else " ν_x")
+        n = len(r.scenarios)
+        title = (f"RegionStudy {r.name!r}: stability of A_cl∞ (Eq. 18) on {grid} points, "
+                 f"{n} scenario{'s' * (n != 1)}")
+        headers, rows = table_text(region_tables(self.summary())[0])
+        return title, headers, rows
 
     def plot(self, kind: str = "region"):
         """A figure of the result (nothing is computed or written).
@@ -204,12 +280,11 @@ class RegionStudy:
         'toy.h5'
         """
         from ..io.hdf5 import write_region
-        from ..workflows.region import region_summary
-        return write_region(self.result, path, summary=region_summary(self.result))
+        return write_region(self.result, path, summary=self.summary())
 
 
-@dataclass(frozen=True)
-class DelayStudy:
+@dataclass(frozen=True, repr=False)
+class DelayStudy(Study):
     """Time-delay margins of ``A_cl∞`` (Eq. 22) over ``nu`` and the scenario axes.
 
     Attributes
@@ -253,20 +328,10 @@ class DelayStudy:
         """``finite``, ``unstable_at_zero`` or ``delay_independent`` per point."""
         return self.result.stacked("status")
 
-    def to_xarray(self):
-        """Delay margins as an :class:`xarray.Dataset`.
-
-        Returns
-        -------
-        xarray.Dataset
-            ``delay_margin`` [s], ``omega`` [rad/s] and ``status`` over (extra axes…,
-            ``nu``) or (…, ``nu_x``, ``nu_y``); attributes ``name``, ``delay_at``, the design
-            and ``config_yaml``.
-
-        Raises
-        ------
-        ImportError
-            When xarray is not installed.
+    def data(self):
+        """The declared variables (:func:`ocmsweep.io.declarations.delay_data`):
+        ``delay_margin`` [s], ``omega`` [rad/s] and the flag ``status`` over (extra axes…,
+        ``nu``) or (…, ``nu_y``, ``nu_x``).
 
         Examples
         --------
@@ -275,19 +340,24 @@ class DelayStudy:
         >>> d.to_xarray()["delay_margin"].dims
         ('nu',)
         """
-        xr = _xarray()
+        from ..io.declarations import delay_data
+        return delay_data(self.result)
+
+    def summary(self) -> dict:
+        """The JSON summary of ``ocmsweep delay-margin --json``."""
+        from ..workflows.delay_margin import delay_summary
+        return delay_summary(self.result)
+
+    def _headline(self):
+        from ..io.tables import table_text
+        from ..workflows.delay_margin import delay_tables
         r = self.result
-        axes = list(r.extra_axes) + list(r.nu_axes)
-        dims = [a.name for a in axes]
-        coords = {a.name: (a.name, a.values, {"units": a.units, "long_name": a.long_name})
-                  for a in axes}
-        data = {"delay_margin": (dims, self.delay_margin,
-                                 {"units": "s", "long_name": "time-delay margin t_d (Eq. 22)"}),
-                "omega": (dims, self.omega, {"units": "rad/s", "long_name": "crossing frequency"}),
-                "status": (dims, self.status.astype(str), {"long_name": "margin kind"})}
-        attrs = {"name": r.name, "delay_at": r.at, **_design_attrs(self.config),
-                 "config_yaml": r.config_yaml}
-        return xr.Dataset(data, coords=coords, attrs=attrs)
+        n = int(np.prod([a.values.size for a in r.extra_axes + r.nu_axes]))
+        title = (f"DelayStudy {r.name!r}: time-delay margins t_d of A_cl∞ (Eq. 22) at "
+                 f"{n} point{'s' * (n != 1)}, delay at {r.at}")
+        (table,), _ = delay_tables(self.summary())
+        headers, rows = table_text(table)
+        return title, headers, rows
 
     def plot(self, *, tau_bounds=None):
         """Delay margin against ``nu`` on a log axis (Fig. 1); nothing is written.
@@ -339,12 +409,11 @@ class DelayStudy:
         '.h5'
         """
         from ..io.hdf5 import write_delay
-        from ..workflows.delay_margin import delay_summary
-        return write_delay(self.result, path, summary=delay_summary(self.result))
+        return write_delay(self.result, path, summary=self.summary())
 
 
-@dataclass(frozen=True)
-class SimulationStudy:
+@dataclass(frozen=True, repr=False)
+class SimulationStudy(Study):
     """One simulation of the adaptive loop (Eqs. 1-7) with finite learning rates.
 
     Attributes
@@ -399,20 +468,13 @@ class SimulationStudy:
         """Whether the run blew up (norm above the divergence threshold)."""
         return bool(self.result.diverged[0])
 
-    def to_xarray(self):
-        """The histories as an :class:`xarray.Dataset` over ``time``.
-
-        Returns
-        -------
-        xarray.Dataset
-            ``x``, ``x_hat``, ``y``, ``u``, ``u_applied``, ``K_x``, ``K_y`` over ``time`` and
-            their component dimensions; attributes ``growth_rate``, ``diverged``, ``nu_x``,
-            ``nu_y``, ``tau``, ``dt``, the design and ``config_yaml``.
-
-        Raises
-        ------
-        ImportError
-            When xarray is not installed.
+    def data(self):
+        """The declared histories (:func:`ocmsweep.io.declarations.case_data`): ``x``,
+        ``x_hat``, ``x_ref``, ``e``, ``y``, ``u``, ``u_applied``, ``K_x``, ``K_y``,
+        ``state_norm`` over ``time`` and their component dimensions; the parameters and
+        outcome (``growth_rate``, ``diverged``, ``nu_x``, ``nu_y``, ``tau``, ``dt``, …) and
+        ``config_yaml`` as attributes.  The saved file holds it in the group
+        ``cases/<name>``; its root holds :meth:`cases`.
 
         Examples
         --------
@@ -420,26 +482,37 @@ class SimulationStudy:
         >>> s = ocm.simulate(([[-1.0]], [[1.0]], [[1.0]]), nu=0.1, gamma=10.0, t_final=2.0,
         ...                  x0=[1.0])
         >>> s.to_xarray()["y"].dims
-        ('time', 'output')
+        ('time', 'output_channel')
         """
-        xr = _xarray()
-        r = self.result
-        data = {"x": (("time", "plant_state"), r.x[0], {"long_name": "plant state"}),
-                "x_hat": (("time", "state"), r.x_hat[0], {"long_name": "observer state"}),
-                "y": (("time", "output"), r.y[0], {"long_name": "plant output"}),
-                "u": (("time", "input"), r.u[0], {"long_name": "commanded input (Eq. 5)"}),
-                "u_applied": (("time", "input"), r.u_applied[0],
-                              {"long_name": "input reaching the plant"}),
-                "K_x": (("time", "input", "state"), r.K_x[0], {"long_name": "adaptive gain K_x"}),
-                "K_y": (("time", "input", "output"), r.K_y[0],
-                        {"long_name": "adaptive gain K_y"})}
-        p = self.run.params
-        attrs = {"name": self.run.name, "growth_rate": self.growth_rate,
-                 "diverged": int(self.diverged), "nu_x": p["nu_x"], "nu_y": p["nu_y"],
-                 "tau": p["tau"], "dt": float(r.dt), **_design_attrs(self.config),
-                 "config_yaml": _config_yaml(self.config)}
-        coords = {"time": ("time", r.t, {"units": "s", "long_name": "time"})}
-        return xr.Dataset(data, coords=coords, attrs=attrs)
+        from dataclasses import replace
+
+        from ..io.declarations import case_data, common_attrs
+        d = case_data(self.run, self.result)
+        return replace(d, attrs={**common_attrs("simulation", self.run.name,
+                                                _config_yaml(self.config)), **d.attrs})
+
+    def cases(self):
+        """The root table of the saved file (one row: this case) as declared variables."""
+        from ..io.declarations import simulation_data
+        return simulation_data(self._name(), _config_yaml(self.config), [self.run],
+                               [self.result])
+
+    def summary(self) -> dict:
+        """The JSON summary of ``ocmsweep simulate --json`` with this one case."""
+        from ..sweeps.simulation import case_summary
+        return {"name": self._name(), "cases": [case_summary(self.run, self.result)]}
+
+    def _name(self) -> str:
+        return self.config.name if self.config is not None else self.run.name
+
+    def _headline(self):
+        from ..io.tables import table_text
+        from ..workflows.simulate import simulate_tables
+        title = (f"SimulationStudy {self.run.name!r}: adaptive OCM loop (Eqs. 1-7), "
+                 f"{self.t.size} samples to t = {self.t[-1]:g} s, "
+                 f"{'diverged' if self.diverged else 'bounded'}")
+        headers, rows = table_text(simulate_tables(self.summary())[0])
+        return title, headers, rows
 
     def plot(self):
         """Output, input and adaptive gains against time; nothing is written.
@@ -480,14 +553,12 @@ class SimulationStudy:
         's.h5'
         """
         from ..io.simulation import write_simulation
-        from ..sweeps.simulation import case_summary
-        summary = {"name": self.config.name, "cases": [case_summary(self.run, self.result)]}
-        return write_simulation(self.config.name, _config_yaml(self.config), [self.run],
-                                [self.result], path, summary=summary)
+        return write_simulation(self._name(), _config_yaml(self.config), [self.run],
+                                [self.result], path, summary=self.summary())
 
 
-@dataclass(frozen=True)
-class FlutterStudy:
+@dataclass(frozen=True, repr=False)
+class FlutterStudy(Study):
     """Open-loop flutter of a built-in ASE model: a wing's flutter speed or an aircraft map.
 
     Attributes
@@ -541,21 +612,14 @@ class FlutterStudy:
         (n_modes, Mach, altitude) (aircraft)."""
         return self.result.growth
 
-    def to_xarray(self):
-        """The flutter result as an :class:`xarray.Dataset`.
+    def data(self):
+        """The declared variables (:func:`ocmsweep.io.declarations.flutter_data`).
 
-        Returns
-        -------
-        xarray.Dataset
-            Wing: ``growth_rate`` over ``speed``, attributes ``flutter_speed``,
-            ``flutter_omega``, ``divergence_speed`` (NaN: none), ``density``.  Aircraft:
-            ``growth_rate`` and ``stable`` over (``n_modes``, ``mach``, ``altitude_ft``),
-            ``flutter_mach`` and ``flutter_omega`` over (``n_modes``, ``altitude_ft``).
-
-        Raises
-        ------
-        ImportError
-            When xarray is not installed.
+        Wing: ``growth_rate`` over ``speed``, attributes ``flutter_speed``,
+        ``flutter_omega``, ``divergence_speed`` (NaN: none, with ``flutter_found`` and
+        ``divergence_found``), ``density``.  Aircraft: ``growth_rate`` and ``stable`` over
+        (``n_modes``, ``mach``, ``altitude_ft``), ``flutter_mach``, ``flutter_omega`` and
+        ``flutter_found`` over (``n_modes``, ``altitude_ft``).
 
         Examples
         --------
@@ -565,29 +629,27 @@ class FlutterStudy:
         >>> f.to_xarray()["growth_rate"].dims
         ('speed',)
         """
-        xr = _xarray()
+        from ..io.declarations import flutter_data
+        return flutter_data(self.result)
+
+    def summary(self) -> dict:
+        """The JSON summary of ``ocmsweep flutter --json``."""
+        from ..workflows.flutter import flutter_summary
+        return flutter_summary(self.result)
+
+    def _headline(self):
+        from ..io.tables import table_text
+        from ..workflows.flutter import flutter_tables
         r = self.result
         if isinstance(r, AircraftFlutterResult):
-            axes = (r.n_modes, r.mach, r.altitude)
-            coords = {a.name: (a.name, a.values, {"units": a.units, "long_name": a.long_name})
-                      for a in axes}
-            dims = ["n_modes", "mach", "altitude_ft"]
-            data = {"growth_rate": (dims, r.growth, {"units": "1/s"}),
-                    "stable": (dims, r.growth < 0, {}),
-                    "flutter_mach": (["n_modes", "altitude_ft"], r.flutter_mach, {}),
-                    "flutter_omega": (["n_modes", "altitude_ft"], r.omega, {"units": "rad/s"})}
-            attrs = {"name": r.name, "fuel_fraction": r.fuel_fraction,
-                     "config_yaml": r.config_yaml}
-            return xr.Dataset(data, coords=coords, attrs=attrs)
-        s = r.speed
-        coords = {"speed": ("speed", s.values, {"units": s.units, "long_name": s.long_name})}
-        data = {"growth_rate": (["speed"], r.growth,
-                                {"units": "1/s",
-                                 "long_name": "largest real part of the elastic eigenvalues"})}
-        attrs = {"name": r.name, "density": r.density, "config_yaml": r.config_yaml,
-                 **{k: np.nan if getattr(r, k) is None else float(getattr(r, k))
-                    for k in ("flutter_speed", "flutter_omega", "divergence_speed")}}
-        return xr.Dataset(data, coords=coords, attrs=attrs)
+            title = (f"FlutterStudy {r.name!r}: open-loop flutter Mach over {r.mach.values.size} "
+                     f"Mach × {r.altitude.values.size} altitudes, "
+                     f"{r.n_modes.values.size} mode count(s)")
+        else:
+            title = (f"FlutterStudy {r.name!r}: open-loop wing flutter over "
+                     f"{r.speed.values.size} speeds")
+        headers, rows = table_text(flutter_tables(self.summary())[0])
+        return title, headers, rows
 
     def plot(self):
         """Elastic damping against speed (wing) or the Mach-altitude map (Fig. 11).
@@ -628,8 +690,7 @@ class FlutterStudy:
         'f.h5'
         """
         from ..io.hdf5 import write_flutter
-        from ..workflows.flutter import flutter_summary
-        return write_flutter(self.result, path, summary=flutter_summary(self.result))
+        return write_flutter(self.result, path, summary=self.summary())
 
     def _wing(self) -> WingFlutterResult:
         if not isinstance(self.result, WingFlutterResult):
@@ -638,27 +699,6 @@ class FlutterStudy:
         return self.result
 
 
-def _xarray():
-    try:
-        import xarray
-    except ImportError:
-        raise ImportError("to_xarray() needs the optional package xarray: "
-                          "pip install xarray") from None
-    return xarray
-
-
-def _design_attrs(cfg: Config) -> dict:
-    """The design as flat attributes (matrices as their YAML text, rho NaN for no LTR)."""
-    import json
-    d = cfg.design.model_dump(mode="json")
-    rho = d["kalman"]["rho"]
-    return {"lqr_Q": json.dumps(d["lqr"]["Q"]), "lqr_R": json.dumps(d["lqr"]["R"]),
-            "kalman_Q": json.dumps(d["kalman"]["Q"]), "kalman_R": json.dumps(d["kalman"]["R"]),
-            "kalman_rho": np.nan if rho is None else float(rho),
-            "lyapunov_Q": json.dumps(d["lyapunov_Q"]), "adapt_y": int(d["adapt_y"]),
-            "reference_A": json.dumps(d["reference_A"]), "adapt_mask": json.dumps(d["adapt_mask"])}
-
-
-def _config_yaml(cfg: Config) -> str:
+def _config_yaml(cfg: Optional[Config]) -> str:
     from ..config.spec import config_to_yaml
-    return config_to_yaml(cfg)
+    return "" if cfg is None else config_to_yaml(cfg)

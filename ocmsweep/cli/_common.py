@@ -17,6 +17,7 @@ from typing import Annotated, Optional
 import typer
 
 from ..errors import OcmSweepError
+from ..io.tables import convergence_text, fmt_interval
 
 __all__ = ["BackendName", "DelayMethod", "OutputFormat", "ModelFormat", "ExportFormat",
            "OUT", "JOBS", "ConfigArg", "OutOpt", "JobsOpt", "JsonOpt", "FormatOpt",
@@ -152,36 +153,6 @@ def user_errors():
         raise typer.Exit(code=130) from None
 
 
-def fmt_interval(iv) -> str:
-    """``(lo, hi)`` with ``hi`` ``None`` shown as ∞ (and a ``None`` lower bound as 0).
-
-    The table text of one stable interval of ν (the JSON encoding's ``[lo, null]`` is
-    ``(lo, ∞)``); the bounds are printed with 6 significant digits.
-
-    Parameters
-    ----------
-    iv : sequence of two float or None
-        ``(lo, hi)``: lower and upper bound of the interval.  ``hi = None`` means +∞,
-        ``lo = None`` means 0.
-
-    Returns
-    -------
-    str
-        ``"(lo, hi)"`` with ``format(x, ".6g")`` bounds.
-
-    Examples
-    --------
-    >>> fmt_interval((0.0, None))
-    '(0, ∞)'
-    >>> fmt_interval((1.1767434, 2.0))
-    '(1.17674, 2)'
-    >>> fmt_interval((None, 6.8629150101524))
-    '(0, 6.86292)'
-    """
-    lo, hi = iv
-    return f"({'0' if lo is None else f'{lo:.6g}'}, {'∞' if hi is None else f'{hi:.6g}'})"
-
-
 def print_json(obj) -> None:
     """Print ``obj`` on stdout in the encoding of :mod:`ocmsweep.io.jsonenc`.
 
@@ -262,35 +233,3 @@ def __getattr__(name):
 
 def _one_line(msg: str) -> str:
     return "; ".join(line.strip() for line in msg.splitlines() if line.strip())
-
-
-def convergence_text(cv) -> str:
-    """A result's ``convergence`` JSON for tables: converged or not, and by how much.
-
-    Parameters
-    ----------
-    cv : dict or None
-        ``{"dt", "dt_check", "max_relative_change", "converged"}``
-        (:meth:`ocmsweep.core.convergence.Convergence.to_dict`), or None (not checked).
-
-    Returns
-    -------
-    str
-
-    Examples
-    --------
-    >>> convergence_text({"dt": 5e-4, "dt_check": 1e-3, "max_relative_change": 0.002,
-    ...                   "converged": True})
-    'yes, 0.2 % against 2 dt'
-    >>> convergence_text({"dt": 5e-4, "dt_check": 1e-3, "max_relative_change": None,
-    ...                   "converged": False})
-    'NOT CONVERGED, verdict changes against 2 dt'
-    >>> convergence_text(None)
-    'not checked'
-    """
-    if cv is None:
-        return "not checked"
-    mrc = cv["max_relative_change"]
-    change = "verdict changes" if mrc is None else f"{100 * mrc:.2g} %"
-    return ("yes, " if cv["converged"] else "NOT CONVERGED, ") + change + " against 2 dt"
-

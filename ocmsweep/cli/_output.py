@@ -18,31 +18,13 @@ import csv
 import io
 import math
 import sys
-from dataclasses import dataclass, field
-from typing import Any, Callable, Optional, Sequence
+from typing import Optional, Sequence
 
+from ..io.tables import Column, TableData, num_text, param_text, scenario_columns
 from ._common import OutputFormat
 
 __all__ = ["Column", "TableData", "resolve_format", "emit", "param_text", "scenario_columns",
            "num_text"]
-
-
-@dataclass(frozen=True)
-class Column:
-    """A column: rich header, CSV header, and how a raw cell reads in the table."""
-
-    header: str
-    csv: str
-    fmt: Callable[[Any], str] = field(default=lambda v: num_text(v))
-
-
-@dataclass(frozen=True)
-class TableData:
-    """Title, columns and rows of raw values (numbers, strings, bools, ``None``)."""
-
-    title: str
-    columns: Sequence[Column]
-    rows: Sequence[Sequence[Any]]
 
 
 def resolve_format(fmt: Optional[OutputFormat], json_flag: bool) -> OutputFormat:
@@ -173,94 +155,6 @@ def emit(fmt: OutputFormat, *, summary: dict, tables: Sequence[TableData] = (),
         console.print(escape(line), soft_wrap=True)
     for p in files:
         console.print(escape(f"wrote {p}"), soft_wrap=True, highlight=False)
-
-
-def num_text(v, spec: str = ".6g") -> str:
-    """A cell: ``None`` → "—", ±inf → "∞", bool → yes/no, numbers with ``spec``.
-
-    Parameters
-    ----------
-    v : object
-        The raw cell value.  Python ``int`` and ``float`` (NumPy ``float64`` too) are
-        formatted with ``spec``; anything else that is not ``None`` or a bool is shown
-        with ``str(v)``.
-    spec : str, optional
-        Format specification of :func:`format` (default ``".6g"``: 6 significant digits).
-
-    Returns
-    -------
-    str
-        The table text.
-
-    Examples
-    --------
-    >>> [num_text(v) for v in (None, True, float("inf"), -float("inf"), 3, 1 / 3, "x")]
-    ['—', 'yes', '∞', '-∞', '3', '0.333333', 'x']
-    >>> num_text(2 / 3, ".3f")
-    '0.667'
-    """
-    if v is None:
-        return "—"
-    if isinstance(v, bool):
-        return "yes" if v else "no"
-    if isinstance(v, (int, float)):
-        if isinstance(v, float) and math.isinf(v):
-            return "∞" if v > 0 else "-∞"
-        return format(v, spec)
-    return str(v)
-
-
-def param_text(v) -> str:
-    """A scenario-axis value (``None``: the axis value ``none``, e.g. no LTR).
-
-    Parameters
-    ----------
-    v : float or None
-        The value of one extra sweep axis (``rho``, ``delta_A``, ...) in a scenario.
-
-    Returns
-    -------
-    str
-        ``"none"`` for ``None``, else ``format(v, "g")``.
-
-    Examples
-    --------
-    >>> param_text(None), param_text(1e-4), param_text(0.05)
-    ('none', '0.0001', '0.05')
-    """
-    return "none" if v is None else f"{v:g}"
-
-
-def scenario_columns(params_list: Sequence[dict]) -> tuple[list[Column], list[list]]:
-    """One column per extra sweep axis (none when there are no extra axes) and their cells.
-
-    Parameters
-    ----------
-    params_list : sequence of dict
-        One ``{axis name: value}`` dict per table row (the ``params`` of each scenario
-        or point of a summary); the axis names (and their order) are those of the first.
-
-    Returns
-    -------
-    columns : list of Column
-        One column per axis, header and CSV name the axis name, cells through
-        :func:`param_text`.
-    cells : list of list
-        Per row, the raw axis values in column order (a missing axis: ``None``).
-
-    Examples
-    --------
-    >>> cols, cells = scenario_columns([{"rho": None}, {"rho": 1e-4}])
-    >>> [c.header for c in cols], cells
-    (['rho'], [[None], [0.0001]])
-    >>> [cols[0].fmt(row[0]) for row in cells]
-    ['none', '0.0001']
-    >>> scenario_columns([{}, {}])
-    ([], [[], []])
-    """
-    names = list(params_list[0]) if params_list else []
-    cols = [Column(n, n, param_text) for n in names]
-    return cols, [[p.get(n) for n in names] for p in params_list]
 
 
 def _csv_cell(v, col: Column) -> str:

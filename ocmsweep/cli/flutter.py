@@ -11,7 +11,7 @@ from ._common import (JOBS, OUT, BackendName, BackendOpt, ChunkSizeOpt, ConfigAr
                       JobsOpt, JsonOpt, ModelFormat, NoPlotOpt, OutOpt, ProgressOpt, ResumeOpt,
                       SchedulerOpt, user_errors)
 
-__all__ = ["flutter_cli", "model_export_cli", "flutter_tables"]
+__all__ = ["flutter_cli", "model_export_cli"]
 
 model_app = typer.Typer(help="Model utilities.", no_args_is_help=True)
 app.add_typer(model_app, name="model", short_help="Model utilities (export).")
@@ -27,7 +27,7 @@ def flutter_cli(config: ConfigArg, out: OutOpt = OUT, jobs: JobsOpt = JOBS,
 
     model.builtin must be gtm_like or wing.  Writes NAME_flutter.h5 and NAME_flutter.png.
     \f
-    Calls :func:`ocmsweep.workflows.flutter.flutter` and prints :func:`flutter_tables` of
+    Calls :func:`ocmsweep.workflows.flutter.flutter` and prints :func:`~ocmsweep.workflows.flutter.flutter_tables` of
     its summary (or the summary itself with ``--format json``).  For the aircraft the map
     runs one altitude per item (``--jobs``, ``--backend``, ``--resume`` apply); the wing's
     flutter-speed search runs in this process (``--backend dask`` is refused).
@@ -98,7 +98,7 @@ def flutter_cli(config: ConfigArg, out: OutOpt = OUT, jobs: JobsOpt = JOBS,
 
     with user_errors():
         f = resolve_format(fmt, json_out)
-        from ..workflows.flutter import flutter
+        from ..workflows.flutter import flutter, flutter_tables
 
         with reporter("flutter", enabled=progress) as rep:
             run = flutter(config=config, out_dir=out, jobs=jobs, plot=not no_plot,
@@ -107,69 +107,6 @@ def flutter_cli(config: ConfigArg, out: OutOpt = OUT, jobs: JobsOpt = JOBS,
         emit(f, summary=run.summary, tables=flutter_tables(run.summary),
              files=[run.h5_path, *run.png_paths])
 
-
-def flutter_tables(s: dict) -> list:
-    """Aircraft: one row per (modes, altitude); wing: one row.
-
-    Parameters
-    ----------
-    s : dict
-        The summary of :func:`ocmsweep.workflows.flutter.flutter_summary`.  Aircraft
-        (``gtm_like``): ``name`` and ``boundary``, rows with ``n_modes``, ``altitude_ft``
-        [ft], ``flutter_mach`` (``None``: no flutter in the Mach range) and ``omega``
-        [rad/s].  Wing: ``name``, ``density`` [kg/m³], ``flutter_speed`` [m/s],
-        ``flutter_omega`` [rad/s] and ``divergence_speed`` [m/s] (each ``None`` when not
-        found in the speed range).
-
-    Returns
-    -------
-    list of TableData
-        One table: ``"NAME: open-loop flutter boundary"`` (aircraft) or
-        ``"NAME: flutter and divergence"`` (wing).
-
-    Examples
-    --------
-    A hand-made wing summary (the Goland wing's numbers, rounded; no divergence found):
-
-    >>> s = {"name": "goland", "density": 1.225, "flutter_speed": 137.69,
-    ...      "flutter_omega": 69.407, "divergence_speed": None}
-    >>> table, = flutter_tables(s)
-    >>> table.title
-    'goland: flutter and divergence'
-    >>> [c.fmt(v) for c, v in zip(table.columns, table.rows[0])]
-    ['1.225', '137.69', '69.407', 'none in range']
-
-    A hand-made aircraft summary (the first row is rounded from ``configs/gtm_flutter.yaml``,
-    Fig. 11; the second has no flutter in the Mach range):
-
-    >>> s = {"name": "gtm_flutter", "boundary": [
-    ...     {"n_modes": 10, "altitude_ft": 5000.0, "flutter_mach": 0.61801, "omega": 39.1},
-    ...     {"n_modes": 20, "altitude_ft": 35000.0, "flutter_mach": None, "omega": None}]}
-    >>> table, = flutter_tables(s)
-    >>> [c.header for c in table.columns]
-    ['modes', 'altitude [ft]', 'flutter Mach', 'ω [rad/s]']
-    >>> for row in table.rows:
-    ...     print([c.fmt(v) for c, v in zip(table.columns, row)])
-    ['10', '5000', '0.61801', '39.1']
-    ['20', '35000', 'none in range', '—']
-    """
-    from ._output import Column, TableData, num_text
-
-    none = lambda spec: (lambda v: "none in range" if v is None else num_text(v, spec))  # noqa: E731
-    if "boundary" in s:
-        cols = [Column("modes", "n_modes", str), Column("altitude [ft]", "altitude_ft",
-                                                         lambda v: f"{v:.0f}"),
-                Column("flutter Mach", "flutter_mach", none(".5f")),
-                Column("ω [rad/s]", "omega", lambda v: num_text(v, ".4g"))]
-        rows = [[r["n_modes"], r["altitude_ft"], r["flutter_mach"], r["omega"]]
-                for r in s["boundary"]]
-        return [TableData(f"{s['name']}: open-loop flutter boundary", cols, rows)]
-    cols = [Column("ρ [kg/m³]", "density", lambda v: f"{v:g}"),
-            Column("flutter speed [m/s]", "flutter_speed", none(".5g")),
-            Column("flutter ω [rad/s]", "flutter_omega", none(".5g")),
-            Column("divergence speed [m/s]", "divergence_speed", none(".5g"))]
-    rows = [[s["density"], s["flutter_speed"], s["flutter_omega"], s["divergence_speed"]]]
-    return [TableData(f"{s['name']}: flutter and divergence", cols, rows)]
 
 
 @model_app.command("export", short_help="Write the resolved model, plant and design (.mat/.npz/.h5).")

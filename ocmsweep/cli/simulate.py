@@ -11,7 +11,7 @@ from ._common import (JOBS, OUT, BackendName, BackendOpt, ChunkSizeOpt, ConfigAr
                       JobsOpt, JsonOpt, NoCheckOpt, NoPlotOpt, OutOpt, ProgressOpt, ResumeOpt,
                       SchedulerOpt, convergence_text, user_errors)
 
-__all__ = ["simulate_cli", "verify_cli", "transient_cli", "simulate_tables", "verify_tables",
+__all__ = ["simulate_cli", "verify_cli", "transient_cli", "verify_tables",
            "transient_tables"]
 
 
@@ -31,7 +31,7 @@ def simulate_cli(
     case without allow_divergence blew up (its computed part is kept).
     \f
     Calls :func:`ocmsweep.workflows.simulate.simulate_cases` and prints
-    :func:`simulate_tables` of its summary (or the summary itself with ``--format json``).
+    :func:`~ocmsweep.workflows.simulate.simulate_tables` of its summary (or the summary itself with ``--format json``).
     The files: ``NAME_sim.h5`` and, unless ``--no-plot``, ``NAME_sim.png`` (all cases)
     and ``NAME_CASE.png`` per case.
 
@@ -109,7 +109,7 @@ def simulate_cli(
 
     with user_errors():
         f = resolve_format(fmt, json_out)
-        from ..workflows.simulate import simulate_cases
+        from ..workflows.simulate import simulate_cases, simulate_tables
 
         with reporter("simulate", enabled=progress) as rep:
             run = simulate_cases(config=config, out_dir=out, nu=nu, tau=tau,
@@ -121,67 +121,6 @@ def simulate_cli(
         if err is not None:
             raise err
 
-
-def simulate_tables(s: dict) -> list:
-    """One row per case.
-
-    Columns: case name, ν_x, ν_y, τ [s], Γ scale, ‖Γ_x‖ (0: the baseline LQG), ρ (LTR),
-    run length [s], growth rate [1/s], max |y|, final ‖K‖, the frozen loop's spectral
-    abscissa α [1/s], and when the run diverged [s] (``no``).
-
-    Parameters
-    ----------
-    s : dict
-        The summary of :func:`ocmsweep.workflows.simulate.simulate_cases` (``run.summary``):
-        ``name`` and ``cases``, each with ``name``, ``nu_x``, ``nu_y``, ``tau``,
-        ``gamma_scale``, ``gamma_x_norm``, ``rho``, ``t_final``, ``growth_rate``,
-        ``max_abs_output``, ``final_gain_norm``, ``frozen_abscissa``, ``diverged`` and
-        ``diverged_time``.
-
-    Returns
-    -------
-    list of TableData
-        One table, titled ``"NAME: adaptive-loop simulations"``.
-
-    Examples
-    --------
-    The scalar system of Eqs. (19)-(20), Γ = 100, 2 s (nothing written):
-
-    >>> from ocmsweep import parse_config
-    >>> from ocmsweep.workflows.simulate import simulate_cases
-    >>> cfg = parse_config({"name": "tiny", "model": {"A": [[1.0]], "B": [[-3.0]], "C": [[1.0]]},
-    ...     "simulation": {"defaults": {"gamma_x": 100.0, "gamma_y": 100.0, "x0": [1.0],
-    ...                                 "t_final": 2.0},
-    ...                    "cases": [{"name": "ocm", "nu": 1.0, "tau": 0.01}]}})
-    >>> run = simulate_cases(config=cfg, write=False, plot=False)
-    >>> table, = simulate_tables(run.summary)
-    >>> table.title
-    'tiny: adaptive-loop simulations'
-    >>> [c.header for c in table.columns][:5], [c.header for c in table.columns][8:]
-    (['case', 'ν_x', 'ν_y', 'τ [s]', 'Γ scale'], ['growth [1/s]', 'max |y|', '‖K‖ final', 'frozen α', 'diverged at [s]', 'dt [s]', 'converged'])
-    >>> [c.fmt(v) for c, v in zip(table.columns, table.rows[0])]
-    ['ocm', '1', '1', '0.01', '1', '100', 'none', '2', '-1.418', '1.052', '0.8649', '-1.414', 'no', '0.005', 'yes, 0.015 % against 2 dt']
-    """
-    from ._output import Column, TableData, num_text
-
-    g = lambda v: num_text(v, ".4g")  # noqa: E731
-    cols = [Column("case", "name", str), Column("ν_x", "nu_x", lambda v: f"{v:g}"),
-            Column("ν_y", "nu_y", lambda v: f"{v:g}"), Column("τ [s]", "tau", lambda v: f"{v:g}"),
-            Column("Γ scale", "gamma_scale", lambda v: f"{v:g}"),
-            Column("‖Γ_x‖", "gamma_x_norm", lambda v: "0 (baseline)" if v == 0 else f"{v:.3g}"),
-            Column("ρ (LTR)", "rho", lambda v: "none" if v is None else f"{v:g}"),
-            Column("t_final [s]", "t_final", lambda v: f"{v:g}"),
-            Column("growth [1/s]", "growth_rate", g), Column("max |y|", "max_abs_output", g),
-            Column("‖K‖ final", "final_gain_norm", g), Column("frozen α", "frozen_abscissa", g),
-            Column("diverged at [s]", "diverged_time", lambda v: "no" if v is None else f"{v:.4g}"),
-            Column("dt [s]", "dt", lambda v: f"{v:.4g}"),
-            Column("converged", "convergence", convergence_text)]
-    rows = [[c["name"], c["nu_x"], c["nu_y"], c["tau"], c["gamma_scale"], c.get("gamma_x_norm"),
-             c.get("rho"), c["t_final"],
-             c["growth_rate"], c["max_abs_output"], c["final_gain_norm"], c["frozen_abscissa"],
-             c["diverged_time"] if c["diverged"] else None, c["dt"], c.get("convergence")]
-            for c in s["cases"]]
-    return [TableData(f"{s['name']}: adaptive-loop simulations", cols, rows)]
 
 
 @app.command("verify", short_help="Simulate both sides of each predicted boundary and classify.")

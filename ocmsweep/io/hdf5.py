@@ -30,28 +30,18 @@ import h5py
 import numpy as np
 
 from ..errors import ConfigError
-from ..sweeps.delay import STATUS_CODES, DelayResult
-from ..sweeps.flutter import AircraftFlutterResult
+from ..sweeps.delay import DelayResult
 from ..sweeps.region import RegionResult
+from .declarations import (AXIS_LABELS, BOUND_LABELS, common_attrs, delay_data, flutter_data,
+                           region_data)
 
 __all__ = ["atomic_path", "check_targets", "config_hash", "ensure_out_dir", "package_versions",
            "remove_stale_temps", "write_region", "write_delay", "write_flutter",
            "write_suppression", "write_common_attrs", "write_scale", "write_variable",
-           "BOUND_LABELS"]
+           "write_result_data", "BOUND_LABELS"]
 
 _TEMP_NAME = re.compile(r"\.(?P<stem>.*)\.tmp-(?P<pid>[0-9]{1,10})-[0-9a-f]{8}(?P<suffix>.*)")
 _PACKAGES = ("ocmsweep", "numpy", "scipy", "control", "h5py", "joblib", "pydantic")
-
-#: Labels of the ``bound`` axis of interval datasets.
-BOUND_LABELS = ("lower", "upper")
-
-# short labels of the config axes (their explanations go to ``description``)
-_AXIS_LABELS = {"nu_x": "nu_x", "nu_y": "nu_y", "nu": "nu", "rho": "LTR rho",
-                "delta_A": "delta_A", "delta_B": "delta_B", "delta_C": "delta_C",
-                "delta_D": "delta_D", "mach": "Mach", "altitude_ft": "altitude",
-                "n_modes": "elastic modes", "speed": "speed", "tau": "delay tau",
-                "gamma_scale": "Gamma scale"}
-
 
 def ensure_out_dir(out_dir, key: str = "--out") -> Path:
     """Create ``out_dir`` (and parents) or raise a one-line :class:`ConfigError`.
@@ -326,13 +316,14 @@ def write_region(result: RegionResult, path, *, summary: dict | None = None,
                  extra=None) -> Path:
     """Write a region sweep to ``path`` (HDF5) atomically.
 
-    Datasets: ``spectral_abscissa`` [1/s] of A_cl∞ (Eq. 18) and ``stable`` over (extra
-    axes…, nu_x, nu_y); per scenario ``s_stable``, ``nu_diagonal_stable`` (interval,
-    bound), ``s_boundaries``, ``nu_critical`` (boundary), ``boundary_nu_y`` (2-D sweeps),
-    ``observer_gain_norm``, ``L`` and ``K_lqr`` (when every scenario has the same gain
-    shapes), ``baseline_stable``, ``model_difference_norm`` (Eq. 30, at the attribute
-    ``sigma``), ``n_intervals`` and, when computed, the Lyapunov bounds ``lyapunov_*``
-    (Eqs. 8-14).  File attributes: see :func:`write_common_attrs`, plus ``adapt_y``,
+    The variables of :func:`~ocmsweep.io.declarations.region_data`: ``spectral_abscissa``
+    [1/s] of A_cl∞ (Eq. 18) and ``stable`` over (extra axes…, nu_y, nu_x); per scenario
+    ``s_stable``, ``nu_diagonal_stable`` (interval, bound), ``s_boundaries``, ``nu_critical``
+    (boundary), ``max_stable_nu`` with its flag ``max_stable_nu_status``, ``boundary_nu_y``
+    (2-D sweeps), ``observer_gain_norm``, ``L`` and ``K_lqr`` (when every scenario has the
+    same gain shapes), ``baseline_stable``, ``model_difference_norm`` (Eq. 30, at the
+    attribute ``sigma``), ``n_intervals``, ``n_boundaries`` and, when computed, the Lyapunov
+    bounds ``lyapunov_*`` (Eqs. 8-14); the coordinate ``ltr`` over a ``rho`` axis.  File attributes: see :func:`write_common_attrs`, plus ``adapt_y``,
     ``conventions``, ``sigma`` and ``summary_json``.
 
     Parameters
@@ -381,14 +372,14 @@ def write_region(result: RegionResult, path, *, summary: dict | None = None,
     ...         print(f["stable"].shape, [dim[0].name for dim in f["stable"].dims])
     ...         print(f["s_stable"][()].round(4).tolist(), f["nu_critical"][()].round(5))
     ...         print(str(f.attrs["kind"]), str(f.attrs["summary_json"]))
-    (7, 7) ['/nu_x', '/nu_y']
+    (7, 7) ['/nu_y', '/nu_x']
     [[1.6996, inf]] [1.17674]
     region {"n": 1}
     """
     path = Path(path)
     with atomic_path(path) as tmp:
         with h5py.File(tmp, "w") as f:
-            _write_region(f, result)
+            write_result_data(f, region_data(result))
             if summary is not None:
                 f.attrs["summary_json"] = json.dumps(summary, allow_nan=False)
             if extra is not None:
@@ -450,28 +441,9 @@ def write_delay(result: DelayResult, path, *, summary: dict | None = None) -> Pa
     path = Path(path)
     with atomic_path(path) as tmp:
         with h5py.File(tmp, "w") as f:
-            _common_attrs(f, "delay_margin", result.name, result.config_yaml)
-            f.attrs["delay_at"] = result.at
-            f.attrs["methods"] = ",".join(sorted({sc.method for sc in result.scenarios}))
-            f.attrs["status_codes"] = json.dumps(STATUS_CODES)
+            write_result_data(f, delay_data(result))
             if summary is not None:
                 f.attrs["summary_json"] = json.dumps(summary, allow_nan=False)
-            dims = []
-            for a in list(result.extra_axes) + list(result.nu_axes):
-                _scale(f, a.name, a.values, a.units, a.long_name)
-                dims.append(a.name)
-            _data(f, "delay_margin", result.stacked("tau"), dims, "s", "delay margin t_d",
-                  description="time-delay margin t_d of A_cl_inf (Eq. 22); 0: unstable at "
-                              "tau = 0; inf: stable for every delay")
-            _data(f, "omega", result.stacked("omega"), dims, "rad/s", "crossing frequency",
-                  description="frequency of the imaginary-axis crossing that sets t_d "
-                              "(NaN where t_d is 0 or inf)")
-            codes = np.vectorize(STATUS_CODES.__getitem__)(result.stacked("status"))
-            order = sorted(STATUS_CODES.items(), key=lambda kv: kv[1])
-            _data(f, "status", codes.astype(np.int8), dims, "1", "delay-margin status",
-                  description="0 finite, 1 unstable without delay, 2 stable for every delay",
-                  flag_values=np.array([v for _, v in order], dtype=np.int8),
-                  flag_meanings=" ".join(k for k, _ in order))
     return path
 
 
@@ -530,37 +502,9 @@ def write_flutter(result, path, *, summary: dict | None = None) -> Path:
     path = Path(path)
     with atomic_path(path) as tmp:
         with h5py.File(tmp, "w") as f:
-            _common_attrs(f, "flutter", result.name, result.config_yaml)
+            write_result_data(f, flutter_data(result))
             if summary is not None:
                 f.attrs["summary_json"] = json.dumps(summary, allow_nan=False)
-            if isinstance(result, AircraftFlutterResult):
-                f.attrs["fuel_fraction"] = result.fuel_fraction
-                n_modes = np.asarray(result.n_modes.values)
-                _scale(f, "n_modes", np.rint(n_modes).astype(np.int64), result.n_modes.units,
-                       result.n_modes.long_name)
-                for a in (result.mach, result.altitude):
-                    _scale(f, a.name, a.values, a.units, a.long_name)
-                dims = ["n_modes", "mach", "altitude_ft"]
-                _data(f, "growth_rate", result.growth, dims, "1/s", "elastic growth rate",
-                      description="largest real part of the elastic-mode eigenvalues")
-                _data(f, "stable", (result.growth < 0).astype(np.int8), dims, "1", "stable",
-                      description="1 where every elastic mode is damped",
-                      flag_values=np.array([0, 1], dtype=np.int8),
-                      flag_meanings="flutter stable")
-                _data(f, "flutter_mach", result.flutter_mach, ["n_modes", "altitude_ft"], "1",
-                      "flutter Mach",
-                      description="exact flutter Mach (NaN: none in the Mach range)")
-                _data(f, "flutter_omega", result.omega, ["n_modes", "altitude_ft"], "rad/s",
-                      "flutter frequency",
-                      description="frequency of the flutter mode at the flutter Mach")
-            else:
-                f.attrs["density"] = result.density
-                for k in ("flutter_speed", "flutter_omega", "divergence_speed"):
-                    v = getattr(result, k)
-                    f.attrs[k] = np.nan if v is None else v
-                _scale(f, "speed", result.speed.values, result.speed.units, result.speed.long_name)
-                _data(f, "growth_rate", result.growth, ["speed"], "1/s", "elastic growth rate",
-                      description="largest real part of the elastic-mode eigenvalues")
     return path
 
 
@@ -658,135 +602,19 @@ def write_common_attrs(f, kind: str, name: str, config_yaml: str) -> None:
     ...         print(str(f.attrs["title"]), str(f.attrs["config_sha256"])[:12])
     ocmsweep region: demo 88aeeaeef801
     """
-    f.attrs["title"] = f"ocmsweep {kind}: {name}"
-    f.attrs["name"] = name
-    f.attrs["kind"] = kind
-    f.attrs["config_yaml"] = config_yaml
+    for k, v in common_attrs(kind, name, config_yaml).items():
+        f.attrs[k] = v
     f.attrs["config_sha256"] = config_hash(config_yaml)
     f.attrs["created_utc"] = _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds")
     for k, v in package_versions().items():
         f.attrs[f"version_{k}"] = v
 
 
-def _write_region(f: h5py.File, r: RegionResult) -> None:
-    _common_attrs(f, "region", r.name, r.config_yaml)
-    f.attrs["adapt_y"] = int(r.adapt_y)
-    f.attrs["conventions"] = ("u = K x (K = -R^-1 B^T P); s = 1/nu_x + 1/nu_y; "
-                              "rho = inf means no LTR; nu bounds 0 and inf mean unbounded")
-
-    extra_dims = [a.name for a in r.extra_axes]
-    for a in r.extra_axes:
-        _scale(f, a.name, a.values, a.units, a.long_name)
-    grid_dims = ["nu_x"] + (["nu_y"] if r.nu_y is not None else [])
-    _scale(f, "nu_x", r.nu_x.values, r.nu_x.units, r.nu_x.long_name)
-    if r.nu_y is not None:
-        _scale(f, "nu_y", r.nu_y.values, r.nu_y.units, r.nu_y.long_name)
-
-    alpha = r.spectral_abscissa
-    _data(f, "spectral_abscissa", alpha, extra_dims + grid_dims, "1/s", "spectral abscissa",
-          description="largest real part of the eigenvalues of A_cl_inf (Eq. 18)")
-    _data(f, "stable", (alpha < 0).astype(np.int8), extra_dims + grid_dims, "1", "stable",
-          description="1 where A_cl_inf is Hurwitz",
-          flag_values=np.array([0, 1], dtype=np.int8), flag_meanings="unstable stable")
-
-    k_int = max(1, max(s.s_stable.shape[0] for s in r.scenarios))
-    k_bnd = max(1, max(s.s_boundaries.size for s in r.scenarios))
-    _scale(f, "interval", np.arange(k_int), "1", "interval index",
-           description="index of a stable interval (intervals sorted, NaN padded)")
-    _scale(f, "bound", np.array(BOUND_LABELS), "1", "interval bound",
-           description="lower or upper end of an interval")
-    _scale(f, "boundary", np.arange(k_bnd), "1", "boundary index",
-           description="index of a stability boundary (sorted, NaN padded)")
-    shape = r.shape
-    s_iv = np.full(shape + (k_int, 2), np.nan)
-    nu_iv = np.full(shape + (k_int, 2), np.nan)
-    s_b = np.full(shape + (k_bnd,), np.nan)
-    nu_c = np.full(shape + (k_bnd,), np.nan)
-    for i, sc in enumerate(r.scenarios):
-        idx = np.unravel_index(i, shape) if shape else ()
-        s_iv[idx][: sc.s_stable.shape[0]] = sc.s_stable
-        nu_iv[idx][: sc.nu_diagonal_stable.shape[0]] = sc.nu_diagonal_stable
-        s_b[idx][: sc.s_boundaries.size] = sc.s_boundaries
-        nu_c[idx][: sc.nu_critical.size] = sc.nu_critical
-    _data(f, "s_stable", s_iv, extra_dims + ["interval", "bound"], "1", "stable s interval",
-          description="exact stable intervals of s = 1/nu_x + 1/nu_y (NaN padded)")
-    _data(f, "nu_diagonal_stable", nu_iv, extra_dims + ["interval", "bound"], "1",
-          "stable diagonal nu interval",
-          description="exact stable intervals of nu on nu_x = nu_y (NaN padded; 0 and inf "
-                      "mean unbounded)")
-    _data(f, "s_boundaries", s_b, extra_dims + ["boundary"], "1", "boundary s",
-          description="s = 1/nu_x + 1/nu_y at which stability changes (NaN padded)")
-    _data(f, "nu_critical", nu_c, extra_dims + ["boundary"], "1", "critical diagonal nu",
-          description="nu on nu_x = nu_y at which stability changes (NaN padded)")
-    if r.nu_y is not None:
-        curves = np.full(shape + (k_bnd, r.nu_x.values.size), np.nan)
-        for i, sc in enumerate(r.scenarios):
-            idx = np.unravel_index(i, shape) if shape else ()
-            curves[idx][: sc.boundary_nu_y.shape[0]] = sc.boundary_nu_y
-        _data(f, "boundary_nu_y", curves, extra_dims + ["boundary", "nu_x"], "1",
-              "boundary nu_y",
-              description="exact boundary curves: nu_y with 1/nu_x + 1/nu_y = s_boundary "
-                          "(NaN: none at this nu_x)")
-    _data(f, "observer_gain_norm", r.stacked("observer_gain_norm"), extra_dims, "1",
-          "||L||_2", description="2-norm of the Kalman gain L")
-    L0, K0 = np.asarray(r.scenarios[0].L), np.asarray(r.scenarios[0].K_lqr)
-    if all(np.shape(sc.L) == L0.shape and np.shape(sc.K_lqr) == K0.shape for sc in r.scenarios):
-        _scale(f, "model_state", np.arange(L0.shape[0]), "1", "model state",
-               description="index of a controller-model state")
-        _scale(f, "output_channel", np.arange(L0.shape[1]), "1", "output",
-               description="index of an output")
-        _scale(f, "input_channel", np.arange(K0.shape[0]), "1", "input",
-               description="index of an input")
-        _data(f, "L", np.stack([sc.L for sc in r.scenarios]).reshape(shape + L0.shape),
-              extra_dims + ["model_state", "output_channel"], "1", "Kalman gain L",
-              description="observer gain L of the scenario's design (LTR rho applied)")
-        _data(f, "K_lqr", np.stack([sc.K_lqr for sc in r.scenarios]).reshape(shape + K0.shape),
-              extra_dims + ["input_channel", "model_state"], "1", "LQR gain K_lqr",
-              description="state feedback u = K_lqr x_hat (K = -R^-1 B^T P)")
-    _data(f, "baseline_stable", r.stacked("baseline_stable").astype(np.int8), extra_dims, "1",
-          "baseline stable", description="1 where the non-adaptive LQG loop is stable",
-          flag_values=np.array([0, 1], dtype=np.int8), flag_meanings="unstable stable")
-    f.attrs["sigma"] = float(r.sigma)
-    _data(f, "model_difference_norm", r.stacked("model_difference_norm"), extra_dims, "1",
-          "||G_p - G_c||_sigma-2",
-          description="H_sigma-2 norm of G_p - G_c (Eq. 30) at the file's sigma "
-                      "(inf: D_p != D_c)")
-    _write_lyapunov(f, r, extra_dims)
-    _data(f, "n_intervals", np.array([s.s_stable.shape[0] for s in r.scenarios]).reshape(shape),
-          extra_dims, "1", "stable s intervals",
-          description="number of stable s-intervals")
-
-
-def _write_lyapunov(f, r: RegionResult, extra_dims):
-    """Lyapunov bounds (Eqs. 8-14): c1..c12 and, per reading, feasibility and nu ranges."""
-    summaries = [sc.lyapunov for sc in r.scenarios]
-    if all(s is None for s in summaries):
-        return
-    shape = r.shape
-    names = next(s for s in summaries if s is not None).c.keys()
-    for name in names:
-        vals = np.array([np.nan if s is None else s.c[name] for s in summaries]).reshape(shape)
-        _data(f, f"lyapunov_{name}", vals, extra_dims, "1", f"Lyapunov {name}",
-              description=f"Lyapunov constant {name} (Eq. 11)")
-    for reading in ("corrected", "literal"):
-        feas = np.array([-1 if s is None else int(s.reading(reading).feasible) for s in summaries])
-        _data(f, f"lyapunov_{reading}_feasible", feas.reshape(shape).astype(np.int8), extra_dims,
-              "1", f"{reading} Eq. 14 feasible",
-              description=f"1 where the {reading} reading of Eq. (14) is feasible "
-                          "(-1: not computed)",
-              flag_values=np.array([-1, 0, 1], dtype=np.int8),
-              flag_meanings="not_computed infeasible feasible")
-        for axis in ("nu_x", "nu_y"):
-            rng = np.full(shape + (2,), np.nan)
-            for i, s in enumerate(summaries):
-                bound = None if s is None else getattr(s.reading(reading), f"{axis}_range")
-                if bound is not None:
-                    idx = np.unravel_index(i, shape) if shape else ()
-                    rng[idx] = bound
-            _data(f, f"lyapunov_{reading}_{axis}_range", rng, extra_dims + ["bound"], "1",
-                  f"{reading} certified {axis}",
-                  description=f"{axis} range certified by the {reading} reading of Eq. (14) "
-                              "(NaN: none)")
+def write_result_data(f, data) -> None:
+    """Write a declared result (:class:`~ocmsweep.io.variables.ResultData`) and the common
+    attributes of :func:`write_common_attrs` to the open file or group ``f``."""
+    write_common_attrs(f, data.kind, data.attrs["name"], data.attrs["config_yaml"])
+    data.write(f)
 
 
 def write_scale(f, name: str, values, units: str, long_name: str, *,
@@ -847,8 +675,8 @@ def write_scale(f, name: str, values, units: str, long_name: str, *,
         data = v.astype(np.int64)
     else:
         data = v.astype(float)
-    if description is None and name in _AXIS_LABELS and long_name != _AXIS_LABELS[name]:
-        long_name, description = _AXIS_LABELS[name], long_name
+    if description is None and name in AXIS_LABELS and long_name != AXIS_LABELS[name]:
+        long_name, description = AXIS_LABELS[name], long_name
     ds = f.create_dataset(name, data=data)
     ds.attrs["units"] = units
     ds.attrs["long_name"] = long_name

@@ -4,10 +4,12 @@ Same conventions as :mod:`ocmsweep.io.hdf5`: every axis is a dimension scale wit
 a short ``long_name`` and a ``description``; integer axes are integers; flat attributes (``config_yaml``, ``version_<package>``, ``created_utc``), and
 atomic writes (temporary file renamed into place).
 
-* ``write_simulation``: one group per case, ``cases/<name>``, each with its own ``time``
-  scale and ``x``, ``x_hat``, ``x_ref``, ``tracking_error`` (e = x_ref - x̂), ``output`` (y),
-  ``input`` (commanded u), ``input_applied``, ``K_x``, ``K_y``; open one case with
-  ``xarray.open_dataset(path, engine="h5netcdf", group="cases/<name>")``.
+* ``write_simulation``: at the root, one row per case over the coordinate ``case`` (the
+  outcomes: ``growth_rate``, ``diverged``, ``nu_x``, …; ``xarray.open_dataset(path)`` shows
+  it); one group per case, ``cases/<name>``, each with its own ``time`` scale and ``x``,
+  ``x_hat``, ``x_ref``, ``e`` (e = x_ref - x̂), ``y``, ``u`` (commanded), ``u_applied``,
+  ``K_x``, ``K_y``; open one case with ``xarray.open_dataset(path, group="cases/<name>")``.
+  The variables are declared once in :mod:`ocmsweep.io.declarations`.
 * ``write_transient``: the metrics over (``tau``, ``gamma_scale``, ``nu``).
 """
 
@@ -19,7 +21,8 @@ from pathlib import Path
 import h5py
 import numpy as np
 
-from .hdf5 import atomic_path, write_common_attrs, write_scale, write_variable
+from .declarations import case_data, simulation_data
+from .hdf5 import atomic_path, write_common_attrs, write_result_data, write_scale, write_variable
 from ..sweeps.simulation import TRANSIENT_METRICS, ResolvedRun, TransientResult
 from ..core.simulate import SimulationResult
 
@@ -30,11 +33,12 @@ def write_simulation(name: str, config_yaml: str, runs: list[ResolvedRun],
                      results: list[SimulationResult], path, *, summary: dict | None = None) -> Path:
     """Write the time series of every case to ``path`` (HDF5) atomically.
 
-    One group ``cases/<run name>`` per case with its own ``time`` [s] scale and the index
-    scales ``plant_state``, ``model_state``, ``output_channel``, ``input_channel``; datasets
-    ``x`` (Eq. 1), ``x_hat`` (Eq. 2), ``x_ref`` (Eq. 4), ``tracking_error``, ``output``,
-    ``input`` (commanded u, Eq. 5), ``input_applied``, ``K_x`` (Eq. 6), ``K_y`` (Eq. 7) and
-    ``state_norm``; the case's parameters (``nu_x``, ``nu_y``, ``tau`` [s], ``rho``,
+    At the root, one row per case over the coordinate ``case``
+    (:func:`~ocmsweep.io.declarations.simulation_data`).  One group ``cases/<run name>`` per
+    case (:func:`~ocmsweep.io.declarations.case_data`) with its own ``time`` [s] scale and the
+    index scales ``plant_state``, ``model_state``, ``output_channel``, ``input_channel``;
+    datasets ``x`` (Eq. 1), ``x_hat`` (Eq. 2), ``x_ref`` (Eq. 4), ``e``, ``y``, ``u``
+    (commanded, Eq. 5), ``u_applied``, ``K_x`` (Eq. 6), ``K_y`` (Eq. 7) and ``state_norm``; the case's parameters (``nu_x``, ``nu_y``, ``tau`` [s], ``rho``,
     ``gamma_scale``, …) and outcome (``growth_rate`` [1/s], ``diverged``,
     ``frozen_abscissa`` [1/s], …) as group attributes.  Only the first batch member of
     each result is written.
@@ -91,73 +95,23 @@ def write_simulation(name: str, config_yaml: str, runs: list[ResolvedRun],
     ...         g = f["cases/ocm"]
     ...         print(sorted(f["cases"]), g["x"].shape, [dim[0].name for dim in g["x"].dims])
     ...         print(g.attrs["nu_x"], g.attrs["diverged"], g["time"][-1])
+    ...         print(f["case"].asstr()[()].tolist(), f["diverged"][()].tolist())
     ['lqg', 'ocm'] (101, 1) ['/cases/ocm/time', '/cases/ocm/plant_state']
     1.0 0 1.0
+    ['lqg', 'ocm'] [0, 0]
     """
     path = Path(path)
     if len(runs) != len(results):
         raise ValueError(f"{len(runs)} runs but {len(results)} results")
     with atomic_path(path) as tmp:
         with h5py.File(tmp, "w") as f:
-            write_common_attrs(f, "simulation", name, config_yaml)
             if summary is not None:
                 f.attrs["summary_json"] = json.dumps(summary, allow_nan=False)
+            write_result_data(f, simulation_data(name, config_yaml, runs, results))
             root = f.create_group("cases")
             for run, res in zip(runs, results):
-                _write_case(root.create_group(run.name), run, res)
+                case_data(run, res).write(root.create_group(run.name))
     return path
-
-
-def _write_case(g, run: ResolvedRun, res: SimulationResult):
-    n_p = res.x.shape[2]
-    n, p, m = res.x_hat.shape[2], res.y.shape[2], res.u.shape[2]
-    sc, var = write_scale, write_variable
-    sc(g, "time", res.t, "s", "time")
-    sc(g, "plant_state", np.arange(n_p), "1", "plant state", description="index of a plant state")
-    sc(g, "model_state", np.arange(n), "1", "model state",
-       description="index of a controller-model state")
-    sc(g, "output_channel", np.arange(p), "1", "output", description="index of an output")
-    sc(g, "input_channel", np.arange(m), "1", "input", description="index of an input")
-    var(g, "x", res.x[0], ["time", "plant_state"], "1", "plant state x",
-        description="plant state (Eq. 1)")
-    var(g, "x_hat", res.x_hat[0], ["time", "model_state"], "1", "observer state x_hat",
-        description="observer state (Eq. 2)")
-    var(g, "x_ref", res.x_ref[0], ["time", "model_state"], "1", "reference state x_ref",
-        description="reference-model state (Eq. 4)")
-    var(g, "tracking_error", res.e[0], ["time", "model_state"], "1", "tracking error e",
-        description="e = x_ref - x_hat")
-    var(g, "output", res.y[0], ["time", "output_channel"], "1", "output y",
-        description="plant output y")
-    var(g, "input", res.u[0], ["time", "input_channel"], "1", "input u",
-        description="commanded input u (Eq. 5)")
-    var(g, "input_applied", res.u_applied[0], ["time", "input_channel"], "1", "applied input",
-        description="input reaching the plant, lim(u(t - tau))")
-    var(g, "K_x", res.K_x[0], ["time", "input_channel", "model_state"], "1", "K_x",
-        description="adaptive gain K_x (Eq. 6)")
-    var(g, "K_y", res.K_y[0], ["time", "input_channel", "output_channel"], "1", "K_y",
-        description="adaptive gain K_y (Eq. 7)")
-    var(g, "state_norm", res.state_norm[0], ["time"], "1", "state norm",
-        description="|[x; x_hat]|")
-    a = g.attrs
-    for k in ("nu_x", "nu_y", "tau", "gamma_scale", "gamma_x_norm", "gamma_y_norm", "t_final"):
-        a[k] = float(run.params[k])
-    a["rho"] = float("inf") if run.params["rho"] is None else float(run.params["rho"])
-    a["perturbation_json"] = json.dumps(run.params["perturbation"])
-    a["dt"] = float(res.dt)
-    a["n_steps"] = int(res.n_steps)
-    a["growth_rate"] = float(res.growth_rate[0])
-    a["max_abs_output"] = float(res.max_abs_output[0])
-    a["final_gain_norm"] = float(res.final_gain_norm[0])
-    a["diverged"] = int(res.diverged[0])
-    a["diverged_time"] = float(res.diverged_time[0])
-    a["diverged_norm"] = float(res.diverged_norm[0])
-    a["frozen_abscissa"] = float(res.frozen_abscissa[0])
-    a["frozen_eigenvalues_real"] = res.frozen_eigenvalues[0].real
-    a["frozen_eigenvalues_imag"] = res.frozen_eigenvalues[0].imag
-    if res.convergence is not None:                   # the half-step check of the run
-        a["dt_check"] = res.convergence.dt_check
-        a["max_relative_change"] = res.convergence.max_relative_change
-        a["converged"] = int(res.convergence.converged)
 
 
 def write_transient(result: TransientResult, path, *, summary: dict | None = None) -> Path:

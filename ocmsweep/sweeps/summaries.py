@@ -34,6 +34,8 @@ class _Scenario(_Summary):
     s_stable: list[Interval]
     nu_diagonal_stable: list[Interval]
     nu_critical: list[Num]
+    max_stable_nu: Optional[Num] = None
+    max_stable_nu_status: Optional[Literal["bounded", "unbounded", "none"]] = None
     baseline_stable: StrictBool
     observer_gain_norm: Num
     model_difference_norm: OptNum

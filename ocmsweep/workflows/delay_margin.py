@@ -12,11 +12,12 @@ from ..config.spec import Config, config_to_yaml, load_config, resolve_axes
 from ..config.limits import check_config_size
 from ..sweeps.delay import DelayResult, run_delay
 from ..io.jsonenc import optional, upper
+from ..io.tables import Column, TableData, declared_column, num_text, scenario_columns
 from ..io.hdf5 import check_targets, config_hash, ensure_out_dir, write_delay
 from ..sweeps.region import scenario_grid
 from ..sweeps.resumable import make_backend, run_resumable, write_then_summary
 
-__all__ = ["DelayRun", "delay_margin", "delay_summary"]
+__all__ = ["DelayRun", "delay_margin", "delay_summary", "delay_tables"]
 
 
 @dataclass(frozen=True)
@@ -151,3 +152,65 @@ def _param(v):
 def _tell(status, text):
     if status is not None:
         status(text)
+
+
+def delay_tables(s: dict, limit: Optional[int] = None):
+    """The delay summary as one table (every point, or about ``limit`` evenly spaced).
+
+    Columns: one per extra sweep axis, then ν_x, ν_y (∞ for a missing value), the delay
+    margin t_d [s] (∞: stable for every delay), the crossing frequency ω [rad/s] and the
+    status (``finite``, ``unstable at τ = 0``, ``stable for every τ``).
+
+    Parameters
+    ----------
+    s : dict
+        The summary of :func:`ocmsweep.workflows.delay_margin.delay_summary`: ``name``,
+        ``delay_at``, ``method`` and ``points``, each with ``params``, ``nu_x``, ``nu_y``,
+        ``delay_margin`` [s] (``None``: ∞), ``omega`` [rad/s] and ``status``.
+    limit : int, optional
+        Show every ``ceil(len(points) / limit)``-th point when there are more than
+        ``limit`` points (so at most ``limit`` rows); default ``None``: all.
+
+    Returns
+    -------
+    tables : list of TableData
+        One table, titled ``"NAME: delay margins at DELAY_AT (METHOD)"``.
+    notes : list of str
+        ``"(K of N points shown; ...)"`` when points were left out, else empty.
+
+    Examples
+    --------
+    The scalar system of Eqs. (19)-(27) (docs/delay_margins.md: t_d = 0.141325 s at
+    ν_x = ν_y = 1):
+
+    >>> import tempfile
+    >>> from ocmsweep.workflows.delay_margin import delay_margin
+    >>> run = delay_margin(config="configs/scalar.yaml", nu=[0.5, 1.0, 2.0],
+    ...                    out_dir=tempfile.mkdtemp(), jobs=1)
+    >>> (table,), notes = delay_tables(run.summary)
+    >>> table.title, notes
+    ('scalar: delay margins at both (pencil)', [])
+    >>> for row in table.rows:
+    ...     print([c.fmt(v) for c, v in zip(table.columns, row)])
+    ['0.5', '0.5', '0.0900555', '16.7816', 'finite']
+    ['1', '1', '0.141325', '10.439', 'finite']
+    ['2', '2', '0.197609', '7.25597', 'finite']
+    """
+
+    pts = s["points"]
+    shown = pts if limit is None or len(pts) <= limit else pts[:: -(-len(pts) // limit)]
+    scols, scells = scenario_columns([p["params"] for p in shown])
+    td = {"unstable_at_zero": "unstable at τ = 0", "delay_independent": "stable for every τ"}
+    nu = lambda v: num_text(v, ".4g") if v is not None else "∞"  # noqa: E731
+    cols = scols + [declared_column("nu_x", nu), declared_column("nu_y", nu),
+                    declared_column("delay_margin", lambda v: "∞" if v is None else num_text(v)),
+                    declared_column("omega"), declared_column("status", lambda v: td.get(v, v))]
+    rows = [cells + [p["nu_x"], p["nu_y"], p["delay_margin"], p["omega"],
+                     p["status"]]
+            for cells, p in zip(scells, shown)]
+    notes = []
+    if len(shown) < len(pts):
+        notes.append(f"({len(shown)} of {len(pts)} points shown; --format csv or json and the "
+                     "HDF5 file hold all)")
+    return [TableData(f"{s['name']}: delay margins at {s['delay_at']} ({s['method']})", cols,
+                      rows)], notes

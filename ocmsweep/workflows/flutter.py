@@ -13,10 +13,11 @@ from ..config.limits import check_config_size
 from ..errors import ConfigError
 from ..sweeps.flutter import AircraftFlutterResult, run_flutter, validate_flutter
 from ..io.jsonenc import number
+from ..io.tables import Column, TableData, declared_column, num_text
 from ..io.hdf5 import check_targets, config_hash, ensure_out_dir, write_flutter
 from ..sweeps.resumable import make_backend, run_resumable, write_then_summary
 
-__all__ = ["FlutterRun", "flutter", "flutter_summary"]
+__all__ = ["FlutterRun", "flutter", "flutter_summary", "flutter_tables"]
 
 
 @dataclass(frozen=True)
@@ -171,3 +172,66 @@ def _opt(v):
 def _tell(status, text):
     if status is not None:
         status(text)
+
+
+def flutter_tables(s: dict) -> list:
+    """Aircraft: one row per (modes, altitude); wing: one row.
+
+    Parameters
+    ----------
+    s : dict
+        The summary of :func:`ocmsweep.workflows.flutter.flutter_summary`.  Aircraft
+        (``gtm_like``): ``name`` and ``boundary``, rows with ``n_modes``, ``altitude_ft``
+        [ft], ``flutter_mach`` (``None``: no flutter in the Mach range) and ``omega``
+        [rad/s].  Wing: ``name``, ``density`` [kg/m³], ``flutter_speed`` [m/s],
+        ``flutter_omega`` [rad/s] and ``divergence_speed`` [m/s] (each ``None`` when not
+        found in the speed range).
+
+    Returns
+    -------
+    list of TableData
+        One table: ``"NAME: open-loop flutter boundary"`` (aircraft) or
+        ``"NAME: flutter and divergence"`` (wing).
+
+    Examples
+    --------
+    A hand-made wing summary (the Goland wing's numbers, rounded; no divergence found):
+
+    >>> s = {"name": "goland", "density": 1.225, "flutter_speed": 137.69,
+    ...      "flutter_omega": 69.407, "divergence_speed": None}
+    >>> table, = flutter_tables(s)
+    >>> table.title
+    'goland: flutter and divergence'
+    >>> [c.fmt(v) for c, v in zip(table.columns, table.rows[0])]
+    ['1.225', '137.69', '69.407', 'none in range']
+
+    A hand-made aircraft summary (the first row is rounded from ``configs/gtm_flutter.yaml``,
+    Fig. 11; the second has no flutter in the Mach range):
+
+    >>> s = {"name": "gtm_flutter", "boundary": [
+    ...     {"n_modes": 10, "altitude_ft": 5000.0, "flutter_mach": 0.61801, "omega": 39.1},
+    ...     {"n_modes": 20, "altitude_ft": 35000.0, "flutter_mach": None, "omega": None}]}
+    >>> table, = flutter_tables(s)
+    >>> [c.header for c in table.columns]
+    ['modes', 'altitude [ft]', 'flutter Mach', 'ω [rad/s]']
+    >>> for row in table.rows:
+    ...     print([c.fmt(v) for c, v in zip(table.columns, row)])
+    ['10', '5000', '0.61801', '39.1']
+    ['20', '35000', 'none in range', '—']
+    """
+
+    none = lambda spec: (lambda v: "none in range" if v is None else num_text(v, spec))  # noqa: E731
+    if "boundary" in s:
+        cols = [declared_column("n_modes", str),
+                declared_column("altitude_ft", lambda v: f"{v:.0f}"),
+                declared_column("flutter_mach", none(".5f")),
+                Column("ω [rad/s]", "omega", lambda v: num_text(v, ".4g"))]
+        rows = [[r["n_modes"], r["altitude_ft"], r["flutter_mach"], r["omega"]]
+                for r in s["boundary"]]
+        return [TableData(f"{s['name']}: open-loop flutter boundary", cols, rows)]
+    cols = [declared_column("density", lambda v: f"{v:g}"),
+            declared_column("flutter_speed", none(".5g")),
+            declared_column("flutter_omega", none(".5g")),
+            declared_column("divergence_speed", none(".5g"))]
+    rows = [[s["density"], s["flutter_speed"], s["flutter_omega"], s["divergence_speed"]]]
+    return [TableData(f"{s['name']}: flutter and divergence", cols, rows)]

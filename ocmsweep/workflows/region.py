@@ -11,13 +11,15 @@ import numpy as np
 from ..config.spec import EXTRA_AXES, PERTURBATION_AXES, Config, config_to_yaml, load_config, resolve_axes
 from ..config.limits import check_config_size
 from ..errors import ConfigError
+from ..io.declarations import MAX_NU_STATUS, REGION_COLUMNS, region_data
 from ..io.jsonenc import intervals, number, upper
+from ..io.tables import TableData, declared_column, fmt_interval, scenario_columns
 from ..io.hdf5 import check_targets, config_hash, ensure_out_dir, write_region
 from ..sweeps.delta_boundary import check_delta_boundary
 from ..sweeps.region import RegionResult, run_region, scenario_grid, validate_region
 from ..sweeps.resumable import Interrupted, make_backend, run_resumable, write_then_summary
 
-__all__ = ["RegionRun", "Interrupted", "region", "region_summary"]
+__all__ = ["RegionRun", "Interrupted", "region", "region_summary", "region_tables"]
 
 
 @dataclass(frozen=True)
@@ -186,23 +188,82 @@ def region_summary(result: RegionResult) -> dict:
     >>> [[round(lo, 4), hi] for lo, hi in sc["s_stable"]]      # s > 2 / 1.17674
     [[1.6996, None]]
     """
-    return {
-        "name": result.name,
-        "sigma": number(result.sigma),
-        "axes": [a.name for a in result.extra_axes],
-        "scenarios": [
-            {
-                "params": {k: _param(v) for k, v in sc.params.items()},
-                "s_stable": intervals(sc.s_stable),
-                "nu_diagonal_stable": intervals(sc.nu_diagonal_stable),
-                "nu_critical": [number(v) for v in sc.nu_critical],
-                "baseline_stable": bool(sc.baseline_stable),
-                "observer_gain_norm": number(sc.observer_gain_norm),
-                "model_difference_norm": upper(sc.model_difference_norm),
-            }
-            for sc in result.scenarios
-        ],
-    }
+    d = region_data(result)
+    status = dict(MAX_NU_STATUS)
+    shape = result.shape
+
+    def at(name, i):
+        v = np.asarray(d[name])
+        return v[np.unravel_index(i, shape)] if shape else v
+
+    scenarios = []
+    for i, sc in enumerate(result.scenarios):
+        k, b = int(at("n_intervals", i)), int(at("n_boundaries", i))
+        scenarios.append({
+            "params": {k_: _param(v) for k_, v in sc.params.items()},
+            "s_stable": intervals(at("s_stable", i)[:k]),
+            "nu_diagonal_stable": intervals(at("nu_diagonal_stable", i)[:k]),
+            "nu_critical": [number(v) for v in at("nu_critical", i)[:b]],
+            "max_stable_nu": number(at("max_stable_nu", i)),
+            "max_stable_nu_status": status[int(at("max_stable_nu_status", i))],
+            "baseline_stable": bool(at("baseline_stable", i)),
+            "observer_gain_norm": number(at("observer_gain_norm", i)),
+            "model_difference_norm": upper(at("model_difference_norm", i)),
+        })
+    return {"name": result.name, "sigma": number(result.sigma),
+            "axes": [a.name for a in result.extra_axes], "scenarios": scenarios}
+
+
+def region_tables(s: dict) -> list:
+    """The region summary as one table (one row per scenario).
+
+    Columns: one per extra sweep axis (see :func:`ocmsweep.io.tables.scenario_columns`),
+    then the declared columns :data:`~ocmsweep.io.declarations.REGION_COLUMNS`: whether the
+    baseline LQG closed loop is stable, the exact stable ν intervals on the diagonal
+    ν_x = ν_y (joined with ∪), the critical ν (where A_cl∞ of Eq. (18) changes stability),
+    the max stable ν and its status (``unbounded``: the largest swept ν; ``none``: 0, no
+    stable ν; see :mod:`ocmsweep.io.declarations`), the observer gain
+    norm ‖L‖₂ and the model-difference norm ‖G_p − G_c‖_σ2 (Eq. 30; Fig. 7's x axis).
+
+    Parameters
+    ----------
+    s : dict
+        The summary of :func:`region_summary`.
+
+    Returns
+    -------
+    list of TableData
+        One table, titled ``"NAME: stable set of A_cl∞ (σ = ...)"``.
+
+    Examples
+    --------
+    The scalar system of Eqs. (19)-(21): A_cl∞ is stable for every ν, and ‖L‖₂ is the
+    Kalman gain l = 1 + √2 = 2.4142 the paper prints:
+
+    >>> from ocmsweep.config.spec import load_config
+    >>> from ocmsweep.sweeps.region import run_region
+    >>> s = region_summary(run_region(load_config("configs/scalar.yaml"), jobs=1))
+    >>> table, = region_tables(s)
+    >>> table.title
+    'scalar: stable set of A_cl∞ (σ = 2)'
+    >>> [c.csv for c in table.columns]                  # doctest: +NORMALIZE_WHITESPACE
+    ['baseline_stable', 'nu_diagonal_stable', 'nu_critical', 'max_stable_nu',
+     'max_stable_nu_status', 'observer_gain_norm', 'model_difference_norm']
+    >>> [c.fmt(v) for c, v in zip(table.columns, table.rows[0])]
+    ['stable', '(0, ∞)', '—', '1000', 'unbounded', '2.414', '0']
+    """
+    scols, scells = scenario_columns([sc["params"] for sc in s["scenarios"]])
+    ivs = lambda v: " ∪ ".join(fmt_interval(iv) for iv in v) or "none"  # noqa: E731
+    fmts = {"baseline_stable": lambda v: "stable" if v else "unstable",
+            "nu_diagonal_stable": ivs,
+            "nu_critical": lambda v: ", ".join(f"{x:.6g}" for x in v) or "—",
+            "max_stable_nu": lambda v: f"{v:.6g}", "max_stable_nu_status": str,
+            "observer_gain_norm": lambda v: f"{v:.4g}",
+            "model_difference_norm": lambda v: "∞" if v is None else f"{v:.4g}"}
+    cols = scols + [declared_column(n, fmts[n]) for n in REGION_COLUMNS]
+    rows = [cells + [sc[n] for n in REGION_COLUMNS]
+            for cells, sc in zip(scells, s["scenarios"])]
+    return [TableData(f"{s['name']}: stable set of A_cl∞ (σ = {s['sigma']:.4g})", cols, rows)]
 
 
 def _curve_wanted(cfg: Config, key: str, axes: tuple, what: str) -> bool:

@@ -18,13 +18,14 @@ from ..sweeps.simulation import (SimulationDiverged, TransientResult, VerifyResu
                          finite_or_none, count_transient_batches, resolve_cases, run_cases,
                          run_transient, run_verify)
 from ..io.simulation import write_transient
+from ..io.tables import Column, TableData, convergence_text, declared_column, num_text
 from ..config.limits import check_config_size
 from ..sweeps.budget import check_cases, check_transient, check_verify
 from ..sweeps.lock import result_lock
 from ..sweeps.resumable import make_backend, run_resumable, write_then_summary
 
 __all__ = ["SimulateRun", "VerifyRun", "TransientRun", "simulate_cases", "verify",
-           "transient", "verify_summary", "transient_summary"]
+           "transient", "verify_summary", "transient_summary", "simulate_tables"]
 
 
 @dataclass(frozen=True)
@@ -431,3 +432,65 @@ def transient_summary(res: TransientResult) -> dict:
 def _tell(status, text):
     if status is not None:
         status(text)
+
+
+def simulate_tables(s: dict) -> list:
+    """One row per case.
+
+    Columns: case name, ν_x, ν_y, τ [s], Γ scale, ‖Γ_x‖ (0: the baseline LQG), ρ (LTR),
+    run length [s], growth rate [1/s], max |y|, final ‖K‖, the frozen loop's spectral
+    abscissa α [1/s], and when the run diverged [s] (``no``).
+
+    Parameters
+    ----------
+    s : dict
+        The summary of :func:`ocmsweep.workflows.simulate.simulate_cases` (``run.summary``):
+        ``name`` and ``cases``, each with ``name``, ``nu_x``, ``nu_y``, ``tau``,
+        ``gamma_scale``, ``gamma_x_norm``, ``rho``, ``t_final``, ``growth_rate``,
+        ``max_abs_output``, ``final_gain_norm``, ``frozen_abscissa``, ``diverged`` and
+        ``diverged_time``.
+
+    Returns
+    -------
+    list of TableData
+        One table, titled ``"NAME: adaptive-loop simulations"``.
+
+    Examples
+    --------
+    The scalar system of Eqs. (19)-(20), Γ = 100, 2 s (nothing written):
+
+    >>> from ocmsweep import parse_config
+    >>> from ocmsweep.workflows.simulate import simulate_cases
+    >>> cfg = parse_config({"name": "tiny", "model": {"A": [[1.0]], "B": [[-3.0]], "C": [[1.0]]},
+    ...     "simulation": {"defaults": {"gamma_x": 100.0, "gamma_y": 100.0, "x0": [1.0],
+    ...                                 "t_final": 2.0},
+    ...                    "cases": [{"name": "ocm", "nu": 1.0, "tau": 0.01}]}})
+    >>> run = simulate_cases(config=cfg, write=False, plot=False)
+    >>> table, = simulate_tables(run.summary)
+    >>> table.title
+    'tiny: adaptive-loop simulations'
+    >>> [c.header for c in table.columns][:5], [c.header for c in table.columns][8:]
+    (['case', 'ν_x', 'ν_y', 'τ [s]', 'Γ scale'], ['growth [1/s]', 'max |y|', '‖K‖ final', 'frozen α', 'diverged at [s]', 'dt [s]', 'converged'])
+    >>> [c.fmt(v) for c, v in zip(table.columns, table.rows[0])]
+    ['ocm', '1', '1', '0.01', '1', '100', 'none', '2', '-1.418', '1.052', '0.8649', '-1.414', 'no', '0.005', 'yes, 0.015 % against 2 dt']
+    """
+
+    g = lambda v: num_text(v, ".4g")  # noqa: E731
+    d = declared_column
+    cols = [Column("case", "name", str), d("nu_x", lambda v: f"{v:g}"),
+            d("nu_y", lambda v: f"{v:g}"), d("tau", lambda v: f"{v:g}"),
+            d("gamma_scale", lambda v: f"{v:g}"),
+            d("gamma_x_norm", lambda v: "0 (baseline)" if v == 0 else f"{v:.3g}"),
+            d("rho", lambda v: "none" if v is None else f"{v:g}"),
+            d("t_final", lambda v: f"{v:g}"),
+            d("growth_rate", g), d("max_abs_output", g),
+            d("final_gain_norm", g), d("frozen_abscissa", g),
+            d("diverged_time", lambda v: "no" if v is None else f"{v:.4g}"),
+            d("dt", lambda v: f"{v:.4g}"),
+            Column("converged", "convergence", convergence_text)]
+    rows = [[c["name"], c["nu_x"], c["nu_y"], c["tau"], c["gamma_scale"], c.get("gamma_x_norm"),
+             c.get("rho"), c["t_final"],
+             c["growth_rate"], c["max_abs_output"], c["final_gain_norm"], c["frozen_abscissa"],
+             c["diverged_time"] if c["diverged"] else None, c["dt"], c.get("convergence")]
+            for c in s["cases"]]
+    return [TableData(f"{s['name']}: adaptive-loop simulations", cols, rows)]

@@ -1,0 +1,713 @@
+"""Each result type's variables, declared once (:class:`~ocmsweep.io.variables.ResultData`).
+
+``region_data``, ``delay_data``, ``flutter_data``, ``simulation_data`` (the root table of a
+simulation file) and ``case_data`` (one simulated case) declare every variable of their
+result: the HDF5 writers (:mod:`ocmsweep.io.hdf5`, :mod:`ocmsweep.io.simulation`) write
+exactly this, the studies' ``to_xarray()`` return exactly this, and the tables of the CLI
+take their columns from the variables with a ``label``.  The ``*_from_data`` functions
+rebuild the result from what a file holds (:func:`ocmsweep.io.open_result`).
+
+Explicit flags instead of sentinels:
+
+* ``max_stable_nu_status`` (region): ``bounded`` (``max_stable_nu`` is the exact supremum of
+  the stable diagonal ν), ``unbounded`` (stable for every large ν: ``max_stable_nu`` holds the
+  largest swept ν, a finite lower bound of the supremum), ``none`` (no stable ν:
+  ``max_stable_nu`` is 0, the supremum of the empty set in ν ≥ 0).
+* ``ltr`` (a boolean coordinate over ``rho``): False where the ``rho`` value is the "no LTR"
+  entry (stored as ``inf``; select it with ``ds.sel(rho=np.inf)`` or ``ds.where(~ds.ltr)``).
+* ``status`` (delay margin): ``finite``, ``unstable_at_zero`` (``delay_margin`` 0),
+  ``delay_independent`` (``delay_margin`` inf; ``omega`` NaN where no crossing exists).
+* ``flutter_found`` (aircraft map): whether a flutter Mach was found in the Mach range.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import replace
+
+import numpy as np
+
+from ..config.spec import ResolvedAxis
+from ..sweeps.delay import STATUS_CODES, DelayResult, DelayScenarioResult
+from ..sweeps.flutter import AircraftFlutterResult, WingFlutterResult
+from ..sweeps.region import (LyapunovReading, LyapunovSummary, RegionResult,
+                             ScenarioResult)
+from .variables import ResultData, Variable
+
+__all__ = ["region_data", "delay_data", "flutter_data", "simulation_data", "case_data",
+           "region_from_data", "delay_from_data", "flutter_from_data", "axis_variable",
+           "BOUND_LABELS", "MAX_NU_STATUS", "AXIS_LABELS", "common_attrs", "LABELS",
+           "REGION_COLUMNS", "DELAY_COLUMNS", "AIRCRAFT_COLUMNS", "WING_COLUMNS",
+           "SIMULATION_COLUMNS", "CASE_OUTCOMES", "max_nu_status"]
+
+#: Labels of the ``bound`` axis of interval variables.
+BOUND_LABELS = ("lower", "upper")
+
+#: Flags of ``max_stable_nu_status``.
+MAX_NU_STATUS = ((0, "bounded"), (1, "unbounded"), (2, "none"))
+
+#: Short labels of the config axes (their explanations go to ``description``).
+AXIS_LABELS = {"nu_x": "nu_x", "nu_y": "nu_y", "nu": "nu", "rho": "LTR rho",
+               "delta_A": "delta_A", "delta_B": "delta_B", "delta_C": "delta_C",
+               "delta_D": "delta_D", "mach": "Mach", "altitude_ft": "altitude",
+               "n_modes": "elastic modes", "speed": "speed", "tau": "delay tau",
+               "gamma_scale": "Gamma scale"}
+
+#: Table labels (headers) of the variables that are table columns; their CSV name is the
+#: variable name.  The CLI tables, the studies' repr and ``ResultData.table_columns`` use it.
+LABELS = {
+    # region (one row per scenario)
+    "baseline_stable": "baseline", "nu_diagonal_stable": "stable ν (ν_x = ν_y)",
+    "nu_critical": "critical ν", "max_stable_nu": "max stable ν",
+    "max_stable_nu_status": "max ν status",
+    "observer_gain_norm": "‖L‖₂", "model_difference_norm": "‖G_p − G_c‖_σ2",
+    # delay margin (one row per point)
+    "nu_x": "ν_x", "nu_y": "ν_y", "delay_margin": "t_d [s]", "omega": "ω [rad/s]",
+    "status": "status",
+    # flutter
+    "n_modes": "modes", "altitude_ft": "altitude [ft]", "flutter_mach": "flutter Mach",
+    "flutter_omega": "flutter ω [rad/s]", "density": "ρ [kg/m³]", "flutter_speed": "flutter speed [m/s]",
+    "divergence_speed": "divergence speed [m/s]",
+    # simulation (one row per case)
+    "case": "case", "tau": "τ [s]", "gamma_scale": "Γ scale", "gamma_x_norm": "‖Γ_x‖",
+    "rho": "ρ (LTR)",
+    "t_final": "t_final [s]", "growth_rate": "growth [1/s]", "max_abs_output": "max |y|",
+    "final_gain_norm": "‖K‖ final", "frozen_abscissa": "frozen α", "diverged": "diverged",
+    "diverged_time": "diverged at [s]", "dt": "dt [s]",
+}
+
+
+#: The declared table columns of each result (in table order, after the scenario axes).
+REGION_COLUMNS = ("baseline_stable", "nu_diagonal_stable", "nu_critical", "max_stable_nu",
+                  "max_stable_nu_status", "observer_gain_norm", "model_difference_norm")
+DELAY_COLUMNS = ("nu_x", "nu_y", "delay_margin", "omega", "status")
+AIRCRAFT_COLUMNS = ("n_modes", "altitude_ft", "flutter_mach")
+WING_COLUMNS = ("density", "flutter_speed", "flutter_omega", "divergence_speed")
+SIMULATION_COLUMNS = ("case", "nu_x", "nu_y", "tau", "gamma_scale", "gamma_x_norm", "rho",
+                      "t_final",
+                      "growth_rate", "max_abs_output", "final_gain_norm", "frozen_abscissa",
+                      "diverged", "diverged_time", "dt")
+
+
+def _labelled(d: ResultData, columns) -> ResultData:
+    """``d`` with the table ``label`` of :data:`LABELS` on the variables in ``columns``."""
+    def lab(v):
+        return replace(v, label=LABELS[v.name]) if v.name in columns else v
+    return replace(d, coords=tuple(map(lab, d.coords)), data_vars=tuple(map(lab, d.data_vars)))
+
+
+def common_attrs(kind: str, name: str, config_yaml: str) -> dict:
+    """The attributes every result carries (``title``, ``name``, ``kind``, ``config_yaml``).
+
+    Examples
+    --------
+    >>> common_attrs("region", "demo", "name: demo")["title"]
+    'ocmsweep region: demo'
+    """
+    return {"title": f"ocmsweep {kind}: {name}", "name": name, "kind": kind,
+            "config_yaml": config_yaml}
+
+
+def axis_variable(a: ResolvedAxis) -> Variable:
+    """A sweep axis as an index coordinate: short ``long_name``, the long one as description.
+
+    Examples
+    --------
+    >>> v = axis_variable(ResolvedAxis("rho", np.array([np.inf, 1.0]), "1", "LTR parameter"))
+    >>> v.long_name, v.description
+    ('LTR rho', 'LTR parameter')
+    """
+    values = np.asarray(a.values)
+    if a.name == "n_modes":
+        values = np.rint(values).astype(np.int64)
+    short = AXIS_LABELS.get(a.name, a.long_name)
+    return Variable(a.name, (a.name,), values, a.units, short,
+                    a.long_name if a.long_name != short else "")
+
+
+def _axis_of(data: ResultData, name: str) -> ResolvedAxis:
+    v = data.variable(name)
+    return ResolvedAxis(name, np.asarray(v.values, dtype=float), v.units,
+                        v.description or v.long_name)
+
+
+def _flag(name, dims, values, long_name, description, flags) -> Variable:
+    return Variable(name, tuple(dims), np.asarray(values, dtype=np.int8), "1", long_name,
+                    description, flags=tuple(flags))
+
+
+def _bool(name, dims, values, long_name, description,
+          meanings=("false", "true")) -> Variable:
+    return Variable(name, tuple(dims), np.asarray(values, dtype=bool), "1", long_name,
+                    description, flags=((0, meanings[0]), (1, meanings[1])))
+
+
+# ---- region ---------------------------------------------------------------------------------
+
+
+def max_nu_status(nu_diagonal_stable: np.ndarray, nu_top: float) -> tuple[float, int]:
+    """``(max_stable_nu, status)`` of one scenario (see the module docstring).
+
+    Examples
+    --------
+    >>> max_nu_status(np.array([[0.0, 1.5]]), 1e3), max_nu_status(np.empty((0, 2)), 1e3)
+    ((1.5, 0), (0.0, 2))
+    >>> max_nu_status(np.array([[0.0, np.inf]]), 1e3)
+    (1000.0, 1)
+    """
+    iv = np.asarray(nu_diagonal_stable, dtype=float).reshape(-1, 2)
+    if iv.size == 0:
+        return 0.0, 2
+    sup = float(iv[:, 1].max())
+    if np.isinf(sup):
+        return float(nu_top), 1
+    return sup, 0
+
+
+def region_data(r: RegionResult) -> ResultData:
+    """The declared variables of a region sweep (Eq. 18).
+
+    Maps over (extra axes…, ``nu_y``, ``nu_x``) — ``nu_x`` last, so xarray's 2-D ``plot()``
+    puts ν_x on the horizontal axis; per-scenario results over the extra axes; ragged lists
+    (stable intervals, boundaries) NaN-padded along ``interval``/``boundary`` with their
+    counts in ``n_intervals``/``n_boundaries``.
+
+    Parameters
+    ----------
+    r : RegionResult
+
+    Returns
+    -------
+    ResultData
+
+    Examples
+    --------
+    >>> from ocmsweep.config.spec import parse_config
+    >>> from ocmsweep.sweeps.region import run_region
+    >>> cfg = parse_config({"name": "toy", "model": {"A": [[-1]], "B": [[1]], "C": [[1]]},
+    ...                     "sweep": {"nu_x": [0.1, 1.0], "rho": [None, 1.0]}})
+    >>> d = region_data(run_region(cfg, jobs=1))
+    >>> d.variable("stable").dims, d["ltr"].tolist()
+    (('rho', 'nu_y', 'nu_x'), [False, True])
+    """
+    extra = [a.name for a in r.extra_axes]
+    shape = r.shape
+    coords = [axis_variable(a) for a in r.extra_axes]
+    for a in r.extra_axes:
+        if a.name == "rho":
+            coords.append(_bool("ltr", ["rho"], np.isfinite(a.values), "LTR applied",
+                                "False for the no-LTR entry of the rho axis (stored as inf)",
+                                ("no_ltr", "ltr")))
+    grid = (["nu_y"] if r.nu_y is not None else []) + ["nu_x"]
+    if r.nu_y is not None:
+        coords.append(axis_variable(r.nu_y))
+    coords.append(axis_variable(r.nu_x))
+
+    def to_grid(a):                   # (extra…, nu_x, nu_y) -> (extra…, nu_y, nu_x)
+        a = np.asarray(a)
+        return np.swapaxes(a, -1, -2) if r.nu_y is not None else a
+
+    k_int = max(1, max(s.s_stable.shape[0] for s in r.scenarios))
+    k_bnd = max(1, max(s.s_boundaries.size for s in r.scenarios))
+    coords += [
+        Variable("interval", ("interval",), np.arange(k_int), "1", "interval index",
+                 "index of a stable interval (intervals sorted, NaN padded)"),
+        Variable("bound", ("bound",), np.array(BOUND_LABELS, dtype=object), "1",
+                 "interval bound", "lower or upper end of an interval"),
+        Variable("boundary", ("boundary",), np.arange(k_bnd), "1", "boundary index",
+                 "index of a stability boundary (sorted, NaN padded)"),
+    ]
+    s_iv = np.full(shape + (k_int, 2), np.nan)
+    nu_iv = np.full(shape + (k_int, 2), np.nan)
+    s_b = np.full(shape + (k_bnd,), np.nan)
+    nu_c = np.full(shape + (k_bnd,), np.nan)
+    for i, sc in enumerate(r.scenarios):
+        idx = np.unravel_index(i, shape) if shape else ()
+        s_iv[idx][: sc.s_stable.shape[0]] = sc.s_stable
+        nu_iv[idx][: sc.nu_diagonal_stable.shape[0]] = sc.nu_diagonal_stable
+        s_b[idx][: sc.s_boundaries.size] = sc.s_boundaries
+        nu_c[idx][: sc.nu_critical.size] = sc.nu_critical
+    per = lambda f, dtype=float: np.array([f(sc) for sc in r.scenarios],   # noqa: E731
+                                          dtype=dtype).reshape(shape)
+    nu_top = float(np.max(r.nu_x.values))
+    mx = [max_nu_status(sc.nu_diagonal_stable, nu_top) for sc in r.scenarios]
+    data = []
+    alpha = r.spectral_abscissa
+    if alpha is not None:
+        data.append(Variable("spectral_abscissa", tuple(extra + grid), to_grid(alpha), "1/s",
+                             "spectral abscissa",
+                             "largest real part of the eigenvalues of A_cl_inf (Eq. 18)"))
+    data += [
+        _bool("stable", extra + grid, to_grid(r.stable), "stable",
+              "True where A_cl_inf (Eq. 18) is Hurwitz (from the exact s intervals)",
+              ("unstable", "stable")),
+        _bool("baseline_stable", extra, per(lambda sc: bool(sc.baseline_stable), bool),
+              "baseline stable", "True where the non-adaptive LQG loop is stable",
+              ("unstable", "stable")),
+        Variable("nu_diagonal_stable", tuple(extra + ["interval", "bound"]), nu_iv, "1",
+                 "stable diagonal nu interval",
+                 "exact stable intervals of nu on nu_x = nu_y (NaN padded past n_intervals; "
+                 "a lower bound 0 and an upper bound inf mean unbounded)"),
+        Variable("nu_critical", tuple(extra + ["boundary"]), nu_c, "1", "critical diagonal nu",
+                 "nu on nu_x = nu_y at which stability changes (NaN padded past "
+                 "n_boundaries)"),
+        Variable("max_stable_nu", tuple(extra),
+                 np.array([m for m, _ in mx], dtype=float).reshape(shape), "1", "max stable nu",
+                 "supremum of the stable diagonal nu; see max_stable_nu_status (unbounded: "
+                 "the largest swept nu_x, none: 0)"),
+        _flag("max_stable_nu_status", extra, np.array([s for _, s in mx]).reshape(shape),
+              "max stable nu status", "bounded: exact supremum; unbounded: stable for "
+              "every large nu; none: no stable nu", MAX_NU_STATUS),
+        Variable("observer_gain_norm", tuple(extra), per(lambda sc: sc.observer_gain_norm),
+                 "1", "||L||_2", "2-norm of the Kalman gain L"),
+        Variable("model_difference_norm", tuple(extra),
+                 per(lambda sc: sc.model_difference_norm), "1", "||G_p - G_c||_sigma-2",
+                 "H_sigma-2 norm of G_p - G_c (Eq. 30) at the attribute sigma "
+                 "(inf: D_p != D_c)"),
+        Variable("s_stable", tuple(extra + ["interval", "bound"]), s_iv, "1",
+                 "stable s interval",
+                 "exact stable intervals of s = 1/nu_x + 1/nu_y (NaN padded)"),
+        Variable("s_boundaries", tuple(extra + ["boundary"]), s_b, "1", "boundary s",
+                 "s = 1/nu_x + 1/nu_y at which stability changes (NaN padded)"),
+        Variable("n_intervals", tuple(extra), per(lambda sc: sc.s_stable.shape[0], np.int64),
+                 "1", "stable s intervals", "number of stable s-intervals"),
+        Variable("n_boundaries", tuple(extra), per(lambda sc: sc.s_boundaries.size, np.int64),
+                 "1", "stability boundaries", "number of stability boundaries"),
+    ]
+    if r.nu_y is not None:
+        curves = np.full(shape + (k_bnd, r.nu_x.values.size), np.nan)
+        for i, sc in enumerate(r.scenarios):
+            idx = np.unravel_index(i, shape) if shape else ()
+            curves[idx][: sc.boundary_nu_y.shape[0]] = sc.boundary_nu_y
+        data.append(Variable("boundary_nu_y", tuple(extra + ["boundary", "nu_x"]), curves, "1",
+                             "boundary nu_y",
+                             "exact boundary curves: nu_y with 1/nu_x + 1/nu_y = s_boundary "
+                             "(NaN: none at this nu_x)"))
+    L0, K0 = np.asarray(r.scenarios[0].L), np.asarray(r.scenarios[0].K_lqr)
+    if all(np.shape(sc.L) == L0.shape and np.shape(sc.K_lqr) == K0.shape for sc in r.scenarios):
+        coords += [
+            Variable("model_state", ("model_state",), np.arange(L0.shape[0]), "1",
+                     "model state", "index of a controller-model state"),
+            Variable("output_channel", ("output_channel",), np.arange(L0.shape[1]), "1",
+                     "output", "index of an output"),
+            Variable("input_channel", ("input_channel",), np.arange(K0.shape[0]), "1", "input",
+                     "index of an input")]
+        data += [
+            Variable("L", tuple(extra + ["model_state", "output_channel"]),
+                     np.stack([sc.L for sc in r.scenarios]).reshape(shape + L0.shape), "1",
+                     "Kalman gain L",
+                     "observer gain L of the scenario's design (LTR rho applied)"),
+            Variable("K_lqr", tuple(extra + ["input_channel", "model_state"]),
+                     np.stack([sc.K_lqr for sc in r.scenarios]).reshape(shape + K0.shape),
+                     "1", "LQR gain K_lqr",
+                     "state feedback u = K_lqr x_hat (K = -R^-1 B^T P)")]
+    data += _lyapunov_vars(r, extra)
+    attrs = {**common_attrs("region", r.name, r.config_yaml), "adapt_y": int(r.adapt_y),
+             "sigma": float(r.sigma),
+             "conventions": "u = K x (K = -R^-1 B^T P); s = 1/nu_x + 1/nu_y; rho = inf "
+                            "(ltr False) means no LTR; nu bounds 0 and inf mean unbounded"}
+    return _labelled(ResultData("region", tuple(coords), tuple(data), attrs), REGION_COLUMNS)
+
+
+def _lyapunov_vars(r: RegionResult, extra: list) -> list:
+    """Lyapunov bounds (Eqs. 8-14): c1..c12 and, per reading, feasibility and ν ranges."""
+    summaries = [sc.lyapunov for sc in r.scenarios]
+    if all(s is None for s in summaries):
+        return []
+    shape = r.shape
+    first = next(s for s in summaries if s is not None)
+    out = []
+    for name in first.c:
+        vals = np.array([np.nan if s is None else s.c[name] for s in summaries]).reshape(shape)
+        out.append(Variable(f"lyapunov_{name}", tuple(extra), vals, "1", f"Lyapunov {name}",
+                            f"Lyapunov constant {name} (Eq. 11)"))
+    out.append(_flag("lyapunov_assumptions_hold", extra,
+                     np.array([-1 if s is None else int(s.assumptions_hold)
+                               for s in summaries]).reshape(shape),
+                     "Lyapunov assumptions hold",
+                     "1 where the assumptions of the bound hold (-1: not computed)",
+                     ((-1, "not_computed"), (0, "violated"), (1, "hold"))))
+    out.append(Variable("lyapunov_notes", tuple(extra),
+                        np.array(["" if s is None else "\n".join(s.notes) for s in summaries],
+                                 dtype=object).reshape(shape), "1", "Lyapunov notes",
+                        "remarks of the derivation, one a line"))
+    for reading in ("corrected", "literal"):
+        rd = [None if s is None else s.reading(reading) for s in summaries]
+        out.append(_flag(f"lyapunov_{reading}_feasible", extra,
+                         np.array([-1 if x is None else int(x.feasible) for x in rd])
+                         .reshape(shape), f"{reading} Eq. 14 feasible",
+                         f"1 where the {reading} reading of Eq. (14) is feasible "
+                         "(-1: not computed)",
+                         ((-1, "not_computed"), (0, "infeasible"), (1, "feasible"))))
+        out.append(Variable(f"lyapunov_{reading}_reason", tuple(extra),
+                            np.array(["" if x is None else x.reason for x in rd],
+                                     dtype=object).reshape(shape), "1",
+                            f"{reading} reading reason",
+                            "which inequality fails, or why the range is what it is"))
+        for axis in ("nu_x", "nu_y"):
+            rng = np.full(shape + (2,), np.nan)
+            for i, x in enumerate(rd):
+                bound = None if x is None else getattr(x, f"{axis}_range")
+                if bound is not None:
+                    rng[np.unravel_index(i, shape) if shape else ()] = bound
+            out.append(Variable(f"lyapunov_{reading}_{axis}_range", tuple(extra + ["bound"]),
+                                rng, "1", f"{reading} certified {axis}",
+                                f"{axis} range certified by the {reading} reading of "
+                                "Eq. (14) (NaN: none)"))
+    return out
+
+
+def region_from_data(d: ResultData) -> RegionResult:
+    """Rebuild a :class:`RegionResult` from :func:`region_data` as a file holds it.
+
+    Examples
+    --------
+    >>> from ocmsweep.config.spec import parse_config
+    >>> from ocmsweep.sweeps.region import run_region
+    >>> cfg = parse_config({"name": "toy", "model": {"A": [[-1]], "B": [[1]], "C": [[1]]},
+    ...                     "sweep": {"nu_x": [0.1, 1.0]}})
+    >>> r = run_region(cfg, jobs=1)
+    >>> back = region_from_data(region_data(r))
+    >>> back.scenarios[0].nu_diagonal_stable.tolist(), back.sigma == r.sigma
+    ([[0.0, inf]], True)
+    """
+    a = d.attrs
+    adapt_y = bool(int(a["adapt_y"]))
+    has_y = "nu_y" in d
+    extra_names = list(d.variable("n_intervals").dims)
+    extra = [_axis_of(d, n) for n in extra_names]
+    shape = tuple(ax.values.size for ax in extra)
+    n_x = d["nu_x"].size
+
+    def at(name, i):
+        v = np.asarray(d[name])
+        return v[np.unravel_index(i, shape)] if shape else v
+
+    def from_grid(x):
+        return np.swapaxes(x, -1, -2) if has_y else x
+
+    lyap = "lyapunov_corrected_feasible" in d
+    scenarios = []
+    for i in range(int(np.prod(shape, dtype=np.int64))):
+        idx = np.unravel_index(i, shape) if shape else ()
+        k, b = int(at("n_intervals", i)), int(at("n_boundaries", i))
+        alpha = from_grid(at("spectral_abscissa", i)) if "spectral_abscissa" in d else None
+        curves = at("boundary_nu_y", i)[:b] if has_y else np.empty((0, n_x))
+        scenarios.append(ScenarioResult(
+            params={ax.name: float(ax.values[j]) for ax, j in zip(extra, idx)},
+            spectral_abscissa=alpha, s_stable=at("s_stable", i)[:k].copy(),
+            s_boundaries=at("s_boundaries", i)[:b].copy(),
+            nu_diagonal_stable=at("nu_diagonal_stable", i)[:k].copy(),
+            nu_critical=at("nu_critical", i)[:b].copy(),
+            observer_gain_norm=float(at("observer_gain_norm", i)),
+            baseline_stable=bool(at("baseline_stable", i)),
+            L=at("L", i).copy() if "L" in d else None,
+            K_lqr=at("K_lqr", i).copy() if "K_lqr" in d else None,
+            boundary_nu_y=np.array(curves), model_difference_norm=float(
+                at("model_difference_norm", i)),
+            lyapunov=_lyapunov_at(d, at, i) if lyap else None,
+            stable=from_grid(np.asarray(at("stable", i), dtype=bool))))
+    return RegionResult(name=str(a["name"]), config_yaml=str(a["config_yaml"]),
+                        extra_axes=extra, nu_x=_axis_of(d, "nu_x"),
+                        nu_y=_axis_of(d, "nu_y") if has_y else None, adapt_y=adapt_y,
+                        sigma=float(a["sigma"]), scenarios=scenarios)
+
+
+def _lyapunov_at(d, at, i):
+    if int(at("lyapunov_corrected_feasible", i)) < 0:
+        return None
+    names = [v.name[len("lyapunov_"):] for v in d.data_vars
+             if v.name.startswith("lyapunov_") and v.long_name.startswith("Lyapunov ")
+             and v.name not in ("lyapunov_assumptions_hold", "lyapunov_notes")]
+
+    def rng(reading, axis):
+        v = at(f"lyapunov_{reading}_{axis}_range", i)
+        return None if np.all(np.isnan(v)) else (float(v[0]), float(v[1]))
+
+    readings = {rd: LyapunovReading(bool(at(f"lyapunov_{rd}_feasible", i) == 1),
+                                    rng(rd, "nu_x"), rng(rd, "nu_y"),
+                                    str(at(f"lyapunov_{rd}_reason", i)))
+                for rd in ("corrected", "literal")}
+    notes = str(at("lyapunov_notes", i))
+    return LyapunovSummary(c={n: float(at(f"lyapunov_{n}", i)) for n in names},
+                           assumptions_hold=bool(at("lyapunov_assumptions_hold", i) == 1),
+                           notes=tuple(notes.split("\n")) if notes else (),
+                           corrected=readings["corrected"], literal=readings["literal"])
+
+
+# ---- delay margin ---------------------------------------------------------------------------
+
+
+def delay_data(r: DelayResult) -> ResultData:
+    """The declared variables of a delay-margin sweep (Eq. 22).
+
+    ``delay_margin`` [s], ``omega`` [rad/s] and the flag ``status`` over (extra axes…, ``nu``)
+    or (…, ``nu_y``, ``nu_x``) for a full grid.
+
+    Examples
+    --------
+    >>> from ocmsweep.config.spec import parse_config
+    >>> from ocmsweep.sweeps.delay import run_delay
+    >>> cfg = parse_config({"name": "toy", "model": {"A": [[-1]], "B": [[1]], "C": [[1]]},
+    ...                     "sweep": {"nu_x": [0.1, 1.0]}})
+    >>> d = delay_data(run_delay(cfg, jobs=1))
+    >>> d.variable("status").flags[2]
+    (2, 'delay_independent')
+    """
+    full = len(r.nu_axes) == 2
+    axes = list(r.extra_axes) + (list(r.nu_axes)[::-1] if full else list(r.nu_axes))
+    dims = [a.name for a in axes]
+    coords = [axis_variable(a) for a in axes]
+
+    def grid(x):
+        x = np.asarray(x)
+        return np.swapaxes(x, -1, -2) if full else x
+
+    codes = np.vectorize(STATUS_CODES.__getitem__, otypes=[np.int8])(r.stacked("status"))
+    order = tuple(sorted(((v, k) for k, v in STATUS_CODES.items())))
+    data = (
+        Variable("delay_margin", tuple(dims), grid(r.stacked("tau")), "s", "delay margin t_d",
+                 "time-delay margin t_d of A_cl_inf (Eq. 22); see status (0: unstable at "
+                 "tau = 0; inf: stable for every delay)"),
+        Variable("omega", tuple(dims), grid(r.stacked("omega")), "rad/s", "crossing frequency",
+                 "frequency of the imaginary-axis crossing that sets t_d (NaN where status is "
+                 "not finite)"),
+        _flag("status", dims, grid(codes), "delay-margin status",
+              "finite; unstable_at_zero: unstable without delay; delay_independent: stable "
+              "for every delay", order),
+    )
+    attrs = {**common_attrs("delay_margin", r.name, r.config_yaml), "delay_at": r.at,
+             "methods": ",".join(sorted({sc.method for sc in r.scenarios})),
+             "status_codes": json.dumps(STATUS_CODES)}
+    return _labelled(ResultData("delay_margin", tuple(coords), data, attrs), DELAY_COLUMNS)
+
+
+def delay_from_data(d: ResultData) -> DelayResult:
+    """Rebuild a :class:`DelayResult` from :func:`delay_data` as a file holds it."""
+    dims = list(d.variable("delay_margin").dims)
+    full = "nu_x" in dims and "nu_y" in dims
+    nu_names = ["nu_x", "nu_y"] if full else dims[-1:]
+    extra = [_axis_of(d, n) for n in dims if n not in nu_names]
+    nu_axes = [_axis_of(d, n) for n in nu_names]
+    shape = tuple(a.values.size for a in extra)
+    names = {v: k for k, v in STATUS_CODES.items()}
+    methods = str(d.attrs.get("methods", "")).split(",")
+    scenarios = []
+    for i in range(int(np.prod(shape, dtype=np.int64))):
+        idx = np.unravel_index(i, shape) if shape else ()
+
+        def get(name):
+            x = np.asarray(d[name])[idx]
+            return np.swapaxes(x, -1, -2) if full else x
+
+        scenarios.append(DelayScenarioResult(
+            params={a.name: float(a.values[j]) for a, j in zip(extra, idx)},
+            tau=get("delay_margin").copy(), omega=get("omega").copy(),
+            status=np.vectorize(names.__getitem__, otypes=[object])(get("status")).astype(str),
+            method=methods[0] if len(methods) == 1 else ",".join(methods)))
+    return DelayResult(name=str(d.attrs["name"]), config_yaml=str(d.attrs["config_yaml"]),
+                       extra_axes=extra, nu_axes=nu_axes, at=str(d.attrs["delay_at"]),
+                       scenarios=scenarios)
+
+
+# ---- flutter --------------------------------------------------------------------------------
+
+
+def flutter_data(r) -> ResultData:
+    """The declared variables of a flutter result (wing speed sweep or aircraft map).
+
+    Aircraft: ``growth_rate`` [1/s] and ``stable`` over (``n_modes``, ``mach``,
+    ``altitude_ft``); ``flutter_mach``, ``flutter_omega`` [rad/s] and ``flutter_found`` over
+    (``n_modes``, ``altitude_ft``) (Fig. 11).  Wing: ``growth_rate`` over ``speed`` [m/s];
+    ``flutter_speed``, ``flutter_omega``, ``divergence_speed`` as attributes (NaN: not in the
+    speed range) with ``flutter_found`` and ``divergence_found``.
+
+    Examples
+    --------
+    >>> from ocmsweep.config.spec import ResolvedAxis
+    >>> U = np.linspace(50.0, 200.0, 4)
+    >>> w = WingFlutterResult("w", "name: w", 1.225, ResolvedAxis("speed", U, "m/s", "speed"),
+    ...                       U - 137.0, 137.0, 70.0, None)
+    >>> d = flutter_data(w)
+    >>> d.attrs["flutter_found"], d.attrs["divergence_found"]
+    (1, 0)
+    """
+    if isinstance(r, AircraftFlutterResult):
+        coords = (axis_variable(r.n_modes), axis_variable(r.mach),
+                  axis_variable(r.altitude))
+        dims = ("n_modes", "mach", "altitude_ft")
+        fm = np.asarray(r.flutter_mach, dtype=float)
+        data = (
+            Variable("growth_rate", dims, r.growth, "1/s", "elastic growth rate",
+                     "largest real part of the elastic-mode eigenvalues"),
+            _bool("stable", dims, r.growth < 0, "stable",
+                  "True where every elastic mode is damped", ("flutter", "stable")),
+            Variable("flutter_mach", ("n_modes", "altitude_ft"), fm, "1", "flutter Mach",
+                     "exact flutter Mach (NaN where flutter_found is false)"),
+            Variable("flutter_omega", ("n_modes", "altitude_ft"), r.omega, "rad/s",
+                     "flutter frequency", "frequency of the flutter mode at the flutter Mach"),
+            _bool("flutter_found", ("n_modes", "altitude_ft"), np.isfinite(fm),
+                  "flutter found", "True where flutter occurs in the Mach range",
+                  ("none_in_range", "found")),
+        )
+        attrs = {**common_attrs("flutter", r.name, r.config_yaml), "flutter_kind": "aircraft",
+                 "fuel_fraction": float(r.fuel_fraction)}
+        return _labelled(ResultData("flutter", coords, data, attrs), AIRCRAFT_COLUMNS)
+    attrs = {**common_attrs("flutter", r.name, r.config_yaml), "flutter_kind": "wing",
+             "density": float(r.density)}
+    for k in ("flutter_speed", "flutter_omega", "divergence_speed"):
+        v = getattr(r, k)
+        attrs[k] = np.nan if v is None else float(v)
+    attrs["flutter_found"] = int(r.flutter_speed is not None)
+    attrs["divergence_found"] = int(r.divergence_speed is not None)
+    data = (Variable("growth_rate", ("speed",), r.growth, "1/s", "elastic growth rate",
+                     "largest real part of the elastic-mode eigenvalues"),)
+    return ResultData("flutter", (axis_variable(r.speed),), data, attrs)
+
+
+def flutter_from_data(d: ResultData):
+    """Rebuild a wing or aircraft flutter result from :func:`flutter_data`."""
+    a = d.attrs
+    if "mach" in d:
+        return AircraftFlutterResult(
+            name=str(a["name"]), config_yaml=str(a["config_yaml"]), mach=_axis_of(d, "mach"),
+            altitude=_axis_of(d, "altitude_ft"), n_modes=_axis_of(d, "n_modes"),
+            fuel_fraction=float(a["fuel_fraction"]), growth=np.asarray(d["growth_rate"]),
+            flutter_mach=np.asarray(d["flutter_mach"]), omega=np.asarray(d["flutter_omega"]))
+
+    def opt(k):
+        v = float(a[k])
+        return None if np.isnan(v) else v
+
+    return WingFlutterResult(str(a["name"]), str(a["config_yaml"]), float(a["density"]),
+                             _axis_of(d, "speed"), np.asarray(d["growth_rate"]),
+                             opt("flutter_speed"), opt("flutter_omega"), opt("divergence_speed"))
+
+
+# ---- simulation -----------------------------------------------------------------------------
+
+#: Per-case outcomes of the root table of a simulation file: name -> (units, long_name,
+#: description).
+CASE_OUTCOMES = {
+    "nu_x": ("1", "nu_x", "OCM parameter nu_x"),
+    "nu_y": ("1", "nu_y", "OCM parameter nu_y"),
+    "tau": ("s", "delay tau", "input delay at the plant and observer inputs"),
+    "rho": ("1", "LTR rho", "LTR parameter of the run (Eq. 31; inf where ltr is false)"),
+    "gamma_scale": ("1", "Gamma scale", "factor on Gamma_x and Gamma_y"),
+    "gamma_x_norm": ("1", "||Gamma_x||", "2-norm of the learning rate Gamma_x (0: baseline)"),
+    "t_final": ("s", "run length", "requested run length"),
+    "growth_rate": ("1/s", "growth rate",
+                    "envelope growth rate of |[x; x_hat]| over the last part of the run"),
+    "max_abs_output": ("1", "peak |y|", "max |y| over time and outputs"),
+    "final_gain_norm": ("1", "final gain norm", "sqrt(|K_x|_F^2 + |K_y|_F^2) at the end"),
+    "frozen_abscissa": ("1/s", "frozen abscissa",
+                        "largest real part of the loop eigenvalues with the final gains held"),
+    "diverged_time": ("s", "divergence time",
+                      "time the state norm first exceeded the threshold (NaN where diverged "
+                      "is false)"),
+    "dt": ("s", "time step", "sample step of the run"),
+}
+
+
+def simulation_data(name: str, config_yaml: str, runs, results) -> ResultData:
+    """The root table of a simulation file: one row per case (``case`` coordinate).
+
+    ``xarray.open_dataset(file)`` shows it; each case's histories are in the group
+    ``cases/<name>`` (:func:`case_data`).
+
+    Examples
+    --------
+    >>> from ocmsweep.config.spec import parse_config
+    >>> from ocmsweep.sweeps.simulation import resolve_cases, run_cases
+    >>> cfg = parse_config({"name": "s", "model": {"A": [[1.0]], "B": [[-3.0]], "C": [[1.0]]},
+    ...     "simulation": {"cases": [{"name": "ocm", "nu": 1.0, "gamma_x": 10.0,
+    ...                               "gamma_y": 10.0, "x0": [1.0], "t_final": 1.0}]}})
+    >>> runs = resolve_cases(cfg)
+    >>> d = simulation_data("s", "", runs, run_cases(runs))
+    >>> d["case"].tolist(), d["diverged"].tolist()
+    (['ocm'], [False])
+    """
+    coords = [Variable("case", ("case",), np.array([r.name for r in runs], dtype=object), "1",
+                       "case", "name of the simulated case (group cases/<case>)"),
+              _bool("ltr", ["case"], [r.params["rho"] is not None for r in runs],
+                    "LTR applied", "False where the case has no LTR (rho stored as inf)",
+                    ("no_ltr", "ltr"))]
+
+    def value(k, run, res):
+        if k == "rho":
+            return np.inf if run.params["rho"] is None else float(run.params["rho"])
+        if k in ("nu_x", "nu_y", "tau", "gamma_scale", "gamma_x_norm", "t_final"):
+            return float(run.params[k])
+        if k == "dt":
+            return float(res.dt)
+        return float(getattr(res, k)[0])
+
+    data = [Variable(k, ("case",), np.array([value(k, run, res)
+                                             for run, res in zip(runs, results)]),
+                     units, long_name, text)
+            for k, (units, long_name, text) in CASE_OUTCOMES.items()]
+    data.insert(7, _bool("diverged", ["case"], [bool(res.diverged[0]) for res in results],
+                         "diverged", "True where the run blew up (norm above the threshold)",
+                         ("bounded", "diverged")))
+    return _labelled(ResultData("simulation", tuple(coords), tuple(data),
+                                common_attrs("simulation", name, config_yaml)),
+                     SIMULATION_COLUMNS)
+
+
+def case_data(run, res) -> ResultData:
+    """One simulated case (group ``cases/<name>``): histories over ``time``.
+
+    ``x`` (Eq. 1), ``x_hat`` (Eq. 2), ``x_ref`` (Eq. 4), ``e`` (tracking error), ``y``,
+    ``u`` (commanded, Eq. 5), ``u_applied``, ``K_x`` (Eq. 6), ``K_y`` (Eq. 7) and
+    ``state_norm``; the case's parameters and outcome as attributes.
+    """
+    n_p = res.x.shape[2]
+    n, p, m = res.x_hat.shape[2], res.y.shape[2], res.u.shape[2]
+    V = Variable
+    coords = (
+        V("time", ("time",), np.asarray(res.t, dtype=float), "s", "time"),
+        V("plant_state", ("plant_state",), np.arange(n_p), "1", "plant state",
+          "index of a plant state"),
+        V("model_state", ("model_state",), np.arange(n), "1", "model state",
+          "index of a controller-model state"),
+        V("output_channel", ("output_channel",), np.arange(p), "1", "output",
+          "index of an output"),
+        V("input_channel", ("input_channel",), np.arange(m), "1", "input",
+          "index of an input"))
+    data = (
+        V("x", ("time", "plant_state"), res.x[0], "1", "plant state x", "plant state (Eq. 1)"),
+        V("x_hat", ("time", "model_state"), res.x_hat[0], "1", "observer state x_hat",
+          "observer state (Eq. 2)"),
+        V("x_ref", ("time", "model_state"), res.x_ref[0], "1", "reference state x_ref",
+          "reference-model state (Eq. 4)"),
+        V("e", ("time", "model_state"), res.e[0], "1", "tracking error e", "e = x_ref - x_hat"),
+        V("y", ("time", "output_channel"), res.y[0], "1", "output y", "plant output y"),
+        V("u", ("time", "input_channel"), res.u[0], "1", "input u",
+          "commanded input u (Eq. 5)"),
+        V("u_applied", ("time", "input_channel"), res.u_applied[0], "1", "applied input",
+          "input reaching the plant, lim(u(t - tau))"),
+        V("K_x", ("time", "input_channel", "model_state"), res.K_x[0], "1", "K_x",
+          "adaptive gain K_x (Eq. 6)"),
+        V("K_y", ("time", "input_channel", "output_channel"), res.K_y[0], "1", "K_y",
+          "adaptive gain K_y (Eq. 7)"),
+        V("state_norm", ("time",), res.state_norm[0], "1", "state norm", "|[x; x_hat]|"))
+    p_ = run.params
+    attrs = {k: float(p_[k]) for k in ("nu_x", "nu_y", "tau", "gamma_scale", "gamma_x_norm",
+                                       "gamma_y_norm", "t_final")}
+    attrs.update(rho=np.inf if p_["rho"] is None else float(p_["rho"]),
+                 ltr=int(p_["rho"] is not None),
+                 perturbation_json=json.dumps(p_["perturbation"]), dt=float(res.dt),
+                 n_steps=int(res.n_steps), growth_rate=float(res.growth_rate[0]),
+                 max_abs_output=float(res.max_abs_output[0]),
+                 final_gain_norm=float(res.final_gain_norm[0]),
+                 diverged=int(res.diverged[0]), diverged_time=float(res.diverged_time[0]),
+                 diverged_norm=float(res.diverged_norm[0]),
+                 frozen_abscissa=float(res.frozen_abscissa[0]),
+                 frozen_eigenvalues_real=np.asarray(res.frozen_eigenvalues[0].real),
+                 frozen_eigenvalues_imag=np.asarray(res.frozen_eigenvalues[0].imag),
+                 method=str(res.method))
+    if res.convergence is not None:
+        attrs.update(dt_check=res.convergence.dt_check,
+                     max_relative_change=res.convergence.max_relative_change,
+                     converged=int(res.convergence.converged))
+    return ResultData("simulation_case", coords, data, attrs)
