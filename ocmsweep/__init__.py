@@ -23,7 +23,7 @@ _LAZY = {
     **{n: ".api" for n in ("DelayStudy", "FlutterStudy", "RegionStudy", "SimulationStudy",
                            "delay_margin", "flutter", "flutter_suppression", "lyapunov",
                            "model_export", "region", "simulate", "transient", "verify",
-                           "tune", "TuneStudy")},
+                           "tune", "TuneStudy", "open", "SimulationCases", "Study")},
     **{n: ".config" for n in ("Config", "load_config", "parse_config")},
     **{n: ".models" for n in ("LinearModel", "perturb")},
     "models": ".models",
@@ -42,10 +42,14 @@ def __getattr__(name):
 
 def __dir__():
     """The public API (lazy names included), for ``dir(ocmsweep)`` and tab completion."""
-    return sorted(set(__all__) | {"__version__"})
+    return sorted(_PUBLIC)
 
 
 __all__ = ["region", "delay_margin", "simulate", "flutter", "perturb", "load_config",
            "parse_config", "Config", "LinearModel", "models", "lyapunov", "verify", "transient",
            "flutter_suppression", "model_export", "RegionStudy", "DelayStudy", "SimulationStudy",
-           "FlutterStudy", "tune", "TuneStudy", "ConfigError", "DesignError", "OcmSweepError"]
+           "FlutterStudy", "SimulationCases", "Study", "tune", "TuneStudy", "ConfigError",
+           "DesignError", "OcmSweepError"]
+# ``ocm.open`` is public but left out of ``__all__``: ``from ocmsweep import *`` must not
+# shadow the built-in ``open``.
+_PUBLIC = set(__all__) | {"open", "__version__"}

@@ -2,16 +2,18 @@
 
 :mod:`.studies` — ``region``, ``delay_margin``, ``simulate``, ``flutter`` (models in, typed
 results out); :mod:`.results` — the result classes with ``to_xarray``/``plot``/``save``;
-:mod:`.commands` — ``lyapunov``, ``verify``, ``transient``, ``flutter_suppression``,
+:mod:`.files` — ``open`` (the study of a result file); :mod:`.commands` — ``lyapunov``, ``verify``, ``transient``, ``flutter_suppression``,
 ``model_export`` taking a config; :mod:`.configure` — keyword arguments → ``Config``.
 """
 
 from .commands import flutter_suppression, lyapunov, model_export, transient, verify
 from .configure import build_config
-from .results import DelayStudy, FlutterStudy, RegionStudy, SimulationStudy
+from .files import open  # noqa: A004
+from .results import (DelayStudy, FlutterStudy, RegionStudy, SimulationCases, SimulationStudy,
+                      Study)
 from .studies import delay_margin, flutter, region, simulate
 from .tune import TuneStudy, tune
 
 __all__ = ["region", "delay_margin", "simulate", "flutter", "lyapunov", "verify", "transient",
            "flutter_suppression", "model_export", "build_config", "RegionStudy", "DelayStudy",
-           "SimulationStudy", "FlutterStudy", "tune", "TuneStudy"]
+           "SimulationStudy", "SimulationCases", "FlutterStudy", "Study", "tune", "TuneStudy"]

@@ -29,7 +29,8 @@ from ..sweeps.flutter import AircraftFlutterResult, WingFlutterResult
 from ..sweeps.region import RegionResult, ScenarioResult
 from ..sweeps.simulation import ResolvedRun
 
-__all__ = ["Study", "RegionStudy", "DelayStudy", "SimulationStudy", "FlutterStudy"]
+__all__ = ["Study", "RegionStudy", "DelayStudy", "SimulationStudy", "SimulationCases",
+           "FlutterStudy"]
 
 _MAX_ROWS = 8                     # rows of the repr table (the rest is counted)
 
@@ -471,10 +472,10 @@ class SimulationStudy(Study):
     def data(self):
         """The declared histories (:func:`ocmsweep.io.declarations.case_data`): ``x``,
         ``x_hat``, ``x_ref``, ``e``, ``y``, ``u``, ``u_applied``, ``K_x``, ``K_y``,
-        ``state_norm`` over ``time`` and their component dimensions; the parameters and
-        outcome (``growth_rate``, ``diverged``, ``nu_x``, ``nu_y``, ``tau``, ``dt``, …) and
-        ``config_yaml`` as attributes.  The saved file holds it in the group
-        ``cases/<name>``; its root holds :meth:`cases`.
+        ``state_norm`` over ``time`` and their component dimensions; the case ``name``,
+        parameters and outcome (``growth_rate``, ``diverged``, ``nu_x``, ``nu_y``, ``tau``,
+        ``dt``, …) as attributes.  The saved file holds it in the group ``cases/<name>``;
+        its root holds :meth:`cases` and the config (``config_yaml``).
 
         Examples
         --------
@@ -484,12 +485,8 @@ class SimulationStudy(Study):
         >>> s.to_xarray()["y"].dims
         ('time', 'output_channel')
         """
-        from dataclasses import replace
-
-        from ..io.declarations import case_data, common_attrs
-        d = case_data(self.run, self.result)
-        return replace(d, attrs={**common_attrs("simulation", self.run.name,
-                                                _config_yaml(self.config)), **d.attrs})
+        from ..io.declarations import case_data
+        return case_data(self.run, self.result)
 
     def cases(self):
         """The root table of the saved file (one row: this case) as declared variables."""
@@ -702,3 +699,75 @@ class FlutterStudy(Study):
 def _config_yaml(cfg: Optional[Config]) -> str:
     from ..config.spec import config_to_yaml
     return "" if cfg is None else config_to_yaml(cfg)
+
+
+@dataclass(frozen=True, repr=False)
+class SimulationCases(Study):
+    """Several simulations of one config (``ocmsweep simulate`` with many cases).
+
+    ``cases[name]`` (or ``self[name]``) is the :class:`SimulationStudy` of one case; the
+    study's own variables are the file's root table (one row per case).
+
+    Attributes
+    ----------
+    config : Config
+        The validated config (its ``simulation`` section).
+    runs : list of ResolvedRun
+        The resolved cases.
+    results : list of SimulationResult
+        Their simulations, in the same order.
+
+    Examples
+    --------
+    >>> import ocmsweep as ocm, tempfile, pathlib
+    >>> from ocmsweep.workflows.simulate import simulate_cases
+    >>> run = simulate_cases(config="configs/scalar_sim.yaml", out_dir=tempfile.mkdtemp(),
+    ...                      plot=False)
+    >>> study = ocm.open(run.h5_path)
+    >>> type(study).__name__, len(study.runs) == len(run.results)
+    ('SimulationCases', True)
+    """
+
+    config: Config
+    runs: list
+    results: list
+
+    @property
+    def names(self) -> list:
+        """The case names, in order."""
+        return [r.name for r in self.runs]
+
+    def __getitem__(self, name: str) -> SimulationStudy:
+        i = self.names.index(name)
+        return SimulationStudy(config=self.config, run=self.runs[i], result=self.results[i])
+
+    def data(self):
+        """The root table of the file: one row per case (``case`` coordinate)."""
+        from ..io.declarations import simulation_data
+        return simulation_data(self.config.name, _config_yaml(self.config), self.runs,
+                               self.results)
+
+    def summary(self) -> dict:
+        """The JSON summary of ``ocmsweep simulate --json``."""
+        from ..sweeps.simulation import case_summary
+        return {"name": self.config.name,
+                "cases": [case_summary(r, s) for r, s in zip(self.runs, self.results)]}
+
+    def save(self, path) -> Path:
+        """Write the HDF5 file ``ocmsweep simulate`` writes (atomically)."""
+        from ..io.simulation import write_simulation
+        return write_simulation(self.config.name, _config_yaml(self.config), self.runs,
+                                self.results, path, summary=self.summary())
+
+    def plot(self):
+        """Output, input and ‖K‖ against time, the cases overlaid; nothing is written."""
+        from ..plots.simulation import cases_figure
+        return cases_figure(self.config.name, self.runs, self.results)
+
+    def _headline(self):
+        from ..io.tables import table_text
+        from ..workflows.simulate import simulate_tables
+        title = (f"SimulationCases {self.config.name!r}: {len(self.runs)} simulations of the "
+                 "adaptive OCM loop (Eqs. 1-7)")
+        headers, rows = table_text(simulate_tables(self.summary())[0])
+        return title, headers, rows

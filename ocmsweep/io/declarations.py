@@ -38,7 +38,7 @@ __all__ = ["region_data", "delay_data", "flutter_data", "simulation_data", "case
            "region_from_data", "delay_from_data", "flutter_from_data", "axis_variable",
            "BOUND_LABELS", "MAX_NU_STATUS", "AXIS_LABELS", "common_attrs", "LABELS",
            "REGION_COLUMNS", "DELAY_COLUMNS", "AIRCRAFT_COLUMNS", "WING_COLUMNS",
-           "SIMULATION_COLUMNS", "CASE_OUTCOMES", "max_nu_status"]
+           "SIMULATION_COLUMNS", "CASE_OUTCOMES", "max_nu_status", "case_from_data"]
 
 #: Labels of the ``bound`` axis of interval variables.
 BOUND_LABELS = ("lower", "upper")
@@ -692,8 +692,9 @@ def case_data(run, res) -> ResultData:
           "adaptive gain K_y (Eq. 7)"),
         V("state_norm", ("time",), res.state_norm[0], "1", "state norm", "|[x; x_hat]|"))
     p_ = run.params
-    attrs = {k: float(p_[k]) for k in ("nu_x", "nu_y", "tau", "gamma_scale", "gamma_x_norm",
-                                       "gamma_y_norm", "t_final")}
+    attrs = {"name": run.name, "kind": "simulation_case"}
+    attrs.update({k: float(p_[k]) for k in ("nu_x", "nu_y", "tau", "gamma_scale", "gamma_x_norm",
+                                       "gamma_y_norm", "t_final")})
     attrs.update(rho=np.inf if p_["rho"] is None else float(p_["rho"]),
                  ltr=int(p_["rho"] is not None),
                  perturbation_json=json.dumps(p_["perturbation"]), dt=float(res.dt),
@@ -705,9 +706,61 @@ def case_data(run, res) -> ResultData:
                  frozen_abscissa=float(res.frozen_abscissa[0]),
                  frozen_eigenvalues_real=np.asarray(res.frozen_eigenvalues[0].real),
                  frozen_eigenvalues_imag=np.asarray(res.frozen_eigenvalues[0].imag),
-                 method=str(res.method))
+                 method=str(res.method), time_scale=float(res.time_scale),
+                 stats_json=json.dumps({str(k): v.item() if hasattr(v, "item") else v
+                                          for k, v in res.stats.items()}, default=str))
     if res.convergence is not None:
-        attrs.update(dt_check=res.convergence.dt_check,
-                     max_relative_change=res.convergence.max_relative_change,
-                     converged=int(res.convergence.converged))
+        cv = res.convergence
+        attrs.update(dt_check=cv.dt_check, max_relative_change=cv.max_relative_change,
+                     converged=int(cv.converged), convergence_rtol=float(cv.rtol),
+                     convergence_changes_json=json.dumps(
+                         {k: float(v) for k, v in cv.changes.items()}))
     return ResultData("simulation_case", coords, data, attrs)
+
+
+def case_from_data(d: ResultData):
+    """Rebuild the :class:`~ocmsweep.core.simulate.SimulationResult` of one case (batch 1).
+
+    Examples
+    --------
+    >>> from ocmsweep.config.spec import parse_config
+    >>> from ocmsweep.sweeps.simulation import resolve_cases, run_cases
+    >>> cfg = parse_config({"name": "s", "model": {"A": [[1.0]], "B": [[-3.0]], "C": [[1.0]]},
+    ...     "simulation": {"cases": [{"name": "ocm", "nu": 1.0, "gamma_x": 10.0,
+    ...                               "gamma_y": 10.0, "x0": [1.0], "t_final": 1.0}]}})
+    >>> runs = resolve_cases(cfg)
+    >>> res = run_cases(runs)[0]
+    >>> back = case_from_data(case_data(runs[0], res))
+    >>> bool(np.array_equal(back.y, res.y)), back.growth_rate == res.growth_rate
+    (True, array([ True]))
+    """
+    from ..core.convergence import Convergence
+    from ..core.simulate import SimulationResult
+    a = d.attrs
+
+    def hist(name):
+        return np.asarray(d[name], dtype=float)[None]
+
+    def one(k):
+        return np.array([float(a[k])])
+
+    conv = None
+    if "dt_check" in a:
+        changes = json.loads(str(a.get("convergence_changes_json", "{}")))
+        conv = Convergence(float(a["dt"]), float(a["dt_check"]), float(a["max_relative_change"]),
+                           {str(k): float(v) for k, v in dict(changes).items()},
+                           bool(int(a["converged"])), float(a.get("convergence_rtol", 0.01)))
+    stats = json.loads(str(a.get("stats_json", "{}")))
+    eig = (np.asarray(a["frozen_eigenvalues_real"], dtype=float)
+           + 1j * np.asarray(a["frozen_eigenvalues_imag"], dtype=float))
+    return SimulationResult(
+        t=np.asarray(d["time"], dtype=float), x=hist("x"), x_hat=hist("x_hat"),
+        x_ref=hist("x_ref"), e=hist("e"), y=hist("y"), u=hist("u"), u_applied=hist("u_applied"),
+        K_x=hist("K_x"), K_y=hist("K_y"), dt=float(a["dt"]), n_steps=int(a["n_steps"]),
+        time_scale=float(a.get("time_scale", np.nan)), nu_x=one("nu_x"), nu_y=one("nu_y"),
+        gamma_scale=one("gamma_scale"), delay=float(a["tau"]), growth_rate=one("growth_rate"),
+        max_abs_output=one("max_abs_output"), final_gain_norm=one("final_gain_norm"),
+        diverged=np.array([bool(int(a["diverged"]))]), diverged_time=one("diverged_time"),
+        diverged_norm=one("diverged_norm"), frozen_eigenvalues=eig.reshape(1, -1),
+        frozen_abscissa=one("frozen_abscissa"), method=str(a.get("method", "fixed")),
+        stats={str(k): v for k, v in dict(stats).items()}, convergence=conv)

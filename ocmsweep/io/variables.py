@@ -261,8 +261,10 @@ def read_data(group, *, path, kind: Optional[str] = None,
         coord_names.update(text.split())
     coords, data_vars = [], []
     for k, ds in datasets.items():
-        dims = []
-        for i, dim in enumerate(ds.dims):
+        dims = [k] if k in scales else []
+        if k in scales and ds.ndim != 1:
+            raise bad(f"dimension scale {k!r} is not 1-D")
+        for i, dim in enumerate([] if k in scales else ds.dims):
             if len(dim) == 0:
                 raise bad(f"dataset {k!r} axis {i} has no dimension scale")
             name = dim[0].name.rsplit("/", 1)[-1]
