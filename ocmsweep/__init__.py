@@ -23,7 +23,8 @@ _LAZY = {
     **{n: ".api" for n in ("DelayStudy", "FlutterStudy", "RegionStudy", "SimulationStudy",
                            "delay_margin", "flutter", "flutter_suppression", "lyapunov",
                            "model_export", "region", "simulate", "transient", "verify",
-                           "tune", "TuneStudy", "open", "SimulationCases", "Study")},
+                           "tune", "TuneStudy", "open", "SimulationCases", "Study",
+                           "LyapunovStudy")},
     **{n: ".config" for n in ("Config", "load_config", "parse_config")},
     **{n: ".models" for n in ("LinearModel", "perturb")},
     "models": ".models",
@@ -48,7 +49,7 @@ def __dir__():
 __all__ = ["region", "delay_margin", "simulate", "flutter", "perturb", "load_config",
            "parse_config", "Config", "LinearModel", "models", "lyapunov", "verify", "transient",
            "flutter_suppression", "model_export", "RegionStudy", "DelayStudy", "SimulationStudy",
-           "FlutterStudy", "SimulationCases", "Study", "tune", "TuneStudy", "ConfigError",
+           "FlutterStudy", "SimulationCases", "LyapunovStudy", "Study", "tune", "TuneStudy", "ConfigError",
            "DesignError", "OcmSweepError"]
 # ``ocm.open`` is public but left out of ``__all__``: ``from ocmsweep import *`` must not
 # shadow the built-in ``open``.

@@ -73,7 +73,12 @@ def _aircraft(model):
     return ocm.FlutterStudy(config=None, result=r)
 
 
-STUDIES = {"region": _region, "region_1d": _region_1d, "delay": _delay,
+def _lyapunov(model):
+    """Eqs. (8)-(14) over the LTR axis of configs/two_state_ltr.yaml."""
+    return ocm.lyapunov(CONFIGS / "two_state_ltr.yaml")
+
+
+STUDIES = {"region": _region, "region_1d": _region_1d, "delay": _delay, "lyapunov": _lyapunov,
            "simulation": _simulation, "wing": _wing, "aircraft": _aircraft}
 
 

@@ -9,11 +9,11 @@ results out); :mod:`.results` — the result classes with ``to_xarray``/``plot``
 from .commands import flutter_suppression, lyapunov, model_export, transient, verify
 from .configure import build_config
 from .files import open  # noqa: A004
-from .results import (DelayStudy, FlutterStudy, RegionStudy, SimulationCases, SimulationStudy,
-                      Study)
+from .results import (DelayStudy, FlutterStudy, LyapunovStudy, RegionStudy, SimulationCases,
+                      SimulationStudy, Study)
 from .studies import delay_margin, flutter, region, simulate
 from .tune import TuneStudy, tune
 
 __all__ = ["region", "delay_margin", "simulate", "flutter", "lyapunov", "verify", "transient",
            "flutter_suppression", "model_export", "build_config", "RegionStudy", "DelayStudy",
-           "SimulationStudy", "SimulationCases", "FlutterStudy", "Study", "tune", "TuneStudy"]
+           "SimulationStudy", "SimulationCases", "FlutterStudy", "LyapunovStudy", "Study", "tune", "TuneStudy"]

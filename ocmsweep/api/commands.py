@@ -25,9 +25,10 @@ def lyapunov(config, *, jobs: int = 1):
 
     Returns
     -------
-    RegionResult
+    LyapunovStudy
         ``scenarios[i].lyapunov`` holds the bounds, ``scenarios[i].nu_diagonal_stable`` the
-        exact intervals (the (nu_x, nu_y) grid is not evaluated).
+        exact intervals (the (nu_x, nu_y) grid is not evaluated); ``summary()`` is the JSON
+        of ``ocmsweep lyapunov``.
 
     Examples
     --------
@@ -36,8 +37,10 @@ def lyapunov(config, *, jobs: int = 1):
     >>> res.scenarios[0].lyapunov.corrected.feasible
     True
     """
-    from ..workflows.lyapunov import lyapunov as run
-    return run(config=config, jobs=jobs)
+    from ..workflows.lyapunov import lyapunov as run, lyapunov_config
+    from .results import LyapunovStudy
+    cfg = lyapunov_config(config)
+    return LyapunovStudy(config=cfg, result=run(config=cfg, jobs=jobs))
 
 
 def verify(config, *, jobs: int = 1, progress: Optional[Callable[[int, int], None]] = None):

@@ -6,7 +6,8 @@ from ..config.limits import MAX_CONFIG_BYTES
 from ..config.spec import ConfigLoader, parse_config
 from ..errors import ConfigError
 from ..io.results_file import read_result
-from .results import DelayStudy, FlutterStudy, RegionStudy, SimulationCases, SimulationStudy
+from .results import (DelayStudy, FlutterStudy, LyapunovStudy, RegionStudy, SimulationCases,
+                      SimulationStudy)
 
 __all__ = ["open"]
 
@@ -50,6 +51,8 @@ def open(path):                          # noqa: A001  (ocm.open, like xarray.op
     """
     stored = read_result(path)
     cfg = _config(stored.config_yaml, path, required=stored.kind == "simulation")
+    if stored.study == "lyapunov" and stored.kind == "region":
+        return LyapunovStudy(config=cfg, result=stored.result)
     if stored.kind in _STUDIES:
         return _STUDIES[stored.kind](config=cfg, result=stored.result)
     from ..sweeps.simulation import resolve_cases

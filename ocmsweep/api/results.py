@@ -30,7 +30,7 @@ from ..sweeps.region import RegionResult, ScenarioResult
 from ..sweeps.simulation import ResolvedRun
 
 __all__ = ["Study", "RegionStudy", "DelayStudy", "SimulationStudy", "SimulationCases",
-           "FlutterStudy"]
+           "FlutterStudy", "LyapunovStudy"]
 
 _MAX_ROWS = 8                     # rows of the repr table (the rest is counted)
 
@@ -770,4 +770,50 @@ class SimulationCases(Study):
         title = (f"SimulationCases {self.config.name!r}: {len(self.runs)} simulations of the "
                  "adaptive OCM loop (Eqs. 1-7)")
         headers, rows = table_text(simulate_tables(self.summary())[0])
+        return title, headers, rows
+
+
+@dataclass(frozen=True, repr=False)
+class LyapunovStudy(RegionStudy):
+    """Lyapunov bounds (Eqs. 8-14) beside the exact asymptotic intervals, per scenario.
+
+    A :class:`RegionStudy` whose (ν_x, ν_y) grid was not evaluated (one point); each
+    ``scenarios[i].lyapunov`` holds the bounds.  ``summary()`` is the JSON of
+    ``ocmsweep lyapunov``; ``to_xarray()`` holds the ``lyapunov_*`` variables.
+
+    Examples
+    --------
+    >>> import ocmsweep as ocm
+    >>> s = ocm.lyapunov("configs/scalar.yaml")
+    >>> s.scenarios[0].lyapunov.corrected.feasible, s.summary()["scenarios"][0]["feasible"]
+    (True, True)
+    """
+
+    def summary(self) -> dict:
+        """The JSON summary of ``ocmsweep lyapunov --json`` (docs/json/lyapunov.schema.json)."""
+        from ..workflows.lyapunov import lyapunov_summary
+        return lyapunov_summary(self.result)
+
+    def save(self, path) -> Path:
+        """Write the region HDF5 file with the ``lyapunov_*`` variables (atomically); its
+        ``summary_json`` is :meth:`summary` and ``ocm.open`` returns a ``LyapunovStudy``."""
+        from ..io.hdf5 import write_region
+
+        def mark(f):
+            f.attrs["study"] = "lyapunov"
+        return write_region(self.result, path, summary=self.summary(), extra=mark)
+
+    def to_json(self, out_dir) -> Path:
+        """Write ``<out_dir>/<name>_lyapunov.json`` (what ``ocmsweep lyapunov`` writes)."""
+        from ..workflows.lyapunov import write_lyapunov_json
+        return write_lyapunov_json(self.summary(), out_dir)
+
+    def _headline(self):
+        from ..io.tables import table_text
+        from ..workflows.lyapunov import lyapunov_tables
+        n = len(self.result.scenarios)
+        title = (f"LyapunovStudy {self.result.name!r}: Lyapunov bounds (Eqs. 8-14) beside the "
+                 f"exact intervals of A_cl∞, {n} scenario{'s' * (n != 1)}")
+        (table,), _ = lyapunov_tables(self.summary())
+        headers, rows = table_text(table)
         return title, headers, rows

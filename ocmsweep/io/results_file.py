@@ -40,12 +40,15 @@ class StoredResult:
     result : object
         ``RegionResult``, ``DelayResult``, a flutter result, or for ``simulation`` a dict
         case name → ``SimulationResult`` (file order).
+    study : str
+        The file's ``study`` attribute (``lyapunov``: a Lyapunov study), else ``""``.
     """
 
     kind: str
     name: str
     config_yaml: str
     result: object
+    study: str = ""
 
 
 def read_result(path, *, max_elements: int = MAX_READ_ELEMENTS) -> StoredResult:
@@ -122,4 +125,4 @@ def read_result(path, *, max_elements: int = MAX_READ_ELEMENTS) -> StoredResult:
             why = f"missing {exc}" if isinstance(exc, KeyError) else str(exc).splitlines()[0]
             raise ConfigError(f"{path} is damaged or not a complete {kind} result ({why[:200]})",
                               key="path") from None
-    return StoredResult(kind, name, text, result)
+    return StoredResult(kind, name, text, result, str(data.attrs.get("study", "")))

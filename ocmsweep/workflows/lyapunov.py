@@ -2,14 +2,18 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 
 from ..config.limits import check_config_size
 from ..config.spec import Config, RangeAxis, load_config
-from ..io.jsonenc import interval, intervals, optional
+from ..io.jsonenc import dumps, interval, intervals, optional
+from ..io.tables import Column, TableData, fmt_interval, scenario_columns
 from ..sweeps.region import RegionResult, run_region
 
-__all__ = ["lyapunov", "lyapunov_summary"]
+__all__ = ["lyapunov", "lyapunov_config", "lyapunov_summary", "lyapunov_tables",
+           "write_lyapunov_json"]
 
 
 def lyapunov(*, config, jobs: int = 2) -> RegionResult:
@@ -24,13 +28,34 @@ def lyapunov(*, config, jobs: int = 2) -> RegionResult:
     jobs : int
         Worker processes for the scenarios.
     """
+    cfg = lyapunov_config(config)
+    return run_region(cfg, jobs=jobs)
+
+
+def lyapunov_config(config) -> Config:
+    """The config :func:`lyapunov` runs: the given one with a one-point diagonal ν grid.
+
+    Parameters
+    ----------
+    config : str, Path or Config
+
+    Returns
+    -------
+    Config
+        A copy (sizes checked first); ``sweep.nu_x`` one point, ``sweep.diagonal`` true.
+
+    Examples
+    --------
+    >>> lyapunov_config("configs/scalar.yaml").sweep.diagonal
+    True
+    """
     cfg = config if isinstance(config, Config) else load_config(config)
     check_config_size(cfg, "lyapunov")           # sizes bounded before any allocation
     cfg = cfg.model_copy(deep=True)
     cfg.sweep.nu_x = RangeAxis(log=(1.0, 1.0), num=1)
     cfg.sweep.nu_y = None
     cfg.sweep.diagonal = True
-    return run_region(cfg, jobs=jobs)
+    return cfg
 
 
 def lyapunov_summary(result: RegionResult) -> dict:
@@ -96,3 +121,95 @@ def _rng(r):
 def _param(v):
     v = float(v)
     return None if not np.isfinite(v) else v
+
+
+def lyapunov_tables(s: dict):
+    """One row per scenario (raw values; CSV keeps full precision); reasons as notes.
+
+    Columns: one per extra sweep axis, then the corrected reading of Eq. (14) (feasible,
+    infeasible or not computed), its ν_x and ν_y ranges, the paper's literal Eq. (14), and
+    the exact stable ν intervals of A_cl∞ (Eq. 18) on the diagonal ν_x = ν_y.
+
+    Parameters
+    ----------
+    s : dict
+        The summary of :func:`ocmsweep.workflows.lyapunov.lyapunov_summary`: ``name`` and
+        ``scenarios``, each with ``params``, ``feasible``, ``nu_x_range``, ``nu_y_range``
+        (``[lo, hi]``, ``hi`` ``None``: ∞; ``None``: empty), ``reason``, ``literal`` and
+        ``asymptotic_nu_diagonal_stable``.
+
+    Returns
+    -------
+    tables : list of TableData
+        One table, titled ``"NAME: Lyapunov bounds (corrected reading of Eq. 14) vs
+        A_cl∞"``.
+    notes : list of str
+        For each scenario where the corrected reading is not feasible: why.
+
+    Examples
+    --------
+    The two-state system of Eq. (29) (Fig. 6(b) perturbation): the Lyapunov conditions
+    cannot be met, while A_cl∞ is stable up to ν = 1.17674:
+
+    >>> from ocmsweep.workflows.lyapunov import lyapunov, lyapunov_summary
+    >>> summary = lyapunov_summary(lyapunov(config="configs/two_state.yaml", jobs=1))
+    >>> (table,), notes = lyapunov_tables(summary)
+    >>> [c.fmt(v) for c, v in zip(table.columns, table.rows[0])]
+    ['infeasible', '—', '—', 'infeasible', '(0, 1.17674)']
+    >>> print(notes[0])                                  # doctest: +ELLIPSIS
+    infeasible — scenario: (14b') fails for every nu_x: c1 = 1 ≤ 2 c11 + c12 + c8 = 12.83; ...
+    """
+    feas = lambda v: "not computed" if v is None else ("feasible" if v else "infeasible")  # noqa: E731
+    rng = lambda v: "—" if v is None else fmt_interval(v)  # noqa: E731
+    ivs = lambda v: " ∪ ".join(fmt_interval(iv) for iv in v) or "none"  # noqa: E731
+    scols, scells = scenario_columns([sc["params"] for sc in s["scenarios"]])
+    cols = scols + [Column("corrected Eq. 14", "feasible", feas),
+                    Column("Lyapunov ν_x", "nu_x_range", rng),
+                    Column("Lyapunov ν_y", "nu_y_range", rng),
+                    Column("paper's Eq. 14", "literal_feasible", feas),
+                    Column("asymptotic ν (diag.)", "asymptotic_nu_diagonal_stable", ivs)]
+    rows, notes = [], []
+    for cells, sc in zip(scells, s["scenarios"]):
+        where = ", ".join(f"{c.header}={c.fmt(v)}" for c, v in zip(scols, cells)) or "scenario"
+        if not sc["feasible"]:
+            notes.append(f"{feas(sc['feasible'])} — {where}: {sc['reason']}")
+        lit = sc.get("literal", {}).get("feasible") if sc.get("literal") else None
+        rows.append(cells + [sc["feasible"], sc["nu_x_range"], sc["nu_y_range"], lit,
+                             sc["asymptotic_nu_diagonal_stable"]])
+    title = f"{s['name']}: Lyapunov bounds (corrected reading of Eq. 14) vs A_cl∞"
+    return [TableData(title, cols, rows)], notes
+
+
+def write_lyapunov_json(summary: dict, out_dir, *, status=None) -> Path:
+    """Write ``summary`` (:func:`lyapunov_summary`) to ``<out_dir>/<name>_lyapunov.json``.
+
+    Atomically (temporary file renamed into place); ``out_dir`` is created if missing.
+
+    Parameters
+    ----------
+    summary : dict
+        The JSON summary.
+    out_dir : str or Path
+        Output directory.
+    status : callable, optional
+        ``status(text)`` before writing.
+
+    Returns
+    -------
+    Path
+
+    Examples
+    --------
+    >>> import tempfile, json
+    >>> p = write_lyapunov_json({"name": "demo", "axes": [], "scenarios": []},
+    ...                         tempfile.mkdtemp())
+    >>> p.name, json.loads(p.read_text())["name"]
+    ('demo_lyapunov.json', 'demo')
+    """
+    from ..io.hdf5 import atomic_path, ensure_out_dir
+    path = ensure_out_dir(out_dir) / f"{summary['name']}_lyapunov.json"
+    if status is not None:
+        status(f"writing {path}")
+    with atomic_path(path) as tmp:
+        Path(tmp).write_text(dumps(summary) + "\n")
+    return path
