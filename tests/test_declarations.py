@@ -78,7 +78,18 @@ def _lyapunov(model):
     return ocm.lyapunov(CONFIGS / "two_state_ltr.yaml")
 
 
-STUDIES = {"region": _region, "region_1d": _region_1d, "delay": _delay, "lyapunov": _lyapunov,
+def _transient(model):
+    """A (tau, Gamma scale, nu) grid of Eq. (29) runs; MRAC and nu = 1.5 > 1.17674 grow."""
+    cfg = ocm.parse_config({"name": "tr", "model": {"A": A, "B": B, "C": C},
+                            "plant": {"perturbation": PERT},
+                            "transient": {"run": {"gamma_x": 1e4, "gamma_y": 1e4,
+                                                  "x0": [10.0, -1.0], "t_final": 1.0},
+                                          "nu": [0.0, 0.1, 1.5], "gamma_scale": [1.0],
+                                          "tau": [0.0]}})
+    return ocm.transient(cfg)
+
+
+STUDIES = {"transient": _transient, "region": _region, "region_1d": _region_1d, "delay": _delay, "lyapunov": _lyapunov,
            "simulation": _simulation, "wing": _wing, "aircraft": _aircraft}
 
 

@@ -169,7 +169,7 @@ def test_simulation_and_transient_files(tmp_path):
     with xr.open_dataset(tr.h5_path, engine="h5netcdf") as ds:
         _short_labels(ds)
         assert ds["peak_abs_u"].attrs["long_name"] == "peak |u|"
-        assert ds["diverged"].dtype == np.int8
+        assert ds["diverged"].dtype == bool        # int8 + dtype="bool" in the file
         assert list(ds["diverged"].attrs["flag_values"]) == [0, 1]
 
 

@@ -85,8 +85,9 @@ def transient(config, *, jobs: int = 1, progress: Optional[Callable[[int, int], 
 
     Returns
     -------
-    TransientRun
-        ``result`` (metrics over the grid) and a JSON-ready ``summary``.
+    TransientStudy
+        ``result`` (metrics over the grid), ``summary()`` (the JSON of ``ocmsweep
+        transient``), ``to_xarray()``, ``plot()``, ``save(path)``.
 
     Examples
     --------
@@ -95,8 +96,12 @@ def transient(config, *, jobs: int = 1, progress: Optional[Callable[[int, int], 
     >>> sorted(run.result.metrics)[:2]                             # doctest: +SKIP
     ['control_activity', 'diverged']
     """
+    from ..config.spec import Config, load_config
     from ..workflows.simulate import transient as run
-    return run(config=config, jobs=jobs, write=False, plot=False, progress=progress)
+    from .results import TransientStudy
+    cfg = config if isinstance(config, Config) else load_config(config)
+    out = run(config=cfg, jobs=jobs, write=False, plot=False, progress=progress)
+    return TransientStudy(config=cfg, result=out.result)
 
 
 def flutter_suppression(config, *, out_dir=None, simulate: bool = False, jobs: int = 2,

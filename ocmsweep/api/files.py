@@ -7,16 +7,18 @@ from ..config.spec import ConfigLoader, parse_config
 from ..errors import ConfigError
 from ..io.results_file import read_result
 from .results import (DelayStudy, FlutterStudy, LyapunovStudy, RegionStudy, SimulationCases,
-                      SimulationStudy)
+                      SimulationStudy, TransientStudy)
 
 __all__ = ["open"]
 
-_STUDIES = {"region": RegionStudy, "delay_margin": DelayStudy, "flutter": FlutterStudy}
+_STUDIES = {"region": RegionStudy, "delay_margin": DelayStudy, "flutter": FlutterStudy,
+            "transient": TransientStudy}
 
 
 def open(path):                          # noqa: A001  (ocm.open, like xarray.open_dataset)
-    """The study (``RegionStudy``, ``DelayStudy``, ``FlutterStudy``, ``SimulationStudy``)
-    stored in a result file that ``save()`` or the CLI wrote.
+    """The study (``RegionStudy``, ``DelayStudy``, ``FlutterStudy``, ``SimulationStudy``,
+    ``TransientStudy``, ``LyapunovStudy``) stored in a result file that ``save()`` or the CLI
+    wrote.
 
     The file is read with h5py only (numbers and UTF-8 text; nothing is unpickled or
     evaluated), every dataset's size is bounded before it is read and the stored config is
@@ -26,7 +28,8 @@ def open(path):                          # noqa: A001  (ocm.open, like xarray.op
     Parameters
     ----------
     path : str or Path
-        An HDF5 result file (``region``, ``delay-margin``, ``flutter``, ``simulate``; a
+        An HDF5 result file (``region``, ``delay-margin``, ``flutter``, ``transient``,
+        ``simulate``; a
         ``simulate`` file with several cases gives a :class:`SimulationCases`).
 
     Returns

@@ -30,35 +30,94 @@ from ..sweeps.region import RegionResult, ScenarioResult
 from ..sweeps.simulation import ResolvedRun
 
 __all__ = ["Study", "RegionStudy", "DelayStudy", "SimulationStudy", "SimulationCases",
-           "FlutterStudy", "LyapunovStudy"]
+           "FlutterStudy", "LyapunovStudy", "TransientStudy"]
 
 _MAX_ROWS = 8                     # rows of the repr table (the rest is counted)
 
 
 class Study:
-    """The interface every study shares (subclasses give ``data``, ``summary``, ``save``)."""
+    """The interface every study shares (subclasses give ``data``, ``summary``, ``save``).
+
+    Examples
+    --------
+    >>> import ocmsweep as ocm
+    >>> r = ocm.region(([[-1.0]], [[1.0]], [[1.0]]), nu_x=[0.1, 1.0])
+    >>> isinstance(r, ocm.Study), len(repr(r).splitlines()) <= 15
+    (True, True)
+    """
 
     #: What the study computed, for the first line of the repr.
     def data(self):
-        """The declared variables (:class:`~ocmsweep.io.variables.ResultData`)."""
+        """The declared variables (:class:`~ocmsweep.io.variables.ResultData`).
+
+        Returns
+        -------
+        ResultData
+
+        Examples
+        --------
+        >>> import ocmsweep as ocm
+        >>> r = ocm.region(([[-1.0]], [[1.0]], [[1.0]]), nu_x=[0.1, 1.0])
+        >>> r.data().kind, "max_stable_nu" in r.data()
+        ('region', True)
+        """
         raise NotImplementedError
 
     def summary(self) -> dict:
-        """The JSON summary (what ``--json`` prints and ``summary_json`` stores)."""
+        """The JSON summary (what ``--json`` prints and ``summary_json`` stores).
+
+        Returns
+        -------
+        dict
+
+        Examples
+        --------
+        >>> import ocmsweep as ocm
+        >>> ocm.region(([[-1.0]], [[1.0]], [[1.0]]), nu_x=[0.1, 1.0]).summary()["name"]
+        'region'
+        """
         raise NotImplementedError
 
     def save(self, path) -> Path:
-        """Write the study's HDF5 file (atomically); returns ``path``."""
+        """Write the study's HDF5 file (atomically).
+
+        Parameters
+        ----------
+        path : str or Path
+            Target file (its folder must exist).
+
+        Returns
+        -------
+        Path
+
+        Examples
+        --------
+        >>> import ocmsweep as ocm, tempfile, pathlib
+        >>> r = ocm.region(([[-1.0]], [[1.0]], [[1.0]]), nu_x=[0.1, 1.0])
+        >>> r.save(pathlib.Path(tempfile.mkdtemp()) / "r.h5").suffix
+        '.h5'
+        """
         raise NotImplementedError
 
     def to_xarray(self):
         """The declared variables as an :class:`xarray.Dataset` (same names, dims, units,
         long_names and dtypes as ``xarray.open_dataset`` of the saved file).
 
+        Returns
+        -------
+        xarray.Dataset
+
         Raises
         ------
         ImportError
             When xarray is not installed.
+
+        Examples
+        --------
+        >>> import ocmsweep as ocm
+        >>> ds = ocm.region(([[-1.0]], [[1.0]], [[1.0]]), nu_x=[0.1, 1.0]).to_xarray()
+        >>> ds["stable"].dtype, ds["stable"].dims
+        (dtype('bool'), ('nu_y', 'nu_x'))
         """
         return self.data().to_xarray()
 
@@ -76,6 +135,14 @@ class Study:
         Returns
         -------
         Path
+
+        Examples
+        --------
+        >>> import ocmsweep as ocm, tempfile, pathlib, scipy.io
+        >>> r = ocm.region(([[-1.0]], [[1.0]], [[1.0]]), nu_x=[0.1, 1.0])
+        >>> p = r.to_mat(pathlib.Path(tempfile.mkdtemp()) / "r.mat")
+        >>> scipy.io.loadmat(p)["max_stable_nu"].item()          # unbounded: top of the axis
+        1.0
         """
         from ..io.matlab import export_result_mat
         with tempfile.TemporaryDirectory() as tmp:
@@ -345,7 +412,19 @@ class DelayStudy(Study):
         return delay_data(self.result)
 
     def summary(self) -> dict:
-        """The JSON summary of ``ocmsweep delay-margin --json``."""
+        """The JSON summary of ``ocmsweep delay-margin --json``.
+
+        Returns
+        -------
+        dict
+
+        Examples
+        --------
+        >>> import ocmsweep as ocm
+        >>> d = ocm.delay_margin(([[-1.0]], [[1.0]], [[1.0]]), nu=[1.0])
+        >>> d.summary()["points"][0]["status"]
+        'finite'
+        """
         from ..workflows.delay_margin import delay_summary
         return delay_summary(self.result)
 
@@ -489,13 +568,39 @@ class SimulationStudy(Study):
         return case_data(self.run, self.result)
 
     def cases(self):
-        """The root table of the saved file (one row: this case) as declared variables."""
+        """The root table of the saved file (one row: this case) as declared variables.
+
+        Returns
+        -------
+        ResultData
+
+        Examples
+        --------
+        >>> import ocmsweep as ocm
+        >>> s = ocm.simulate(([[-1.0]], [[1.0]], [[1.0]]), nu=0.1, gamma=10.0, t_final=2.0,
+        ...                  x0=[1.0])
+        >>> s.cases()["case"].tolist(), s.cases()["diverged"].tolist()
+        (['run'], [False])
+        """
         from ..io.declarations import simulation_data
         return simulation_data(self._name(), _config_yaml(self.config), [self.run],
                                [self.result])
 
     def summary(self) -> dict:
-        """The JSON summary of ``ocmsweep simulate --json`` with this one case."""
+        """The JSON summary of ``ocmsweep simulate --json`` with this one case.
+
+        Returns
+        -------
+        dict
+
+        Examples
+        --------
+        >>> import ocmsweep as ocm
+        >>> s = ocm.simulate(([[-1.0]], [[1.0]], [[1.0]]), nu=0.1, gamma=10.0, t_final=2.0,
+        ...                  x0=[1.0])
+        >>> s.summary()["cases"][0]["diverged"]
+        False
+        """
         from ..sweeps.simulation import case_summary
         return {"name": self._name(), "cases": [case_summary(self.run, self.result)]}
 
@@ -630,7 +735,20 @@ class FlutterStudy(Study):
         return flutter_data(self.result)
 
     def summary(self) -> dict:
-        """The JSON summary of ``ocmsweep flutter --json``."""
+        """The JSON summary of ``ocmsweep flutter --json``.
+
+        Returns
+        -------
+        dict
+
+        Examples
+        --------
+        >>> import numpy as np, ocmsweep as ocm
+        >>> f = ocm.flutter(ocm.models.wing(preset="goland"), density=1.225,
+        ...                 speed=np.linspace(50, 300, 11))
+        >>> f.summary()["kind"]
+        'wing'
+        """
         from ..workflows.flutter import flutter_summary
         return flutter_summary(self.result)
 
@@ -742,25 +860,90 @@ class SimulationCases(Study):
         return SimulationStudy(config=self.config, run=self.runs[i], result=self.results[i])
 
     def data(self):
-        """The root table of the file: one row per case (``case`` coordinate)."""
+        """The root table of the file: one row per case (``case`` coordinate).
+
+        Returns
+        -------
+        ResultData
+
+        Examples
+        --------
+        >>> import ocmsweep as ocm, tempfile
+        >>> from ocmsweep.workflows.simulate import simulate_cases
+        >>> run = simulate_cases(config="configs/scalar_sim.yaml", out_dir=tempfile.mkdtemp(),
+        ...                      plot=False)
+        >>> study = ocm.open(run.h5_path)
+        >>> study.data()["case"].tolist() == study.names
+        True
+        """
         from ..io.declarations import simulation_data
         return simulation_data(self.config.name, _config_yaml(self.config), self.runs,
                                self.results)
 
     def summary(self) -> dict:
-        """The JSON summary of ``ocmsweep simulate --json``."""
+        """The JSON summary of ``ocmsweep simulate --json``.
+
+        Returns
+        -------
+        dict
+
+        Examples
+        --------
+        >>> import ocmsweep as ocm, tempfile
+        >>> from ocmsweep.workflows.simulate import simulate_cases
+        >>> run = simulate_cases(config="configs/scalar_sim.yaml", out_dir=tempfile.mkdtemp(),
+        ...                      plot=False)
+        >>> study = ocm.open(run.h5_path)
+        >>> study.summary() == run.summary
+        True
+        """
         from ..sweeps.simulation import case_summary
         return {"name": self.config.name,
                 "cases": [case_summary(r, s) for r, s in zip(self.runs, self.results)]}
 
     def save(self, path) -> Path:
-        """Write the HDF5 file ``ocmsweep simulate`` writes (atomically)."""
+        """Write the HDF5 file ``ocmsweep simulate`` writes (atomically).
+
+        Parameters
+        ----------
+        path : str or Path
+            Target file (its folder must exist).
+
+        Returns
+        -------
+        Path
+
+        Examples
+        --------
+        >>> import ocmsweep as ocm, tempfile
+        >>> from ocmsweep.workflows.simulate import simulate_cases
+        >>> run = simulate_cases(config="configs/scalar_sim.yaml", out_dir=tempfile.mkdtemp(),
+        ...                      plot=False)
+        >>> study = ocm.open(run.h5_path)
+        >>> ocm.open(study.save(run.h5_path.with_name("copy.h5"))).names == study.names
+        True
+        """
         from ..io.simulation import write_simulation
         return write_simulation(self.config.name, _config_yaml(self.config), self.runs,
                                 self.results, path, summary=self.summary())
 
     def plot(self):
-        """Output, input and ‖K‖ against time, the cases overlaid; nothing is written."""
+        """Output, input and ‖K‖ against time, the cases overlaid; nothing is written.
+
+        Returns
+        -------
+        matplotlib.figure.Figure
+
+        Examples
+        --------
+        >>> import ocmsweep as ocm, tempfile
+        >>> from ocmsweep.workflows.simulate import simulate_cases
+        >>> run = simulate_cases(config="configs/scalar_sim.yaml", out_dir=tempfile.mkdtemp(),
+        ...                      plot=False)
+        >>> study = ocm.open(run.h5_path)
+        >>> type(study.plot()).__name__
+        'Figure'
+        """
         from ..plots.simulation import cases_figure
         return cases_figure(self.config.name, self.runs, self.results)
 
@@ -790,13 +973,41 @@ class LyapunovStudy(RegionStudy):
     """
 
     def summary(self) -> dict:
-        """The JSON summary of ``ocmsweep lyapunov --json`` (docs/json/lyapunov.schema.json)."""
+        """The JSON summary of ``ocmsweep lyapunov --json`` (docs/json/lyapunov.schema.json).
+
+        Returns
+        -------
+        dict
+
+        Examples
+        --------
+        >>> import ocmsweep as ocm
+        >>> ocm.lyapunov("configs/scalar.yaml").summary()["scenarios"][0]["nu_x_range"]
+        [0.0, None]
+        """
         from ..workflows.lyapunov import lyapunov_summary
         return lyapunov_summary(self.result)
 
     def save(self, path) -> Path:
         """Write the region HDF5 file with the ``lyapunov_*`` variables (atomically); its
-        ``summary_json`` is :meth:`summary` and ``ocm.open`` returns a ``LyapunovStudy``."""
+        ``summary_json`` is :meth:`summary` and ``ocm.open`` returns a ``LyapunovStudy``.
+
+        Parameters
+        ----------
+        path : str or Path
+            Target file (its folder must exist).
+
+        Returns
+        -------
+        Path
+
+        Examples
+        --------
+        >>> import ocmsweep as ocm, tempfile, pathlib
+        >>> s = ocm.lyapunov("configs/scalar.yaml")
+        >>> type(ocm.open(s.save(pathlib.Path(tempfile.mkdtemp()) / "l.h5"))).__name__
+        'LyapunovStudy'
+        """
         from ..io.hdf5 import write_region
 
         def mark(f):
@@ -804,7 +1015,23 @@ class LyapunovStudy(RegionStudy):
         return write_region(self.result, path, summary=self.summary(), extra=mark)
 
     def to_json(self, out_dir) -> Path:
-        """Write ``<out_dir>/<name>_lyapunov.json`` (what ``ocmsweep lyapunov`` writes)."""
+        """Write ``<out_dir>/<name>_lyapunov.json`` (what ``ocmsweep lyapunov`` writes).
+
+        Parameters
+        ----------
+        out_dir : str or Path
+            Output directory (created if missing).
+
+        Returns
+        -------
+        Path
+
+        Examples
+        --------
+        >>> import ocmsweep as ocm, tempfile
+        >>> ocm.lyapunov("configs/scalar.yaml").to_json(tempfile.mkdtemp()).name
+        'scalar_lyapunov.json'
+        """
         from ..workflows.lyapunov import write_lyapunov_json
         return write_lyapunov_json(self.summary(), out_dir)
 
@@ -816,4 +1043,137 @@ class LyapunovStudy(RegionStudy):
                  f"exact intervals of A_cl∞, {n} scenario{'s' * (n != 1)}")
         (table,), _ = lyapunov_tables(self.summary())
         headers, rows = table_text(table)
+        return title, headers, rows
+
+
+@dataclass(frozen=True, repr=False)
+class TransientStudy(Study):
+    """Transient metrics over a (τ, Γ scale, ν) grid of simulations (``ocm.transient``).
+
+    Attributes
+    ----------
+    config : Config
+        The validated config (its ``transient`` section).
+    result : TransientResult
+        ``metrics[name]`` over (tau, gamma_scale, nu).
+
+    Examples
+    --------
+    >>> import ocmsweep as ocm
+    >>> cfg = ocm.parse_config({"name": "t",
+    ...     "model": {"A": [[1.0]], "B": [[-3.0]], "C": [[1.0]]},
+    ...     "transient": {"run": {"gamma_x": 10.0, "gamma_y": 10.0, "x0": [1.0],
+    ...                           "t_final": 5.0}, "nu": [0.0, 1.0], "gamma_scale": [1.0],
+    ...                   "tau": [0.0]}})
+    >>> t = ocm.transient(cfg)
+    >>> t.to_xarray()["settled"].values.tolist()
+    [[[True, True]]]
+    """
+
+    config: Optional[Config]
+    result: object
+
+    def data(self):
+        """The declared variables (:func:`ocmsweep.io.declarations.transient_data`).
+
+        Returns
+        -------
+        ResultData
+
+        Examples
+        --------
+        >>> import ocmsweep as ocm
+        >>> cfg = ocm.parse_config({"name": "t",
+        ...     "model": {"A": [[1.0]], "B": [[-3.0]], "C": [[1.0]]},
+        ...     "transient": {"run": {"gamma_x": 10.0, "gamma_y": 10.0, "x0": [1.0],
+        ...                           "t_final": 5.0}, "nu": [0.0, 1.0], "gamma_scale": [1.0],
+        ...                   "tau": [0.0]}})
+        >>> t = ocm.transient(cfg)
+        >>> t.data().variable("settling_time").units
+        's'
+        """
+        from ..io.declarations import transient_data
+        return transient_data(self.result)
+
+    def summary(self) -> dict:
+        """The JSON summary of ``ocmsweep transient --json``.
+
+        Returns
+        -------
+        dict
+
+        Examples
+        --------
+        >>> import ocmsweep as ocm
+        >>> cfg = ocm.parse_config({"name": "t",
+        ...     "model": {"A": [[1.0]], "B": [[-3.0]], "C": [[1.0]]},
+        ...     "transient": {"run": {"gamma_x": 10.0, "gamma_y": 10.0, "x0": [1.0],
+        ...                           "t_final": 5.0}, "nu": [0.0, 1.0], "gamma_scale": [1.0],
+        ...                   "tau": [0.0]}})
+        >>> t = ocm.transient(cfg)
+        >>> t.summary()["axes"]["nu"]
+        [0.0, 1.0]
+        """
+        from ..workflows.simulate import transient_summary
+        return transient_summary(self.result)
+
+    def save(self, path) -> Path:
+        """Write the HDF5 file ``ocmsweep transient`` writes (atomically).
+
+        Parameters
+        ----------
+        path : str or Path
+            Target file (its folder must exist).
+
+        Returns
+        -------
+        Path
+
+        Examples
+        --------
+        >>> import ocmsweep as ocm
+        >>> cfg = ocm.parse_config({"name": "t",
+        ...     "model": {"A": [[1.0]], "B": [[-3.0]], "C": [[1.0]]},
+        ...     "transient": {"run": {"gamma_x": 10.0, "gamma_y": 10.0, "x0": [1.0],
+        ...                           "t_final": 5.0}, "nu": [0.0, 1.0], "gamma_scale": [1.0],
+        ...                   "tau": [0.0]}})
+        >>> t = ocm.transient(cfg)
+        >>> import tempfile, pathlib
+        >>> ocm.open(t.save(pathlib.Path(tempfile.mkdtemp()) / "t.h5")).summary() == t.summary()
+        True
+        """
+        from ..io.simulation import write_transient
+        return write_transient(self.result, path, summary=self.summary())
+
+    def plot(self):
+        """The metrics against ν, one panel row per τ; nothing is written.
+
+        Returns
+        -------
+        matplotlib.figure.Figure
+
+        Examples
+        --------
+        >>> import ocmsweep as ocm
+        >>> cfg = ocm.parse_config({"name": "t",
+        ...     "model": {"A": [[1.0]], "B": [[-3.0]], "C": [[1.0]]},
+        ...     "transient": {"run": {"gamma_x": 10.0, "gamma_y": 10.0, "x0": [1.0],
+        ...                           "t_final": 5.0}, "nu": [0.0, 1.0], "gamma_scale": [1.0],
+        ...                   "tau": [0.0]}})
+        >>> t = ocm.transient(cfg)
+        >>> type(t.plot()).__name__
+        'Figure'
+        """
+        from ..plots.simulation import transient_figure
+        return transient_figure(self.result)
+
+    def _headline(self):
+        from ..io.tables import table_text
+        from ..workflows.simulate import transient_tables
+        r = self.result
+        title = (f"TransientStudy {r.name!r}: transient metrics over {r.tau.size} τ × "
+                 f"{r.gamma_scale.size} Γ scale × {r.nu.size} ν")
+        out = transient_tables(self.summary())
+        tables = out[0] if isinstance(out, tuple) else out
+        headers, rows = table_text(tables[0])
         return title, headers, rows

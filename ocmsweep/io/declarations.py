@@ -38,7 +38,8 @@ __all__ = ["region_data", "delay_data", "flutter_data", "simulation_data", "case
            "region_from_data", "delay_from_data", "flutter_from_data", "axis_variable",
            "BOUND_LABELS", "MAX_NU_STATUS", "AXIS_LABELS", "common_attrs", "LABELS",
            "REGION_COLUMNS", "DELAY_COLUMNS", "AIRCRAFT_COLUMNS", "WING_COLUMNS",
-           "SIMULATION_COLUMNS", "CASE_OUTCOMES", "max_nu_status", "case_from_data"]
+           "SIMULATION_COLUMNS", "CASE_OUTCOMES", "max_nu_status", "case_from_data",
+           "transient_data", "transient_from_data", "TRANSIENT_LABELS"]
 
 #: Labels of the ``bound`` axis of interval variables.
 BOUND_LABELS = ("lower", "upper")
@@ -66,7 +67,8 @@ LABELS = {
     "status": "status",
     # flutter
     "n_modes": "modes", "altitude_ft": "altitude [ft]", "flutter_mach": "flutter Mach",
-    "flutter_omega": "flutter ω [rad/s]", "density": "ρ [kg/m³]", "flutter_speed": "flutter speed [m/s]",
+    "flutter_omega": "flutter ω [rad/s]", "density": "ρ [kg/m³]",
+    "flutter_speed": "flutter speed [m/s]",
     "divergence_speed": "divergence speed [m/s]",
     # simulation (one row per case)
     "case": "case", "tau": "τ [s]", "gamma_scale": "Γ scale", "gamma_x_norm": "‖Γ_x‖",
@@ -99,6 +101,19 @@ def _labelled(d: ResultData, columns) -> ResultData:
 def common_attrs(kind: str, name: str, config_yaml: str) -> dict:
     """The attributes every result carries (``title``, ``name``, ``kind``, ``config_yaml``).
 
+    Parameters
+    ----------
+    kind : str
+        Result kind (``region``, ``delay_margin``, ...).
+    name : str
+        The study's name.
+    config_yaml : str
+        The resolved config as YAML text.
+
+    Returns
+    -------
+    dict
+
     Examples
     --------
     >>> common_attrs("region", "demo", "name: demo")["title"]
@@ -110,6 +125,15 @@ def common_attrs(kind: str, name: str, config_yaml: str) -> dict:
 
 def axis_variable(a: ResolvedAxis) -> Variable:
     """A sweep axis as an index coordinate: short ``long_name``, the long one as description.
+
+    Parameters
+    ----------
+    a : ResolvedAxis
+        A config axis (values, units, long name).
+
+    Returns
+    -------
+    Variable
 
     Examples
     --------
@@ -147,6 +171,17 @@ def _bool(name, dims, values, long_name, description,
 
 def max_nu_status(nu_diagonal_stable: np.ndarray, nu_top: float) -> tuple[float, int]:
     """``(max_stable_nu, status)`` of one scenario (see the module docstring).
+
+    Parameters
+    ----------
+    nu_diagonal_stable : ndarray, shape (k, 2)
+        Exact stable intervals of the diagonal nu.
+    nu_top : float
+        Largest swept nu (the value where unbounded).
+
+    Returns
+    -------
+    tuple of (float, int)
 
     Examples
     --------
@@ -360,6 +395,15 @@ def _lyapunov_vars(r: RegionResult, extra: list) -> list:
 def region_from_data(d: ResultData) -> RegionResult:
     """Rebuild a :class:`RegionResult` from :func:`region_data` as a file holds it.
 
+    Parameters
+    ----------
+    d : ResultData
+        What :func:`region_data` declared, as read from a file.
+
+    Returns
+    -------
+    RegionResult
+
     Examples
     --------
     >>> from ocmsweep.config.spec import parse_config
@@ -444,6 +488,15 @@ def delay_data(r: DelayResult) -> ResultData:
     ``delay_margin`` [s], ``omega`` [rad/s] and the flag ``status`` over (extra axes…, ``nu``)
     or (…, ``nu_y``, ``nu_x``) for a full grid.
 
+    Parameters
+    ----------
+    r : DelayResult
+        A delay-margin sweep (:func:`ocmsweep.sweeps.delay.run_delay`).
+
+    Returns
+    -------
+    ResultData
+
     Examples
     --------
     >>> from ocmsweep.config.spec import parse_config
@@ -483,7 +536,17 @@ def delay_data(r: DelayResult) -> ResultData:
 
 
 def delay_from_data(d: ResultData) -> DelayResult:
-    """Rebuild a :class:`DelayResult` from :func:`delay_data` as a file holds it."""
+    """Rebuild a :class:`DelayResult` from :func:`delay_data` as a file holds it.
+
+    Parameters
+    ----------
+    d : ResultData
+        What :func:`delay_data` declared, as read from a file.
+
+    Returns
+    -------
+    DelayResult
+    """
     dims = list(d.variable("delay_margin").dims)
     full = "nu_x" in dims and "nu_y" in dims
     nu_names = ["nu_x", "nu_y"] if full else dims[-1:]
@@ -521,6 +584,15 @@ def flutter_data(r) -> ResultData:
     (``n_modes``, ``altitude_ft``) (Fig. 11).  Wing: ``growth_rate`` over ``speed`` [m/s];
     ``flutter_speed``, ``flutter_omega``, ``divergence_speed`` as attributes (NaN: not in the
     speed range) with ``flutter_found`` and ``divergence_found``.
+
+    Parameters
+    ----------
+    r : WingFlutterResult or AircraftFlutterResult
+        The flutter sweep.
+
+    Returns
+    -------
+    ResultData
 
     Examples
     --------
@@ -566,7 +638,17 @@ def flutter_data(r) -> ResultData:
 
 
 def flutter_from_data(d: ResultData):
-    """Rebuild a wing or aircraft flutter result from :func:`flutter_data`."""
+    """Rebuild a wing or aircraft flutter result from :func:`flutter_data`.
+
+    Parameters
+    ----------
+    d : ResultData
+        What :func:`flutter_data` declared, as read from a file.
+
+    Returns
+    -------
+    WingFlutterResult or AircraftFlutterResult
+    """
     a = d.attrs
     if "mach" in d:
         return AircraftFlutterResult(
@@ -615,6 +697,21 @@ def simulation_data(name: str, config_yaml: str, runs, results) -> ResultData:
     ``xarray.open_dataset(file)`` shows it; each case's histories are in the group
     ``cases/<name>`` (:func:`case_data`).
 
+    Parameters
+    ----------
+    name : str
+        Config name.
+    config_yaml : str
+        Resolved config as YAML text.
+    runs : list of ResolvedRun
+        The cases.
+    results : list of SimulationResult
+        Their simulations, same order.
+
+    Returns
+    -------
+    ResultData
+
     Examples
     --------
     >>> from ocmsweep.config.spec import parse_config
@@ -660,6 +757,17 @@ def case_data(run, res) -> ResultData:
     ``x`` (Eq. 1), ``x_hat`` (Eq. 2), ``x_ref`` (Eq. 4), ``e`` (tracking error), ``y``,
     ``u`` (commanded, Eq. 5), ``u_applied``, ``K_x`` (Eq. 6), ``K_y`` (Eq. 7) and
     ``state_norm``; the case's parameters and outcome as attributes.
+
+    Parameters
+    ----------
+    run : ResolvedRun
+        The case.
+    res : SimulationResult
+        Its simulation (the first batch member is declared).
+
+    Returns
+    -------
+    ResultData
     """
     n_p = res.x.shape[2]
     n, p, m = res.x_hat.shape[2], res.y.shape[2], res.u.shape[2]
@@ -721,6 +829,15 @@ def case_data(run, res) -> ResultData:
 def case_from_data(d: ResultData):
     """Rebuild the :class:`~ocmsweep.core.simulate.SimulationResult` of one case (batch 1).
 
+    Parameters
+    ----------
+    d : ResultData
+        What :func:`case_data` declared, as read from a file.
+
+    Returns
+    -------
+    SimulationResult
+
     Examples
     --------
     >>> from ocmsweep.config.spec import parse_config
@@ -764,3 +881,91 @@ def case_from_data(d: ResultData):
         diverged_norm=one("diverged_norm"), frozen_eigenvalues=eig.reshape(1, -1),
         frozen_abscissa=one("frozen_abscissa"), method=str(a.get("method", "fixed")),
         stats={str(k): v for k, v in dict(stats).items()}, convergence=conv)
+
+
+# ---- transient ------------------------------------------------------------------------------
+
+#: Short labels of the transient metrics (their explanations: TRANSIENT_METRICS).
+TRANSIENT_LABELS = {"peak_abs_u": "peak |u|", "peak_abs_y": "peak |y|",
+                    "settling_time": "settling time", "control_activity": "control activity",
+                    "final_gain_norm": "final gain norm", "growth_rate": "growth rate",
+                    "diverged": "diverged", "step_change": "step change"}
+
+
+def transient_data(r) -> ResultData:
+    """The declared variables of a transient map: every metric over (``tau``,
+    ``gamma_scale``, ``nu``), ``diverged`` as a boolean, and the flag ``settled`` (False
+    where ``settling_time`` is inf: unstable, diverged or not settled by the end).
+
+    Parameters
+    ----------
+    r : TransientResult
+        A transient map (:func:`ocmsweep.sweeps.simulation.run_transient`).
+
+    Returns
+    -------
+    ResultData
+
+    Examples
+    --------
+    >>> from ocmsweep.config.spec import parse_config
+    >>> from ocmsweep.sweeps.simulation import run_transient
+    >>> cfg = parse_config({"name": "t", "model": {"A": [[1.0]], "B": [[-3.0]], "C": [[1.0]]},
+    ...     "transient": {"run": {"gamma_x": 10.0, "gamma_y": 10.0, "x0": [1.0],
+    ...                           "t_final": 5.0}, "nu": [0.0, 1.0], "gamma_scale": [1.0],
+    ...                   "tau": [0.0]}})
+    >>> d = transient_data(run_transient(cfg, jobs=1))
+    >>> d.variable("settling_time").dims, d["settled"].tolist()
+    (('tau', 'gamma_scale', 'nu'), [[[True, True]]])
+    """
+    from ..sweeps.simulation import TRANSIENT_METRICS
+    coords = (Variable("tau", ("tau",), np.asarray(r.tau, dtype=float), "s", "delay tau",
+                       "input delay tau at plant and observer inputs"),
+              Variable("gamma_scale", ("gamma_scale",), np.asarray(r.gamma_scale, dtype=float),
+                       "1", "Gamma scale", "factor on Gamma_x and Gamma_y"),
+              Variable("nu", ("nu",), np.asarray(r.nu, dtype=float), "1", "nu",
+                       "OCM parameter nu = nu_x = nu_y (0: MRAC)"))
+    dims = ("tau", "gamma_scale", "nu")
+    data = []
+    for k, (units, text) in TRANSIENT_METRICS.items():
+        v = np.asarray(r.metrics[k])
+        if k == "diverged":
+            data.append(_bool(k, dims, v.astype(bool), TRANSIENT_LABELS[k], text,
+                              ("bounded", "diverged")))
+        else:
+            data.append(Variable(k, dims, v.astype(float), units, TRANSIENT_LABELS[k], text))
+    data.append(_bool("settled", dims, np.isfinite(np.asarray(r.metrics["settling_time"])),
+                      "settled", "False where settling_time is inf (unstable, diverged or not "
+                      "settled by the end of the run)", ("not_settled", "settled")))
+    attrs = {**common_attrs("transient", r.name, r.config_yaml),
+             "settling_fraction": float(r.settling_fraction),
+             "activity_frequency_hz": float(r.activity_frequency),
+             "n_batches": int(r.n_batches), "params_json": json.dumps(r.params, default=str)}
+    return ResultData("transient", coords, tuple(data), attrs)
+
+
+def transient_from_data(d: ResultData):
+    """Rebuild a :class:`~ocmsweep.sweeps.simulation.TransientResult` from
+    :func:`transient_data`.
+
+    Parameters
+    ----------
+    d : ResultData
+        What :func:`transient_data` declared, as read from a file.
+
+    Returns
+    -------
+    TransientResult
+    """
+    from ..sweeps.simulation import TRANSIENT_METRICS, TransientResult
+    a = d.attrs
+    metrics = {k: np.asarray(d[k], dtype=float) for k in TRANSIENT_METRICS}
+    params = json.loads(str(a.get("params_json", "{}")))
+    return TransientResult(name=str(a["name"]), config_yaml=str(a["config_yaml"]),
+                           tau=np.asarray(d["tau"], dtype=float),
+                           gamma_scale=np.asarray(d["gamma_scale"], dtype=float),
+                           nu=np.asarray(d["nu"], dtype=float), metrics=metrics,
+                           settling_fraction=float(a["settling_fraction"]),
+                           activity_frequency=float(a["activity_frequency_hz"]),
+                           n_batches=int(a["n_batches"]),
+                           params=params if isinstance(params, dict) else {})

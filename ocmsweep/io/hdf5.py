@@ -612,7 +612,15 @@ def write_common_attrs(f, kind: str, name: str, config_yaml: str) -> None:
 
 def write_result_data(f, data) -> None:
     """Write a declared result (:class:`~ocmsweep.io.variables.ResultData`) and the common
-    attributes of :func:`write_common_attrs` to the open file or group ``f``."""
+    attributes of :func:`write_common_attrs` to the open file or group ``f``.
+
+    Parameters
+    ----------
+    f : h5py.File or h5py.Group
+        Open, writable file or group.
+    data : ResultData
+        The declared result (:mod:`ocmsweep.io.declarations`).
+    """
     write_common_attrs(f, data.kind, data.attrs["name"], data.attrs["config_yaml"])
     data.write(f)
 

@@ -13,13 +13,14 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from ..errors import ConfigError
-from .declarations import case_from_data, delay_from_data, flutter_from_data, region_from_data
+from .declarations import (case_from_data, delay_from_data, flutter_from_data, region_from_data,
+                           transient_from_data)
 from .variables import MAX_READ_ELEMENTS, read_data
 
 __all__ = ["StoredResult", "read_result", "READABLE_KINDS", "MAX_CASES"]
 
 #: Result kinds :func:`read_result` rebuilds.
-READABLE_KINDS = ("region", "delay_margin", "flutter", "simulation")
+READABLE_KINDS = ("region", "delay_margin", "flutter", "simulation", "transient")
 
 #: Largest number of simulation cases read from one file.
 MAX_CASES = 10_000
@@ -32,13 +33,14 @@ class StoredResult:
     Attributes
     ----------
     kind : str
-        ``region``, ``delay_margin``, ``flutter`` or ``simulation``.
+        ``region``, ``delay_margin``, ``flutter``, ``simulation`` or ``transient``.
     name : str
         The study's name.
     config_yaml : str
         The resolved config the file was computed from.
     result : object
-        ``RegionResult``, ``DelayResult``, a flutter result, or for ``simulation`` a dict
+        ``RegionResult``, ``DelayResult``, a flutter result, ``TransientResult``, or for
+        ``simulation`` a dict
         case name → ``SimulationResult`` (file order).
     study : str
         The file's ``study`` attribute (``lyapunov``: a Lyapunov study), else ``""``.
@@ -111,6 +113,8 @@ def read_result(path, *, max_elements: int = MAX_READ_ELEMENTS) -> StoredResult:
                 result = delay_from_data(data)
             elif kind == "flutter":
                 result = flutter_from_data(data)
+            elif kind == "transient":
+                result = transient_from_data(data)
             else:
                 cases = f["cases"]
                 if len(cases) > MAX_CASES:

@@ -19,11 +19,10 @@ import json
 from pathlib import Path
 
 import h5py
-import numpy as np
 
-from .declarations import case_data, simulation_data
-from .hdf5 import atomic_path, write_common_attrs, write_result_data, write_scale, write_variable
-from ..sweeps.simulation import TRANSIENT_METRICS, ResolvedRun, TransientResult
+from .declarations import case_data, simulation_data, transient_data
+from .hdf5 import atomic_path, write_result_data
+from ..sweeps.simulation import ResolvedRun, TransientResult
 from ..core.simulate import SimulationResult
 
 __all__ = ["write_simulation", "write_transient"]
@@ -119,8 +118,8 @@ def write_transient(result: TransientResult, path, *, summary: dict | None = Non
 
     Scales ``tau`` [s], ``gamma_scale`` and ``nu`` (``nu = nu_x = nu_y``, 0: MRAC); one
     dataset per metric of :data:`~ocmsweep.sweeps.simulation.TRANSIENT_METRICS` over
-    (``tau``, ``gamma_scale``, ``nu``) with its units and description (``diverged`` as an
-    int8 flag); file attributes ``settling_fraction``, ``activity_frequency_hz``,
+    (``tau``, ``gamma_scale``, ``nu``) with its units and description (``diverged`` and
+    ``settled`` as booleans: :func:`~ocmsweep.io.declarations.transient_data`); file attributes ``settling_fraction``, ``activity_frequency_hz``,
     ``n_batches``, ``summary_json`` and those of :func:`~ocmsweep.io.hdf5.write_common_attrs`.
 
     Parameters
@@ -166,32 +165,7 @@ def write_transient(result: TransientResult, path, *, summary: dict | None = Non
     path = Path(path)
     with atomic_path(path) as tmp:
         with h5py.File(tmp, "w") as f:
-            write_common_attrs(f, "transient", result.name, result.config_yaml)
-            f.attrs["settling_fraction"] = result.settling_fraction
-            f.attrs["activity_frequency_hz"] = result.activity_frequency
-            f.attrs["n_batches"] = result.n_batches
+            write_result_data(f, transient_data(result))
             if summary is not None:
                 f.attrs["summary_json"] = json.dumps(summary, allow_nan=False)
-            write_scale(f, "tau", result.tau, "s", "delay tau",
-                        description="input delay tau at plant and observer inputs")
-            write_scale(f, "gamma_scale", result.gamma_scale, "1", "Gamma scale",
-                        description="factor on Gamma_x and Gamma_y")
-            write_scale(f, "nu", result.nu, "1", "nu",
-                        description="OCM parameter nu = nu_x = nu_y (0: MRAC)")
-            dims = ["tau", "gamma_scale", "nu"]
-            for k, (units, text) in TRANSIENT_METRICS.items():
-                v = result.metrics[k]
-                extra = {}
-                if k == "diverged":
-                    v = v.astype(np.int8)
-                    extra = dict(flag_values=np.array([0, 1], dtype=np.int8),
-                                 flag_meanings="bounded diverged")
-                write_variable(f, k, v, dims, units, _METRIC_LABELS.get(k, k.replace("_", " ")),
-                               description=text, **extra)
     return path
-
-
-_METRIC_LABELS = {"peak_abs_u": "peak |u|", "peak_abs_y": "peak |y|",
-                  "settling_time": "settling time", "control_activity": "control activity",
-                  "final_gain_norm": "final gain norm", "growth_rate": "growth rate",
-                  "diverged": "diverged"}

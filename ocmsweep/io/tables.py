@@ -181,6 +181,17 @@ def declared_column(name: str, fmt: Callable[[Any], str] | None = None) -> Colum
 def table_text(table: TableData, max_rows: int | None = None) -> tuple[list, list]:
     """Headers and rows of text of ``table`` (cells through each column's ``fmt``).
 
+    Parameters
+    ----------
+    table : TableData
+        The table.
+    max_rows : int, optional
+        Rows kept (default all).
+
+    Returns
+    -------
+    headers, rows : list of str, list of list of str
+
     Examples
     --------
     >>> table_text(TableData("t", [Column("ν", "nu")], [[0.5], [math.inf]]))

@@ -142,7 +142,17 @@ class ResultData:
         return any(v.name == name for v in self.coords + self.data_vars)
 
     def variable(self, name: str) -> Variable:
-        """The declared variable or coordinate ``name`` (KeyError if absent)."""
+        """The declared variable or coordinate ``name`` (KeyError if absent).
+
+        Parameters
+        ----------
+        name : str
+            Variable or coordinate name.
+
+        Returns
+        -------
+        Variable
+        """
         for v in self.coords + self.data_vars:
             if v.name == name:
                 return v

@@ -25,7 +25,8 @@ from ..sweeps.lock import result_lock
 from ..sweeps.resumable import make_backend, run_resumable, write_then_summary
 
 __all__ = ["SimulateRun", "VerifyRun", "TransientRun", "simulate_cases", "verify",
-           "transient", "verify_summary", "transient_summary", "simulate_tables"]
+           "transient", "verify_summary", "transient_summary", "simulate_tables",
+           "transient_tables"]
 
 
 @dataclass(frozen=True)
@@ -494,3 +495,76 @@ def simulate_tables(s: dict) -> list:
              c["diverged_time"] if c["diverged"] else None, c["dt"], c.get("convergence")]
             for c in s["cases"]]
     return [TableData(f"{s['name']}: adaptive-loop simulations", cols, rows)]
+
+
+def transient_tables(s: dict):
+    """One row per (τ, Γ scale, ν) point; counts of diverged/unstable points as a note.
+
+    Columns: τ [s], Γ scale, ν, then one per metric of the points (peak |u|, peak |y|,
+    settling time [s], control activity, final ‖K‖, growth rate [1/s], diverged).
+
+    Parameters
+    ----------
+    s : dict
+        The summary of :func:`ocmsweep.workflows.simulate.transient_summary`: ``name``,
+        ``axes`` (``tau``, ``gamma_scale``, ``nu``) and ``points``, each with ``tau``,
+        ``gamma_scale``, ``nu`` and the metrics (``None``: not finite / not reached).
+
+    Returns
+    -------
+    tables : list of TableData
+        One table, titled ``"NAME: transient metrics"``.
+    notes : list of str
+        One line: the grid size and how many points diverged or are unstable (growth
+        rate >= 0 or none).
+
+    Examples
+    --------
+    The scalar system with Γ = 100 for 2 s at ν = 0 and ν = 1 (nothing written):
+
+    >>> from ocmsweep import parse_config
+    >>> from ocmsweep.workflows.simulate import transient
+    >>> cfg = parse_config({"name": "tiny", "model": {"A": [[1.0]], "B": [[-3.0]], "C": [[1.0]]},
+    ...     "transient": {"run": {"gamma_x": 100.0, "gamma_y": 100.0, "x0": [1.0],
+    ...                           "t_final": 2.0},
+    ...                   "nu": [0.0, 1.0], "gamma_scale": [1.0], "tau": [0.0]}})
+    >>> (table,), notes = transient_tables(transient(config=cfg, write=False, jobs=1).summary)
+    >>> [c.header for c in table.columns]
+    ['τ [s]', 'Γ scale', 'ν', 'peak |u|', 'peak |y|', 'settling [s]', 'activity', '‖K‖ final', 'growth [1/s]', 'diverged', 'change vs 2 dt', 'converged']
+    >>> for row in table.rows:
+    ...     print([c.fmt(v) for c, v in zip(table.columns, row)][:10])
+    ['0', '1', '0', '0.9517', '1.035', '—', '0.004377', '0.7838', '-1.38', 'no']
+    ['0', '1', '1', '0.6643', '1.043', '—', '0.004967', '0.8642', '-1.42', 'no']
+    >>> [row[-1] for row in table.rows]                    # within 1 % at half the step
+    [True, True]
+    >>> notes[0]
+    '1 τ × 1 Γ scale × 2 ν = 2 points; diverged: 0; unstable (growth ≥ 0 or diverged): 0'
+
+    """
+    pts = s["points"]
+    keys = [k for k in (pts[0] if pts else {}) if k not in ("tau", "gamma_scale", "nu")]
+    cols = ([Column("τ [s]", "tau", lambda v: f"{v:g}"),
+             Column("Γ scale", "gamma_scale", lambda v: f"{v:g}"),
+             Column("ν", "nu", lambda v: f"{v:g}")]
+            + [Column(_METRIC_HEADERS.get(k, k), k, lambda v: num_text(v, ".4g")) for k in keys])
+    rows = [[p["tau"], p["gamma_scale"], p["nu"], *[p[k] for k in keys]] for p in pts]
+    ax = s["axes"]
+    n_div = sum(1 for p in pts if p.get("diverged"))
+    n_uns = sum(1 for p in pts if p.get("growth_rate") is None or p["growth_rate"] >= 0)
+    notes = [f"{len(ax['tau'])} τ × {len(ax['gamma_scale'])} Γ scale × {len(ax['nu'])} ν = "
+             f"{len(pts)} points; diverged: {n_div}; unstable (growth ≥ 0 or diverged): {n_uns}"]
+    cv = s.get("convergence")
+    if cv is None:
+        notes.append("convergence: not checked (--no-check)")
+    else:
+        worst = cv["max_relative_change"]
+        notes.append(f"convergence (each batch also run at twice its step): largest change "
+                     f"{'a verdict flip' if worst is None else f'{100 * worst:.2g} %'}; "
+                     f"{cv['n_not_converged']} point(s) NOT CONVERGED (> 1 %)")
+    return [TableData(f"{s['name']}: transient metrics", cols, rows)], notes
+
+
+_METRIC_HEADERS = {"peak_abs_u": "peak |u|", "peak_abs_y": "peak |y|",
+                   "settling_time": "settling [s]", "control_activity": "activity",
+                   "final_gain_norm": "‖K‖ final", "growth_rate": "growth [1/s]",
+                   "step_change": "change vs 2 dt"}
