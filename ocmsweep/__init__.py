@@ -24,7 +24,7 @@ _LAZY = {
                            "delay_margin", "flutter", "flutter_suppression", "lyapunov",
                            "model_export", "region", "simulate", "transient", "verify",
                            "tune", "TuneStudy", "open", "SimulationCases", "Study",
-                           "LyapunovStudy", "TransientStudy")},
+                           "LyapunovStudy", "TransientStudy", "VerifyStudy")},
     **{n: ".config" for n in ("Config", "load_config", "parse_config")},
     **{n: ".models" for n in ("LinearModel", "perturb")},
     "models": ".models",
@@ -49,8 +49,8 @@ def __dir__():
 __all__ = ["region", "delay_margin", "simulate", "flutter", "perturb", "load_config",
            "parse_config", "Config", "LinearModel", "models", "lyapunov", "verify", "transient",
            "flutter_suppression", "model_export", "RegionStudy", "DelayStudy", "SimulationStudy",
-           "FlutterStudy", "SimulationCases", "LyapunovStudy", "TransientStudy", "Study", "tune",
-           "TuneStudy", "ConfigError", "DesignError", "OcmSweepError"]
+           "FlutterStudy", "SimulationCases", "LyapunovStudy", "TransientStudy", "VerifyStudy",
+           "Study", "tune", "TuneStudy", "ConfigError", "DesignError", "OcmSweepError"]
 # ``ocm.open`` is public but left out of ``__all__``: ``from ocmsweep import *`` must not
 # shadow the built-in ``open``.
 _PUBLIC = set(__all__) | {"open", "__version__"}

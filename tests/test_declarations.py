@@ -274,3 +274,19 @@ def test_open_reads_a_cli_file_with_several_cases(tmp_path):
     assert study.summary() == json.loads(json.dumps(run.summary))
     first = study[study.names[0]]
     np.testing.assert_array_equal(first.y, run.results[0].y[0])
+
+
+def test_verify_study_is_the_cli_summary(tmp_path):
+    """ocm.verify gives the summary ocmsweep verify prints and writes (same JSON file)."""
+    cfg = CONFIGS / "scalar_sim.yaml"
+    v = ocm.verify(cfg)
+    res = CliRunner().invoke(app, ["verify", str(cfg), "--out", str(tmp_path), "--json",
+                                   "--no-progress", "--jobs", "1"])
+    cli = json.loads(res.stdout)
+    cli.pop("files")
+    assert v.summary() == cli
+    assert json.loads(v.to_json(tmp_path / "api").read_text()) == cli
+    assert len(repr(v).splitlines()) <= 15 and "VerifyStudy" in repr(v)
+    assert v.n_failed == cli["n_failed"] == 0
+    with pytest.raises(TypeError, match="summary"):
+        v.to_xarray()

@@ -10,11 +10,11 @@ from .commands import flutter_suppression, lyapunov, model_export, transient, ve
 from .configure import build_config
 from .files import open  # noqa: A004
 from .results import (DelayStudy, FlutterStudy, LyapunovStudy, RegionStudy, SimulationCases,
-                      SimulationStudy, Study, TransientStudy)
+                      SimulationStudy, Study, TransientStudy, VerifyStudy)
 from .studies import delay_margin, flutter, region, simulate
 from .tune import TuneStudy, tune
 
 __all__ = ["region", "delay_margin", "simulate", "flutter", "lyapunov", "verify", "transient",
            "flutter_suppression", "model_export", "build_config", "RegionStudy", "DelayStudy",
            "SimulationStudy", "SimulationCases", "FlutterStudy", "LyapunovStudy",
-           "TransientStudy", "Study", "tune", "TuneStudy"]
+           "TransientStudy", "VerifyStudy", "Study", "tune", "TuneStudy"]

@@ -57,8 +57,9 @@ def verify(config, *, jobs: int = 1, progress: Optional[Callable[[int, int], Non
 
     Returns
     -------
-    VerifyRun
-        ``result`` (cases, boundaries, ``n_failed``) and a JSON-ready ``summary``.
+    VerifyStudy
+        ``result`` (cases, boundaries, ``n_failed``), ``summary()`` (the JSON of
+        ``ocmsweep verify``), ``to_json(out_dir)``, a short ``repr``.
 
     Examples
     --------
@@ -67,8 +68,12 @@ def verify(config, *, jobs: int = 1, progress: Optional[Callable[[int, int], Non
     >>> run.result.n_failed                            # doctest: +SKIP
     0
     """
+    from ..config.spec import Config, load_config
     from ..workflows.simulate import verify as run
-    return run(config=config, jobs=jobs, progress=progress)
+    from .results import VerifyStudy
+    cfg = config if isinstance(config, Config) else load_config(config)
+    return VerifyStudy(config=cfg, result=run(config=config, jobs=jobs,
+                                              progress=progress).result)
 
 
 def transient(config, *, jobs: int = 1, progress: Optional[Callable[[int, int], None]] = None):

@@ -30,7 +30,7 @@ from ..sweeps.region import RegionResult, ScenarioResult
 from ..sweeps.simulation import ResolvedRun
 
 __all__ = ["Study", "RegionStudy", "DelayStudy", "SimulationStudy", "SimulationCases",
-           "FlutterStudy", "LyapunovStudy", "TransientStudy"]
+           "FlutterStudy", "LyapunovStudy", "TransientStudy", "VerifyStudy"]
 
 _MAX_ROWS = 8                     # rows of the repr table (the rest is counted)
 
@@ -1032,8 +1032,8 @@ class LyapunovStudy(RegionStudy):
         >>> ocm.lyapunov("configs/scalar.yaml").to_json(tempfile.mkdtemp()).name
         'scalar_lyapunov.json'
         """
-        from ..workflows.lyapunov import write_lyapunov_json
-        return write_lyapunov_json(self.summary(), out_dir)
+        from ..io.jsonenc import write_summary_json
+        return write_summary_json(self.summary(), out_dir, "lyapunov")
 
     def _headline(self):
         from ..io.tables import table_text
@@ -1177,3 +1177,178 @@ class TransientStudy(Study):
         tables = out[0] if isinstance(out, tuple) else out
         headers, rows = table_text(tables[0])
         return title, headers, rows
+
+
+@dataclass(frozen=True, repr=False)
+class VerifyStudy(Study):
+    """Simulations on both sides of each predicted boundary, classified (``ocm.verify``).
+
+    Its form is the JSON summary (``ocmsweep verify`` writes ``<name>_verify.json``, no HDF5
+    file): :meth:`summary`, :meth:`save` (that JSON), :meth:`to_json`; ``to_xarray``,
+    ``to_mat`` and ``data`` raise ``TypeError``.
+
+    Attributes
+    ----------
+    config : Config
+        The validated config (its ``verify`` section).
+    result : VerifyResult
+        ``cases``, ``boundaries``, ``skipped``.
+
+    Examples
+    --------
+    >>> import ocmsweep as ocm
+    >>> v = ocm.verify(ocm.parse_config(_SCALAR_VERIFY))
+    >>> [c["verdict"] for c in v.summary()["cases"]]
+    ['agrees', 'agrees']
+    """
+
+    config: Config
+    result: object
+
+    @property
+    def n_failed(self) -> int:
+        """Comparisons that failed (unstable where stability is predicted)."""
+        return int(self.result.n_failed)
+
+    def data(self):
+        """Not available: a verify result is its JSON summary.
+
+        Raises
+        ------
+        TypeError
+            Always.
+
+        Examples
+        --------
+        >>> import ocmsweep as ocm
+        >>> ocm.verify(ocm.parse_config(_SCALAR_VERIFY)).data()          # doctest: +ELLIPSIS
+        Traceback (most recent call last):
+        ...
+        TypeError: a verify result has no declared variables yet; use summary() ...
+        """
+        raise TypeError("a verify result has no declared variables yet; use summary() "
+                        "(the JSON ocmsweep verify writes)")
+
+    def summary(self) -> dict:
+        """The JSON summary of ``ocmsweep verify --json``.
+
+        Returns
+        -------
+        dict
+
+        Examples
+        --------
+        >>> import ocmsweep as ocm
+        >>> ocm.verify(ocm.parse_config(_SCALAR_VERIFY)).summary()["n_failed"]
+        0
+        """
+        from ..workflows.simulate import verify_summary
+        return verify_summary(self.result)
+
+    def save(self, path) -> Path:
+        """Write the JSON summary to ``path`` (atomically).
+
+        Parameters
+        ----------
+        path : str or Path
+            Target ``.json`` file (its folder must exist).
+
+        Returns
+        -------
+        Path
+
+        Examples
+        --------
+        >>> import ocmsweep as ocm, tempfile, pathlib, json
+        >>> p = ocm.verify(ocm.parse_config(_SCALAR_VERIFY)).save(pathlib.Path(tempfile.mkdtemp()) / "v.json")
+        >>> json.loads(p.read_text())["n_failed"]
+        0
+        """
+        from ..io.hdf5 import atomic_path
+        from ..io.jsonenc import dumps
+        path = Path(path)
+        text = dumps(self.summary()) + "\n"
+        with atomic_path(path) as tmp:
+            Path(tmp).write_text(text)
+        return path
+
+    def to_json(self, out_dir) -> Path:
+        """Write ``<out_dir>/<name>_verify.json`` (what ``ocmsweep verify`` writes).
+
+        Parameters
+        ----------
+        out_dir : str or Path
+            Output directory (created if missing).
+
+        Returns
+        -------
+        Path
+
+        Examples
+        --------
+        >>> import ocmsweep as ocm, tempfile
+        >>> ocm.verify(ocm.parse_config(_SCALAR_VERIFY)).to_json(tempfile.mkdtemp()).name
+        'scalar_verify_verify.json'
+        """
+        from ..io.jsonenc import write_summary_json
+        return write_summary_json(self.summary(), out_dir, "verify")
+
+    def to_xarray(self):
+        """Not available (see :meth:`data`).
+
+        Raises
+        ------
+        TypeError
+            Always.
+
+        Examples
+        --------
+        >>> import ocmsweep as ocm
+        >>> ocm.verify(ocm.parse_config(_SCALAR_VERIFY)).to_xarray()     # doctest: +ELLIPSIS
+        Traceback (most recent call last):
+        ...
+        TypeError: a verify result has no declared variables yet; ...
+        """
+        return self.data()
+
+    def to_mat(self, path) -> Path:
+        """Not available (see :meth:`data`).
+
+        Parameters
+        ----------
+        path : str or Path
+            Unused.
+
+        Raises
+        ------
+        TypeError
+            Always.
+
+        Examples
+        --------
+        >>> import ocmsweep as ocm
+        >>> ocm.verify(ocm.parse_config(_SCALAR_VERIFY)).to_mat("v.mat")  # doctest: +ELLIPSIS
+        Traceback (most recent call last):
+        ...
+        TypeError: a verify result has no declared variables yet; ...
+        """
+        return self.data()
+
+    def _headline(self):
+        from ..io.tables import table_text
+        from ..workflows.simulate import verify_tables
+        s = self.summary()
+        title = (f"VerifyStudy {s['name']!r}: {len(s['cases'])} simulations beside the "
+                 f"predicted boundaries, {s['n_failed']} failed")
+        tables, _ = verify_tables(s)
+        headers, rows = table_text(tables[0])
+        return title, headers, rows
+
+
+# The scalar system's delay margin at nu = 1 (t_d = 0.141325 s, configs/scalar_sim.yaml)
+# simulated at 0.8 and 1.25 t_d: the examples of VerifyStudy.
+_SCALAR_VERIFY = {"name": "scalar_verify", "model": {"A": [[1.0]], "B": [[-3.0]], "C": [[1.0]]},
+                  "verify": {"run": {"gamma_x": 1.0e6, "gamma_y": 1.0e6, "x0": [1.0],
+                                     "t_final": 2.0},
+                             "tau_at_nu": [1.0], "factors": [0.8, 1.25],
+                             "search": {"enabled": False}}}

@@ -75,13 +75,13 @@ def lyapunov_cli(config: ConfigArg, out: OutOpt = OUT, jobs: JobsOpt = JOBS,
 
     with user_errors():
         f = resolve_format(fmt, json_out)
-        from ..workflows.lyapunov import (lyapunov, lyapunov_summary, lyapunov_tables,
-                                          write_lyapunov_json)
+        from ..io.jsonenc import write_summary_json
+        from ..workflows.lyapunov import lyapunov, lyapunov_summary, lyapunov_tables
 
         with reporter("lyapunov", enabled=progress) as rep:
             rep.status("computing")
             summary = lyapunov_summary(lyapunov(config=config, jobs=jobs))
-            path = write_lyapunov_json(summary, out, status=rep.status)
+            path = write_summary_json(summary, out, "lyapunov", status=rep.status)
         tables, notes = lyapunov_tables(summary)
         emit(f, summary=summary, tables=tables, notes=notes, files=[path])
 

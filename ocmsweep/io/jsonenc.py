@@ -21,7 +21,7 @@ import math
 from typing import Any, Iterable, Optional
 
 __all__ = ["number", "upper", "optional", "interval", "intervals", "complex_number", "to_jsonable",
-           "dumps"]
+           "dumps", "write_summary_json"]
 
 
 def number(v) -> float:
@@ -320,3 +320,48 @@ def dumps(obj: Any, *, indent: Optional[int] = 2) -> str:
     }
     """
     return json.dumps(to_jsonable(obj), indent=indent, allow_nan=False, ensure_ascii=False)
+
+
+def write_summary_json(summary: dict, out_dir, kind: str, *, status=None):
+    """Write ``summary`` to ``<out_dir>/<name>_<kind>.json`` atomically (see :func:`dumps`).
+
+    What ``ocmsweep lyapunov`` and ``ocmsweep verify`` write; ``out_dir`` is created if
+    missing (after the summary is known to be valid JSON).
+
+    Parameters
+    ----------
+    summary : dict
+        A JSON summary with a ``name``.
+    out_dir : str or Path
+        Output directory.
+    kind : str
+        File-name suffix (``lyapunov``, ``verify``).
+    status : callable, optional
+        ``status(text)`` before writing.
+
+    Returns
+    -------
+    Path
+
+    Raises
+    ------
+    ValueError
+        If ``summary`` holds NaN or ±∞ (nothing is written).
+
+    Examples
+    --------
+    >>> import tempfile, json
+    >>> p = write_summary_json({"name": "demo", "cases": []}, tempfile.mkdtemp(), "verify")
+    >>> p.name, json.loads(p.read_text())["name"]
+    ('demo_verify.json', 'demo')
+    """
+    from pathlib import Path
+
+    from .hdf5 import atomic_path, ensure_out_dir
+    text = dumps(summary) + "\n"
+    path = ensure_out_dir(out_dir) / f"{summary['name']}_{kind}.json"
+    if status is not None:
+        status(f"writing {path}")
+    with atomic_path(path) as tmp:
+        Path(tmp).write_text(text)
+    return path

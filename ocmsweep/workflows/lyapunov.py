@@ -2,18 +2,15 @@
 
 from __future__ import annotations
 
-from pathlib import Path
-
 import numpy as np
 
 from ..config.limits import check_config_size
 from ..config.spec import Config, RangeAxis, load_config
-from ..io.jsonenc import dumps, interval, intervals, optional
+from ..io.jsonenc import interval, intervals, optional
 from ..io.tables import Column, TableData, fmt_interval, scenario_columns
 from ..sweeps.region import RegionResult, run_region
 
-__all__ = ["lyapunov", "lyapunov_config", "lyapunov_summary", "lyapunov_tables",
-           "write_lyapunov_json"]
+__all__ = ["lyapunov", "lyapunov_config", "lyapunov_summary", "lyapunov_tables"]
 
 
 def lyapunov(*, config, jobs: int = 2) -> RegionResult:
@@ -178,38 +175,3 @@ def lyapunov_tables(s: dict):
                              sc["asymptotic_nu_diagonal_stable"]])
     title = f"{s['name']}: Lyapunov bounds (corrected reading of Eq. 14) vs A_cl∞"
     return [TableData(title, cols, rows)], notes
-
-
-def write_lyapunov_json(summary: dict, out_dir, *, status=None) -> Path:
-    """Write ``summary`` (:func:`lyapunov_summary`) to ``<out_dir>/<name>_lyapunov.json``.
-
-    Atomically (temporary file renamed into place); ``out_dir`` is created if missing.
-
-    Parameters
-    ----------
-    summary : dict
-        The JSON summary.
-    out_dir : str or Path
-        Output directory.
-    status : callable, optional
-        ``status(text)`` before writing.
-
-    Returns
-    -------
-    Path
-
-    Examples
-    --------
-    >>> import tempfile, json
-    >>> p = write_lyapunov_json({"name": "demo", "axes": [], "scenarios": []},
-    ...                         tempfile.mkdtemp())
-    >>> p.name, json.loads(p.read_text())["name"]
-    ('demo_lyapunov.json', 'demo')
-    """
-    from ..io.hdf5 import atomic_path, ensure_out_dir
-    path = ensure_out_dir(out_dir) / f"{summary['name']}_lyapunov.json"
-    if status is not None:
-        status(f"writing {path}")
-    with atomic_path(path) as tmp:
-        Path(tmp).write_text(dumps(summary) + "\n")
-    return path

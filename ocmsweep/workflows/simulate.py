@@ -26,7 +26,7 @@ from ..sweeps.resumable import make_backend, run_resumable, write_then_summary
 
 __all__ = ["SimulateRun", "VerifyRun", "TransientRun", "simulate_cases", "verify",
            "transient", "verify_summary", "transient_summary", "simulate_tables",
-           "transient_tables"]
+           "transient_tables", "verify_tables"]
 
 
 @dataclass(frozen=True)
@@ -562,6 +562,80 @@ def transient_tables(s: dict):
                      f"{'a verdict flip' if worst is None else f'{100 * worst:.2g} %'}; "
                      f"{cv['n_not_converged']} point(s) NOT CONVERGED (> 1 %)")
     return [TableData(f"{s['name']}: transient metrics", cols, rows)], notes
+
+
+def verify_tables(s: dict):
+    """The comparisons, and where the simulation becomes unstable.
+
+    First table, one row per simulated comparison: parameter (``nu`` or ``tau``), ν, the
+    predicted boundary, the simulated value, the amplitude (multiple of ``x0``), run
+    length [s], the predicted and the frozen-loop stability, the measured growth rate
+    [1/s] and the verdict.  Second table (only when the search ran): per boundary the
+    last stable and first unstable simulated value and their ratios to the prediction.
+
+    Parameters
+    ----------
+    s : dict
+        The summary of :func:`ocmsweep.workflows.simulate.verify_summary`: ``name``,
+        ``cases``, ``boundaries`` and ``skipped`` (each entry of ``skipped`` with ``nu``
+        and ``reason``).
+
+    Returns
+    -------
+    tables : list of TableData
+        ``"NAME: simulation vs asymptotic prediction"`` and, if there are boundaries,
+        ``"where the simulation becomes unstable"``.
+    notes : list of str
+        ``"skipped tau at nu = V: REASON"`` per skipped delay check.
+
+    Examples
+    --------
+    The scalar system's delay margin at ν = 1, simulated with Γ = 1e4 for 2 s:
+
+    >>> from ocmsweep import parse_config
+    >>> from ocmsweep.workflows.simulate import verify
+    >>> cfg = parse_config({"name": "tiny", "model": {"A": [[1.0]], "B": [[-3.0]], "C": [[1.0]]},
+    ...     "verify": {"run": {"gamma_x": 1.0e4, "gamma_y": 1.0e4, "x0": [1.0], "t_final": 2.0},
+    ...                "tau_at_nu": [1.0], "search": {"enabled": False}}})
+    >>> tables, notes = verify_tables(verify(config=cfg, jobs=1).summary)
+    >>> [t.title for t in tables], notes
+    (['tiny: simulation vs asymptotic prediction'], [])
+    >>> for row in tables[0].rows:
+    ...     print([c.fmt(v) for c, v in zip(tables[0].columns, row)])
+    ['tau', '1', '0.141325', '0.11306', '1', '2', 'stable', '-1.373', 'stable', 'agrees']
+    ['tau', '1', '0.141325', '0.176656', '1', '2', 'unstable', '0.7761', 'stable', 'agrees']
+    """
+
+    st = lambda v: "—" if v is None else ("stable" if v else "unstable")  # noqa: E731
+    cols = [Column("parameter", "parameter", str), Column("ν", "nu", lambda v: f"{v:g}"),
+            Column("boundary", "boundary"), Column("value", "value"),
+            Column("amplitude", "amplitude", lambda v: f"{v:g}"),
+            Column("run [s]", "t_final", lambda v: f"{v:g}"),
+            Column("predicted", "predicted_stable", st),
+            Column("growth [1/s]", "growth_rate", lambda v: num_text(v, ".4g")),
+            Column("frozen", "frozen_stable", st), Column("verdict", "verdict", str)]
+    rows = [[c["parameter"], c["nu"], c["boundary"], c["value"], c["amplitude"], c["t_final"],
+             c["predicted_stable"], c["growth_rate"], c.get("frozen_stable"), c["verdict"]]
+            for c in s["cases"]]
+    tables = [TableData(f"{s['name']}: simulation vs asymptotic prediction", cols, rows)]
+    if s["boundaries"]:
+        bcols = [Column("parameter", "parameter", str),
+                 Column("ν", "nu", lambda v: "—" if v is None else f"{v:g}"),
+                 Column("predicted", "predicted"),
+                 Column("amplitude", "amplitude", lambda v: f"{v:g}"),
+                 Column("last stable", "simulated_last_stable"),
+                 Column("first unstable", "simulated_first_unstable",
+                        lambda v: "not found" if v is None else num_text(v)),
+                 Column("ratio lower", "ratio_lower", lambda v: num_text(v, ".4g")),
+                 Column("ratio upper", "ratio_upper",
+                        lambda v: "not found" if v is None else num_text(v, ".4g"))]
+        brows = [[b["parameter"], b.get("nu"), b["predicted"], b["amplitude"],
+                  b["simulated_last_stable"], b["simulated_first_unstable"], b["ratio_lower"],
+                  b["ratio_upper"]] for b in s["boundaries"]]
+        tables.append(TableData("where the simulation becomes unstable", bcols, brows))
+    notes = [f"skipped tau at nu = {sk['nu']:g}: {sk['reason']}" for sk in s["skipped"]]
+    return tables, notes
+
 
 
 _METRIC_HEADERS = {"peak_abs_u": "peak |u|", "peak_abs_y": "peak |y|",
