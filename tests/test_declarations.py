@@ -51,6 +51,21 @@ def _delay(model):
     return ocm.delay_margin(model, plant=ocm.perturb(model, **PERT), nu=[0.1, 0.5, 2.0])
 
 
+def _delay_grid(model):
+    """The full (nu_x, nu_y) grid (delay.grid: full) over a delta_B axis."""
+    cfg = ocm.parse_config({"name": "dg", "model": {"A": A, "B": B, "C": C},
+                            "plant": {"perturbation": PERT}, "delay": {"grid": "full"},
+                            "sweep": {"nu_x": [0.1, 0.5, 2.0], "nu_y": [0.2, 1.0],
+                                      "delta_B": [-0.05, 0.0]}})
+    return ocm.delay_margin(cfg)
+
+
+def _delay_no_ky(model):
+    """Explicit points without K_y adaptation (nu_y not adapted: JSON null)."""
+    return ocm.delay_margin(model, plant=ocm.perturb(model, **PERT), nu=[0.1, 0.5],
+                            adapt_y=False)
+
+
 def _simulation(model):
     return ocm.simulate(model, plant=ocm.perturb(model, **PERT), nu=0.1, gamma=1e4, t_final=1.0,
                         x0=[10.0, -1.0], record_every=5)
@@ -89,7 +104,7 @@ def _transient(model):
     return ocm.transient(cfg)
 
 
-STUDIES = {"transient": _transient, "region": _region, "region_1d": _region_1d, "delay": _delay, "lyapunov": _lyapunov,
+STUDIES = {"delay_grid": _delay_grid, "delay_no_ky": _delay_no_ky, "transient": _transient, "region": _region, "region_1d": _region_1d, "delay": _delay, "lyapunov": _lyapunov,
            "simulation": _simulation, "wing": _wing, "aircraft": _aircraft}
 
 
@@ -226,6 +241,14 @@ def test_no_ltr_rho_is_selectable(model):
     no_ltr = ds.where(~ds["ltr"], drop=True)
     assert no_ltr.sizes["rho"] == 1 and np.isinf(no_ltr["rho"].item())
     assert ds["max_stable_nu"].sel(rho=np.inf).dims == ("delta_B",)
+
+
+def test_delay_grid_puts_nu_x_last_and_keeps_the_values(model):
+    d = _delay_grid(model)
+    ds = d.to_xarray()
+    assert ds["delay_margin"].dims == ("delta_B", "nu_y", "nu_x")
+    np.testing.assert_array_equal(ds["delay_margin"].values,
+                                  np.swapaxes(d.delay_margin, -1, -2))
 
 
 def test_maps_put_nu_x_on_the_plot_x_axis(model):

@@ -532,6 +532,9 @@ def delay_data(r: DelayResult) -> ResultData:
     attrs = {**common_attrs("delay_margin", r.name, r.config_yaml), "delay_at": r.at,
              "methods": ",".join(sorted({sc.method for sc in r.scenarios})),
              "status_codes": json.dumps(STATUS_CODES)}
+    if r.points is not None:          # explicit diagonal points (--nu); nu_y not adapted: inf
+        attrs["explicit_points"] = 1
+        attrs["points_adapt_y"] = int(bool(np.all(np.isfinite(r.points[:, 1]))))
     return _labelled(ResultData("delay_margin", tuple(coords), data, attrs), DELAY_COLUMNS)
 
 
@@ -568,9 +571,14 @@ def delay_from_data(d: ResultData) -> DelayResult:
             tau=get("delay_margin").copy(), omega=get("omega").copy(),
             status=np.vectorize(names.__getitem__, otypes=[object])(get("status")).astype(str),
             method=methods[0] if len(methods) == 1 else ",".join(methods)))
+    points = None
+    if int(d.attrs.get("explicit_points", 0)) and not full:
+        nu = nu_axes[0].values
+        ny = nu if int(d.attrs.get("points_adapt_y", 1)) else np.full(nu.shape, np.inf)
+        points = np.column_stack([nu, ny])
     return DelayResult(name=str(d.attrs["name"]), config_yaml=str(d.attrs["config_yaml"]),
                        extra_axes=extra, nu_axes=nu_axes, at=str(d.attrs["delay_at"]),
-                       scenarios=scenarios)
+                       scenarios=scenarios, points=points)
 
 
 # ---- flutter --------------------------------------------------------------------------------
