@@ -25,9 +25,10 @@ def lyapunov(config, *, jobs: int = 1):
 
     Returns
     -------
-    RegionResult
+    LyapunovStudy
         ``scenarios[i].lyapunov`` holds the bounds, ``scenarios[i].nu_diagonal_stable`` the
-        exact intervals (the (nu_x, nu_y) grid is not evaluated).
+        exact intervals (the (nu_x, nu_y) grid is not evaluated); ``summary()`` is the JSON
+        of ``ocmsweep lyapunov``.
 
     Examples
     --------
@@ -36,8 +37,10 @@ def lyapunov(config, *, jobs: int = 1):
     >>> res.scenarios[0].lyapunov.corrected.feasible
     True
     """
-    from ..workflows.lyapunov import lyapunov as run
-    return run(config=config, jobs=jobs)
+    from ..workflows.lyapunov import lyapunov as run, lyapunov_config
+    from .results import LyapunovStudy
+    cfg = lyapunov_config(config)
+    return LyapunovStudy(config=cfg, result=run(config=cfg, jobs=jobs))
 
 
 def verify(config, *, jobs: int = 1, progress: Optional[Callable[[int, int], None]] = None):
@@ -54,8 +57,9 @@ def verify(config, *, jobs: int = 1, progress: Optional[Callable[[int, int], Non
 
     Returns
     -------
-    VerifyRun
-        ``result`` (cases, boundaries, ``n_failed``) and a JSON-ready ``summary``.
+    VerifyStudy
+        ``result`` (cases, boundaries, ``n_failed``), ``summary()`` (the JSON of
+        ``ocmsweep verify``), ``to_json(out_dir)``, a short ``repr``.
 
     Examples
     --------
@@ -64,8 +68,12 @@ def verify(config, *, jobs: int = 1, progress: Optional[Callable[[int, int], Non
     >>> run.result.n_failed                            # doctest: +SKIP
     0
     """
+    from ..config.spec import Config, load_config
     from ..workflows.simulate import verify as run
-    return run(config=config, jobs=jobs, progress=progress)
+    from .results import VerifyStudy
+    cfg = config if isinstance(config, Config) else load_config(config)
+    return VerifyStudy(config=cfg, result=run(config=config, jobs=jobs,
+                                              progress=progress).result)
 
 
 def transient(config, *, jobs: int = 1, progress: Optional[Callable[[int, int], None]] = None):
@@ -82,8 +90,9 @@ def transient(config, *, jobs: int = 1, progress: Optional[Callable[[int, int], 
 
     Returns
     -------
-    TransientRun
-        ``result`` (metrics over the grid) and a JSON-ready ``summary``.
+    TransientStudy
+        ``result`` (metrics over the grid), ``summary()`` (the JSON of ``ocmsweep
+        transient``), ``to_xarray()``, ``plot()``, ``save(path)``.
 
     Examples
     --------
@@ -92,8 +101,12 @@ def transient(config, *, jobs: int = 1, progress: Optional[Callable[[int, int], 
     >>> sorted(run.result.metrics)[:2]                             # doctest: +SKIP
     ['control_activity', 'diverged']
     """
+    from ..config.spec import Config, load_config
     from ..workflows.simulate import transient as run
-    return run(config=config, jobs=jobs, write=False, plot=False, progress=progress)
+    from .results import TransientStudy
+    cfg = config if isinstance(config, Config) else load_config(config)
+    out = run(config=cfg, jobs=jobs, write=False, plot=False, progress=progress)
+    return TransientStudy(config=cfg, result=out.result)
 
 
 def flutter_suppression(config, *, out_dir=None, simulate: bool = False, jobs: int = 2,

@@ -1,14 +1,21 @@
-"""Typed results of the public API: the sweep result plus ``to_xarray``, ``plot``, ``save``.
+"""Typed results of the public API: one interface over every study.
 
 Each class wraps the result of the sweep the CLI runs (``result``) and the validated
-config (``config``).  ``to_xarray()`` needs the optional ``xarray`` package (imported
-lazily); ``plot()`` draws with :mod:`ocmsweep.plots` and returns the figure (it computes and
-writes nothing); ``save(path)`` writes the same HDF5 file the CLI writes (with the same
-JSON summary attribute), atomically.
+config (``config``; ``None`` for a study read by :func:`ocmsweep.open` whose stored config
+no longer validates, e.g. a model file that moved).  Every study has
+
+* ``data()``: its declared variables (:mod:`ocmsweep.io.declarations`), the one model behind
+  the HDF5 file, ``to_xarray()`` and the table columns;
+* ``to_xarray()`` (needs the optional ``xarray``), ``plot()`` (a figure; nothing is written),
+  ``save(path)`` (the HDF5 file the CLI writes, atomically), ``summary()`` (the JSON summary
+  the CLI prints with ``--json`` and stores as ``summary_json``), ``to_mat(path)`` (MATLAB);
+* a short ``repr`` (what was computed and the headline numbers) and ``_repr_html_``.
 """
 
 from __future__ import annotations
 
+import html
+import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Optional
@@ -22,11 +29,155 @@ from ..sweeps.flutter import AircraftFlutterResult, WingFlutterResult
 from ..sweeps.region import RegionResult, ScenarioResult
 from ..sweeps.simulation import ResolvedRun
 
-__all__ = ["RegionStudy", "DelayStudy", "SimulationStudy", "FlutterStudy"]
+__all__ = ["Study", "RegionStudy", "DelayStudy", "SimulationStudy", "SimulationCases",
+           "FlutterStudy", "LyapunovStudy", "TransientStudy", "VerifyStudy"]
+
+_MAX_ROWS = 8                     # rows of the repr table (the rest is counted)
 
 
-@dataclass(frozen=True)
-class RegionStudy:
+class Study:
+    """The interface every study shares (subclasses give ``data``, ``summary``, ``save``).
+
+    Examples
+    --------
+    >>> import ocmsweep as ocm
+    >>> r = ocm.region(([[-1.0]], [[1.0]], [[1.0]]), nu_x=[0.1, 1.0])
+    >>> isinstance(r, ocm.Study), len(repr(r).splitlines()) <= 15
+    (True, True)
+    """
+
+    #: What the study computed, for the first line of the repr.
+    def data(self):
+        """The declared variables (:class:`~ocmsweep.io.variables.ResultData`).
+
+        Returns
+        -------
+        ResultData
+
+        Examples
+        --------
+        >>> import ocmsweep as ocm
+        >>> r = ocm.region(([[-1.0]], [[1.0]], [[1.0]]), nu_x=[0.1, 1.0])
+        >>> r.data().kind, "max_stable_nu" in r.data()
+        ('region', True)
+        """
+        raise NotImplementedError
+
+    def summary(self) -> dict:
+        """The JSON summary (what ``--json`` prints and ``summary_json`` stores).
+
+        Returns
+        -------
+        dict
+
+        Examples
+        --------
+        >>> import ocmsweep as ocm
+        >>> ocm.region(([[-1.0]], [[1.0]], [[1.0]]), nu_x=[0.1, 1.0]).summary()["name"]
+        'region'
+        """
+        raise NotImplementedError
+
+    def save(self, path) -> Path:
+        """Write the study's HDF5 file (atomically).
+
+        Parameters
+        ----------
+        path : str or Path
+            Target file (its folder must exist).
+
+        Returns
+        -------
+        Path
+
+        Examples
+        --------
+        >>> import ocmsweep as ocm, tempfile, pathlib
+        >>> r = ocm.region(([[-1.0]], [[1.0]], [[1.0]]), nu_x=[0.1, 1.0])
+        >>> r.save(pathlib.Path(tempfile.mkdtemp()) / "r.h5").suffix
+        '.h5'
+        """
+        raise NotImplementedError
+
+    def to_xarray(self):
+        """The declared variables as an :class:`xarray.Dataset` (same names, dims, units,
+        long_names and dtypes as ``xarray.open_dataset`` of the saved file).
+
+        Returns
+        -------
+        xarray.Dataset
+
+        Raises
+        ------
+        ImportError
+            When xarray is not installed.
+
+        Examples
+        --------
+        >>> import ocmsweep as ocm
+        >>> ds = ocm.region(([[-1.0]], [[1.0]], [[1.0]]), nu_x=[0.1, 1.0]).to_xarray()
+        >>> ds["stable"].dtype, ds["stable"].dims
+        (dtype('bool'), ('nu_y', 'nu_x'))
+        """
+        return self.data().to_xarray()
+
+    def to_mat(self, path) -> Path:
+        """Write the saved file's content as MATLAB v5 ``.mat`` (atomically).
+
+        Every variable of the HDF5 file becomes a MATLAB variable (see
+        :func:`ocmsweep.io.matlab.export_result_mat`).
+
+        Parameters
+        ----------
+        path : str or Path
+            Target ``.mat`` file (its folder must exist).
+
+        Returns
+        -------
+        Path
+
+        Examples
+        --------
+        >>> import ocmsweep as ocm, tempfile, pathlib, scipy.io
+        >>> r = ocm.region(([[-1.0]], [[1.0]], [[1.0]]), nu_x=[0.1, 1.0])
+        >>> p = r.to_mat(pathlib.Path(tempfile.mkdtemp()) / "r.mat")
+        >>> scipy.io.loadmat(p)["max_stable_nu"].item()          # unbounded: top of the axis
+        1.0
+        """
+        from ..io.matlab import export_result_mat
+        with tempfile.TemporaryDirectory() as tmp:
+            h5 = self.save(Path(tmp) / "study.h5")
+            return export_result_mat(h5, path)
+
+    def _headline(self) -> tuple[str, list, list]:
+        """(first line, column headers, rows of text) of the repr."""
+        raise NotImplementedError
+
+    def __repr__(self) -> str:
+        title, headers, rows = self._headline()
+        lines = [title]
+        if headers:
+            shown = rows[:_MAX_ROWS]
+            widths = [max(len(str(h)), *(len(r[i]) for r in shown)) for i, h in enumerate(headers)]
+            lines.append("  " + "  ".join(h.ljust(w) for h, w in zip(headers, widths)).rstrip())
+            lines += ["  " + "  ".join(c.ljust(w) for c, w in zip(r, widths)).rstrip()
+                      for r in shown]
+            if len(rows) > _MAX_ROWS:
+                lines.append(f"  … {len(rows) - _MAX_ROWS} more (.summary(), .to_xarray())")
+        return "\n".join(lines)
+
+    def _repr_html_(self) -> str:
+        title, headers, rows = self._headline()
+        head = "".join(f"<th>{html.escape(h)}</th>" for h in headers)
+        body = "".join("<tr>" + "".join(f"<td>{html.escape(c)}</td>" for c in r) + "</tr>"
+                       for r in rows[:50])
+        more = (f"<p>… {len(rows) - 50} more rows</p>" if len(rows) > 50 else "")
+        table = f"<table><tr>{head}</tr>{body}</table>" if headers else ""
+        return f"<div><b>{html.escape(title)}</b>{table}{more}</div>"
+
+
+@dataclass(frozen=True, repr=False)
+class RegionStudy(Study):
     """Exact stability of ``A_cl∞`` (Eq. 18) over ``(nu_x, nu_y)`` and the scenario axes.
 
     Attributes
@@ -99,57 +250,50 @@ class RegionStudy:
         """Largest real part of the eigenvalues of ``A_cl∞`` [1/s], (extra…, nu_x, nu_y)."""
         return self.result.spectral_abscissa
 
-    def to_xarray(self):
-        """The maps and per-scenario results as an :class:`xarray.Dataset`.
+    def data(self):
+        """The declared variables (:func:`ocmsweep.io.declarations.region_data`).
 
-        Returns
-        -------
-        xarray.Dataset
-            ``stable`` and ``spectral_abscissa`` over (extra axes…, ``nu_x``, ``nu_y``)
-            (``nu_y`` absent without ``K_y`` adaptation); ``max_stable_nu``,
-            ``baseline_stable``, ``observer_gain_norm``, ``model_difference_norm`` over the
-            extra axes.  Attributes: ``name``, ``adapt_y``, ``sigma``, the design
-            (``lqr_Q``, ``kalman_rho``, ...) and ``config_yaml``.
-
-        Raises
-        ------
-        ImportError
-            When xarray is not installed.
+        Maps over (extra axes…, ``nu_y``, ``nu_x``) (``nu_y`` absent without ``K_y``
+        adaptation); per scenario over the extra axes ``baseline_stable``,
+        ``nu_diagonal_stable``, ``nu_critical``, ``max_stable_nu`` with
+        ``max_stable_nu_status``, ``observer_gain_norm``, ``model_difference_norm``,
+        ``L``, ``K_lqr`` and the Lyapunov bounds; a boolean coordinate ``ltr`` over ``rho``.
 
         Examples
         --------
         >>> import ocmsweep as ocm
         >>> r = ocm.region(([[-1.0]], [[1.0]], [[1.0]]), nu_x=[0.1, 1.0])
         >>> ds = r.to_xarray()
-        >>> ds["stable"].dims
-        ('nu_x', 'nu_y')
+        >>> ds["stable"].dims, str(ds["max_stable_nu_status"].attrs["flag_meanings"])
+        (('nu_y', 'nu_x'), 'bounded unbounded none')
         """
-        xr = _xarray()
+        from ..io.declarations import region_data
+        return region_data(self.result)
+
+    def summary(self) -> dict:
+        """The JSON summary of ``ocmsweep region --json`` (docs/json/region.schema.json).
+
+        Examples
+        --------
+        >>> import ocmsweep as ocm
+        >>> r = ocm.region(([[-1.0]], [[1.0]], [[1.0]]), nu_x=[0.1, 1.0])
+        >>> r.summary()["scenarios"][0]["max_stable_nu_status"]
+        'unbounded'
+        """
+        from ..workflows.region import region_summary
+        return region_summary(self.result)
+
+    def _headline(self):
+        from ..io.tables import table_text
+        from ..workflows.region import region_tables
         r = self.result
-        extra = [a.name for a in r.extra_axes]
-        grid = ["nu_x"] + (["nu_y"] if r.nu_y is not None else [])
-        axes = list(r.extra_axes) + [r.nu_x] + ([r.nu_y] if r.nu_y is not None else [])
-        coords = {a.name: (a.name, a.values, {"units": a.units, "long_name": a.long_name})
-                  for a in axes}
-        alpha = r.spectral_abscissa
-        data = {
-            "spectral_abscissa": (extra + grid, alpha,
-                                  {"units": "1/s",
-                                   "long_name": "spectral abscissa of A_cl_inf (Eq. 18)"}),
-            "stable": (extra + grid, alpha < 0, {"long_name": "A_cl_inf is Hurwitz"}),
-            "max_stable_nu": (extra, np.array([sc.max_stable_nu for sc in r.scenarios])
-                              .reshape(r.shape),
-                              {"long_name": "sup of the stable diagonal nu (inf: unbounded)"}),
-            "baseline_stable": (extra, r.stacked("baseline_stable").astype(bool),
-                                {"long_name": "non-adaptive LQG loop stable"}),
-            "observer_gain_norm": (extra, r.stacked("observer_gain_norm"),
-                                   {"long_name": "2-norm of the Kalman gain L"}),
-            "model_difference_norm": (extra, r.stacked("model_difference_norm"),
-                                      {"long_name": "H_sigma-2 norm of G_p - G_c (Eq. 30)"}),
-        }
-        attrs = {"name": r.name, "adapt_y": int(r.adapt_y), "sigma": float(r.sigma),
-                 **_design_attrs(self.config), "config_yaml": r.config_yaml}
-        return xr.Dataset(data, coords=coords, attrs=attrs)
+        grid = f"{r.nu_x.values.size}" + (f" × {r.nu_y.values.size} (ν_x, ν_y)"
+                                          if r.nu_y is not None else " ν_x")
+        n = len(r.scenarios)
+        title = (f"RegionStudy {r.name!r}: stability of A_cl∞ (Eq. 18) on {grid} points, "
+                 f"{n} scenario{'s' * (n != 1)}")
+        headers, rows = table_text(region_tables(self.summary())[0])
+        return title, headers, rows
 
     def plot(self, kind: str = "region"):
         """A figure of the result (nothing is computed or written).
@@ -204,12 +348,11 @@ class RegionStudy:
         'toy.h5'
         """
         from ..io.hdf5 import write_region
-        from ..workflows.region import region_summary
-        return write_region(self.result, path, summary=region_summary(self.result))
+        return write_region(self.result, path, summary=self.summary())
 
 
-@dataclass(frozen=True)
-class DelayStudy:
+@dataclass(frozen=True, repr=False)
+class DelayStudy(Study):
     """Time-delay margins of ``A_cl∞`` (Eq. 22) over ``nu`` and the scenario axes.
 
     Attributes
@@ -253,20 +396,10 @@ class DelayStudy:
         """``finite``, ``unstable_at_zero`` or ``delay_independent`` per point."""
         return self.result.stacked("status")
 
-    def to_xarray(self):
-        """Delay margins as an :class:`xarray.Dataset`.
-
-        Returns
-        -------
-        xarray.Dataset
-            ``delay_margin`` [s], ``omega`` [rad/s] and ``status`` over (extra axes…,
-            ``nu``) or (…, ``nu_x``, ``nu_y``); attributes ``name``, ``delay_at``, the design
-            and ``config_yaml``.
-
-        Raises
-        ------
-        ImportError
-            When xarray is not installed.
+    def data(self):
+        """The declared variables (:func:`ocmsweep.io.declarations.delay_data`):
+        ``delay_margin`` [s], ``omega`` [rad/s] and the flag ``status`` over (extra axes…,
+        ``nu``) or (…, ``nu_y``, ``nu_x``).
 
         Examples
         --------
@@ -275,19 +408,36 @@ class DelayStudy:
         >>> d.to_xarray()["delay_margin"].dims
         ('nu',)
         """
-        xr = _xarray()
+        from ..io.declarations import delay_data
+        return delay_data(self.result)
+
+    def summary(self) -> dict:
+        """The JSON summary of ``ocmsweep delay-margin --json``.
+
+        Returns
+        -------
+        dict
+
+        Examples
+        --------
+        >>> import ocmsweep as ocm
+        >>> d = ocm.delay_margin(([[-1.0]], [[1.0]], [[1.0]]), nu=[1.0])
+        >>> d.summary()["points"][0]["status"]
+        'finite'
+        """
+        from ..workflows.delay_margin import delay_summary
+        return delay_summary(self.result)
+
+    def _headline(self):
+        from ..io.tables import table_text
+        from ..workflows.delay_margin import delay_tables
         r = self.result
-        axes = list(r.extra_axes) + list(r.nu_axes)
-        dims = [a.name for a in axes]
-        coords = {a.name: (a.name, a.values, {"units": a.units, "long_name": a.long_name})
-                  for a in axes}
-        data = {"delay_margin": (dims, self.delay_margin,
-                                 {"units": "s", "long_name": "time-delay margin t_d (Eq. 22)"}),
-                "omega": (dims, self.omega, {"units": "rad/s", "long_name": "crossing frequency"}),
-                "status": (dims, self.status.astype(str), {"long_name": "margin kind"})}
-        attrs = {"name": r.name, "delay_at": r.at, **_design_attrs(self.config),
-                 "config_yaml": r.config_yaml}
-        return xr.Dataset(data, coords=coords, attrs=attrs)
+        n = int(np.prod([a.values.size for a in r.extra_axes + r.nu_axes]))
+        title = (f"DelayStudy {r.name!r}: time-delay margins t_d of A_cl∞ (Eq. 22) at "
+                 f"{n} point{'s' * (n != 1)}, delay at {r.at}")
+        (table,), _ = delay_tables(self.summary())
+        headers, rows = table_text(table)
+        return title, headers, rows
 
     def plot(self, *, tau_bounds=None):
         """Delay margin against ``nu`` on a log axis (Fig. 1); nothing is written.
@@ -339,12 +489,11 @@ class DelayStudy:
         '.h5'
         """
         from ..io.hdf5 import write_delay
-        from ..workflows.delay_margin import delay_summary
-        return write_delay(self.result, path, summary=delay_summary(self.result))
+        return write_delay(self.result, path, summary=self.summary())
 
 
-@dataclass(frozen=True)
-class SimulationStudy:
+@dataclass(frozen=True, repr=False)
+class SimulationStudy(Study):
     """One simulation of the adaptive loop (Eqs. 1-7) with finite learning rates.
 
     Attributes
@@ -399,20 +548,13 @@ class SimulationStudy:
         """Whether the run blew up (norm above the divergence threshold)."""
         return bool(self.result.diverged[0])
 
-    def to_xarray(self):
-        """The histories as an :class:`xarray.Dataset` over ``time``.
-
-        Returns
-        -------
-        xarray.Dataset
-            ``x``, ``x_hat``, ``y``, ``u``, ``u_applied``, ``K_x``, ``K_y`` over ``time`` and
-            their component dimensions; attributes ``growth_rate``, ``diverged``, ``nu_x``,
-            ``nu_y``, ``tau``, ``dt``, the design and ``config_yaml``.
-
-        Raises
-        ------
-        ImportError
-            When xarray is not installed.
+    def data(self):
+        """The declared histories (:func:`ocmsweep.io.declarations.case_data`): ``x``,
+        ``x_hat``, ``x_ref``, ``e``, ``y``, ``u``, ``u_applied``, ``K_x``, ``K_y``,
+        ``state_norm`` over ``time`` and their component dimensions; the case ``name``,
+        parameters and outcome (``growth_rate``, ``diverged``, ``nu_x``, ``nu_y``, ``tau``,
+        ``dt``, …) as attributes.  The saved file holds it in the group ``cases/<name>``;
+        its root holds :meth:`cases` and the config (``config_yaml``).
 
         Examples
         --------
@@ -420,26 +562,59 @@ class SimulationStudy:
         >>> s = ocm.simulate(([[-1.0]], [[1.0]], [[1.0]]), nu=0.1, gamma=10.0, t_final=2.0,
         ...                  x0=[1.0])
         >>> s.to_xarray()["y"].dims
-        ('time', 'output')
+        ('time', 'output_channel')
         """
-        xr = _xarray()
-        r = self.result
-        data = {"x": (("time", "plant_state"), r.x[0], {"long_name": "plant state"}),
-                "x_hat": (("time", "state"), r.x_hat[0], {"long_name": "observer state"}),
-                "y": (("time", "output"), r.y[0], {"long_name": "plant output"}),
-                "u": (("time", "input"), r.u[0], {"long_name": "commanded input (Eq. 5)"}),
-                "u_applied": (("time", "input"), r.u_applied[0],
-                              {"long_name": "input reaching the plant"}),
-                "K_x": (("time", "input", "state"), r.K_x[0], {"long_name": "adaptive gain K_x"}),
-                "K_y": (("time", "input", "output"), r.K_y[0],
-                        {"long_name": "adaptive gain K_y"})}
-        p = self.run.params
-        attrs = {"name": self.run.name, "growth_rate": self.growth_rate,
-                 "diverged": int(self.diverged), "nu_x": p["nu_x"], "nu_y": p["nu_y"],
-                 "tau": p["tau"], "dt": float(r.dt), **_design_attrs(self.config),
-                 "config_yaml": _config_yaml(self.config)}
-        coords = {"time": ("time", r.t, {"units": "s", "long_name": "time"})}
-        return xr.Dataset(data, coords=coords, attrs=attrs)
+        from ..io.declarations import case_data
+        return case_data(self.run, self.result)
+
+    def cases(self):
+        """The root table of the saved file (one row: this case) as declared variables.
+
+        Returns
+        -------
+        ResultData
+
+        Examples
+        --------
+        >>> import ocmsweep as ocm
+        >>> s = ocm.simulate(([[-1.0]], [[1.0]], [[1.0]]), nu=0.1, gamma=10.0, t_final=2.0,
+        ...                  x0=[1.0])
+        >>> s.cases()["case"].tolist(), s.cases()["diverged"].tolist()
+        (['run'], [False])
+        """
+        from ..io.declarations import simulation_data
+        return simulation_data(self._name(), _config_yaml(self.config), [self.run],
+                               [self.result])
+
+    def summary(self) -> dict:
+        """The JSON summary of ``ocmsweep simulate --json`` with this one case.
+
+        Returns
+        -------
+        dict
+
+        Examples
+        --------
+        >>> import ocmsweep as ocm
+        >>> s = ocm.simulate(([[-1.0]], [[1.0]], [[1.0]]), nu=0.1, gamma=10.0, t_final=2.0,
+        ...                  x0=[1.0])
+        >>> s.summary()["cases"][0]["diverged"]
+        False
+        """
+        from ..sweeps.simulation import case_summary
+        return {"name": self._name(), "cases": [case_summary(self.run, self.result)]}
+
+    def _name(self) -> str:
+        return self.config.name if self.config is not None else self.run.name
+
+    def _headline(self):
+        from ..io.tables import table_text
+        from ..workflows.simulate import simulate_tables
+        title = (f"SimulationStudy {self.run.name!r}: adaptive OCM loop (Eqs. 1-7), "
+                 f"{self.t.size} samples to t = {self.t[-1]:g} s, "
+                 f"{'diverged' if self.diverged else 'bounded'}")
+        headers, rows = table_text(simulate_tables(self.summary())[0])
+        return title, headers, rows
 
     def plot(self):
         """Output, input and adaptive gains against time; nothing is written.
@@ -480,14 +655,12 @@ class SimulationStudy:
         's.h5'
         """
         from ..io.simulation import write_simulation
-        from ..sweeps.simulation import case_summary
-        summary = {"name": self.config.name, "cases": [case_summary(self.run, self.result)]}
-        return write_simulation(self.config.name, _config_yaml(self.config), [self.run],
-                                [self.result], path, summary=summary)
+        return write_simulation(self._name(), _config_yaml(self.config), [self.run],
+                                [self.result], path, summary=self.summary())
 
 
-@dataclass(frozen=True)
-class FlutterStudy:
+@dataclass(frozen=True, repr=False)
+class FlutterStudy(Study):
     """Open-loop flutter of a built-in ASE model: a wing's flutter speed or an aircraft map.
 
     Attributes
@@ -541,21 +714,14 @@ class FlutterStudy:
         (n_modes, Mach, altitude) (aircraft)."""
         return self.result.growth
 
-    def to_xarray(self):
-        """The flutter result as an :class:`xarray.Dataset`.
+    def data(self):
+        """The declared variables (:func:`ocmsweep.io.declarations.flutter_data`).
 
-        Returns
-        -------
-        xarray.Dataset
-            Wing: ``growth_rate`` over ``speed``, attributes ``flutter_speed``,
-            ``flutter_omega``, ``divergence_speed`` (NaN: none), ``density``.  Aircraft:
-            ``growth_rate`` and ``stable`` over (``n_modes``, ``mach``, ``altitude_ft``),
-            ``flutter_mach`` and ``flutter_omega`` over (``n_modes``, ``altitude_ft``).
-
-        Raises
-        ------
-        ImportError
-            When xarray is not installed.
+        Wing: ``growth_rate`` over ``speed``, attributes ``flutter_speed``,
+        ``flutter_omega``, ``divergence_speed`` (NaN: none, with ``flutter_found`` and
+        ``divergence_found``), ``density``.  Aircraft: ``growth_rate`` and ``stable`` over
+        (``n_modes``, ``mach``, ``altitude_ft``), ``flutter_mach``, ``flutter_omega`` and
+        ``flutter_found`` over (``n_modes``, ``altitude_ft``).
 
         Examples
         --------
@@ -565,29 +731,40 @@ class FlutterStudy:
         >>> f.to_xarray()["growth_rate"].dims
         ('speed',)
         """
-        xr = _xarray()
+        from ..io.declarations import flutter_data
+        return flutter_data(self.result)
+
+    def summary(self) -> dict:
+        """The JSON summary of ``ocmsweep flutter --json``.
+
+        Returns
+        -------
+        dict
+
+        Examples
+        --------
+        >>> import numpy as np, ocmsweep as ocm
+        >>> f = ocm.flutter(ocm.models.wing(preset="goland"), density=1.225,
+        ...                 speed=np.linspace(50, 300, 11))
+        >>> f.summary()["kind"]
+        'wing'
+        """
+        from ..workflows.flutter import flutter_summary
+        return flutter_summary(self.result)
+
+    def _headline(self):
+        from ..io.tables import table_text
+        from ..workflows.flutter import flutter_tables
         r = self.result
         if isinstance(r, AircraftFlutterResult):
-            axes = (r.n_modes, r.mach, r.altitude)
-            coords = {a.name: (a.name, a.values, {"units": a.units, "long_name": a.long_name})
-                      for a in axes}
-            dims = ["n_modes", "mach", "altitude_ft"]
-            data = {"growth_rate": (dims, r.growth, {"units": "1/s"}),
-                    "stable": (dims, r.growth < 0, {}),
-                    "flutter_mach": (["n_modes", "altitude_ft"], r.flutter_mach, {}),
-                    "flutter_omega": (["n_modes", "altitude_ft"], r.omega, {"units": "rad/s"})}
-            attrs = {"name": r.name, "fuel_fraction": r.fuel_fraction,
-                     "config_yaml": r.config_yaml}
-            return xr.Dataset(data, coords=coords, attrs=attrs)
-        s = r.speed
-        coords = {"speed": ("speed", s.values, {"units": s.units, "long_name": s.long_name})}
-        data = {"growth_rate": (["speed"], r.growth,
-                                {"units": "1/s",
-                                 "long_name": "largest real part of the elastic eigenvalues"})}
-        attrs = {"name": r.name, "density": r.density, "config_yaml": r.config_yaml,
-                 **{k: np.nan if getattr(r, k) is None else float(getattr(r, k))
-                    for k in ("flutter_speed", "flutter_omega", "divergence_speed")}}
-        return xr.Dataset(data, coords=coords, attrs=attrs)
+            title = (f"FlutterStudy {r.name!r}: open-loop flutter Mach over {r.mach.values.size} "
+                     f"Mach × {r.altitude.values.size} altitudes, "
+                     f"{r.n_modes.values.size} mode count(s)")
+        else:
+            title = (f"FlutterStudy {r.name!r}: open-loop wing flutter over "
+                     f"{r.speed.values.size} speeds")
+        headers, rows = table_text(flutter_tables(self.summary())[0])
+        return title, headers, rows
 
     def plot(self):
         """Elastic damping against speed (wing) or the Mach-altitude map (Fig. 11).
@@ -628,8 +805,7 @@ class FlutterStudy:
         'f.h5'
         """
         from ..io.hdf5 import write_flutter
-        from ..workflows.flutter import flutter_summary
-        return write_flutter(self.result, path, summary=flutter_summary(self.result))
+        return write_flutter(self.result, path, summary=self.summary())
 
     def _wing(self) -> WingFlutterResult:
         if not isinstance(self.result, WingFlutterResult):
@@ -638,27 +814,541 @@ class FlutterStudy:
         return self.result
 
 
-def _xarray():
-    try:
-        import xarray
-    except ImportError:
-        raise ImportError("to_xarray() needs the optional package xarray: "
-                          "pip install xarray") from None
-    return xarray
-
-
-def _design_attrs(cfg: Config) -> dict:
-    """The design as flat attributes (matrices as their YAML text, rho NaN for no LTR)."""
-    import json
-    d = cfg.design.model_dump(mode="json")
-    rho = d["kalman"]["rho"]
-    return {"lqr_Q": json.dumps(d["lqr"]["Q"]), "lqr_R": json.dumps(d["lqr"]["R"]),
-            "kalman_Q": json.dumps(d["kalman"]["Q"]), "kalman_R": json.dumps(d["kalman"]["R"]),
-            "kalman_rho": np.nan if rho is None else float(rho),
-            "lyapunov_Q": json.dumps(d["lyapunov_Q"]), "adapt_y": int(d["adapt_y"]),
-            "reference_A": json.dumps(d["reference_A"]), "adapt_mask": json.dumps(d["adapt_mask"])}
-
-
-def _config_yaml(cfg: Config) -> str:
+def _config_yaml(cfg: Optional[Config]) -> str:
     from ..config.spec import config_to_yaml
-    return config_to_yaml(cfg)
+    return "" if cfg is None else config_to_yaml(cfg)
+
+
+@dataclass(frozen=True, repr=False)
+class SimulationCases(Study):
+    """Several simulations of one config (``ocmsweep simulate`` with many cases).
+
+    ``cases[name]`` (or ``self[name]``) is the :class:`SimulationStudy` of one case; the
+    study's own variables are the file's root table (one row per case).
+
+    Attributes
+    ----------
+    config : Config
+        The validated config (its ``simulation`` section).
+    runs : list of ResolvedRun
+        The resolved cases.
+    results : list of SimulationResult
+        Their simulations, in the same order.
+
+    Examples
+    --------
+    >>> import ocmsweep as ocm, tempfile, pathlib
+    >>> from ocmsweep.workflows.simulate import simulate_cases
+    >>> run = simulate_cases(config="configs/scalar_sim.yaml", out_dir=tempfile.mkdtemp(),
+    ...                      plot=False)
+    >>> study = ocm.open(run.h5_path)
+    >>> type(study).__name__, len(study.runs) == len(run.results)
+    ('SimulationCases', True)
+    """
+
+    config: Config
+    runs: list
+    results: list
+
+    @property
+    def names(self) -> list:
+        """The case names, in order."""
+        return [r.name for r in self.runs]
+
+    def __getitem__(self, name: str) -> SimulationStudy:
+        i = self.names.index(name)
+        return SimulationStudy(config=self.config, run=self.runs[i], result=self.results[i])
+
+    def data(self):
+        """The root table of the file: one row per case (``case`` coordinate).
+
+        Returns
+        -------
+        ResultData
+
+        Examples
+        --------
+        >>> import ocmsweep as ocm, tempfile
+        >>> from ocmsweep.workflows.simulate import simulate_cases
+        >>> run = simulate_cases(config="configs/scalar_sim.yaml", out_dir=tempfile.mkdtemp(),
+        ...                      plot=False)
+        >>> study = ocm.open(run.h5_path)
+        >>> study.data()["case"].tolist() == study.names
+        True
+        """
+        from ..io.declarations import simulation_data
+        return simulation_data(self.config.name, _config_yaml(self.config), self.runs,
+                               self.results)
+
+    def summary(self) -> dict:
+        """The JSON summary of ``ocmsweep simulate --json``.
+
+        Returns
+        -------
+        dict
+
+        Examples
+        --------
+        >>> import ocmsweep as ocm, tempfile
+        >>> from ocmsweep.workflows.simulate import simulate_cases
+        >>> run = simulate_cases(config="configs/scalar_sim.yaml", out_dir=tempfile.mkdtemp(),
+        ...                      plot=False)
+        >>> study = ocm.open(run.h5_path)
+        >>> study.summary() == run.summary
+        True
+        """
+        from ..sweeps.simulation import case_summary
+        return {"name": self.config.name,
+                "cases": [case_summary(r, s) for r, s in zip(self.runs, self.results)]}
+
+    def save(self, path) -> Path:
+        """Write the HDF5 file ``ocmsweep simulate`` writes (atomically).
+
+        Parameters
+        ----------
+        path : str or Path
+            Target file (its folder must exist).
+
+        Returns
+        -------
+        Path
+
+        Examples
+        --------
+        >>> import ocmsweep as ocm, tempfile
+        >>> from ocmsweep.workflows.simulate import simulate_cases
+        >>> run = simulate_cases(config="configs/scalar_sim.yaml", out_dir=tempfile.mkdtemp(),
+        ...                      plot=False)
+        >>> study = ocm.open(run.h5_path)
+        >>> ocm.open(study.save(run.h5_path.with_name("copy.h5"))).names == study.names
+        True
+        """
+        from ..io.simulation import write_simulation
+        return write_simulation(self.config.name, _config_yaml(self.config), self.runs,
+                                self.results, path, summary=self.summary())
+
+    def plot(self):
+        """Output, input and ‖K‖ against time, the cases overlaid; nothing is written.
+
+        Returns
+        -------
+        matplotlib.figure.Figure
+
+        Examples
+        --------
+        >>> import ocmsweep as ocm, tempfile
+        >>> from ocmsweep.workflows.simulate import simulate_cases
+        >>> run = simulate_cases(config="configs/scalar_sim.yaml", out_dir=tempfile.mkdtemp(),
+        ...                      plot=False)
+        >>> study = ocm.open(run.h5_path)
+        >>> type(study.plot()).__name__
+        'Figure'
+        """
+        from ..plots.simulation import cases_figure
+        return cases_figure(self.config.name, self.runs, self.results)
+
+    def _headline(self):
+        from ..io.tables import table_text
+        from ..workflows.simulate import simulate_tables
+        title = (f"SimulationCases {self.config.name!r}: {len(self.runs)} simulations of the "
+                 "adaptive OCM loop (Eqs. 1-7)")
+        headers, rows = table_text(simulate_tables(self.summary())[0])
+        return title, headers, rows
+
+
+@dataclass(frozen=True, repr=False)
+class LyapunovStudy(RegionStudy):
+    """Lyapunov bounds (Eqs. 8-14) beside the exact asymptotic intervals, per scenario.
+
+    A :class:`RegionStudy` whose (ν_x, ν_y) grid was not evaluated (one point); each
+    ``scenarios[i].lyapunov`` holds the bounds.  ``summary()`` is the JSON of
+    ``ocmsweep lyapunov``; ``to_xarray()`` holds the ``lyapunov_*`` variables.
+
+    Examples
+    --------
+    >>> import ocmsweep as ocm
+    >>> s = ocm.lyapunov("configs/scalar.yaml")
+    >>> s.scenarios[0].lyapunov.corrected.feasible, s.summary()["scenarios"][0]["feasible"]
+    (True, True)
+    """
+
+    def summary(self) -> dict:
+        """The JSON summary of ``ocmsweep lyapunov --json`` (docs/json/lyapunov.schema.json).
+
+        Returns
+        -------
+        dict
+
+        Examples
+        --------
+        >>> import ocmsweep as ocm
+        >>> ocm.lyapunov("configs/scalar.yaml").summary()["scenarios"][0]["nu_x_range"]
+        [0.0, None]
+        """
+        from ..workflows.lyapunov import lyapunov_summary
+        return lyapunov_summary(self.result)
+
+    def save(self, path) -> Path:
+        """Write the region HDF5 file with the ``lyapunov_*`` variables (atomically); its
+        ``summary_json`` is :meth:`summary` and ``ocm.open`` returns a ``LyapunovStudy``.
+
+        Parameters
+        ----------
+        path : str or Path
+            Target file (its folder must exist).
+
+        Returns
+        -------
+        Path
+
+        Examples
+        --------
+        >>> import ocmsweep as ocm, tempfile, pathlib
+        >>> s = ocm.lyapunov("configs/scalar.yaml")
+        >>> type(ocm.open(s.save(pathlib.Path(tempfile.mkdtemp()) / "l.h5"))).__name__
+        'LyapunovStudy'
+        """
+        from ..io.hdf5 import write_region
+
+        def mark(f):
+            f.attrs["study"] = "lyapunov"
+        return write_region(self.result, path, summary=self.summary(), extra=mark)
+
+    def to_json(self, out_dir) -> Path:
+        """Write ``<out_dir>/<name>_lyapunov.json`` (what ``ocmsweep lyapunov`` writes).
+
+        Parameters
+        ----------
+        out_dir : str or Path
+            Output directory (created if missing).
+
+        Returns
+        -------
+        Path
+
+        Examples
+        --------
+        >>> import ocmsweep as ocm, tempfile
+        >>> ocm.lyapunov("configs/scalar.yaml").to_json(tempfile.mkdtemp()).name
+        'scalar_lyapunov.json'
+        """
+        from ..io.jsonenc import write_summary_json
+        return write_summary_json(self.summary(), out_dir, "lyapunov")
+
+    def _headline(self):
+        from ..io.tables import table_text
+        from ..workflows.lyapunov import lyapunov_tables
+        n = len(self.result.scenarios)
+        title = (f"LyapunovStudy {self.result.name!r}: Lyapunov bounds (Eqs. 8-14) beside the "
+                 f"exact intervals of A_cl∞, {n} scenario{'s' * (n != 1)}")
+        (table,), _ = lyapunov_tables(self.summary())
+        headers, rows = table_text(table)
+        return title, headers, rows
+
+
+@dataclass(frozen=True, repr=False)
+class TransientStudy(Study):
+    """Transient metrics over a (τ, Γ scale, ν) grid of simulations (``ocm.transient``).
+
+    Attributes
+    ----------
+    config : Config
+        The validated config (its ``transient`` section).
+    result : TransientResult
+        ``metrics[name]`` over (tau, gamma_scale, nu).
+
+    Examples
+    --------
+    >>> import ocmsweep as ocm
+    >>> cfg = ocm.parse_config({"name": "t",
+    ...     "model": {"A": [[1.0]], "B": [[-3.0]], "C": [[1.0]]},
+    ...     "transient": {"run": {"gamma_x": 10.0, "gamma_y": 10.0, "x0": [1.0],
+    ...                           "t_final": 5.0}, "nu": [0.0, 1.0], "gamma_scale": [1.0],
+    ...                   "tau": [0.0]}})
+    >>> t = ocm.transient(cfg)
+    >>> t.to_xarray()["settled"].values.tolist()
+    [[[True, True]]]
+    """
+
+    config: Optional[Config]
+    result: object
+
+    def data(self):
+        """The declared variables (:func:`ocmsweep.io.declarations.transient_data`).
+
+        Returns
+        -------
+        ResultData
+
+        Examples
+        --------
+        >>> import ocmsweep as ocm
+        >>> cfg = ocm.parse_config({"name": "t",
+        ...     "model": {"A": [[1.0]], "B": [[-3.0]], "C": [[1.0]]},
+        ...     "transient": {"run": {"gamma_x": 10.0, "gamma_y": 10.0, "x0": [1.0],
+        ...                           "t_final": 5.0}, "nu": [0.0, 1.0], "gamma_scale": [1.0],
+        ...                   "tau": [0.0]}})
+        >>> t = ocm.transient(cfg)
+        >>> t.data().variable("settling_time").units
+        's'
+        """
+        from ..io.declarations import transient_data
+        return transient_data(self.result)
+
+    def summary(self) -> dict:
+        """The JSON summary of ``ocmsweep transient --json``.
+
+        Returns
+        -------
+        dict
+
+        Examples
+        --------
+        >>> import ocmsweep as ocm
+        >>> cfg = ocm.parse_config({"name": "t",
+        ...     "model": {"A": [[1.0]], "B": [[-3.0]], "C": [[1.0]]},
+        ...     "transient": {"run": {"gamma_x": 10.0, "gamma_y": 10.0, "x0": [1.0],
+        ...                           "t_final": 5.0}, "nu": [0.0, 1.0], "gamma_scale": [1.0],
+        ...                   "tau": [0.0]}})
+        >>> t = ocm.transient(cfg)
+        >>> t.summary()["axes"]["nu"]
+        [0.0, 1.0]
+        """
+        from ..workflows.simulate import transient_summary
+        return transient_summary(self.result)
+
+    def save(self, path) -> Path:
+        """Write the HDF5 file ``ocmsweep transient`` writes (atomically).
+
+        Parameters
+        ----------
+        path : str or Path
+            Target file (its folder must exist).
+
+        Returns
+        -------
+        Path
+
+        Examples
+        --------
+        >>> import ocmsweep as ocm
+        >>> cfg = ocm.parse_config({"name": "t",
+        ...     "model": {"A": [[1.0]], "B": [[-3.0]], "C": [[1.0]]},
+        ...     "transient": {"run": {"gamma_x": 10.0, "gamma_y": 10.0, "x0": [1.0],
+        ...                           "t_final": 5.0}, "nu": [0.0, 1.0], "gamma_scale": [1.0],
+        ...                   "tau": [0.0]}})
+        >>> t = ocm.transient(cfg)
+        >>> import tempfile, pathlib
+        >>> ocm.open(t.save(pathlib.Path(tempfile.mkdtemp()) / "t.h5")).summary() == t.summary()
+        True
+        """
+        from ..io.simulation import write_transient
+        return write_transient(self.result, path, summary=self.summary())
+
+    def plot(self):
+        """The metrics against ν, one panel row per τ; nothing is written.
+
+        Returns
+        -------
+        matplotlib.figure.Figure
+
+        Examples
+        --------
+        >>> import ocmsweep as ocm
+        >>> cfg = ocm.parse_config({"name": "t",
+        ...     "model": {"A": [[1.0]], "B": [[-3.0]], "C": [[1.0]]},
+        ...     "transient": {"run": {"gamma_x": 10.0, "gamma_y": 10.0, "x0": [1.0],
+        ...                           "t_final": 5.0}, "nu": [0.0, 1.0], "gamma_scale": [1.0],
+        ...                   "tau": [0.0]}})
+        >>> t = ocm.transient(cfg)
+        >>> type(t.plot()).__name__
+        'Figure'
+        """
+        from ..plots.simulation import transient_figure
+        return transient_figure(self.result)
+
+    def _headline(self):
+        from ..io.tables import table_text
+        from ..workflows.simulate import transient_tables
+        r = self.result
+        title = (f"TransientStudy {r.name!r}: transient metrics over {r.tau.size} τ × "
+                 f"{r.gamma_scale.size} Γ scale × {r.nu.size} ν")
+        out = transient_tables(self.summary())
+        tables = out[0] if isinstance(out, tuple) else out
+        headers, rows = table_text(tables[0])
+        return title, headers, rows
+
+
+@dataclass(frozen=True, repr=False)
+class VerifyStudy(Study):
+    """Simulations on both sides of each predicted boundary, classified (``ocm.verify``).
+
+    Its form is the JSON summary (``ocmsweep verify`` writes ``<name>_verify.json``, no HDF5
+    file): :meth:`summary`, :meth:`save` (that JSON), :meth:`to_json`; ``to_xarray``,
+    ``to_mat`` and ``data`` raise ``TypeError``.
+
+    Attributes
+    ----------
+    config : Config
+        The validated config (its ``verify`` section).
+    result : VerifyResult
+        ``cases``, ``boundaries``, ``skipped``.
+
+    Examples
+    --------
+    >>> import ocmsweep as ocm
+    >>> v = ocm.verify(ocm.parse_config(_SCALAR_VERIFY))
+    >>> [c["verdict"] for c in v.summary()["cases"]]
+    ['agrees', 'agrees']
+    """
+
+    config: Config
+    result: object
+
+    @property
+    def n_failed(self) -> int:
+        """Comparisons that failed (unstable where stability is predicted)."""
+        return int(self.result.n_failed)
+
+    def data(self):
+        """Not available: a verify result is its JSON summary.
+
+        Raises
+        ------
+        TypeError
+            Always.
+
+        Examples
+        --------
+        >>> import ocmsweep as ocm
+        >>> ocm.verify(ocm.parse_config(_SCALAR_VERIFY)).data()          # doctest: +ELLIPSIS
+        Traceback (most recent call last):
+        ...
+        TypeError: a verify result has no declared variables yet; use summary() ...
+        """
+        raise TypeError("a verify result has no declared variables yet; use summary() "
+                        "(the JSON ocmsweep verify writes)")
+
+    def summary(self) -> dict:
+        """The JSON summary of ``ocmsweep verify --json``.
+
+        Returns
+        -------
+        dict
+
+        Examples
+        --------
+        >>> import ocmsweep as ocm
+        >>> ocm.verify(ocm.parse_config(_SCALAR_VERIFY)).summary()["n_failed"]
+        0
+        """
+        from ..workflows.simulate import verify_summary
+        return verify_summary(self.result)
+
+    def save(self, path) -> Path:
+        """Write the JSON summary to ``path`` (atomically).
+
+        Parameters
+        ----------
+        path : str or Path
+            Target ``.json`` file (its folder must exist).
+
+        Returns
+        -------
+        Path
+
+        Examples
+        --------
+        >>> import ocmsweep as ocm, tempfile, pathlib, json
+        >>> p = ocm.verify(ocm.parse_config(_SCALAR_VERIFY)).save(pathlib.Path(tempfile.mkdtemp()) / "v.json")
+        >>> json.loads(p.read_text())["n_failed"]
+        0
+        """
+        from ..io.hdf5 import atomic_path
+        from ..io.jsonenc import dumps
+        path = Path(path)
+        text = dumps(self.summary()) + "\n"
+        with atomic_path(path) as tmp:
+            Path(tmp).write_text(text)
+        return path
+
+    def to_json(self, out_dir) -> Path:
+        """Write ``<out_dir>/<name>_verify.json`` (what ``ocmsweep verify`` writes).
+
+        Parameters
+        ----------
+        out_dir : str or Path
+            Output directory (created if missing).
+
+        Returns
+        -------
+        Path
+
+        Examples
+        --------
+        >>> import ocmsweep as ocm, tempfile
+        >>> ocm.verify(ocm.parse_config(_SCALAR_VERIFY)).to_json(tempfile.mkdtemp()).name
+        'scalar_verify_verify.json'
+        """
+        from ..io.jsonenc import write_summary_json
+        return write_summary_json(self.summary(), out_dir, "verify")
+
+    def to_xarray(self):
+        """Not available (see :meth:`data`).
+
+        Raises
+        ------
+        TypeError
+            Always.
+
+        Examples
+        --------
+        >>> import ocmsweep as ocm
+        >>> ocm.verify(ocm.parse_config(_SCALAR_VERIFY)).to_xarray()     # doctest: +ELLIPSIS
+        Traceback (most recent call last):
+        ...
+        TypeError: a verify result has no declared variables yet; ...
+        """
+        return self.data()
+
+    def to_mat(self, path) -> Path:
+        """Not available (see :meth:`data`).
+
+        Parameters
+        ----------
+        path : str or Path
+            Unused.
+
+        Raises
+        ------
+        TypeError
+            Always.
+
+        Examples
+        --------
+        >>> import ocmsweep as ocm
+        >>> ocm.verify(ocm.parse_config(_SCALAR_VERIFY)).to_mat("v.mat")  # doctest: +ELLIPSIS
+        Traceback (most recent call last):
+        ...
+        TypeError: a verify result has no declared variables yet; ...
+        """
+        return self.data()
+
+    def _headline(self):
+        from ..io.tables import table_text
+        from ..workflows.simulate import verify_tables
+        s = self.summary()
+        title = (f"VerifyStudy {s['name']!r}: {len(s['cases'])} simulations beside the "
+                 f"predicted boundaries, {s['n_failed']} failed")
+        tables, _ = verify_tables(s)
+        headers, rows = table_text(tables[0])
+        return title, headers, rows
+
+
+# The scalar system's delay margin at nu = 1 (t_d = 0.141325 s, configs/scalar_sim.yaml)
+# simulated at 0.8 and 1.25 t_d: the examples of VerifyStudy.
+_SCALAR_VERIFY = {"name": "scalar_verify", "model": {"A": [[1.0]], "B": [[-3.0]], "C": [[1.0]]},
+                  "verify": {"run": {"gamma_x": 1.0e6, "gamma_y": 1.0e6, "x0": [1.0],
+                                     "t_final": 2.0},
+                             "tau_at_nu": [1.0], "factors": [0.8, 1.25],
+                             "search": {"enabled": False}}}

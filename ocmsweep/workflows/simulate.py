@@ -18,13 +18,15 @@ from ..sweeps.simulation import (SimulationDiverged, TransientResult, VerifyResu
                          finite_or_none, count_transient_batches, resolve_cases, run_cases,
                          run_transient, run_verify)
 from ..io.simulation import write_transient
+from ..io.tables import Column, TableData, convergence_text, declared_column, num_text
 from ..config.limits import check_config_size
 from ..sweeps.budget import check_cases, check_transient, check_verify
 from ..sweeps.lock import result_lock
 from ..sweeps.resumable import make_backend, run_resumable, write_then_summary
 
 __all__ = ["SimulateRun", "VerifyRun", "TransientRun", "simulate_cases", "verify",
-           "transient", "verify_summary", "transient_summary"]
+           "transient", "verify_summary", "transient_summary", "simulate_tables",
+           "transient_tables", "verify_tables"]
 
 
 @dataclass(frozen=True)
@@ -431,3 +433,212 @@ def transient_summary(res: TransientResult) -> dict:
 def _tell(status, text):
     if status is not None:
         status(text)
+
+
+def simulate_tables(s: dict) -> list:
+    """One row per case.
+
+    Columns: case name, ν_x, ν_y, τ [s], Γ scale, ‖Γ_x‖ (0: the baseline LQG), ρ (LTR),
+    run length [s], growth rate [1/s], max |y|, final ‖K‖, the frozen loop's spectral
+    abscissa α [1/s], and when the run diverged [s] (``no``).
+
+    Parameters
+    ----------
+    s : dict
+        The summary of :func:`ocmsweep.workflows.simulate.simulate_cases` (``run.summary``):
+        ``name`` and ``cases``, each with ``name``, ``nu_x``, ``nu_y``, ``tau``,
+        ``gamma_scale``, ``gamma_x_norm``, ``rho``, ``t_final``, ``growth_rate``,
+        ``max_abs_output``, ``final_gain_norm``, ``frozen_abscissa``, ``diverged`` and
+        ``diverged_time``.
+
+    Returns
+    -------
+    list of TableData
+        One table, titled ``"NAME: adaptive-loop simulations"``.
+
+    Examples
+    --------
+    The scalar system of Eqs. (19)-(20), Γ = 100, 2 s (nothing written):
+
+    >>> from ocmsweep import parse_config
+    >>> from ocmsweep.workflows.simulate import simulate_cases
+    >>> cfg = parse_config({"name": "tiny", "model": {"A": [[1.0]], "B": [[-3.0]], "C": [[1.0]]},
+    ...     "simulation": {"defaults": {"gamma_x": 100.0, "gamma_y": 100.0, "x0": [1.0],
+    ...                                 "t_final": 2.0},
+    ...                    "cases": [{"name": "ocm", "nu": 1.0, "tau": 0.01}]}})
+    >>> run = simulate_cases(config=cfg, write=False, plot=False)
+    >>> table, = simulate_tables(run.summary)
+    >>> table.title
+    'tiny: adaptive-loop simulations'
+    >>> [c.header for c in table.columns][:5], [c.header for c in table.columns][8:]
+    (['case', 'ν_x', 'ν_y', 'τ [s]', 'Γ scale'], ['growth [1/s]', 'max |y|', '‖K‖ final', 'frozen α', 'diverged at [s]', 'dt [s]', 'converged'])
+    >>> [c.fmt(v) for c, v in zip(table.columns, table.rows[0])]
+    ['ocm', '1', '1', '0.01', '1', '100', 'none', '2', '-1.418', '1.052', '0.8649', '-1.414', 'no', '0.005', 'yes, 0.015 % against 2 dt']
+    """
+
+    g = lambda v: num_text(v, ".4g")  # noqa: E731
+    d = declared_column
+    cols = [Column("case", "name", str), d("nu_x", lambda v: f"{v:g}"),
+            d("nu_y", lambda v: f"{v:g}"), d("tau", lambda v: f"{v:g}"),
+            d("gamma_scale", lambda v: f"{v:g}"),
+            d("gamma_x_norm", lambda v: "0 (baseline)" if v == 0 else f"{v:.3g}"),
+            d("rho", lambda v: "none" if v is None else f"{v:g}"),
+            d("t_final", lambda v: f"{v:g}"),
+            d("growth_rate", g), d("max_abs_output", g),
+            d("final_gain_norm", g), d("frozen_abscissa", g),
+            d("diverged_time", lambda v: "no" if v is None else f"{v:.4g}"),
+            d("dt", lambda v: f"{v:.4g}"),
+            Column("converged", "convergence", convergence_text)]
+    rows = [[c["name"], c["nu_x"], c["nu_y"], c["tau"], c["gamma_scale"], c.get("gamma_x_norm"),
+             c.get("rho"), c["t_final"],
+             c["growth_rate"], c["max_abs_output"], c["final_gain_norm"], c["frozen_abscissa"],
+             c["diverged_time"] if c["diverged"] else None, c["dt"], c.get("convergence")]
+            for c in s["cases"]]
+    return [TableData(f"{s['name']}: adaptive-loop simulations", cols, rows)]
+
+
+def transient_tables(s: dict):
+    """One row per (τ, Γ scale, ν) point; counts of diverged/unstable points as a note.
+
+    Columns: τ [s], Γ scale, ν, then one per metric of the points (peak |u|, peak |y|,
+    settling time [s], control activity, final ‖K‖, growth rate [1/s], diverged).
+
+    Parameters
+    ----------
+    s : dict
+        The summary of :func:`ocmsweep.workflows.simulate.transient_summary`: ``name``,
+        ``axes`` (``tau``, ``gamma_scale``, ``nu``) and ``points``, each with ``tau``,
+        ``gamma_scale``, ``nu`` and the metrics (``None``: not finite / not reached).
+
+    Returns
+    -------
+    tables : list of TableData
+        One table, titled ``"NAME: transient metrics"``.
+    notes : list of str
+        One line: the grid size and how many points diverged or are unstable (growth
+        rate >= 0 or none).
+
+    Examples
+    --------
+    The scalar system with Γ = 100 for 2 s at ν = 0 and ν = 1 (nothing written):
+
+    >>> from ocmsweep import parse_config
+    >>> from ocmsweep.workflows.simulate import transient
+    >>> cfg = parse_config({"name": "tiny", "model": {"A": [[1.0]], "B": [[-3.0]], "C": [[1.0]]},
+    ...     "transient": {"run": {"gamma_x": 100.0, "gamma_y": 100.0, "x0": [1.0],
+    ...                           "t_final": 2.0},
+    ...                   "nu": [0.0, 1.0], "gamma_scale": [1.0], "tau": [0.0]}})
+    >>> (table,), notes = transient_tables(transient(config=cfg, write=False, jobs=1).summary)
+    >>> [c.header for c in table.columns]
+    ['τ [s]', 'Γ scale', 'ν', 'peak |u|', 'peak |y|', 'settling [s]', 'activity', '‖K‖ final', 'growth [1/s]', 'diverged', 'change vs 2 dt', 'converged']
+    >>> for row in table.rows:
+    ...     print([c.fmt(v) for c, v in zip(table.columns, row)][:10])
+    ['0', '1', '0', '0.9517', '1.035', '—', '0.004377', '0.7838', '-1.38', 'no']
+    ['0', '1', '1', '0.6643', '1.043', '—', '0.004967', '0.8642', '-1.42', 'no']
+    >>> [row[-1] for row in table.rows]                    # within 1 % at half the step
+    [True, True]
+    >>> notes[0]
+    '1 τ × 1 Γ scale × 2 ν = 2 points; diverged: 0; unstable (growth ≥ 0 or diverged): 0'
+
+    """
+    pts = s["points"]
+    keys = [k for k in (pts[0] if pts else {}) if k not in ("tau", "gamma_scale", "nu")]
+    cols = ([Column("τ [s]", "tau", lambda v: f"{v:g}"),
+             Column("Γ scale", "gamma_scale", lambda v: f"{v:g}"),
+             Column("ν", "nu", lambda v: f"{v:g}")]
+            + [Column(_METRIC_HEADERS.get(k, k), k, lambda v: num_text(v, ".4g")) for k in keys])
+    rows = [[p["tau"], p["gamma_scale"], p["nu"], *[p[k] for k in keys]] for p in pts]
+    ax = s["axes"]
+    n_div = sum(1 for p in pts if p.get("diverged"))
+    n_uns = sum(1 for p in pts if p.get("growth_rate") is None or p["growth_rate"] >= 0)
+    notes = [f"{len(ax['tau'])} τ × {len(ax['gamma_scale'])} Γ scale × {len(ax['nu'])} ν = "
+             f"{len(pts)} points; diverged: {n_div}; unstable (growth ≥ 0 or diverged): {n_uns}"]
+    cv = s.get("convergence")
+    if cv is None:
+        notes.append("convergence: not checked (--no-check)")
+    else:
+        worst = cv["max_relative_change"]
+        notes.append(f"convergence (each batch also run at twice its step): largest change "
+                     f"{'a verdict flip' if worst is None else f'{100 * worst:.2g} %'}; "
+                     f"{cv['n_not_converged']} point(s) NOT CONVERGED (> 1 %)")
+    return [TableData(f"{s['name']}: transient metrics", cols, rows)], notes
+
+
+def verify_tables(s: dict):
+    """The comparisons, and where the simulation becomes unstable.
+
+    First table, one row per simulated comparison: parameter (``nu`` or ``tau``), ν, the
+    predicted boundary, the simulated value, the amplitude (multiple of ``x0``), run
+    length [s], the predicted and the frozen-loop stability, the measured growth rate
+    [1/s] and the verdict.  Second table (only when the search ran): per boundary the
+    last stable and first unstable simulated value and their ratios to the prediction.
+
+    Parameters
+    ----------
+    s : dict
+        The summary of :func:`ocmsweep.workflows.simulate.verify_summary`: ``name``,
+        ``cases``, ``boundaries`` and ``skipped`` (each entry of ``skipped`` with ``nu``
+        and ``reason``).
+
+    Returns
+    -------
+    tables : list of TableData
+        ``"NAME: simulation vs asymptotic prediction"`` and, if there are boundaries,
+        ``"where the simulation becomes unstable"``.
+    notes : list of str
+        ``"skipped tau at nu = V: REASON"`` per skipped delay check.
+
+    Examples
+    --------
+    The scalar system's delay margin at ν = 1, simulated with Γ = 1e4 for 2 s:
+
+    >>> from ocmsweep import parse_config
+    >>> from ocmsweep.workflows.simulate import verify
+    >>> cfg = parse_config({"name": "tiny", "model": {"A": [[1.0]], "B": [[-3.0]], "C": [[1.0]]},
+    ...     "verify": {"run": {"gamma_x": 1.0e4, "gamma_y": 1.0e4, "x0": [1.0], "t_final": 2.0},
+    ...                "tau_at_nu": [1.0], "search": {"enabled": False}}})
+    >>> tables, notes = verify_tables(verify(config=cfg, jobs=1).summary)
+    >>> [t.title for t in tables], notes
+    (['tiny: simulation vs asymptotic prediction'], [])
+    >>> for row in tables[0].rows:
+    ...     print([c.fmt(v) for c, v in zip(tables[0].columns, row)])
+    ['tau', '1', '0.141325', '0.11306', '1', '2', 'stable', '-1.373', 'stable', 'agrees']
+    ['tau', '1', '0.141325', '0.176656', '1', '2', 'unstable', '0.7761', 'stable', 'agrees']
+    """
+
+    st = lambda v: "—" if v is None else ("stable" if v else "unstable")  # noqa: E731
+    cols = [Column("parameter", "parameter", str), Column("ν", "nu", lambda v: f"{v:g}"),
+            Column("boundary", "boundary"), Column("value", "value"),
+            Column("amplitude", "amplitude", lambda v: f"{v:g}"),
+            Column("run [s]", "t_final", lambda v: f"{v:g}"),
+            Column("predicted", "predicted_stable", st),
+            Column("growth [1/s]", "growth_rate", lambda v: num_text(v, ".4g")),
+            Column("frozen", "frozen_stable", st), Column("verdict", "verdict", str)]
+    rows = [[c["parameter"], c["nu"], c["boundary"], c["value"], c["amplitude"], c["t_final"],
+             c["predicted_stable"], c["growth_rate"], c.get("frozen_stable"), c["verdict"]]
+            for c in s["cases"]]
+    tables = [TableData(f"{s['name']}: simulation vs asymptotic prediction", cols, rows)]
+    if s["boundaries"]:
+        bcols = [Column("parameter", "parameter", str),
+                 Column("ν", "nu", lambda v: "—" if v is None else f"{v:g}"),
+                 Column("predicted", "predicted"),
+                 Column("amplitude", "amplitude", lambda v: f"{v:g}"),
+                 Column("last stable", "simulated_last_stable"),
+                 Column("first unstable", "simulated_first_unstable",
+                        lambda v: "not found" if v is None else num_text(v)),
+                 Column("ratio lower", "ratio_lower", lambda v: num_text(v, ".4g")),
+                 Column("ratio upper", "ratio_upper",
+                        lambda v: "not found" if v is None else num_text(v, ".4g"))]
+        brows = [[b["parameter"], b.get("nu"), b["predicted"], b["amplitude"],
+                  b["simulated_last_stable"], b["simulated_first_unstable"], b["ratio_lower"],
+                  b["ratio_upper"]] for b in s["boundaries"]]
+        tables.append(TableData("where the simulation becomes unstable", bcols, brows))
+    notes = [f"skipped tau at nu = {sk['nu']:g}: {sk['reason']}" for sk in s["skipped"]]
+    return tables, notes
+
+
+
+_METRIC_HEADERS = {"peak_abs_u": "peak |u|", "peak_abs_y": "peak |y|",
+                   "settling_time": "settling [s]", "control_activity": "activity",
+                   "final_gain_norm": "‖K‖ final", "growth_rate": "growth [1/s]",
+                   "step_change": "change vs 2 dt"}
