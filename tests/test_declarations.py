@@ -313,3 +313,26 @@ def test_verify_study_is_the_cli_summary(tmp_path):
     assert v.n_failed == cli["n_failed"] == 0
     with pytest.raises(TypeError, match="summary"):
         v.to_xarray()
+
+
+def test_signal_names_from_python_control_reach_the_file_and_xarray(tmp_path):
+    """Names given in ``ct.ss(..., inputs=, outputs=, states=)`` label the channels of a
+    simulation (auxiliary coordinates), in ``to_xarray()``, in the saved file as xarray opens
+    it, and after ``ocm.open``; unnamed models get python-control's ``x[i]``/``u[i]``/``y[i]``."""
+    g = ct.ss(A, B, C, 0, inputs=["aileron"], outputs=["roll"], states=["p", "phi"])
+    r = ocm.simulate(g, nu=0.5, t_final=1.0, x0=[1.0, 0.0])
+    ds = r.to_xarray()
+    assert ds.input_name.values.tolist() == ["aileron"]
+    assert ds.output_name.values.tolist() == ["roll"]
+    assert ds.model_state_name.values.tolist() == ["p", "phi"]
+    assert ds.plant_state_name.values.tolist() == ["p", "phi"]
+    path = r.save(tmp_path / "named.h5")
+    with h5py.File(path) as f:
+        group = "cases/" + next(iter(f["cases"]))
+    with xr.open_dataset(path, group=group) as back:
+        u = back.u.swap_dims(input_channel="input_name").sel(input_name="aileron")
+        np.testing.assert_array_equal(u.values, ds.u.isel(input_channel=0).values)
+    assert ocm.open(path).to_xarray().identical(ds)
+    plain = ocm.simulate(ct.ss(A, B, C, 0), nu=0.5, t_final=1.0, x0=[1.0, 0.0]).to_xarray()
+    assert plain.input_name.values.tolist() == ["u[0]"]
+    assert plain.model_state_name.values.tolist() == ["x[0]", "x[1]"]
