@@ -518,7 +518,10 @@ def test_unwritable_home_subprocess_stderr_is_one_line(tmp_path):
     proc = subprocess.run([sys.executable, "-c", code, "simulate", str(cfg), "-o",
                            str(tmp_path / "o"), "--no-progress"], env=env, capture_output=True,
                           text=True, timeout=300)
-    assert proc.returncode == 0 and proc.stderr == "", proc.stderr
+    # a fresh numba cache: the only line allowed on success is the one-time compile notice
+    others = [ln for ln in proc.stderr.splitlines()
+              if not ln.startswith("ocmsweep: compiling the simulation kernels once")]
+    assert proc.returncode == 0 and others == [], proc.stderr
     (tmp_path / "o" / "s_a.png").unlink()
     (tmp_path / "o" / "s_a.png").mkdir()                 # the case plot cannot be replaced
     proc = subprocess.run([sys.executable, "-c", code, "simulate", str(cfg), "-o",
