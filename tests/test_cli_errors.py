@@ -333,3 +333,43 @@ def test_workers_never_exceed_chunks_or_cpus(monkeypatch):
 
 def _square(task, x):
     return x * x
+
+
+# ---- misspelt keys: did you mean (issue 22) ------------------------------------------------
+
+@pytest.mark.parametrize("edit, line", [
+    (lambda d: d.update(plant={"perturbaton": {"delta_A": 0.1}}),
+     "error: plant.perturbaton: unknown key (did you mean 'perturbation'?)"),
+    (lambda d: d.update(perturbation={"delta_A": 0.1}),
+     "error: perturbation: unknown key (did you mean 'plant.perturbation'?)"),
+    # `num` cut short: the unknown `n` is named, not only "num: Field required"
+    (lambda d: d["sweep"].update(nu_x={"log": [0.1, 10.0], "n": 5}),
+     "error: sweep.nu_x.n: unknown key (did you mean 'num'?)"),
+    (lambda d: d.update(design={"lqr": {"q": 2.0}}),
+     "error: design.lqr.q: unknown key (did you mean 'Q'?)"),
+    (lambda d: d.update(design={"lqr": {"Q": "idenity"}}),
+     "error: design.lqr.Q: unknown matrix shorthand 'idenity' (did you mean 'identity'?); "
+     "use 'identity', a number, {diag: [...]} or a nested list"),
+    (lambda d: d.update(design={"kalman": {"R": "eye2"}}),
+     "error: design.kalman.R: unknown matrix shorthand 'eye2'; use 'identity', a number, "
+     "{diag: [...]} or a nested list"),
+])
+def test_misspelt_keys_did_you_mean(tmp_path, edit, line):
+    data = yaml.safe_load(yaml.safe_dump(SCALAR))
+    edit(data)
+    for cmd in (["region"], ["lyapunov"], ["delay-margin"]):
+        res = runner.invoke(app, [*cmd, str(_cfg(tmp_path, data)), "--out", str(tmp_path / "o")])
+        assert res.exit_code == 2, res.output
+        assert res.stderr == line + "\n"
+        assert res.stdout == "" and not (tmp_path / "o").exists()
+
+
+def test_identity_words_are_the_documented_set():
+    """``identity``, ``eye``, ``I`` (any case) mean the identity (docs/guide.md); they are
+    accepted at parse time, everything else refused there, before anything runs."""
+    from ocmsweep.config.spec import IDENTITY_WORDS, parse_config, resolve_matrix
+    import numpy as np
+    for word in ("identity", "Identity", "eye", "EYE", "I", "i"):
+        cfg = parse_config({**SCALAR, "design": {"lqr": {"Q": word}}})
+        np.testing.assert_array_equal(resolve_matrix(cfg.design.lqr.Q, (2, 2), "k"), np.eye(2))
+    assert IDENTITY_WORDS == ("identity", "eye", "i")

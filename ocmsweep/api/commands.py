@@ -1,25 +1,60 @@
-"""The remaining commands as public functions taking a config first (``ocm.verify(cfg)``).
+"""The remaining commands as public functions (``ocm.verify(cfg)``, ``ocm.lyapunov(m)``).
 
-Thin shells over :mod:`ocmsweep.workflows` (the functions the CLI calls): each accepts a
-:class:`~ocmsweep.config.Config` or a YAML path as its first argument and, unless said
-otherwise, writes nothing.
+Thin shells over :mod:`ocmsweep.workflows` (the functions the CLI calls): each takes the
+model forms of :func:`ocmsweep.region` (python-control ``StateSpace``,
+:class:`~ocmsweep.models.LinearModel`, ``(A, B, C[, D])`` tuple, a generator of
+:mod:`ocmsweep.models`) with the section it needs as a keyword, or a whole config
+(:class:`~ocmsweep.config.Config`, YAML path or mapping), through the one coercion
+:func:`~ocmsweep.api.configure.coerce_config`; unless said otherwise, nothing is written.
 """
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 from typing import Callable, Optional
+
+from .configure import coerce_config, design_section, suggest_keywords
 
 __all__ = ["lyapunov", "verify", "transient", "flutter_suppression", "model_export"]
 
 
-def lyapunov(config, *, jobs: int = 1):
+def _config(model, *, name, plant, perturbation, design, required=(), **sections):
+    """The config (a YAML path is passed on as it is, so relative files resolve there);
+    a ``required`` section missing beside a model is the schema's default (``{}``)."""
+    given = {"plant": plant, "perturbation": perturbation, **design, **sections}
+    build = {k: ({} if v is None and k in required else v) for k, v in sections.items()}
+    cfg = coerce_config(model, name=name, given=given, plant=plant, perturbation=perturbation,
+                        design=design, **build)
+    return model if isinstance(model, (str, os.PathLike)) else cfg
+
+
+@suggest_keywords
+def lyapunov(model, *, plant=None, perturbation: Optional[dict] = None,
+             sweep: Optional[dict] = None, lqr: Optional[dict] = None,
+             kalman: Optional[dict] = None, lyapunov_Q=None, reference_A=None,
+             adapt_y: Optional[bool] = None, adapt_mask=None, norm: Optional[dict] = None,
+             lyapunov: Optional[dict] = None, name: str = "lyapunov", jobs: int = 1):
     """Lyapunov bounds (Eqs. 8-14) beside the exact asymptotic intervals, per scenario.
 
     Parameters
     ----------
-    config : Config, str or Path
-        A config (or YAML path); its ``lyapunov`` section sets ``R`` and the ideal gains.
+    model : control.StateSpace, LinearModel, tuple, BuiltinModel, Config, str or dict
+        The controller's model, or a whole config (see :func:`ocmsweep.region`).
+    plant : same model forms, optional
+        The true plant (default: the model).
+    perturbation : dict, optional
+        ``delta_A`` … ``delta_D`` applied to the plant.
+    sweep : dict, optional
+        ``delta_*`` and ``rho`` axes (one scenario each; the ν grid is not evaluated).
+    lqr, kalman, lyapunov_Q, reference_A, adapt_y, adapt_mask
+        The design, as :func:`ocmsweep.region`.
+    norm : dict, optional
+        As :func:`ocmsweep.region`.
+    lyapunov : dict, optional
+        ``{"R": ..., "ideal": "observer" | "plant"}`` (the ``lyapunov`` section).
+    name : str
+        Name of the study.
     jobs : int
         Worker processes for the scenarios (1: this process).
 
@@ -35,18 +70,43 @@ def lyapunov(config, *, jobs: int = 1):
     >>> res = ocm.lyapunov("configs/scalar.yaml")
     >>> res.scenarios[0].lyapunov.corrected.feasible
     True
+    >>> ocm.lyapunov(([[1.0]], [[-3.0]], [[1.0]])).scenarios[0].lyapunov.corrected.feasible
+    True
     """
+    design = design_section(lqr=lqr, kalman=kalman, lyapunov_Q=lyapunov_Q,
+                            reference_A=reference_A, adapt_y=adapt_y, adapt_mask=adapt_mask)
+    config = _config(model, name=name, plant=plant, perturbation=perturbation, design=design,
+                     sweep=sweep, norm=norm, lyapunov=lyapunov)
     from ..workflows.lyapunov import lyapunov as run
     return run(config=config, jobs=jobs)
 
 
-def verify(config, *, jobs: int = 1, progress: Optional[Callable[[int, int], None]] = None):
+@suggest_keywords
+def verify(model, *, verify: Optional[dict] = None, plant=None,
+           perturbation: Optional[dict] = None, sweep: Optional[dict] = None,
+           lqr: Optional[dict] = None, kalman: Optional[dict] = None, lyapunov_Q=None,
+           reference_A=None, adapt_y: Optional[bool] = None, adapt_mask=None,
+           name: str = "verify", jobs: int = 1,
+           progress: Optional[Callable[[int, int], None]] = None):
     """Simulate both sides of each predicted boundary and classify (``verify`` section).
 
     Parameters
     ----------
-    config : Config, str or Path
-        A config with a ``verify`` section.
+    model : control.StateSpace, LinearModel, tuple, BuiltinModel, Config, str or dict
+        The controller's model (then ``verify`` is required), or a config with a ``verify``
+        section.
+    verify : dict, optional
+        The ``verify`` section (``run``, ``tau_at_nu``, ``factors``, ``search``, ...).
+    plant : same model forms, optional
+        The true plant (default: the model).
+    perturbation : dict, optional
+        ``delta_A`` … ``delta_D`` applied to the plant.
+    sweep : dict, optional
+        The ``sweep`` section (the ``nu_x`` axis on which the ν boundaries are found).
+    lqr, kalman, lyapunov_Q, reference_A, adapt_y, adapt_mask
+        The design, as :func:`ocmsweep.region`.
+    name : str
+        Name of the run.
     jobs : int
         Worker processes (1: this process).
     progress : callable, optional
@@ -64,17 +124,37 @@ def verify(config, *, jobs: int = 1, progress: Optional[Callable[[int, int], Non
     >>> run.result.n_failed                            # doctest: +SKIP
     0
     """
+    design = design_section(lqr=lqr, kalman=kalman, lyapunov_Q=lyapunov_Q,
+                            reference_A=reference_A, adapt_y=adapt_y, adapt_mask=adapt_mask)
+    config = _config(model, name=name, plant=plant, perturbation=perturbation, design=design,
+                     sweep=sweep, verify=verify)
     from ..workflows.simulate import verify as run
     return run(config=config, jobs=jobs, progress=progress)
 
 
-def transient(config, *, jobs: int = 1, progress: Optional[Callable[[int, int], None]] = None):
+@suggest_keywords
+def transient(model, *, transient: Optional[dict] = None, plant=None,
+              perturbation: Optional[dict] = None, lqr: Optional[dict] = None,
+              kalman: Optional[dict] = None, lyapunov_Q=None, reference_A=None,
+              adapt_y: Optional[bool] = None, adapt_mask=None, name: str = "transient",
+              jobs: int = 1, progress: Optional[Callable[[int, int], None]] = None):
     """Transient metrics over the config's (tau, gamma_scale, nu) grid; nothing is written.
 
     Parameters
     ----------
-    config : Config, str or Path
-        A config with a ``transient`` section.
+    model : control.StateSpace, LinearModel, tuple, BuiltinModel, Config, str or dict
+        The controller's model (then ``transient`` is required), or a config with a
+        ``transient`` section.
+    transient : dict, optional
+        The ``transient`` section (``run``, ``nu``, ``gamma_scale``, ``tau`` axes, ...).
+    plant : same model forms, optional
+        The true plant (default: the model).
+    perturbation : dict, optional
+        ``delta_A`` … ``delta_D`` applied to the plant.
+    lqr, kalman, lyapunov_Q, reference_A, adapt_y, adapt_mask
+        The design, as :func:`ocmsweep.region`.
+    name : str
+        Name of the run.
     jobs : int
         Worker processes for the simulation batches (1: this process).
     progress : callable, optional
@@ -92,18 +172,34 @@ def transient(config, *, jobs: int = 1, progress: Optional[Callable[[int, int], 
     >>> sorted(run.result.metrics)[:2]                             # doctest: +SKIP
     ['control_activity', 'diverged']
     """
+    design = design_section(lqr=lqr, kalman=kalman, lyapunov_Q=lyapunov_Q,
+                            reference_A=reference_A, adapt_y=adapt_y, adapt_mask=adapt_mask)
+    config = _config(model, name=name, plant=plant, perturbation=perturbation, design=design,
+                     transient=transient)
     from ..workflows.simulate import transient as run
     return run(config=config, jobs=jobs, write=False, plot=False, progress=progress)
 
 
-def flutter_suppression(config, *, out_dir=None, simulate: bool = False, jobs: int = 2,
-                        check: bool = True):
+@suggest_keywords
+def flutter_suppression(model, *, plant=None, perturbation: Optional[dict] = None,
+                        suppression: Optional[dict] = None, name: str = "suppression", out_dir=None, simulate: bool = False,
+                        jobs: int = 2, check: bool = True):
     """Flutter suppression on ``gtm_like`` (Sections IV.B-V): designs and exact ``nu_x`` set.
 
     Parameters
     ----------
-    config : Config, str or Path
-        A config with a ``suppression`` section.
+    model : BuiltinModel, Config, str or dict
+        The reference model :func:`ocmsweep.models.gtm_like` (then ``plant`` is required),
+        or a config with a ``suppression`` section.
+    plant : BuiltinModel, optional
+        The flutter plant :func:`ocmsweep.models.gtm_like` at its flight condition.
+    perturbation : dict, optional
+        ``delta_A``, ``delta_B`` applied to the plant.
+    suppression : dict, optional
+        The ``suppression`` section (``reference_mach``, ``weights``, ``nu_x``, ``runs``);
+        default the schema's.
+    name : str
+        Name of the study (file names).
     out_dir : str or Path, optional
         Also write ``<name>_suppression.h5`` there (default: write nothing).
     simulate : bool
@@ -125,6 +221,8 @@ def flutter_suppression(config, *, out_dir=None, simulate: bool = False, jobs: i
     >>> run.h5_path is None                                              # doctest: +SKIP
     True
     """
+    config = _config(model, name=name, plant=plant, perturbation=perturbation, design={},
+                     suppression=suppression, required=("suppression",))
     from ..workflows.suppression import flutter_suppression as run
     kw = dict(simulate=simulate, jobs=jobs, check=check)
     if out_dir is None:
@@ -132,13 +230,25 @@ def flutter_suppression(config, *, out_dir=None, simulate: bool = False, jobs: i
     return run(config=config, out_dir=out_dir, write=True, **kw)
 
 
-def model_export(config, *, fmt: str = "mat", out_dir="results") -> Path:
-    """Write the config's model and (perturbed) plant as ``<out_dir>/<name>_models.<fmt>``.
+@suggest_keywords
+def model_export(model, *, plant=None, perturbation: Optional[dict] = None,
+                 lqr: Optional[dict] = None, kalman: Optional[dict] = None, lyapunov_Q=None,
+                 reference_A=None, adapt_y: Optional[bool] = None, adapt_mask=None,
+                 name: str = "model", fmt: str = "mat", out_dir="results") -> Path:
+    """Write the model and (perturbed) plant as ``<out_dir>/<name>_models.<fmt>``.
 
     Parameters
     ----------
-    config : Config, str or Path
-        The config whose ``model`` and ``plant`` are written.
+    model : control.StateSpace, LinearModel, tuple, BuiltinModel, Config, str or dict
+        The model written, or the config whose ``model`` and ``plant`` are written.
+    plant : same model forms, optional
+        The true plant (default: the model).
+    perturbation : dict, optional
+        ``delta_A`` … ``delta_D`` applied to the plant.
+    lqr, kalman, lyapunov_Q, reference_A, adapt_y, adapt_mask
+        The design written beside the models, as :func:`ocmsweep.region`.
+    name : str
+        Name in the file name (a config's own ``name`` otherwise).
     fmt : {"mat", "npz", "h5"}
         File format (``mat`` is MATLAB v5).
     out_dir : str or Path
@@ -154,5 +264,8 @@ def model_export(config, *, fmt: str = "mat", out_dir="results") -> Path:
     >>> ocm.model_export("configs/scalar.yaml", fmt="npz", out_dir=tempfile.mkdtemp()).name
     'scalar_models.npz'
     """
+    design = design_section(lqr=lqr, kalman=kalman, lyapunov_Q=lyapunov_Q,
+                            reference_A=reference_A, adapt_y=adapt_y, adapt_mask=adapt_mask)
+    config = _config(model, name=name, plant=plant, perturbation=perturbation, design=design)
     from ..workflows.model_export import model_export as run
     return run(config=config, fmt=fmt, out_dir=out_dir)

@@ -9,26 +9,83 @@ key path (``design.lqr.Q: ...``).
 
 from __future__ import annotations
 
-from pathlib import Path
+import functools
+import inspect
+import os
 from typing import Any, Optional
 
 import numpy as np
 
+from ..config.base import did_you_mean
 from ..config.spec import Config, load_config, parse_config
 from ..errors import ConfigError
 from ..models.builtin import BuiltinModel
 from ..models.linear_model import as_linear_model
 
-__all__ = ["as_config", "build_config", "design_section", "model_section", "to_plain"]
+__all__ = ["CONFIG_FORMS", "coerce_config", "as_config", "build_config", "design_section", "model_section",
+           "to_plain", "suggest_keywords"]
+
+#: The forms of a whole config (vs. a model) as an API function's first argument.
+CONFIG_FORMS = (Config, str, os.PathLike, dict)
 
 
-def as_config(source, given: dict) -> Optional[Config]:
-    """The config when ``source`` is a :class:`Config` or a YAML path, else ``None``.
+def coerce_config(source, *, name: str, given: dict, **build: Any) -> Config:
+    """The validated config of any first argument of a public function (the one coercion).
+
+    A config form (:class:`Config`, a YAML path, a config mapping) is used as it is; a
+    model form (python-control ``StateSpace``, :class:`~ocmsweep.models.LinearModel`,
+    ``(A, B, C[, D])`` tuple, a generator of :mod:`ocmsweep.models`) is completed by
+    :func:`build_config` with ``build`` into the config the YAML would give.
 
     Parameters
     ----------
-    source : Config, str, Path or model
+    source : model or config form
         First positional argument of an API function.
+    name : str
+        ``name`` of a config built from a model.
+    given : dict
+        The function's model/design keyword arguments as given (``None`` = not given);
+        with a config form they must all be ``None``.
+    **build
+        Keyword arguments of :func:`build_config` (``plant``, ``perturbation``, ``design``,
+        ``sweep`` and further sections) for a model form.
+
+    Returns
+    -------
+    Config
+
+    Raises
+    ------
+    TypeError
+        When a config form is combined with model or design keyword arguments.
+    ConfigError
+        For an invalid config or model, with its key path.
+
+    Examples
+    --------
+    >>> import control as ct
+    >>> tup = ([[-1.0]], [[1.0]], [[1.0]])
+    >>> a = coerce_config(tup, name="toy", given={})
+    >>> b = coerce_config(ct.ss(*tup, 0), name="toy", given={})
+    >>> c = coerce_config(a.model_dump(), name="ignored", given={})
+    >>> a.model.A == b.model.A == c.model.A == [[-1.0]]
+    True
+    """
+    cfg = as_config(source, given)
+    if cfg is not None:
+        return cfg
+    return build_config(name=name, model=source, **build)
+
+
+def as_config(source, given: dict) -> Optional[Config]:
+    """The config when ``source`` is a config form (Config, YAML path, mapping), else ``None``.
+
+    Parameters
+    ----------
+    source : Config, str, Path, dict or model
+        First positional argument of an API function; a dict is a whole config mapping
+        (what the YAML file would load to; relative paths resolve against the working
+        directory).
     given : dict
         The function's model/design keyword arguments; with a config they must all be
         ``None`` (the config already says everything).
@@ -49,10 +106,12 @@ def as_config(source, given: dict) -> Optional[Config]:
     >>> as_config(([[-1.0]], [[1.0]], [[1.0]]), {}) is None
     True
     """
-    if isinstance(source, (str, Path)):
+    if isinstance(source, (str, os.PathLike)):
         cfg = load_config(source)
     elif isinstance(source, Config):
         cfg = source
+    elif isinstance(source, dict):
+        cfg = parse_config({k: to_plain(v, str(k)) for k, v in source.items()})
     else:
         return None
     extra = sorted(k for k, v in given.items() if v is not None)
@@ -175,7 +234,7 @@ def model_section(model, *, key: str = "model") -> dict:
     """
     if isinstance(model, BuiltinModel):
         return model.to_config()
-    if isinstance(model, (Config, str, Path)):
+    if isinstance(model, CONFIG_FORMS):
         raise ConfigError("expected a model here, got a config", key=key)
     mats = (list(model) if isinstance(model, (tuple, list))
             else [getattr(model, k, None) for k in "ABCD"])
@@ -232,6 +291,46 @@ def to_plain(value, key: str = "value"):
     if isinstance(value, np.generic):
         return value.item()
     return value
+
+
+def suggest_keywords(func):
+    """Decorate a public function: an unknown keyword is a ``TypeError`` with "did you mean".
+
+    Python's own message names the keyword only; this one also suggests the closest
+    keyword of the signature (:func:`did_you_mean`).
+
+    Parameters
+    ----------
+    func : callable
+        A function whose keywords are all declared (no ``**kwargs``).
+
+    Returns
+    -------
+    callable
+        The same function (signature, docstring), checking its keywords first.
+
+    Examples
+    --------
+    >>> @suggest_keywords
+    ... def region(model, *, nu_x=None, nu_y=None):
+    ...     return nu_x
+    >>> region(1, nu_X=2.0)
+    Traceback (most recent call last):
+    ...
+    TypeError: region() got an unexpected keyword argument 'nu_X' (did you mean 'nu_x'?)
+    """
+    names = [n for n, p in inspect.signature(func).parameters.items()
+             if p.kind in (p.POSITIONAL_OR_KEYWORD, p.KEYWORD_ONLY)]
+
+    @functools.wraps(func)
+    def checked(*args, **kwargs):
+        for key in kwargs:
+            if key not in names:
+                raise TypeError(f"{func.__name__}() got an unexpected keyword argument "
+                                f"{key!r}{did_you_mean(key, names)}")
+        return func(*args, **kwargs)
+
+    return checked
 
 
 def _refuse_complex(value, key: str) -> None:

@@ -24,12 +24,13 @@ from ..sweeps.budget import check_cases
 from ..sweeps.flutter import run_flutter, validate_flutter
 from ..sweeps.region import run_region
 from ..sweeps.simulation import resolve_cases, run_cases
-from .configure import as_config, build_config, design_section
+from .configure import coerce_config, design_section, suggest_keywords
 from .results import DelayStudy, FlutterStudy, RegionStudy, SimulationStudy
 
 __all__ = ["region", "delay_margin", "simulate", "flutter"]
 
 
+@suggest_keywords
 def region(model, *, plant=None, perturbation: Optional[dict] = None, nu_x=None, nu_y=None,
            sweep: Optional[dict] = None, lqr: Optional[dict] = None,
            kalman: Optional[dict] = None, lyapunov_Q=None, reference_A=None,
@@ -106,16 +107,15 @@ def region(model, *, plant=None, perturbation: Optional[dict] = None, nu_x=None,
                             reference_A=reference_A, adapt_y=adapt_y, adapt_mask=adapt_mask)
     given = {"plant": plant, "perturbation": perturbation, "nu_x": nu_x, "nu_y": nu_y,
              "sweep": sweep, "norm": norm, "lyapunov": lyapunov, **design}
-    cfg = as_config(model, given)
-    if cfg is None:
-        cfg = build_config(name=name, model=model, plant=plant, perturbation=perturbation,
-                           design=design, sweep=_sweep(sweep, nu_x=nu_x, nu_y=nu_y),
-                           norm=norm, lyapunov=lyapunov)
+    cfg = coerce_config(model, name=name, given=given, plant=plant, perturbation=perturbation,
+                        design=design, sweep=_sweep(sweep, nu_x=nu_x, nu_y=nu_y), norm=norm,
+                        lyapunov=lyapunov)
     check_config_size(cfg, "region")             # the CLI's limits, before allocating
     return RegionStudy(config=cfg, result=run_region(cfg, backend=_backend(jobs),
                                                      progress=progress))
 
 
+@suggest_keywords
 def delay_margin(model, *, plant=None, perturbation: Optional[dict] = None, nu=None,
                  sweep: Optional[dict] = None, at: Optional[str] = None,
                  method: Optional[str] = None, lqr: Optional[dict] = None,
@@ -184,16 +184,15 @@ def delay_margin(model, *, plant=None, perturbation: Optional[dict] = None, nu=N
     delay = {k: v for k, v in (("at", at), ("method", method)) if v is not None} or None
     given = {"plant": plant, "perturbation": perturbation, "nu": nu, "sweep": sweep,
              "at": at, "method": method, **design}
-    cfg = as_config(model, given)
-    if cfg is None:
-        cfg = build_config(name=name, model=model, plant=plant, perturbation=perturbation,
-                           design=design, sweep=_sweep(sweep, names={"nu_x": "nu"}, nu_x=nu),
-                           delay=delay)
+    cfg = coerce_config(model, name=name, given=given, plant=plant, perturbation=perturbation,
+                        design=design, sweep=_sweep(sweep, names={"nu_x": "nu"}, nu_x=nu),
+                        delay=delay)
     check_config_size(cfg, "delay-margin")       # the CLI's limits, before allocating
     return DelayStudy(config=cfg, result=run_delay(cfg, backend=_backend(jobs),
                                                    progress=progress))
 
 
+@suggest_keywords
 def simulate(model, *, plant=None, perturbation: Optional[dict] = None, nu=None, nu_x=None,
              nu_y=None, gamma=None, gamma_x=None, gamma_y=None, gamma_scale=None, tau=None,
              t_final=None, x0=None, x_hat0=None, rho=None, limits: Optional[dict] = None,
@@ -309,13 +308,12 @@ def simulate(model, *, plant=None, perturbation: Optional[dict] = None, nu=None,
     if rho is not None:
         case["rho"] = rho
     given = {k: v for k, v in case.items() if k not in ("name", "allow_divergence")}
-    cfg = as_config(model, {"plant": plant, "perturbation": perturbation, **given, **design})
-    if cfg is None:
-        cfg = build_config(name=name, model=model, plant=plant, perturbation=perturbation,
-                           design=design,
-                           simulation={"cases": [{k: v for k, v in case.items()
-                                                  if v is not None}]})
-    elif cfg.simulation is None or len(cfg.simulation.cases) != 1:
+    cfg = coerce_config(model, name=name,
+                        given={"plant": plant, "perturbation": perturbation, **given, **design},
+                        plant=plant, perturbation=perturbation, design=design,
+                        simulation={"cases": [{k: v for k, v in case.items()
+                                               if v is not None}]})
+    if cfg.simulation is None or len(cfg.simulation.cases) != 1:
         raise ConfigError("simulate(config) needs a simulation section with exactly one case "
                           "(use ocmsweep simulate for several)", key="simulation.cases")
     runs = resolve_cases(cfg)
@@ -323,6 +321,7 @@ def simulate(model, *, plant=None, perturbation: Optional[dict] = None, nu=None,
     return SimulationStudy(config=cfg, run=runs[0], result=run_cases(runs)[0])
 
 
+@suggest_keywords
 def flutter(model, *, density: Optional[float] = None, speed=None, mach=None,
             altitude_ft=None, n_modes=None, name: str = "flutter",
             jobs: int = 1) -> FlutterStudy:
@@ -372,13 +371,11 @@ def flutter(model, *, density: Optional[float] = None, speed=None, mach=None,
     """
     given = {"density": density, "speed": speed, "mach": mach, "altitude_ft": altitude_ft,
              "n_modes": n_modes}
-    cfg = as_config(model, given)
-    if cfg is None:
-        axis = _even_axis(speed, "flutter.speed")
-        fl = {"density": density, "speed": axis, "mach": mach, "altitude_ft": altitude_ft,
-              "n_modes": n_modes}
-        cfg = build_config(name=name, model=_with_flight_condition(model, density, axis),
-                           flutter={k: v for k, v in fl.items() if v is not None})
+    axis = _even_axis(speed, "flutter.speed")
+    fl = {"density": density, "speed": axis, "mach": mach, "altitude_ft": altitude_ft,
+          "n_modes": n_modes}
+    cfg = coerce_config(_with_flight_condition(model, density, axis), name=name, given=given,
+                        flutter={k: v for k, v in fl.items() if v is not None})
     check_config_size(cfg, "flutter")            # the CLI's limits, before allocating
     validate_flutter(cfg)
     return FlutterStudy(config=cfg, result=run_flutter(cfg, backend=_backend(jobs)))

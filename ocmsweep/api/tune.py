@@ -17,7 +17,7 @@ from ..config.spec import Config
 from ..config.tune import check_tune_size
 from ..sweeps.engine import Backend
 from ..sweeps.tune import TuneResult, run_tune
-from .configure import as_config, build_config, design_section
+from .configure import coerce_config, design_section, suggest_keywords
 
 __all__ = ["tune", "TuneStudy"]
 
@@ -132,6 +132,7 @@ class TuneStudy:
         return write_tune(self.result, path, summary=self.summary())
 
 
+@suggest_keywords
 def tune(model, *, perturbations: Optional[dict] = None, nu=None, nu_y=None,
          objective: Optional[str] = None, require: Optional[dict] = None,
          search: Optional[dict] = None, check: Optional[dict] = None,
@@ -213,10 +214,8 @@ def tune(model, *, perturbations: Optional[dict] = None, nu=None, nu_y=None,
                                  ("boundary_factor", boundary_factor)) if v is not None}
     given = {"plant": plant, "perturbation": perturbation, "delay": delay, **section,
              **design}
-    cfg = as_config(model, given)
-    if cfg is None:
-        cfg = build_config(name=name, model=model, plant=plant, perturbation=perturbation,
-                           design=design, tune=section, delay=delay)
+    cfg = coerce_config(model, name=name, given=given, plant=plant, perturbation=perturbation,
+                        design=design, tune=section, delay=delay)
     check_tune_size(cfg.tune, cfg.limits)
     base = Path(model).resolve().parent if isinstance(model, (str, Path)) else None
     return TuneStudy(config=cfg, result=run_tune(cfg, backend=Backend("loky", jobs=jobs),

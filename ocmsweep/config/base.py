@@ -2,14 +2,77 @@
 
 from __future__ import annotations
 
+import difflib
 import math
 import typing
-from typing import Any, Literal, Optional, Union
+from typing import Annotated, Any, ClassVar, Literal, Optional, Union
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
+from pydantic_core import PydanticCustomError
+from pydantic import (BaseModel, BeforeValidator, ConfigDict, Field, field_validator,
+                      model_validator)
 
-__all__ = ["Strict", "RangeAxis", "Perturbation", "BooleanInput"]
+__all__ = ["Strict", "RangeAxis", "Perturbation", "BooleanInput", "did_you_mean", "closest",
+           "one_value_axis"]
+
+
+def did_you_mean(word: str, choices) -> str:
+    """`` (did you mean 'x'?)`` for the choice closest to a misspelt ``word``, or ``""``.
+
+    The choice is :func:`closest`'s.
+
+    Parameters
+    ----------
+    word, choices
+        As :func:`closest`.
+
+    Returns
+    -------
+    str
+        The hint with a leading space, or an empty string when nothing is close.
+
+    Examples
+    --------
+    >>> did_you_mean("perturbaton", ["plant", "perturbation"])
+    " (did you mean 'perturbation'?)"
+    >>> did_you_mean("n", ["log", "linear", "num"])
+    " (did you mean 'num'?)"
+    >>> did_you_mean("q", ["Q", "R"])
+    " (did you mean 'Q'?)"
+    >>> did_you_mean("zzz", ["Q", "R"])
+    ''
+    """
+    best = closest(word, choices)
+    return f" (did you mean {best!r}?)" if best is not None else ""
+
+
+def closest(word: str, choices):
+    """The choice closest to ``word``, or None.
+
+    A choice equal but for case wins; otherwise :func:`difflib.get_close_matches` with a
+    similarity cutoff of 0.5, so a key cut short (``n`` for ``num``) is found too.
+
+    Parameters
+    ----------
+    word : str
+        The unknown key or keyword.
+    choices : iterable of str
+        The known ones.
+
+    Returns
+    -------
+    str or None
+
+    Examples
+    --------
+    >>> closest("nu_X", ["nu_x", "nu_y"]), closest("zzz", ["nu_x"])
+    ('nu_x', None)
+    """
+    choices = [c for c in choices if isinstance(c, str)]
+    word = str(word)
+    same = [c for c in choices if c.lower() == word.lower()]
+    close = same or difflib.get_close_matches(word, choices, n=1, cutoff=0.5)
+    return close[0] if close else None
 
 
 class BooleanInput:
@@ -52,6 +115,44 @@ class Strict(BaseModel):
 
     model_config = ConfigDict(extra="forbid")
 
+    #: Keys this section had under an older name: ``{old: message}``, the error an old key
+    #: gets (``"renamed to 'new' ..."``).
+    renamed_keys: ClassVar[dict[str, str]] = {}
+
+    @model_validator(mode="before")
+    @classmethod
+    def _known_keys(cls, data):
+        """An unknown key is an error naming it, with the closest known key (did you mean)."""
+        if not isinstance(data, dict):
+            return data
+        for key in data:
+            if key in cls.model_fields:
+                continue
+            if key in cls.renamed_keys:
+                raise PydanticCustomError("renamed_key", cls.renamed_keys[key], {"key": key})
+            # a key of this section, or of a section below put up here (the closer wins)
+            nested = cls._nested_keys()
+            here = {n: n for n in cls.model_fields}
+            best = closest(key, list(here) + sorted(set(nested.values()), key=str))
+            paths = [p for p, leaf in {**here, **nested}.items() if leaf == best]
+            hint = f" (did you mean {min(paths, key=len)!r}?)" if best is not None else ""
+            raise PydanticCustomError("unknown_key", "unknown key{hint}",
+                                      {"key": key, "hint": hint})
+        return data
+
+    @classmethod
+    def _nested_keys(cls) -> dict:
+        """``{"plant.perturbation": ..., }``: the keys one and two sections further down, so
+        a key put at the wrong level is pointed to its place."""
+        out = {}
+        for name, field in cls.model_fields.items():
+            for sub in _strict_models(field.annotation):
+                for inner, f in sub.model_fields.items():
+                    out[f"{name}.{inner}"] = inner
+                    for sub2 in _strict_models(f.annotation):
+                        out.update({f"{name}.{inner}.{k}": k for k in sub2.model_fields})
+        return out
+
     @model_validator(mode="before")
     @classmethod
     def _no_boolean_numbers(cls, data):
@@ -65,6 +166,13 @@ class Strict(BaseModel):
             out = dict(data) if out is None else out
             out[name] = _mark_bools(value)
         return data if out is None else out
+
+
+def _strict_models(ann) -> list:
+    """The :class:`Strict` models inside an annotation (``Optional[X]``, ``list[X]``, ...)."""
+    if isinstance(ann, type) and issubclass(ann, Strict):
+        return [ann]
+    return [m for a in typing.get_args(ann) for m in _strict_models(a)]
 
 
 def _has_bool(v) -> bool:
@@ -115,6 +223,18 @@ def _accepts_bool(ann, value) -> bool:
     if isinstance(ann, type) and issubclass(ann, BaseModel):
         return isinstance(value, dict)           # the nested model checks its own fields
     return isinstance(value, dict)               # unknown container types: not ours to judge
+
+
+def _one_value_as_list(value):
+    """A single number where an axis (a list) is expected is the one-point axis."""
+    if isinstance(value, (int, float)) and not isinstance(value, bool):
+        return [value]
+    return value
+
+
+#: Validator of an axis annotation: ``nu_x: 1.0`` (YAML) or ``nu_x=1.0`` (API) is ``[1.0]``.
+#: Used as ``Annotated[Union[RangeAxis, list[float]], one_value_axis]``.
+one_value_axis = BeforeValidator(_one_value_as_list)
 
 
 class RangeAxis(Strict):

@@ -13,12 +13,12 @@ This module must not import :mod:`ocmsweep.config` (which imports it).
 from __future__ import annotations
 
 import math
-from typing import Literal, Optional, Union
+from typing import Annotated, Literal, Optional, Union
 
 import numpy as np
 from pydantic import Field, field_validator, model_validator
 
-from .base import Perturbation, RangeAxis, Strict
+from .base import Perturbation, RangeAxis, Strict, one_value_axis
 
 #: Largest ``verify.factors`` / ``search.max_factor`` (multiples of a predicted boundary).
 MAX_VERIFY_FACTOR = 100.0
@@ -282,7 +282,7 @@ class VerifySpec(_Strict):
 RangeAxisSpec = RangeAxis
 
 
-AxisLike = Union[RangeAxisSpec, list[float]]
+AxisLike = Annotated[Union[RangeAxisSpec, list[float]], one_value_axis]
 
 
 class TransientSpec(_Strict):

@@ -15,15 +15,15 @@ import math
 import re
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Literal, Optional, Union
+from typing import Annotated, Any, Literal, Optional, Union
 
 import numpy as np
 import yaml
-from pydantic import (Field, PrivateAttr, ValidationError, field_validator,
+from pydantic import (AfterValidator, Field, PrivateAttr, ValidationError, field_validator,
                       model_validator)
 
 from ..errors import ConfigError
-from .base import BooleanInput, Perturbation, RangeAxis, Strict
+from .base import BooleanInput, Perturbation, RangeAxis, Strict, did_you_mean, one_value_axis
 from ..models.linear_model import LinearModel
 from ..models.reader import read_text
 from .simulation import SimulationSpec, TransientSpec, VerifySpec
@@ -41,6 +41,8 @@ __all__ = [
     "resolve_named_models",
     "resolve_axes",
     "config_to_yaml",
+    "IDENTITY_WORDS",
+    "matrix_word",
 ]
 
 PERTURBATION_AXES = ("delta_A", "delta_B", "delta_C", "delta_D")
@@ -62,13 +64,52 @@ _STEM = re.compile(rf"[A-Za-z0-9_][A-Za-z0-9_.-]{{0,{NAME_MAX - 1}}}")
 _SAFE_DUMPER = getattr(yaml, "CSafeDumper", yaml.SafeDumper)
 
 Number = Union[float, int]
-MatrixSpec = Union[str, Number, list[list[Number]], list[Number], dict[str, Any]]
+
+#: The word shorthands of a matrix (any case): all mean the identity.
+IDENTITY_WORDS = ("identity", "eye", "i")
+
+
+def matrix_word(word: str) -> str:
+    """Check a matrix given as a word: ``identity`` (also ``eye`` or ``I``, any case).
+
+    Parameters
+    ----------
+    word : str
+        The word as written in the config.
+
+    Returns
+    -------
+    str
+        ``word`` unchanged.
+
+    Raises
+    ------
+    ValueError
+        For any other word, with the closest shorthand when one is close.
+
+    Examples
+    --------
+    >>> matrix_word("Eye")
+    'Eye'
+    >>> matrix_word("idenity")
+    Traceback (most recent call last):
+    ...
+    ValueError: unknown matrix shorthand 'idenity' (did you mean 'identity'?); use 'identity', a number, {diag: [...]} or a nested list
+    """
+    if word.strip().lower() not in IDENTITY_WORDS:
+        raise ValueError(f"unknown matrix shorthand {word!r}{did_you_mean(word, ['identity'])}; "
+                         "use 'identity', a number, {diag: [...]} or a nested list")
+    return word
+
+
+MatrixSpec = Union[Annotated[str, AfterValidator(matrix_word)], Number, list[list[Number]],
+                   list[Number], dict[str, Any]]
 
 
 _Strict = Strict
 
 
-AxisSpec = Union[RangeAxis, list[Optional[float]]]
+AxisSpec = Annotated[Union[RangeAxis, list[Optional[float]]], one_value_axis]
 
 
 class FamilyMember(_Strict):
@@ -583,7 +624,10 @@ def parse_config(data: dict, *, base_dir=None) -> Config:
         return cfg
     except ValidationError as exc:
         err = _main_error(exc.errors())
-        loc = ".".join(str(p) for p in err["loc"] if not _is_union_tag(p)) or "config"
+        parts = [str(p) for p in err["loc"] if not _is_union_tag(p)]
+        if err["type"] in ("unknown_key", "renamed_key"):
+            parts.append(str(err["ctx"]["key"]))
+        loc = ".".join(parts) or "config"
         msg = err["msg"].replace("Value error, ", "")
         if err["type"] == "extra_forbidden":
             msg = "unknown key"
@@ -715,9 +759,10 @@ def _representable(arr: np.ndarray, key: str) -> np.ndarray:
 def _resolve_matrix(spec, shape: tuple[int, int], key: str) -> np.ndarray:
     n, m = shape
     if isinstance(spec, str):
-        if spec.strip().lower() not in ("identity", "eye", "i"):
-            raise ConfigError(f"unknown matrix shorthand {spec!r} (use 'identity', a number, "
-                              "{diag: [...]} or a nested list)", key=key)
+        try:
+            matrix_word(spec)
+        except ValueError as exc:
+            raise ConfigError(str(exc), key=key) from None
         if n != m:
             raise ConfigError(f"'identity' needs a square matrix, here {n}x{m}", key=key)
         return np.eye(n)

@@ -9,13 +9,13 @@ imports it).
 from __future__ import annotations
 
 import math
-from typing import Literal, Optional, Union
+from typing import Annotated, Literal, Optional, Union
 
 import numpy as np
 from pydantic import Field, field_validator, model_validator
 
 from ..errors import ConfigError
-from .base import RangeAxis, Strict
+from .base import RangeAxis, Strict, one_value_axis
 from .limits import Limits, axis_length
 from .simulation import RunSpec
 
@@ -73,7 +73,7 @@ class TuneSpec(Strict):
     """
 
     perturbations: dict[str, Union[float, tuple[float, float]]] = Field(min_length=1)
-    nu: Union[RangeAxis, list[float]] = Field(
+    nu: Annotated[Union[RangeAxis, list[float]], one_value_axis] = Field(
         default_factory=lambda: RangeAxis(log=(1e-3, 1e3), num=201))
     nu_y: Optional[float] = Field(default=None, gt=0)
     boundary_factor: float = Field(default=1.25, ge=1, le=100)
