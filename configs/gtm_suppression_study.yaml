@@ -2,7 +2,7 @@
 # reading of the paper's Gamma_x units (suppression.runs.readings) and a transient map of run (c)
 # over Gamma_x scale x nu_x with the Eq. (33) limits on.  Every run at the step set by the loop's
 # fastest rate (the adaptive gains' oscillation) and checked at half that step; runs a converged
-# result would need more than limits.max_simulation_steps for are listed as not run.
+# result would need more than resources.max_simulation_steps for are listed as not run.
 # `ocmsweep flutter-suppression configs/gtm_suppression_study.yaml --simulate`: 10-30 minutes.
 name: gtm_suppression_study
 model:
@@ -20,4 +20,4 @@ suppression:
          gamma_x_int: 0.00035, gamma_x_elastic: 0.0021, normalise: true, limits: true,
          readings: [deflection_ft, modal_si, modal_slug_ft, gamma_deg],
          map: {gamma_scale: [0.01, 0.1, 1.0, 10.0], nu_x: [10.0, 35.0, 350.0, 3500.0]}}
-limits: {max_simulation_steps: 3000000}
+resources: {max_simulation_steps: 3000000}

@@ -14,4 +14,4 @@ suppression:
   nu_x: {log: [0.1, 1000.0], num: 41}
   runs: {t_final: 30.0, amplitude_deg: 2.0, width: 3.0, t_start: 2.0, nu_x: 35.0,
          gamma_x_int: 0.00035, gamma_x_elastic: 0.0, normalise: true, limits: true}
-limits: {max_simulation_steps: 3000000}
+resources: {max_simulation_steps: 3000000}

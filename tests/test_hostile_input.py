@@ -27,7 +27,7 @@ from typer.testing import CliRunner
 
 import ocmsweep as ocm
 from ocmsweep.cli import app
-from ocmsweep.config.limits import Limits
+from ocmsweep.config.limits import Resources
 from ocmsweep.errors import ConfigError
 from ocmsweep.sweeps import engine
 from ocmsweep.sweeps.budget import check_fixed_steps
@@ -193,7 +193,7 @@ def test_scheduler_that_accepts_but_does_not_speak_dask(tmp_path, silent_server,
 def test_api_flutter_speed_axis_over_the_limit_is_refused_not_run():
     t = time.monotonic()
     with pytest.raises(ConfigError, match=r"flutter.speed.num: 1e\+08 wing speeds exceeds "
-                                          r"limits.max_model_evaluations"):
+                                          r"resources.max_model_evaluations"):
         ocm.flutter(ocm.models.wing("goland"), density=1.225,
                     speed={"linear": [50, 300], "num": 10 ** 8})
     assert time.monotonic() - t < 20
@@ -201,7 +201,7 @@ def test_api_flutter_speed_axis_over_the_limit_is_refused_not_run():
 
 def test_suppression_step_budget():
     """600 s at 10 µs is 6e7 steps per run (> 1e7); the paper's 30 s at 1 ms is 3e4."""
-    lim = Limits()
+    lim = Resources()
     assert check_fixed_steps(t_final=30.0, dt=1e-3, n_runs=3, limits=lim,
                              key="suppression.runs")["n_steps"] == 30_000
     with pytest.raises(ConfigError, match=r"suppression.runs.dt: .*6e\+07 integration steps"):
@@ -250,7 +250,7 @@ def test_export_checks_declared_sizes(tmp_path):
     (lambda m: ocm.simulate(m, t_final=1e9, gamma=10.0, x0=[1.0]), "simulation.cases.0.t_final"),
 ])
 def test_api_applies_the_cli_limits_before_allocating(call, key):
-    with pytest.raises(ConfigError, match=rf"^{key}: .*exceeds limits\."):
+    with pytest.raises(ConfigError, match=rf"^{key}: .*exceeds resources\."):
         call(([[1.0]], [[-3.0]], [[1.0]]))
 
 

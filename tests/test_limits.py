@@ -19,7 +19,7 @@ from conftest import CONFIGS
 from typer.testing import CliRunner
 
 from ocmsweep.cli import app
-from ocmsweep.config.limits import Limits, format_bytes, parse_bytes, simulation_estimate
+from ocmsweep.config.limits import Resources, format_bytes, parse_bytes, simulation_estimate
 from ocmsweep.config.spec import load_config, parse_config
 from ocmsweep.errors import ConfigError
 from ocmsweep.models.files import load_model
@@ -116,29 +116,29 @@ def test_oversize_grid_is_refused_and_the_limit_adjustable(tmp_path):
     p = _cfg_file(tmp_path, data)
     t0 = time.time()
     res = runner.invoke(app, ["region", str(p), "--out", str(tmp_path / "out")])
-    _one_line_error(res, "sweep.nu_x.num", "1e+16 grid points", "limits.max_grid_points (2e+08)")
+    _one_line_error(res, "sweep.nu_x.num", "1e+16 grid points", "resources.max_grid_points (2e+08)")
     assert time.time() - t0 < 20
     assert not (tmp_path / "out").exists()
-    data["limits"] = {"max_grid_points": 10 ** 17}          # raised: the memory bound is next
+    data["resources"] = {"max_grid_points": 10 ** 17}          # raised: the memory bound is next
     res = runner.invoke(app, ["region", str(_cfg_file(tmp_path, data)), "--out", str(tmp_path / "out")])
     # 1e16 points x 8 B x 3 (per-scenario maps, stacked map, file buffer) = 2.4e17 B
-    _one_line_error(res, "sweep.nu_x.num", "2.4e+17 B", "limits.max_memory_bytes (4 GiB)")
+    _one_line_error(res, "sweep.nu_x.num", "2.4e+17 B", "resources.max_memory_bytes (4 GiB)")
     res = runner.invoke(app, ["delay-margin", str(p), "--out", str(tmp_path / "out")])
-    _one_line_error(res, "sweep.nu_x.num", "1e+08 grid points", "limits.max_memory_bytes")
+    _one_line_error(res, "sweep.nu_x.num", "1e+08 grid points", "resources.max_memory_bytes")
 
 
 def test_a_lowered_limit_refuses_a_shipped_config(tmp_path):
     data = _yaml("two_state.yaml")
-    data["limits"] = {"max_grid_points": 40000, "max_memory_bytes": "1 GiB"}
+    data["resources"] = {"max_grid_points": 40000, "max_memory_bytes": "1 GiB"}
     res = runner.invoke(app, ["region", str(_cfg_file(tmp_path, data)), "--out", str(tmp_path)])
     _one_line_error(res, "sweep.nu_x.num", "4.04e+04 grid points", "(4e+04)")   # 201 x 201
-    assert parse_config(data).limits.max_memory_bytes == 2 ** 30
+    assert parse_config(data).resources.max_memory_bytes == 2 ** 30
     bad = copy.deepcopy(data)
-    bad["limits"] = {"max_memory_bytes": "lots"}
-    with pytest.raises(ConfigError, match="limits.max_memory_bytes"):
+    bad["resources"] = {"max_memory_bytes": "lots"}
+    with pytest.raises(ConfigError, match="resources.max_memory_bytes"):
         parse_config(bad)
-    bad["limits"] = {"max_grid_point": 5}
-    with pytest.raises(ConfigError, match="limits.max_grid_point: unknown key"):
+    bad["resources"] = {"max_grid_point": 5}
+    with pytest.raises(ConfigError, match="resources.max_grid_point: unknown key"):
         parse_config(bad)
 
 
@@ -153,10 +153,10 @@ def _sim_case(tmp_path, **defaults):
 
 @pytest.mark.parametrize("setting, extra, key, words", [
     ({"t_final": 1e12}, [], "simulation.cases.0.t_final", ["integration steps",
-                                                         "limits.max_simulation_steps (1e+07)"]),
+                                                         "resources.max_simulation_steps (1e+07)"]),
     ({"t_final": 1e5}, [], "simulation.cases.2.t_final", ["integration steps"]),
     ({"dt": 1e-12}, [], "simulation.cases.0.dt", ["step 1e-12 s", "3e+13 integration steps"]),
-    ({"tau": 1e6}, [], "simulation.cases.0.tau", ["delay buffer", "limits.max_delay_buffer"]),
+    ({"tau": 1e6}, [], "simulation.cases.0.tau", ["delay buffer", "resources.max_delay_buffer"]),
     # cases 0-2 are baseline runs (Γ = 0): the first adaptive case, 3 (MRAC), is refused
     ({}, ["--gamma-scale", "1e300"], "simulation.cases.3.t_final", ["time scale",
                                                                   "integration steps"]),
@@ -172,7 +172,7 @@ def test_simulation_sizes_are_refused(tmp_path, setting, extra, key, words):
 
 @pytest.mark.parametrize("change, key, words", [
     ({"nu": {"linear": [0.0, 1.0], "num": 1e9}}, "transient.nu.num",
-     ["simulated grid points", "limits.max_simulations (1e+05)"]),
+     ["simulated grid points", "resources.max_simulations (1e+05)"]),
     ({"tau": [0.0, 1e6]}, "transient.run.tau", ["delay buffer"]),
 ])
 def test_transient_sizes_are_refused(tmp_path, change, key, words):
@@ -191,7 +191,7 @@ def test_step_estimate_matches_the_integrator(tau, dt):
     """The estimate's step and step count equal what simulate() then actually uses."""
     cfg = load_config(CONFIGS / "two_state_sim.yaml")
     run = resolve_cases(cfg, tau=tau)[0].with_(t_final=1.5, dt=dt)
-    est = check_run(run, Limits())
+    est = check_run(run, Resources())
     res = simulate(run.design, run.plant, **run.kwargs)
     assert res.n_steps == est["n_steps"]
     assert res.dt == pytest.approx(est["step"], rel=1e-12)
@@ -261,3 +261,23 @@ def test_damaged_npz_is_one_line(tmp_path, damage):
     cfg = {"name": "m", "model": {"file": str(p)}}
     res = runner.invoke(app, ["region", str(_cfg_file(tmp_path, cfg)), "--out", str(tmp_path / "o")])
     _one_line_error(res, "model.file", "cannot read")
+
+
+def test_the_resource_section_is_resources_and_old_limits_is_refused(tmp_path):
+    """Issue 22: ``limits:`` meant resource limits, a run's input limits and a boolean; the
+    resource section is ``resources:`` and an old top-level ``limits:`` says it was renamed
+    (one line, exit 2, nothing written), while a run's ``limits:`` keeps its meaning."""
+    data = _yaml("two_state.yaml")
+    data["resources"] = {"max_grid_points": 40000}
+    assert parse_config(data).resources.max_grid_points == 40000
+    old = {k: v for k, v in data.items() if k != "resources"}
+    old["limits"] = {"max_grid_points": 40000}
+    res = runner.invoke(app, ["region", str(_cfg_file(tmp_path, old)), "--out",
+                              str(tmp_path / "out")])
+    assert res.exit_code == 2 and res.stdout == "" and not (tmp_path / "out").exists()
+    assert res.stderr == ("error: limits: renamed to 'resources' (the resource limits: "
+                          "max_memory_bytes, max_simulation_steps, ...); 'limits' is only a "
+                          "simulation run's input limits\n")
+    sim = _yaml("two_state_sim.yaml")
+    sim["simulation"]["cases"][0]["limits"] = {"bound": 5.0}    # input limits, as before
+    assert parse_config(sim).simulation.cases[0].limits.bound == 5.0

@@ -40,7 +40,7 @@ settings.register_profile("thorough", max_examples=240, deadline=None,
                           suppress_health_check=list(HealthCheck))
 settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "suite"))
 
-#: Limits every mutated config runs under (small enough for a fast suite).
+#: Resource limits every mutated config runs under (small enough for a fast suite).
 TIGHT = {"max_memory_bytes": "64MiB", "max_grid_points": 2000, "max_scenarios": 8,
          "max_model_evaluations": 40, "max_simulation_steps": 20000,
          "max_delay_buffer": 20000, "max_simulations": 30}
@@ -146,7 +146,7 @@ def mutated_config(draw, command):
         elif op == "grow" and isinstance(parent[last], list):
             parent[last] = parent[last] * draw(st.integers(2, 50))
         steps.append((op, path))
-    tree["limits"] = dict(TIGHT)
+    tree["resources"] = dict(TIGHT)
     text = yaml.safe_dump(tree, allow_unicode=True, sort_keys=False)
     raw = draw(st.sampled_from(["none", "none", "none", "cut", "double", "insert"]))
     if raw == "cut":
@@ -193,6 +193,6 @@ def test_unmutated_bases_run(tmp_path):
     """The shrunk configs run under the tight limits: mutations start from a working run."""
     for command, (_, extra) in COMMANDS.items():
         cfg = tmp_path / f"{command}.yaml"
-        cfg.write_text(yaml.safe_dump(dict(BASES[command], limits=TIGHT)))
+        cfg.write_text(yaml.safe_dump(dict(BASES[command], resources=TIGHT)))
         res = runner.invoke(app, [command, str(cfg), "--out", str(tmp_path / command), *extra])
         assert res.exit_code == 0, (command, res.stderr)

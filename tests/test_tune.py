@@ -168,7 +168,7 @@ def test_config_errors_are_one_line():
         with pytest.raises(ConfigError) as exc:
             _cfg(**tune_kw)
         assert exc.value.key == key, (tune_kw, exc.value)
-    with pytest.raises(ConfigError, match="tune.search.grid: .* exceeds limits.max_model_eval"):
+    with pytest.raises(ConfigError, match="tune.search.grid: .* exceeds resources.max_model_eval"):
         tune(config=_cfg(search={"grid": 1001}), write=False)
     with pytest.raises(ConfigError, match="no 'tune' section"):
         tune(config=parse_config({"name": "t", "model": MODEL}), write=False)

@@ -216,7 +216,7 @@ def tune(model, *, perturbations: Optional[dict] = None, nu=None, nu_y=None,
              **design}
     cfg = coerce_config(model, name=name, given=given, plant=plant, perturbation=perturbation,
                         design=design, tune=section, delay=delay)
-    check_tune_size(cfg.tune, cfg.limits)
+    check_tune_size(cfg.tune, cfg.resources)
     base = Path(model).resolve().parent if isinstance(model, (str, Path)) else None
     return TuneStudy(config=cfg, result=run_tune(cfg, backend=Backend("loky", jobs=jobs),
                                                  progress=progress, base_dir=base))

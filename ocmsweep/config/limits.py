@@ -7,11 +7,12 @@ the list length, never by building the axis — and refuses with one line naming
 estimate and the limit::
 
     error: sweep.nu_x.num: 1e+16 grid points x 24 B ≈ 2.4e+17 B (213 PiB) exceeds
-    limits.max_memory_bytes (4 GiB); ...
+    resources.max_memory_bytes (4 GiB); ...
 
-The limits are the ``limits:`` section of the config (:class:`Limits`); the defaults fit a
-2-core, 24 GiB machine with room to spare.  Limits do not change any result, so they are not
-part of the resolved config that is stored and hashed.  YAML alias expansion is bounded
+The limits are the ``resources:`` section of the config (:class:`Resources`; called
+``limits:`` before, a name now left to the actuator limits of a simulation run); the
+defaults fit a 2-core, 24 GiB machine with room to spare.  Resource limits do not change
+any result, so they are not part of the resolved config that is stored and hashed.  YAML alias expansion is bounded
 separately, while the file is parsed (:data:`MAX_CONFIG_NODES`).
 """
 
@@ -26,7 +27,7 @@ from pydantic import Field, field_validator
 from ..errors import ConfigError
 from .base import RangeAxis, Strict
 
-__all__ = ["Limits", "MAX_CONFIG_NODES", "MAX_CONFIG_BYTES", "MAX_COMMAND_FILE_BYTES", "parse_bytes", "format_bytes",
+__all__ = ["Resources", "MAX_CONFIG_NODES", "MAX_CONFIG_BYTES", "MAX_COMMAND_FILE_BYTES", "parse_bytes", "format_bytes",
            "axis_length", "check_config_size", "simulation_estimate", "check_simulation"]
 
 #: Largest number of YAML nodes (aliases counted with multiplicity) a config may expand to.
@@ -93,8 +94,8 @@ def format_bytes(n: float) -> str:
     return f"{n:.3g} EiB"        # pragma: no cover
 
 
-class Limits(Strict):
-    """``limits:`` — bounds checked before a command allocates or starts computing.
+class Resources(Strict):
+    """``resources:`` — bounds checked before a command allocates or starts computing.
 
     Attributes
     ----------
@@ -149,8 +150,8 @@ def axis_length(spec) -> int:
     return len(spec)
 
 
-def check_config_size(cfg, command: str, limits: Optional[Limits] = None) -> None:
-    """Refuse a config whose ``command`` would exceed ``limits`` (default ``cfg.limits``).
+def check_config_size(cfg, command: str, limits: Optional[Resources] = None) -> None:
+    """Refuse a config whose ``command`` would exceed ``limits`` (default ``cfg.resources``).
 
     Parameters
     ----------
@@ -158,8 +159,8 @@ def check_config_size(cfg, command: str, limits: Optional[Limits] = None) -> Non
     command : {"region", "delay-margin", "lyapunov", "flutter", "flutter-suppression",
                "transient"}
         Other commands are checked per simulation (:func:`check_simulation`).
-    limits : Limits, optional
-        Default: ``cfg.limits``.
+    limits : Resources, optional
+        Default: ``cfg.resources``.
 
     Raises
     ------
@@ -174,9 +175,9 @@ def check_config_size(cfg, command: str, limits: Optional[Limits] = None) -> Non
     >>> check_config_size(cfg, "region")
     Traceback (most recent call last):
     ...
-    ocmsweep.errors.ConfigError: sweep.nu_x.num: 1e+16 grid points exceeds limits.max_grid_points (2e+08)
+    ocmsweep.errors.ConfigError: sweep.nu_x.num: 1e+16 grid points exceeds resources.max_grid_points (2e+08)
     """
-    lim = limits if limits is not None else getattr(cfg, "limits", None) or Limits()
+    lim = limits if limits is not None else getattr(cfg, "resources", None) or Resources()
     if command in ("region", "delay-margin", "lyapunov"):
         _check_sweep(cfg, command, lim)
     elif command == "flutter" and cfg.flutter is not None:
@@ -255,7 +256,7 @@ def simulation_estimate(*, t_final: float, step: float, tau: float = 0.0, batch:
     return {"step": h, "n_steps": n_steps, "n_delay": n_delay, "bytes": 8.0 * words}
 
 
-def check_simulation(est: dict, limits: Limits, *, key: str, batch: int = 1,
+def check_simulation(est: dict, limits: Resources, *, key: str, batch: int = 1,
                      why: str = "", step_key: str = "t_final") -> None:
     """Refuse a simulation whose :func:`simulation_estimate` exceeds ``limits``.
 
@@ -263,7 +264,7 @@ def check_simulation(est: dict, limits: Limits, *, key: str, batch: int = 1,
     ----------
     est : dict
         :func:`simulation_estimate`.
-    limits : Limits
+    limits : Resources
     key : str
         Config path of the run.
     batch : int
@@ -279,23 +280,23 @@ def check_simulation(est: dict, limits: Limits, *, key: str, batch: int = 1,
     h, n, nd = est["step"], est["n_steps"], est["n_delay"]
     if nd * batch > limits.max_delay_buffer:
         raise ConfigError(f"delay buffer of {nd:.3g} steps (tau / {h:.3g} s) x {batch} "
-                          f"member(s) exceeds limits.max_delay_buffer "
+                          f"member(s) exceeds resources.max_delay_buffer "
                           f"({limits.max_delay_buffer:.3g})", key=f"{key}.tau")
     if n > limits.max_simulation_steps:
         raise ConfigError(f"t_final / step {h:.3g} s{why} ≈ {n:.3g} integration steps exceeds "
-                          f"limits.max_simulation_steps ({limits.max_simulation_steps:.3g})",
+                          f"resources.max_simulation_steps ({limits.max_simulation_steps:.3g})",
                           key=f"{key}.{step_key}")
     if est["bytes"] > limits.max_memory_bytes:
         raise ConfigError(f"{n:.3g} steps x {batch} member(s) ≈ {est['bytes']:.3g} B "
                           f"({format_bytes(est['bytes'])}) of history exceeds "
-                          f"limits.max_memory_bytes ({format_bytes(limits.max_memory_bytes)})",
+                          f"resources.max_memory_bytes ({format_bytes(limits.max_memory_bytes)})",
                           key=f"{key}.t_final")
 
 
 # ---- private helpers -------------------------------------------------------------------------
 
 
-def _check_sweep(cfg, command, lim: Limits) -> None:
+def _check_sweep(cfg, command, lim: Resources) -> None:
     sw = cfg.sweep
     extra = [(f"sweep.{name}", getattr(sw, name)) for name in
              ("delta_A", "delta_B", "delta_C", "delta_D", "rho") if getattr(sw, name) is not None]
@@ -329,13 +330,13 @@ def _ceil(x: float):
 
 def _count(n, limit, name, what, key) -> None:
     if n > limit:
-        raise ConfigError(f"{n:.3g} {what} exceeds limits.{name} ({limit:.3g})", key=key)
+        raise ConfigError(f"{n:.3g} {what} exceeds resources.{name} ({limit:.3g})", key=key)
 
 
-def _memory(nbytes, lim: Limits, key, how) -> None:
+def _memory(nbytes, lim: Resources, key, how) -> None:
     if nbytes > lim.max_memory_bytes:
         raise ConfigError(f"{how} ≈ {nbytes:.3g} B ({format_bytes(nbytes)}) exceeds "
-                          f"limits.max_memory_bytes ({format_bytes(lim.max_memory_bytes)})",
+                          f"resources.max_memory_bytes ({format_bytes(lim.max_memory_bytes)})",
                           key=key)
 
 

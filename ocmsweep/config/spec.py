@@ -15,7 +15,7 @@ import math
 import re
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Annotated, Any, Literal, Optional, Union
+from typing import Annotated, Any, ClassVar, Literal, Optional, Union
 
 import numpy as np
 import yaml
@@ -28,7 +28,7 @@ from ..models.linear_model import LinearModel
 from ..models.reader import read_text
 from .simulation import SimulationSpec, TransientSpec, VerifySpec
 from .tune import DeltaBoundarySpec, TuneSpec
-from .limits import MAX_CONFIG_BYTES, MAX_CONFIG_NODES, Limits
+from .limits import MAX_CONFIG_BYTES, MAX_CONFIG_NODES, Resources
 
 __all__ = [
     "Config",
@@ -400,7 +400,12 @@ class Config(_Strict):
     transient: Optional[TransientSpec] = None
     tune: Optional[TuneSpec] = None
     delta_boundary: Optional[DeltaBoundarySpec] = None
-    limits: Limits = Field(default_factory=Limits, exclude=True)   # not part of the results
+    resources: Resources = Field(default_factory=Resources, exclude=True)  # not in the results
+
+    renamed_keys: ClassVar[dict[str, str]] = {
+        "limits": "renamed to 'resources' (the resource limits: max_memory_bytes, "
+                  "max_simulation_steps, ...); 'limits' is only a simulation run's input "
+                  "limits"}
 
     @field_validator("name")
     @classmethod
@@ -662,7 +667,7 @@ def config_to_yaml(cfg: Config) -> str:
     """The resolved config (defaults filled in) as a YAML string.
 
     Every field of the schema is written, defaults and ``null`` values included, in the
-    schema's field order (not sorted); ``limits`` is left out (it is excluded from the dump:
+    schema's field order (not sorted); ``resources`` is left out (it is excluded from the dump:
     not part of the results).  This is the text stored in the HDF5 results.  Emitted with
     libyaml's ``CSafeDumper`` when PyYAML has it (the same text as ``yaml.safe_dump``, byte
     for byte, several times faster for a large inline model), otherwise with

@@ -16,7 +16,7 @@ from pydantic import Field, field_validator, model_validator
 
 from ..errors import ConfigError
 from .base import RangeAxis, Strict, one_value_axis
-from .limits import Limits, axis_length
+from .limits import Resources, axis_length
 from .simulation import RunSpec
 
 __all__ = ["TuneSpec", "TuneSearchSpec", "TuneRequireSpec", "DeltaBoundarySpec", "tune_nu_values",
@@ -184,8 +184,8 @@ def tune_evaluations(spec: TuneSpec) -> dict:
             "total": robust + per * n}
 
 
-def check_tune_size(tune: Optional[TuneSpec], limits: Limits) -> None:
-    """Refuse a ``tune`` section whose search exceeds ``limits.max_model_evaluations``.
+def check_tune_size(tune: Optional[TuneSpec], limits: Resources) -> None:
+    """Refuse a ``tune`` section whose search exceeds ``resources.max_model_evaluations``.
 
     Checked on the numbers of the config alone (grid sizes, candidates), before any grid
     is built.
@@ -193,7 +193,7 @@ def check_tune_size(tune: Optional[TuneSpec], limits: Limits) -> None:
     Parameters
     ----------
     tune : TuneSpec or None
-    limits : Limits
+    limits : Resources
 
     Raises
     ------
@@ -204,10 +204,10 @@ def check_tune_size(tune: Optional[TuneSpec], limits: Limits) -> None:
     Examples
     --------
     >>> spec = TuneSpec(perturbations={n: [0, 0.1] for n in _NAMES}, search={"grid": 1001})
-    >>> check_tune_size(spec, Limits())
+    >>> check_tune_size(spec, Resources())
     Traceback (most recent call last):
     ...
-    ocmsweep.errors.ConfigError: tune.search.grid: 1e+12 box points (1001 per axis, 4 axes) exceeds limits.max_model_evaluations (1e+06)
+    ocmsweep.errors.ConfigError: tune.search.grid: 1e+12 box points (1001 per axis, 4 axes) exceeds resources.max_model_evaluations (1e+06)
     """
     if tune is None:
         return
@@ -216,17 +216,17 @@ def check_tune_size(tune: Optional[TuneSpec], limits: Limits) -> None:
     s = tune.search
     if s.grid ** e["k"] + s.audit > lim:
         raise ConfigError(f"{s.grid ** e['k'] + s.audit:.3g} box points ({s.grid} per axis, "
-                          f"{e['k']} axes) exceeds limits.max_model_evaluations ({lim:.3g})",
+                          f"{e['k']} axes) exceeds resources.max_model_evaluations ({lim:.3g})",
                           key="tune.search.grid")
     if e["per_candidate"] > lim:
         raise ConfigError(f"{e['per_candidate']:.3g} evaluations per candidate "
                           f"({s.candidate_grid} per axis, {e['k']} axes) exceeds "
-                          f"limits.max_model_evaluations ({lim:.3g})",
+                          f"resources.max_model_evaluations ({lim:.3g})",
                           key="tune.search.candidate_grid")
     if e["total"] > lim:
         key = "tune.nu.num" if isinstance(tune.nu, RangeAxis) else "tune.nu"
         raise ConfigError(f"{e['total']:.3g} exact evaluations ({e['candidates']} candidates x "
-                          f"{e['per_candidate']}) exceeds limits.max_model_evaluations "
+                          f"{e['per_candidate']}) exceeds resources.max_model_evaluations "
                           f"({lim:.3g})", key=key)
 
 

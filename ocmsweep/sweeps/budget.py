@@ -17,7 +17,7 @@ import warnings
 import numpy as np
 
 from ..config.base import RangeAxis
-from ..config.limits import Limits, check_simulation, simulation_estimate
+from ..config.limits import Resources, check_simulation, simulation_estimate
 from ..config.simulation import merge_runs
 from ..core.simulate import simulate
 from ..errors import ConfigError, OcmSweepError
@@ -25,7 +25,7 @@ from ..errors import ConfigError, OcmSweepError
 __all__ = ["check_run", "check_cases", "check_transient", "check_verify", "check_fixed_steps"]
 
 
-def check_run(run, limits: Limits, *, batch: int = 1, tau: float | None = None,
+def check_run(run, limits: Resources, *, batch: int = 1, tau: float | None = None,
               gamma_scale: float | None = None) -> dict:
     """Refuse a resolved run (:class:`~ocmsweep.sweeps.simulation.ResolvedRun`) too big for
     ``limits``; return the estimate.
@@ -34,7 +34,7 @@ def check_run(run, limits: Limits, *, batch: int = 1, tau: float | None = None,
     ----------
     run : ResolvedRun
         The resolved simulation (``resolve_cases``, ``resolve_run``).
-    limits : Limits
+    limits : Resources
         The config's ``limits`` section.
     batch : int
         Members integrated together.
@@ -52,7 +52,7 @@ def check_run(run, limits: Limits, *, batch: int = 1, tau: float | None = None,
     >>> from ocmsweep.config.spec import load_config
     >>> from ocmsweep.sweeps.simulation import resolve_cases
     >>> cfg = load_config("configs/two_state_sim.yaml")              # doctest: +SKIP
-    >>> check_run(resolve_cases(cfg)[3], cfg.limits)["n_steps"]      # doctest: +SKIP
+    >>> check_run(resolve_cases(cfg)[3], cfg.resources)["n_steps"]      # doctest: +SKIP
     26386
     """
     kw = dict(run.kwargs)
@@ -89,13 +89,13 @@ def check_run(run, limits: Limits, *, batch: int = 1, tau: float | None = None,
     return est
 
 
-def check_cases(runs: list, limits: Limits) -> None:
+def check_cases(runs: list, limits: Resources) -> None:
     """:func:`check_run` for every ``simulation`` case.
 
     Parameters
     ----------
     runs : list of ResolvedRun
-    limits : Limits
+    limits : Resources
     """
     for run in runs:
         check_run(run, limits)
@@ -118,7 +118,7 @@ def check_transient(cfg, *, base_dir=None) -> None:
         return
     merged = merge_runs(cfg.simulation.defaults if cfg.simulation else None, tr.run)
     run = resolve_run(cfg, merged, name="transient", key="transient.run", base_dir=base_dir)
-    check_run(run, cfg.limits, tau=_axis_max(tr.tau), gamma_scale=_axis_max(tr.gamma_scale))
+    check_run(run, cfg.resources, tau=_axis_max(tr.tau), gamma_scale=_axis_max(tr.gamma_scale))
 
 
 def check_verify(cfg, *, base_dir=None) -> None:
@@ -141,10 +141,10 @@ def check_verify(cfg, *, base_dir=None) -> None:
     x0 = run.kwargs.get("x0")
     if x0 is not None and amp != 1.0:
         run = dataclasses.replace(run, kwargs=dict(run.kwargs, x0=np.asarray(x0, float) * amp))
-    check_run(run, cfg.limits, batch=batch)
+    check_run(run, cfg.resources, batch=batch)
 
 
-def check_fixed_steps(*, t_final: float, dt: float, n_runs: int = 1, limits: Limits,
+def check_fixed_steps(*, t_final: float, dt: float, n_runs: int = 1, limits: Resources,
                       key: str, n_state: int = 2, n_gain: int = 2, n_inputs: int = 1,
                       record_every: int = 1) -> dict:
     """Refuse ``n_runs`` fixed-step simulations of ``t_final`` [s] at step ``dt`` [s] that
@@ -152,10 +152,10 @@ def check_fixed_steps(*, t_final: float, dt: float, n_runs: int = 1, limits: Lim
 
     For loops whose step is given rather than learned (the flutter-suppression runs of
     Figs. 12-14: ``suppression.runs.t_final`` / ``dt``, run one after another).  Each run
-    is ``ceil(t_final / dt)`` steps, checked against ``limits.max_simulation_steps``; its
+    is ``ceil(t_final / dt)`` steps, checked against ``resources.max_simulation_steps``; its
     recorded history (``n_state`` + ``n_gain`` values per recorded step,
     :func:`~ocmsweep.config.limits.simulation_estimate`) against
-    ``limits.max_memory_bytes``; the number of runs against ``limits.max_simulations``.
+    ``resources.max_memory_bytes``; the number of runs against ``resources.max_simulations``.
 
     Parameters
     ----------
@@ -165,7 +165,7 @@ def check_fixed_steps(*, t_final: float, dt: float, n_runs: int = 1, limits: Lim
         Integration step [s] (> 0, at most ``t_final``).
     n_runs : int
         Runs of that length (simulated one at a time).
-    limits : Limits
+    limits : Resources
         The config's ``limits`` section.
     key : str
         Config path of the runs (``suppression.runs``); errors name ``<key>.t_final``,
@@ -186,13 +186,13 @@ def check_fixed_steps(*, t_final: float, dt: float, n_runs: int = 1, limits: Lim
     ConfigError
         ``<key>.dt``: not a finite step > 0 or longer than ``t_final``; ``<key>.t_final``:
         not finite > 0; ``<key>.dt``: too many steps per run; ``<key>.t_final``: history
-        over the memory limit; ``<key>``: more runs than ``limits.max_simulations``.
+        over the memory limit; ``<key>``: more runs than ``resources.max_simulations``.
 
     Examples
     --------
     The paper's runs (30 s at 1 ms) pass; 600 s at 10 µs is 6e7 steps:
 
-    >>> lim = Limits()
+    >>> lim = Resources()
     >>> check_fixed_steps(t_final=30.0, dt=1e-3, n_runs=3, limits=lim,
     ...                   key="suppression.runs")["total_steps"]
     90000
@@ -200,7 +200,7 @@ def check_fixed_steps(*, t_final: float, dt: float, n_runs: int = 1, limits: Lim
     ...                   key="suppression.runs")
     Traceback (most recent call last):
     ...
-    ocmsweep.errors.ConfigError: suppression.runs.dt: t_final / step 1e-05 s ≈ 6e+07 integration steps exceeds limits.max_simulation_steps (1e+07)
+    ocmsweep.errors.ConfigError: suppression.runs.dt: t_final / step 1e-05 s ≈ 6e+07 integration steps exceeds resources.max_simulation_steps (1e+07)
     """
     t_final, dt = float(t_final), float(dt)
     if not (math.isfinite(t_final) and t_final > 0):
@@ -211,7 +211,7 @@ def check_fixed_steps(*, t_final: float, dt: float, n_runs: int = 1, limits: Lim
         raise ConfigError(f"dt = {dt:g} s is longer than the run (t_final = {t_final:g} s)",
                           key=f"{key}.dt")
     if n_runs > limits.max_simulations:
-        raise ConfigError(f"{n_runs:.3g} runs exceeds limits.max_simulations "
+        raise ConfigError(f"{n_runs:.3g} runs exceeds resources.max_simulations "
                           f"({limits.max_simulations:.3g})", key=key)
     est = simulation_estimate(t_final=t_final, step=dt, n_state=n_state, n_gain=n_gain,
                               n_inputs=n_inputs, record_every=record_every)

@@ -85,7 +85,7 @@ def run_suppression_cases(design: S.FlutterDesign, reference: S.ReferenceModel,
     Raises
     ------
     ConfigError
-        A run needs more than ``max_steps`` steps (key ``limits.max_simulation_steps``),
+        A run needs more than ``max_steps`` steps (key ``resources.max_simulation_steps``),
         naming the run; nothing has run then.
 
     Examples
@@ -106,7 +106,7 @@ def run_suppression_cases(design: S.FlutterDesign, reference: S.ReferenceModel,
             raise ConfigError(f"run {name!r} needs {n:,} integration steps (dt = {dt:.3g} s"
                               f"{' and dt/2' if st.check else ''}), more than "
                               f"{max_steps:,}; raise the limit or set suppression.runs.dt",
-                              key="limits.max_simulation_steps")
+                              key="resources.max_simulation_steps")
         out = [(name, st, dt)]
         if st.check:
             out.append((name, st, dt / 2))
@@ -163,7 +163,7 @@ def run_suppression_cases(design: S.FlutterDesign, reference: S.ReferenceModel,
         dt = adaptive_dt(st)
         if steps(st, dt) > max_steps:
             skipped[(kind, key)] = (f"needs {steps(st, dt):,} steps (dt = {dt:.3g} s), more "
-                                    f"than limits.max_simulation_steps = {max_steps:,}")
+                                    f"than resources.max_simulation_steps = {max_steps:,}")
             continue
         items2 += item("adaptive", st, dt)
         kept.append((kind, key))

@@ -149,7 +149,7 @@ def simulate_cases(*, config, out_dir="results", nu: Optional[float] = None,
     """
     cfg, base = _load(config)
     runs = resolve_cases(cfg, nu=nu, tau=tau, gamma_scale=gamma_scale, base_dir=base)
-    check_cases(runs, cfg.limits)                # steps and memory bounded before running
+    check_cases(runs, cfg.resources)                # steps and memory bounded before running
     if write:
         check_targets([Path(out_dir) / f"{cfg.name}_sim.h5"]
                       + ([Path(out_dir) / f"{cfg.name}_{r.name}.png" for r in runs]

@@ -137,7 +137,7 @@ def flutter_suppression(*, config, out_dir="results", write: bool = True,
         n_map = len(rs.map.gamma_scale) * len(rs.map.nu_x) if rs.map is not None else 0
         check_fixed_steps(t_final=rs.t_final, dt=rs.dt / 2 if check else rs.dt,
                           n_runs=(3 + len(rs.readings) + n_map) * (2 if check else 1),
-                          limits=cfg.limits, key="suppression.runs", n_state=255, n_gain=320,
+                          limits=cfg.resources, key="suppression.runs", n_state=255, n_gain=320,
                           n_inputs=5, record_every=max(1, int(round(0.01 / rs.dt))))
     if write:
         check_targets([Path(out_dir) / f"{cfg.name}_suppression.h5"]
@@ -211,7 +211,7 @@ def _simulate(cfg, design, ref, plant, pp, common, h5, summary, out_dir, write, 
         design, ref, plant, settings, readings=tuple(rs.readings),
         map_gamma_scale=rs.map.gamma_scale if rs.map is not None else (),
         map_nu_x=rs.map.nu_x if rs.map is not None else (),
-        backend=Backend("loky", jobs=jobs), max_steps=cfg.limits.max_simulation_steps)
+        backend=Backend("loky", jobs=jobs), max_steps=cfg.resources.max_simulation_steps)
     cases, tmap = out.cases, out.transient_map
     fm = flutter_mach(pp.get("altitude_ft", common["altitude_ft"]),
                       pp.get("fuel_fraction", common["fuel_fraction"]),

@@ -62,7 +62,7 @@ def tune(*, config, out_dir="results", jobs: int = 2, plot: bool = True, write: 
     ------
     ConfigError
         ``tune`` when the section is missing; any bad value, keyed by its config path;
-        a search larger than ``limits.max_model_evaluations``.
+        a search larger than ``resources.max_model_evaluations``.
 
     Examples
     --------
@@ -90,7 +90,7 @@ def tune(*, config, out_dir="results", jobs: int = 2, plot: bool = True, write: 
         from ..errors import ConfigError
         raise ConfigError("the config has no 'tune' section (perturbation box, candidates)",
                           key="tune")
-    check_tune_size(cfg.tune, cfg.limits)           # sizes bounded before any allocation
+    check_tune_size(cfg.tune, cfg.resources)           # sizes bounded before any allocation
     build_tune_task(cfg)                             # resolve and design: fail fast
     h5 = Path(out_dir) / f"{cfg.name}_tune.h5"
     png = h5.with_suffix(".png")
