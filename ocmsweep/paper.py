@@ -31,6 +31,8 @@ import h5py
 import numpy as np
 import yaml
 
+from .defaults import JOBS, OUT_DIR
+
 __all__ = ["FigureRow", "PaperRun", "build_paper", "main", "CONFIG_DIR"]
 
 #: The shipped configs (repository ``configs/``).
@@ -62,7 +64,7 @@ class PaperRun:
     seconds: float
 
 
-def build_paper(*, out_dir="results/paper", quick: bool = False, jobs: int = 2,
+def build_paper(*, out_dir=f"{OUT_DIR}/paper", quick: bool = False, jobs: int = JOBS,
                 config_dir=None, log: Optional[Callable[[str], None]] = None) -> PaperRun:
     """Regenerate Figs. 1-14 into ``out_dir`` and write ``README.md`` and ``paper.json``.
 

@@ -20,6 +20,9 @@ BELOW = {
     "io": {"errors", "models", "core", "config", "sweeps", "suppression"},
     "plots": {"errors", "models", "core", "config", "sweeps", "suppression", "io"},
 }
+for _allowed in BELOW.values():       # ocmsweep/defaults.py imports nothing: every layer may
+    _allowed.add("defaults")           # use it (the one place of the shared defaults)
+BELOW["defaults"] = set()
 BELOW["workflows"] = set(BELOW) | {"paper"}
 BELOW["paper"] = set(BELOW) - {"paper"}
 BELOW["api"] = set(BELOW)

@@ -14,6 +14,7 @@ import os
 from pathlib import Path
 from typing import Callable, Optional
 
+from ..defaults import API_JOBS, JOBS, OUT_DIR
 from .configure import coerce_config, design_section, suggest_keywords
 
 __all__ = ["lyapunov", "verify", "transient", "flutter_suppression", "model_export"]
@@ -34,7 +35,7 @@ def lyapunov(model, *, plant=None, perturbation: Optional[dict] = None,
              sweep: Optional[dict] = None, lqr: Optional[dict] = None,
              kalman: Optional[dict] = None, lyapunov_Q=None, reference_A=None,
              adapt_y: Optional[bool] = None, adapt_mask=None, norm: Optional[dict] = None,
-             lyapunov: Optional[dict] = None, name: str = "lyapunov", jobs: int = 1):
+             lyapunov: Optional[dict] = None, name: str = "lyapunov", jobs: int = API_JOBS):
     """Lyapunov bounds (Eqs. 8-14) beside the exact asymptotic intervals, per scenario.
 
     Parameters
@@ -86,7 +87,7 @@ def verify(model, *, verify: Optional[dict] = None, plant=None,
            perturbation: Optional[dict] = None, sweep: Optional[dict] = None,
            lqr: Optional[dict] = None, kalman: Optional[dict] = None, lyapunov_Q=None,
            reference_A=None, adapt_y: Optional[bool] = None, adapt_mask=None,
-           name: str = "verify", jobs: int = 1,
+           name: str = "verify", jobs: int = API_JOBS,
            progress: Optional[Callable[[int, int], None]] = None):
     """Simulate both sides of each predicted boundary and classify (``verify`` section).
 
@@ -137,7 +138,7 @@ def transient(model, *, transient: Optional[dict] = None, plant=None,
               perturbation: Optional[dict] = None, lqr: Optional[dict] = None,
               kalman: Optional[dict] = None, lyapunov_Q=None, reference_A=None,
               adapt_y: Optional[bool] = None, adapt_mask=None, name: str = "transient",
-              jobs: int = 1, progress: Optional[Callable[[int, int], None]] = None):
+              jobs: int = API_JOBS, progress: Optional[Callable[[int, int], None]] = None):
     """Transient metrics over the config's (tau, gamma_scale, nu) grid; nothing is written.
 
     Parameters
@@ -183,7 +184,7 @@ def transient(model, *, transient: Optional[dict] = None, plant=None,
 @suggest_keywords
 def flutter_suppression(model, *, plant=None, perturbation: Optional[dict] = None,
                         suppression: Optional[dict] = None, name: str = "suppression", out_dir=None, simulate: bool = False,
-                        jobs: int = 2, check: bool = True):
+                        jobs: int = JOBS, check: bool = True):
     """Flutter suppression on ``gtm_like`` (Sections IV.B-V): designs and exact ``nu_x`` set.
 
     Parameters
@@ -234,7 +235,7 @@ def flutter_suppression(model, *, plant=None, perturbation: Optional[dict] = Non
 def model_export(model, *, plant=None, perturbation: Optional[dict] = None,
                  lqr: Optional[dict] = None, kalman: Optional[dict] = None, lyapunov_Q=None,
                  reference_A=None, adapt_y: Optional[bool] = None, adapt_mask=None,
-                 name: str = "model", fmt: str = "mat", out_dir="results") -> Path:
+                 name: str = "model", fmt: str = "mat", out_dir=OUT_DIR) -> Path:
     """Write the model and (perturbed) plant as ``<out_dir>/<name>_models.<fmt>``.
 
     Parameters

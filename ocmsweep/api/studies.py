@@ -14,6 +14,7 @@ from typing import Callable, Optional
 
 import numpy as np
 
+from ..defaults import API_JOBS
 from ..config.limits import check_config_size
 from ..config.spec import Config
 from ..errors import ConfigError
@@ -35,7 +36,7 @@ def region(model, *, plant=None, perturbation: Optional[dict] = None, nu_x=None,
            sweep: Optional[dict] = None, lqr: Optional[dict] = None,
            kalman: Optional[dict] = None, lyapunov_Q=None, reference_A=None,
            adapt_y: Optional[bool] = None, adapt_mask=None, norm: Optional[dict] = None,
-           lyapunov: Optional[dict] = None, name: str = "region", jobs: int = 1,
+           lyapunov: Optional[dict] = None, name: str = "region", jobs: int = API_JOBS,
            progress: Optional[Callable[[int, int], None]] = None) -> RegionStudy:
     """Exact stable region of the asymptotic OCM loop ``A_cl∞`` (Eq. 18) over ν.
 
@@ -121,7 +122,7 @@ def delay_margin(model, *, plant=None, perturbation: Optional[dict] = None, nu=N
                  method: Optional[str] = None, lqr: Optional[dict] = None,
                  kalman: Optional[dict] = None, lyapunov_Q=None, reference_A=None,
                  adapt_y: Optional[bool] = None, adapt_mask=None, name: str = "delay",
-                 jobs: int = 1,
+                 jobs: int = API_JOBS,
                  progress: Optional[Callable[[int, int], None]] = None) -> DelayStudy:
     """Time-delay margins ``t_d`` [s] of ``A_cl∞`` on ``nu_x = nu_y = nu`` (Eq. 22, Fig. 1).
 
@@ -324,7 +325,7 @@ def simulate(model, *, plant=None, perturbation: Optional[dict] = None, nu=None,
 @suggest_keywords
 def flutter(model, *, density: Optional[float] = None, speed=None, mach=None,
             altitude_ft=None, n_modes=None, name: str = "flutter",
-            jobs: int = 1) -> FlutterStudy:
+            jobs: int = API_JOBS) -> FlutterStudy:
     """Open-loop flutter: a wing's flutter and divergence speed, or an aircraft's map.
 
     Parameters

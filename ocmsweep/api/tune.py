@@ -13,6 +13,7 @@ from typing import Callable, Optional
 
 import numpy as np
 
+from ..defaults import API_JOBS
 from ..config.spec import Config
 from ..config.tune import check_tune_size
 from ..sweeps.engine import Backend
@@ -140,7 +141,7 @@ def tune(model, *, perturbations: Optional[dict] = None, nu=None, nu_y=None,
          perturbation: Optional[dict] = None, lqr: Optional[dict] = None,
          kalman: Optional[dict] = None, lyapunov_Q=None, reference_A=None,
          adapt_y: Optional[bool] = None, adapt_mask=None, delay: Optional[dict] = None,
-         name: str = "tune", jobs: int = 1,
+         name: str = "tune", jobs: int = API_JOBS,
          progress: Optional[Callable[[int, int], None]] = None) -> TuneStudy:
     """Choose ν with worst-case guarantees over a box of perturbations (docs/tune.md).
 

@@ -16,6 +16,7 @@ from typing import Annotated, Optional
 
 import typer
 
+from ..defaults import JOBS, OUT_DIR
 from ..errors import OcmSweepError
 
 __all__ = ["BackendName", "DelayMethod", "OutputFormat", "ModelFormat", "ExportFormat",
@@ -62,9 +63,8 @@ class ExportFormat(str, Enum):
     mat = "mat"
 
 
-#: Default output directory and worker count of every command.
-OUT = Path("results")
-JOBS = 2
+#: Default output directory and worker count of every command (:mod:`ocmsweep.defaults`).
+OUT = Path(OUT_DIR)
 
 _SWEEP = "Sweep execution"
 _OUTPUT = "Output"

@@ -22,6 +22,7 @@ import yaml
 from pydantic import (AfterValidator, Field, PrivateAttr, ValidationError, field_validator,
                       model_validator)
 
+from ..defaults import NU_LOG, NU_NUM
 from ..errors import ConfigError
 from .base import BooleanInput, Perturbation, RangeAxis, Strict, did_you_mean, one_value_axis
 from ..models.linear_model import LinearModel
@@ -222,7 +223,7 @@ class DesignSpec(_Strict):
 
 
 def _default_nu():
-    return RangeAxis(log=(1e-3, 1e3), num=201)
+    return RangeAxis(log=NU_LOG, num=NU_NUM)
 
 
 class SweepSpec(_Strict):

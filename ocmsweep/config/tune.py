@@ -14,6 +14,7 @@ from typing import Annotated, Literal, Optional, Union
 import numpy as np
 from pydantic import Field, field_validator, model_validator
 
+from ..defaults import NU_LOG, NU_NUM
 from ..errors import ConfigError
 from .base import RangeAxis, Strict, one_value_axis
 from .limits import Resources, axis_length
@@ -74,7 +75,7 @@ class TuneSpec(Strict):
 
     perturbations: dict[str, Union[float, tuple[float, float]]] = Field(min_length=1)
     nu: Annotated[Union[RangeAxis, list[float]], one_value_axis] = Field(
-        default_factory=lambda: RangeAxis(log=(1e-3, 1e3), num=201))
+        default_factory=lambda: RangeAxis(log=NU_LOG, num=NU_NUM))
     nu_y: Optional[float] = Field(default=None, gt=0)
     boundary_factor: float = Field(default=1.25, ge=1, le=100)
     objective: Literal["delay_margin", "tracking"] = "delay_margin"

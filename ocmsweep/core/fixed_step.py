@@ -27,6 +27,7 @@ from typing import Callable, Optional
 
 import numpy as np
 
+from ..defaults import DIVERGENCE_THRESHOLD
 from ..errors import DesignError
 from .loop import LoopSamples, LoopSystem
 
@@ -89,7 +90,7 @@ def gain_eigen(M):
 
 
 def integrate_fixed(system: LoopSystem, z0, *, h: float, n_steps: int, rec_idx,
-                    divergence_threshold: float = 1e8, delay_steps: int = 0,
+                    divergence_threshold: float = DIVERGENCE_THRESHOLD, delay_steps: int = 0,
                     command: Optional[Callable] = None, use_rk4: bool = True,
                     compiled: Optional[bool] = None) -> FixedSolution:
     """Run ``n_steps`` fixed steps ``h`` of ``system`` from ``z0`` (``K(0) = 0``).

@@ -58,6 +58,7 @@ import numpy as np
 from scipy.linalg import lu_factor, lu_solve
 from threadpoolctl import threadpool_limits
 
+from ..defaults import DIVERGENCE_THRESHOLD
 from .loop import LoopSamples, LoopSystem
 
 __all__ = ["ARK436L2SA", "RODAS4", "RODAS5P", "ButcherPair", "RosenbrockMethod", "LoopSystem",
@@ -287,7 +288,8 @@ def default_scheme(system: LoopSystem, n_states: int, gain_shape) -> str:
 def integrate_adaptive(system: LoopSystem, z0, K0, *, t_out, rtol: float = 1e-7,
                        atol: float = 1e-10, delay: float = 0.0,
                        command: Optional[Callable] = None, breakpoints: Sequence[float] = (),
-                       divergence_threshold: float = 1e8, h_init: Optional[float] = None,
+                       divergence_threshold: float = DIVERGENCE_THRESHOLD,
+                       h_init: Optional[float] = None,
                        h_max: float = np.inf, max_steps: int = 10_000_000,
                        scheme: str = "ark436", jacobian: str = "auto") -> AdaptiveSolution:
     """Integrate a batch of adaptive loops with error control (RODAS4 or ARK4(3)6L[2]SA).

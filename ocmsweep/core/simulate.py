@@ -45,6 +45,7 @@ from typing import Optional, Sequence
 
 import numpy as np
 
+from ..defaults import ATOL, DIVERGENCE_THRESHOLD, GROWTH_FRACTION, RTOL
 from ..errors import DesignError
 from ..models.linear_model import LinearModel
 from .inputs import InputLimits, RelativeChain, eq33_limits
@@ -69,10 +70,10 @@ __all__ = [
     "DEFAULT_ATOL",
 ]
 
-#: Default local error tolerances of the adaptive engine (``simulate(method="adaptive")``);
-#: on the Fig. 5 run they give a final state within 3e-7 relative (``docs/simulation.md``).
-DEFAULT_RTOL = 3e-6
-DEFAULT_ATOL = 1e-9
+#: Default local error tolerances of the adaptive engine (``simulate(method="adaptive")``),
+#: :data:`ocmsweep.defaults.RTOL` and :data:`ocmsweep.defaults.ATOL`.
+DEFAULT_RTOL = RTOL
+DEFAULT_ATOL = ATOL
 
 
 @dataclass(frozen=True)
@@ -374,7 +375,8 @@ def simulate(design: OcmDesign, plant, *, t_final: float, x0, gamma_x, gamma_y=N
              limits: InputLimits | None = None, command: Command | None = None,
              observer_input: str = "commanded", dt: float | None = None,
              step_safety: float = 1.0, record_every: int = 1,
-             divergence_threshold: float = 1e8, growth_fraction: float = 0.5,
+             divergence_threshold: float = DIVERGENCE_THRESHOLD,
+             growth_fraction: float = GROWTH_FRACTION,
              growth_windows: int = 200, method: str | None = None,
              rtol: float = DEFAULT_RTOL, atol: float = DEFAULT_ATOL) -> SimulationResult:
     """Simulate plant, observer, reference model and OCM adaptive laws (Eqs. 1-7).

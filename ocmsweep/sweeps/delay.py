@@ -12,6 +12,7 @@ from typing import Callable, Optional
 
 import numpy as np
 
+from ..defaults import JOBS
 from ..config.spec import Config, ResolvedAxis, config_to_yaml
 from ..core.delay import delay_margin_curve
 from ..errors import ConfigError, OcmSweepError
@@ -110,7 +111,7 @@ class DelayResult:
         return np.stack(items).reshape(self.shape + items[0].shape)
 
 
-def run_delay(cfg: Config, *, nu: Optional[list] = None, jobs: int = 2,
+def run_delay(cfg: Config, *, nu: Optional[list] = None, jobs: int = JOBS,
               backend: Optional[Backend] = None, method: Optional[str] = None,
               chunk_size: Optional[int] = None, completed: Optional[dict] = None,
               on_chunk: Optional[Callable[[int, list], None]] = None,

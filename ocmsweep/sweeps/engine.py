@@ -18,6 +18,7 @@ from typing import Callable, Optional
 from joblib import Parallel, cpu_count, delayed, parallel_config
 from threadpoolctl import threadpool_limits
 
+from ..defaults import JOBS
 from ..errors import ConfigError
 
 __all__ = ["Backend", "check_scheduler", "probe_scheduler", "make_chunks", "n_workers",
@@ -57,7 +58,7 @@ class Backend:
     """
 
     kind: str = "loky"
-    jobs: int = 2
+    jobs: int = JOBS
     scheduler: Optional[str] = None
 
     def __post_init__(self):

@@ -18,6 +18,7 @@ from typing import Callable, Optional
 import numpy as np
 import scipy.optimize
 
+from ..defaults import JOBS
 from ..config.spec import Config, ResolvedAxis, config_to_yaml
 from ..errors import ConfigError
 from .engine import Backend, run_chunks
@@ -72,7 +73,7 @@ class WingFlutterResult:
     divergence_speed: Optional[float]
 
 
-def run_flutter(cfg: Config, *, jobs: int = 2, backend: Optional[Backend] = None,
+def run_flutter(cfg: Config, *, jobs: int = JOBS, backend: Optional[Backend] = None,
                 chunk_size: Optional[int] = None, completed: Optional[dict] = None,
                 on_chunk: Optional[Callable[[int, list], None]] = None,
                 progress: Optional[Callable[[int, int], None]] = None):

@@ -17,6 +17,7 @@ from typing import Callable, Optional
 import numpy as np
 from threadpoolctl import threadpool_limits
 
+from ..defaults import JOBS
 from ..config.spec import (PERTURBATION_AXES, Config, ResolvedAxis, config_to_yaml, resolve_axes,
                      resolve_matrix, resolve_named_models)
 from ..errors import ConfigError, OcmSweepError
@@ -445,7 +446,7 @@ def evaluate_region_scenario(task: RegionTask, params: dict) -> ScenarioResult:
         raise
 
 
-def run_region(cfg: Config, *, jobs: int = 2, backend: Optional[Backend] = None,
+def run_region(cfg: Config, *, jobs: int = JOBS, backend: Optional[Backend] = None,
                chunk_size: Optional[int] = None, completed: Optional[dict] = None,
                on_chunk: Optional[Callable[[int, list], None]] = None,
                progress: Optional[Callable[[int, int], None]] = None,

@@ -36,7 +36,8 @@ from ..models.reader import read_text
 from ..config.limits import MAX_COMMAND_FILE_BYTES
 from ..core.ocm import OcmDesign, asymptotic_closed_loop, design_ocm, s_from_nu
 from ..config.simulation import RangeAxisSpec, TransientSpec, VerifySpec, merge_runs
-from ..core.simulate import (DEFAULT_ATOL, DEFAULT_RTOL, Command, InputLimits, RelativeChain,
+from ..defaults import API_JOBS, JOBS, RUN
+from ..core.simulate import (Command, InputLimits, RelativeChain,
                              SimulationResult, eq33_limits, learning_rate_matrix, simulate)
 from ..core.stability import in_intervals, nu_critical, spectral_abscissa, stable_s_intervals
 from .engine import Backend, iter_chunks, run_chunks
@@ -83,11 +84,6 @@ _KEYMAP = {"delay": "tau", "gamma_x": "gamma_x", "gamma_y": "gamma_y", "nu_x": "
            "step_safety": "step_safety", "record_every": "record_every",
            "observer_input": "observer_input", "method": "method", "rtol": "rtol",
            "atol": "atol"}
-
-_DEFAULTS = {"gamma_scale": 1.0, "tau": 0.0, "t_final": 10.0, "observer_input": "commanded",
-             "step_safety": 1.0, "record_every": 1, "divergence_threshold": 1e8,
-             "growth_fraction": 0.5, "allow_divergence": False, "method": "fixed",
-             "rtol": DEFAULT_RTOL, "atol": DEFAULT_ATOL}
 
 
 # ---- resolution ----------------------------------------------------------------------------
@@ -247,7 +243,7 @@ def resolve_run(cfg: Config, merged: dict, *, name: str, key: str, base_dir=None
     task = cache.task
     model = task.model
     n, m, p = model.n_states, model.n_inputs, model.n_outputs
-    spec = dict(_DEFAULTS)
+    spec = dict(RUN)                             # every setting left out: ocmsweep.defaults
     spec.update({k: v for k, v in merged.items() if v is not None or k == "rho"})
     rho = spec["rho"] if "rho" in spec else cfg.design.kalman.rho
     design = cache.design(rho, key)
@@ -486,7 +482,7 @@ def resolve_cases(cfg: Config, *, nu=None, tau=None, gamma_scale=None,
 
 def run_cases(runs: list[ResolvedRun],
               progress: Optional[Callable[[int, int], None]] = None, *,
-              jobs: int = 1, check: bool = True) -> list[SimulationResult]:
+              jobs: int = API_JOBS, check: bool = True) -> list[SimulationResult]:
     """Simulate each resolved case (one :func:`simulate` call per case), in case order.
 
     With ``jobs`` > 1 the cases run in that many worker processes (one case per chunk, the
@@ -922,7 +918,7 @@ def _verdict(predicted_stable: bool, measured_stable: bool) -> str:
     return "conservative" if measured_stable else "failed"
 
 
-def run_verify(cfg: Config, *, base_dir=None, jobs: int = 2,
+def run_verify(cfg: Config, *, base_dir=None, jobs: int = JOBS,
                progress: Optional[Callable[[int, int], None]] = None) -> VerifyResult:
     """Simulate at ``factors`` × each predicted boundary and classify the outcomes.
 
@@ -1446,7 +1442,7 @@ def count_transient_batches(cfg: Config, *, base_dir=None) -> int:
     return len(transient_batches(cfg, run, tr)[3])
 
 
-def run_transient(cfg: Config, *, base_dir=None, jobs: int = 2, backend: Optional[Backend] = None,
+def run_transient(cfg: Config, *, base_dir=None, jobs: int = JOBS, backend: Optional[Backend] = None,
                   chunk_size: Optional[int] = 1, completed: Optional[dict] = None,
                   on_chunk: Optional[Callable[[int, list], None]] = None,
                   progress: Optional[Callable[[int, int], None]] = None,

@@ -24,6 +24,7 @@ from typing import Callable, Optional
 import numpy as np
 from scipy.optimize import minimize_scalar
 
+from ..defaults import JOBS
 from ..config.base import Perturbation
 from ..config.simulation import merge_runs
 from ..config.spec import Config, config_to_yaml
@@ -433,7 +434,7 @@ def _unstable_delta(task, s):
     return p.box.delta(best.u)
 
 
-def run_tune(cfg: Config, *, jobs: int = 2, backend: Optional[Backend] = None,
+def run_tune(cfg: Config, *, jobs: int = JOBS, backend: Optional[Backend] = None,
              progress: Optional[Callable[[int, int], None]] = None,
              status: Optional[Callable[[str], None]] = None, base_dir=None) -> TuneResult:
     """Robust stable set, worst-case t_d and tracking over the box, the recommendation.

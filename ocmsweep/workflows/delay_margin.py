@@ -8,6 +8,7 @@ from typing import Callable, Optional
 
 import numpy as np
 
+from ..defaults import JOBS, OUT_DIR
 from ..config.spec import Config, config_to_yaml, load_config, resolve_axes
 from ..config.limits import check_config_size
 from ..sweeps.delay import DelayResult, run_delay
@@ -29,7 +30,7 @@ class DelayRun:
     png_paths: list = field(default_factory=list)
 
 
-def delay_margin(*, config, nu: Optional[list] = None, out_dir="results", jobs: int = 2,
+def delay_margin(*, config, nu: Optional[list] = None, out_dir=OUT_DIR, jobs: int = JOBS,
                  plot: bool = True, write: bool = True, method: Optional[str] = None,
                  backend: str = "loky", scheduler: Optional[str] = None,
                  chunk_size: Optional[int] = None, resume: bool = False,

@@ -8,6 +8,7 @@ from typing import Callable, Optional
 
 import numpy as np
 
+from ..defaults import JOBS, OUT_DIR
 from ..config.spec import Config, RangeAxis, config_to_yaml, load_config
 from ..config.limits import check_config_size
 from ..errors import ConfigError
@@ -27,7 +28,7 @@ class FlutterRun:
     png_paths: list = field(default_factory=list)
 
 
-def flutter(*, config, out_dir="results", jobs: int = 2, plot: bool = True,
+def flutter(*, config, out_dir=OUT_DIR, jobs: int = JOBS, plot: bool = True,
             backend: str = "loky", scheduler: Optional[str] = None,
             chunk_size: Optional[int] = None, resume: bool = False,
             progress: Optional[Callable[[int, int], None]] = None,

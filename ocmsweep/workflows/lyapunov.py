@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..defaults import JOBS
 from ..config.limits import check_config_size
 from ..config.spec import Config, RangeAxis, load_config
 from ..io.jsonenc import interval, intervals, optional
@@ -12,7 +13,7 @@ from ..sweeps.region import RegionResult, run_region
 __all__ = ["lyapunov", "lyapunov_summary"]
 
 
-def lyapunov(*, config, jobs: int = 2) -> RegionResult:
+def lyapunov(*, config, jobs: int = JOBS) -> RegionResult:
     """Lyapunov bounds (Eqs. 8-14) and exact asymptotic intervals for every scenario.
 
     The (nu_x, nu_y) grid of the config is not evaluated (the bounds and the exact intervals

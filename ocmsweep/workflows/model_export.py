@@ -5,6 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Callable, Optional
 
+from ..defaults import OUT_DIR
 from ..config.spec import Config, load_config, resolve_named_models
 from ..errors import ConfigError
 from ..io.hdf5 import atomic_path, check_targets, ensure_out_dir
@@ -17,7 +18,7 @@ __all__ = ["model_export", "config_design", "export_mat"]
 _SUFFIX = {"mat": ".mat", "npz": ".npz", "h5": ".h5"}
 
 
-def model_export(*, config, fmt: str = "mat", out_dir="results", design: Optional[bool] = None,
+def model_export(*, config, fmt: str = "mat", out_dir=OUT_DIR, design: Optional[bool] = None,
                  note: Optional[Callable[[str], None]] = None) -> Path:
     """Write ``<out_dir>/<name>_models.<fmt>`` with ``model_*``, ``plant_*`` and ``design_*``.
 
@@ -205,7 +206,7 @@ def export_mat(*, source, out: Optional[Path] = None, design: Optional[bool] = N
     if source.suffix.lower() in (".yaml", ".yml"):
         cfg = load_config(source)
         target = (Path(out) if named else
-                  Path(out or "results") / f"{cfg.name}_models.mat")
+                  Path(out or OUT_DIR) / f"{cfg.name}_models.mat")
         return _write_models(cfg, target, fmt="mat", design=design, note=note)
     from ..io.matlab import export_result_mat
 

@@ -8,6 +8,7 @@ from typing import Callable, Optional
 
 import numpy as np
 
+from ..defaults import JOBS, OUT_DIR
 from ..config.spec import EXTRA_AXES, PERTURBATION_AXES, Config, config_to_yaml, load_config, resolve_axes
 from ..config.limits import check_config_size
 from ..errors import ConfigError
@@ -34,7 +35,7 @@ class RegionRun:
     png_paths: list = field(default_factory=list)
 
 
-def region(*, config, out_dir="results", jobs: int = 2, plot: bool = True,
+def region(*, config, out_dir=OUT_DIR, jobs: int = JOBS, plot: bool = True,
            backend: str = "loky", scheduler: Optional[str] = None,
            chunk_size: Optional[int] = None, resume: bool = False,
            progress: Optional[Callable[[int, int], None]] = None,

@@ -11,6 +11,7 @@ from typing import Callable, Optional
 
 import numpy as np
 
+from ..defaults import API_JOBS, JOBS, OUT_DIR
 from ..config.spec import Config, config_to_yaml, load_config
 from ..io.hdf5 import check_targets, config_hash, ensure_out_dir
 from ..core.convergence import CONVERGENCE_RTOL
@@ -74,12 +75,12 @@ def _load(config):
     return load_config(config), Path(config).resolve().parent
 
 
-def simulate_cases(*, config, out_dir="results", nu: Optional[float] = None,
+def simulate_cases(*, config, out_dir=OUT_DIR, nu: Optional[float] = None,
                    tau: Optional[float] = None, gamma_scale: Optional[float] = None,
                    plot: bool = True, write: bool = True, raise_on_divergence: bool = False,
                    progress: Optional[Callable[[int, int], None]] = None,
                    status: Optional[Callable[[str], None]] = None,
-                   jobs: int = 1, check: bool = True) -> SimulateRun:
+                   jobs: int = API_JOBS, check: bool = True) -> SimulateRun:
     """Run the config's ``simulation`` cases; write ``<name>_sim.h5`` and plots.
 
     Each case is resolved by :func:`ocmsweep.sweeps.simulation.resolve_cases` (defaults
@@ -179,7 +180,7 @@ def simulate_cases(*, config, out_dir="results", nu: Optional[float] = None,
     return run
 
 
-def verify(*, config, jobs: int = 2,
+def verify(*, config, jobs: int = JOBS,
            progress: Optional[Callable[[int, int], None]] = None) -> VerifyRun:
     """Simulate both sides of each predicted boundary and classify (see :func:`run_verify`).
 
@@ -265,7 +266,7 @@ def verify_summary(res: VerifyResult) -> dict:
             "skipped": [k.to_dict() for k in res.skipped], "n_failed": res.n_failed}
 
 
-def transient(*, config, out_dir="results", jobs: int = 2, plot: bool = True,
+def transient(*, config, out_dir=OUT_DIR, jobs: int = JOBS, plot: bool = True,
               write: bool = True, backend: str = "loky", scheduler: Optional[str] = None,
               chunk_size: Optional[int] = None, resume: bool = False,
               progress: Optional[Callable[[int, int], None]] = None,

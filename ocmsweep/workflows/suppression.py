@@ -8,6 +8,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..defaults import JOBS, OUT_DIR
 from ..config.spec import Config, RangeAxis, config_to_yaml, load_config
 from ..config.limits import check_config_size
 from ..sweeps.lock import result_lock
@@ -46,8 +47,8 @@ class SuppressionRun:
     cases: tuple = ()
 
 
-def flutter_suppression(*, config, out_dir="results", write: bool = True,
-                        simulate: bool = False, jobs: int = 2,
+def flutter_suppression(*, config, out_dir=OUT_DIR, write: bool = True,
+                        simulate: bool = False, jobs: int = JOBS,
                         check: bool = True) -> SuppressionRun:
     """Tracking + flutter LQG, OCM reference model and the exact stable ``nu_x`` set.
 

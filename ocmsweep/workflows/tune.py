@@ -8,6 +8,7 @@ from typing import Callable, Optional
 
 import numpy as np
 
+from ..defaults import JOBS, OUT_DIR
 from ..config.spec import Config, load_config
 from ..config.tune import check_tune_size
 from ..io.hdf5 import check_targets, ensure_out_dir
@@ -29,7 +30,7 @@ class TuneRun:
     png_paths: list = field(default_factory=list)
 
 
-def tune(*, config, out_dir="results", jobs: int = 2, plot: bool = True, write: bool = True,
+def tune(*, config, out_dir=OUT_DIR, jobs: int = JOBS, plot: bool = True, write: bool = True,
          progress: Optional[Callable[[int, int], None]] = None,
          status: Optional[Callable[[str], None]] = None) -> TuneRun:
     """Robust stable set of ν, worst-case t_d and tracking over the box, the recommendation.
