@@ -373,3 +373,17 @@ def test_identity_words_are_the_documented_set():
         cfg = parse_config({**SCALAR, "design": {"lqr": {"Q": word}}})
         np.testing.assert_array_equal(resolve_matrix(cfg.design.lqr.Q, (2, 2), "k"), np.eye(2))
     assert IDENTITY_WORDS == ("identity", "eye", "i")
+
+
+def test_subprocess_did_you_mean_and_renamed_section(tmp_path):
+    """The console script: a misspelt key and the old resource section, one line each."""
+    for extra, line in (({"plant": {"perturbaton": {"delta_A": 0.1}}},
+                         "error: plant.perturbaton: unknown key (did you mean 'perturbation'?)\n"),
+                        ({"limits": {"max_grid_points": 10}},
+                         "error: limits: renamed to 'resources' (the resource limits: "
+                         "max_memory_bytes, max_simulation_steps, ...); 'limits' is only a "
+                         "simulation run's input limits\n")):
+        proc = _ocmsweep("region", str(_cfg(tmp_path, {**SCALAR, **extra})), "--out",
+                         str(tmp_path / "o"), cwd=tmp_path)
+        assert (proc.returncode, proc.stdout, proc.stderr) == (2, "", line)
+        assert not (tmp_path / "o").exists()
