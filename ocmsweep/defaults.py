@@ -2,9 +2,9 @@
 
 One place for the values that several layers default to (the command line, the workflows and
 sweeps it calls, the Python API, the numerical core): worker counts, the output folder, the
-ν axis of a config that gives none, and the settings of a simulation run.  This module imports
-nothing of ocmsweep, so every layer may use it (tests/test_architecture.py); a default changed here changes
-everywhere.
+ν axis of a config that gives none, and the settings of a simulation run.  This module
+imports nothing of ocmsweep, so every layer may use it (tests/test_architecture.py); a
+default changed here changes everywhere.
 
 Examples
 --------
@@ -49,7 +49,8 @@ GROWTH_FRACTION = 0.5
 
 #: Every setting of one simulation run a YAML run (``simulation.defaults``, a case,
 #: ``verify.run``, ``transient.run``) or ``ocm.simulate`` leaves out.
-RUN = MappingProxyType({"gamma_scale": 1.0, "tau": 0.0, "t_final": T_FINAL, "observer_input": "commanded",
-       "step_safety": 1.0, "record_every": 1, "divergence_threshold": DIVERGENCE_THRESHOLD,
-       "growth_fraction": GROWTH_FRACTION, "allow_divergence": False, "method": "fixed",
-       "rtol": RTOL, "atol": ATOL})
+RUN = MappingProxyType({
+    "gamma_scale": 1.0, "tau": 0.0, "t_final": T_FINAL, "observer_input": "commanded",
+    "step_safety": 1.0, "record_every": 1, "divergence_threshold": DIVERGENCE_THRESHOLD,
+    "growth_fraction": GROWTH_FRACTION, "allow_divergence": False, "method": "fixed",
+    "rtol": RTOL, "atol": ATOL})

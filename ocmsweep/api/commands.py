@@ -183,8 +183,9 @@ def transient(model, *, transient: Optional[dict] = None, plant=None,
 
 @suggest_keywords
 def flutter_suppression(model, *, plant=None, perturbation: Optional[dict] = None,
-                        suppression: Optional[dict] = None, name: str = "suppression", out_dir=None, simulate: bool = False,
-                        jobs: int = JOBS, check: bool = True):
+                        suppression: Optional[dict] = None, name: str = "suppression",
+                        out_dir=None, simulate: bool = False, jobs: int = JOBS,
+                        check: bool = True):
     """Flutter suppression on ``gtm_like`` (Sections IV.B-V): designs and exact ``nu_x`` set.
 
     Parameters

@@ -22,8 +22,8 @@ from ..errors import ConfigError
 from ..models.builtin import BuiltinModel
 from ..models.linear_model import as_linear_model
 
-__all__ = ["CONFIG_FORMS", "coerce_config", "as_config", "build_config", "design_section", "model_section",
-           "to_plain", "suggest_keywords"]
+__all__ = ["CONFIG_FORMS", "coerce_config", "as_config", "build_config", "design_section",
+           "model_section", "to_plain", "suggest_keywords"]
 
 #: The forms of a whole config (vs. a model) as an API function's first argument.
 CONFIG_FORMS = (Config, str, os.PathLike, dict)

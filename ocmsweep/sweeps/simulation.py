@@ -1442,7 +1442,8 @@ def count_transient_batches(cfg: Config, *, base_dir=None) -> int:
     return len(transient_batches(cfg, run, tr)[3])
 
 
-def run_transient(cfg: Config, *, base_dir=None, jobs: int = JOBS, backend: Optional[Backend] = None,
+def run_transient(cfg: Config, *, base_dir=None, jobs: int = JOBS,
+                  backend: Optional[Backend] = None,
                   chunk_size: Optional[int] = 1, completed: Optional[dict] = None,
                   on_chunk: Optional[Callable[[int, list], None]] = None,
                   progress: Optional[Callable[[int, int], None]] = None,
