@@ -260,3 +260,16 @@ def test_decorated_functions_keep_signature_and_docs():
         func = getattr(ocm, fname)
         assert "name" in inspect.signature(func).parameters
         assert func.__doc__ and func.__module__.startswith("ocmsweep.api.")
+
+
+def test_a_scalar_where_a_one_entry_list_is_meant():
+    """x0 of the scalar system, verify's tau_at_nu and factors: a number is the one-entry list
+    (the same run, the same growth rate)."""
+    kw = dict(nu=1.0, gamma=10.0, t_final=1.0)
+    one, lst = ocm.simulate(SCALAR, x0=1.0, **kw), ocm.simulate(SCALAR, x0=[1.0], **kw)
+    assert one.growth_rate == lst.growth_rate
+    cfg = parse_config({"name": "v", "model": dict(zip("ABC", SCALAR)),
+                        "verify": {"tau_at_nu": 1.0, "factors": 0.8, "amplitudes": 2.0},
+                        "flutter": {"n_modes": 4}})
+    assert (cfg.verify.tau_at_nu, cfg.verify.factors, cfg.verify.amplitudes,
+            cfg.flutter.n_modes) == ([1.0], [0.8], [2.0], [4])

@@ -13,7 +13,7 @@ from pydantic import (BaseModel, BeforeValidator, ConfigDict, Field, field_valid
                       model_validator)
 
 __all__ = ["Strict", "RangeAxis", "Perturbation", "BooleanInput", "did_you_mean", "closest",
-           "one_value_axis"]
+           "one_value_list"]
 
 
 def did_you_mean(word: str, choices) -> str:
@@ -226,15 +226,16 @@ def _accepts_bool(ann, value) -> bool:
 
 
 def _one_value_as_list(value):
-    """A single number where an axis (a list) is expected is the one-point axis."""
+    """A single number where a list is expected is the one-entry list (a one-point axis)."""
     if isinstance(value, (int, float)) and not isinstance(value, bool):
         return [value]
     return value
 
 
-#: Validator of an axis annotation: ``nu_x: 1.0`` (YAML) or ``nu_x=1.0`` (API) is ``[1.0]``.
-#: Used as ``Annotated[Union[RangeAxis, list[float]], one_value_axis]``.
-one_value_axis = BeforeValidator(_one_value_as_list)
+#: Validator of an axis or list annotation: ``nu_x: 1.0`` (YAML) or ``nu_x=1.0`` (API) is
+#: ``[1.0]``, ``x0: 1.0`` of a one-state model ``[1.0]``.  Used as
+#: ``Annotated[Union[RangeAxis, list[float]], one_value_list]``.
+one_value_list = BeforeValidator(_one_value_as_list)
 
 
 class RangeAxis(Strict):

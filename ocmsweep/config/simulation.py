@@ -18,7 +18,7 @@ from typing import Annotated, Literal, Optional, Union
 import numpy as np
 from pydantic import Field, field_validator, model_validator
 
-from .base import Perturbation, RangeAxis, Strict, one_value_axis
+from .base import Perturbation, RangeAxis, Strict, one_value_list
 
 #: Largest ``verify.factors`` / ``search.max_factor`` (multiples of a predicted boundary).
 MAX_VERIFY_FACTOR = 100.0
@@ -162,8 +162,8 @@ class RunSpec(_Strict):
     gamma_scale: Optional[float] = Field(default=None, ge=0)
     tau: Optional[float] = Field(default=None, ge=0)
     t_final: Optional[float] = Field(default=None, gt=0)
-    x0: Optional[list[float]] = None
-    x_hat0: Optional[list[float]] = None
+    x0: Optional[Annotated[list[float], one_value_list]] = None
+    x_hat0: Optional[Annotated[list[float], one_value_list]] = None
     limits: Optional[LimitsSpec] = None
     command: Optional[CommandSpec] = None
     observer_input: Optional[Literal["commanded", "applied"]] = None
@@ -255,9 +255,11 @@ class VerifySpec(_Strict):
 
     run: RunSpec = Field(default_factory=RunSpec)
     nu_boundaries: bool = True
-    tau_at_nu: list[float] = Field(default_factory=list)
-    factors: list[float] = Field(default_factory=lambda: [0.8, 1.25], min_length=1)
-    amplitudes: list[float] = Field(default_factory=lambda: [1.0], min_length=1)
+    tau_at_nu: Annotated[list[float], one_value_list] = Field(default_factory=list)
+    factors: Annotated[list[float], one_value_list] = Field(
+        default_factory=lambda: [0.8, 1.25], min_length=1)
+    amplitudes: Annotated[list[float], one_value_list] = Field(
+        default_factory=lambda: [1.0], min_length=1)
     tolerance: float = 0.0
     search: SearchSpec = Field(default_factory=SearchSpec)
 
@@ -282,7 +284,7 @@ class VerifySpec(_Strict):
 RangeAxisSpec = RangeAxis
 
 
-AxisLike = Annotated[Union[RangeAxisSpec, list[float]], one_value_axis]
+AxisLike = Annotated[Union[RangeAxisSpec, list[float]], one_value_list]
 
 
 class TransientSpec(_Strict):

@@ -24,7 +24,7 @@ from pydantic import (AfterValidator, Field, PrivateAttr, ValidationError, field
 
 from ..defaults import NU_LOG, NU_NUM
 from ..errors import ConfigError
-from .base import BooleanInput, Perturbation, RangeAxis, Strict, did_you_mean, one_value_axis
+from .base import BooleanInput, Perturbation, RangeAxis, Strict, did_you_mean, one_value_list
 from ..models.linear_model import LinearModel
 from ..models.reader import read_text
 from .simulation import SimulationSpec, TransientSpec, VerifySpec
@@ -110,7 +110,7 @@ MatrixSpec = Union[Annotated[str, AfterValidator(matrix_word)], Number, list[lis
 _Strict = Strict
 
 
-AxisSpec = Annotated[Union[RangeAxis, list[Optional[float]]], one_value_axis]
+AxisSpec = Annotated[Union[RangeAxis, list[Optional[float]]], one_value_list]
 
 
 class FamilyMember(_Strict):
@@ -295,7 +295,7 @@ class FlutterSpec(_Strict):
 
     altitude_ft: Optional[AxisSpec] = None
     mach: Optional[AxisSpec] = None
-    n_modes: list[int] = Field(default_factory=list)
+    n_modes: Annotated[list[int], one_value_list] = Field(default_factory=list)
     density: Optional[float] = None
     speed: Optional[RangeAxis] = None
 

@@ -16,7 +16,7 @@ from pydantic import Field, field_validator, model_validator
 
 from ..defaults import NU_LOG, NU_NUM
 from ..errors import ConfigError
-from .base import RangeAxis, Strict, one_value_axis
+from .base import RangeAxis, Strict, one_value_list
 from .limits import Resources, axis_length
 from .simulation import RunSpec
 
@@ -74,7 +74,7 @@ class TuneSpec(Strict):
     """
 
     perturbations: dict[str, Union[float, tuple[float, float]]] = Field(min_length=1)
-    nu: Annotated[Union[RangeAxis, list[float]], one_value_axis] = Field(
+    nu: Annotated[Union[RangeAxis, list[float]], one_value_list] = Field(
         default_factory=lambda: RangeAxis(log=NU_LOG, num=NU_NUM))
     nu_y: Optional[float] = Field(default=None, gt=0)
     boundary_factor: float = Field(default=1.25, ge=1, le=100)
