@@ -160,7 +160,7 @@ def test_real_subprocess(tmp_path):
 
 BAD_STUDY = {
     "sigma_not_above_eigenvalues": ({"norm.sigma": 0.5}, "norm.sigma"),
-    "curve_on_one_value_list": ({"sweep.delta_B": [-0.1], "plot.max_nu_vs_norm": True}, "plot.max_nu_vs_norm"),
+    "curve_on_one_value_axis": ({"sweep.delta_B": [-0.1], "plot.max_nu_vs_norm": True}, "plot.max_nu_vs_norm"),
     "curve_without_axis": ({"plot.ltr_trend": True}, "plot.ltr_trend"),
     "non_square_lyapunov_R": ({"lyapunov.R": [[1, 0]]}, "lyapunov.R"),
 }
