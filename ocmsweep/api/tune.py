@@ -13,11 +13,12 @@ from typing import Callable, Optional
 
 import numpy as np
 
+from ..defaults import API_JOBS
 from ..config.spec import Config
 from ..config.tune import check_tune_size
 from ..sweeps.engine import Backend
 from ..sweeps.tune import TuneResult, run_tune
-from .configure import as_config, build_config, design_section
+from .configure import coerce_config, design_section, suggest_keywords
 
 __all__ = ["tune", "TuneStudy"]
 
@@ -132,6 +133,7 @@ class TuneStudy:
         return write_tune(self.result, path, summary=self.summary())
 
 
+@suggest_keywords
 def tune(model, *, perturbations: Optional[dict] = None, nu=None, nu_y=None,
          objective: Optional[str] = None, require: Optional[dict] = None,
          search: Optional[dict] = None, check: Optional[dict] = None,
@@ -139,7 +141,7 @@ def tune(model, *, perturbations: Optional[dict] = None, nu=None, nu_y=None,
          perturbation: Optional[dict] = None, lqr: Optional[dict] = None,
          kalman: Optional[dict] = None, lyapunov_Q=None, reference_A=None,
          adapt_y: Optional[bool] = None, adapt_mask=None, delay: Optional[dict] = None,
-         name: str = "tune", jobs: int = 1,
+         name: str = "tune", jobs: int = API_JOBS,
          progress: Optional[Callable[[int, int], None]] = None) -> TuneStudy:
     """Choose ν with worst-case guarantees over a box of perturbations (docs/tune.md).
 
@@ -213,11 +215,9 @@ def tune(model, *, perturbations: Optional[dict] = None, nu=None, nu_y=None,
                                  ("boundary_factor", boundary_factor)) if v is not None}
     given = {"plant": plant, "perturbation": perturbation, "delay": delay, **section,
              **design}
-    cfg = as_config(model, given)
-    if cfg is None:
-        cfg = build_config(name=name, model=model, plant=plant, perturbation=perturbation,
-                           design=design, tune=section, delay=delay)
-    check_tune_size(cfg.tune, cfg.limits)
+    cfg = coerce_config(model, name=name, given=given, plant=plant, perturbation=perturbation,
+                        design=design, tune=section, delay=delay)
+    check_tune_size(cfg.tune, cfg.resources)
     base = Path(model).resolve().parent if isinstance(model, (str, Path)) else None
     return TuneStudy(config=cfg, result=run_tune(cfg, backend=Backend("loky", jobs=jobs),
                                                  progress=progress, base_dir=base))

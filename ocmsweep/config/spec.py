@@ -15,20 +15,21 @@ import math
 import re
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Literal, Optional, Union
+from typing import Annotated, Any, ClassVar, Literal, Optional, Union
 
 import numpy as np
 import yaml
-from pydantic import (Field, PrivateAttr, ValidationError, field_validator,
+from pydantic import (AfterValidator, Field, PrivateAttr, ValidationError, field_validator,
                       model_validator)
 
+from ..defaults import NU_LOG, NU_NUM
 from ..errors import ConfigError
-from .base import BooleanInput, Perturbation, RangeAxis, Strict
+from .base import BooleanInput, Perturbation, RangeAxis, Strict, did_you_mean, one_value_list
 from ..models.linear_model import LinearModel
 from ..models.reader import read_text
 from .simulation import SimulationSpec, TransientSpec, VerifySpec
 from .tune import DeltaBoundarySpec, TuneSpec
-from .limits import MAX_CONFIG_BYTES, MAX_CONFIG_NODES, Limits
+from .limits import MAX_CONFIG_BYTES, MAX_CONFIG_NODES, Resources
 
 __all__ = [
     "Config",
@@ -41,6 +42,8 @@ __all__ = [
     "resolve_named_models",
     "resolve_axes",
     "config_to_yaml",
+    "IDENTITY_WORDS",
+    "matrix_word",
 ]
 
 PERTURBATION_AXES = ("delta_A", "delta_B", "delta_C", "delta_D")
@@ -62,13 +65,52 @@ _STEM = re.compile(rf"[A-Za-z0-9_][A-Za-z0-9_.-]{{0,{NAME_MAX - 1}}}")
 _SAFE_DUMPER = getattr(yaml, "CSafeDumper", yaml.SafeDumper)
 
 Number = Union[float, int]
-MatrixSpec = Union[str, Number, list[list[Number]], list[Number], dict[str, Any]]
+
+#: The word shorthands of a matrix (any case): all mean the identity.
+IDENTITY_WORDS = ("identity", "eye", "i")
+
+
+def matrix_word(word: str) -> str:
+    """Check a matrix given as a word: ``identity`` (also ``eye`` or ``I``, any case).
+
+    Parameters
+    ----------
+    word : str
+        The word as written in the config.
+
+    Returns
+    -------
+    str
+        ``word`` unchanged.
+
+    Raises
+    ------
+    ValueError
+        For any other word, with the closest shorthand when one is close.
+
+    Examples
+    --------
+    >>> matrix_word("Eye")
+    'Eye'
+    >>> matrix_word("idenity")
+    Traceback (most recent call last):
+    ...
+    ValueError: unknown matrix shorthand 'idenity' (did you mean 'identity'?); use 'identity', a number, {diag: [...]} or a nested list
+    """
+    if word.strip().lower() not in IDENTITY_WORDS:
+        raise ValueError(f"unknown matrix shorthand {word!r}{did_you_mean(word, ['identity'])}; "
+                         "use 'identity', a number, {diag: [...]} or a nested list")
+    return word
+
+
+MatrixSpec = Union[Annotated[str, AfterValidator(matrix_word)], Number, list[list[Number]],
+                   list[Number], dict[str, Any]]
 
 
 _Strict = Strict
 
 
-AxisSpec = Union[RangeAxis, list[Optional[float]]]
+AxisSpec = Annotated[Union[RangeAxis, list[Optional[float]]], one_value_list]
 
 
 class FamilyMember(_Strict):
@@ -181,7 +223,7 @@ class DesignSpec(_Strict):
 
 
 def _default_nu():
-    return RangeAxis(log=(1e-3, 1e3), num=201)
+    return RangeAxis(log=NU_LOG, num=NU_NUM)
 
 
 class SweepSpec(_Strict):
@@ -253,7 +295,7 @@ class FlutterSpec(_Strict):
 
     altitude_ft: Optional[AxisSpec] = None
     mach: Optional[AxisSpec] = None
-    n_modes: list[int] = Field(default_factory=list)
+    n_modes: Annotated[list[int], one_value_list] = Field(default_factory=list)
     density: Optional[float] = None
     speed: Optional[RangeAxis] = None
 
@@ -359,7 +401,12 @@ class Config(_Strict):
     transient: Optional[TransientSpec] = None
     tune: Optional[TuneSpec] = None
     delta_boundary: Optional[DeltaBoundarySpec] = None
-    limits: Limits = Field(default_factory=Limits, exclude=True)   # not part of the results
+    resources: Resources = Field(default_factory=Resources, exclude=True)  # not in the results
+
+    renamed_keys: ClassVar[dict[str, str]] = {
+        "limits": "renamed to 'resources' (the resource limits: max_memory_bytes, "
+                  "max_simulation_steps, ...); 'limits' is only a simulation run's input "
+                  "limits"}
 
     @field_validator("name")
     @classmethod
@@ -583,7 +630,10 @@ def parse_config(data: dict, *, base_dir=None) -> Config:
         return cfg
     except ValidationError as exc:
         err = _main_error(exc.errors())
-        loc = ".".join(str(p) for p in err["loc"] if not _is_union_tag(p)) or "config"
+        parts = [str(p) for p in err["loc"] if not _is_union_tag(p)]
+        if err["type"] in ("unknown_key", "renamed_key"):
+            parts.append(str(err["ctx"]["key"]))
+        loc = ".".join(parts) or "config"
         msg = err["msg"].replace("Value error, ", "")
         if err["type"] == "extra_forbidden":
             msg = "unknown key"
@@ -618,7 +668,7 @@ def config_to_yaml(cfg: Config) -> str:
     """The resolved config (defaults filled in) as a YAML string.
 
     Every field of the schema is written, defaults and ``null`` values included, in the
-    schema's field order (not sorted); ``limits`` is left out (it is excluded from the dump:
+    schema's field order (not sorted); ``resources`` is left out (it is excluded from the dump:
     not part of the results).  This is the text stored in the HDF5 results.  Emitted with
     libyaml's ``CSafeDumper`` when PyYAML has it (the same text as ``yaml.safe_dump``, byte
     for byte, several times faster for a large inline model), otherwise with
@@ -715,9 +765,10 @@ def _representable(arr: np.ndarray, key: str) -> np.ndarray:
 def _resolve_matrix(spec, shape: tuple[int, int], key: str) -> np.ndarray:
     n, m = shape
     if isinstance(spec, str):
-        if spec.strip().lower() not in ("identity", "eye", "i"):
-            raise ConfigError(f"unknown matrix shorthand {spec!r} (use 'identity', a number, "
-                              "{diag: [...]} or a nested list)", key=key)
+        try:
+            matrix_word(spec)
+        except ValueError as exc:
+            raise ConfigError(str(exc), key=key) from None
         if n != m:
             raise ConfigError(f"'identity' needs a square matrix, here {n}x{m}", key=key)
         return np.eye(n)

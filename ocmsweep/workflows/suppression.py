@@ -8,6 +8,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..defaults import JOBS, OUT_DIR
 from ..config.spec import Config, RangeAxis, config_to_yaml, load_config
 from ..config.limits import check_config_size
 from ..sweeps.lock import result_lock
@@ -46,8 +47,8 @@ class SuppressionRun:
     cases: tuple = ()
 
 
-def flutter_suppression(*, config, out_dir="results", write: bool = True,
-                        simulate: bool = False, jobs: int = 2,
+def flutter_suppression(*, config, out_dir=OUT_DIR, write: bool = True,
+                        simulate: bool = False, jobs: int = JOBS,
                         check: bool = True) -> SuppressionRun:
     """Tracking + flutter LQG, OCM reference model and the exact stable ``nu_x`` set.
 
@@ -137,7 +138,7 @@ def flutter_suppression(*, config, out_dir="results", write: bool = True,
         n_map = len(rs.map.gamma_scale) * len(rs.map.nu_x) if rs.map is not None else 0
         check_fixed_steps(t_final=rs.t_final, dt=rs.dt / 2 if check else rs.dt,
                           n_runs=(3 + len(rs.readings) + n_map) * (2 if check else 1),
-                          limits=cfg.limits, key="suppression.runs", n_state=255, n_gain=320,
+                          limits=cfg.resources, key="suppression.runs", n_state=255, n_gain=320,
                           n_inputs=5, record_every=max(1, int(round(0.01 / rs.dt))))
     if write:
         check_targets([Path(out_dir) / f"{cfg.name}_suppression.h5"]
@@ -211,7 +212,7 @@ def _simulate(cfg, design, ref, plant, pp, common, h5, summary, out_dir, write, 
         design, ref, plant, settings, readings=tuple(rs.readings),
         map_gamma_scale=rs.map.gamma_scale if rs.map is not None else (),
         map_nu_x=rs.map.nu_x if rs.map is not None else (),
-        backend=Backend("loky", jobs=jobs), max_steps=cfg.limits.max_simulation_steps)
+        backend=Backend("loky", jobs=jobs), max_steps=cfg.resources.max_simulation_steps)
     cases, tmap = out.cases, out.transient_map
     fm = flutter_mach(pp.get("altitude_ft", common["altitude_ft"]),
                       pp.get("fuel_fraction", common["fuel_fraction"]),

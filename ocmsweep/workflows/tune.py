@@ -8,6 +8,7 @@ from typing import Callable, Optional
 
 import numpy as np
 
+from ..defaults import JOBS, OUT_DIR
 from ..config.spec import Config, load_config
 from ..config.tune import check_tune_size
 from ..io.hdf5 import check_targets, ensure_out_dir
@@ -29,7 +30,7 @@ class TuneRun:
     png_paths: list = field(default_factory=list)
 
 
-def tune(*, config, out_dir="results", jobs: int = 2, plot: bool = True, write: bool = True,
+def tune(*, config, out_dir=OUT_DIR, jobs: int = JOBS, plot: bool = True, write: bool = True,
          progress: Optional[Callable[[int, int], None]] = None,
          status: Optional[Callable[[str], None]] = None) -> TuneRun:
     """Robust stable set of ν, worst-case t_d and tracking over the box, the recommendation.
@@ -62,7 +63,7 @@ def tune(*, config, out_dir="results", jobs: int = 2, plot: bool = True, write: 
     ------
     ConfigError
         ``tune`` when the section is missing; any bad value, keyed by its config path;
-        a search larger than ``limits.max_model_evaluations``.
+        a search larger than ``resources.max_model_evaluations``.
 
     Examples
     --------
@@ -90,7 +91,7 @@ def tune(*, config, out_dir="results", jobs: int = 2, plot: bool = True, write: 
         from ..errors import ConfigError
         raise ConfigError("the config has no 'tune' section (perturbation box, candidates)",
                           key="tune")
-    check_tune_size(cfg.tune, cfg.limits)           # sizes bounded before any allocation
+    check_tune_size(cfg.tune, cfg.resources)           # sizes bounded before any allocation
     build_tune_task(cfg)                             # resolve and design: fail fast
     h5 = Path(out_dir) / f"{cfg.name}_tune.h5"
     png = h5.with_suffix(".png")
