@@ -102,4 +102,9 @@ def test_paper_studies_notebook_executes_in_a_fresh_kernel(tmp_path):
     assert not any(o.output_type == "error" for c in nb.cells if c.cell_type == "code"
                    for o in c.outputs)
     assert list(work.iterdir()) == []                  # the notebook writes no files
+    # each figure a cell returns is shown once (not also by a pyplot inline backend)
+    for c in nb.cells:
+        if c.cell_type == "code" and ".plot(" in c.source.rstrip().splitlines()[-1]:
+            pngs = [o for o in c.outputs if "image/png" in o.get("data", {})]
+            assert len(pngs) == 1, c.source
 

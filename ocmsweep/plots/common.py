@@ -23,7 +23,7 @@ from matplotlib.ticker import FixedFormatter, FixedLocator, NullLocator
 from ..io.hdf5 import atomic_path
 
 __all__ = ["STABLE_COLOUR", "UNSTABLE_COLOUR", "BOUNDARY_COLOUR", "CRITICAL_COLOUR",
-           "STABLE_CMAP", "new_figure", "panel_grid", "legend_and_title", "decade_ticks",
+           "STABLE_CMAP", "NotebookFigure", "new_figure", "panel_grid", "legend_and_title", "decade_ticks",
            "save_figure", "scenario_label", "common_and_varying", "log_edges",
            "linear_edges", "stability_handles", "stable_cells_path", "fmt"]
 
@@ -35,6 +35,27 @@ STABLE_CMAP = ListedColormap([UNSTABLE_COLOUR, STABLE_COLOUR])
 
 _SYMBOLS = {"delta_A": r"$\delta_A$", "delta_B": r"$\delta_B$", "delta_C": r"$\delta_C$",
             "delta_D": r"$\delta_D$", "rho": r"$\rho$"}
+
+
+class NotebookFigure(Figure):
+    """A :class:`matplotlib.figure.Figure` that shows itself in IPython/Jupyter.
+
+    Not registered with ``pyplot``, so no inline backend displays it a second time; its
+    ``_repr_png_`` draws it when it is the last value of a cell (with the inline backend
+    active its figure formatter is used instead: still one image).
+
+    Examples
+    --------
+    >>> fig = new_figure((2, 2))
+    >>> fig._repr_png_()[:8] == b"\\x89PNG\\r\\n\\x1a\\n"
+    True
+    """
+
+    def _repr_png_(self) -> bytes:
+        import io
+        buf = io.BytesIO()
+        self.savefig(buf, format="png", dpi=100, bbox_inches="tight")
+        return buf.getvalue()
 
 
 def new_figure(figsize, **kwargs) -> Figure:
@@ -62,7 +83,7 @@ def new_figure(figsize, **kwargs) -> Figure:
     >>> plt.get_fignums(), type(fig.canvas).__name__
     ([], 'FigureCanvasAgg')
     """
-    fig = Figure(figsize=figsize, **kwargs)
+    fig = NotebookFigure(figsize=figsize, **kwargs)
     FigureCanvasAgg(fig)
     return fig
 
