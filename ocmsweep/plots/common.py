@@ -23,7 +23,7 @@ from matplotlib.ticker import FixedFormatter, FixedLocator, NullLocator
 from ..io.hdf5 import atomic_path
 
 __all__ = ["STABLE_COLOUR", "UNSTABLE_COLOUR", "BOUNDARY_COLOUR", "CRITICAL_COLOUR",
-           "STABLE_CMAP", "NotebookFigure", "new_figure", "panel_grid", "legend_and_title", "decade_ticks",
+           "STABLE_CMAP", "new_figure", "panel_grid", "legend_and_title", "decade_ticks",
            "save_figure", "scenario_label", "common_and_varying", "log_edges",
            "linear_edges", "stability_handles", "stable_cells_path", "fmt"]
 
@@ -37,7 +37,7 @@ _SYMBOLS = {"delta_A": r"$\delta_A$", "delta_B": r"$\delta_B$", "delta_C": r"$\d
             "delta_D": r"$\delta_D$", "rho": r"$\rho$"}
 
 
-class NotebookFigure(Figure):
+class _NotebookFigure(Figure):
     """A :class:`matplotlib.figure.Figure` that shows itself in IPython/Jupyter.
 
     Not registered with ``pyplot``, so no inline backend displays it a second time; its
@@ -83,7 +83,7 @@ def new_figure(figsize, **kwargs) -> Figure:
     >>> plt.get_fignums(), type(fig.canvas).__name__
     ([], 'FigureCanvasAgg')
     """
-    fig = NotebookFigure(figsize=figsize, **kwargs)
+    fig = _NotebookFigure(figsize=figsize, **kwargs)
     FigureCanvasAgg(fig)
     return fig
 
