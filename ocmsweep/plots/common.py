@@ -37,7 +37,7 @@ _SYMBOLS = {"delta_A": r"$\delta_A$", "delta_B": r"$\delta_B$", "delta_C": r"$\d
             "delta_D": r"$\delta_D$", "rho": r"$\rho$"}
 
 
-class _NotebookFigure(Figure):
+class _NotebookFigure(Figure):                  # shown as "Figure" (its type's name)
     """A :class:`matplotlib.figure.Figure` that shows itself in IPython/Jupyter.
 
     Not registered with ``pyplot``, so no inline backend displays it a second time; its
@@ -56,6 +56,9 @@ class _NotebookFigure(Figure):
         buf = io.BytesIO()
         self.savefig(buf, format="png", dpi=100, bbox_inches="tight")
         return buf.getvalue()
+
+
+_NotebookFigure.__name__ = _NotebookFigure.__qualname__ = "Figure"
 
 
 def new_figure(figsize, **kwargs) -> Figure:
