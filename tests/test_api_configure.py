@@ -155,7 +155,7 @@ def test_transient_forms(form):
                              "transient": TRANSIENT})
     else:
         run = ocm.transient(_forms(SCALAR)[form], transient=TRANSIENT, name="t")
-    assert run.summary == ref.summary
+    assert run.summary() == ref.summary()
 
 
 def test_flutter_suppression_model_forms_build_the_yaml_config(monkeypatch):

@@ -21,13 +21,13 @@ __all__ = ["lyapunov", "verify", "transient", "flutter_suppression", "model_expo
 
 
 def _config(model, *, name, plant, perturbation, design, required=(), **sections):
-    """The config (a YAML path is passed on as it is, so relative files resolve there);
-    a ``required`` section missing beside a model is the schema's default (``{}``)."""
+    """``(what to run, Config)``: a YAML path is run as it is (so relative files resolve
+    there); a ``required`` section missing beside a model is the schema's default (``{}``)."""
     given = {"plant": plant, "perturbation": perturbation, **design, **sections}
     build = {k: ({} if v is None and k in required else v) for k, v in sections.items()}
     cfg = coerce_config(model, name=name, given=given, plant=plant, perturbation=perturbation,
                         design=design, **build)
-    return model if isinstance(model, (str, os.PathLike)) else cfg
+    return (model if isinstance(model, (str, os.PathLike)) else cfg), cfg
 
 
 @suggest_keywords
@@ -77,11 +77,11 @@ def lyapunov(model, *, plant=None, perturbation: Optional[dict] = None,
     """
     design = design_section(lqr=lqr, kalman=kalman, lyapunov_Q=lyapunov_Q,
                             reference_A=reference_A, adapt_y=adapt_y, adapt_mask=adapt_mask)
-    config = _config(model, name=name, plant=plant, perturbation=perturbation, design=design,
-                     sweep=sweep, norm=norm, lyapunov=lyapunov)
+    config, cfg = _config(model, name=name, plant=plant, perturbation=perturbation, design=design,
+                          sweep=sweep, norm=norm, lyapunov=lyapunov)
     from ..workflows.lyapunov import lyapunov as run, lyapunov_config
     from .results import LyapunovStudy
-    cfg = lyapunov_config(config)
+    cfg = lyapunov_config(cfg)
     return LyapunovStudy(config=cfg, result=run(config=cfg, jobs=jobs))
 
 
@@ -129,14 +129,12 @@ def verify(model, *, verify: Optional[dict] = None, plant=None,
     >>> run.result.n_failed                            # doctest: +SKIP
     0
     """
-    from ..config.spec import Config, load_config
     design = design_section(lqr=lqr, kalman=kalman, lyapunov_Q=lyapunov_Q,
                             reference_A=reference_A, adapt_y=adapt_y, adapt_mask=adapt_mask)
-    config = _config(model, name=name, plant=plant, perturbation=perturbation, design=design,
-                     sweep=sweep, verify=verify)
+    config, cfg = _config(model, name=name, plant=plant, perturbation=perturbation, design=design,
+                          sweep=sweep, verify=verify)
     from ..workflows.simulate import verify as run
     from .results import VerifyStudy
-    cfg = config if isinstance(config, Config) else load_config(config)
     return VerifyStudy(config=cfg, result=run(config=config, jobs=jobs,
                                               progress=progress).result)
 
@@ -182,14 +180,12 @@ def transient(model, *, transient: Optional[dict] = None, plant=None,
     >>> sorted(run.result.metrics)[:2]                             # doctest: +SKIP
     ['control_activity', 'diverged']
     """
-    from ..config.spec import Config, load_config
     design = design_section(lqr=lqr, kalman=kalman, lyapunov_Q=lyapunov_Q,
                             reference_A=reference_A, adapt_y=adapt_y, adapt_mask=adapt_mask)
-    config = _config(model, name=name, plant=plant, perturbation=perturbation, design=design,
-                     transient=transient)
+    config, cfg = _config(model, name=name, plant=plant, perturbation=perturbation, design=design,
+                          transient=transient)
     from ..workflows.simulate import transient as run
     from .results import TransientStudy
-    cfg = config if isinstance(config, Config) else load_config(config)
     out = run(config=cfg, jobs=jobs, write=False, plot=False, progress=progress)
     return TransientStudy(config=cfg, result=out.result)
 
@@ -236,8 +232,8 @@ def flutter_suppression(model, *, plant=None, perturbation: Optional[dict] = Non
     >>> run.h5_path is None                                              # doctest: +SKIP
     True
     """
-    config = _config(model, name=name, plant=plant, perturbation=perturbation, design={},
-                     suppression=suppression, required=("suppression",))
+    config, cfg = _config(model, name=name, plant=plant, perturbation=perturbation, design={},
+                          suppression=suppression, required=("suppression",))
     from ..workflows.suppression import flutter_suppression as run
     kw = dict(simulate=simulate, jobs=jobs, check=check)
     if out_dir is None:
@@ -281,6 +277,6 @@ def model_export(model, *, plant=None, perturbation: Optional[dict] = None,
     """
     design = design_section(lqr=lqr, kalman=kalman, lyapunov_Q=lyapunov_Q,
                             reference_A=reference_A, adapt_y=adapt_y, adapt_mask=adapt_mask)
-    config = _config(model, name=name, plant=plant, perturbation=perturbation, design=design)
+    config, cfg = _config(model, name=name, plant=plant, perturbation=perturbation, design=design)
     from ..workflows.model_export import model_export as run
     return run(config=config, fmt=fmt, out_dir=out_dir)
