@@ -759,25 +759,25 @@ def simulation_data(name: str, config_yaml: str, runs, results) -> ResultData:
                      SIMULATION_COLUMNS)
 
 
-
-def _signal_name_coords(run, n_p, n, p, m):
-    """Auxiliary coordinates with the signal names of the run's models (python-control's
-    ``x[i]``/``u[i]``/``y[i]`` where a model has none): ``plant_state_name``, …"""
+def _signal_name_coords(run):
+    """Auxiliary coordinates with the signal names of the run's models
+    (:meth:`LinearModel.signal_names`: python-control's ``x[i]``/``u[i]``/``y[i]`` where a
+    model has none): ``plant_state_name``, ``model_state_name``, ``output_name``,
+    ``input_name``."""
     plant, model = run.plant, run.design.model
 
-    def names(mdl, kind, count):
-        got = tuple(mdl.signal_names(kind)) if hasattr(mdl, "signal_names") else ()
-        return np.array(got if len(got) == count else
-                        [f"{kind[0]}[{j}]" for j in range(count)], dtype=object)
+    def names(mdl, kind):
+        return np.array(mdl.signal_names(kind), dtype=object)
 
-    return (Variable("plant_state_name", ("plant_state",), names(plant, "states", n_p), "1",
+    return (Variable("plant_state_name", ("plant_state",), names(plant, "states"), "1",
                      "plant state name", "name of a plant state"),
-            Variable("model_state_name", ("model_state",), names(model, "states", n), "1",
+            Variable("model_state_name", ("model_state",), names(model, "states"), "1",
                      "model state name", "name of a controller-model state"),
-            Variable("output_name", ("output_channel",), names(plant, "outputs", p), "1",
+            Variable("output_name", ("output_channel",), names(plant, "outputs"), "1",
                      "output name", "name of an output"),
-            Variable("input_name", ("input_channel",), names(plant, "inputs", m), "1",
+            Variable("input_name", ("input_channel",), names(plant, "inputs"), "1",
                      "input name", "name of an input"))
+
 
 def case_data(run, res) -> ResultData:
     """One simulated case (group ``cases/<name>``): histories over ``time``.
@@ -810,7 +810,7 @@ def case_data(run, res) -> ResultData:
           "index of an output"),
         V("input_channel", ("input_channel",), np.arange(m), "1", "input",
           "index of an input"),
-        *_signal_name_coords(run, n_p, n, p, m))
+        *_signal_name_coords(run))
     data = (
         V("x", ("time", "plant_state"), res.x[0], "1", "plant state x", "plant state (Eq. 1)"),
         V("x_hat", ("time", "model_state"), res.x_hat[0], "1", "observer state x_hat",

@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.colors import ListedColormap
-from matplotlib.figure import Figure
+from matplotlib.figure import Figure as MplFigure
 from matplotlib.path import Path as MplPath
 from matplotlib.patches import Patch
 from matplotlib.ticker import FixedFormatter, FixedLocator, NullLocator
@@ -37,7 +37,7 @@ _SYMBOLS = {"delta_A": r"$\delta_A$", "delta_B": r"$\delta_B$", "delta_C": r"$\d
             "delta_D": r"$\delta_D$", "rho": r"$\rho$"}
 
 
-class _NotebookFigure(Figure):                  # shown as "Figure" (its type's name)
+class Figure(MplFigure):
     """A :class:`matplotlib.figure.Figure` that shows itself in IPython/Jupyter.
 
     Not registered with ``pyplot``, so no inline backend displays it a second time; its
@@ -57,8 +57,6 @@ class _NotebookFigure(Figure):                  # shown as "Figure" (its type's 
         self.savefig(buf, format="png", dpi=100, bbox_inches="tight")
         return buf.getvalue()
 
-
-_NotebookFigure.__name__ = _NotebookFigure.__qualname__ = "Figure"
 
 
 def new_figure(figsize, **kwargs) -> Figure:
@@ -86,7 +84,7 @@ def new_figure(figsize, **kwargs) -> Figure:
     >>> plt.get_fignums(), type(fig.canvas).__name__
     ([], 'FigureCanvasAgg')
     """
-    fig = _NotebookFigure(figsize=figsize, **kwargs)
+    fig = Figure(figsize=figsize, **kwargs)
     FigureCanvasAgg(fig)
     return fig
 
