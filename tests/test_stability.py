@@ -6,7 +6,7 @@ from conftest import unit_design
 
 from ocmsweep.models.linear_model import perturb
 from ocmsweep.core.ocm import asymptotic_closed_loop, s_from_nu
-from ocmsweep.core.stability import (boundary_curve, in_intervals, nu_critical, nu_diagonal_intervals,
+from ocmsweep.core.stability import (boundary_curve, crossing_candidates, in_intervals, nu_critical, nu_diagonal_intervals,
                                 spectral_abscissa, spectral_abscissa_of_s, stable_s_intervals)
 
 REL_BOUNDARY = 1e-9     # stated precision of exact boundaries (docs/verified.md)
@@ -75,6 +75,35 @@ def test_lowrank_and_kronecker_agree_on_random_loops(seed, N, m):
     assert a.boundaries.shape == b.boundaries.shape
     np.testing.assert_allclose(a.boundaries, b.boundaries, rtol=REL_METHODS)
     _assert_boundaries_are_sharp(F_0, U, Vt, a.boundaries)
+    s = np.logspace(-3, 3, 601)
+    np.testing.assert_array_equal(in_intervals(s, a.intervals), _brute_force_mask(F_0, U, Vt, s))
+
+
+@pytest.mark.parametrize("seed, N, m", [(s, 3 + s % 5, 2 + s % 2)  # the seeds of range(20)
+                                         for s in (2, 5, 7, 12, 13, 17, 18, 19)])  # crossing iR
+def test_lowrank_agrees_with_kronecker_when_VtU_is_singular(seed, N, m):
+    """``Vt U`` singular (as on the flutter loop: ``cond(CB)`` ~ 1e16), so the low-rank
+    algebra's zeros come from the shift-and-invert pencil path.  Every crossing of the
+    Kronecker algorithm where ``F(s)`` has an eigenvalue on the imaginary axis (checked by
+    ``eigvals`` here) is a low-rank candidate, and the intervals agree with brute force."""
+    F_0, U, Vt = _random_loop(seed, N, m)
+    u = U[:, 0]
+    Vt = Vt - np.outer(Vt @ u, u) / (u @ u)          # Vt U e_1 = 0
+    assert np.linalg.matrix_rank(Vt @ U) < m
+    low = crossing_candidates(F_0, U, Vt)
+    def on_imaginary_axis(s):
+        lam = np.linalg.eigvals(F_0 - s * U @ Vt)
+        lam = lam[np.abs(lam.imag) > 1e-6]
+        return bool(np.any(np.abs(lam.real) < 1e-8 * np.maximum(1.0, np.abs(lam))))
+
+    on_axis = [s for s in crossing_candidates(F_0, U, Vt, method="kronecker")
+               if on_imaginary_axis(s)]
+    assert on_axis, "the case has no crossing to compare"
+    for s in on_axis:
+        assert np.abs(low / s - 1).min() < REL_METHODS, f"crossing s = {s} not a candidate"
+    a = stable_s_intervals(F_0, U, Vt, method="lowrank", scan_per_decade=0)
+    b = stable_s_intervals(F_0, U, Vt, method="kronecker", scan_per_decade=0)
+    np.testing.assert_allclose(a.boundaries, b.boundaries, rtol=REL_METHODS)
     s = np.logspace(-3, 3, 601)
     np.testing.assert_array_equal(in_intervals(s, a.intervals), _brute_force_mask(F_0, U, Vt, s))
 

@@ -1032,7 +1032,7 @@ def stable_nu_x(loop: FlutterClosedLoop, **kw) -> NuStableSet:
     (array([[32., inf]]), array([32.]))
 
     On the paper's case (controller Mach 0.78, reference 0.70, plant 0.80 with
-    ``δA = 0.005``, ``δB = -0.005``) this takes about 10 s; ``gtm_like``'s ``"paper"``
+    ``δA = 0.005``, ``δB = -0.005``) this takes a few seconds; ``gtm_like``'s ``"paper"``
     calibration gives ``nu_x > 5.73`` (the paper's own model: ``nu_x > 32``):
 
     >>> loop = closed_loop(design_flutter_suppression(ase_plant(0.78, calibration="paper")),

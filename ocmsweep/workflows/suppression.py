@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -164,10 +165,27 @@ def flutter_suppression(*, config, out_dir=OUT_DIR, write: bool = True,
     refp = S.ase_plant(sp.reference_mach, **common)
     design = S.design_flutter_suppression(ctl, w)
     ref = S.reference_model_at(S.design_flutter_suppression(refp, w))
+    nu = sp.nu_x.values() if isinstance(sp.nu_x, RangeAxis) else np.asarray(sp.nu_x, float)
+    if not simulate:
+        summary, alpha = _analysis(cfg, design, ref, plant, nu)
+        h5 = _write_analysis(cfg, out_dir, write, nu, alpha, summary)
+        return SuppressionRun(summary=summary, h5_path=h5)
+    # the linear analysis in a thread beside the runs' worker processes (LAPACK releases
+    # the GIL; it would otherwise hold up the runs by its ~3-5 s)
+    with ThreadPoolExecutor(max_workers=1) as pool:
+        pending = pool.submit(_analysis, cfg, design, ref, plant, nu)
+        out = _run_cases(cfg, design, ref, plant, jobs, check)
+        summary, alpha = pending.result()
+    h5 = _write_analysis(cfg, out_dir, write, nu, alpha, summary)
+    return _simulate(cfg, out, plant, pp, common, h5, summary, out_dir, write)
+
+
+def _analysis(cfg, design, ref, plant, nu):
+    """The summary of the linear loop and the spectral abscissa of A_cl∞ on ``nu``."""
+    from ..suppression import servo as S
     no_flutter = S.closed_loop(design, ref, plant, flutter_control=False)
     loop = S.closed_loop(design, ref, plant)
     stable = S.stable_nu_x(loop)
-    nu = sp.nu_x.values() if isinstance(sp.nu_x, RangeAxis) else np.asarray(sp.nu_x, float)
     alpha = np.array([np.linalg.eigvals(loop.matrix(v)).real.max() for v in nu])
 
     def poles(A):
@@ -184,35 +202,42 @@ def flutter_suppression(*, config, out_dir=OUT_DIR, write: bool = True,
         "nu_x_stable": intervals(stable.nu_intervals),
         "nu_x_boundaries": [float(b) for b in stable.nu_boundaries],
     }
-    h5 = None
-    if write:
-        target = ensure_out_dir(out_dir) / f"{cfg.name}_suppression.h5"
-        with result_lock(target):                               # one writer per result
-            h5 = write_suppression(target, name=cfg.name, config_yaml=config_to_yaml(cfg),
-                                   nu_x=nu, spectral_abscissa=alpha, summary=summary)
-    if not simulate:
-        return SuppressionRun(summary=summary, h5_path=h5)
-    return _simulate(cfg, design, ref, plant, pp, common, h5, summary, out_dir, write,
-                     jobs, check)
+    return summary, alpha
 
 
-def _simulate(cfg, design, ref, plant, pp, common, h5, summary, out_dir, write, jobs, check):
+def _write_analysis(cfg, out_dir, write, nu, alpha, summary):
+    if not write:
+        return None
+    target = ensure_out_dir(out_dir) / f"{cfg.name}_suppression.h5"
+    with result_lock(target):                               # one writer per result
+        return write_suppression(target, name=cfg.name, config_yaml=config_to_yaml(cfg),
+                                 nu_x=nu, spectral_abscissa=alpha, summary=summary)
+
+
+def _settings(cfg, check):
     from ..suppression import runs as R
-    from ..suppression import servo as S
-    from ..io.suppression_runs import write_suppression_runs
-    from ..models.ase.aircraft import flutter_mach
-    from ..sweeps.engine import Backend
-    from ..sweeps.suppression import run_suppression_cases
-
     rs = cfg.suppression.runs
-    settings = R.RunSettings(check=check, **{k: getattr(rs, k) for k in (
+    return R.RunSettings(check=check, **{k: getattr(rs, k) for k in (
         "t_final", "dt", "amplitude_deg", "width", "t_start", "nu_x", "gamma_x_int",
         "gamma_x_elastic", "gamma_scale", "normalise", "limits", "window", "observer_input")})
-    out = run_suppression_cases(
-        design, ref, plant, settings, readings=tuple(rs.readings),
+
+
+def _run_cases(cfg, design, ref, plant, jobs, check):
+    from ..sweeps.engine import Backend
+    from ..sweeps.suppression import run_suppression_cases
+    rs = cfg.suppression.runs
+    return run_suppression_cases(
+        design, ref, plant, _settings(cfg, check), readings=tuple(rs.readings),
         map_gamma_scale=rs.map.gamma_scale if rs.map is not None else (),
         map_nu_x=rs.map.nu_x if rs.map is not None else (),
         backend=Backend("loky", jobs=jobs), max_steps=cfg.resources.max_simulation_steps)
+
+
+def _simulate(cfg, out, plant, pp, common, h5, summary, out_dir, write):
+    from ..suppression import servo as S
+    from ..io.suppression_runs import write_suppression_runs
+    from ..models.ase.aircraft import flutter_mach
+
     cases, tmap = out.cases, out.transient_map
     fm = flutter_mach(pp.get("altitude_ft", common["altitude_ft"]),
                       pp.get("fuel_fraction", common["fuel_fraction"]),
@@ -247,7 +272,7 @@ def _simulate(cfg, design, ref, plant, pp, common, h5, summary, out_dir, write, 
                                          summary=runs, transient_map=tmap)
         made = [(case_figure(c), f"fig{FIGURE_NUMBERS[c.name]}_{c.name}")
                 for c in cases if c.run is not None]
-        made.append((accel_comparison_figure(cases, window=settings.window), "accel_last_window"))
+        made.append((accel_comparison_figure(cases, window=cfg.suppression.runs.window), "accel_last_window"))
         if tmap is not None:
             made.append((transient_map_figure(tmap), "transient_map"))
         paths = []
