@@ -8,9 +8,9 @@ RK4 step of the states with frozen gains (the Horner form of the same step for t
 loop), with delay history, input limits (Eq. 33), commands and divergence stops — for every
 member of a batch, the members being the innermost (SIMD) loop.  A batch of one member (the
 flutter-suppression loop, 191 states) multiplies through the nonzero runs of its matrices
-(:func:`column_segments`, :func:`segment_matvec`: ``[A_s; K_lqr] z`` in one pass, the
-observer's output injection ``U (V z)`` of rank n_y apart, ``φ_0`` gathered, a diagonal Γ
-elementwise): 3.5k multiply-adds per stage instead of a dense 191² (36k).  It
+(:func:`column_segments`, :func:`segment_matvec`: ``[A_s; K_lqr; V] z`` in one pass, the
+observer's output injection ``U (V z)`` of rank n_y added from its ``V z`` rows, ``φ_0``
+gathered, a diagonal Γ elementwise): 3.5k multiply-adds per stage instead of a dense 191² (36k).  It
 computes what the numpy steps of :mod:`ocmsweep.core.fixed_step` compute, so the two agree to
 rounding (``tests/test_kernels.py``, ``tests/test_flutter_loop.py``); the numpy steps stay the
 reference and serve what :func:`kernel_supports` excludes.
@@ -173,16 +173,16 @@ def fixed_strang_steps(*, z, K, h, n_steps, is_rec, A0, Bp, Bo, Klqr_z, Ce, Phi,
     if b == 1:
         A_s, U_lr, V_lr = A0_split if A0_split is not None else (
             A0[0], np.zeros((N, 0)), np.zeros((0, N)))
-        W = np.vstack([A_s, Klqr_z, Ce[0][:p] if adapt_y else np.zeros((0, N))])
+        W = np.vstack([A_s, Klqr_z, Ce[0][:p] if adapt_y else np.zeros((0, N)), V_lr])
         segs = (column_segments(W), column_segments(Bp[0] + Bo[0]), column_segments(Bp[0]),
-                column_segments(Bo[0]), column_segments(BtPz), column_segments(V_lr),
-                column_segments(U_lr))
+                column_segments(Bo[0]), column_segments(BtPz), column_segments(U_lr))
+        n_lr = V_lr.shape[0]
         gdiag = all(np.array_equal(G_s[s, 0], np.diag(np.diag(G_s[s, 0])))
                     for s in range(G_s.shape[0]))
         gd = np.ascontiguousarray([np.diag(G_s[s, 0]) for s in range(G_s.shape[0])],
                                   dtype=float).reshape(G_s.shape[0], d)
     else:
-        segs = (column_segments(np.zeros((0, 0))),) * 7
+        segs, n_lr = (column_segments(np.zeros((0, 0))),) * 6, 0
         gdiag, gd = False, np.zeros((K.shape[0], d))
     if not _steps.signatures and not kernels_cached():
         _log.warning("ocmsweep: compiling the simulation kernels once (about a minute; "
@@ -195,7 +195,7 @@ def fixed_strang_steps(*, z, K, h, n_steps, is_rec, A0, Bp, Bo, Klqr_z, Ce, Phi,
                   np.ascontiguousarray(r_steps, dtype=float),
                   np.ascontiguousarray(r_half, dtype=float),
                   np.ascontiguousarray(r_end, dtype=float), Ez, Kff, has_ez, has_kff,
-                  *_flat_chains(chains), u_max, segs, bool(gdiag), gd)
+                  *_flat_chains(chains), u_max, segs, int(n_lr), bool(gdiag), gd)
 
 
 def kernels_cached() -> bool:
@@ -302,7 +302,7 @@ def _steps(z, K, h, n_steps, is_rec, A0, Bp, Bo, Klqr_z, Ce, Phi, G_s, numM, hnu
            hnumu_full, use_mu, nulam, V, Vi, BtPz, any_nu, phi_idx, p, adapt_y, obs_applied,
            use_rk4, n_delay, has_lim, lower, upper, thr2, rec_z, rec_K, rec_udel, alive,
            div_t, div_norm, last_rec, r_steps, r_half, r_end, Ez, Kff, has_ez, has_kff, chain_idx,
-           chain_step, chain_ptr, chain_diff, u_max, segs, gdiag, gd):
+           chain_step, chain_ptr, chain_diff, u_max, segs, n_lr, gdiag, gd):
     # Member-last copies: every innermost loop runs over the members, which are independent
     # (SIMD lanes); per member the operations and their order are those of the numpy steps.
     b, N = z.shape
@@ -349,7 +349,7 @@ def _steps(z, K, h, n_steps, is_rec, A0, Bp, Bo, Klqr_z, Ce, Phi, G_s, numM, hnu
         for s in range(S):
             PhiC[s] = Phi[s, 0]
             GC[s] = G_s[s, 0]
-    acc = np.empty((7, max(N + m + p, d) * one))
+    acc = np.empty((7, max(N + m + p + n_lr, d) * one))
     hist = np.zeros((max(n_delay, 1), 4, m, b))
     ks = np.empty((4, N, b))
     us = np.empty((4, m, b))
@@ -384,7 +384,7 @@ def _steps(z, K, h, n_steps, is_rec, A0, Bp, Bo, Klqr_z, Ce, Phi, G_s, numM, hnu
             _rk4(zT, KT, h, A0T, BpT, BoT, Klqr_z, CeT, phi_idx, p, adapt_y, obs_applied,
                  n_delay, hist, slot, has_lim, lower, upper, ks, us, zs, u, ua, uo, e, tmp,
                  r_steps[step], r_half[step], r_end[step], Ez, Kff, has_ez, has_kff,
-                 chain_idx, chain_step, chain_ptr, chain_diff, one, segs, acc)
+                 chain_idx, chain_step, chain_ptr, chain_diff, one, segs, n_lr, acc)
             for c in range(m):                  # |u| at every step (stage 1)
                 for i in range(b):
                     av = abs(us[0, c, i])
@@ -591,7 +591,8 @@ def _advance(zT, KT, frac, h, PhiT, GT, nMT, hnumu, use_mu, nlT, V, Vi, BtPz, an
 @_jit
 def _rk4(zT, KT, h, A0T, BpT, BoT, Klqr_z, CeT, phi_idx, p, adapt_y, obs_applied, n_delay,
          hist, slot, has_lim, lower, upper, ks, us, zs, u, ua, uo, e, tmp, r0, rm, r1, Ez, Kff,
-         has_ez, has_kff, chain_idx, chain_step, chain_ptr, chain_diff, one, segs, acc):
+         has_ez, has_kff, chain_idx, chain_step, chain_ptr, chain_diff, one, segs, n_lr,
+         acc):
     """One RK4 step of every member with frozen gains (the numpy RK4 step of :mod:`ocmsweep.core.fixed_step`), in place; the command
     is ``r0`` at the start, ``rm`` in the middle and ``r1`` at the end of the step."""
     N, b = zT.shape
@@ -610,16 +611,14 @@ def _rk4(zT, KT, h, A0T, BpT, BoT, Klqr_z, CeT, phi_idx, p, adapt_y, obs_applied
             else:
                 for i in range(b):
                     zs[k, i] = zT[k, i] + (0.5 * h) * ks[st - 1, k, i]
-        wz = acc[0, :N + m + p]
-        if one:                                     # [A0; K_lqr; Ce] zs (one member)
+        wz = acc[0, :N + m + p + n_lr]
+        if one:                                     # [A_s; K_lqr; Ce; V] zs (one member)
             z1 = acc[4, :N]
             for k in range(N):
                 z1[k] = zs[k, 0]
             segment_matvec(segs[0], z1, wz, False)
-            if segs[5][0].shape[0]:                 # + U (V z)
-                lr = acc[6, :N]                     # V z in its first r entries
-                segment_matvec(segs[5], z1, lr, False)
-                segment_matvec(segs[6], lr, wz, True)
+            if n_lr:                                # + U (V z)
+                segment_matvec(segs[5], wz[N + m + p:], wz, True)
         if adapt_y:
             for r in range(p):
                 for i in range(b):
