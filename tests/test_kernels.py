@@ -168,12 +168,25 @@ def test_column_segments_reproduce_the_dense_product(max_gap):
     """The runs of ``column_segments`` multiply like the dense matrix (numpy's ``@`` as the
     reference), for sparse, empty-column and dense matrices, ``out =`` and ``out +=``."""
     rng = np.random.default_rng(4)
-    for shape, density in (((40, 30), 0.15), ((5, 7), 1.0), ((6, 4), 0.0), ((1, 9), 0.5)):
-        A = rng.standard_normal(shape) * (rng.random(shape) < density)
+    # a state-space-like matrix: identity and lag diagonals beside a dense block
+    blocks = np.zeros((31, 36))
+    blocks[:10, 10:20] = np.eye(10)
+    blocks[10:20, :20] = rng.standard_normal((10, 20))
+    blocks[20:30, 20:30] = np.diag(rng.standard_normal(10)) + np.diag(rng.standard_normal(9), -1)
+    blocks[5, 33] = 1.5
+    blocks[30, 2:34] = rng.standard_normal(32) * (rng.random(32) < 0.6)   # a gain-like row
+    cases = [rng.standard_normal(shape) * (rng.random(shape) < density)
+             for shape, density in (((40, 30), 0.15), ((5, 7), 1.0), ((6, 4), 0.0),
+                                    ((1, 9), 0.5))] + [blocks, blocks.T.copy()]
+    for A in cases:
+        shape = A.shape
         x = rng.standard_normal(shape[1])
         out = np.full(shape[0], np.nan)
         seg = KR.column_segments(A, max_gap=max_gap)
-        assert seg[4].size >= np.count_nonzero(A)
+        assert seg[4].size + seg[9].size + seg[14].size >= np.count_nonzero(A)
+        if A is blocks:     # the dense and gain-like rows are row spans, which leaves the
+            assert seg[10].tolist() == list(range(10, 20)) + [30]    # identity and the two
+            assert sorted(seg[7].tolist()) == [9, 10, 10]            # lags as diagonals
         KR.segment_matvec(seg, x, out, False)
         np.testing.assert_allclose(out, A @ x, rtol=1e-13, atol=1e-13)
         KR.segment_matvec(seg, x, out, True)

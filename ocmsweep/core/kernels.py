@@ -241,32 +241,100 @@ def warm_up() -> None:
              method="rk4")
 
 
-def column_segments(A, *, max_gap: int = 8):
-    """The nonzeros of a matrix as runs of consecutive rows in each column.
+def column_segments(A, *, max_gap: int = 8, min_diagonal: int = 4, min_row: int = 8):
+    """The nonzeros of a matrix as runs: dense rows, columns and diagonals.
 
-    ``A @ x`` is then ``out[r0:r0 + n] += vals[p:p + n] * x[col]`` over the runs (contiguous,
-    vectorisable updates that skip the zero blocks); gaps of at most ``max_gap`` zeros inside
-    a column are kept in their run.
+    ``A @ x`` is then, over the column runs, ``out[r0:r0 + n] += vals[p:p + n] * x[col]``
+    (contiguous, vectorisable updates that skip the zero blocks; gaps of at most ``max_gap``
+    zeros inside a column are kept in their run); over the diagonal runs
+    ``out[r0:r0 + n] += dvals[p:p + n] * x[c0:c0 + n]`` (entries that would otherwise be
+    column runs of one or two, such as an identity block or a chain of first-order lags, and
+    lie on one diagonal, at least ``min_diagonal`` in a row); and over the row spans
+    ``out[r] += rvals[p:p + n] · x[c0:c0 + n]`` (rows of at least ``min_row`` nonzeros,
+    filling at least a quarter of their span, e.g. a gain row ``K z``: one dot product rather
+    than a short column run in every column they cross).  On the flutter loop's
+    ``[A_s; K_lqr; V]`` (199 × 191) that is 43 row spans, 11 column runs and 18 diagonal runs
+    instead of 670 column runs (``tests/test_kernels.py`` checks the product).
 
     Parameters
     ----------
     A : ndarray, shape (r, c)
     max_gap : int
-        Longest run of zeros kept inside a run.
+        Longest run of zeros kept inside a column run.
+    min_diagonal : int
+        Fewest consecutive entries of a diagonal run.
+    min_row : int
+        Fewest nonzeros of a row span.
 
     Returns
     -------
     tuple of ndarray
-        ``(col, row0, length, ptr, vals)``: per run its column, first row, length and offset
-        into ``vals`` (``ptr``, one more entry than runs).
+        ``(col, row0, length, ptr, vals, dcol0, drow0, dlength, dptr, dvals, rrow, rcol0,
+        rlength, rptr, rvals)``: per column run its column, first row, length and offset into
+        ``vals`` (``ptr``, one more entry than runs); per diagonal run its first column, first
+        row, length and offset into ``dvals``; per row span its row, first column, length and
+        offset into ``rvals``.
 
     Examples
     --------
-    >>> col, row0, n, ptr, vals = column_segments(np.array([[1.0, 0], [2, 0], [0, 0], [0, 3]]))
+    >>> seg = column_segments(np.array([[1.0, 0], [2, 0], [0, 0], [0, 3]]))
+    >>> col, row0, n, ptr, vals = seg[:5]
     >>> col.tolist(), row0.tolist(), n.tolist(), vals.tolist()
     ([0, 1], [0, 3], [2, 1], [1.0, 2.0, 3.0])
+    >>> seg = column_segments(np.eye(5, 6, k=1))       # one diagonal run, no column runs
+    >>> seg[0].size, seg[5].tolist(), seg[6].tolist(), seg[7].tolist()
+    (0, [1], [0], [5])
+    >>> seg = column_segments(np.ones((2, 9)))         # two row spans
+    >>> seg[0].size, seg[10].tolist(), seg[12].tolist()
+    (0, [0, 1], [9, 9])
     """
     A = np.asarray(A, dtype=float)
+    rrow, rcol0, rlength, rvals = [], [], [], []
+    for r in range(A.shape[0]):
+        cols = np.flatnonzero(A[r])
+        if cols.size >= min_row and 4 * cols.size >= cols[-1] - cols[0] + 1:
+            rrow.append(r)
+            rcol0.append(int(cols[0]))
+            rlength.append(int(cols[-1] - cols[0] + 1))
+            rvals.append(A[r, cols[0]:cols[-1] + 1])
+    A = A.copy()
+    A[rrow] = 0.0
+    short = np.zeros(A.shape, dtype=bool)
+    for k, r0, n in zip(*_column_runs(A, max_gap)[:3]):
+        if n <= 2:
+            short[r0:r0 + n, k] = A[r0:r0 + n, k] != 0
+    taken = np.zeros(A.shape, dtype=bool)
+    dcol0, drow0, dlength, dvals = [], [], [], []
+    for o in range(-A.shape[0] + 1, A.shape[1]):
+        on = np.diagonal(short, offset=o)
+        if on.sum() < min_diagonal:
+            continue
+        edges = np.flatnonzero(np.diff(np.concatenate([[0], on.astype(np.int8), [0]])))
+        for a, b in zip(edges[::2], edges[1::2]):
+            if b - a >= min_diagonal:
+                r0, c0 = a - min(o, 0), a + max(o, 0)
+                t = np.arange(b - a)
+                taken[r0 + t, c0 + t] = True
+                dcol0.append(c0)
+                drow0.append(r0)
+                dlength.append(b - a)
+                dvals.append(A[r0 + t, c0 + t])
+    col, row0, length, vals = _column_runs(np.where(taken, 0.0, A), max_gap)
+    i64 = np.int64
+
+    def flat(parts):
+        return np.concatenate(parts) if parts else np.zeros(0)
+
+    return (np.array(col, dtype=i64), np.array(row0, dtype=i64),
+            np.array(length, dtype=i64), np.cumsum([0] + length).astype(i64), flat(vals),
+            np.array(dcol0, dtype=i64), np.array(drow0, dtype=i64),
+            np.array(dlength, dtype=i64), np.cumsum([0] + dlength).astype(i64), flat(dvals),
+            np.array(rrow, dtype=i64), np.array(rcol0, dtype=i64),
+            np.array(rlength, dtype=i64), np.cumsum([0] + rlength).astype(i64), flat(rvals))
+
+
+def _column_runs(A, max_gap):
+    """Per column, the runs of nonzero rows (gaps ≤ ``max_gap`` inside a run)."""
     col, row0, length, vals = [], [], [], []
     for k in range(A.shape[1]):
         rows = np.flatnonzero(A[:, k])
@@ -275,14 +343,10 @@ def column_segments(A, *, max_gap: int = 8):
         cut = np.flatnonzero(np.diff(rows) > max_gap + 1) + 1
         for run in np.split(rows, cut):
             col.append(k)
-            row0.append(run[0])
-            length.append(run[-1] - run[0] + 1)
+            row0.append(int(run[0]))
+            length.append(int(run[-1] - run[0] + 1))
             vals.append(A[run[0]:run[-1] + 1, k])
-    ptr = np.cumsum([0] + length)
-    i64 = np.int64
-    return (np.array(col, dtype=i64), np.array(row0, dtype=i64), np.array(length, dtype=i64),
-            np.asarray(ptr, dtype=i64),
-            np.concatenate(vals) if vals else np.zeros(0))
+    return col, row0, length, vals
 
 
 def _flat_chains(chains):
@@ -792,7 +856,7 @@ def segment_matvec(seg, x, out, add):
     Parameters
     ----------
     seg : tuple of ndarray
-        :func:`column_segments` of ``A`` (r, c).
+        :func:`column_segments` of ``A`` (r, c): its column and diagonal runs.
     x : ndarray, shape (c,)
     out : ndarray, shape (r,)
         Written (or added to) in place.
@@ -804,7 +868,8 @@ def segment_matvec(seg, x, out, add):
     >>> segment_matvec(column_segments(A), np.array([3.0, 4.0]), out, False); out
     array([3., 8.])
     """
-    col, row0, length, ptr, vals = seg
+    col, row0, length, ptr, vals, dcol0, drow0, dlength, dptr, dvals = seg[:10]
+    rrow, rcol0, rlength, rptr, rvals = seg[10:]
     if not add:
         for r in range(out.shape[0]):
             out[r] = 0.0
@@ -815,6 +880,30 @@ def segment_matvec(seg, x, out, add):
         v = vals[ptr[j]:ptr[j] + n]
         for r in range(n):
             o[r] += v[r] * xk
+    for j in range(dcol0.shape[0]):
+        n = dlength[j]
+        o = out[drow0[j]:drow0[j] + n]
+        xs = x[dcol0[j]:dcol0[j] + n]
+        v = dvals[dptr[j]:dptr[j] + n]
+        for r in range(n):
+            o[r] += v[r] * xs[r]
+    for j in range(rrow.shape[0]):
+        n = rlength[j]
+        xs = x[rcol0[j]:rcol0[j] + n]
+        v = rvals[rptr[j]:rptr[j] + n]
+        a0 = 0.0                                # four partial sums: independent chains
+        a1 = 0.0
+        a2 = 0.0
+        a3 = 0.0
+        n4 = n - n % 4
+        for t in range(0, n4, 4):
+            a0 += v[t] * xs[t]
+            a1 += v[t + 1] * xs[t + 1]
+            a2 += v[t + 2] * xs[t + 2]
+            a3 += v[t + 3] * xs[t + 3]
+        for t in range(n4, n):
+            a0 += v[t] * xs[t]
+        out[rrow[j]] += (a0 + a1) + (a2 + a3)
 
 
 @_jit
