@@ -457,11 +457,14 @@ def _steps(z, K, h, n_steps, is_rec, A0, Bp, Bo, Klqr_z, Ce, Phi, G_s, numM, hnu
         else:
             _linear(zT, KT, h, A0T, BpT, BoT, Klqr_z, PhiT, T, G, v, w)
         over = False
-        for i in range(b):
-            tmp[0, i] = 0.0
-        for k in range(N):
+        if one:
+            tmp[0, 0] = _dot(zT[:, 0], zT[:, 0], None)
+        else:
             for i in range(b):
-                tmp[0, i] += zT[k, i] * zT[k, i]
+                tmp[0, i] = 0.0
+            for k in range(N):
+                for i in range(b):
+                    tmp[0, i] += zT[k, i] * zT[k, i]
         for i in range(b):
             qn = tmp[0, i]
             if not qn <= thr2:
@@ -614,6 +617,9 @@ def _advance(zT, KT, frac, h, PhiT, GT, nMT, hnumu, use_mu, nlT, V, Vi, BtPz, an
                 r0[c, i] = c0[s, c, i]
         if any_nu:
             for c in range(m):
+                if one:
+                    kp[c, 0] = _dot(KT[s, c, :, 0], phi[s, :, 0], None)
+                    continue
                 for i in range(b):
                     kp[c, i] = 0.0
                 for r in range(d):
@@ -700,10 +706,13 @@ def _rk4(zT, KT, h, A0T, BpT, BoT, Klqr_z, CeT, phi_idx, p, adapt_y, obs_applied
                     a = Klqr_z[c, k]
                     for i in range(b):
                         tmp[0, i] += a * zs[k, i]
-            for k in range(phi_idx.shape[0]):
-                ik = phi_idx[k]
-                for i in range(b):
-                    tmp[1, i] += KT[0, c, k, i] * zs[ik, i]
+            if one:
+                tmp[1, 0] = _dot(KT[0, c, :phi_idx.shape[0], 0], acc[4, :N], phi_idx)
+            else:
+                for k in range(phi_idx.shape[0]):
+                    ik = phi_idx[k]
+                    for i in range(b):
+                        tmp[1, i] += KT[0, c, k, i] * zs[ik, i]
             for i in range(b):
                 tmp[0, i] += tmp[1, i]
             if has_kff:
@@ -889,21 +898,36 @@ def segment_matvec(seg, x, out, add):
             o[r] += v[r] * xs[r]
     for j in range(rrow.shape[0]):
         n = rlength[j]
-        xs = x[rcol0[j]:rcol0[j] + n]
-        v = rvals[rptr[j]:rptr[j] + n]
-        a0 = 0.0                                # four partial sums: independent chains
-        a1 = 0.0
-        a2 = 0.0
-        a3 = 0.0
-        n4 = n - n % 4
+        out[rrow[j]] += _dot(rvals[rptr[j]:rptr[j] + n], x[rcol0[j]:rcol0[j] + n], None)
+
+
+@_jit
+def _dot(v, x, idx):
+    """``Σ_t v[t] x[t]`` (``x[idx[t]]`` with an index array) in four partial sums:
+    independent chains instead of one add waiting on the last (one member)."""
+    n = v.shape[0]
+    a0 = 0.0
+    a1 = 0.0
+    a2 = 0.0
+    a3 = 0.0
+    n4 = n - n % 4
+    if idx is None:
         for t in range(0, n4, 4):
-            a0 += v[t] * xs[t]
-            a1 += v[t + 1] * xs[t + 1]
-            a2 += v[t + 2] * xs[t + 2]
-            a3 += v[t + 3] * xs[t + 3]
+            a0 += v[t] * x[t]
+            a1 += v[t + 1] * x[t + 1]
+            a2 += v[t + 2] * x[t + 2]
+            a3 += v[t + 3] * x[t + 3]
         for t in range(n4, n):
-            a0 += v[t] * xs[t]
-        out[rrow[j]] += (a0 + a1) + (a2 + a3)
+            a0 += v[t] * x[t]
+    else:
+        for t in range(0, n4, 4):
+            a0 += v[t] * x[idx[t]]
+            a1 += v[t + 1] * x[idx[t + 1]]
+            a2 += v[t + 2] * x[idx[t + 2]]
+            a3 += v[t + 3] * x[idx[t + 3]]
+        for t in range(n4, n):
+            a0 += v[t] * x[idx[t]]
+    return (a0 + a1) + (a2 + a3)
 
 
 @_jit
