@@ -64,6 +64,67 @@ def test_resolved_yaml_round_trips():
     assert config_to_yaml(again) == config_to_yaml(cfg)
 
 
+def _run_specs(m, path="cfg"):
+    """Every RunSpec in a config with the fields set explicitly (what merge_runs merges)."""
+    from pydantic import BaseModel
+
+    from ocmsweep.config.simulation import RunSpec
+    out = {}
+    if isinstance(m, BaseModel):
+        if isinstance(m, RunSpec):
+            out[path] = m.model_fields_set & set(RunSpec.model_fields)
+        for k in type(m).model_fields:
+            out.update(_run_specs(getattr(m, k), f"{path}.{k}"))
+    elif isinstance(m, (list, tuple)):
+        for i, v in enumerate(m):
+            out.update(_run_specs(v, f"{path}.{i}"))
+    return out
+
+
+def _resolved(cfg):
+    """The simulation cases as resolved: (name, params, kwargs with arrays as lists)."""
+    from ocmsweep.sweeps.simulation import resolve_cases
+    return [(r.name, r.params, {k: np.asarray(v).tolist() if isinstance(v, np.ndarray) else v
+                                for k, v in r.kwargs.items()}) for r in resolve_cases(cfg)]
+
+
+#: A case's explicit null overrides defaults (rho: no LTR); unset fields (x0, tau) fall back.
+_NULL_OVERRIDE = {"name": "nulls", "model": {"A": [[1.0]], "B": [[-3.0]], "C": [[1.0]]},
+                  "simulation": {"defaults": {"rho": 0.01, "x0": [2.0], "tau": 0.01,
+                                              "gamma_x": 10.0, "gamma_y": 10.0,
+                                              "t_final": 1.0},
+                                 "cases": [{"name": "no_ltr", "rho": None, "nu": 1.0},
+                                           {"name": "ltr", "nu": 1.0}]}}
+
+
+@pytest.mark.parametrize("load", [
+    pytest.param(lambda: (parse_config(_NULL_OVERRIDE), Path.cwd()), id="null-overrides"),
+    *[pytest.param((lambda p: lambda: (load_config(p), p.resolve().parent))(p), id=p.stem)
+      for p in sorted(CONFIGS.glob("*.yaml"))],
+])
+def test_resolved_yaml_gives_back_the_config(load):
+    """parse_config(config_to_yaml(cfg)) == cfg for every shipped config: the same values,
+    the same explicitly set run fields (an explicit null overrides ``defaults``, an unset
+    field falls back to them) and so the same resolved simulation cases.  ``resources`` is
+    not part of the dump (documented in config_to_yaml), so it is carried over."""
+    cfg, base = load()
+    back = parse_config(yaml.safe_load(config_to_yaml(cfg)), base_dir=base)
+    assert back.model_copy(update={"resources": cfg.resources}) == cfg
+    assert _run_specs(back) == _run_specs(cfg)
+    if cfg.simulation is not None:
+        assert _resolved(back) == _resolved(cfg)
+
+
+def test_null_override_survives_the_dump():
+    """The case that overrides defaults.rho with null has no LTR after the round trip; the
+    other keeps defaults.rho, and both keep defaults.x0 (written before as x0: null, which
+    read back as an explicit override)."""
+    back = parse_config(yaml.safe_load(config_to_yaml(parse_config(_NULL_OVERRIDE))))
+    (n0, p0, k0), (n1, p1, k1) = _resolved(back)
+    assert (n0, p0["rho"], n1, p1["rho"]) == ("no_ltr", None, "ltr", 0.01)
+    assert k0["x0"] == k1["x0"] == [2.0] and p0["tau"] == p1["tau"] == 0.01
+
+
 def _random_inline_config(n, seed=0):
     rng = np.random.default_rng(seed)
     A = rng.standard_normal((n, n)) * 10.0 ** rng.integers(-300, 300, (n, n))

@@ -82,24 +82,10 @@ def _config(text: str, path, *, required: bool):
         data = yaml.load(text, Loader=ConfigLoader)   # safe loader: plain data only
         if not isinstance(data, dict):
             raise ConfigError("the stored config is not a mapping", key="path")
-        return parse_config(_unset_nulls(data))
+        return parse_config(data)
     except (ConfigError, yaml.YAMLError) as exc:
         if not required:
             return None
         raise ConfigError(f"{path}: the stored config does not validate ({exc})",
                           key="path") from None
 
-
-
-
-def _unset_nulls(obj):
-    """Mapping entries that are ``null`` removed (lists kept: ``rho: [null, 1]``).
-
-    The stored config lists every field, unset ones as ``null``; read back as given they
-    would count as set (a case's ``x0: null`` would override ``defaults.x0``).
-    """
-    if isinstance(obj, dict):
-        return {k: _unset_nulls(v) for k, v in obj.items() if v is not None}
-    if isinstance(obj, list):
-        return [_unset_nulls(v) for v in obj]
-    return obj

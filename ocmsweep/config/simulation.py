@@ -16,7 +16,7 @@ import math
 from typing import Annotated, Literal, Optional, Union
 
 import numpy as np
-from pydantic import Field, field_validator, model_validator
+from pydantic import Field, field_validator, model_serializer, model_validator
 
 from .base import Perturbation, RangeAxis, Strict, one_value_list
 
@@ -202,6 +202,21 @@ class RunSpec(_Strict):
         if self.nu is not None and (self.nu_x is not None or self.nu_y is not None):
             raise ValueError("give either nu or nu_x/nu_y")
         return self
+
+    @model_serializer(mode="wrap")
+    def _set_fields_only(self, handler):
+        """Dump only the run fields set explicitly (an explicit ``null`` included).
+
+        What is set is what :func:`merge_runs` merges: an unset field falls back to the
+        section's ``defaults``, an explicit ``null`` overrides them.  Writing the unset
+        fields as ``null`` would turn them into explicit overrides when read back, so the
+        resolved config's YAML would not give back the same cases.
+        """
+        data = handler(self)
+        if not isinstance(data, dict):
+            return data
+        return {k: v for k, v in data.items()
+                if k in self.model_fields_set or k not in RunSpec.model_fields}
 
 
 class CaseSpec(RunSpec):
