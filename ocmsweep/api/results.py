@@ -717,9 +717,9 @@ class FlutterStudy(Study):
     def data(self):
         """The declared variables (:func:`ocmsweep.io.declarations.flutter_data`).
 
-        Wing: ``growth_rate`` over ``speed``, attributes ``flutter_speed``,
-        ``flutter_omega``, ``divergence_speed`` (NaN: none, with ``flutter_found`` and
-        ``divergence_found``), ``density``.  Aircraft: ``growth_rate`` and ``stable`` over
+        Wing: ``growth_rate`` over ``speed``; without dims ``flutter_speed``,
+        ``flutter_omega``, ``divergence_speed`` (NaN: none, with the flags ``flutter_found``
+        and ``divergence_found``) and ``density``.  Aircraft: ``growth_rate`` and ``stable`` over
         (``n_modes``, ``mach``, ``altitude_ft``), ``flutter_mach``, ``flutter_omega`` and
         ``flutter_found`` over (``n_modes``, ``altitude_ft``).
 

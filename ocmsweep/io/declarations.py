@@ -39,7 +39,9 @@ __all__ = ["region_data", "delay_data", "flutter_data", "simulation_data", "case
            "BOUND_LABELS", "MAX_NU_STATUS", "AXIS_LABELS", "common_attrs", "LABELS",
            "REGION_COLUMNS", "DELAY_COLUMNS", "AIRCRAFT_COLUMNS", "WING_COLUMNS",
            "SIMULATION_COLUMNS", "CASE_OUTCOMES", "max_nu_status", "case_from_data",
-           "transient_data", "transient_from_data", "TRANSIENT_LABELS"]
+           "transient_data", "transient_from_data", "TRANSIENT_LABELS", "per_scenario",
+           "REGION_SUMMARY", "DELAY_SUMMARY", "AIRCRAFT_SUMMARY", "WING_SUMMARY",
+           "SIMULATION_SUMMARY", "TRANSIENT_SUMMARY"]
 
 #: Labels of the ``bound`` axis of interval variables.
 BOUND_LABELS = ("lower", "upper")
@@ -89,6 +91,25 @@ SIMULATION_COLUMNS = ("case", "nu_x", "nu_y", "tau", "gamma_scale", "gamma_x_nor
                       "t_final",
                       "growth_rate", "max_abs_output", "final_gain_norm", "frozen_abscissa",
                       "diverged", "diverged_time", "dt")
+
+
+#: The headline variables of each result's JSON summary, per row (a name, or ``(JSON key,
+#: variable)``; ``params``: the row's scenario axes), read off the declaration by
+#: :func:`ocmsweep.io.summary.summary_rows`.
+REGION_SUMMARY = ("params", "s_stable", "nu_diagonal_stable", "nu_critical", "max_stable_nu",
+                  "max_stable_nu_status", "baseline_stable", "observer_gain_norm",
+                  "model_difference_norm")
+DELAY_SUMMARY = ("nu_x", "nu_y", "params", "delay_margin", "omega",
+                 "status")
+AIRCRAFT_SUMMARY = ("altitude_ft", "flutter_mach", ("omega", "flutter_omega"), "n_modes")
+WING_SUMMARY = ("flutter_speed", "flutter_omega", "divergence_speed", "density")
+SIMULATION_SUMMARY = (("name", "case"), "growth_rate", "max_abs_output", "final_gain_norm",
+                      "diverged", "diverged_time", "diverged_norm", "frozen_abscissa", "nu_x",
+                      "nu_y", "tau", "gamma_scale", "rho", "gamma_x_norm", "gamma_y_norm",
+                      "t_final", "t_end", "dt", "n_steps", "allow_divergence")
+TRANSIENT_SUMMARY = ("tau", "gamma_scale", "nu", "peak_abs_u", "peak_abs_y", "settling_time",
+                     "control_activity", "final_gain_norm", "growth_rate", "diverged",
+                     "step_change", "converged")
 
 
 def _labelled(d: ResultData, columns) -> ResultData:
@@ -146,7 +167,7 @@ def axis_variable(a: ResolvedAxis) -> Variable:
         values = np.rint(values).astype(np.int64)
     short = AXIS_LABELS.get(a.name, a.long_name)
     return Variable(a.name, (a.name,), values, a.units, short,
-                    a.long_name if a.long_name != short else "")
+                    a.long_name if a.long_name != short else "", json="finite")
 
 
 def _axis_of(data: ResultData, name: str) -> ResolvedAxis:
@@ -246,12 +267,25 @@ def region_data(r: RegionResult) -> ResultData:
     k_bnd = max(1, max(s.s_boundaries.size for s in r.scenarios))
     coords += [
         Variable("interval", ("interval",), np.arange(k_int), "1", "interval index",
-                 "index of a stable interval (intervals sorted, NaN padded)"),
+                 "index of a stable interval (sorted; valid where interval_valid, the first "
+                 "n_intervals)"),
         Variable("bound", ("bound",), np.array(BOUND_LABELS, dtype=object), "1",
                  "interval bound", "lower or upper end of an interval"),
         Variable("boundary", ("boundary",), np.arange(k_bnd), "1", "boundary index",
-                 "index of a stability boundary (sorted, NaN padded)"),
+                 "index of a stability boundary (sorted; valid where boundary_valid, the "
+                 "first n_boundaries)"),
     ]
+    n_int = per_scenario(r, lambda sc: sc.s_stable.shape[0], np.int64)
+    n_bnd = per_scenario(r, lambda sc: sc.s_boundaries.size, np.int64)
+    coords += [
+        _bool("interval_valid", extra + ["interval"], np.arange(k_int) < n_int[..., None],
+              "valid interval", "True for the first n_intervals entries along interval (the "
+              "rest is NaN padding): ds.nu_diagonal_stable.where(ds.interval_valid)",
+              ("padding", "valid")),
+        _bool("boundary_valid", extra + ["boundary"], np.arange(k_bnd) < n_bnd[..., None],
+              "valid boundary", "True for the first n_boundaries entries along boundary (the "
+              "rest is NaN padding): ds.nu_critical.where(ds.boundary_valid)",
+              ("padding", "valid"))]
     s_iv = np.full(shape + (k_int, 2), np.nan)
     nu_iv = np.full(shape + (k_int, 2), np.nan)
     s_b = np.full(shape + (k_bnd,), np.nan)
@@ -262,8 +296,7 @@ def region_data(r: RegionResult) -> ResultData:
         nu_iv[idx][: sc.nu_diagonal_stable.shape[0]] = sc.nu_diagonal_stable
         s_b[idx][: sc.s_boundaries.size] = sc.s_boundaries
         nu_c[idx][: sc.nu_critical.size] = sc.nu_critical
-    per = lambda f, dtype=float: np.array([f(sc) for sc in r.scenarios],   # noqa: E731
-                                          dtype=dtype).reshape(shape)
+    per = lambda f, dtype=float: per_scenario(r, f, dtype)   # noqa: E731
     nu_top = float(np.max(r.nu_x.values))
     mx = [max_nu_status(sc.nu_diagonal_stable, nu_top) for sc in r.scenarios]
     data = []
@@ -281,11 +314,12 @@ def region_data(r: RegionResult) -> ResultData:
               ("unstable", "stable")),
         Variable("nu_diagonal_stable", tuple(extra + ["interval", "bound"]), nu_iv, "1",
                  "stable diagonal nu interval",
-                 "exact stable intervals of nu on nu_x = nu_y (NaN padded past n_intervals; "
-                 "a lower bound 0 and an upper bound inf mean unbounded)"),
+                 "exact stable intervals of nu on nu_x = nu_y (valid where interval_valid, "
+                 "NaN padded past n_intervals; an upper bound inf means unbounded)",
+                 json="upper", count="n_intervals"),
         Variable("nu_critical", tuple(extra + ["boundary"]), nu_c, "1", "critical diagonal nu",
-                 "nu on nu_x = nu_y at which stability changes (NaN padded past "
-                 "n_boundaries)"),
+                 "nu on nu_x = nu_y at which stability changes (valid where boundary_valid, "
+                 "NaN padded past n_boundaries)", count="n_boundaries"),
         Variable("max_stable_nu", tuple(extra),
                  np.array([m for m, _ in mx], dtype=float).reshape(shape), "1", "max stable nu",
                  "supremum of the stable diagonal nu; see max_stable_nu_status (unbounded: "
@@ -298,16 +332,20 @@ def region_data(r: RegionResult) -> ResultData:
         Variable("model_difference_norm", tuple(extra),
                  per(lambda sc: sc.model_difference_norm), "1", "||G_p - G_c||_sigma-2",
                  "H_sigma-2 norm of G_p - G_c (Eq. 30) at the attribute sigma "
-                 "(inf: D_p != D_c)"),
+                 "(inf: D_p != D_c)", json="upper"),
         Variable("s_stable", tuple(extra + ["interval", "bound"]), s_iv, "1",
                  "stable s interval",
-                 "exact stable intervals of s = 1/nu_x + 1/nu_y (NaN padded)"),
+                 "exact stable intervals of s = 1/nu_x + 1/nu_y (valid where interval_valid, "
+                 "NaN padded past n_intervals)", json="upper", count="n_intervals"),
         Variable("s_boundaries", tuple(extra + ["boundary"]), s_b, "1", "boundary s",
-                 "s = 1/nu_x + 1/nu_y at which stability changes (NaN padded)"),
-        Variable("n_intervals", tuple(extra), per(lambda sc: sc.s_stable.shape[0], np.int64),
-                 "1", "stable s intervals", "number of stable s-intervals"),
-        Variable("n_boundaries", tuple(extra), per(lambda sc: sc.s_boundaries.size, np.int64),
-                 "1", "stability boundaries", "number of stability boundaries"),
+                 "s = 1/nu_x + 1/nu_y at which stability changes (valid where "
+                 "boundary_valid, NaN padded past n_boundaries)", count="n_boundaries"),
+        Variable("n_intervals", tuple(extra), n_int, "1", "stable s intervals",
+                 "number of stable s-intervals: the valid entries along interval of "
+                 "s_stable and nu_diagonal_stable (interval_valid)"),
+        Variable("n_boundaries", tuple(extra), n_bnd, "1", "stability boundaries",
+                 "number of stability boundaries: the valid entries along boundary of "
+                 "s_boundaries, nu_critical and boundary_nu_y (boundary_valid)"),
     ]
     if r.nu_y is not None:
         curves = np.full(shape + (k_bnd, r.nu_x.values.size), np.nan)
@@ -317,7 +355,8 @@ def region_data(r: RegionResult) -> ResultData:
         data.append(Variable("boundary_nu_y", tuple(extra + ["boundary", "nu_x"]), curves, "1",
                              "boundary nu_y",
                              "exact boundary curves: nu_y with 1/nu_x + 1/nu_y = s_boundary "
-                             "(NaN: none at this nu_x)"))
+                             "(valid boundaries where boundary_valid; NaN also where a curve "
+                             "has no nu_y at this nu_x)", count="n_boundaries"))
     L0, K0 = np.asarray(r.scenarios[0].L), np.asarray(r.scenarios[0].K_lqr)
     if all(np.shape(sc.L) == L0.shape and np.shape(sc.K_lqr) == K0.shape for sc in r.scenarios):
         coords += [
@@ -326,7 +365,8 @@ def region_data(r: RegionResult) -> ResultData:
             Variable("output_channel", ("output_channel",), np.arange(L0.shape[1]), "1",
                      "output", "index of an output"),
             Variable("input_channel", ("input_channel",), np.arange(K0.shape[0]), "1", "input",
-                     "index of an input")]
+                     "index of an input"),
+            *_model_name_coords(r.signal_names, L0.shape[0], L0.shape[1], K0.shape[0])]
         data += [
             Variable("L", tuple(extra + ["model_state", "output_channel"]),
                      np.stack([sc.L for sc in r.scenarios]).reshape(shape + L0.shape), "1",
@@ -342,6 +382,41 @@ def region_data(r: RegionResult) -> ResultData:
              "conventions": "u = K x (K = -R^-1 B^T P); s = 1/nu_x + 1/nu_y; rho = inf "
                             "(ltr False) means no LTR; nu bounds 0 and inf mean unbounded"}
     return _labelled(ResultData("region", tuple(coords), tuple(data), attrs), REGION_COLUMNS)
+
+
+def per_scenario(r: RegionResult, f, dtype=float) -> np.ndarray:
+    """``f(scenario)`` of every scenario as an array over the extra axes (C order).
+
+    Parameters
+    ----------
+    r : RegionResult
+    f : callable
+        Scenario -> scalar.
+    dtype : numpy dtype
+
+    Returns
+    -------
+    numpy.ndarray
+        Shape ``r.shape``.
+    """
+    return np.array([f(sc) for sc in r.scenarios], dtype=dtype).reshape(r.shape)
+
+
+def _model_name_coords(names, n, p, m) -> list:
+    """``model_state_name``, ``output_name``, ``input_name`` (auxiliary coordinates) from
+    the controller model's :meth:`LinearModel.signal_names` (none when not known or not
+    of these sizes)."""
+    if names is None:
+        return []
+    got = {k: tuple(names.get(k, ())) for k in ("states", "outputs", "inputs")}
+    if (len(got["states"]), len(got["outputs"]), len(got["inputs"])) != (n, p, m):
+        return []
+    return [Variable("model_state_name", ("model_state",), np.array(got["states"], dtype=object),
+                     "1", "model state name", "name of a controller-model state"),
+            Variable("output_name", ("output_channel",), np.array(got["outputs"], dtype=object),
+                     "1", "output name", "name of an output"),
+            Variable("input_name", ("input_channel",), np.array(got["inputs"], dtype=object),
+                     "1", "input name", "name of an input")]
 
 
 def _lyapunov_vars(r: RegionResult, extra: list) -> list:
@@ -454,7 +529,16 @@ def region_from_data(d: ResultData) -> RegionResult:
     return RegionResult(name=str(a["name"]), config_yaml=str(a["config_yaml"]),
                         extra_axes=extra, nu_x=_axis_of(d, "nu_x"),
                         nu_y=_axis_of(d, "nu_y") if has_y else None, adapt_y=adapt_y,
-                        sigma=float(a["sigma"]), scenarios=scenarios)
+                        sigma=float(a["sigma"]), scenarios=scenarios,
+                        signal_names=_names_of(d))
+
+
+def _names_of(d: ResultData):
+    """The signal names a file declares (:func:`_model_name_coords`), or None."""
+    keys = {"states": "model_state_name", "inputs": "input_name", "outputs": "output_name"}
+    if not all(v in d for v in keys.values()):
+        return None
+    return {k: tuple(str(x) for x in np.asarray(d[v]).tolist()) for k, v in keys.items()}
 
 
 def _lyapunov_at(d, at, i):
@@ -511,6 +595,14 @@ def delay_data(r: DelayResult) -> ResultData:
     axes = list(r.extra_axes) + (list(r.nu_axes)[::-1] if full else list(r.nu_axes))
     dims = [a.name for a in axes]
     coords = [axis_variable(a) for a in axes]
+    if not full:                      # the diagonal points as (nu_x, nu_y) coordinates
+        nu = np.asarray(r.nu_axes[0].values, dtype=float)
+        nxs, nys = (nu, nu) if r.points is None else (r.points[:, 0], r.points[:, 1])
+        coords += [Variable("nu_x", (dims[-1],), np.asarray(nxs, dtype=float), "1", "nu_x",
+                            "OCM parameter nu_x of the point", json="upper"),
+                   Variable("nu_y", (dims[-1],), np.asarray(nys, dtype=float), "1", "nu_y",
+                            "OCM parameter nu_y of the point (inf: K_y not adapted)",
+                            json="upper")]
 
     def grid(x):
         x = np.asarray(x)
@@ -521,10 +613,10 @@ def delay_data(r: DelayResult) -> ResultData:
     data = (
         Variable("delay_margin", tuple(dims), grid(r.stacked("tau")), "s", "delay margin t_d",
                  "time-delay margin t_d of A_cl_inf (Eq. 22); see status (0: unstable at "
-                 "tau = 0; inf: stable for every delay)"),
+                 "tau = 0; inf: stable for every delay)", json="upper"),
         Variable("omega", tuple(dims), grid(r.stacked("omega")), "rad/s", "crossing frequency",
                  "frequency of the imaginary-axis crossing that sets t_d (NaN where status is "
-                 "not finite)"),
+                 "not finite)", json="optional"),
         _flag("status", dims, grid(codes), "delay-margin status",
               "finite; unstable_at_zero: unstable without delay; delay_independent: stable "
               "for every delay", order),
@@ -609,8 +701,8 @@ def flutter_data(r) -> ResultData:
     >>> w = WingFlutterResult("w", "name: w", 1.225, ResolvedAxis("speed", U, "m/s", "speed"),
     ...                       U - 137.0, 137.0, 70.0, None)
     >>> d = flutter_data(w)
-    >>> d.attrs["flutter_found"], d.attrs["divergence_found"]
-    (1, 0)
+    >>> bool(d["flutter_found"]), bool(d["divergence_found"]), float(d["flutter_speed"])
+    (True, False, 137.0)
     """
     if isinstance(r, AircraftFlutterResult):
         coords = (axis_variable(r.n_modes), axis_variable(r.mach),
@@ -623,9 +715,10 @@ def flutter_data(r) -> ResultData:
             _bool("stable", dims, r.growth < 0, "stable",
                   "True where every elastic mode is damped", ("flutter", "stable")),
             Variable("flutter_mach", ("n_modes", "altitude_ft"), fm, "1", "flutter Mach",
-                     "exact flutter Mach (NaN where flutter_found is false)"),
+                     "exact flutter Mach (NaN where flutter_found is false)", json="optional"),
             Variable("flutter_omega", ("n_modes", "altitude_ft"), r.omega, "rad/s",
-                     "flutter frequency", "frequency of the flutter mode at the flutter Mach"),
+                     "flutter frequency", "frequency of the flutter mode at the flutter Mach "
+                     "(NaN where flutter_found is false)", json="optional"),
             _bool("flutter_found", ("n_modes", "altitude_ft"), np.isfinite(fm),
                   "flutter found", "True where flutter occurs in the Mach range",
                   ("none_in_range", "found")),
@@ -633,16 +726,31 @@ def flutter_data(r) -> ResultData:
         attrs = {**common_attrs("flutter", r.name, r.config_yaml), "flutter_kind": "aircraft",
                  "fuel_fraction": float(r.fuel_fraction)}
         return _labelled(ResultData("flutter", coords, data, attrs), AIRCRAFT_COLUMNS)
-    attrs = {**common_attrs("flutter", r.name, r.config_yaml), "flutter_kind": "wing",
-             "density": float(r.density)}
-    for k in ("flutter_speed", "flutter_omega", "divergence_speed"):
-        v = getattr(r, k)
-        attrs[k] = np.nan if v is None else float(v)
-    attrs["flutter_found"] = int(r.flutter_speed is not None)
-    attrs["divergence_found"] = int(r.divergence_speed is not None)
+    attrs = {**common_attrs("flutter", r.name, r.config_yaml), "flutter_kind": "wing"}
+
+    def opt(v):
+        return np.float64(np.nan if v is None else v)
+
     data = (Variable("growth_rate", ("speed",), r.growth, "1/s", "elastic growth rate",
-                     "largest real part of the elastic-mode eigenvalues"),)
-    return ResultData("flutter", (axis_variable(r.speed),), data, attrs)
+                     "largest real part of the elastic-mode eigenvalues"),
+            Variable("density", (), np.float64(r.density), "kg/m^3", "air density",
+                     "air density of the speed sweep"),
+            Variable("flutter_speed", (), opt(r.flutter_speed), "m/s", "flutter speed",
+                     "lowest speed at which an elastic mode is undamped (NaN where "
+                     "flutter_found is false)", json="optional"),
+            Variable("flutter_omega", (), opt(r.flutter_omega), "rad/s", "flutter frequency",
+                     "frequency of the flutter mode at the flutter speed (NaN where "
+                     "flutter_found is false)", json="optional"),
+            Variable("divergence_speed", (), opt(r.divergence_speed), "m/s",
+                     "divergence speed", "lowest speed of a real unstable root (NaN where "
+                     "divergence_found is false)", json="optional"),
+            _bool("flutter_found", (), r.flutter_speed is not None, "flutter found",
+                  "True where flutter occurs in the speed range", ("none_in_range", "found")),
+            _bool("divergence_found", (), r.divergence_speed is not None, "divergence found",
+                  "True where divergence occurs in the speed range",
+                  ("none_in_range", "found")))
+    return _labelled(ResultData("flutter", (axis_variable(r.speed),), data, attrs),
+                     WING_COLUMNS)
 
 
 def flutter_from_data(d: ResultData):
@@ -666,10 +774,10 @@ def flutter_from_data(d: ResultData):
             flutter_mach=np.asarray(d["flutter_mach"]), omega=np.asarray(d["flutter_omega"]))
 
     def opt(k):
-        v = float(a[k])
+        v = float(d[k])
         return None if np.isnan(v) else v
 
-    return WingFlutterResult(str(a["name"]), str(a["config_yaml"]), float(a["density"]),
+    return WingFlutterResult(str(a["name"]), str(a["config_yaml"]), float(d["density"]),
                              _axis_of(d, "speed"), np.asarray(d["growth_rate"]),
                              opt("flutter_speed"), opt("flutter_omega"), opt("divergence_speed"))
 

@@ -495,8 +495,8 @@ def write_flutter(result, path, *, summary: dict | None = None) -> Path:
     >>> with tempfile.TemporaryDirectory() as d:
     ...     with h5py.File(write_flutter(wing, pathlib.Path(d) / "w.h5")) as f:
     ...         print(sorted(f), f["growth_rate"][()].tolist(), str(f["speed"].attrs["units"]))
-    ...         print(f.attrs["flutter_speed"], f.attrs["divergence_speed"])
-    ['growth_rate', 'speed'] [-87.0, -37.0, 13.0, 63.0] m/s
+    ...         print(f["flutter_speed"][()], f["divergence_speed"][()])
+    ['density', 'divergence_found', 'divergence_speed', 'flutter_found', 'flutter_omega', 'flutter_speed', 'growth_rate', 'speed'] [-87.0, -37.0, 13.0, 63.0] m/s
     137.0 nan
     """
     path = Path(path)

@@ -82,6 +82,15 @@ class Variable:
         ``(flag value, meaning)`` pairs of a flag variable.
     label : str, optional
         Table header where the variable is a table column.
+    json : str
+        How a value reads in the JSON summary (:func:`ocmsweep.io.summary.json_value`):
+        ``number`` (finite, else an error), ``upper`` (+inf is ``null``), ``optional``
+        (NaN is ``null``), ``finite`` (NaN and ±inf are ``null``); a flag variable gives
+        its meaning, or with ``bool_or_null`` the flags -1/0/1 as ``null``/false/true.
+    count : str, optional
+        A ragged variable: the name of the count variable (over the other dims) saying
+        how many entries along the variable's first dim that the count lacks are valid;
+        the rest is padding (NaN).  Shown as the attribute ``count_variable``.
     """
 
     name: str
@@ -92,6 +101,8 @@ class Variable:
     description: str = ""
     flags: Optional[tuple] = None
     label: Optional[str] = None
+    json: str = "number"
+    count: Optional[str] = None
 
     @property
     def boolean(self) -> bool:
@@ -107,6 +118,8 @@ class Variable:
             dtype = np.int8 if self.boolean else np.asarray(self.values).dtype
             out["flag_values"] = np.array([v for v, _ in self.flags], dtype=dtype)
             out["flag_meanings"] = " ".join(m for _, m in self.flags)
+        if self.count is not None:
+            out["count_variable"] = self.count
         return out
 
 
@@ -214,10 +227,12 @@ class ResultData:
 
 
 def _extra_attrs(ds, v: Variable) -> None:
+    a = v.attrs()
     if v.flags is not None:
-        a = v.attrs()
         ds.attrs["flag_values"] = a["flag_values"]
         ds.attrs["flag_meanings"] = a["flag_meanings"]
+    if v.count is not None:
+        ds.attrs["count_variable"] = v.count
     if v.boolean:
         ds.attrs["dtype"] = "bool"
 
@@ -294,8 +309,10 @@ def read_data(group, *, path, kind: Optional[str] = None,
             if values.dtype.kind not in "iu":
                 raise bad(f"dataset {k!r} is marked bool but is not integer")
             values = values.astype(bool)
+        count = _text(a["count_variable"]) if "count_variable" in a else None
         var = Variable(k, tuple(dims), values, _text(a.get("units", "1")),
-                       _text(a.get("long_name", k)), _text(a.get("description", "")), flags)
+                       _text(a.get("long_name", k)), _text(a.get("description", "")), flags,
+                       count=count)
         (coords if k in scales or k in coord_names else data_vars).append(var)
     attrs = {}
     for k, v in group.attrs.items():

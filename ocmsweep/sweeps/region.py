@@ -219,6 +219,9 @@ class RegionResult:
     adapt_y: bool
     sigma: float
     scenarios: list = field(repr=False)
+    #: Names of the controller model's ``states``, ``inputs`` and ``outputs``
+    #: (:meth:`~ocmsweep.models.linear_model.LinearModel.signal_names`); None: not known.
+    signal_names: Optional[dict] = field(default=None, repr=False)
 
     @property
     def shape(self) -> tuple:
@@ -517,7 +520,9 @@ def run_region(cfg: Config, *, jobs: int = JOBS, backend: Optional[Backend] = No
         config_yaml = config_to_yaml(cfg)
     return RegionResult(name=cfg.name, config_yaml=config_yaml, extra_axes=extra,
                         nu_x=nu_x_axis, nu_y=nu_y_axis, adapt_y=cfg.design.adapt_y,
-                        sigma=task.sigma, scenarios=results)
+                        sigma=task.sigma, scenarios=results,
+                        signal_names={k: task.model.signal_names(k)
+                                      for k in ("states", "inputs", "outputs")})
 
 
 def validate_region(cfg: Config) -> RegionTask:

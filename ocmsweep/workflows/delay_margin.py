@@ -6,13 +6,12 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable, Optional
 
-import numpy as np
-
 from ..defaults import JOBS, OUT_DIR
 from ..config.spec import Config, config_to_yaml, load_config, resolve_axes
 from ..config.limits import check_config_size
 from ..sweeps.delay import DelayResult, run_delay
-from ..io.jsonenc import optional, upper
+from ..io.declarations import DELAY_SUMMARY, delay_data
+from ..io.summary import summary_rows
 from ..io.tables import Column, TableData, declared_column, num_text, scenario_columns
 from ..io.hdf5 import check_targets, config_hash, ensure_out_dir, write_delay
 from ..sweeps.region import scenario_grid
@@ -126,28 +125,11 @@ def delay_summary(result: DelayResult) -> dict:
     >>> pt["nu_x"], round(pt["delay_margin"], 6), round(pt["omega"], 3), pt["status"]
     (0.1, 0.043655, 34.183, 'finite')
     """
-    points = []
-    for sc in result.scenarios:
-        if len(result.nu_axes) == 1:
-            nu = result.nu_axes[0].values
-            nxs, nys = nu, (nu if result.points is None else result.points[:, 1])
-            if result.points is not None:
-                nxs = result.points[:, 0]
-        else:
-            NX, NY = np.meshgrid(result.nu_axes[0].values, result.nu_axes[1].values, indexing="ij")
-            nxs, nys = NX.ravel(), NY.ravel()
-        for nx, ny, tau, om, st in zip(nxs, nys, sc.tau.ravel(), sc.omega.ravel(), sc.status.ravel()):
-            points.append({"nu_x": upper(nx), "nu_y": upper(ny),
-                           "params": {k: _param(v) for k, v in sc.params.items()},
-                           "delay_margin": upper(tau), "omega": optional(om), "status": str(st)})
-    return {"name": result.name, "delay_at": result.at,
-            "axes": [a.name for a in result.extra_axes],
+    extra = [a.name for a in result.extra_axes]
+    nu_dims = ["nu_x", "nu_y"] if len(result.nu_axes) == 2 else [result.nu_axes[0].name]
+    points = summary_rows(delay_data(result), extra + nu_dims, DELAY_SUMMARY, params=extra)
+    return {"name": result.name, "delay_at": result.at, "axes": extra,
             "method": ",".join(sorted({sc.method for sc in result.scenarios})), "points": points}
-
-
-def _param(v):
-    v = float(v)
-    return None if not np.isfinite(v) else v
 
 
 def _tell(status, text):

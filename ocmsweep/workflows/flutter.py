@@ -6,15 +6,14 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable, Optional
 
-import numpy as np
-
 from ..defaults import JOBS, OUT_DIR
 from ..config.spec import Config, RangeAxis, config_to_yaml, load_config
 from ..config.limits import check_config_size
 from ..errors import ConfigError
 from ..sweeps.flutter import AircraftFlutterResult, run_flutter, validate_flutter
-from ..io.jsonenc import number
-from ..io.tables import Column, TableData, declared_column, num_text
+from ..io.declarations import AIRCRAFT_SUMMARY, WING_SUMMARY, flutter_data
+from ..io.summary import summary_rows, summary_values
+from ..io.tables import TableData, declared_column, num_text
 from ..io.hdf5 import check_targets, config_hash, ensure_out_dir, write_flutter
 from ..sweeps.resumable import make_backend, run_resumable, write_then_summary
 
@@ -153,21 +152,11 @@ def flutter_summary(result) -> dict:
     >>> round(s["divergence_speed"], 1)
     252.7
     """
+    d = flutter_data(result)
     if isinstance(result, AircraftFlutterResult):
-        rows = []
-        for k, n in enumerate(result.n_modes.values):
-            for h, m, w in zip(result.altitude.values, result.flutter_mach[k], result.omega[k]):
-                rows.append({"altitude_ft": number(h), "flutter_mach": _opt(m),
-                             "omega": _opt(w), "n_modes": int(n)})
-        return {"name": result.name, "kind": "aircraft", "boundary": rows}
-    return {"name": result.name, "kind": "wing", "flutter_speed": _opt(result.flutter_speed),
-            "flutter_omega": _opt(result.flutter_omega),
-            "divergence_speed": _opt(result.divergence_speed), "density": number(result.density)}
-
-
-def _opt(v):
-    """None/NaN/inf (not found in the searched range) → ``None``."""
-    return None if v is None or not np.isfinite(float(v)) else number(v)
+        return {"name": result.name, "kind": "aircraft",
+                "boundary": summary_rows(d, ["n_modes", "altitude_ft"], AIRCRAFT_SUMMARY)}
+    return {"name": result.name, "kind": "wing", **summary_values(d, WING_SUMMARY)}
 
 
 def _tell(status, text):
@@ -214,7 +203,7 @@ def flutter_tables(s: dict) -> list:
     ...     {"n_modes": 20, "altitude_ft": 35000.0, "flutter_mach": None, "omega": None}]}
     >>> table, = flutter_tables(s)
     >>> [c.header for c in table.columns]
-    ['modes', 'altitude [ft]', 'flutter Mach', 'ω [rad/s]']
+    ['modes', 'altitude [ft]', 'flutter Mach', 'flutter ω [rad/s]']
     >>> for row in table.rows:
     ...     print([c.fmt(v) for c, v in zip(table.columns, row)])
     ['10', '5000', '0.61801', '39.1']
@@ -226,7 +215,7 @@ def flutter_tables(s: dict) -> list:
         cols = [declared_column("n_modes", str),
                 declared_column("altitude_ft", lambda v: f"{v:.0f}"),
                 declared_column("flutter_mach", none(".5f")),
-                Column("ω [rad/s]", "omega", lambda v: num_text(v, ".4g"))]
+                declared_column("flutter_omega", lambda v: num_text(v, ".4g"))]
         rows = [[r["n_modes"], r["altitude_ft"], r["flutter_mach"], r["omega"]]
                 for r in s["boundary"]]
         return [TableData(f"{s['name']}: open-loop flutter boundary", cols, rows)]

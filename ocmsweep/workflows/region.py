@@ -12,8 +12,9 @@ from ..defaults import JOBS, OUT_DIR
 from ..config.spec import EXTRA_AXES, PERTURBATION_AXES, Config, config_to_yaml, load_config, resolve_axes
 from ..config.limits import check_config_size
 from ..errors import ConfigError
-from ..io.declarations import MAX_NU_STATUS, REGION_COLUMNS, region_data
-from ..io.jsonenc import intervals, number, upper
+from ..io.declarations import REGION_COLUMNS, REGION_SUMMARY, region_data
+from ..io.jsonenc import number
+from ..io.summary import summary_rows
 from ..io.tables import TableData, declared_column, fmt_interval, scenario_columns
 from ..io.hdf5 import check_targets, config_hash, ensure_out_dir, write_region
 from ..sweeps.delta_boundary import check_delta_boundary
@@ -189,30 +190,10 @@ def region_summary(result: RegionResult) -> dict:
     >>> [[round(lo, 4), hi] for lo, hi in sc["s_stable"]]      # s > 2 / 1.17674
     [[1.6996, None]]
     """
-    d = region_data(result)
-    status = dict(MAX_NU_STATUS)
-    shape = result.shape
-
-    def at(name, i):
-        v = np.asarray(d[name])
-        return v[np.unravel_index(i, shape)] if shape else v
-
-    scenarios = []
-    for i, sc in enumerate(result.scenarios):
-        k, b = int(at("n_intervals", i)), int(at("n_boundaries", i))
-        scenarios.append({
-            "params": {k_: _param(v) for k_, v in sc.params.items()},
-            "s_stable": intervals(at("s_stable", i)[:k]),
-            "nu_diagonal_stable": intervals(at("nu_diagonal_stable", i)[:k]),
-            "nu_critical": [number(v) for v in at("nu_critical", i)[:b]],
-            "max_stable_nu": number(at("max_stable_nu", i)),
-            "max_stable_nu_status": status[int(at("max_stable_nu_status", i))],
-            "baseline_stable": bool(at("baseline_stable", i)),
-            "observer_gain_norm": number(at("observer_gain_norm", i)),
-            "model_difference_norm": upper(at("model_difference_norm", i)),
-        })
-    return {"name": result.name, "sigma": number(result.sigma),
-            "axes": [a.name for a in result.extra_axes], "scenarios": scenarios}
+    extra = [a.name for a in result.extra_axes]
+    scenarios = summary_rows(region_data(result), extra, REGION_SUMMARY, params=extra)
+    return {"name": result.name, "sigma": number(result.sigma), "axes": extra,
+            "scenarios": scenarios}
 
 
 def region_tables(s: dict) -> list:
@@ -283,12 +264,6 @@ def _curve_wanted(cfg: Config, key: str, axes: tuple, what: str) -> bool:
         raise ConfigError(f"sweep.{given[0]} has one value; a curve needs at least 2",
                           key=f"plot.{key}")
     return True
-
-
-def _param(v):
-    """A scenario-axis value: ``none`` (stored as inf or NaN) → ``None``."""
-    v = float(v)
-    return None if not np.isfinite(v) else v
 
 
 def _tell(status, text):
