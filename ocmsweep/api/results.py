@@ -601,8 +601,8 @@ class SimulationStudy(Study):
         >>> s.summary()["cases"][0]["diverged"]
         False
         """
-        from ..sweeps.simulation import case_summary
-        return {"name": self._name(), "cases": [case_summary(self.run, self.result)]}
+        from ..workflows.simulate import simulation_summary
+        return simulation_summary(self._name(), [self.run], [self.result])
 
     def _name(self) -> str:
         return self.config.name if self.config is not None else self.run.name
@@ -897,9 +897,8 @@ class SimulationCases(Study):
         >>> study.summary() == run.summary
         True
         """
-        from ..sweeps.simulation import case_summary
-        return {"name": self.config.name,
-                "cases": [case_summary(r, s) for r, s in zip(self.runs, self.results)]}
+        from ..workflows.simulate import simulation_summary
+        return simulation_summary(self.config.name, self.runs, self.results)
 
     def save(self, path) -> Path:
         """Write the HDF5 file ``ocmsweep simulate`` writes (atomically).

@@ -41,7 +41,8 @@ __all__ = ["region_data", "delay_data", "flutter_data", "simulation_data", "case
            "SIMULATION_COLUMNS", "CASE_OUTCOMES", "max_nu_status", "case_from_data",
            "transient_data", "transient_from_data", "TRANSIENT_LABELS", "per_scenario",
            "REGION_SUMMARY", "DELAY_SUMMARY", "AIRCRAFT_SUMMARY", "WING_SUMMARY",
-           "SIMULATION_SUMMARY", "TRANSIENT_SUMMARY"]
+           "SIMULATION_SUMMARY", "TRANSIENT_SUMMARY", "TRANSIENT_COLUMNS",
+           "CASE_PARAMETERS"]
 
 #: Labels of the ``bound`` axis of interval variables.
 BOUND_LABELS = ("lower", "upper")
@@ -77,7 +78,12 @@ LABELS = {
     "rho": "ρ (LTR)",
     "t_final": "t_final [s]", "growth_rate": "growth [1/s]", "max_abs_output": "max |y|",
     "final_gain_norm": "‖K‖ final", "frozen_abscissa": "frozen α", "diverged": "diverged",
-    "diverged_time": "diverged at [s]", "dt": "dt [s]",
+    "diverged_time": "diverged at [s]", "dt": "dt [s]", "converged": "converged",
+    # transient (one row per grid point; tau, gamma_scale, growth_rate, final_gain_norm and
+    # diverged as above)
+    "nu": "ν", "peak_abs_u": "peak |u|", "peak_abs_y": "peak |y|",
+    "settling_time": "settling [s]", "control_activity": "activity",
+    "step_change": "change vs 2 dt",
 }
 
 
@@ -90,7 +96,10 @@ WING_COLUMNS = ("density", "flutter_speed", "flutter_omega", "divergence_speed")
 SIMULATION_COLUMNS = ("case", "nu_x", "nu_y", "tau", "gamma_scale", "gamma_x_norm", "rho",
                       "t_final",
                       "growth_rate", "max_abs_output", "final_gain_norm", "frozen_abscissa",
-                      "diverged", "diverged_time", "dt")
+                      "diverged", "diverged_time", "dt", "converged")
+TRANSIENT_COLUMNS = ("tau", "gamma_scale", "nu", "peak_abs_u", "peak_abs_y", "settling_time",
+                     "control_activity", "final_gain_norm", "growth_rate", "diverged",
+                     "step_change", "converged")
 
 
 #: The headline variables of each result's JSON summary, per row (a name, or ``(JSON key,
@@ -106,7 +115,8 @@ WING_SUMMARY = ("flutter_speed", "flutter_omega", "divergence_speed", "density")
 SIMULATION_SUMMARY = (("name", "case"), "growth_rate", "max_abs_output", "final_gain_norm",
                       "diverged", "diverged_time", "diverged_norm", "frozen_abscissa", "nu_x",
                       "nu_y", "tau", "gamma_scale", "rho", "gamma_x_norm", "gamma_y_norm",
-                      "t_final", "t_end", "dt", "n_steps", "allow_divergence")
+                      "t_final", "t_end", "dt", "n_steps", "allow_divergence", "dt_check",
+                      "max_relative_change", "converged")
 TRANSIENT_SUMMARY = ("tau", "gamma_scale", "nu", "peak_abs_u", "peak_abs_y", "settling_time",
                      "control_activity", "final_gain_norm", "growth_rate", "diverged",
                      "step_change", "converged")
@@ -804,7 +814,20 @@ CASE_OUTCOMES = {
                       "time the state norm first exceeded the threshold (NaN where diverged "
                       "is false)"),
     "dt": ("s", "time step", "sample step of the run"),
+    "gamma_y_norm": ("1", "||Gamma_y||", "2-norm of the learning rate Gamma_y"),
+    "diverged_norm": ("1", "norm at divergence",
+                      "state norm when the run was stopped (NaN where diverged is false)"),
+    "t_end": ("s", "last sample", "time of the last sample (t_final unless diverged)"),
+    "dt_check": ("s", "check step", "step of the convergence check run (twice dt; NaN where "
+                 "converged is not_checked)"),
+    "max_relative_change": ("1", "change vs 2 dt",
+                            "largest relative change of the metrics against the run at "
+                            "dt_check (inf: a verdict flipped; NaN: not checked)"),
 }
+
+#: Parameters of a case (JSON: numbers; the rest of CASE_OUTCOMES: null where not finite).
+CASE_PARAMETERS = ("nu_x", "nu_y", "tau", "gamma_scale", "gamma_x_norm", "gamma_y_norm",
+                   "t_final", "dt")
 
 
 def simulation_data(name: str, config_yaml: str, runs, results) -> ResultData:
@@ -847,21 +870,41 @@ def simulation_data(name: str, config_yaml: str, runs, results) -> ResultData:
                     ("no_ltr", "ltr"))]
 
     def value(k, run, res):
+        cv = res.convergence
         if k == "rho":
             return np.inf if run.params["rho"] is None else float(run.params["rho"])
-        if k in ("nu_x", "nu_y", "tau", "gamma_scale", "gamma_x_norm", "t_final"):
+        if k in ("nu_x", "nu_y", "tau", "gamma_scale", "gamma_x_norm", "gamma_y_norm",
+                 "t_final"):
             return float(run.params[k])
-        if k == "dt":
-            return float(res.dt)
+        if k in ("dt", "dt_check", "max_relative_change"):
+            return (float(res.dt) if k == "dt" else np.nan if cv is None
+                    else float(getattr(cv, k)))
+        if k == "t_end":
+            return float(res.t[-1])
         return float(getattr(res, k)[0])
 
     data = [Variable(k, ("case",), np.array([value(k, run, res)
                                              for run, res in zip(runs, results)]),
-                     units, long_name, text)
+                     units, long_name, text,
+                     json="number" if k in CASE_PARAMETERS else "finite")
             for k, (units, long_name, text) in CASE_OUTCOMES.items()]
     data.insert(7, _bool("diverged", ["case"], [bool(res.diverged[0]) for res in results],
                          "diverged", "True where the run blew up (norm above the threshold)",
                          ("bounded", "diverged")))
+    data += [
+        Variable("n_steps", ("case",), np.array([int(res.n_steps) for res in results],
+                                                dtype=np.int64), "1", "steps",
+                 "integration steps taken"),
+        _bool("allow_divergence", ["case"], [bool(run.allow_divergence) for run in runs],
+              "divergence allowed", "True where the case expects to diverge (no non-zero exit "
+              "status)", ("expected_bounded", "allowed")),
+        Variable("converged", ("case",),
+                 np.array([-1 if res.convergence is None else int(res.convergence.converged)
+                           for res in results], dtype=np.int8), "1", "converged",
+                 "the run against the same run at twice its step (dt_check): within the "
+                 "tolerance or not, or not checked",
+                 flags=((-1, "not_checked"), (0, "not_converged"), (1, "converged")),
+                 json="bool_or_null")]
     return _labelled(ResultData("simulation", tuple(coords), tuple(data),
                                 common_attrs("simulation", name, config_yaml)),
                      SIMULATION_COLUMNS)
@@ -1063,6 +1106,7 @@ def transient_data(r) -> ResultData:
               Variable("nu", ("nu",), np.asarray(r.nu, dtype=float), "1", "nu",
                        "OCM parameter nu = nu_x = nu_y (0: MRAC)"))
     dims = ("tau", "gamma_scale", "nu")
+    from ..core.convergence import CONVERGENCE_RTOL
     data = []
     for k, (units, text) in TRANSIENT_METRICS.items():
         v = np.asarray(r.metrics[k])
@@ -1070,15 +1114,24 @@ def transient_data(r) -> ResultData:
             data.append(_bool(k, dims, v.astype(bool), TRANSIENT_LABELS[k], text,
                               ("bounded", "diverged")))
         else:
-            data.append(Variable(k, dims, v.astype(float), units, TRANSIENT_LABELS[k], text))
+            data.append(Variable(k, dims, v.astype(float), units, TRANSIENT_LABELS[k], text,
+                                 json="finite"))
     data.append(_bool("settled", dims, np.isfinite(np.asarray(r.metrics["settling_time"])),
                       "settled", "False where settling_time is inf (unstable, diverged or not "
                       "settled by the end of the run)", ("not_settled", "settled")))
+    ch = np.asarray(r.metrics["step_change"], dtype=float)
+    data.append(Variable("converged", dims,
+                         np.where(np.isnan(ch), -1, ch <= CONVERGENCE_RTOL).astype(np.int8),
+                         "1", "converged",
+                         f"step_change at most {CONVERGENCE_RTOL:g} (the point's metrics at "
+                         "half the step against the full step), or not checked",
+                         flags=((-1, "not_checked"), (0, "not_converged"), (1, "converged")),
+                         json="bool_or_null"))
     attrs = {**common_attrs("transient", r.name, r.config_yaml),
              "settling_fraction": float(r.settling_fraction),
              "activity_frequency_hz": float(r.activity_frequency),
              "n_batches": int(r.n_batches), "params_json": json.dumps(r.params, default=str)}
-    return ResultData("transient", coords, tuple(data), attrs)
+    return _labelled(ResultData("transient", coords, tuple(data), attrs), TRANSIENT_COLUMNS)
 
 
 def transient_from_data(d: ResultData):

@@ -50,7 +50,6 @@ __all__ = [
     "resolve_cases",
     "run_cases",
     "case_metrics",
-    "case_summary",
     "finite_or_none",
     "PointTask",
     "evaluate_point",
@@ -506,7 +505,7 @@ def run_cases(runs: list[ResolvedRun],
     -------
     list of SimulationResult
         One single-member result per case, in case order (a diverged run is returned, not
-        raised; see :func:`case_summary`).
+        raised; see :func:`ocmsweep.workflows.simulate.simulation_summary`).
 
     Raises
     ------
@@ -575,57 +574,6 @@ def _case_item(check, run: ResolvedRun) -> SimulationResult:
     conv = compare_metrics(case_metrics(fine), case_metrics(res), dt=fine.dt, dt_check=res.dt,
                            floors={"growth_rate": 0.01, "frozen_abscissa": 0.01})
     return dataclasses.replace(fine, convergence=conv)
-
-
-def case_summary(run: ResolvedRun, res: SimulationResult) -> dict:
-    """JSON-ready metrics of one case (``null`` for NaN/inf).
-
-    Parameters
-    ----------
-    run : ResolvedRun
-        The case as resolved (name and parameters).
-    res : SimulationResult
-        Its single-member simulation (from :func:`run_cases`).
-
-    Returns
-    -------
-    dict
-        ``name``, ``growth_rate`` [1/s], ``max_abs_output``, ``final_gain_norm``,
-        ``diverged``, ``diverged_time`` [s], ``diverged_norm``, ``frozen_abscissa`` [1/s],
-        ``nu_x``, ``nu_y``, ``tau`` [s], ``gamma_scale``, ``rho``, ``gamma_x_norm``,
-        ``gamma_y_norm``, ``t_final`` [s], ``t_end`` [s] (last sample), ``dt`` [s],
-        ``n_steps``, ``allow_divergence``.
-
-    Examples
-    --------
-    >>> from ocmsweep.config.spec import parse_config
-    >>> cfg = parse_config({"name": "scalar_sim",      # Eqs. (19)-(20): x' = x - 3u, y = x
-    ...     "model": {"A": [[1.0]], "B": [[-3.0]], "C": [[1.0]]},
-    ...     "simulation": {"defaults": {"gamma_x": 10.0, "gamma_y": 10.0, "x0": [1.0],
-    ...                                 "t_final": 2.0},
-    ...                    "cases": [{"name": "mrac", "nu": 0.0},
-    ...                              {"name": "ocm", "nu": 1.0, "tau": 0.01}]}})
-    >>> runs = resolve_cases(cfg)
-    >>> s = case_summary(runs[0], run_cases(runs)[0])
-    >>> s["name"], s["diverged"], s["diverged_time"], s["dt"], s["n_steps"]
-    ('mrac', False, None, 0.01, 200)
-    >>> round(s["frozen_abscissa"], 6)          # -sqrt(2) = A_c - L C_c (plant = model)
-    -1.414214
-    """
-    return {"name": run.name, "growth_rate": finite_or_none(res.growth_rate[0]),
-            "max_abs_output": finite_or_none(res.max_abs_output[0]),
-            "final_gain_norm": finite_or_none(res.final_gain_norm[0]),
-            "diverged": bool(res.diverged[0]),
-            "diverged_time": finite_or_none(res.diverged_time[0]),
-            "diverged_norm": finite_or_none(res.diverged_norm[0]),
-            "frozen_abscissa": finite_or_none(res.frozen_abscissa[0]),
-            "nu_x": run.params["nu_x"], "nu_y": run.params["nu_y"], "tau": run.params["tau"],
-            "gamma_scale": run.params["gamma_scale"], "rho": run.params["rho"],
-            "gamma_x_norm": run.params["gamma_x_norm"], "gamma_y_norm": run.params["gamma_y_norm"],
-            "t_final": float(run.params["t_final"]), "t_end": float(res.t[-1]),
-            "dt": float(res.dt), "n_steps": int(res.n_steps),
-            "allow_divergence": run.allow_divergence,
-            "convergence": None if res.convergence is None else res.convergence.to_dict()}
 
 
 # ---- verify -------------------------------------------------------------------------------

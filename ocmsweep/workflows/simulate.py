@@ -15,10 +15,13 @@ from ..defaults import API_JOBS, JOBS, OUT_DIR
 from ..config.spec import Config, config_to_yaml, load_config
 from ..io.hdf5 import check_targets, config_hash, ensure_out_dir
 from ..core.convergence import CONVERGENCE_RTOL
-from ..sweeps.simulation import (SimulationDiverged, TransientResult, VerifyResult, case_summary,
+from ..sweeps.simulation import (SimulationDiverged, TransientResult, VerifyResult,
                          finite_or_none, count_transient_batches, resolve_cases, run_cases,
                          run_transient, run_verify)
+from ..io.declarations import (SIMULATION_SUMMARY, TRANSIENT_COLUMNS, TRANSIENT_SUMMARY,
+                               simulation_data, transient_data)
 from ..io.simulation import write_transient
+from ..io.summary import summary_rows
 from ..io.tables import Column, TableData, convergence_text, declared_column, num_text
 from ..config.limits import check_config_size
 from ..sweeps.budget import check_cases, check_transient, check_verify
@@ -26,7 +29,7 @@ from ..sweeps.lock import result_lock
 from ..sweeps.resumable import make_backend, run_resumable, write_then_summary
 
 __all__ = ["SimulateRun", "VerifyRun", "TransientRun", "simulate_cases", "verify",
-           "transient", "verify_summary", "transient_summary", "simulate_tables",
+           "transient", "verify_summary", "simulation_summary", "transient_summary", "simulate_tables",
            "transient_tables", "verify_tables"]
 
 
@@ -120,7 +123,7 @@ def simulate_cases(*, config, out_dir=OUT_DIR, nu: Optional[float] = None,
     SimulateRun
         ``runs`` (resolved cases), ``results`` (one
         :class:`~ocmsweep.core.simulate.SimulationResult` per case), ``summary``
-        (``{"name", "cases": [case_summary, ...]}``), ``h5_path`` (``None`` without
+        (:func:`simulation_summary`), ``h5_path`` (``None`` without
         ``write``) and ``png_paths``.
 
     Raises
@@ -159,7 +162,7 @@ def simulate_cases(*, config, out_dir=OUT_DIR, nu: Optional[float] = None,
                          + [Path(out_dir) / f"{cfg.name}_sim.png"] if plot else []))
     out = ensure_out_dir(out_dir) if write else None
     results = run_cases(runs, progress=progress, jobs=jobs, check=check)
-    summary = {"name": cfg.name, "cases": [case_summary(r, s) for r, s in zip(runs, results)]}
+    summary = simulation_summary(cfg.name, runs, results)
     h5, pngs = None, []
     if out is not None:
         from ..io.simulation import write_simulation
@@ -372,6 +375,59 @@ def transient(*, config, out_dir=OUT_DIR, jobs: int = JOBS, plot: bool = True,
     return TransientRun(result=res, summary=summary, h5_path=h5, png_paths=pngs)
 
 
+def simulation_summary(name: str, runs, results) -> dict:
+    """JSON-ready: per case the variables of the simulation table
+    (:func:`~ocmsweep.io.declarations.simulation_data`, ``null`` where not finite).
+
+    Parameters
+    ----------
+    name : str
+        The config name.
+    runs : list of ResolvedRun
+        The cases as resolved (names and parameters).
+    results : list of SimulationResult
+        Their single-member simulations (from
+        :func:`~ocmsweep.sweeps.simulation.run_cases`), same order.
+
+    Returns
+    -------
+    dict
+        ``name`` and ``cases``, each with ``name``, ``growth_rate`` [1/s],
+        ``max_abs_output``, ``final_gain_norm``, ``diverged``, ``diverged_time`` [s],
+        ``diverged_norm``, ``frozen_abscissa`` [1/s], ``nu_x``, ``nu_y``, ``tau`` [s],
+        ``gamma_scale``, ``rho`` (``null``: no LTR), ``gamma_x_norm``, ``gamma_y_norm``,
+        ``t_final`` [s], ``t_end`` [s] (last sample), ``dt`` [s], ``n_steps``,
+        ``allow_divergence`` and ``convergence`` (``dt``, ``dt_check``,
+        ``max_relative_change``, ``converged``; ``null`` when not checked).
+
+    Examples
+    --------
+    >>> from ocmsweep.config.spec import parse_config
+    >>> from ocmsweep.sweeps.simulation import resolve_cases, run_cases
+    >>> cfg = parse_config({"name": "scalar_sim",      # Eqs. (19)-(20): x' = x - 3u, y = x
+    ...     "model": {"A": [[1.0]], "B": [[-3.0]], "C": [[1.0]]},
+    ...     "simulation": {"defaults": {"gamma_x": 10.0, "gamma_y": 10.0, "x0": [1.0],
+    ...                                 "t_final": 2.0},
+    ...                    "cases": [{"name": "mrac", "nu": 0.0},
+    ...                              {"name": "ocm", "nu": 1.0, "tau": 0.01}]}})
+    >>> runs = resolve_cases(cfg)
+    >>> s = simulation_summary("scalar_sim", runs, run_cases(runs))["cases"][0]
+    >>> s["name"], s["diverged"], s["diverged_time"], s["dt"], s["n_steps"]
+    ('mrac', False, None, 0.01, 200)
+    >>> s["convergence"]["dt_check"], s["convergence"]["converged"]   # against twice the step
+    (0.02, True)
+    >>> round(s["frozen_abscissa"], 6)          # -sqrt(2) = A_c - L C_c (plant = model)
+    -1.414214
+    """
+    cases = []
+    for c in summary_rows(simulation_data(name, "", runs, results), ["case"],
+                          SIMULATION_SUMMARY):
+        cv = {k: c.pop(k) for k in ("dt_check", "max_relative_change", "converged")}
+        c["convergence"] = None if cv["converged"] is None else {"dt": c["dt"], **cv}
+        cases.append(c)
+    return {"name": name, "cases": cases}
+
+
 def transient_summary(res: TransientResult) -> dict:
     """JSON-ready: axes and, per grid point, the metrics (``null`` for NaN/inf).
 
@@ -406,17 +462,7 @@ def transient_summary(res: TransientResult) -> dict:
     >>> p["tau"], p["nu"], round(p["settling_time"], 4), p["diverged"]
     (0.0, 0.0, 2.9093, False)
     """
-    points = []
-    for i_t, tau in enumerate(res.tau):
-        for i_g, g in enumerate(res.gamma_scale):
-            for i_n, nu in enumerate(res.nu):
-                pt = {"tau": float(tau), "gamma_scale": float(g), "nu": float(nu)}
-                for k, v in res.metrics.items():
-                    val = v[i_t, i_g, i_n]
-                    pt[k] = bool(val) if k == "diverged" else finite_or_none(val)
-                ch = res.metrics["step_change"][i_t, i_g, i_n]
-                pt["converged"] = None if np.isnan(ch) else bool(ch <= CONVERGENCE_RTOL)
-                points.append(pt)
+    points = summary_rows(transient_data(res), ["tau", "gamma_scale", "nu"], TRANSIENT_SUMMARY)
     ch = res.metrics["step_change"]
     checked = bool(np.all(np.isfinite(ch) | np.isinf(ch)))
     worst = float(np.max(ch)) if checked and ch.size else None
@@ -479,7 +525,7 @@ def simulate_tables(s: dict) -> list:
 
     g = lambda v: num_text(v, ".4g")  # noqa: E731
     d = declared_column
-    cols = [Column("case", "name", str), d("nu_x", lambda v: f"{v:g}"),
+    cols = [d("case", str), d("nu_x", lambda v: f"{v:g}"),
             d("nu_y", lambda v: f"{v:g}"), d("tau", lambda v: f"{v:g}"),
             d("gamma_scale", lambda v: f"{v:g}"),
             d("gamma_x_norm", lambda v: "0 (baseline)" if v == 0 else f"{v:.3g}"),
@@ -489,7 +535,7 @@ def simulate_tables(s: dict) -> list:
             d("final_gain_norm", g), d("frozen_abscissa", g),
             d("diverged_time", lambda v: "no" if v is None else f"{v:.4g}"),
             d("dt", lambda v: f"{v:.4g}"),
-            Column("converged", "convergence", convergence_text)]
+            d("converged", convergence_text)]
     rows = [[c["name"], c["nu_x"], c["nu_y"], c["tau"], c["gamma_scale"], c.get("gamma_x_norm"),
              c.get("rho"), c["t_final"],
              c["growth_rate"], c["max_abs_output"], c["final_gain_norm"], c["frozen_abscissa"],
@@ -543,12 +589,10 @@ def transient_tables(s: dict):
 
     """
     pts = s["points"]
-    keys = [k for k in (pts[0] if pts else {}) if k not in ("tau", "gamma_scale", "nu")]
-    cols = ([Column("τ [s]", "tau", lambda v: f"{v:g}"),
-             Column("Γ scale", "gamma_scale", lambda v: f"{v:g}"),
-             Column("ν", "nu", lambda v: f"{v:g}")]
-            + [Column(_METRIC_HEADERS.get(k, k), k, lambda v: num_text(v, ".4g")) for k in keys])
-    rows = [[p["tau"], p["gamma_scale"], p["nu"], *[p[k] for k in keys]] for p in pts]
+    axis = lambda v: f"{v:g}"  # noqa: E731
+    cols = [declared_column(k, axis if k in ("tau", "gamma_scale", "nu")
+                            else lambda v: num_text(v, ".4g")) for k in TRANSIENT_COLUMNS]
+    rows = [[p[k] for k in TRANSIENT_COLUMNS] for p in pts]
     ax = s["axes"]
     n_div = sum(1 for p in pts if p.get("diverged"))
     n_uns = sum(1 for p in pts if p.get("growth_rate") is None or p["growth_rate"] >= 0)
@@ -637,9 +681,3 @@ def verify_tables(s: dict):
     notes = [f"skipped tau at nu = {sk['nu']:g}: {sk['reason']}" for sk in s["skipped"]]
     return tables, notes
 
-
-
-_METRIC_HEADERS = {"peak_abs_u": "peak |u|", "peak_abs_y": "peak |y|",
-                   "settling_time": "settling [s]", "control_activity": "activity",
-                   "final_gain_norm": "‖K‖ final", "growth_rate": "growth [1/s]",
-                   "step_change": "change vs 2 dt"}
