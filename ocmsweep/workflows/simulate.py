@@ -404,14 +404,14 @@ def simulation_summary(name: str, runs, results) -> dict:
     --------
     >>> from ocmsweep.config.spec import parse_config
     >>> from ocmsweep.sweeps.simulation import resolve_cases, run_cases
-    >>> cfg = parse_config({"name": "scalar_sim",      # Eqs. (19)-(20): x' = x - 3u, y = x
-    ...     "model": {"A": [[1.0]], "B": [[-3.0]], "C": [[1.0]]},
-    ...     "simulation": {"defaults": {"gamma_x": 10.0, "gamma_y": 10.0, "x0": [1.0],
-    ...                                 "t_final": 2.0},
-    ...                    "cases": [{"name": "mrac", "nu": 0.0},
-    ...                              {"name": "ocm", "nu": 1.0, "tau": 0.01}]}})
-    >>> runs = resolve_cases(cfg)
-    >>> s = simulation_summary("scalar_sim", runs, run_cases(runs))["cases"][0]
+
+    The scalar system of Eqs. (19)-(20) (x' = x - 3u, y = x), MRAC for 2 s:
+
+    >>> case = {"name": "mrac", "nu": 0.0, "gamma_x": 10.0, "gamma_y": 10.0, "x0": [1.0],
+    ...         "t_final": 2.0}
+    >>> runs = resolve_cases(parse_config({"name": "scalar", "simulation": {"cases": [case]},
+    ...     "model": {"A": [[1.0]], "B": [[-3.0]], "C": [[1.0]]}}))
+    >>> s = simulation_summary("scalar", runs, run_cases(runs))["cases"][0]
     >>> s["name"], s["diverged"], s["diverged_time"], s["dt"], s["n_steps"]
     ('mrac', False, None, 0.01, 200)
     >>> s["convergence"]["dt_check"], s["convergence"]["converged"]   # against twice the step
