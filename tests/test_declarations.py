@@ -135,7 +135,7 @@ def test_file_and_to_xarray_agree_on_every_variable(saved):
             assert a.dims == b.dims, name
             assert _kind(a.dtype) == _kind(b.dtype) and (a.dtype == b.dtype or
                                                           _kind(a.dtype) == "U"), name
-            for key in ("units", "long_name", "description", "flag_meanings"):
+            for key in ("units", "long_name", "description", "flag_meanings", "count_variable"):
                 assert a.attrs.get(key) == b.attrs.get(key), (name, key)
             if "flag_values" in a.attrs:
                 assert np.array_equal(a.attrs["flag_values"], b.attrs["flag_values"]), name
@@ -336,3 +336,162 @@ def test_signal_names_from_python_control_reach_the_file_and_xarray(tmp_path):
     plain = ocm.simulate(ct.ss(A, B, C, 0), nu=0.5, t_final=1.0, x0=[1.0, 0.0]).to_xarray()
     assert plain.input_name.values.tolist() == ["u[0]"]
     assert plain.model_state_name.values.tolist() == ["x[0]", "x[1]"]
+
+
+# ---- the summary, the tables and the file hold the same values ------------------------------
+
+def _summary_rows(name, study, ds):
+    """(rows, row dims, selection) of a study's JSON summary (see io/declarations.py)."""
+    from ocmsweep.io import declarations as dc
+    s = study.summary()
+    if name.startswith("region"):
+        return s["scenarios"], s["axes"], dc.REGION_SUMMARY
+    if name.startswith("delay"):
+        nu = ["nu_x", "nu_y"] if {"nu_x", "nu_y"} <= set(ds.dims) else ["nu"]
+        return s["points"], s["axes"] + nu, dc.DELAY_SUMMARY
+    if name == "aircraft":
+        return s["boundary"], ["n_modes", "altitude_ft"], dc.AIRCRAFT_SUMMARY
+    if name == "wing":
+        return [s], [], dc.WING_SUMMARY
+    if name == "simulation":
+        rows = [{**c, **(c["convergence"] or {"dt_check": None, "max_relative_change": None,
+                                               "converged": None})} for c in s["cases"]]
+        return rows, ["case"], dc.SIMULATION_SUMMARY
+    return s["points"], ["tau", "gamma_scale", "nu"], dc.TRANSIENT_SUMMARY
+
+
+def _same(da, value):
+    """A JSON value against the xarray values it summarises (decoded independently: flags
+    by flag_meanings, null where the value is not finite, ragged lists cut at the count)."""
+    if "flag_meanings" in da.attrs and da.dtype.kind == "i":
+        meanings = dict(zip(np.asarray(da.attrs["flag_values"]).tolist(),
+                            str(da.attrs["flag_meanings"]).split()))
+        m = meanings[int(da.item())]
+        return value == ({"not_checked": None, "not_converged": False,
+                          "converged": True}[m] if m in ("not_checked", "not_converged",
+                                                          "converged") else m)
+    if da.dtype == bool:
+        return value is bool(da.item())
+    if da.dtype.kind == "U":
+        return value == str(da.item())
+    if da.dtype.kind == "i":
+        return value == int(da.item()) and type(value) is int
+    x = np.asarray(da.values, dtype=float)
+    got = np.array(value, dtype=float)                 # None -> NaN
+    if got.shape != x.shape:
+        return False
+    none = np.isnan(got)
+    return bool(np.all(~np.isfinite(x[none])) and np.array_equal(got[~none], x[~none]))
+
+
+def test_summary_rows_are_the_declared_values(saved):
+    """Every value of the JSON summary is the value of the declared variable of that name in
+    the file, read with xarray (row i: C order over the row dims), ragged lists exactly the
+    valid entries (interval_valid/boundary_valid)."""
+    name, study, path = saved
+    if name == "lyapunov":
+        pytest.skip("the lyapunov summary has its own form (docs/json/lyapunov.schema.json)")
+    with xr.open_dataset(path, engine="h5netcdf") as ds:
+        ds = ds.load()
+    rows, dims, keys = _summary_rows(name, study, ds)
+    sizes = [ds.sizes[d] for d in dims]
+    assert len(rows) == int(np.prod(sizes))
+    checked = 0
+    for i, row in enumerate(rows):
+        at = dict(zip(dims, np.unravel_index(i, sizes))) if dims else {}
+        for key in keys:
+            if key == "params":
+                for ax, v in row["params"].items():
+                    assert _same(ds[ax].isel({ax: at[ax]}), v), (name, i, ax)
+                continue
+            k, var = (key, key) if isinstance(key, str) else key
+            da = ds[var].isel({d: j for d, j in at.items() if d in ds[var].dims})
+            count = da.attrs.get("count_variable")
+            if count is not None:
+                mask = ("interval_valid" if "interval" in da.dims else "boundary_valid")
+                valid = ds[mask].isel({d: j for d, j in at.items() if d in ds[mask].dims})
+                n = int(ds[count].isel({d: j for d, j in at.items()}).item())
+                assert int(valid.sum()) == n
+                da = da.where(valid, drop=True) if n else da.isel({da.dims[0]: slice(0, 0)})
+            assert _same(da, row[k]), (name, i, k, row[k], da.values)
+            checked += 1
+    assert checked >= len(rows) * (len(keys) - 1)
+
+
+def _tables(name, study):
+    from ocmsweep.workflows.delay_margin import delay_tables
+    from ocmsweep.workflows.flutter import flutter_tables
+    from ocmsweep.workflows.region import region_tables
+    from ocmsweep.workflows.simulate import simulate_tables, transient_tables
+    s = study.summary()
+    if name.startswith("region"):
+        return region_tables(s)[0], s["axes"]
+    if name.startswith("delay"):
+        return delay_tables(s)[0][0], s["axes"]
+    if name in ("wing", "aircraft"):
+        return flutter_tables(s)[0], []
+    if name == "simulation":
+        return simulate_tables(s)[0], []
+    return transient_tables(s)[0][0], []
+
+
+def test_every_table_column_is_a_declared_variable(saved):
+    """CLI table and CSV columns: a declared variable (or a scenario axis) of the file by its
+    name, headed by its declared label, with its units in brackets when it has any."""
+    name, study, path = saved
+    if name == "lyapunov":
+        pytest.skip("the lyapunov table has its own form")
+    table, axes = _tables(name, study)
+    with xr.open_dataset(path, engine="h5netcdf") as ds:
+        for c in table.columns:
+            assert c.csv in ds.variables, (name, c.csv)
+            if c.csv in axes:
+                continue
+            assert c.header == LABELS[c.csv], (name, c.csv)
+            units = ds[c.csv].attrs["units"]
+            if units != "1":
+                assert "[" in c.header, (name, c.csv, units)
+
+
+def test_ragged_variables_declare_their_count_and_mask(model, tmp_path):
+    """nu_critical has 1 boundary at delta_B = -0.05 without LTR (nu = 1.17674, Eq. 29) and
+    none with LTR rho = 1e-2 (stable for every nu; see test_max_stable_nu_...): a ragged
+    list.  The file says which entries are valid without a NaN convention."""
+    path = _region(model).save(tmp_path / "r.h5")
+    with xr.open_dataset(path, engine="h5netcdf") as ds:
+        n = ds["n_boundaries"]
+        assert len(np.unique(n.values)) > 1                      # ragged here
+        for v in ("nu_critical", "s_boundaries", "boundary_nu_y"):
+            assert ds[v].attrs["count_variable"] == "n_boundaries"
+            assert "boundary_valid" in ds[v].coords
+        for v in ("nu_diagonal_stable", "s_stable"):
+            assert ds[v].attrs["count_variable"] == "n_intervals"
+            assert "interval_valid" in ds[v].coords
+        valid = ds["nu_critical"].where(ds["boundary_valid"])
+        assert int(ds["boundary_valid"].sum()) == int(n.sum())
+        assert np.all(np.isfinite(ds["nu_critical"].values[ds["boundary_valid"].values]))
+        assert np.all(np.isnan(ds["nu_critical"].values[~ds["boundary_valid"].values]))
+        nc = valid.sel(delta_B=-0.05, rho=np.inf).dropna("boundary")
+        assert nc.values.tolist() == pytest.approx([NU_CRIT], abs=1e-7)
+
+
+def test_region_signal_names_from_python_control_round_trip(tmp_path):
+    """Names given in ``ct.ss`` label the gains of a region file (model_state_name,
+    output_name, input_name over L and K_lqr), in ``to_xarray()``, as xarray opens the file
+    and after ``ocm.open``; unnamed models get python-control's defaults."""
+    g = ct.ss(A, B, C, 0, inputs=["aileron"], outputs=["roll"], states=["p", "phi"])
+    r = ocm.region(g, nu_x=[0.1, 1.0])
+    ds = r.to_xarray()
+    assert ds.input_name.values.tolist() == ["aileron"]
+    assert ds.output_name.values.tolist() == ["roll"]
+    assert ds.model_state_name.values.tolist() == ["p", "phi"]
+    path = r.save(tmp_path / "named.h5")
+    with xr.open_dataset(path, engine="h5netcdf") as back:
+        k = back.K_lqr.swap_dims(model_state="model_state_name").sel(model_state_name="phi")
+        np.testing.assert_array_equal(k.values, ds.K_lqr.isel(model_state=1).values)
+        assert "output_name" in back.L.coords
+    opened = ocm.open(path)
+    assert opened.to_xarray().identical(ds)
+    assert opened.result.signal_names == r.result.signal_names
+    plain = ocm.region(ct.ss(A, B, C, 0), nu_x=[0.1, 1.0]).to_xarray()
+    assert plain.input_name.values.tolist() == ["u[0]"]

@@ -518,7 +518,7 @@ def simulate_tables(s: dict) -> list:
     >>> table.title
     'tiny: adaptive-loop simulations'
     >>> [c.header for c in table.columns][:5], [c.header for c in table.columns][8:]
-    (['case', 'ν_x', 'ν_y', 'τ [s]', 'Γ scale'], ['growth [1/s]', 'max |y|', '‖K‖ final', 'frozen α', 'diverged at [s]', 'dt [s]', 'converged'])
+    (['case', 'ν_x', 'ν_y', 'τ [s]', 'Γ scale'], ['growth [1/s]', 'max |y|', '‖K‖ final', 'frozen α [1/s]', 'diverged at [s]', 'dt [s]', 'converged'])
     >>> [c.fmt(v) for c, v in zip(table.columns, table.rows[0])]
     ['ocm', '1', '1', '0.01', '1', '100', 'none', '2', '-1.418', '1.052', '0.8649', '-1.414', 'no', '0.005', 'yes, 0.015 % against 2 dt']
     """
