@@ -673,10 +673,10 @@ def config_to_yaml(cfg: Config) -> str:
     ``verify.run``, ``transient.run``), which list only the fields set (an explicit
     ``null`` included): an unset field falls back to ``defaults``, a ``null`` overrides it,
     so ``parse_config`` of the text gives back the same config and cases.  ``resources`` is
-    left out (it is excluded from the dump: not part of the results).  This is the text stored in the HDF5 results.  Emitted with
-    libyaml's ``CSafeDumper`` when PyYAML has it (the same text as ``yaml.safe_dump``, byte
-    for byte, several times faster for a large inline model), otherwise with
-    ``yaml.SafeDumper``.
+    left out (it is excluded from the dump: not part of the results).  This is the text
+    stored in the HDF5 results.  Emitted with libyaml's ``CSafeDumper`` when PyYAML has it
+    (the same text as ``yaml.safe_dump``, byte for byte, several times faster for a large
+    inline model), otherwise with ``yaml.SafeDumper``.
 
     Parameters
     ----------

@@ -77,7 +77,8 @@ LABELS = {
     "case": "case", "tau": "τ [s]", "gamma_scale": "Γ scale", "gamma_x_norm": "‖Γ_x‖",
     "rho": "ρ (LTR)",
     "t_final": "t_final [s]", "growth_rate": "growth [1/s]", "max_abs_output": "max |y|",
-    "final_gain_norm": "‖K‖ final", "frozen_abscissa": "frozen α [1/s]", "diverged": "diverged",
+    "final_gain_norm": "‖K‖ final", "frozen_abscissa": "frozen α [1/s]",
+    "diverged": "diverged",
     "diverged_time": "diverged at [s]", "dt": "dt [s]", "converged": "converged",
     # transient (one row per grid point; tau, gamma_scale, growth_rate, final_gain_norm and
     # diverged as above)

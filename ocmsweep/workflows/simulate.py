@@ -29,8 +29,8 @@ from ..sweeps.lock import result_lock
 from ..sweeps.resumable import make_backend, run_resumable, write_then_summary
 
 __all__ = ["SimulateRun", "VerifyRun", "TransientRun", "simulate_cases", "verify",
-           "transient", "verify_summary", "simulation_summary", "transient_summary", "simulate_tables",
-           "transient_tables", "verify_tables"]
+           "transient", "verify_summary", "simulation_summary", "transient_summary",
+           "simulate_tables", "transient_tables", "verify_tables"]
 
 
 @dataclass(frozen=True)
