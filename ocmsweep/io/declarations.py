@@ -17,7 +17,14 @@ Explicit flags instead of sentinels:
   entry (stored as ``inf``; select it with ``ds.sel(rho=np.inf)`` or ``ds.where(~ds.ltr)``).
 * ``status`` (delay margin): ``finite``, ``unstable_at_zero`` (``delay_margin`` 0),
   ``delay_independent`` (``delay_margin`` inf; ``omega`` NaN where no crossing exists).
-* ``flutter_found`` (aircraft map): whether a flutter Mach was found in the Mach range.
+* ``flutter_found`` (aircraft map): whether a flutter Mach was found in the Mach range
+  (wing: ``flutter_found``, ``divergence_found``).
+* ``interval_valid``/``boundary_valid`` (region): the valid entries of the ragged lists
+  (NaN padded past ``n_intervals``/``n_boundaries``, named in ``count_variable``).
+* ``converged`` (simulation, transient): ``not_checked``, ``not_converged``, ``converged``.
+
+The JSON summaries take their rows from these declarations (:mod:`ocmsweep.io.summary`) with
+the headline variables of each kind (``*_SUMMARY``).
 """
 
 from __future__ import annotations

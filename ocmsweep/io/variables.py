@@ -19,6 +19,11 @@ dims, units, labels or dtypes.  Conventions:
   attribute of every variable that shares its dimension.
 * Missing or unbounded values are never left to NaN/inf alone: a ``*_status`` flag variable
   says which (see the declarations).
+* A ragged variable (a different number of entries per scenario, NaN padded) names its count
+  variable (``count``, the attribute ``count_variable``) and comes with a boolean validity
+  coordinate over the same dims (``interval_valid``, ``boundary_valid``).
+* Each variable's ``json`` rule says how its values read in the JSON summary
+  (:mod:`ocmsweep.io.summary`).
 """
 
 from __future__ import annotations
