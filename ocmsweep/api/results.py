@@ -601,8 +601,8 @@ class SimulationStudy(Study):
         >>> s.summary()["cases"][0]["diverged"]
         False
         """
-        from ..sweeps.simulation import case_summary
-        return {"name": self._name(), "cases": [case_summary(self.run, self.result)]}
+        from ..workflows.simulate import simulation_summary
+        return simulation_summary(self._name(), [self.run], [self.result])
 
     def _name(self) -> str:
         return self.config.name if self.config is not None else self.run.name
@@ -717,9 +717,9 @@ class FlutterStudy(Study):
     def data(self):
         """The declared variables (:func:`ocmsweep.io.declarations.flutter_data`).
 
-        Wing: ``growth_rate`` over ``speed``, attributes ``flutter_speed``,
-        ``flutter_omega``, ``divergence_speed`` (NaN: none, with ``flutter_found`` and
-        ``divergence_found``), ``density``.  Aircraft: ``growth_rate`` and ``stable`` over
+        Wing: ``growth_rate`` over ``speed``; without dims ``flutter_speed``,
+        ``flutter_omega``, ``divergence_speed`` (NaN: none, with the flags ``flutter_found``
+        and ``divergence_found``) and ``density``.  Aircraft: ``growth_rate`` and ``stable`` over
         (``n_modes``, ``mach``, ``altitude_ft``), ``flutter_mach``, ``flutter_omega`` and
         ``flutter_found`` over (``n_modes``, ``altitude_ft``).
 
@@ -897,9 +897,8 @@ class SimulationCases(Study):
         >>> study.summary() == run.summary
         True
         """
-        from ..sweeps.simulation import case_summary
-        return {"name": self.config.name,
-                "cases": [case_summary(r, s) for r, s in zip(self.runs, self.results)]}
+        from ..workflows.simulate import simulation_summary
+        return simulation_summary(self.config.name, self.runs, self.results)
 
     def save(self, path) -> Path:
         """Write the HDF5 file ``ocmsweep simulate`` writes (atomically).
