@@ -24,7 +24,8 @@ _LAZY = {
                            "delay_margin", "flutter", "flutter_suppression", "lyapunov",
                            "model_export", "region", "simulate", "transient", "verify",
                            "tune", "TuneStudy", "open", "SimulationCases", "Study",
-                           "LyapunovStudy", "TransientStudy", "VerifyStudy")},
+                           "LyapunovStudy", "TransientStudy", "VerifyStudy",
+                           "SuppressionStudy", "ModelExport")},
     **{n: ".config" for n in ("Config", "load_config", "parse_config")},
     **{n: ".models" for n in ("LinearModel", "perturb")},
     "models": ".models",
@@ -50,7 +51,8 @@ __all__ = ["region", "delay_margin", "simulate", "flutter", "perturb", "load_con
            "parse_config", "Config", "LinearModel", "models", "lyapunov", "verify", "transient",
            "flutter_suppression", "model_export", "RegionStudy", "DelayStudy", "SimulationStudy",
            "FlutterStudy", "SimulationCases", "LyapunovStudy", "TransientStudy", "VerifyStudy",
-           "Study", "tune", "TuneStudy", "ConfigError", "DesignError", "OcmSweepError"]
+           "Study", "tune", "TuneStudy", "SuppressionStudy", "ModelExport", "ConfigError",
+           "DesignError", "OcmSweepError"]
 # ``ocm.open`` is public but left out of ``__all__``: ``from ocmsweep import *`` must not
 # shadow the built-in ``open``.
 _PUBLIC = set(__all__) | {"open", "__version__"}

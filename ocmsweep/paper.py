@@ -482,14 +482,11 @@ def _figs12_14(ctx):
                 for n, t in titles.items()]
     run = flutter_suppression(config=cfg, out_dir=ctx.work, simulate=True)
     pngs = [Path(p) for p in run.figures]
-    with h5py.File(run.runs_h5_path) as f:
-        summary = json.loads(f.attrs["summary_json"])
-        cases = {name: {k: _py(v) for k, v in g.attrs.items()} for name, g in f.items()
-                 if isinstance(g, h5py.Group) and "diverged" in g.attrs}
-    ol = summary["open_loop"]
+    ol = run.runs["open_loop"]
     pair = ol["unstable_pair"]
+    cases = {c["name"]: c for c in run.runs["cases"]}
     keys = {"12": "tracking_only", "13": "nominal_flutter", "14": "adaptive"}
-    rms = {k: cases.get(k, {}).get("accel_rms_last_window") for k in keys.values()}
+    rms = {k: cases.get(k, {}).get("accel_rms_last_15s") for k in keys.values()}
     rows = []
     for n, case in keys.items():
         c = cases.get(case, {})
@@ -503,19 +500,23 @@ def _figs12_14(ctx):
             rows.append(FigureRow(n, titles[n], files, cmd, paper[n], "—",
                                   "pending: the run wrote no result for this case"))
             continue
-        pole = complex(c.get("least_damped_elastic_pole_re") or np.nan,
-                       c.get("least_damped_elastic_pole_im") or np.nan)
+        p_ = c["least_damped_elastic_pole"]
+        pole = complex(np.nan if p_["re"] is None else p_["re"],
+                       np.nan if p_["im"] is None else p_["im"])
         ours = (f"{'diverged' if c['diverged'] else 'bounded'}; accel RMS (last window) "
-                f"{_short(c.get('accel_rms_last_window'))} m/s²; max flap command "
-                f"{_short(c.get('max_flap_command_deg'))}°; saturated "
-                f"{_short(c.get('saturated_fraction'))}; least-damped elastic pole "
+                f"{_short(c['accel_rms_last_15s'])} m/s²; max flap command "
+                f"{_short(c['max_flap_command_deg'])}°; saturated "
+                f"{_short(c['saturated_fraction'])}; least-damped elastic pole "
                 f"{pole.real:.4g} ± {abs(pole.imag):.4g}j")
-        if "gain_drift_last_window" in c:
-            ours += f"; gain drift (last window) {_short(c['gain_drift_last_window'])}"
-        if "converged" in c:                    # the half-step check of the run
+        if c["gain_drift_last_15s"] is not None:
+            ours += f"; gain drift (last window) {_short(c['gain_drift_last_15s'])}"
+        cv = c["convergence"]
+        if cv is not None:                      # the half-step check of the run
+            mrc = cv["max_relative_change"]
             ours += (f"; dt {1e3 * c['dt']:.3g} ms, "
-                     + ("converged" if c["converged"] else "NOT CONVERGED")
-                     + f" ({100 * c['max_relative_change']:.2g} % change against 2 dt)")
+                     + ("converged" if cv["converged"] else "NOT CONVERGED")
+                     + (f" ({100 * mrc:.2g} % change against 2 dt)" if mrc is not None
+                        else " (a verdict changed against 2 dt)"))
         if n == "12":
             ours += (f"; open-loop plant: flutter Mach {_short(ol['flutter_mach'])}, unstable "
                      f"pair {pair['re']:.4g} ± {abs(pair['im']):.4g}j")
@@ -531,7 +532,7 @@ def _figs12_14(ctx):
             if rms["adaptive"] is not None and rms["nominal_flutter"]:
                 ours += (f"; accel RMS ratio to Fig. 13's run "
                          f"{rms['adaptive'] / rms['nominal_flutter']:.3g}")
-        if "converged" in c and not c["converged"]:
+        if cv is not None and not cv["converged"]:
             checked += " (but the run is not converged, so this is not a verdict)"
             claim = False
         verdict = ("different: the paper's GTM ASE model is not public; on the calibrated "

@@ -6,15 +6,17 @@ results out); :mod:`.results` — the result classes with ``to_xarray``/``plot``
 ``model_export`` taking a config; :mod:`.configure` — keyword arguments → ``Config``.
 """
 
-from .commands import flutter_suppression, lyapunov, model_export, transient, verify
+from .commands import ModelExport, flutter_suppression, lyapunov, model_export, transient, verify
 from .configure import build_config
 from .files import open  # noqa: A004
 from .results import (DelayStudy, FlutterStudy, LyapunovStudy, RegionStudy, SimulationCases,
                       SimulationStudy, Study, TransientStudy, VerifyStudy)
 from .studies import delay_margin, flutter, region, simulate
+from .suppression import SuppressionStudy
 from .tune import TuneStudy, tune
 
 __all__ = ["region", "delay_margin", "simulate", "flutter", "lyapunov", "verify", "transient",
            "flutter_suppression", "model_export", "build_config", "RegionStudy", "DelayStudy",
            "SimulationStudy", "SimulationCases", "FlutterStudy", "LyapunovStudy",
-           "TransientStudy", "VerifyStudy", "Study", "tune", "TuneStudy"]
+           "TransientStudy", "VerifyStudy", "Study", "tune", "TuneStudy", "SuppressionStudy",
+           "ModelExport"]

@@ -15,9 +15,11 @@ from pathlib import Path
 from typing import Callable, Optional
 
 from ..defaults import API_JOBS, JOBS, OUT_DIR
+from ..workflows.model_export import ModelExport
 from .configure import coerce_config, design_section, suggest_keywords
 
-__all__ = ["lyapunov", "verify", "transient", "flutter_suppression", "model_export"]
+__all__ = ["lyapunov", "verify", "transient", "flutter_suppression", "model_export",
+           "ModelExport"]
 
 
 def _config(model, *, name, plant, perturbation, design, required=(), **sections):
@@ -212,40 +214,51 @@ def flutter_suppression(model, *, plant=None, perturbation: Optional[dict] = Non
     name : str
         Name of the study (file names).
     out_dir : str or Path, optional
-        Also write ``<name>_suppression.h5`` there (default: write nothing).
+        Also write what ``ocmsweep flutter-suppression`` writes there:
+        ``<name>_suppression.h5`` and, with ``simulate``, ``<name>_suppression_runs.h5``
+        and the PNGs of Figs. 12-14 (default: write nothing; ``study.save(path)`` later).
     simulate : bool
-        Also run Figs. 12-14 (``cases``: each with its ``dt`` and ``convergence``).
+        Also run Figs. 12-14 (each run with its ``dt`` and ``convergence``).
     jobs : int
         Worker processes for the runs.
     check : bool
-        Repeat every run at half its step (the ``convergence`` of each case).
+        Repeat every run at half its step (the ``convergence`` of each run).
 
     Returns
     -------
-    SuppressionRun
-        JSON-ready ``summary`` and the written file (None when nothing was written).
+    SuppressionStudy
+        ``nu_x_stable``, ``spectral_abscissa``, ``cases`` (the runs), ``to_xarray()``,
+        ``plot(kind)`` (Figs. 12-14), ``save(path)``, ``summary()`` (the CLI's JSON; the runs
+        under ``runs``), ``to_mat(path)``.
 
     Examples
     --------
+    About 10 s without the runs, 30-100 s with them (so not run as a doctest):
+
     >>> import ocmsweep as ocm
-    >>> run = ocm.flutter_suppression("configs/gtm_suppression.yaml")   # doctest: +SKIP
-    >>> run.h5_path is None                                              # doctest: +SKIP
-    True
+    >>> s = ocm.flutter_suppression("configs/gtm_suppression.yaml", simulate=True)
+    ...                                                                  # doctest: +SKIP
+    >>> s.nu_x_stable                                                    # doctest: +SKIP
+    [(5.733686298861531, inf)]
+    >>> s.to_xarray().accel_rms.sel(run="adaptive").item()               # doctest: +SKIP
+    0.00413...
+    >>> fig = s.plot("fig14")                                            # doctest: +SKIP
     """
     config, cfg = _config(model, name=name, plant=plant, perturbation=perturbation, design={},
                           suppression=suppression, required=("suppression",))
     from ..workflows.suppression import flutter_suppression as run
+    from .suppression import SuppressionStudy
     kw = dict(simulate=simulate, jobs=jobs, check=check)
-    if out_dir is None:
-        return run(config=config, write=False, **kw)
-    return run(config=config, out_dir=out_dir, write=True, **kw)
+    out = (run(config=cfg, write=False, **kw) if out_dir is None
+           else run(config=cfg, out_dir=out_dir, write=True, **kw))
+    return SuppressionStudy(config=cfg, result=out.result)
 
 
 @suggest_keywords
 def model_export(model, *, plant=None, perturbation: Optional[dict] = None,
                  lqr: Optional[dict] = None, kalman: Optional[dict] = None, lyapunov_Q=None,
                  reference_A=None, adapt_y: Optional[bool] = None, adapt_mask=None,
-                 name: str = "model", fmt: str = "mat", out_dir=OUT_DIR) -> Path:
+                 name: str = "model", fmt: str = "mat", out_dir=OUT_DIR) -> ModelExport:
     """Write the model and (perturbed) plant as ``<out_dir>/<name>_models.<fmt>``.
 
     Parameters
@@ -267,13 +280,17 @@ def model_export(model, *, plant=None, perturbation: Optional[dict] = None,
 
     Returns
     -------
-    Path
+    ModelExport
+        ``path`` (the result is also a path: ``np.load(result)``), ``format``, ``model``,
+        ``plant`` (with the perturbation; ``.model.to_statespace()``), ``design`` (the
+        arrays written), ``variables``, ``summary()``, ``save(path)``, ``to_mat(path)``.
 
     Examples
     --------
-    >>> import ocmsweep as ocm, tempfile
-    >>> ocm.model_export("configs/scalar.yaml", fmt="npz", out_dir=tempfile.mkdtemp()).name
-    'scalar_models.npz'
+    >>> import ocmsweep as ocm, tempfile, numpy as np
+    >>> e = ocm.model_export("configs/scalar.yaml", fmt="npz", out_dir=tempfile.mkdtemp())
+    >>> e.path.name, e.plant.model.n_states, np.load(e)["design_K_lqr"].round(4)
+    ('scalar_models.npz', 1, array([[1.3874]]))
     """
     design = design_section(lqr=lqr, kalman=kalman, lyapunov_Q=lyapunov_Q,
                             reference_A=reference_A, adapt_y=adapt_y, adapt_mask=adapt_mask)

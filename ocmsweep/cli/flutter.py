@@ -119,6 +119,6 @@ def model_export_cli(
     with user_errors():
         from ..workflows.model_export import model_export
 
-        path = model_export(config=config, fmt=fmt.value, out_dir=out, design=design,
-                            note=lambda text: typer.echo(f"note: {text}", err=True))
-    typer.echo(f"wrote {path}")
+        written = model_export(config=config, fmt=fmt.value, out_dir=out, design=design,
+                               note=lambda text: typer.echo(f"note: {text}", err=True))
+    typer.echo(f"wrote {written.path}")

@@ -37,7 +37,7 @@ from .declarations import (AXIS_LABELS, BOUND_LABELS, common_attrs, delay_data, 
 
 __all__ = ["atomic_path", "check_targets", "config_hash", "ensure_out_dir", "package_versions",
            "remove_stale_temps", "write_region", "write_delay", "write_flutter",
-           "write_suppression", "write_common_attrs", "write_scale", "write_variable",
+           "write_common_attrs", "write_scale", "write_variable",
            "write_result_data", "BOUND_LABELS"]
 
 _TEMP_NAME = re.compile(r"\.(?P<stem>.*)\.tmp-(?P<pid>[0-9]{1,10})-[0-9a-f]{8}(?P<suffix>.*)")
@@ -505,68 +505,6 @@ def write_flutter(result, path, *, summary: dict | None = None) -> Path:
             write_result_data(f, flutter_data(result))
             if summary is not None:
                 f.attrs["summary_json"] = json.dumps(summary, allow_nan=False)
-    return path
-
-
-def write_suppression(path, *, name: str, config_yaml: str, nu_x, spectral_abscissa,
-                      summary: dict) -> Path:
-    """Write a flutter-suppression analysis (spectral abscissa over ``nu_x``) atomically.
-
-    Datasets: the scale ``nu_x`` (only K_x adapted, Eq. 49), ``spectral_abscissa`` [1/s]
-    of the closed loop with K_ad∞ (Eq. 50) and ``stable`` (1 where it is negative).  File
-    attributes: see :func:`write_common_attrs`, plus ``summary_json``.
-
-    Parameters
-    ----------
-    path : str or Path
-        Target ``.h5`` file (replaced atomically, see :func:`atomic_path`).
-    name : str
-        Config name (attribute ``name`` and the title).
-    config_yaml : str
-        Resolved config as YAML text (attribute ``config_yaml``).
-    nu_x : array_like, shape (n,)
-        OCM parameter values ``nu_x`` [1].
-    spectral_abscissa : array_like, shape (n,)
-        Spectral abscissa [1/s] at each ``nu_x``.
-    summary : dict
-        The command's JSON summary (attribute ``summary_json``; required here).
-
-    Returns
-    -------
-    Path
-        ``path``.
-
-    Raises
-    ------
-    ConfigError
-        If ``path`` cannot be written (key ``--out``).
-    ValueError
-        If ``summary`` holds NaN or ±∞ (strict JSON); nothing is written.
-
-    Examples
-    --------
-    >>> import pathlib, tempfile, h5py
-    >>> with tempfile.TemporaryDirectory() as d:
-    ...     p = write_suppression(pathlib.Path(d) / "s.h5", name="demo",
-    ...                           config_yaml="name: demo", nu_x=[0.1, 1.0, 10.0],
-    ...                           spectral_abscissa=[-0.5, -0.1, 0.2], summary={"n": 3})
-    ...     with h5py.File(p) as f:
-    ...         print(f["stable"][()].tolist(), str(f.attrs["kind"]))
-    [1, 1, 0] flutter_suppression
-    """
-    path = Path(path)
-    alpha = np.asarray(spectral_abscissa, dtype=float)
-    with atomic_path(path) as tmp:
-        with h5py.File(tmp, "w") as f:
-            _common_attrs(f, "flutter_suppression", name, config_yaml)
-            f.attrs["summary_json"] = json.dumps(summary, allow_nan=False)
-            _scale(f, "nu_x", nu_x, "1", "nu_x",
-                   description="OCM parameter nu_x (only K_x adapted, Eq. 49)")
-            _data(f, "spectral_abscissa", alpha, ["nu_x"], "1/s", "spectral abscissa",
-                  description="spectral abscissa of the closed loop with K_ad_inf (Eq. 50)")
-            _data(f, "stable", (alpha < 0).astype(np.int8), ["nu_x"], "1", "stable",
-                  description="1 where the asymptotic closed loop is stable",
-                  flag_values=np.array([0, 1], dtype=np.int8), flag_meanings="unstable stable")
     return path
 
 

@@ -168,15 +168,18 @@ def export_result_mat(h5_path, mat_path) -> Path:
     Examples
     --------
     >>> import pathlib, tempfile, scipy.io
-    >>> from ocmsweep.io.hdf5 import write_suppression
+    >>> from ocmsweep.io.suppression import write_suppression
+    >>> from ocmsweep.suppression.result import SuppressionAnalysis, SuppressionResult
+    >>> a = SuppressionAnalysis(np.array([0.1, 1.0, 10.0]), np.array([-0.5, -0.1, 0.2]),
+    ...                         np.array([0.18 + 39.9j]), np.array([-2.2 + 160.5j]), -0.26,
+    ...                         -0.32, np.array([[0.0, 5.0]]), np.array([5.0]))
     >>> with tempfile.TemporaryDirectory() as d:
-    ...     h5 = write_suppression(pathlib.Path(d) / "s.h5", name="demo",
-    ...                            config_yaml="name: demo", nu_x=[0.1, 1.0, 10.0],
-    ...                            spectral_abscissa=[-0.5, -0.1, 0.2], summary={})
+    ...     h5 = write_suppression(SuppressionResult("demo", "name: demo", a),
+    ...                            pathlib.Path(d) / "s.h5")
     ...     m = scipy.io.loadmat(export_result_mat(h5, pathlib.Path(d) / "s.mat"),
     ...                          simplify_cells=True)
-    >>> sorted(k for k in m if not k.startswith("__"))
-    ['attrs', 'meta', 'nu_x', 'source_file', 'spectral_abscissa', 'stable']
+    >>> {"attrs", "meta", "nu_x", "spectral_abscissa", "stable"} <= set(m)
+    True
     >>> m["stable"].tolist(), m["meta"]["stable"]["dims"], m["attrs"]["kind"]
     ([1, 1, 0], 'nu_x', 'flutter_suppression')
     >>> export_result_mat("no_such_file.h5", "x.mat")     # doctest: +ELLIPSIS

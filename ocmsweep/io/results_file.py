@@ -20,7 +20,8 @@ from .variables import MAX_READ_ELEMENTS, read_data
 __all__ = ["StoredResult", "read_result", "READABLE_KINDS", "MAX_CASES"]
 
 #: Result kinds :func:`read_result` rebuilds.
-READABLE_KINDS = ("region", "delay_margin", "flutter", "simulation", "transient")
+READABLE_KINDS = ("region", "delay_margin", "flutter", "simulation", "transient",
+                  "flutter_suppression")
 
 #: Largest number of simulation cases read from one file.
 MAX_CASES = 10_000
@@ -33,14 +34,15 @@ class StoredResult:
     Attributes
     ----------
     kind : str
-        ``region``, ``delay_margin``, ``flutter``, ``simulation`` or ``transient``.
+        ``region``, ``delay_margin``, ``flutter``, ``simulation``, ``transient`` or
+        ``flutter_suppression``.
     name : str
         The study's name.
     config_yaml : str
         The resolved config the file was computed from.
     result : object
-        ``RegionResult``, ``DelayResult``, a flutter result, ``TransientResult``, or for
-        ``simulation`` a dict
+        ``RegionResult``, ``DelayResult``, a flutter result, ``TransientResult``,
+        ``SuppressionResult``, or for ``simulation`` a dict
         case name → ``SimulationResult`` (file order).
     study : str
         The file's ``study`` attribute (``lyapunov``: a Lyapunov study), else ``""``.
@@ -115,6 +117,9 @@ def read_result(path, *, max_elements: int = MAX_READ_ELEMENTS) -> StoredResult:
                 result = flutter_from_data(data)
             elif kind == "transient":
                 result = transient_from_data(data)
+            elif kind == "flutter_suppression":
+                from .suppression import suppression_from_data
+                result = suppression_from_data(data)
             else:
                 cases = f["cases"]
                 if len(cases) > MAX_CASES:

@@ -14,7 +14,8 @@ from matplotlib.figure import Figure
 from .common import new_figure
 from ..core.convergence import not_converged_label
 
-__all__ = ["FIGURE_NUMBERS", "case_figure", "accel_comparison_figure", "transient_map_figure"]
+__all__ = ["FIGURE_NUMBERS", "case_figure", "accel_comparison_figure", "transient_map_figure",
+           "abscissa_figure", "figure_kinds", "suppression_figure", "suppression_figures"]
 
 #: Paper figure of each run.
 FIGURE_NUMBERS = {"tracking_only": 12, "nominal_flutter": 13, "adaptive": 14}
@@ -148,3 +149,120 @@ def transient_map_figure(tmap) -> Figure:
                  fontsize=10)
     fig.colorbar(im, ax=ax)
     return fig
+
+
+def abscissa_figure(analysis, *, title: str | None = None) -> Figure:
+    """Spectral abscissa of A_cl∞ (Eq. 50) against ``nu_x`` with the exact stable set shaded.
+
+    Parameters
+    ----------
+    analysis : SuppressionAnalysis
+        ``nu_x``, ``spectral_abscissa`` and ``nu_x_stable``
+        (:class:`ocmsweep.suppression.result.SuppressionAnalysis`).
+    title : str, optional
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from ocmsweep.suppression.result import SuppressionAnalysis
+    >>> a = SuppressionAnalysis(np.array([1.0, 10.0]), np.array([0.5, -0.2]),
+    ...                         np.array([0.18 + 39.9j]), np.array([-2.2 + 160.5j]),
+    ...                         -0.26, -0.32, np.array([[5.73, np.inf]]), np.array([5.73]))
+    >>> len(abscissa_figure(a).axes)
+    1
+    """
+    fig = new_figure((6.4, 3.6), layout="constrained")
+    ax = fig.subplots()
+    nu = np.asarray(analysis.nu_x, dtype=float)
+    ax.semilogx(nu, analysis.spectral_abscissa, "o-", ms=3, lw=1, label="max Re λ(A_cl∞)")
+    ax.axhline(0.0, color="k", lw=0.6)
+    top = float(nu.max()) if nu.size else 1.0
+    for k, (lo, hi) in enumerate(np.asarray(analysis.nu_x_stable, dtype=float).reshape(-1, 2)):
+        ax.axvspan(max(lo, float(nu.min()) if nu.size else lo), min(hi, top), color="tab:green",
+                   alpha=0.15, lw=0, label="stable ν_x (exact, Eq. 50)" if k == 0 else None)
+    ax.set_xlabel("ν_x")
+    ax.set_ylabel("spectral abscissa [1/s]")
+    ax.set_title(title or "asymptotic closed loop with K_ad∞ (Eq. 50)", fontsize=10)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8, loc="best")
+    return fig
+
+
+def figure_kinds(result) -> list:
+    """The figures :func:`suppression_figure` can draw of ``result`` (file stems).
+
+    Parameters
+    ----------
+    result : SuppressionResult
+
+    Returns
+    -------
+    list of str
+        ``fig12_tracking_only``, ``fig13_nominal_flutter``, ``fig14_adaptive`` (runs with a
+        history), ``accel_last_window``, ``transient_map`` (with a map), then
+        ``spectral_abscissa`` (always).
+    """
+    out = []
+    runs = result.runs
+    if runs is not None:
+        out += [f"fig{FIGURE_NUMBERS[c.name]}_{c.name}" for c in runs.cases
+                if c.run is not None and c.name in FIGURE_NUMBERS]
+        out.append("accel_last_window")
+        if runs.transient_map is not None:
+            out.append("transient_map")
+    return out + ["spectral_abscissa"]
+
+
+def suppression_figure(result, kind: str) -> Figure:
+    """One figure of a flutter-suppression result.
+
+    Parameters
+    ----------
+    result : SuppressionResult
+    kind : str
+        One of :func:`figure_kinds` (``fig12``, ``fig13``, ``fig14`` are accepted for the
+        runs' figures).
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+
+    Raises
+    ------
+    ValueError
+        ``kind`` not available for this result (e.g. no runs).
+    """
+    kinds = figure_kinds(result)
+    short = {k.split("_", 1)[0]: k for k in kinds if k.startswith("fig")}
+    kind = short.get(kind, kind)
+    if kind not in kinds:
+        hint = "" if result.runs is not None else " (the runs need simulate=True)"
+        raise ValueError(f"kind must be one of {kinds}, got {kind!r}{hint}")
+    if kind == "spectral_abscissa":
+        return abscissa_figure(result.analysis)
+    runs = result.runs
+    if kind == "accel_last_window":
+        return accel_comparison_figure(runs.cases, window=runs.window)
+    if kind == "transient_map":
+        return transient_map_figure(runs.transient_map)
+    name = kind.split("_", 1)[1]
+    return case_figure(next(c for c in runs.cases if c.name == name))
+
+
+def suppression_figures(result) -> dict:
+    """Every figure of the runs, by file stem (what ``flutter-suppression --simulate``
+    writes as ``<name>_<stem>.png``): Figs. 12-14, the accelerometer comparison and the
+    transient map.
+
+    Parameters
+    ----------
+    result : SuppressionResult
+        With runs.
+
+    Returns
+    -------
+    dict
+        ``{stem: Figure}``.
+    """
+    return {k: suppression_figure(result, k) for k in figure_kinds(result)
+            if k != "spectral_abscissa"}

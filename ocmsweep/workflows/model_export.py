@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable, Optional
 
@@ -10,16 +11,155 @@ from ..config.spec import Config, load_config, resolve_named_models
 from ..errors import ConfigError
 from ..io.hdf5 import atomic_path, check_targets, ensure_out_dir
 from ..models.linear_model import perturb
-from ..models.files import NamedModel, write_model
+from ..models.files import NamedModel, variable_names, write_model
 from ..sweeps.lock import result_lock
 
-__all__ = ["model_export", "config_design", "export_mat"]
+__all__ = ["model_export", "config_design", "export_mat", "ModelExport"]
 
 _SUFFIX = {"mat": ".mat", "npz": ".npz", "h5": ".h5"}
 
 
+@dataclass(frozen=True, repr=False)
+class ModelExport:
+    """The file ``model export`` wrote and what it holds.
+
+    Usable as a path (``os.PathLike``: ``np.load(export)``, ``scipy.io.loadmat(export)``).
+
+    Attributes
+    ----------
+    path : Path
+        The file written (``<out_dir>/<name>_models.<format>``).
+    format : str
+        ``mat`` (MATLAB v5), ``npz`` or ``h5``.
+    name : str
+        The config's name.
+    model : NamedModel
+        The controller's model (``model_A`` …; its ``model.model`` is a
+        :class:`~ocmsweep.models.linear_model.LinearModel`).
+    plant : NamedModel
+        The plant with ``plant.perturbation`` applied (``plant_A`` …).
+    design : dict
+        The ``design_*`` arrays written (empty when the design was left out).
+    variables : tuple of str
+        The variables in the file, as its index lists them (sorted).
+    note : str or None
+        Why the design was left out (``design=None`` and no design possible).
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> e = model_export(config="configs/two_state.yaml", fmt="npz", out_dir=tempfile.mkdtemp())
+    >>> print(repr(e).splitlines()[0])     # doctest: +ELLIPSIS
+    ModelExport 'two_state': .../two_state_models.npz (npz), model 2 states, 1 input, 1 output; ...
+    >>> e.summary()["plant"]["n_states"], "design_K_lqr" in e.variables
+    (2, True)
+    """
+
+    path: Path
+    format: str
+    name: str
+    model: NamedModel
+    plant: NamedModel
+    design: dict
+    variables: tuple = ()
+    note: Optional[str] = None
+
+    def __fspath__(self) -> str:
+        return str(self.path)
+
+    def _models(self) -> dict:
+        return {"model": self.model, "plant": self.plant}
+
+    def summary(self) -> dict:
+        """What was written (JSON-ready).
+
+        Returns
+        -------
+        dict
+            ``name``, ``path``, ``format``, ``variables``, ``design`` (bool), ``note`` and per
+            ``model``/``plant``: ``n_states``, ``n_inputs``, ``n_outputs``, ``state_names``,
+            ``input_names``, ``output_names`` (python-control's ``x[i]``, ``u[i]``, ``y[i]``
+            where unnamed).
+        """
+        def dims(nm):
+            m = nm.model
+            return {"n_states": m.n_states, "n_inputs": m.n_inputs, "n_outputs": m.n_outputs,
+                    **{f"{k[:-1]}_names": list(m.signal_names(k))
+                       for k in ("states", "inputs", "outputs")}}
+        return {"name": self.name, "path": str(self.path), "format": self.format,
+                "variables": list(self.variables), "design": bool(self.design), "note": self.note,
+                "model": dims(self.model), "plant": dims(self.plant)}
+
+    def save(self, path) -> Path:
+        """Write the same variables to another file (atomically); its format from the
+        suffix (``.mat``, ``.npz``, ``.h5``).
+
+        Parameters
+        ----------
+        path : str or Path
+            Target file (its folder must exist).
+
+        Returns
+        -------
+        Path
+
+        Raises
+        ------
+        ConfigError
+            An unknown suffix (key ``path``) or a file that cannot be written.
+        """
+        path = Path(path)
+        fmt = next((f for f, suf in _SUFFIX.items() if path.suffix.lower() == suf), None)
+        if fmt is None:
+            raise ConfigError(f"unknown suffix {path.suffix!r}; use .mat, .npz or .h5",
+                              key="path")
+        return _write_file(self._models(), self.design, path, fmt)
+
+    def to_mat(self, path) -> Path:
+        """Write the variables as MATLAB v5 ``.mat`` (:meth:`save` with a ``.mat`` path).
+
+        Parameters
+        ----------
+        path : str or Path
+            Target ``.mat`` file.
+
+        Returns
+        -------
+        Path
+        """
+        path = Path(path)
+        if path.suffix.lower() != ".mat":
+            raise ConfigError("to_mat needs a .mat file name", key="path")
+        return self.save(path)
+
+    def _lines(self):
+        def dims(nm):
+            m = nm.model
+            return (f"{m.n_states} state{'s' * (m.n_states != 1)}, {m.n_inputs} "
+                    f"input{'s' * (m.n_inputs != 1)}, {m.n_outputs} "
+                    f"output{'s' * (m.n_outputs != 1)}")
+        head = (f"ModelExport {self.name!r}: {self.path} ({self.format}), model {dims(self.model)}; "
+                f"plant {dims(self.plant)}")
+        design = (f"design: {len(self.design)} variables ({', '.join(sorted(self.design)[:4])}"
+                  f"{', …' if len(self.design) > 4 else ''})" if self.design
+                  else f"design: not written{f' ({self.note})' if self.note else ''}")
+        names = "  ".join(f"{k}: {', '.join(self.plant.model.signal_names(k)[:6])}"
+                          + (" …" if len(self.plant.model.signal_names(k)) > 6 else "")
+                          for k in ("states", "inputs", "outputs"))
+        return [head, "  " + design, "  " + names]
+
+    def __repr__(self) -> str:
+        return "\n".join(self._lines())
+
+    def _repr_html_(self) -> str:
+        import html
+        head, *rest = self._lines()
+        return (f"<div><b>{html.escape(head)}</b><ul>"
+                + "".join(f"<li>{html.escape(r.strip())}</li>" for r in rest) + "</ul></div>")
+
+
 def model_export(*, config, fmt: str = "mat", out_dir=OUT_DIR, design: Optional[bool] = None,
-                 note: Optional[Callable[[str], None]] = None) -> Path:
+                 note: Optional[Callable[[str], None]] = None) -> ModelExport:
     """Write ``<out_dir>/<name>_models.<fmt>`` with ``model_*``, ``plant_*`` and ``design_*``.
 
     The plant is the config's plant with its ``plant.perturbation`` applied (sweep axes are
@@ -48,8 +188,9 @@ def model_export(*, config, fmt: str = "mat", out_dir=OUT_DIR, design: Optional[
 
     Returns
     -------
-    Path
-        ``<out_dir>/<name>_models.<fmt>``.
+    ModelExport
+        The file ``<out_dir>/<name>_models.<fmt>`` (``.path``; the result is also a path
+        itself) and what it holds.
 
     Raises
     ------
@@ -62,10 +203,10 @@ def model_export(*, config, fmt: str = "mat", out_dir=OUT_DIR, design: Optional[
     Examples
     --------
     >>> import tempfile, scipy.io
-    >>> path = model_export(config="configs/two_state.yaml", out_dir=tempfile.mkdtemp())
-    >>> path.name
-    'two_state_models.mat'
-    >>> m = scipy.io.loadmat(path)
+    >>> exported = model_export(config="configs/two_state.yaml", out_dir=tempfile.mkdtemp())
+    >>> exported.path.name, exported.format
+    ('two_state_models.mat', 'mat')
+    >>> m = scipy.io.loadmat(exported)
     >>> m["plant_A"]                              # (1 + delta_A) A_c, delta_A = 0.05
     array([[1.05 , 2.1  ],
            [1.05 , 0.525]])
@@ -79,7 +220,7 @@ def model_export(*, config, fmt: str = "mat", out_dir=OUT_DIR, design: Optional[
     return _write_models(cfg, path, fmt=fmt, design=design, note=note)
 
 
-def _write_models(cfg, path: Path, *, fmt: str, design, note) -> Path:
+def _write_models(cfg, path: Path, *, fmt: str, design, note) -> ModelExport:
     """Write the models (and design) of ``cfg`` to exactly ``path``: checked before any work,
     written atomically under the result lock."""
     check_targets([path])                                      # before any work
@@ -87,7 +228,7 @@ def _write_models(cfg, path: Path, *, fmt: str, design, note) -> Path:
     plant = NamedModel(model=perturb(named_plant.model, **cfg.plant.perturbation.model_dump()),
                        state_names=named_plant.state_names, input_names=named_plant.input_names,
                        output_names=named_plant.output_names)
-    extra = None
+    extra, why = None, None
     if design or design is None:
         from ..errors import OcmSweepError
         from ..io.matlab import design_variables
@@ -97,13 +238,24 @@ def _write_models(cfg, path: Path, *, fmt: str, design, note) -> Path:
         except OcmSweepError as exc:
             if design:
                 raise
+            why = f"no design written ({exc})"
             if note is not None:
-                note(f"no design written ({exc})")
+                note(why)
     ensure_out_dir(path.parent)
-    with result_lock(path), atomic_path(path) as tmp:          # one writer per result
+    models = {"model": named_model, "plant": plant}
+    with result_lock(path):                                    # one writer per result
+        _write_file(models, extra or {}, path, fmt)
+    return ModelExport(path=path, format=fmt, name=cfg.name, model=named_model, plant=plant,
+                       design=dict(extra or {}), variables=tuple(variable_names(path)),
+                       note=why)
+
+
+def _write_file(models: dict, extra: dict, path: Path, fmt: str) -> Path:
+    """``write_model`` to a temporary file renamed onto ``path``."""
+    with atomic_path(path) as tmp:
         tmp_fmt = tmp.with_suffix(_SUFFIX[fmt])
         try:
-            write_model({"model": named_model, "plant": plant}, tmp_fmt, fmt=fmt, extra=extra)
+            write_model(models, tmp_fmt, fmt=fmt, extra=extra or None)
             tmp_fmt.replace(tmp)
         except OSError as exc:
             raise ConfigError(f"cannot write {str(path)!r}: {exc.strerror or exc}",
@@ -207,7 +359,7 @@ def export_mat(*, source, out: Optional[Path] = None, design: Optional[bool] = N
         cfg = load_config(source)
         target = (Path(out) if named else
                   Path(out or OUT_DIR) / f"{cfg.name}_models.mat")
-        return _write_models(cfg, target, fmt="mat", design=design, note=note)
+        return _write_models(cfg, target, fmt="mat", design=design, note=note).path
     from ..io.matlab import export_result_mat
 
     if not source.exists():
