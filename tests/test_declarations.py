@@ -104,7 +104,75 @@ def _transient(model):
     return ocm.transient(cfg)
 
 
-STUDIES = {"delay_grid": _delay_grid, "delay_no_ky": _delay_no_ky, "transient": _transient, "region": _region, "region_1d": _region_1d, "delay": _delay, "lyapunov": _lyapunov,
+def _suppression_result(k=7):
+    """A synthetic flutter-suppression result (the structure of ``flutter-suppression
+    --simulate`` with a reading, a map and every flag set somewhere): the declaration is
+    checked here, the physics of the real runs in test_suppression_runs.py."""
+    from ocmsweep.core.convergence import Convergence
+    from ocmsweep.suppression.result import (SuppressionAnalysis, SuppressionResult,
+                                             SuppressionRuns)
+    from ocmsweep.suppression.runs import CaseResult, TransientMap
+    from ocmsweep.suppression.servo import AdaptiveRun
+
+    rng = np.random.default_rng(3)
+    t = np.linspace(0.0, 0.06, k)
+
+    def run(scale):
+        u = scale * rng.standard_normal((k, 5))
+        return AdaptiveRun(t=t.copy(), gamma=rng.standard_normal(k), gamma_c=np.zeros(k),
+                           gamma_ref=rng.standard_normal(k), accel=rng.standard_normal((k, 2)),
+                           u_cmd=u, u_applied=np.clip(u, -0.03, 0.03),
+                           K_x_norm=np.abs(rng.standard_normal(k)),
+                           K_x=rng.standard_normal((4, 6)), state_norm=np.ones(k),
+                           z=np.zeros((k, 0)), dt=1e-3, stats={"method": "fixed", "n_steps": 60},
+                           u_cmd_abs_max=np.abs(u).max(0))
+
+    def conv(dt, mrc, ok):
+        names = ("diverged", "accel_rms", "max_flap_command_deg", "saturated_fraction",
+                 "elastic_pole_re", "gain_drift")
+        return Convergence(dt, 2 * dt, mrc, {n: mrc / (i + 1) for i, n in enumerate(names)}, ok)
+
+    a = CaseResult("tracking_only", run(0.0), True, 4.5, 0.0, 0.0, complex(0.185, 39.9), None,
+                   0.18, dt=2.3e-4, convergence=conv(2.3e-4, 2e-7, True))
+    b = CaseResult("nominal_flutter", run(0.01), False, 0.0057, 3.95, 0.013,
+                   complex(-2.2, 160.5), None, -0.1, dt=2.2e-4,
+                   convergence=conv(2.2e-4, 0.02, False))
+    c = CaseResult("adaptive", run(0.1), False, 0.0041, 11.7, 0.175, complex(-2.28, 160.7),
+                   0.0016, -0.05, dt=6e-5, convergence=None)
+    lost = CaseResult("adaptive", None, True, np.inf, np.inf, np.nan, complex(np.nan, np.nan),
+                      None, np.inf, dt=5e-5)
+    tmap = TransientMap(gamma_scale=np.array([0.1, 1.0]), nu_x=np.array([35.0, 350.0]),
+                        accel_rms=np.array([[0.005, np.nan], [np.inf, 0.0041]]),
+                        diverged=np.array([[False, False], [True, False]]),
+                        reference_rms=0.0057,
+                        converged=np.array([[True, False], [False, True]]))
+    runs = SuppressionRuns(flutter_mach=0.7901, unstable_pair=complex(0.184, 39.7),
+                           cases=(a, b, c), window=15.0,
+                           readings=(("gamma_deg", lost, None),
+                                     ("modal_si", None, "needs 86,000,000 steps")),
+                           transient_map=tmap)
+    analysis = SuppressionAnalysis(
+        nu_x=np.array([1.0, 10.0, 100.0]), spectral_abscissa=np.array([22.5, -0.28, -0.26]),
+        elastic_poles_tracking_only=np.array([0.185 + 39.9j, -0.5 + 80.0j]),
+        elastic_poles_nominal_flutter_control=np.array([-2.2 + 160.5j, -3.7 + 43.6j,
+                                                        -4.0 + 90.0j]),
+        nominal_abscissa=-0.26, reference_abscissa=-0.32,
+        nu_x_stable=np.array([[5.73, np.inf]]), nu_x_boundaries=np.array([5.73]))
+    return SuppressionResult("gtm_synthetic", "name: gtm_synthetic", analysis, runs)
+
+
+def _suppression(model):
+    return ocm.SuppressionStudy(config=None, result=_suppression_result())
+
+
+def _suppression_analysis(model):
+    """Without the runs (``flutter-suppression`` without ``--simulate``)."""
+    from dataclasses import replace
+    return ocm.SuppressionStudy(config=None, result=replace(_suppression_result(), runs=None))
+
+
+STUDIES = {"suppression": _suppression, "suppression_analysis": _suppression_analysis,
+           "delay_grid": _delay_grid, "delay_no_ky": _delay_no_ky, "transient": _transient, "region": _region, "region_1d": _region_1d, "delay": _delay, "lyapunov": _lyapunov,
            "simulation": _simulation, "wing": _wing, "aircraft": _aircraft}
 
 
@@ -336,3 +404,77 @@ def test_signal_names_from_python_control_reach_the_file_and_xarray(tmp_path):
     plain = ocm.simulate(ct.ss(A, B, C, 0), nu=0.5, t_final=1.0, x0=[1.0, 0.0]).to_xarray()
     assert plain.input_name.values.tolist() == ["u[0]"]
     assert plain.model_state_name.values.tolist() == ["x[0]", "x[1]"]
+
+
+def test_suppression_flags_and_values_of_the_declaration():
+    """What each flag says matches the result it was declared from (synthetic result with
+    every case: a run without history, a reading not run, an unchecked run, map cells
+    diverged and not run)."""
+    study = _suppression(None)
+    ds = study.to_xarray()
+    assert ds.run.values.tolist() == ["tracking_only", "nominal_flutter", "adaptive",
+                                      "adaptive:gamma_deg", "adaptive:modal_si"]
+    assert ds.case.values.tolist()[-2:] == ["adaptive", "adaptive"]
+    assert ds.run_done.values.tolist() == [True, True, True, True, False]
+    assert ds.has_history.values.tolist() == [True, True, True, False, False]
+    assert ds.checked.values.tolist() == [True, True, False, False, False]
+    assert ds.converged.values.tolist() == [True, False, False, False, False]
+    assert ds.skip_reason.sel(run="adaptive:modal_si").item() == "needs 86,000,000 steps"
+    assert np.isnan(ds.accel.sel(run="adaptive:gamma_deg")).all()
+    c = study.cases["adaptive"]
+    np.testing.assert_array_equal(ds.u_applied.sel(run="adaptive").values, c.run.u_applied)
+    assert ds.gain_drift.sel(run="adaptive").item() == c.gain_drift
+    assert np.isnan(ds.gain_drift.sel(run="tracking_only").item())
+    assert ds.map_status.values.tolist() == [[0, 2], [1, 0]]
+    assert str(ds.map_status.attrs["flag_meanings"]) == "bounded diverged not_run"
+    assert ds.nu_x_stable.values.tolist() == [[5.73, np.inf]]
+    assert ds.n_elastic_poles.values.tolist() == [2, 3]
+    assert ds.stable.values.tolist() == [False, True, True]
+    # the summary (the CLI's JSON) reads the same numbers
+    s = study.summary()
+    assert [x["name"] for x in s["runs"]["cases"]] == ["tracking_only", "nominal_flutter",
+                                                       "adaptive"]
+    assert s["runs"]["cases"][2]["convergence"] is None
+    assert s["runs"]["cases"][1]["convergence"]["converged"] is False
+    assert s["runs"]["readings"][0]["accel_rms_last_15s"] is None          # inf -> null
+    assert s["runs"]["readings"][1] == {"reading": "modal_si", "name": "adaptive",
+                                        "skipped": "needs 86,000,000 steps"}
+    tm = s["runs"]["transient_map"]
+    assert tm["not_run"] == [[False, True], [False, False]]
+    assert tm["accel_rms"] == [[0.005, None], [None, 0.0041]]
+    # best converged cell: 0.0041 at (1.0, 350.0), ratio to (b)'s 0.0057
+    assert tm["best"] == {"gamma_scale": 1.0, "nu_x": 350.0,
+                          "rms_ratio_to_nominal": pytest.approx(0.0041 / 0.0057, rel=1e-15)}
+    assert s["nu_x_stable"] == [[5.73, None]]
+    assert len(s["elastic_poles_tracking_only"]) == 2
+
+
+def test_suppression_tables_are_the_declared_variables():
+    """The runs table (CLI, repr) has the declared labels and, per run, the file's numbers."""
+    from ocmsweep.io.suppression import RUN_COLUMNS, SUPPRESSION_LABELS
+    from ocmsweep.workflows.suppression import suppression_run_tables
+    study = _suppression(None)
+    table = suppression_run_tables(study.summary()["runs"])[0]
+    assert [c.header for c in table.columns] == [SUPPRESSION_LABELS[k] for k in RUN_COLUMNS]
+    ds = study.to_xarray()
+    for row in table.rows[:3]:
+        name = row[0]
+        assert float(row[2]) == pytest.approx(ds.accel_rms.sel(run=name).item(), rel=1e-3)
+    lines = repr(study).splitlines()
+    assert lines[0].startswith("SuppressionStudy 'gtm_synthetic'") and "(5.73, ∞)" in lines[0]
+    assert [r.split()[0] for r in lines[2:5]] == ds.run.values.tolist()[:3]
+    assert "gamma_deg" in lines[5] and "not run: needs 86,000,000 steps" in lines[6]
+
+
+def test_suppression_plots_are_the_figures_of_figs_12_to_14():
+    from matplotlib.figure import Figure
+    from ocmsweep.plots.suppression import figure_kinds
+    study = _suppression(None)
+    assert figure_kinds(study.result) == ["fig12_tracking_only", "fig13_nominal_flutter",
+                                          "fig14_adaptive", "accel_last_window",
+                                          "transient_map", "spectral_abscissa"]
+    assert isinstance(study.plot(), Figure)
+    assert len(study.plot("fig14").axes) == 5 and len(study.plot("fig12").axes) == 4
+    assert isinstance(_suppression_analysis(None).plot(), Figure)
+    with pytest.raises(ValueError, match="simulate=True"):
+        _suppression_analysis(None).plot("fig14")

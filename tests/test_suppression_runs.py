@@ -12,12 +12,12 @@ its linear loop, the Eq. (33) limits against the applied inputs stored in the HD
 
 import json
 
-import h5py
 import numpy as np
 import pytest
 from conftest import CONFIGS
 from typer.testing import CliRunner
 
+import ocmsweep as ocm
 from ocmsweep.cli import app
 from ocmsweep.errors import DesignError
 from ocmsweep.suppression import runs as R
@@ -66,6 +66,20 @@ def test_json_layout_and_the_three_runs(simulated):
         assert cv["max_relative_change"] <= 0.01
     assert 0.785 < s["open_loop"]["flutter_mach"] < 0.795             # calibration target
     _check_the_three_runs(s, out)
+    _check_the_files_are_the_study(s)
+
+
+def _check_the_files_are_the_study(s):
+    """Both files open as the study the command computed: the runs file's summary is the
+    printed JSON; the analysis file is the study without runs."""
+    runs_h5, = [p for p in s["files"] if p.endswith("_suppression_runs.h5")]
+    analysis_h5, = [p for p in s["files"] if p.endswith("_suppression.h5")]
+    study, analysis = ocm.open(runs_h5), ocm.open(analysis_h5)
+    assert isinstance(study, ocm.SuppressionStudy) and study.simulated
+    assert study.summary()["runs"] == {k: v for k, v in s.items() if k != "files"}
+    assert not analysis.simulated and "runs" not in analysis.summary()
+    assert analysis.summary() == {k: v for k, v in study.summary().items() if k != "runs"}
+    assert study.converged is True
 
 
 def _check_the_three_runs(s, out):
@@ -74,14 +88,14 @@ def _check_the_three_runs(s, out):
     assert a["diverged"] and a["least_damped_elastic_pole"]["re"] > 0
     assert 38 < a["least_damped_elastic_pole"]["im"] < 41
     runs_h5, = [p for p in s["files"] if p.endswith("_suppression_runs.h5")]
-    with h5py.File(runs_h5) as f:
-        rate = f["tracking_only"].attrs["growth_rate"]
-        assert rate == pytest.approx(a["least_damped_elastic_pole"]["re"], abs=0.03)
-        # Eq. (33) on what reached the plant, in every run
-        for name in R.CASE_NAMES:
-            ua = np.degrees(f[name]["u_applied"][:, 1:])
-            assert np.abs(ua[:, 0]).max() <= 35 + 1e-9 and np.abs(ua[:, 1:]).max() <= 2 + 1e-9
-        assert f["adaptive"]["time"].attrs["units"] == "s"
+    ds = ocm.open(runs_h5).to_xarray()          # the file, through the one declaration
+    rate = ds.growth_rate.sel(run="tracking_only").item()
+    assert rate == pytest.approx(a["least_damped_elastic_pole"]["re"], abs=0.03)
+    # Eq. (33) on what reached the plant, in every run
+    for name in R.CASE_NAMES:
+        ua = np.degrees(ds.u_applied.sel(run=name).values[:, 1:])
+        assert np.abs(ua[:, 0]).max() <= 35 + 1e-9 and np.abs(ua[:, 1:]).max() <= 2 + 1e-9
+    assert ds.time.attrs["units"] == "s" and ds.has_history.all()
     # (b) Fig. 13: stable
     assert not b["diverged"] and b["least_damped_elastic_pole"]["re"] < 0
     assert b["accel_rms_last_15s"] < 1e-2 * a["accel_rms_last_15s"]

@@ -8,6 +8,7 @@ import yaml
 from conftest import CONFIGS
 from typer.testing import CliRunner
 
+import ocmsweep as ocm
 from ocmsweep.cli import app
 
 runner = CliRunner()
@@ -37,7 +38,10 @@ def test_shipped_config_json(tmp_path):
     # Independent per-point eigenvalues on the nu_x axis agree with the exact interval.
     nu, alpha = np.array(s["nu_x"]), np.array(s["spectral_abscissa"])
     np.testing.assert_array_equal(alpha < 0, nu > lo)
-    assert (tmp_path / "gtm_suppression_suppression.h5").exists()
+    # the written file is the study: ocm.open gives back the printed JSON
+    study = ocm.open(tmp_path / "gtm_suppression_suppression.h5")
+    assert study.summary() == {k: v for k, v in s.items() if k != "files"}
+    assert not study.simulated and study.nu_x_stable == [(lo, np.inf)]
 
 
 @pytest.mark.parametrize("change, key", [
