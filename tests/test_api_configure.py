@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import inspect
 from pathlib import Path
+from types import SimpleNamespace
 
 import control as ct
 import numpy as np
@@ -164,7 +165,8 @@ def test_flutter_suppression_model_forms_build_the_yaml_config(monkeypatch):
     from ocmsweep.workflows import suppression
     seen = []
     monkeypatch.setattr(suppression, "flutter_suppression",
-                        lambda *, config, **kw: seen.append(config))
+                        lambda *, config, **kw: seen.append(config)
+                        or SimpleNamespace(result=None))
     ref = load_config(CONFIGS / "gtm_suppression.yaml")
     params = ref.model.parameters
     ocm.flutter_suppression(ocm.models.gtm_like(**{k: params[k] for k in

@@ -126,3 +126,34 @@ def test_model_export_without_a_design(tmp_path):
                               "--out", str(tmp_path / "x")])
     assert res.exit_code == 2 and res.stderr.startswith("error: model.B:")
     assert not (tmp_path / "x" / "goland_models.mat").exists()
+
+
+def test_model_export_returns_what_it_wrote(tmp_path):
+    """``ocm.model_export`` returns a ``ModelExport``: the file (also usable as a path), its
+    variables as the file's own index lists them, the models with their signal names, and the
+    same variables again through ``save``/``to_mat``; the design is the textbook one."""
+    import control as ct
+    import ocmsweep as ocm
+    from ocmsweep.errors import ConfigError
+    g = ct.ss(A, B, C, 0, inputs=["aileron"], outputs=["roll"], states=["p", "phi"])
+    e = ocm.model_export(g, perturbation={"delta_A": 0.05}, fmt="npz", out_dir=tmp_path)
+    assert isinstance(e, ocm.ModelExport) and e.path == tmp_path / "model_models.npz"
+    z = np.load(e)                                                   # os.PathLike
+    assert sorted(z.files) == list(e.variables)
+    np.testing.assert_array_equal(z["plant_A"], 1.05 * A)           # (1 + delta_A) A_c
+    np.testing.assert_allclose(e.design["design_K_lqr"], _reference_design()["design_K_lqr"],
+                               rtol=1e-9)
+    s = e.summary()
+    assert s["format"] == "npz" and s["design"] and s["note"] is None
+    assert s["plant"]["input_names"] == ["aileron"] and s["model"]["state_names"] == ["p", "phi"]
+    assert (s["plant"]["n_states"], s["plant"]["n_inputs"], s["plant"]["n_outputs"]) == (2, 1, 1)
+    text = repr(e)
+    assert text.startswith("ModelExport 'model'") and len(text.splitlines()) <= 15
+    assert "aileron" in text and "<li>" in e._repr_html_()
+    m = scipy.io.loadmat(e.to_mat(tmp_path / "copy.mat"))
+    np.testing.assert_array_equal(m["plant_A"], z["plant_A"])
+    assert {k for k in m if not k.startswith("__")} == set(z.files)
+    with pytest.raises(ConfigError, match="suffix"):
+        e.save(tmp_path / "copy.txt")
+    bare = ocm.model_export(g, fmt="mat", out_dir=tmp_path / "m")
+    assert bare.path.suffix == ".mat" and "design_K_lqr" in bare.variables

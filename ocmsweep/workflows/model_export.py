@@ -80,6 +80,13 @@ class ModelExport:
             ``model``/``plant``: ``n_states``, ``n_inputs``, ``n_outputs``, ``state_names``,
             ``input_names``, ``output_names`` (python-control's ``x[i]``, ``u[i]``, ``y[i]``
             where unnamed).
+
+        Examples
+        --------
+        >>> import tempfile
+        >>> e = model_export(config="configs/scalar.yaml", out_dir=tempfile.mkdtemp())
+        >>> e.summary()["model"]["state_names"], e.summary()["design"]
+        (['x[0]'], True)
         """
         def dims(nm):
             m = nm.model
@@ -107,6 +114,14 @@ class ModelExport:
         ------
         ConfigError
             An unknown suffix (key ``path``) or a file that cannot be written.
+
+        Examples
+        --------
+        >>> import tempfile, pathlib, numpy as np
+        >>> out = pathlib.Path(tempfile.mkdtemp())
+        >>> e = model_export(config="configs/scalar.yaml", out_dir=out)
+        >>> sorted(np.load(e.save(out / "copy.npz")).files) == sorted(e.variables)
+        True
         """
         path = Path(path)
         fmt = next((f for f, suf in _SUFFIX.items() if path.suffix.lower() == suf), None)
@@ -126,6 +141,19 @@ class ModelExport:
         Returns
         -------
         Path
+
+        Raises
+        ------
+        ConfigError
+            ``path`` does not end in ``.mat`` (key ``path``).
+
+        Examples
+        --------
+        >>> import tempfile, pathlib, scipy.io
+        >>> out = pathlib.Path(tempfile.mkdtemp())
+        >>> e = model_export(config="configs/scalar.yaml", fmt="npz", out_dir=out)
+        >>> scipy.io.loadmat(e.to_mat(out / "scalar.mat"))["plant_A"]
+        array([[1.]])
         """
         path = Path(path)
         if path.suffix.lower() != ".mat":
