@@ -73,8 +73,9 @@ def flutter_suppression(*, config, out_dir=OUT_DIR, write: bool = True,
     positions) and, on the ``suppression.nu_x`` axis, the spectral abscissa of A_cl∞.
 
     With ``simulate``: the three runs of Figs. 12-14 (``suppression.runs``,
-    :mod:`ocmsweep.suppression.runs`), written to ``<name>_suppression_runs.h5`` and
-    ``<name>_fig12_tracking_only.png`` … ``<name>_fig14_adaptive.png``.
+    :mod:`ocmsweep.suppression.runs`), written to ``<name>_suppression_runs.h5`` (with the
+    analysis: the whole study) and ``<name>_fig12_tracking_only.png`` …
+    ``<name>_fig14_adaptive.png``.
 
     Parameters
     ----------
@@ -101,12 +102,17 @@ def flutter_suppression(*, config, out_dir=OUT_DIR, write: bool = True,
     Returns
     -------
     SuppressionRun
-        ``summary``: ``nu_x`` and ``spectral_abscissa`` [1/s] of A_cl∞ on the ``nu_x`` axis,
-        the three least-damped ``elastic_poles_tracking_only`` and
-        ``elastic_poles_nominal_flutter_control`` [1/s, rad/s], ``nominal_abscissa`` and
-        ``reference_abscissa`` [1/s], ``nu_x_stable`` (exact stable intervals, ``None``
-        upper bound = +inf) and ``nu_x_boundaries``; ``h5_path``; with ``simulate`` also
-        ``runs``, ``runs_h5_path``, ``figures`` and ``cases``.
+        ``result`` (:class:`~ocmsweep.suppression.result.SuppressionResult`, declared in
+        :mod:`ocmsweep.io.suppression`; ``ocm.flutter_suppression`` wraps it in a
+        ``SuppressionStudy``); ``summary`` (made from that declaration): ``nu_x`` and
+        ``spectral_abscissa`` [1/s] of A_cl∞ on the ``nu_x`` axis, the three least-damped
+        ``elastic_poles_tracking_only`` and ``elastic_poles_nominal_flutter_control``
+        [1/s, rad/s], ``nominal_abscissa`` and ``reference_abscissa`` [1/s], ``nu_x_stable``
+        (exact stable intervals, ``None`` upper bound = +inf) and ``nu_x_boundaries``;
+        ``h5_path``; with ``simulate`` also ``runs``, ``runs_h5_path``, ``figures`` and
+        ``cases``.  ``<name>_suppression.h5`` holds the analysis,
+        ``<name>_suppression_runs.h5`` the analysis and the runs (both open with
+        :func:`ocmsweep.open`).
 
     Raises
     ------
