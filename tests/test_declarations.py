@@ -478,3 +478,28 @@ def test_suppression_plots_are_the_figures_of_figs_12_to_14():
     assert isinstance(_suppression_analysis(None).plot(), Figure)
     with pytest.raises(ValueError, match="simulate=True"):
         _suppression_analysis(None).plot("fig14")
+
+
+def test_suppression_runs_on_their_own_sample_times(tmp_path):
+    """Runs whose sample times differ (a t_final that is not a whole number of sample
+    intervals ends each run at its own last step) keep their own times: ``time`` over
+    (run, sample), NaN past ``n_samples``; the round trip gives each run its times back."""
+    from dataclasses import replace
+    res = _suppression_result()
+    c = res.runs.cases[2]
+    t = np.append(c.run.t, c.run.t[-1] + 0.004)               # one more sample, other end
+    longer = replace(c.run, t=t, **{k: np.concatenate([getattr(c.run, k),
+                                                         getattr(c.run, k)[-1:]])
+                                    for k in ("gamma", "gamma_c", "gamma_ref", "accel", "u_cmd",
+                                              "u_applied", "K_x_norm", "state_norm")})
+    res = replace(res, runs=replace(res.runs, cases=res.runs.cases[:2]
+                                    + (replace(c, run=longer),)))
+    study = ocm.SuppressionStudy(config=None, result=res)
+    ds = study.to_xarray()
+    assert ds.time.dims == ("run", "sample") and ds.accel.dims == ("run", "sample", "sensor")
+    assert ds.n_samples.values.tolist() == [7, 7, 8, 0, 0]
+    assert np.isnan(ds.time.sel(run="tracking_only").values[7])
+    back = ocm.open(study.save(tmp_path / "s.h5"))
+    assert back.to_xarray().identical(ds) and repr(back) == repr(study)
+    np.testing.assert_array_equal(back.cases["adaptive"].run.t, t)
+    np.testing.assert_array_equal(back.cases["tracking_only"].run.t, c.run.t)

@@ -1,9 +1,10 @@
 """The public Python API (re-exported by :mod:`ocmsweep`).
 
 :mod:`.studies` — ``region``, ``delay_margin``, ``simulate``, ``flutter`` (models in, typed
-results out); :mod:`.results` — the result classes with ``to_xarray``/``plot``/``save``;
+results out); :mod:`.results` — the result classes with ``to_xarray``/``plot``/``save``
+(:mod:`.suppression`: ``SuppressionStudy``);
 :mod:`.files` — ``open`` (the study of a result file); :mod:`.commands` — ``lyapunov``, ``verify``, ``transient``, ``flutter_suppression``,
-``model_export`` taking a config; :mod:`.configure` — keyword arguments → ``Config``.
+``model_export`` (a ``ModelExport``) taking a config; :mod:`.configure` — keyword arguments → ``Config``.
 """
 
 from .commands import ModelExport, flutter_suppression, lyapunov, model_export, transient, verify

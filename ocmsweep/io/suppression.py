@@ -21,7 +21,10 @@ Layout (one :class:`xarray.Dataset`, the root of the file):
   least-damped pole, ``growth_rate``, ``diverged``), the step check (``dt``, ``checked``,
   ``dt_check``, ``max_relative_change``, ``converged``, ``relative_change`` per ``metric``)
   and the time histories over ``time`` (``gamma``, ``gamma_c``, ``gamma_ref``, ``accel``
-  over ``sensor``, ``u_cmd``/``u_applied`` over ``input``, ``K_x_norm``, ``state_norm``);
+  over ``sensor``, ``u_cmd``/``u_applied`` over ``input``, ``K_x_norm``, ``state_norm``;
+  ``n_samples`` per run).  Where the runs do not share their sample times (a ``t_final``
+  that is not a whole number of sample intervals) the histories are over ``sample`` and
+  ``time`` is a coordinate over (``run``, ``sample``), NaN past ``n_samples``;
 * with a transient map: ``map_accel_rms`` over (``map_gamma_scale``, ``map_nu_x``).
 
 Flags instead of sentinels: ``run_done`` (False: a reading not run, the reason in
@@ -159,25 +162,29 @@ def _rows(runs: SuppressionRuns):
     return rows
 
 
-def _time_axis(cases) -> np.ndarray:
-    """The sample times the runs share (every run samples every ``sample_dt`` to
-    ``t_final``); a run's own times differ from them by rounding only (checked)."""
+def _time_axis(cases):
+    """``(dim, coordinate)`` of the histories: the index ``time`` the runs share (every run
+    samples every ``sample_dt`` up to ``t_final``; their own times differ by rounding only),
+    or, where they do not (a ``t_final`` that is not a whole number of sample intervals ends
+    each run at its own last step), the index ``sample`` with ``time`` over (run, sample)."""
     ts = [c.run.t for c in cases if c is not None and c.run is not None]
-    if not ts:
-        return np.zeros(0)
-    t = np.asarray(ts[0], dtype=float)
-    for other in ts[1:]:
-        if other.shape != t.shape or not np.allclose(other, t, rtol=0, atol=1e-9):
-            raise ValueError("the runs do not share their sample times (same sample_dt and "
-                             "t_final expected)")
-    return t
+    first = np.asarray(ts[0], dtype=float) if ts else np.zeros(0)
+    if all(t.shape == first.shape and np.allclose(t, first, rtol=0, atol=1e-9) for t in ts):
+        return "time", _V("time", ("time",), first, "s", "time", "sample time of the histories")
+    k = max(t.size for t in ts)
+    T = np.full((len(cases), k), np.nan)
+    for i, c in enumerate(cases):
+        if c is not None and c.run is not None:
+            T[i, :c.run.t.size] = c.run.t
+    return "sample", _V("time", ("run", "sample"), T, "s", "time",
+                        "sample time of the histories of each run (NaN past n_samples)")
 
 
 def _run_vars(runs: SuppressionRuns):
     rows = _rows(runs)
     cases = [c for _, _, _, c, _ in rows]
-    t = _time_axis(cases)
-    k = t.size
+    tdim, tvar = _time_axis(cases)
+    k = tvar.values.shape[-1]
     hist = [c is not None and c.run is not None for c in cases]
     first = next(c.run for c, h in zip(cases, hist) if h) if any(hist) else None
     m = first.u_cmd.shape[1] if first is not None else len(INPUT_NAMES)
@@ -196,7 +203,8 @@ def _run_vars(runs: SuppressionRuns):
         out = np.full((n, k) + tuple(tail), np.nan)
         for i, (c, h) in enumerate(zip(cases, hist)):
             if h:
-                out[i] = f(c.run)
+                v = f(c.run)
+                out[i, :len(v)] = v
         return out
 
     conv = [c.convergence if c is not None else None for c in cases]
@@ -222,7 +230,9 @@ def _run_vars(runs: SuppressionRuns):
            "the three runs of Figs. 12-14)"),
         _V("metric", ("metric",), np.array(metric_names, dtype=object), "1", "metric",
            "a reported metric compared under step refinement"),
-        _V("time", ("time",), t, "s", "time", "sample time of the histories"),
+        *([_V("sample", ("sample",), np.arange(k), "1", "sample",
+              "index of a sample of the histories")] if tdim == "sample" else []),
+        tvar,
         _V("input", ("input",), np.array(inputs, dtype=object), "1", "plant input",
            "elevator and the Eq. (33) flap channels u_1, delta_2..delta_4"),
         _V("sensor", ("sensor",), np.array(sensors, dtype=object), "1", "accelerometer",
@@ -238,6 +248,9 @@ def _run_vars(runs: SuppressionRuns):
               ("not_run", "run")),
         _V("skip_reason", ("run",), np.array([r[4] for r in rows], dtype=object), "1",
            "skip reason", "why the run was not made (empty where it was)"),
+        _V("n_samples", ("run",), np.array([c.run.t.size if h else 0
+                                            for c, h in zip(cases, hist)], dtype=np.int64),
+           "1", "samples", "number of samples of the run's histories"),
         _bool("has_history", ["run"], hist, "has history",
               "False where there is no time history (the run became non-finite, or was not "
               "made); its histories are NaN", ("no_history", "history")),
@@ -293,21 +306,21 @@ def _run_vars(runs: SuppressionRuns):
            "open-loop pair real part", "the plant's least-damped elastic pole"),
         _V("open_loop_pair_im", (), np.float64(complex(runs.unstable_pair).imag), "rad/s",
            "open-loop pair imaginary part", "its imaginary part"),
-        _V("gamma", ("run", "time"), series(lambda r: r.gamma), "rad", "flight path angle",
+        _V("gamma", ("run", tdim), series(lambda r: r.gamma), "rad", "flight path angle",
            "plant flight path angle gamma"),
-        _V("gamma_c", ("run", "time"), series(lambda r: r.gamma_c), "rad", "command",
+        _V("gamma_c", ("run", tdim), series(lambda r: r.gamma_c), "rad", "command",
            "commanded gamma (the doublet)"),
-        _V("gamma_ref", ("run", "time"), series(lambda r: r.gamma_ref), "rad",
+        _V("gamma_ref", ("run", tdim), series(lambda r: r.gamma_ref), "rad",
            "reference-model gamma", "gamma of the reference model (Section V.B)"),
-        _V("accel", ("run", "time", "sensor"), series(lambda r: r.accel, (s,)), "m/s^2",
+        _V("accel", ("run", tdim, "sensor"), series(lambda r: r.accel, (s,)), "m/s^2",
            "vertical acceleration", "accelerometers of the true plant (applied input)"),
-        _V("u_cmd", ("run", "time", "input"), series(lambda r: r.u_cmd, (m,)), "rad",
+        _V("u_cmd", ("run", tdim, "input"), series(lambda r: r.u_cmd, (m,)), "rad",
            "commanded input", "Eq. (33) channels, before the limits"),
-        _V("u_applied", ("run", "time", "input"), series(lambda r: r.u_applied, (m,)), "rad",
+        _V("u_applied", ("run", tdim, "input"), series(lambda r: r.u_applied, (m,)), "rad",
            "applied input", "Eq. (33) channels after the limits (what reaches the plant)"),
-        _V("K_x_norm", ("run", "time"), series(lambda r: r.K_x_norm), "1", "||K_x||_F",
+        _V("K_x_norm", ("run", tdim), series(lambda r: r.K_x_norm), "1", "||K_x||_F",
            "Frobenius norm of the adaptive gain K_x (Eq. 47)"),
-        _V("state_norm", ("run", "time"), series(lambda r: r.state_norm), "1", "state norm",
+        _V("state_norm", ("run", tdim), series(lambda r: r.state_norm), "1", "state norm",
            "||[x; x_int; x_hat; x_ref]||_2"),
         _V("max_abs_command", ("run", "input"), umax, "rad", "max |command|",
            "largest |u_cmd| per input over every step"),
@@ -432,13 +445,14 @@ def _runs_from_data(d: ResultData) -> SuppressionRuns:
 
     rtol = float(d.attrs.get("convergence_rtol", CONVERGENCE_RTOL))
     metric_names = [str(x) for x in d["metric"]]
-    t = np.asarray(d["time"], dtype=float)
+    T = np.asarray(d["time"], dtype=float)
     col = {name: np.asarray(d[name]) for name in (
         "run_done", "has_history", "diverged", "accel_rms", "max_flap_command",
         "saturated_fraction", "least_damped_pole_re", "least_damped_pole_im", "gain_drift",
         "growth_rate", "dt", "checked", "dt_check", "max_relative_change", "converged",
         "relative_change", "gamma", "gamma_c", "gamma_ref", "accel", "u_cmd", "u_applied",
-        "K_x_norm", "state_norm", "max_abs_command", "K_x_final", "engine_stats")}
+        "K_x_norm", "state_norm", "max_abs_command", "K_x_final", "engine_stats",
+        "n_samples")}
 
     def case(i, name):
         if not bool(col["run_done"][i]):
@@ -446,15 +460,14 @@ def _runs_from_data(d: ResultData) -> SuppressionRuns:
         run = None
         if bool(col["has_history"][i]):
             stats = json.loads(str(col["engine_stats"][i]) or "{}")
+            k = int(col["n_samples"][i])
+            t = (T if T.ndim == 1 else T[i])[:k]
+            h = lambda name: col[name][i][:k].astype(float)        # noqa: E731
             run = AdaptiveRun(
-                t=t.copy(), gamma=col["gamma"][i].astype(float),
-                gamma_c=col["gamma_c"][i].astype(float),
-                gamma_ref=col["gamma_ref"][i].astype(float),
-                accel=col["accel"][i].astype(float), u_cmd=col["u_cmd"][i].astype(float),
-                u_applied=col["u_applied"][i].astype(float),
-                K_x_norm=col["K_x_norm"][i].astype(float),
-                K_x=col["K_x_final"][i].astype(float),
-                state_norm=col["state_norm"][i].astype(float), z=np.zeros((t.size, 0)),
+                t=t.copy(), gamma=h("gamma"), gamma_c=h("gamma_c"), gamma_ref=h("gamma_ref"),
+                accel=h("accel"), u_cmd=h("u_cmd"), u_applied=h("u_applied"),
+                K_x_norm=h("K_x_norm"), K_x=col["K_x_final"][i].astype(float),
+                state_norm=h("state_norm"), z=np.zeros((t.size, 0)),
                 dt=float(col["dt"][i]), stats=stats if isinstance(stats, dict) else {},
                 u_cmd_abs_max=col["max_abs_command"][i].astype(float))
         conv = None
