@@ -11,7 +11,6 @@ model forms of :func:`ocmsweep.region` (python-control ``StateSpace``,
 from __future__ import annotations
 
 import os
-from pathlib import Path
 from typing import Callable, Optional
 
 from ..defaults import API_JOBS, JOBS, OUT_DIR

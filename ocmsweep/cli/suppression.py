@@ -26,8 +26,10 @@ def flutter_suppression_cli(config: ConfigArg, out: OutOpt = OUT, json_out: Json
     """Sections IV.B-V on gtm_like: tracking + flutter LQG, and the exact stable ν_x set of OCM.
 
     The config needs model/plant builtin: gtm_like and a suppression section.  Writes
-    NAME_suppression.h5; with --simulate also NAME_suppression_runs.h5 and the figures
-    NAME_fig12_tracking_only.png, NAME_fig13_nominal_flutter.png, NAME_fig14_adaptive.png.
+    NAME_suppression.h5 (the analysis); with --simulate also NAME_suppression_runs.h5 (the
+    analysis and the runs) and the figures NAME_fig12_tracking_only.png,
+    NAME_fig13_nominal_flutter.png, NAME_fig14_adaptive.png.  Both files open with
+    ocm.open(path) as a SuppressionStudy.
     \f
     Calls :func:`ocmsweep.workflows.suppression.flutter_suppression` and prints
     :func:`~ocmsweep.workflows.suppression.suppression_tables` of its summary; with

@@ -44,7 +44,7 @@ import numpy as np
 
 from ..core.convergence import CONVERGENCE_RTOL, Convergence
 from ..suppression.result import SuppressionAnalysis, SuppressionResult, SuppressionRuns
-from ..suppression.runs import CASE_NAMES, CaseResult, TransientMap
+from ..suppression.runs import CaseResult, TransientMap
 from .declarations import BOUND_LABELS, common_attrs
 from .variables import ResultData, Variable
 
