@@ -192,8 +192,8 @@ def _run_vars(runs: SuppressionRuns):
     shape_K = first.K_x.shape if first is not None else (m - 1, 0)
     inputs = INPUT_NAMES if m == len(INPUT_NAMES) else tuple(f"u[{i}]" for i in range(m))
     sensors = SENSOR_NAMES if s == len(SENSOR_NAMES) else tuple(f"a[{i}]" for i in range(s))
-    metric_names = list(next((c for c in cases if c is not None),
-                             CaseResult("", None, False, 0.0, 0.0, 0.0, 0j, None, 0.0)).metrics())
+    present = [c for c in cases if c is not None]
+    metric_names = list(present[0].metrics()) if present else []
     n = len(rows)
 
     def per(f, dtype=float, fill=np.nan):
@@ -498,22 +498,24 @@ def _runs_from_data(d: ResultData) -> SuppressionRuns:
             readings.append((reading, c, reasons[i] or None))
         else:
             cases.append(c)
-    tmap = None
-    if "map_accel_rms" in d:
-        status = np.asarray(d["map_status"])
-        tmap = TransientMap(
-            gamma_scale=np.asarray(d["map_gamma_scale"], dtype=float),
-            nu_x=np.asarray(d["map_nu_x"], dtype=float),
-            accel_rms=np.asarray(d["map_accel_rms"], dtype=float), diverged=status == 1,
-            reference_rms=float(d["map_reference_rms"]),
-            converged=np.asarray(d["map_converged"], dtype=bool)
-            if bool(d["map_checked"]) else None)
+    tmap = _map_from_data(d) if "map_accel_rms" in d else None
     found = bool(d["open_loop_flutter_found"])
     return SuppressionRuns(
         flutter_mach=float(d["open_loop_flutter_mach"]) if found else None,
         unstable_pair=complex(float(d["open_loop_pair_re"]), float(d["open_loop_pair_im"])),
         cases=tuple(cases), window=float(d["window"]), readings=tuple(readings),
         transient_map=tmap)
+
+
+def _map_from_data(d: ResultData) -> TransientMap:
+    status = np.asarray(d["map_status"])
+    return TransientMap(
+        gamma_scale=np.asarray(d["map_gamma_scale"], dtype=float),
+        nu_x=np.asarray(d["map_nu_x"], dtype=float),
+        accel_rms=np.asarray(d["map_accel_rms"], dtype=float), diverged=status == 1,
+        reference_rms=float(d["map_reference_rms"]),
+        converged=np.asarray(d["map_converged"], dtype=bool) if bool(d["map_checked"])
+        else None)
 
 
 # ---- summary (the JSON of ``ocmsweep flutter-suppression``) -----------------------------
@@ -610,7 +612,7 @@ def _runs_summary(d: ResultData) -> dict:
     if readings:
         out["readings"] = readings
     if "map_accel_rms" in d:
-        tm = _runs_from_data(d).transient_map
+        tm = _map_from_data(d)
         g, nu, ratio = tm.best
         out["transient_map"] = {
             "gamma_scale": tm.gamma_scale.tolist(), "nu_x": tm.nu_x.tolist(),
