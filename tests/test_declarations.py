@@ -459,6 +459,9 @@ def test_summary_rows_are_the_declared_values(saved):
     name, study, path = saved
     if name == "lyapunov":
         pytest.skip("the lyapunov summary has its own form (docs/json/lyapunov.schema.json)")
+    if name.startswith("suppression"):
+        pytest.skip("read off io/suppression.py's declaration: "
+                    "test_suppression_flags_and_values_of_the_declaration")
     with xr.open_dataset(path, engine="h5netcdf") as ds:
         ds = ds.load()
     rows, dims, keys = _summary_rows(name, study, ds)
@@ -509,6 +512,8 @@ def test_every_table_column_is_a_declared_variable(saved):
     name, study, path = saved
     if name == "lyapunov":
         pytest.skip("the lyapunov table has its own form")
+    if name.startswith("suppression"):
+        pytest.skip("test_suppression_tables_are_the_declared_variables")
     table, axes = _tables(name, study)
     with xr.open_dataset(path, engine="h5netcdf") as ds:
         for c in table.columns:
