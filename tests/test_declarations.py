@@ -29,6 +29,7 @@ xr = pytest.importorskip("xarray")
 A, B, C = [[1, 2], [1, 0.5]], [[1], [0]], [[0, 1]]
 PERT = dict(delta_A=0.05, delta_B=-0.05, delta_C=-0.05)
 NU_CRIT = 1.17674338
+TUNE_BOX = {"delta_A": [0.0, 0.05], "delta_B": [-0.05, 0.0], "delta_C": -0.05}
 
 
 @pytest.fixture(scope="module")
@@ -104,7 +105,21 @@ def _transient(model):
     return ocm.transient(cfg)
 
 
-STUDIES = {"delay_grid": _delay_grid, "delay_no_ky": _delay_no_ky, "transient": _transient, "region": _region, "region_1d": _region_1d, "delay": _delay, "lyapunov": _lyapunov,
+def _tune(model):
+    """The Fig. 5 corner box (robust end: the exact boundary 1.17674), a requirement and a
+    check in time at the recommendation."""
+    return ocm.tune(model, perturbations=TUNE_BOX, nu=[0.05, 0.2, 0.9, 1.5],
+                    require={"delay_margin": 0.05}, search={"audit": 4},
+                    check={"gamma_x": 1e4, "gamma_y": 1e4, "x0": [10.0, -1.0], "t_final": 1.0})
+
+
+def _tune_empty(model):
+    """A fixed nu_y and a box no candidate survives: no recommendation, no check."""
+    return ocm.tune(model, perturbations={"delta_A": [0.0, 0.3], "delta_C": -0.05},
+                    nu=[0.3, 1.0], nu_y=2.0, search={"audit": 4})
+
+
+STUDIES = {"tune": _tune, "tune_empty": _tune_empty, "delay_grid": _delay_grid, "delay_no_ky": _delay_no_ky, "transient": _transient, "region": _region, "region_1d": _region_1d, "delay": _delay, "lyapunov": _lyapunov,
            "simulation": _simulation, "wing": _wing, "aircraft": _aircraft}
 
 
@@ -336,3 +351,71 @@ def test_signal_names_from_python_control_reach_the_file_and_xarray(tmp_path):
     plain = ocm.simulate(ct.ss(A, B, C, 0), nu=0.5, t_final=1.0, x0=[1.0, 0.0]).to_xarray()
     assert plain.input_name.values.tolist() == ["u[0]"]
     assert plain.model_state_name.values.tolist() == ["x[0]", "x[1]"]
+
+
+def test_tune_table_columns_are_declared_variables_with_the_files_values(model, tmp_path):
+    """The candidate table (CLI, CSV, repr) has the declared columns, labels and the file's
+    values; the recommendation table and the summary's best are the file's scalars."""
+    from ocmsweep.io.declarations_tune import TUNE_COLUMNS, TUNE_LABELS
+    from ocmsweep.workflows.tune import tune_tables
+    study = _tune(model)
+    tables, _ = tune_tables(study.result)
+    cand = tables[1]
+    assert [c.csv for c in cand.columns] == list(TUNE_COLUMNS)
+    assert [c.header for c in cand.columns] == [TUNE_LABELS[n] for n in TUNE_COLUMNS]
+    with xr.open_dataset(study.save(tmp_path / "t.h5"), engine="h5netcdf") as disk:
+        for j, name in enumerate(TUNE_COLUMNS):
+            np.testing.assert_array_equal([row[j] for row in cand.rows], disk[name].values,
+                                          err_msg=name)
+        best = study.summary()["best"]
+        assert best["nu"] == disk["best_nu"].item() == study.best.nu
+        assert best["delay_margin"] == disk["best_delay_margin"].item()
+        assert disk["has_best"].item() and disk["has_verification"].item()
+
+
+def test_tune_flags_instead_of_sentinels(model):
+    """``worst_delay_margin_status`` says which candidates have no robust t_d; independent
+    check: each of those is unstable (max Re λ(A_cl∞) ≥ 0, Eq. 18) at the Fig. 5 corner of
+    the box, the plant that sets the robust end 1.17674, and each finite one is stable there."""
+    from ocmsweep.core.ocm import asymptotic_closed_loop
+    from ocmsweep.sweeps.tune import build_tune_task
+    study = _tune(model)
+    ds = study.to_xarray()
+    meanings = str(ds["worst_delay_margin_status"].attrs["flag_meanings"]).split()
+    assert meanings == ["finite", "not_robustly_stable", "delay_independent"]
+    status = ds["worst_delay_margin_status"].values
+    assert np.array_equal(status == 1, ~ds["robust_stable"].values)
+    assert np.all(np.isfinite(ds["worst_delay_margin"].values[status == 0]))
+    # worst_tracking is masked by robust_stable: finite exactly where robustly stable
+    assert np.array_equal(np.isfinite(ds["worst_tracking"].values), ds["robust_stable"].values)
+    problem, _, _ = build_tune_task(study.config)
+    cl = asymptotic_closed_loop(problem.design,
+                                ocm.perturb(problem.plant_base, **PERT))
+    for nu, st in zip(ds["nu"].values, status):
+        s = 2.0 / nu                                    # s = 1/nu_x + 1/nu_y on the diagonal
+        alpha = np.linalg.eigvals(cl.F_0 - s * cl.U @ cl.Vt).real.max()   # A_ref is Hurwitz
+        assert (alpha >= 0) == (st == 1) == (nu > NU_CRIT), nu
+    assert ds["boundary_nu"].item() == pytest.approx(NU_CRIT, abs=1e-7)
+    assert ds["boundary_stage_found"].values.all()
+    empty = _tune_empty(model).to_xarray()
+    assert not empty["has_best"].item() and not empty["robust_stable"].values.any()
+    assert empty.sizes["boundary"] == 0 and empty["n_robust_nu"].item() == 0
+    assert empty.attrs["nu_y"] == 2.0 and "requirement_delay_margin" not in empty.attrs
+
+
+def test_open_reads_the_cli_tune_file(tmp_path):
+    """``ocmsweep tune`` writes NAME_tune.h5; ``ocm.open`` gives the study whose summary is
+    the CLI's JSON."""
+    import yaml
+    cfg = {"name": "tiny", "model": {"A": A, "B": B, "C": C},
+           "tune": {"perturbations": TUNE_BOX, "nu": [0.2, 0.9], "search": {"audit": 4}}}
+    path = tmp_path / "tiny.yaml"
+    path.write_text(yaml.safe_dump(cfg))
+    res = CliRunner().invoke(app, ["tune", str(path), "--out", str(tmp_path), "--json",
+                                   "--jobs", "1", "--no-plot", "--no-progress"])
+    assert res.exit_code == 0, res.output
+    cli = json.loads(res.stdout)
+    cli.pop("files")
+    study = ocm.open(tmp_path / "tiny_tune.h5")
+    assert isinstance(study, ocm.TuneStudy) and study.summary() == cli
+    assert study.config.tune.nu == [0.2, 0.9]

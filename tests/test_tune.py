@@ -140,7 +140,7 @@ def test_verification_simulates_the_recommendation(tmp_path):
     # finite Gamma approaches the Gamma -> inf prediction: growth near max Re lambda
     assert v.growth_rate < 0 and v.predicted_abscissa < 0
     with h5py.File(run.h5_path) as f:
-        assert f.attrs["verification_verdict"] == "agrees"
+        assert f["verification_agrees"][()] == 1 and f["has_verification"][()] == 1
         assert f["worst_delay_margin"].attrs["units"] == "s"
         assert f["nu"].attrs["long_name"] == "nu"
         assert json.loads(f.attrs["summary_json"])["best"]["nu"] == run.summary["best"]["nu"]

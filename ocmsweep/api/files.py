@@ -8,16 +8,17 @@ from ..errors import ConfigError
 from ..io.results_file import read_result
 from .results import (DelayStudy, FlutterStudy, LyapunovStudy, RegionStudy, SimulationCases,
                       SimulationStudy, TransientStudy)
+from .tune import TuneStudy
 
 __all__ = ["open"]
 
 _STUDIES = {"region": RegionStudy, "delay_margin": DelayStudy, "flutter": FlutterStudy,
-            "transient": TransientStudy}
+            "transient": TransientStudy, "tune": TuneStudy}
 
 
 def open(path):                          # noqa: A001  (ocm.open, like xarray.open_dataset)
     """The study (``RegionStudy``, ``DelayStudy``, ``FlutterStudy``, ``SimulationStudy``,
-    ``TransientStudy``, ``LyapunovStudy``) stored in a result file that ``save()`` or the CLI
+    ``TransientStudy``, ``LyapunovStudy``, ``TuneStudy``) stored in a result file that ``save()`` or the CLI
     wrote.
 
     The file is read with h5py only (numbers and UTF-8 text; nothing is unpickled or
@@ -29,13 +30,13 @@ def open(path):                          # noqa: A001  (ocm.open, like xarray.op
     ----------
     path : str or Path
         An HDF5 result file (``region``, ``delay-margin``, ``flutter``, ``transient``,
-        ``simulate``; a
+        ``tune``, ``simulate``; a
         ``simulate`` file with several cases gives a :class:`SimulationCases`).
 
     Returns
     -------
     Study
-        ``config`` is ``None`` for a region, delay or flutter file whose stored config no
+        ``config`` is ``None`` for a region, delay, flutter, transient or tune file whose stored config no
         longer validates (e.g. its model file moved); the numbers are still the file's.
 
     Raises

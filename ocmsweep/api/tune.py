@@ -2,7 +2,9 @@
 
 Builds the config a YAML ``tune:`` section would give and runs
 :func:`ocmsweep.sweeps.tune.run_tune`, the computation ``ocmsweep tune`` runs, so the numbers
-are the CLI's.  Nothing is written unless you call ``.save(path)``.
+are the CLI's.  Nothing is written unless you call ``.save(path)``.  The result is a
+:class:`TuneStudy`, a :class:`~ocmsweep.api.results.Study` like the others (``to_xarray``,
+``plot``, ``save``, ``summary``, ``to_mat``; ``ocm.open`` reads its file back).
 """
 
 from __future__ import annotations
@@ -19,18 +21,20 @@ from ..config.tune import check_tune_size
 from ..sweeps.engine import Backend
 from ..sweeps.tune import TuneResult, run_tune
 from .configure import coerce_config, design_section, suggest_keywords
+from .results import Study
 
 __all__ = ["tune", "TuneStudy"]
 
 
-@dataclass(frozen=True)
-class TuneStudy:
+@dataclass(frozen=True, repr=False)
+class TuneStudy(Study):
     """Robust choice of ν over a perturbation box (see :func:`tune`).
 
     Attributes
     ----------
-    config : Config
-        The validated config that was run.
+    config : Config or None
+        The validated config that was run (``None`` for a study read by ``ocm.open`` whose
+        stored config no longer validates).
     result : TuneResult
         The full result (candidates, robust set and its search record, recommendation).
 
@@ -71,6 +75,31 @@ class TuneStudy:
     def tracking(self) -> np.ndarray:
         """Worst-case relative H2 tracking error per candidate (inf outside the robust set)."""
         return self.result.array("tracking")
+
+    def data(self):
+        """The declared variables (:func:`ocmsweep.io.declarations_tune.tune_data`).
+
+        Over ``nu`` (the candidates) ``robust_stable``, ``worst_delay_margin`` [s] with
+        ``worst_delay_margin_status``, ``worst_tracking``, ``tracking_nominal``, ``pareto``,
+        the worst ``δ`` over (``nu``, ``perturbation``); the box; the robust set
+        (``robust_nu_stable`` over ``interval``, ``bound``) and its ends (``boundary_*``);
+        the recommendation ``best_*`` and the check ``verification_*`` as scalars with the
+        flags ``has_best``, ``has_verification``.
+
+        Examples
+        --------
+        >>> import ocmsweep as ocm
+        >>> t = ocm.tune(([[1, 2], [1, 0.5]], [[1], [0]], [[0, 1]]),
+        ...              perturbations={"delta_A": [0.0, 0.1], "delta_C": -0.05},
+        ...              nu=[0.1, 2.0], search={"audit": 4})
+        >>> ds = t.to_xarray()                   # robustly stable below nu = 1.334
+        >>> ds["worst_delay_margin"].dims, ds["robust_stable"].values.tolist()
+        (('nu',), [True, False])
+        >>> str(ds["worst_delay_margin_status"].attrs["flag_meanings"])
+        'finite not_robustly_stable delay_independent'
+        """
+        from ..io.declarations_tune import tune_data
+        return tune_data(self.result)
 
     def summary(self) -> dict:
         """The ``--json`` summary of ``ocmsweep tune`` (docs/json/tune.schema.json).
@@ -131,6 +160,26 @@ class TuneStudy:
         """
         from ..io.tune import write_tune
         return write_tune(self.result, path, summary=self.summary())
+
+    def _headline(self):
+        from ..io.tables import fmt_interval, table_text
+        from ..workflows.tune import tune_tables
+        r, s = self.result, self.summary()
+        n = len(r.candidates)
+        axes = ", ".join(r.box.names) or "none free"
+        robust = " ∪ ".join(fmt_interval(iv) for iv in s["robust_nu_stable"]) or "empty"
+        b = s["best"]
+        best = ("no recommendation" if b is None else
+                f"recommended ν = {b['nu']:.6g}: worst t_d "
+                f"{'∞' if b['delay_margin'] is None else format(b['delay_margin'], '.4g')} s, "
+                f"worst tracking "
+                f"{'∞' if b['tracking'] is None else format(b['tracking'], '.4g')}")
+        title = (f"TuneStudy {r.name!r}: ν robust over a box of {r.box.k} perturbation "
+                 f"axes ({axes}), {n} candidate{'s' * (n != 1)}\n"
+                 f"  robust stable ν ∈ {robust}; {best}")
+        tables, _ = tune_tables(r, limit=8)
+        headers, rows = table_text(tables[1])
+        return title, headers, rows
 
 
 @suggest_keywords

@@ -12,12 +12,14 @@ from ..defaults import JOBS, OUT_DIR
 from ..config.spec import Config, load_config
 from ..config.tune import check_tune_size
 from ..io.hdf5 import check_targets, ensure_out_dir
-from ..io.jsonenc import intervals, optional, upper
+from ..io.declarations_tune import TUNE_COLUMNS, tune_data
+from ..io.jsonenc import intervals, number, optional, upper
 from ..io.tune import write_tune
+from ..io.variables import ResultData
 from ..sweeps.engine import Backend
 from ..sweeps.tune import TuneResult, build_tune_task, run_tune
 
-__all__ = ["TuneRun", "tune", "tune_summary", "certification_text"]
+__all__ = ["TuneRun", "tune", "tune_summary", "summary_from_data", "tune_tables"]
 
 
 @dataclass(frozen=True)
@@ -120,10 +122,11 @@ def tune(*, config, out_dir=OUT_DIR, jobs: int = JOBS, plot: bool = True, write:
 def tune_summary(result: TuneResult) -> dict:
     """JSON-ready (encoding :mod:`ocmsweep.io.jsonenc`, schema docs/json/tune.schema.json).
 
-    The keys ``name``, ``robust_nu_stable``, ``boundaries``, ``best``,
-    ``pareto``, ``verification``, ``objective``, ``mode``, ``nu_y``,
-    ``requirement`` and ``certification``.  ``null`` is +∞ for upper ends, delay margins
-    (stable for every delay) and tracking (unstable).
+    Read from the declared variables (:func:`ocmsweep.io.declarations_tune.tune_data`), the
+    same the HDF5 file and ``to_xarray()`` hold.  The keys ``name``, ``robust_nu_stable``,
+    ``boundaries``, ``best``, ``pareto``, ``verification``, ``objective``, ``mode``,
+    ``nu_y``, ``requirement`` and ``certification``.  ``null`` is +∞ for upper ends, delay
+    margins (stable for every delay) and tracking (unstable).
 
     Parameters
     ----------
@@ -147,112 +150,214 @@ def tune_summary(result: TuneResult) -> dict:
     >>> [(round(p["nu"], 3), p["recommended"]) for p in s["pareto"]], s["verification"]
     ([(0.1, False), (1.0, False), (1.067, True)], None)
     """
-    r = result
-    keys = r.delta_keys
-
-    def dl(d):
-        return {k: float(d[k]) for k in keys}
-
-    best = None
-    if r.best is not None:
-        b = r.best
-        best = {"nu": float(b.nu), "delay_margin": upper(b.delay_margin),
-                "worst_delta": dl(b.worst_delta), "tracking": upper(b.tracking),
-                "tracking_worst_delta": dl(b.tracking_delta), "refined": b.refined,
-                "worst_abscissa": optional(b.worst_abscissa),
-                "abscissa_worst_delta": dl(b.abscissa_delta) if b.abscissa_delta else None,
-                "boundary_ratio": upper(b.boundary_ratio)}
-    ver = None
-    if r.verification is not None:
-        v = r.verification
-        ver = {"nu": float(v.nu), "worst_delta": dl(v.worst_delta),
-               "growth_rate": optional(v.growth_rate), "diverged": v.diverged,
-               "tau": float(v.tau), "predicted_abscissa": optional(v.predicted_abscissa),
-               "predicted_stable": v.predicted_stable, "measured_stable": v.measured_stable,
-               "verdict": v.verdict, "t_final": float(v.t_final)}
-    q = r.requirement
-    return {
-        "name": r.name,
-        "robust_nu_stable": intervals(r.robust_nu),
-        "boundaries": [{"nu": float(x.nu), "worst_delta": dl(x.worst_delta), "side": x.side,
-                        "s": float(x.s), "source": x.source,
-                        "nu_vertices": optional(x.nu_vertices),
-                        "nu_coarse_grid": optional(x.nu_coarse_grid),
-                        "nu_grid": optional(x.nu_grid)} for x in r.boundaries],
-        "best": best,
-        "pareto": _pareto_points(r),
-        "verification": ver,
-        "verification_note": r.verification_note or None,
-        "objective": r.objective, "mode": r.mode, "nu_y": optional(r.nu_y),
-        "requirement": {"delay_margin": optional(q.delay_margin),
-                        "tracking": optional(q.tracking), "satisfied": q.satisfied,
-                        "n_satisfying": q.n_satisfying, "message": q.message},
-        "certification": certification_text(r),
-    }
+    return summary_from_data(tune_data(result))
 
 
-def _pareto_points(r: TuneResult) -> list:
-    """The Pareto front with the recommendation on it (``recommended: true``), ascending ν."""
-    pts = [(float(r.candidates[i].nu), r.candidates[i].delay_margin, r.candidates[i].tracking)
-           for i in r.pareto]
-    b = r.best
-    if b is not None and np.isfinite(b.tracking) and not any(p[0] == b.nu for p in pts):
-        pts.append((float(b.nu), b.delay_margin, b.tracking))
-    pts.sort()
-    return [{"nu": nu, "delay_margin": upper(td), "tracking": upper(tr),
-             "recommended": b is not None and nu == float(b.nu)} for nu, td, tr in pts]
-
-
-def certification_text(result: TuneResult) -> dict:
-    """How the robust set was found, what is exact and what is sampled (docs/tune.md).
+def summary_from_data(d: ResultData) -> dict:
+    """The summary of :func:`tune_summary` from the declared variables of a tune run.
 
     Parameters
     ----------
-    result : TuneResult
+    d : ResultData
+        :func:`ocmsweep.io.declarations_tune.tune_data` of the run (or read from its file).
 
     Returns
     -------
     dict
-        ``method``, ``evaluations``, ``certified``, ``sampled``, ``denser_grid`` (one
-        sentence each) and ``audit_changed``.
+    """
+    a = d.attrs
+    names = [str(n) for n in d["perturbation"]]
+    keys = [n for n, f in zip(names, d["perturbation_reported"]) if f]
+
+    def dl(row):
+        return {k: float(row[names.index(k)]) for k in keys}
+
+    best = None
+    if bool(d["has_best"]):
+        ad = np.asarray(d["best_abscissa_worst_delta"])
+        best = {"nu": number(d["best_nu"]), "delay_margin": upper(d["best_delay_margin"]),
+                "worst_delta": dl(d["best_worst_delta"]),
+                "tracking": upper(d["best_tracking"]),
+                "tracking_worst_delta": dl(d["best_tracking_worst_delta"]),
+                "refined": bool(d["best_refined"]),
+                "worst_abscissa": optional(d["best_worst_abscissa"]),
+                "abscissa_worst_delta": None if np.all(np.isnan(ad)) else dl(ad),
+                "boundary_ratio": upper(d["best_boundary_ratio"])}
+    ver = None
+    if bool(d["has_verification"]):
+        ver = {"nu": number(d["verification_nu"]),
+               "worst_delta": dl(d["verification_worst_delta"]),
+               "growth_rate": optional(d["verification_growth_rate"]),
+               "diverged": bool(d["verification_diverged"]),
+               "tau": number(d["verification_tau"]),
+               "predicted_abscissa": optional(d["verification_predicted_abscissa"]),
+               "predicted_stable": bool(d["verification_predicted_stable"]),
+               "measured_stable": bool(d["verification_measured_stable"]),
+               "verdict": "agrees" if bool(d["verification_agrees"]) else "disagrees",
+               "t_final": number(d["verification_t_final"])}
+    sides = dict(d.variable("boundary_side").flags)
+    sources = dict(d.variable("boundary_source").flags)
+    stage = np.asarray(d["boundary_stage_nu"])
+    boundaries = [{"nu": number(d["boundary_nu"][j]), "worst_delta": dl(d["boundary_worst_delta"][j]),
+                   "side": sides[int(d["boundary_side"][j])], "s": number(d["boundary_s"][j]),
+                   "source": sources[int(d["boundary_source"][j])],
+                   "nu_vertices": optional(stage[j, 0]), "nu_coarse_grid": optional(stage[j, 1]),
+                   "nu_grid": optional(stage[j, 2])}
+                  for j in range(np.asarray(d["boundary_nu"]).size)]
+    return {
+        "name": str(a["name"]),
+        "robust_nu_stable": intervals(np.asarray(d["robust_nu_stable"])[:int(d["n_robust_nu"])]),
+        "boundaries": boundaries,
+        "best": best,
+        "pareto": _pareto_points(d),
+        "verification": ver,
+        "verification_note": str(a.get("verification_note", "")) or None,
+        "objective": str(a["objective"]), "mode": str(a["mode"]),
+        "nu_y": optional(a.get("nu_y")),
+        "requirement": {"delay_margin": optional(a.get("requirement_delay_margin")),
+                        "tracking": optional(a.get("requirement_tracking")),
+                        "satisfied": bool(d["requirement_satisfied"]),
+                        "n_satisfying": number(d["requirement_n_satisfying"]),
+                        "message": str(a["requirement_message"])},
+        "certification": _certification(d, boundaries),
+    }
+
+
+def _pareto_points(d: ResultData) -> list:
+    """The Pareto front with the recommendation on it (``recommended: true``), ascending ν."""
+    nu, td, tr = (np.asarray(d[k]) for k in ("nu", "worst_delay_margin", "worst_tracking"))
+    pts = [(float(nu[i]), float(td[i]), float(tr[i])) for i in np.asarray(d["pareto_index"])]
+    has = bool(d["has_best"])
+    b_nu = float(d["best_nu"])
+    if has and np.isfinite(float(d["best_tracking"])) and not any(p[0] == b_nu for p in pts):
+        pts.append((b_nu, float(d["best_delay_margin"]), float(d["best_tracking"])))
+    pts.sort()
+    return [{"nu": p_nu, "delay_margin": upper(p_td), "tracking": upper(p_tr),
+             "recommended": has and p_nu == b_nu} for p_nu, p_td, p_tr in pts]
+
+
+def tune_tables(result: TuneResult, *, limit: Optional[int] = None):
+    """The tune run as tables: the robust set, the candidates, the recommendation.
+
+    The candidate table's columns are the declared variables
+    :data:`~ocmsweep.io.declarations_tune.TUNE_COLUMNS` (header: their table label, CSV
+    name: the variable name, cells: the values the file holds); the robust set and the
+    recommendation are read from the summary (itself read from the declaration).
+
+    Parameters
+    ----------
+    result : TuneResult
+    limit : int, optional
+        Show about ``limit`` evenly spaced candidates (default: all).
+
+    Returns
+    -------
+    tables : list of TableData
+    notes : list of str
+        The requirement, the certification and the verification in sentences.
 
     Examples
     --------
     >>> from ocmsweep.config.spec import parse_config
-    >>> from ocmsweep.sweeps.tune import run_tune
     >>> cfg = parse_config({"name": "t",
     ...     "model": {"A": [[1, 2], [1, 0.5]], "B": [[1], [0]], "C": [[0, 1]]},
     ...     "tune": {"perturbations": {"delta_A": [0.0, 0.1], "delta_C": -0.05},
-    ...              "nu": [1.0], "search": {"audit": 4}}})
-    >>> certification_text(run_tune(cfg, jobs=1))["denser_grid"]      # doctest: +ELLIPSIS
-    'the vertices, the coarse grid and the full grid all give the same ends (set at a vertex)...'
+    ...              "nu": [0.1, 1.0, 2.0], "search": {"audit": 4}}})
+    >>> run = tune(config=cfg, jobs=1, write=False, plot=False)
+    >>> tables, notes = tune_tables(run.result)
+    >>> [t.title for t in tables]                   # doctest: +NORMALIZE_WHITESPACE
+    ['t: robust stable set of nu (every plant of the box)',
+     't: worst cases over the box per candidate nu', 't: recommendation']
+    >>> [c.csv for c in tables[1].columns]          # doctest: +NORMALIZE_WHITESPACE
+    ['nu', 'robust_stable', 'worst_delay_margin', 'worst_tracking', 'tracking_nominal',
+     'pareto']
+    >>> tables[1].rows[2][:3]                      # nu = 2 > 1.334: not robustly stable
+    [2.0, False, 0.0]
     """
-    rb = result.robust
-    k = result.box.k
-    method = (f"{2 ** k} vertices and a {rb.grid}-point-per-axis grid over {k} free "
-              f"axes ({rb.n_grid} points), L-BFGS-B refinement of each end with the exact "
-              f"boundary as objective ({rb.rounds} round(s)), then {rb.n_audit} scrambled-"
-              f"Halton audit points")
+    from ..io.tables import Column, TableData, num_text
+
+    d = tune_data(result)
+    s = summary_from_data(d)
+    keys = sorted({k for b in s["boundaries"] for k in b["worst_delta"]})
+    iv = TableData(f"{s['name']}: robust stable set of nu (every plant of the box)",
+                   [Column("ν end", "nu", lambda v: num_text(v, ".8g")),
+                    Column("side", "side", str), Column("found at", "source", str),
+                    Column("grid only", "nu_grid", lambda v: num_text(v, ".8g"))]
+                   + [Column(f"worst {k}", f"worst_{k}") for k in keys],
+                   [[b["nu"], b["side"], b["source"], b["nu_grid"]]
+                    + [b["worst_delta"].get(k) for k in keys] for b in s["boundaries"]])
+    fmts = {"nu": lambda v: num_text(v, ".4g")}
+    cols = [d.variable(n) for n in TUNE_COLUMNS]
+    n = np.asarray(d["nu"]).size
+    shown = range(n) if limit is None or n <= limit else range(0, n, -(-n // limit))
+    cand = TableData(f"{s['name']}: worst cases over the box per candidate nu",
+                     [Column(v.label, v.name, fmts.get(v.name, num_text)) for v in cols],
+                     [[np.asarray(v.values)[i].item() for v in cols] for i in shown])
+    tables = [iv, cand]
+    b = s["best"]
+    if b is not None:
+        wd = ", ".join(f"{k}={v:g}" for k, v in b["worst_delta"].items())
+        tables.append(TableData(
+            f"{s['name']}: recommendation",
+            [Column("ν", "nu", lambda v: num_text(v, ".6g")),
+             Column("worst t_d [s]", "delay_margin", lambda v: "∞" if v is None else num_text(v)),
+             Column("worst δ (t_d)", "worst_delta", str),
+             Column("worst tracking", "tracking", lambda v: "∞" if v is None else num_text(v)),
+             Column("worst max Re λ [1/s]", "worst_abscissa"),
+             Column("ν / nearest end", "boundary_ratio")],
+            [[b["nu"], b["delay_margin"], wd, b["tracking"], b["worst_abscissa"],
+              b["boundary_ratio"]]]))
+    notes = [f"requirement: {s['requirement']['message']}"]
+    c = s["certification"]
+    notes.append(f"search: {c['method']}; {c['evaluations']} exact stable sets")
+    notes.append(f"certified: {c['certified']}")
+    notes.append(f"sampled: {c['sampled']}")
+    notes.append(f"denser grid: {c['denser_grid']}")
+    v = s["verification"]
+    if v is not None:
+        notes.append(f"check in time (finite Γ, ν = {v['nu']:.6g}, worst-case plant, "
+                     f"τ = {v['tau']:g} s, {v['t_final']:g} s): growth rate "
+                     f"{num_text(v['growth_rate'])} 1/s, predicted "
+                     f"{'stable' if v['predicted_stable'] else 'unstable'} (max Re λ = "
+                     f"{num_text(v['predicted_abscissa'])} 1/s), measured "
+                     f"{'stable' if v['measured_stable'] else 'unstable'}: {v['verdict']}")
+    elif s.get("verification_note"):
+        notes.append(f"check in time: none ({s['verification_note']})")
+    return tables, notes
+
+
+def _certification(d: ResultData, boundaries: list) -> dict:
+    a = d.attrs
+    k = int(np.sum(np.asarray(d["perturbation_free"], dtype=bool)))
+    n_eval = int(a["search_evaluations"])
+    method = (f"{2 ** k} vertices and a {int(a['search_grid'])}-point-per-axis grid over {k} "
+              f"free axes ({int(a['search_grid_points'])} points), L-BFGS-B refinement of each "
+              f"end with the exact boundary as objective ({int(a['search_rounds'])} round(s)), "
+              f"then {int(a['search_audit_points'])} scrambled-Halton audit points")
     certified = ("each finite end is the exact stability boundary of A_cl_inf (Eq. 18) at "
                  "its worst delta, a point of the box: the robust set cannot extend past it")
     sampled = ("that no delta of the box destabilises a nu inside the set is checked at the "
-               f"{rb.n_evaluations} evaluated deltas (exact stable sets), not proven for "
+               f"{n_eval} evaluated deltas (exact stable sets), not proven for "
                "every delta; the worst-case t_d and tracking at each candidate are the "
                "worst found by the same kind of search (attained values)")
     notes = []
     same = True
-    for b in result.boundaries:
-        vals = [b.nu_vertices, b.nu_coarse_grid, b.nu_grid]
-        if all(np.isfinite(v) and abs(v - b.nu) <= 1e-12 * b.nu for v in vals):
+    nan = float("nan")
+    for b in boundaries:
+        nu_b = b["nu"]
+        vals = [nan if b[x] is None else b[x] for x in ("nu_vertices", "nu_coarse_grid",
+                                                        "nu_grid")]
+        if all(np.isfinite(v) and abs(v - nu_b) <= 1e-12 * nu_b for v in vals):
             continue
         same = False
-        moved = b.nu_grid - b.nu if np.isfinite(b.nu_grid) else float("nan")
-        coarse = (b.nu_grid - b.nu_coarse_grid
-                  if np.isfinite(b.nu_grid) and np.isfinite(b.nu_coarse_grid) else float("nan"))
-        notes.append(f"{b.side} end nu = {b.nu:.6g} ({b.source}): the coarse grid gave "
-                     f"{b.nu_coarse_grid:.6g}, the full grid {b.nu_grid:.6g} (grid "
+        _, coarse_nu, grid_nu = vals
+        moved = grid_nu - nu_b if np.isfinite(grid_nu) else nan
+        coarse = (grid_nu - coarse_nu
+                  if np.isfinite(grid_nu) and np.isfinite(coarse_nu) else nan)
+        notes.append(f"{b['side']} end nu = {nu_b:.6g} ({b['source']}): the coarse grid gave "
+                     f"{coarse_nu:.6g}, the full grid {grid_nu:.6g} (grid "
                      f"doubling moved it by {coarse:.3g}, refinement by {-moved:.3g})")
-    if not result.boundaries:
+    if not boundaries:
         dense = "the robust set has no finite end set by a perturbation"
     elif same:
         dense = ("the vertices, the coarse grid and the full grid all give the same ends (set "
@@ -261,8 +366,9 @@ def certification_text(result: TuneResult) -> dict:
     else:
         dense = ("; ".join(notes) + ": a denser grid could move an end further only by as "
                  "much as grid doubling did")
-    return {"method": method, "evaluations": rb.n_evaluations, "certified": certified,
-            "sampled": sampled, "denser_grid": dense, "audit_changed": rb.audit_changed}
+    return {"method": method, "evaluations": n_eval, "certified": certified,
+            "sampled": sampled, "denser_grid": dense,
+            "audit_changed": bool(int(a["search_audit_changed"]))}
 
 
 def _tell(status, text):
