@@ -419,3 +419,9 @@ def test_open_reads_the_cli_tune_file(tmp_path):
     study = ocm.open(tmp_path / "tiny_tune.h5")
     assert isinstance(study, ocm.TuneStudy) and study.summary() == cli
     assert study.config.tune.nu == [0.2, 0.9]
+    # the opened study draws the figure of the computed one (same lines, same data)
+    fresh = ocm.tune(study.config)
+    assert sum(len(a.lines) for a in study.plot().axes) >= 3
+    for a, b in zip(study.plot().axes, fresh.plot().axes):
+        assert [np.asarray(ln.get_ydata()).tolist() for ln in a.lines] == \
+            [np.asarray(ln.get_ydata()).tolist() for ln in b.lines]
