@@ -419,6 +419,16 @@ def test_open_reads_the_cli_tune_file(tmp_path):
     study = ocm.open(tmp_path / "tiny_tune.h5")
     assert isinstance(study, ocm.TuneStudy) and study.summary() == cli
     assert study.config.tune.nu == [0.2, 0.9]
+    # a damaged or edited tune file is one line, not a traceback
+    for edit in (lambda f: f.__delitem__("worst_tracking"),
+                 lambda f: f.attrs.__setitem__("mode", "bogus"),
+                 lambda f: f["delay_source"].__setitem__(0, 99)):
+        bad = tmp_path / "bad.h5"
+        bad.write_bytes((tmp_path / "tiny_tune.h5").read_bytes())
+        with h5py.File(bad, "a") as f:
+            edit(f)
+        with pytest.raises(ConfigError, match="damaged or not a complete tune result"):
+            ocm.open(bad)
     # the opened study draws the figure of the computed one (same lines, same data)
     fresh = ocm.tune(study.config)
     assert sum(len(a.lines) for a in study.plot().axes) >= 3

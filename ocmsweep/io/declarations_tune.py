@@ -387,6 +387,8 @@ def tune_from_data(d: ResultData) -> TuneResult:
     if tuple(names) != PERTURBATION_NAMES:
         raise ValueError(f"perturbation axis {names} is not {list(PERTURBATION_NAMES)}")
     mode = str(a["mode"])
+    if mode not in ("diagonal", "fixed_nu_y", "no_K_y"):
+        raise ValueError(f"unknown mode {mode[:40]!r}")
     nu_y = float(a["nu_y"]) if mode == "fixed_nu_y" else None
     free = np.asarray(d["perturbation_free"], dtype=bool)
     lo, hi = np.asarray(d["perturbation_lower"]), np.asarray(d["perturbation_upper"])
