@@ -104,7 +104,23 @@ def _transient(model):
     return ocm.transient(cfg)
 
 
-STUDIES = {"delay_grid": _delay_grid, "delay_no_ky": _delay_no_ky, "transient": _transient, "region": _region, "region_1d": _region_1d, "delay": _delay, "lyapunov": _lyapunov,
+def _verify(model):
+    """Every section of a verify result: nu comparisons (critical nu 1.17674) and a delay
+    margin at nu = 0.1, both with the step check; the boundary search; a skipped point
+    (nu = 1.5 is unstable without delay).  2 s runs: short of asymptotic, so some
+    comparisons fail (the verdict flags must carry that too)."""
+    cfg = ocm.parse_config({"name": "vf", "model": {"A": A, "B": B, "C": C},
+                            "plant": {"perturbation": PERT},
+                            "verify": {"run": {"gamma_x": 1e4, "gamma_y": 1e4,
+                                               "x0": [10.0, -1.0], "t_final": 2.0,
+                                               "record_every": 5},
+                                       "tau_at_nu": [0.1, 1.5],
+                                       "search": {"max_factor": 1.5, "points": 2,
+                                                  "rounds": 1}}})
+    return ocm.verify(cfg)
+
+
+STUDIES = {"verify": _verify, "delay_grid": _delay_grid, "delay_no_ky": _delay_no_ky, "transient": _transient, "region": _region, "region_1d": _region_1d, "delay": _delay, "lyapunov": _lyapunov,
            "simulation": _simulation, "wing": _wing, "aircraft": _aircraft}
 
 
@@ -300,19 +316,59 @@ def test_open_reads_a_cli_file_with_several_cases(tmp_path):
 
 
 def test_verify_study_is_the_cli_summary(tmp_path):
-    """ocm.verify gives the summary ocmsweep verify prints and writes (same JSON file)."""
+    """ocm.verify gives the summary ocmsweep verify prints and writes (same JSON file), and
+    the HDF5 file the CLI writes opens as the same study."""
     cfg = CONFIGS / "scalar_sim.yaml"
     v = ocm.verify(cfg)
     res = CliRunner().invoke(app, ["verify", str(cfg), "--out", str(tmp_path), "--json",
                                    "--no-progress", "--jobs", "1"])
     cli = json.loads(res.stdout)
-    cli.pop("files")
+    files = cli.pop("files")
+    assert [p.rsplit("/", 1)[-1] for p in files] == ["scalar_sim_verify.json",
+                                                    "scalar_sim_verify.h5"]
     assert v.summary() == cli
     assert json.loads(v.to_json(tmp_path / "api").read_text()) == cli
     assert len(repr(v).splitlines()) <= 15 and "VerifyStudy" in repr(v)
     assert v.n_failed == cli["n_failed"] == 0
-    with pytest.raises(TypeError, match="summary"):
-        v.to_xarray()
+    back = ocm.open(tmp_path / "scalar_sim_verify.h5")
+    assert back.summary() == cli and back.to_xarray().identical(v.to_xarray())
+
+
+def test_verify_variables_are_the_summary_and_the_table(model):
+    """Per comparison, the declared variables hold what the summary says (flags decoded by
+    their meanings), and the table's columns are declared variables with their labels."""
+    from ocmsweep.workflows.simulate import verify_tables
+    study = _verify(model)
+    ds, s = study.to_xarray(), study.summary()
+
+    def meaning(var, i):
+        return str(ds[var].attrs["flag_meanings"]).split()[
+            list(ds[var].attrs["flag_values"]).index(ds[var].values[i])]
+
+    for i, c in enumerate(s["cases"]):
+        assert meaning("parameter", i) == c["parameter"] and meaning("verdict", i) == c["verdict"]
+        for k in ("value", "boundary", "growth_rate", "dt", "final_gain_norm"):
+            if c[k] is None:                      # JSON null: not finite in the variable
+                assert not np.isfinite(ds[k].values[i]), k
+            else:
+                assert ds[k].values[i] == c[k], k
+        assert bool(ds["measured_stable"].values[i]) == c["measured_stable"]
+        cv = c["convergence"]
+        assert ds["dt_check"].values[i] == cv["dt_check"]
+        assert meaning("convergence_status", i) == ("converged" if cv["converged"] else
+                                                    "not_converged")
+        mrc = np.inf if cv["max_relative_change"] is None else cv["max_relative_change"]
+        assert ds["max_relative_change"].values[i] == ds["step_changes"].values[i].max() == mrc
+    for j, b in enumerate(s["boundaries"]):
+        assert ds["predicted"].values[j] == b["predicted"]
+        assert bool(ds["first_unstable_found"].values[j]) == (b["ratio_upper"] is not None)
+    assert [meaning("skipped_status", k) for k in range(ds.sizes["skipped"])] == \
+        [k["status"] for k in s["skipped"]] == ["unstable_at_zero"]
+    tables, _ = verify_tables(s)
+    for table in tables:
+        for col in table.columns:
+            if col.csv != "convergence":
+                assert col.csv in ds and col.header == LABELS[col.csv]
 
 
 def test_signal_names_from_python_control_reach_the_file_and_xarray(tmp_path):

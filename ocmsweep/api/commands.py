@@ -91,7 +91,7 @@ def verify(model, *, verify: Optional[dict] = None, plant=None,
            lqr: Optional[dict] = None, kalman: Optional[dict] = None, lyapunov_Q=None,
            reference_A=None, adapt_y: Optional[bool] = None, adapt_mask=None,
            name: str = "verify", jobs: int = API_JOBS,
-           progress: Optional[Callable[[int, int], None]] = None):
+           progress: Optional[Callable[[int, int], None]] = None, check: bool = True):
     """Simulate both sides of each predicted boundary and classify (``verify`` section).
 
     Parameters
@@ -115,12 +115,16 @@ def verify(model, *, verify: Optional[dict] = None, plant=None,
         Worker processes (1: this process).
     progress : callable, optional
         ``progress(done, total)`` callback.
+    check : bool
+        Run each comparison also at half its step and report each case's ``convergence``
+        (``False``: as ``--no-check``).
 
     Returns
     -------
     VerifyStudy
         ``result`` (cases, boundaries, ``n_failed``), ``summary()`` (the JSON of
-        ``ocmsweep verify``), ``to_json(out_dir)``, a short ``repr``.
+        ``ocmsweep verify``), ``to_xarray()``, ``save(path)`` (HDF5), ``to_mat(path)``,
+        ``to_json(out_dir)``, a short ``repr``.
 
     Examples
     --------
@@ -135,8 +139,8 @@ def verify(model, *, verify: Optional[dict] = None, plant=None,
                           sweep=sweep, verify=verify)
     from ..workflows.simulate import verify as run
     from .results import VerifyStudy
-    return VerifyStudy(config=cfg, result=run(config=config, jobs=jobs,
-                                              progress=progress).result)
+    return VerifyStudy(config=cfg, result=run(config=config, jobs=jobs, progress=progress,
+                                              check=check).result)
 
 
 @suggest_keywords

@@ -7,17 +7,17 @@ from ..config.spec import ConfigLoader, parse_config
 from ..errors import ConfigError
 from ..io.results_file import read_result
 from .results import (DelayStudy, FlutterStudy, LyapunovStudy, RegionStudy, SimulationCases,
-                      SimulationStudy, TransientStudy)
+                      SimulationStudy, TransientStudy, VerifyStudy)
 
 __all__ = ["open"]
 
 _STUDIES = {"region": RegionStudy, "delay_margin": DelayStudy, "flutter": FlutterStudy,
-            "transient": TransientStudy}
+            "transient": TransientStudy, "verify": VerifyStudy}
 
 
 def open(path):                          # noqa: A001  (ocm.open, like xarray.open_dataset)
     """The study (``RegionStudy``, ``DelayStudy``, ``FlutterStudy``, ``SimulationStudy``,
-    ``TransientStudy``, ``LyapunovStudy``) stored in a result file that ``save()`` or the CLI
+    ``TransientStudy``, ``LyapunovStudy``, ``VerifyStudy``) stored in a result file that ``save()`` or the CLI
     wrote.
 
     The file is read with h5py only (numbers and UTF-8 text; nothing is unpickled or
@@ -29,7 +29,7 @@ def open(path):                          # noqa: A001  (ocm.open, like xarray.op
     ----------
     path : str or Path
         An HDF5 result file (``region``, ``delay-margin``, ``flutter``, ``transient``,
-        ``simulate``; a
+        ``verify``, ``simulate``; a
         ``simulate`` file with several cases gives a :class:`SimulationCases`).
 
     Returns

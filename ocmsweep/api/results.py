@@ -1183,14 +1183,16 @@ class TransientStudy(Study):
 class VerifyStudy(Study):
     """Simulations on both sides of each predicted boundary, classified (``ocm.verify``).
 
-    Its form is the JSON summary (``ocmsweep verify`` writes ``<name>_verify.json``, no HDF5
-    file): :meth:`summary`, :meth:`save` (that JSON), :meth:`to_json`; ``to_xarray``,
-    ``to_mat`` and ``data`` raise ``TypeError``.
+    Its variables are declared once (:func:`ocmsweep.io.declarations.verify_data`): per
+    comparison the prediction, the measured and frozen-loop verdicts (flags) and the step
+    check, per searched boundary the simulated bracket.  :meth:`save` writes them to HDF5
+    (``ocm.open`` reads it back), :meth:`to_json` the summary ``ocmsweep verify`` writes.
 
     Attributes
     ----------
-    config : Config
-        The validated config (its ``verify`` section).
+    config : Config or None
+        The validated config (its ``verify`` section); ``None`` for a study read by
+        ``ocm.open`` whose stored config no longer validates.
     result : VerifyResult
         ``cases``, ``boundaries``, ``skipped``.
 
@@ -1200,9 +1202,11 @@ class VerifyStudy(Study):
     >>> v = ocm.verify(ocm.parse_config(_SCALAR_VERIFY))
     >>> [c["verdict"] for c in v.summary()["cases"]]
     ['agrees', 'agrees']
+    >>> v.to_xarray()["verdict"].attrs["flag_meanings"]
+    'agrees conservative failed'
     """
 
-    config: Config
+    config: Optional[Config]
     result: object
 
     @property
@@ -1210,24 +1214,27 @@ class VerifyStudy(Study):
         """Comparisons that failed (unstable where stability is predicted)."""
         return int(self.result.n_failed)
 
-    def data(self):
-        """Not available: a verify result is its JSON summary.
+    @property
+    def n_not_converged(self) -> int:
+        """Comparisons whose half-step rerun changed them by more than 1 % (or flipped)."""
+        return int(self.result.n_not_converged)
 
-        Raises
-        ------
-        TypeError
-            Always.
+    def data(self):
+        """The declared variables (:func:`ocmsweep.io.declarations.verify_data`).
+
+        Returns
+        -------
+        ResultData
 
         Examples
         --------
         >>> import ocmsweep as ocm
-        >>> ocm.verify(ocm.parse_config(_SCALAR_VERIFY)).data()          # doctest: +ELLIPSIS
-        Traceback (most recent call last):
-        ...
-        TypeError: a verify result has no declared variables yet; use summary() ...
+        >>> d = ocm.verify(ocm.parse_config(_SCALAR_VERIFY)).data()
+        >>> d.kind, d.variable("convergence_status").flags[-1]
+        ('verify', (3, 'not_checked'))
         """
-        raise TypeError("a verify result has no declared variables yet; use summary() "
-                        "(the JSON ocmsweep verify writes)")
+        from ..io.declarations import verify_data
+        return verify_data(self.result)
 
     def summary(self) -> dict:
         """The JSON summary of ``ocmsweep verify --json``.
@@ -1239,19 +1246,20 @@ class VerifyStudy(Study):
         Examples
         --------
         >>> import ocmsweep as ocm
-        >>> ocm.verify(ocm.parse_config(_SCALAR_VERIFY)).summary()["n_failed"]
-        0
+        >>> s = ocm.verify(ocm.parse_config(_SCALAR_VERIFY)).summary()
+        >>> s["n_failed"], sorted(s["cases"][0]["convergence"])
+        (0, ['converged', 'dt', 'dt_check', 'max_relative_change'])
         """
         from ..workflows.simulate import verify_summary
         return verify_summary(self.result)
 
     def save(self, path) -> Path:
-        """Write the JSON summary to ``path`` (atomically).
+        """Write the HDF5 file ``ocmsweep verify`` writes (atomically).
 
         Parameters
         ----------
         path : str or Path
-            Target ``.json`` file (its folder must exist).
+            Target file (its folder must exist).
 
         Returns
         -------
@@ -1259,18 +1267,14 @@ class VerifyStudy(Study):
 
         Examples
         --------
-        >>> import ocmsweep as ocm, tempfile, pathlib, json
-        >>> p = ocm.verify(ocm.parse_config(_SCALAR_VERIFY)).save(pathlib.Path(tempfile.mkdtemp()) / "v.json")
-        >>> json.loads(p.read_text())["n_failed"]
-        0
+        >>> import ocmsweep as ocm, tempfile, pathlib
+        >>> v = ocm.verify(ocm.parse_config(_SCALAR_VERIFY))
+        >>> back = ocm.open(v.save(pathlib.Path(tempfile.mkdtemp()) / "v.h5"))
+        >>> type(back).__name__, back.summary() == v.summary()
+        ('VerifyStudy', True)
         """
-        from ..io.hdf5 import atomic_path
-        from ..io.jsonenc import dumps
-        path = Path(path)
-        text = dumps(self.summary()) + "\n"
-        with atomic_path(path) as tmp:
-            Path(tmp).write_text(text)
-        return path
+        from ..io.simulation import write_verify
+        return write_verify(self.result, path, summary=self.summary())
 
     def to_json(self, out_dir) -> Path:
         """Write ``<out_dir>/<name>_verify.json`` (what ``ocmsweep verify`` writes).
@@ -1293,53 +1297,13 @@ class VerifyStudy(Study):
         from ..io.jsonenc import write_summary_json
         return write_summary_json(self.summary(), out_dir, "verify")
 
-    def to_xarray(self):
-        """Not available (see :meth:`data`).
-
-        Raises
-        ------
-        TypeError
-            Always.
-
-        Examples
-        --------
-        >>> import ocmsweep as ocm
-        >>> ocm.verify(ocm.parse_config(_SCALAR_VERIFY)).to_xarray()     # doctest: +ELLIPSIS
-        Traceback (most recent call last):
-        ...
-        TypeError: a verify result has no declared variables yet; ...
-        """
-        return self.data()
-
-    def to_mat(self, path) -> Path:
-        """Not available (see :meth:`data`).
-
-        Parameters
-        ----------
-        path : str or Path
-            Unused.
-
-        Raises
-        ------
-        TypeError
-            Always.
-
-        Examples
-        --------
-        >>> import ocmsweep as ocm
-        >>> ocm.verify(ocm.parse_config(_SCALAR_VERIFY)).to_mat("v.mat")  # doctest: +ELLIPSIS
-        Traceback (most recent call last):
-        ...
-        TypeError: a verify result has no declared variables yet; ...
-        """
-        return self.data()
-
     def _headline(self):
         from ..io.tables import table_text
         from ..workflows.simulate import verify_tables
         s = self.summary()
         title = (f"VerifyStudy {s['name']!r}: {len(s['cases'])} simulations beside the "
-                 f"predicted boundaries, {s['n_failed']} failed")
+                 f"predicted boundaries, {s['n_failed']} failed, "
+                 f"{self.n_not_converged} not converged")
         tables, _ = verify_tables(s)
         headers, rows = table_text(tables[0])
         return title, headers, rows

@@ -87,15 +87,17 @@ def simulate_cli(
 @app.command("verify", short_help="Simulate both sides of each predicted boundary and classify.")
 def verify_cli(config: ConfigArg, out: OutOpt = OUT, jobs: JobsOpt = JOBS,
                json_out: JsonOpt = False, fmt: FormatOpt = None,
-               progress: ProgressOpt = True) -> None:
+               progress: ProgressOpt = True, no_check: NoCheckOpt = False) -> None:
     """Simulate both sides of each predicted boundary (critical ν, delay margin) and classify.
 
-    Writes NAME_verify.json (the summary) under --out.  Exit status 1 when any comparison
-    is 'failed' (unstable where stability is predicted).
+    Writes NAME_verify.json (the summary) and NAME_verify.h5 under --out.  Exit status 1
+    when any comparison is 'failed' (unstable where stability is predicted).
     \f
-    Calls :func:`ocmsweep.workflows.simulate.verify` (the config's ``verify`` section),
-    writes its summary atomically to ``NAME_verify.json`` and prints :func:`~ocmsweep.workflows.simulate.verify_tables`
-    of it (or the summary with ``--format json``).
+    Calls :func:`ocmsweep.workflows.simulate.verify` (the config's ``verify`` section), which
+    writes the summary to ``NAME_verify.json`` and the declared variables to
+    ``NAME_verify.h5`` (both atomically), and prints
+    :func:`~ocmsweep.workflows.simulate.verify_tables` of the summary (or the summary with
+    ``--format json``).
 
     Examples
     --------
@@ -130,15 +132,14 @@ def verify_cli(config: ConfigArg, out: OutOpt = OUT, jobs: JobsOpt = JOBS,
 
     with user_errors():
         f = resolve_format(fmt, json_out)
-        from ..io.jsonenc import write_summary_json
         from ..workflows.simulate import verify, verify_tables
 
         with reporter("verify", enabled=progress) as rep:
-            run = verify(config=config, jobs=jobs, progress=rep)
+            run = verify(config=config, jobs=jobs, progress=rep, check=not no_check,
+                         out_dir=out, status=rep.status)
             s = run.summary
-            path = write_summary_json(s, out, "verify", status=rep.status)
         tables, notes = verify_tables(s)
-        emit(f, summary=s, tables=tables, notes=notes, files=[path])
+        emit(f, summary=s, tables=tables, notes=notes, files=run.paths)
     if s["n_failed"]:
         typer.echo(f"error: verify: {s['n_failed']} comparison(s) failed (unstable where "
                    "stability is predicted)", err=True)

@@ -39,7 +39,9 @@ __all__ = ["region_data", "delay_data", "flutter_data", "simulation_data", "case
            "BOUND_LABELS", "MAX_NU_STATUS", "AXIS_LABELS", "common_attrs", "LABELS",
            "REGION_COLUMNS", "DELAY_COLUMNS", "AIRCRAFT_COLUMNS", "WING_COLUMNS",
            "SIMULATION_COLUMNS", "CASE_OUTCOMES", "max_nu_status", "case_from_data",
-           "transient_data", "transient_from_data", "TRANSIENT_LABELS"]
+           "transient_data", "transient_from_data", "TRANSIENT_LABELS",
+           "verify_data", "verify_from_data", "VERIFY_LABELS", "VERIFY_COLUMNS",
+           "VERIFY_BOUNDARY_COLUMNS", "VERIFY_CHECKED"]
 
 #: Labels of the ``bound`` axis of interval variables.
 BOUND_LABELS = ("lower", "upper")
@@ -998,3 +1000,333 @@ def transient_from_data(d: ResultData):
                            activity_frequency=float(a["activity_frequency_hz"]),
                            n_batches=int(a["n_batches"]),
                            params=params if isinstance(params, dict) else {})
+
+
+# ---- verify ---------------------------------------------------------------------------------
+
+#: Table labels of the verify variables (added to :data:`LABELS`).
+VERIFY_LABELS = {"parameter": "parameter", "nu": "ν", "boundary": "boundary", "value": "value",
+                 "amplitude": "amplitude", "predicted_stable": "predicted",
+                 "measured_stable": "measured", "frozen_stable": "frozen", "verdict": "verdict",
+                 "boundary_parameter": "parameter", "boundary_nu": "ν", "predicted": "predicted",
+                 "boundary_amplitude": "amplitude", "simulated_last_stable": "last stable",
+                 "simulated_first_unstable": "first unstable", "ratio_lower": "ratio lower",
+                 "ratio_upper": "ratio upper"}
+LABELS.update({k: v for k, v in VERIFY_LABELS.items() if k not in LABELS})
+
+#: Table columns of the verify comparisons and of the boundary search (in table order).
+VERIFY_COLUMNS = ("parameter", "nu", "boundary", "value", "amplitude", "t_final",
+                  "predicted_stable", "growth_rate", "frozen_stable", "verdict", "dt")
+VERIFY_BOUNDARY_COLUMNS = ("boundary_parameter", "boundary_nu", "predicted",
+                           "boundary_amplitude", "simulated_last_stable",
+                           "simulated_first_unstable", "ratio_lower", "ratio_upper")
+
+#: Flags of the verify result (value, meaning).
+VERIFY_PARAMETER = ((0, "nu"), (1, "tau"))
+VERIFY_VERDICT = ((0, "agrees"), (1, "conservative"), (2, "failed"))
+VERIFY_FROZEN = ((-1, "not_computed"), (0, "unstable"), (1, "stable"))
+VERIFY_CONVERGENCE = ((0, "converged"), (1, "not_converged"), (2, "verdict_changed"),
+                      (3, "not_checked"))
+VERIFY_SIDE = ((0, "above"), (1, "below"))
+VERIFY_SKIP = ((1, "unstable_at_zero"), (2, "delay_independent"))
+
+#: The verdicts and metrics compared under step refinement (``checked`` coordinate).
+VERIFY_CHECKED = ("growth_rate", "frozen_abscissa", "final_gain_norm", "diverged", "stable")
+
+_NU_OR_TAU = "1 (nu) or s (tau)"
+
+#: Float variables of the comparisons: name -> (units, long_name, description).
+VERIFY_CASE_FLOATS = {
+    "value": (_NU_OR_TAU, "simulated value", "simulated nu (parameter nu) or delay tau [s]"),
+    "boundary": (_NU_OR_TAU, "predicted boundary",
+                 "critical nu on nu_x = nu_y (exact intervals of A_cl_inf, Eq. 18) or the "
+                 "delay margin t_d [s] (Eq. 22)"),
+    "factor": ("1", "factor", "value / boundary"),
+    "amplitude": ("1", "amplitude", "multiple of x0 the run starts from"),
+    "t_final": ("s", "run length", "requested run length"),
+    "nu": ("1", "nu", "OCM parameter nu = nu_x = nu_y of the run"),
+    "tau": ("s", "delay tau", "input delay at the plant and observer inputs"),
+    "growth_rate": ("1/s", "growth rate",
+                    "envelope growth rate of |[x; x_hat]| over the last part of the run "
+                    "(NaN where not finite: see diverged)"),
+    "frozen_abscissa": ("1/s", "frozen abscissa",
+                        "largest real part of the loop eigenvalues with the final gains held "
+                        "(NaN where not finite)"),
+    "final_gain_norm": ("1", "final gain norm",
+                        "sqrt(|K_x|_F^2 + |K_y|_F^2) at the end (NaN where not finite)"),
+    "predicted_abscissa": ("1/s", "predicted abscissa",
+                           "spectral abscissa of A_cl_inf at value (Eq. 18; parameter nu only, "
+                           "NaN for tau)"),
+    "omega_predicted": ("rad/s", "crossing frequency",
+                        "crossing frequency of the delay margin (parameter tau only, NaN for "
+                        "nu)"),
+    "frozen_delay_margin": ("s", "frozen delay margin",
+                            "delay margin of the loop with the final gains held (parameter tau; "
+                            "NaN for nu and where frozen_stable is not_computed or it is "
+                            "unbounded)"),
+    "dt": ("s", "time step", "step of the reported run (the error-controlled engine: its "
+                             "sample step)"),
+    "dt_check": ("s", "check step", "step of the check run, 2 dt (NaN where not checked)"),
+    "max_relative_change": ("1", "max relative change",
+                            "largest relative change of the checked metrics against the run "
+                            "at dt_check (inf: a verdict changed, NaN: not checked; see "
+                            "convergence_status)"),
+}
+
+
+def _verify_code(flags, meaning) -> int:
+    return next(v for v, m in flags if m == meaning)
+
+
+def _verify_meaning(flags, code) -> str:
+    return next(m for v, m in flags if v == int(code))
+
+
+def _convergence_code(cv) -> int:
+    if cv is None:
+        return _verify_code(VERIFY_CONVERGENCE, "not_checked")
+    if cv.converged:
+        return _verify_code(VERIFY_CONVERGENCE, "converged")
+    flipped = any(np.isinf(cv.changes.get(k, 0.0)) for k in ("diverged", "stable"))
+    return _verify_code(VERIFY_CONVERGENCE, "verdict_changed" if flipped else "not_converged")
+
+
+def verify_data(r) -> ResultData:
+    """The declared variables of a verify result (``ocmsweep verify``).
+
+    One entry per comparison over ``comparison`` (the predicted boundary times a factor, one
+    amplitude): the values, the prediction and the measured verdict, the frozen-loop check
+    and the step check (``dt``, ``dt_check``, ``max_relative_change``, the flag
+    ``convergence_status`` and ``step_changes`` per checked metric); one entry per searched
+    boundary over ``search`` (``boundary_*``, the simulated bracket); one per skipped delay
+    point over ``skipped``.  Sections without entries are left out.  Verdicts are flags
+    (``verdict``, ``frozen_stable``, ``parameter``, …), never text or NaN sentinels.
+
+    Parameters
+    ----------
+    r : VerifyResult
+        From :func:`ocmsweep.sweeps.simulation.run_verify`.
+
+    Returns
+    -------
+    ResultData
+
+    Examples
+    --------
+    >>> from ocmsweep.config.spec import parse_config
+    >>> from ocmsweep.sweeps.simulation import run_verify
+    >>> cfg = parse_config({"name": "v", "model": {"A": [[1.0]], "B": [[-3.0]], "C": [[1.0]]},
+    ...     "verify": {"run": {"gamma_x": 1.0e4, "gamma_y": 1.0e4, "x0": [1.0], "t_final": 2.0},
+    ...                "tau_at_nu": [1.0], "search": {"enabled": False}}})
+    >>> d = verify_data(run_verify(cfg, jobs=1))
+    >>> d.variable("verdict").flags, d["measured_stable"].tolist()
+    (((0, 'agrees'), (1, 'conservative'), (2, 'failed')), [True, False])
+    """
+    coords, data = [], []
+    cases, bounds, skips = r.cases, r.boundaries, r.skipped
+    if cases:
+        dims = ("comparison",)
+        coords += [Variable("comparison", dims, np.arange(len(cases)), "1", "comparison",
+                            "index of a simulated comparison"),
+                   Variable("checked", ("checked",), np.array(VERIFY_CHECKED, dtype=object),
+                            "1", "checked metric",
+                            "metric or verdict compared under step refinement")]
+
+        def num(v):
+            return np.nan if v is None else float(v)
+
+        conv = [c.convergence for c in cases]
+        data.append(_flag("parameter", dims,
+                          [_verify_code(VERIFY_PARAMETER, c.parameter) for c in cases],
+                          "parameter", "what is varied: nu on nu_x = nu_y (no delay) or the "
+                          "input delay tau at nu", VERIFY_PARAMETER))
+        floats = {k: [num(getattr(c, k)) for c in cases] for k in VERIFY_CASE_FLOATS
+                  if k not in ("dt_check", "max_relative_change")}
+        floats["dt_check"] = [np.nan if cv is None else cv.dt_check for cv in conv]
+        floats["max_relative_change"] = [np.nan if cv is None else cv.max_relative_change
+                                         for cv in conv]
+        for k, (units, long_name, text) in VERIFY_CASE_FLOATS.items():
+            data.append(Variable(k, dims, np.array(floats[k], dtype=float), units, long_name,
+                                 text))
+        data += [
+            _bool("predicted_stable", dims, [c.predicted_stable for c in cases],
+                  "predicted stable", "the asymptotic prediction (Eq. 18 intervals, or "
+                  "tau < t_d, Eq. 22)", ("unstable", "stable")),
+            _bool("measured_stable", dims, [c.measured_stable for c in cases],
+                  "measured stable", "not diverged and growth_rate below the tolerance",
+                  ("unstable", "stable")),
+            _bool("diverged", dims, [c.diverged for c in cases], "diverged",
+                  "True where the run blew up (norm above the threshold)",
+                  ("bounded", "diverged")),
+            _flag("verdict", dims, [_verify_code(VERIFY_VERDICT, c.verdict) for c in cases],
+                  "verdict", "agrees: prediction and simulation match; conservative: "
+                  "predicted unstable, simulated stable; failed: predicted stable, simulated "
+                  "unstable", VERIFY_VERDICT),
+            _flag("frozen_stable", dims,
+                  [-1 if c.frozen_stable is None else int(c.frozen_stable) for c in cases],
+                  "frozen loop stable", "the loop with the final gains held: stable (tau "
+                  "cases: tau below its delay margin); not_computed: a neutral delay equation "
+                  "or non-finite gains", VERIFY_FROZEN),
+            _flag("convergence_status", dims, [_convergence_code(cv) for cv in conv],
+                  "convergence", "the reported run (at half the step) against the run at "
+                  "dt_check: converged (max_relative_change <= 0.01), not_converged, "
+                  "verdict_changed (diverged or measured_stable flips), not_checked",
+                  VERIFY_CONVERGENCE),
+            Variable("step_changes", ("comparison", "checked"),
+                     np.array([[np.nan if cv is None else cv.changes.get(k, np.nan)
+                                for k in VERIFY_CHECKED] for cv in conv], dtype=float)
+                     .reshape(len(cases), len(VERIFY_CHECKED)), "1", "step change",
+                     "relative change of each checked metric against the run at dt_check "
+                     "(verdicts: 0 or inf; NaN: not checked)"),
+        ]
+    if bounds:
+        dims = ("search",)
+        coords.append(Variable("search", dims, np.arange(len(bounds)), "1", "searched boundary",
+                               "index of a searched boundary (per amplitude)"))
+        first = [b.simulated_first_unstable for b in bounds]
+        data += [
+            _flag("boundary_parameter", dims,
+                  [_verify_code(VERIFY_PARAMETER, b.parameter) for b in bounds],
+                  "parameter", "nu boundary or delay margin", VERIFY_PARAMETER),
+            Variable("predicted", dims, np.array([b.predicted for b in bounds], dtype=float),
+                     _NU_OR_TAU, "predicted boundary", "critical nu or delay margin t_d [s]"),
+            Variable("boundary_nu", dims,
+                     np.array([np.nan if b.nu is None else b.nu for b in bounds], dtype=float),
+                     "1", "nu", "nu of a delay margin (NaN for nu boundaries)"),
+            Variable("boundary_amplitude", dims,
+                     np.array([b.amplitude for b in bounds], dtype=float), "1", "amplitude",
+                     "multiple of x0 the runs start from"),
+            Variable("boundary_t_final", dims,
+                     np.array([b.t_final for b in bounds], dtype=float), "s", "run length",
+                     "requested run length"),
+            Variable("simulated_last_stable", dims,
+                     np.array([b.simulated_last_stable for b in bounds], dtype=float),
+                     _NU_OR_TAU, "last stable",
+                     "last simulated value that was stable walking into the predicted-unstable "
+                     "side"),
+            Variable("simulated_first_unstable", dims,
+                     np.array([np.nan if v is None else v for v in first], dtype=float),
+                     _NU_OR_TAU, "first unstable",
+                     "first simulated value that was not (NaN where first_unstable_found is "
+                     "false)"),
+            _bool("first_unstable_found", dims, [v is not None for v in first],
+                  "first unstable found", "False where the runs were stable up to the search "
+                  "limit", ("stable_to_limit", "found")),
+            Variable("ratio_lower", dims, np.array([b.ratio_lower for b in bounds], dtype=float),
+                     "1", "ratio lower", "simulated_last_stable / predicted (towards the "
+                     "unstable side, >= 1)"),
+            Variable("ratio_upper", dims,
+                     np.array([np.nan if b.ratio_upper is None else b.ratio_upper
+                               for b in bounds], dtype=float), "1", "ratio upper",
+                     "simulated_first_unstable / predicted (NaN where first_unstable_found is "
+                     "false)"),
+            _flag("unstable_side", dims,
+                  [_verify_code(VERIFY_SIDE, b.unstable_side) for b in bounds],
+                  "unstable side", "side of the boundary predicted unstable", VERIFY_SIDE),
+        ]
+    if skips:
+        dims = ("skipped",)
+        coords.append(Variable("skipped", dims, np.arange(len(skips)), "1", "skipped point",
+                               "index of a tau_at_nu point without a finite delay margin"))
+        data += [
+            Variable("skipped_nu", dims, np.array([k.nu for k in skips], dtype=float), "1",
+                     "nu", "nu of the skipped delay check"),
+            _flag("skipped_status", dims, [_verify_code(VERIFY_SKIP, k.status) for k in skips],
+                  "delay-margin status", "unstable_at_zero: unstable without delay; "
+                  "delay_independent: stable for every delay", VERIFY_SKIP),
+            Variable("skipped_reason", dims, np.array([k.reason for k in skips], dtype=object),
+                     "1", "reason", "why the delay check was skipped"),
+        ]
+    attrs = {**common_attrs("verify", r.name, r.config_yaml), "tolerance": float(r.tolerance),
+             "n_failed": int(r.n_failed), "n_not_converged": int(r.n_not_converged)}
+    d = ResultData("verify", tuple(coords), tuple(data), attrs)
+    return _labelled(d, VERIFY_COLUMNS + VERIFY_BOUNDARY_COLUMNS)
+
+
+def verify_from_data(d: ResultData):
+    """Rebuild a :class:`~ocmsweep.sweeps.simulation.VerifyResult` from :func:`verify_data`.
+
+    Parameters
+    ----------
+    d : ResultData
+        What :func:`verify_data` declared, as read from a file.
+
+    Returns
+    -------
+    VerifyResult
+
+    Examples
+    --------
+    >>> from ocmsweep.config.spec import parse_config
+    >>> from ocmsweep.sweeps.simulation import run_verify
+    >>> cfg = parse_config({"name": "v", "model": {"A": [[1.0]], "B": [[-3.0]], "C": [[1.0]]},
+    ...     "verify": {"run": {"gamma_x": 1.0e4, "gamma_y": 1.0e4, "x0": [1.0], "t_final": 2.0},
+    ...                "tau_at_nu": [1.0], "search": {"enabled": False}}})
+    >>> r = run_verify(cfg, jobs=1)
+    >>> verify_from_data(verify_data(r)) == r
+    True
+    """
+    from ..core.convergence import CONVERGENCE_RTOL, Convergence
+    from ..sweeps.simulation import VerifyBoundary, VerifyCase, VerifyResult, VerifySkip
+    a = d.attrs
+
+    def opt(x):
+        x = float(x)
+        return None if np.isnan(x) else x
+
+    cases = []
+    if "comparison" in d:
+        n = d["comparison"].size
+        checked = [str(x) for x in d["checked"]]
+        for i in range(n):
+            get = {k: float(d[k][i]) for k in VERIFY_CASE_FLOATS}
+            par = _verify_meaning(VERIFY_PARAMETER, d["parameter"][i])
+            frozen = int(d["frozen_stable"][i])
+            conv = None
+            if _verify_meaning(VERIFY_CONVERGENCE, d["convergence_status"][i]) != "not_checked":
+                mrc = get["max_relative_change"]
+                conv = Convergence(dt=get["dt"], dt_check=get["dt_check"],
+                                   max_relative_change=mrc,
+                                   changes={k: float(v) for k, v in
+                                            zip(checked, np.asarray(d["step_changes"])[i])},
+                                   converged=bool(mrc <= CONVERGENCE_RTOL))
+            nu_case = par == "nu"
+            cases.append(VerifyCase(
+                parameter=par, value=get["value"],
+                predicted_stable=bool(d["predicted_stable"][i]),
+                growth_rate=opt(get["growth_rate"]),
+                verdict=_verify_meaning(VERIFY_VERDICT, d["verdict"][i]),
+                boundary=get["boundary"], factor=get["factor"], amplitude=get["amplitude"],
+                t_final=get["t_final"], nu=get["nu"], tau=get["tau"],
+                measured_stable=bool(d["measured_stable"][i]), diverged=bool(d["diverged"][i]),
+                frozen_abscissa=opt(get["frozen_abscissa"]),
+                frozen_stable=None if frozen < 0 else bool(frozen),
+                final_gain_norm=opt(get["final_gain_norm"]),
+                predicted_abscissa=opt(get["predicted_abscissa"]) if nu_case else None,
+                omega_predicted=None if nu_case else opt(get["omega_predicted"]),
+                frozen_delay_margin=None if nu_case else opt(get["frozen_delay_margin"]),
+                dt=opt(get["dt"]), convergence=conv))
+    bounds = []
+    if "search" in d:
+        for i in range(d["search"].size):
+            par = _verify_meaning(VERIFY_PARAMETER, d["boundary_parameter"][i])
+            found = bool(d["first_unstable_found"][i])
+            bounds.append(VerifyBoundary(
+                parameter=par, predicted=float(d["predicted"][i]),
+                amplitude=float(d["boundary_amplitude"][i]),
+                t_final=float(d["boundary_t_final"][i]),
+                simulated_last_stable=float(d["simulated_last_stable"][i]),
+                simulated_first_unstable=float(d["simulated_first_unstable"][i]) if found
+                else None,
+                ratio_lower=float(d["ratio_lower"][i]),
+                ratio_upper=float(d["ratio_upper"][i]) if found else None,
+                unstable_side=_verify_meaning(VERIFY_SIDE, d["unstable_side"][i]),
+                nu=None if par == "nu" else float(d["boundary_nu"][i])))
+    skips = []
+    if "skipped" in d:
+        for i in range(d["skipped"].size):
+            skips.append(VerifySkip(parameter="tau", nu=float(d["skipped_nu"][i]),
+                                    status=_verify_meaning(VERIFY_SKIP, d["skipped_status"][i]),
+                                    reason=str(d["skipped_reason"][i])))
+    return VerifyResult(name=str(a["name"]), config_yaml=str(a["config_yaml"]), cases=cases,
+                        boundaries=bounds, skipped=skips, tolerance=float(a["tolerance"]))

@@ -14,13 +14,13 @@ from pathlib import Path
 
 from ..errors import ConfigError
 from .declarations import (case_from_data, delay_from_data, flutter_from_data, region_from_data,
-                           transient_from_data)
+                           transient_from_data, verify_from_data)
 from .variables import MAX_READ_ELEMENTS, read_data
 
 __all__ = ["StoredResult", "read_result", "READABLE_KINDS", "MAX_CASES"]
 
 #: Result kinds :func:`read_result` rebuilds.
-READABLE_KINDS = ("region", "delay_margin", "flutter", "simulation", "transient")
+READABLE_KINDS = ("region", "delay_margin", "flutter", "simulation", "transient", "verify")
 
 #: Largest number of simulation cases read from one file.
 MAX_CASES = 10_000
@@ -33,13 +33,15 @@ class StoredResult:
     Attributes
     ----------
     kind : str
-        ``region``, ``delay_margin``, ``flutter``, ``simulation`` or ``transient``.
+        ``region``, ``delay_margin``, ``flutter``, ``simulation``, ``transient`` or
+        ``verify``.
     name : str
         The study's name.
     config_yaml : str
         The resolved config the file was computed from.
     result : object
-        ``RegionResult``, ``DelayResult``, a flutter result, ``TransientResult``, or for
+        ``RegionResult``, ``DelayResult``, a flutter result, ``TransientResult``,
+        ``VerifyResult``, or for
         ``simulation`` a dict
         case name → ``SimulationResult`` (file order).
     study : str
@@ -115,6 +117,8 @@ def read_result(path, *, max_elements: int = MAX_READ_ELEMENTS) -> StoredResult:
                 result = flutter_from_data(data)
             elif kind == "transient":
                 result = transient_from_data(data)
+            elif kind == "verify":
+                result = verify_from_data(data)
             else:
                 cases = f["cases"]
                 if len(cases) > MAX_CASES:

@@ -11,6 +11,9 @@ atomic writes (temporary file renamed into place).
   ``K_x``, ``K_y``; open one case with ``xarray.open_dataset(path, group="cases/<name>")``.
   The variables are declared once in :mod:`ocmsweep.io.declarations`.
 * ``write_transient``: the metrics over (``tau``, ``gamma_scale``, ``nu``).
+* ``write_verify``: the comparisons of ``verify`` over ``comparison``, the searched boundaries
+  over ``search``, the skipped delay points over ``skipped``
+  (:func:`~ocmsweep.io.declarations.verify_data`).
 """
 
 from __future__ import annotations
@@ -20,12 +23,12 @@ from pathlib import Path
 
 import h5py
 
-from .declarations import case_data, simulation_data, transient_data
+from .declarations import case_data, simulation_data, transient_data, verify_data
 from .hdf5 import atomic_path, write_result_data
-from ..sweeps.simulation import ResolvedRun, TransientResult
+from ..sweeps.simulation import ResolvedRun, TransientResult, VerifyResult
 from ..core.simulate import SimulationResult
 
-__all__ = ["write_simulation", "write_transient"]
+__all__ = ["write_simulation", "write_transient", "write_verify"]
 
 
 def write_simulation(name: str, config_yaml: str, runs: list[ResolvedRun],
@@ -162,10 +165,62 @@ def write_transient(result: TransientResult, path, *, summary: dict | None = Non
     (1, 2, 2) ['/tau', '/gamma_scale', '/nu'] s
     [[[0, 0], [0, 0]]]
     """
+    return _write_data(transient_data(result), path, summary)
+
+
+def write_verify(result: VerifyResult, path, *, summary: dict | None = None) -> Path:
+    """Write a verify result to ``path`` (HDF5) atomically (temporary file renamed into place).
+
+    The variables of :func:`~ocmsweep.io.declarations.verify_data`: per comparison (scale
+    ``comparison``) the values, prediction, measured and frozen-loop verdicts (flags) and the
+    step check; per searched boundary (scale ``search``) the simulated bracket; per skipped
+    delay point (scale ``skipped``) its status.  File attributes ``tolerance``, ``n_failed``,
+    ``n_not_converged``, ``summary_json`` and those of
+    :func:`~ocmsweep.io.hdf5.write_common_attrs`.
+
+    Parameters
+    ----------
+    result : VerifyResult
+        From :func:`~ocmsweep.sweeps.simulation.run_verify`.
+    path : str or Path
+        Target ``.h5`` file (replaced atomically, see :func:`~ocmsweep.io.hdf5.atomic_path`).
+    summary : dict, optional
+        The command's JSON summary, stored as the file attribute ``summary_json``.
+
+    Returns
+    -------
+    Path
+        ``path``.
+
+    Raises
+    ------
+    ConfigError
+        If ``path`` cannot be written (key ``--out``).
+    ValueError
+        If ``summary`` holds NaN or ±∞ (strict JSON); nothing is written.
+
+    Examples
+    --------
+    >>> import pathlib, tempfile, h5py
+    >>> from ocmsweep.config.spec import parse_config
+    >>> from ocmsweep.sweeps.simulation import run_verify
+    >>> cfg = parse_config({"name": "v", "model": {"A": [[1.0]], "B": [[-3.0]], "C": [[1.0]]},
+    ...     "verify": {"run": {"gamma_x": 1.0e4, "gamma_y": 1.0e4, "x0": [1.0], "t_final": 2.0},
+    ...                "tau_at_nu": [1.0], "search": {"enabled": False}}})
+    >>> with tempfile.TemporaryDirectory() as d:
+    ...     with h5py.File(write_verify(run_verify(cfg, jobs=1), pathlib.Path(d) / "v.h5")) as f:
+    ...         print(f["verdict"][()].tolist(), str(f["verdict"].attrs["flag_meanings"]))
+    [0, 0] agrees conservative failed
+    """
+    return _write_data(verify_data(result), path, summary)
+
+
+def _write_data(data, path, summary) -> Path:
+    """Write one declared result (and ``summary_json``) to ``path`` atomically."""
     path = Path(path)
     with atomic_path(path) as tmp:
         with h5py.File(tmp, "w") as f:
-            write_result_data(f, transient_data(result))
+            write_result_data(f, data)
             if summary is not None:
                 f.attrs["summary_json"] = json.dumps(summary, allow_nan=False)
     return path

@@ -28,7 +28,7 @@ from typing import Callable, Optional
 import numpy as np
 
 from ..config.spec import Config, config_to_yaml
-from ..core.convergence import compare_metrics
+from ..core.convergence import CONVERGENCE_RTOL, Convergence, compare_metrics
 from ..core.delay import delay_margin, delay_margin_ocm
 from ..errors import ConfigError, DesignError, OcmSweepError
 from ..models.linear_model import LinearModel, perturb
@@ -633,9 +633,21 @@ def case_summary(run: ResolvedRun, res: SimulationResult) -> dict:
 
 @dataclass(frozen=True)
 class PointTask:
-    """One resolved run for the verify workers (explicit, picklable)."""
+    """One resolved run for the verify workers (explicit, picklable).
+
+    Attributes
+    ----------
+    run : ResolvedRun
+    tolerance : float
+        Growth rate [1/s] at or above which a run counts as unstable (``verify.tolerance``).
+    check : bool
+        Also run each batch at half its step, report that run and the per-member change
+        (``step_change``; docs/simulation.md).
+    """
 
     run: ResolvedRun
+    tolerance: float = 0.0
+    check: bool = False
 
 
 def evaluate_point(task: PointTask, params: dict) -> dict:
@@ -655,10 +667,16 @@ def evaluate_point(task: PointTask, params: dict) -> dict:
     Returns
     -------
     dict
-        Arrays of shape ``(b,)``: ``growth_rate`` [1/s], ``diverged``, ``diverged_time`` [s],
+        Arrays of shape ``(b,)``: ``growth_rate`` [1/s], ``diverged``, ``stable`` (not
+        diverged and growth rate below ``task.tolerance``), ``diverged_time`` [s],
         ``diverged_norm``, ``frozen_abscissa`` [1/s], ``final_gain_norm``,
         ``max_abs_output``, ``t_end`` [s] (last finite sample); ``K_x`` ``(b, m, n)`` and
-        ``K_y`` ``(b, m, p)`` at that sample; ``dt`` [s] (a float).
+        ``K_y`` ``(b, m, p)`` at that sample; ``dt`` [s] (a float).  With ``task.check``
+        (fixed-step engine) these are of the run at half the step, and ``dt_check`` [s]
+        (the step of the first run) and ``step_change`` (per member, the largest relative
+        change of ``growth_rate``, ``frozen_abscissa`` and ``final_gain_norm`` against that
+        run; ``inf`` where ``diverged`` or ``stable`` flips; 0 where both diverged) and
+        ``step_changes`` (that change per metric and verdict, by name) are added.
 
     Raises
     ------
@@ -681,14 +699,37 @@ def evaluate_point(task: PointTask, params: dict) -> dict:
     ((2,), (2, 1, 1), array([False, False]))
     """
     res = _simulate(task.run, **params)
+    m = _point_metrics(res, task.tolerance)
+    if task.check and res.method == "fixed":    # report the half-step run, check against res
+        every = int(params.get("record_every", task.run.kwargs.get("record_every", 1)))
+        fine = _simulate(task.run, **dict(params, dt=res.dt / 2, record_every=2 * every))
+        coarse, m = m, _point_metrics(fine, task.tolerance)
+        changes = {}
+        m["step_change"] = _point_changes(m, coarse, VERIFY_FLOORS, VERIFY_VERDICTS, changes)
+        m["step_changes"] = changes
+        m["dt_check"] = res.dt
+    return m
+
+
+def _point_metrics(res: SimulationResult, tolerance: float) -> dict:
     idx = np.arange(res.growth_rate.size)
     last = np.array([np.flatnonzero(np.isfinite(res.x[i, :, 0]))[-1]
                      if np.isfinite(res.x[i, :, 0]).any() else 0 for i in idx])
-    return {"growth_rate": res.growth_rate, "diverged": res.diverged,
+    with np.errstate(invalid="ignore"):
+        stable = ~np.asarray(res.diverged, dtype=bool) & (res.growth_rate < tolerance)
+    return {"growth_rate": res.growth_rate, "diverged": res.diverged, "stable": stable,
             "diverged_time": res.diverged_time, "diverged_norm": res.diverged_norm,
             "frozen_abscissa": res.frozen_abscissa, "final_gain_norm": res.final_gain_norm,
             "max_abs_output": res.max_abs_output, "K_x": res.K_x[idx, last],
             "K_y": res.K_y[idx, last], "t_end": res.t[last], "dt": res.dt}
+
+
+#: Metrics of a verify run compared under step refinement, with the floor of their relative
+#: change (rates relative to at least 0.01 1/s, as for the simulation cases).
+VERIFY_FLOORS = (("growth_rate", 0.01), ("frozen_abscissa", 0.01), ("final_gain_norm", 1e-12))
+
+#: Verdicts of a verify run that must not change under step refinement.
+VERIFY_VERDICTS = ("diverged", "stable")
 
 
 def frozen_delay_margin(design: OcmDesign, plant: LinearModel, K_x, K_y, *,
@@ -784,6 +825,13 @@ class VerifyCase:
         τ cases: the crossing frequency [rad/s] of the delay margin.
     frozen_delay_margin : float or None
         τ cases: the delay margin [s] of the frozen loop.
+    dt : float or None
+        Step [s] of the reported run (the error-controlled engine: its sample step).
+    convergence : Convergence or None
+        The reported run (at half the step) against the same run at ``dt_check = 2 dt``:
+        the largest relative change of ``growth_rate``, ``frozen_abscissa`` and
+        ``final_gain_norm`` (inf where the measured verdict or ``diverged`` flips);
+        ``None`` when not checked (``--no-check``, the error-controlled engine).
     """
 
     parameter: str
@@ -805,6 +853,13 @@ class VerifyCase:
     predicted_abscissa: Optional[float] = None
     omega_predicted: Optional[float] = None
     frozen_delay_margin: Optional[float] = None
+    dt: Optional[float] = None
+    convergence: Optional[Convergence] = None
+
+    @property
+    def converged(self) -> Optional[bool]:
+        """Whether the step check passed (``None``: not checked)."""
+        return None if self.convergence is None else bool(self.convergence.converged)
 
     def to_dict(self) -> dict:
         """The JSON form (``docs/json/verify.schema.json``): the fields of its kind only."""
@@ -814,7 +869,10 @@ class VerifyCase:
                  if self.parameter == "nu" else
                  ["omega_predicted", "frozen_abscissa", "frozen_delay_margin", "frozen_stable",
                   "final_gain_norm"])
-        return {k: getattr(self, k) for k in keys}
+        d = {k: getattr(self, k) for k in keys}
+        d["dt"] = self.dt
+        d["convergence"] = None if self.convergence is None else self.convergence.to_dict()
+        return d
 
 
 @dataclass(frozen=True)
@@ -899,6 +957,8 @@ class VerifyResult:
         simulated / predicted.
     skipped : list of VerifySkip
         ν points of ``tau_at_nu`` without a finite delay margin, with the reason.
+    tolerance : float
+        Growth rate [1/s] at or above which a run counted as unstable.
     """
 
     name: str
@@ -906,10 +966,17 @@ class VerifyResult:
     cases: list
     boundaries: list
     skipped: list
+    tolerance: float = 0.0
 
     @property
     def n_failed(self) -> int:
+        """Comparisons predicted stable that were not."""
         return sum(c.verdict == "failed" for c in self.cases)
+
+    @property
+    def n_not_converged(self) -> int:
+        """Comparisons whose step check changed them by more than 1 % (or flipped)."""
+        return sum(c.converged is False for c in self.cases)
 
 
 def _verdict(predicted_stable: bool, measured_stable: bool) -> str:
@@ -919,7 +986,8 @@ def _verdict(predicted_stable: bool, measured_stable: bool) -> str:
 
 
 def run_verify(cfg: Config, *, base_dir=None, jobs: int = JOBS,
-               progress: Optional[Callable[[int, int], None]] = None) -> VerifyResult:
+               progress: Optional[Callable[[int, int], None]] = None,
+               check: bool = True) -> VerifyResult:
     """Simulate at ``factors`` × each predicted boundary and classify the outcomes.
 
     ν boundaries (critical ν on ``nu_x = nu_y``, exact intervals of A_cl∞, Eq. 18) are
@@ -943,6 +1011,10 @@ def run_verify(cfg: Config, *, base_dir=None, jobs: int = JOBS,
     progress : callable, optional
         ``progress(done, total)`` in boundaries (critical ν values plus ``tau_at_nu``
         points).
+    check : bool
+        Run every comparison also at half its step and report that run; each case's
+        ``convergence`` compares the two (growth rate, the measured verdict, frozen
+        abscissa, final gain norm; docs/simulation.md).  The search is not rerun.
 
     Returns
     -------
@@ -999,11 +1071,12 @@ def run_verify(cfg: Config, *, base_dir=None, jobs: int = JOBS,
     t_final = run.kwargs["t_final"]
 
     def stable_of(m, j):
-        return (not bool(m["diverged"][j])) and bool(m["growth_rate"][j] < tol)
+        return bool(m["stable"][j])
 
     # -- ν boundaries: one batch (values × amplitudes) per round, no delay
     crit = nu_critical(si.boundaries, adapt_y=adapt_y) if vs.nu_boundaries else np.empty(0)
-    nu_task = PointTask(run.with_(delay=0.0))
+    nu_search = PointTask(run.with_(delay=0.0), tolerance=tol)
+    nu_task = dataclasses.replace(nu_search, check=bool(check))
     for b_i, nu_c in enumerate(crit):
         vals = np.array([f * nu_c for f in vs.factors])
         m = _nu_batch(nu_task, vals, amps, x0)
@@ -1023,7 +1096,8 @@ def run_verify(cfg: Config, *, base_dir=None, jobs: int = JOBS,
                     predicted_abscissa=nu_abscissa(v),
                     frozen_abscissa=finite_or_none(m["frozen_abscissa"][j]),
                     frozen_stable=frozen_stable,
-                    final_gain_norm=finite_or_none(m["final_gain_norm"][j])))
+                    final_gain_norm=finite_or_none(m["final_gain_norm"][j]),
+                    **_step_of(m, j)))
         if vs.search.enabled:
             up = not nu_pred(nu_c * 1.001)              # unstable side above the boundary
             others = np.delete(crit, b_i)
@@ -1035,7 +1109,7 @@ def run_verify(cfg: Config, *, base_dir=None, jobs: int = JOBS,
 
             def eval_nu(factors):
                 v = nu_c * (factors if up else 1.0 / factors)
-                mm = _nu_batch(nu_task, v, amps, x0)
+                mm = _nu_batch(nu_search, v, amps, x0)
                 return [[stable_of(mm, i * amps.size + a) for a in range(amps.size)]
                         for i in range(len(factors))]
 
@@ -1060,7 +1134,8 @@ def run_verify(cfg: Config, *, base_dir=None, jobs: int = JOBS,
             continue
         td = dm.tau
         base = run.with_(nu_x=float(nu_d), nu_y=float(nu_d))
-        task = PointTask(base)
+        search = PointTask(base, tolerance=tol)
+        task = dataclasses.replace(search, check=bool(check))
         taus = [f * td for f in vs.factors]
         outs = _tau_points(task, taus, amps, x0, backend)
         for i, (tau, m) in enumerate(zip(taus, outs)):
@@ -1080,10 +1155,11 @@ def run_verify(cfg: Config, *, base_dir=None, jobs: int = JOBS,
                     frozen_abscissa=finite_or_none(m["frozen_abscissa"][a_i]),
                     frozen_delay_margin=finite_or_none(fdm),
                     frozen_stable=None if fdm is None else bool(tau < fdm),
-                    final_gain_norm=finite_or_none(m["final_gain_norm"][a_i])))
+                    final_gain_norm=finite_or_none(m["final_gain_norm"][a_i]),
+                    **_step_of(m, a_i)))
         if vs.search.enabled:
             def eval_tau(factors):
-                outs_ = _tau_points(task, [f * td for f in factors], amps, x0, backend)
+                outs_ = _tau_points(search, [f * td for f in factors], amps, x0, backend)
                 return [[stable_of(mm, a) for a in range(amps.size)] for mm in outs_]
 
             for a_i, br in enumerate(_search(eval_tau, vs.search.max_factor, vs.search, amps.size)):
@@ -1091,7 +1167,20 @@ def run_verify(cfg: Config, *, base_dir=None, jobs: int = JOBS,
         if progress:
             progress(crit.size + k + 1, crit.size + len(vs.tau_at_nu))
     return VerifyResult(name=cfg.name, config_yaml=config_to_yaml(cfg), cases=cases,
-                        boundaries=bounds, skipped=skipped)
+                        boundaries=bounds, skipped=skipped, tolerance=tol)
+
+
+def _step_of(m: dict, j: int) -> dict:
+    """``dt`` and ``convergence`` of member ``j`` of an :func:`evaluate_point` batch."""
+    if "step_change" not in m:
+        return {"dt": float(m["dt"]), "convergence": None}
+    ch = float(m["step_change"][j])
+    return {"dt": float(m["dt"]),
+            "convergence": Convergence(dt=float(m["dt"]), dt_check=float(m["dt_check"]),
+                                       max_relative_change=ch,
+                                       changes={k: float(v[j])
+                                                for k, v in m["step_changes"].items()},
+                                       converged=bool(ch <= CONVERGENCE_RTOL))}
 
 
 def _nu_batch(task, vals, amps, x0):
@@ -1375,23 +1464,34 @@ def evaluate_transient_batch(task: TransientTask, params: dict) -> dict:
     return m
 
 
-def _point_changes(a: dict, b: dict) -> np.ndarray:
+#: Transient metrics compared under step refinement, with the floor of their relative change.
+TRANSIENT_FLOORS = (("peak_abs_u", 1e-12), ("peak_abs_y", 1e-12), ("final_gain_norm", 1e-12),
+                    ("growth_rate", 0.01), ("settling_time", 1e-12),
+                    ("control_activity", 1e-12))
+
+
+def _point_changes(a: dict, b: dict, floors=TRANSIENT_FLOORS, verdicts=("diverged",),
+                   changes: Optional[dict] = None) -> np.ndarray:
     """Per-point largest relative change between the metrics of a batch and its half-step
-    rerun (rates relative to at least 0.01 1/s; diverged points: the verdict only)."""
-    flip = a["diverged"] != b["diverged"]
-    both = (a["diverged"] > 0) & (b["diverged"] > 0)
-    out = np.zeros(a["diverged"].shape)
+    rerun: ``floors`` are ``(metric, floor of the denominator)`` pairs (rates relative to at
+    least 0.01 1/s); points diverged in both runs: the verdicts only; a flip of any of the
+    ``verdicts`` (boolean per point): inf.  ``changes``, when given, receives the per-point
+    change of each metric and verdict (0 or inf) by name."""
+    both = (np.asarray(a["diverged"]) > 0) & (np.asarray(b["diverged"]) > 0)
+    out = np.zeros(both.shape)
+    changes = {} if changes is None else changes
     with np.errstate(all="ignore"):
-        for k, floor in (("peak_abs_u", 1e-12), ("peak_abs_y", 1e-12),
-                         ("final_gain_norm", 1e-12), ("growth_rate", 0.01),
-                         ("settling_time", 1e-12), ("control_activity", 1e-12)):
+        for k, floor in floors:
             x, y = a[k], b[k]
             ch = np.abs(y - x) / np.maximum(np.maximum(np.abs(x), np.abs(y)), floor)
             ch = np.where(x == y, 0.0, ch)                      # equal (also inf = inf)
             ch = np.where(np.isfinite(x) != np.isfinite(y), np.inf, ch)
-            out = np.maximum(out, np.nan_to_num(ch, nan=0.0, posinf=np.inf))
-    out[both] = 0.0
-    out[flip] = np.inf
+            changes[k] = np.where(both, 0.0, np.nan_to_num(ch, nan=0.0, posinf=np.inf))
+    for v in verdicts:
+        changes[v] = np.where(np.asarray(a[v], dtype=bool) != np.asarray(b[v], dtype=bool),
+                              np.inf, 0.0)
+    for ch in changes.values():
+        out = np.maximum(out, ch)
     return out
 
 

@@ -59,8 +59,11 @@ class SimulateRun:
 
 @dataclass(frozen=True)
 class VerifyRun:
+    """What :func:`verify` computed and wrote (``paths``: the JSON and HDF5 files, if any)."""
+
     result: VerifyResult
     summary: dict
+    paths: list = field(default_factory=list)
 
 
 @dataclass(frozen=True)
@@ -183,11 +186,15 @@ def simulate_cases(*, config, out_dir=OUT_DIR, nu: Optional[float] = None,
 
 
 def verify(*, config, jobs: int = JOBS,
-           progress: Optional[Callable[[int, int], None]] = None) -> VerifyRun:
+           progress: Optional[Callable[[int, int], None]] = None, check: bool = True,
+           out_dir=None, status: Optional[Callable[[str], None]] = None) -> VerifyRun:
     """Simulate both sides of each predicted boundary and classify (see :func:`run_verify`).
 
     Steps and memory of the runs are bounded by the config's ``limits`` first
-    (:func:`ocmsweep.sweeps.budget.check_verify`); nothing is written.
+    (:func:`ocmsweep.sweeps.budget.check_verify`).  With ``out_dir`` the summary is written
+    to ``<name>_verify.json`` and the declared variables
+    (:func:`ocmsweep.io.declarations.verify_data`) to ``<name>_verify.h5``, each atomically;
+    without it nothing is written.
 
     Parameters
     ----------
@@ -197,18 +204,25 @@ def verify(*, config, jobs: int = JOBS,
         Worker processes for the delay points (>= 1).
     progress : callable, optional
         ``progress(done, total)`` in predicted boundaries.
+    check : bool
+        Run each comparison also at half its step (``--no-check``: not); each case's
+        ``convergence`` compares the two.
+    out_dir : str or Path, optional
+        Output directory (created if missing).
+    status : callable, optional
+        ``status(text)`` before writing.
 
     Returns
     -------
     VerifyRun
-        ``result`` (:class:`~ocmsweep.sweeps.simulation.VerifyResult`) and ``summary``
-        (:func:`verify_summary`).
+        ``result`` (:class:`~ocmsweep.sweeps.simulation.VerifyResult`), ``summary``
+        (:func:`verify_summary`) and ``paths`` (the files written).
 
     Raises
     ------
     ConfigError
         ``verify`` when the section is missing, ``--jobs`` < 1, runs over the limits, or
-        invalid run settings (keys below ``verify.run``).
+        invalid run settings (keys below ``verify.run``); an output that may not be replaced.
 
     Examples
     --------
@@ -227,8 +241,20 @@ def verify(*, config, jobs: int = JOBS,
     """
     cfg, base = _load(config)
     check_verify(cfg, base_dir=base)             # steps and memory bounded before running
-    res = run_verify(cfg, base_dir=base, jobs=jobs, progress=progress)
-    return VerifyRun(result=res, summary=verify_summary(res))
+    targets = ([] if out_dir is None else
+               [Path(out_dir) / f"{cfg.name}_verify.json", Path(out_dir) / f"{cfg.name}_verify.h5"])
+    check_targets(targets)
+    res = run_verify(cfg, base_dir=base, jobs=jobs, progress=progress, check=check)
+    summary = verify_summary(res)
+    paths = []
+    if out_dir is not None:
+        from ..io.jsonenc import write_summary_json
+        from ..io.simulation import write_verify
+        paths.append(write_summary_json(summary, out_dir, "verify", status=status))
+        _tell(status, f"writing {targets[1]}")
+        with result_lock(targets[1]):                   # one writer per result
+            paths.append(write_verify(res, targets[1], summary=summary))
+    return VerifyRun(result=res, summary=summary, paths=paths)
 
 
 def verify_summary(res: VerifyResult) -> dict:
@@ -243,10 +269,11 @@ def verify_summary(res: VerifyResult) -> dict:
     -------
     dict
         ``name``; ``cases``, ``boundaries``, ``skipped`` as the ``to_dict()`` forms of
-        :class:`~ocmsweep.sweeps.simulation.VerifyCase`,
-        :class:`~ocmsweep.sweeps.simulation.VerifyBoundary` and
+        :class:`~ocmsweep.sweeps.simulation.VerifyCase` (each with its ``dt`` and
+        ``convergence``), :class:`~ocmsweep.sweeps.simulation.VerifyBoundary` and
         :class:`~ocmsweep.sweeps.simulation.VerifySkip`; ``n_failed`` (cases predicted
-        stable that were not).
+        stable that were not); ``convergence`` (``max_relative_change`` over the cases,
+        ``n_not_converged``, ``converged``) or ``None`` when no case was checked.
 
     Examples
     --------
@@ -258,14 +285,22 @@ def verify_summary(res: VerifyResult) -> dict:
     >>> from ocmsweep.sweeps.simulation import run_verify
     >>> s = verify_summary(run_verify(cfg, jobs=1))
     >>> sorted(s), s["n_failed"]
-    (['boundaries', 'cases', 'n_failed', 'name', 'skipped'], 0)
+    (['boundaries', 'cases', 'convergence', 'n_failed', 'name', 'skipped'], 0)
     >>> c = s["cases"][1]
     >>> c["parameter"], round(c["value"], 5), round(c["omega_predicted"], 3), c["verdict"]
     ('tau', 0.17666, 10.439, 'agrees')
+    >>> c["convergence"]["dt_check"] == 2 * c["dt"], s["convergence"]["n_not_converged"]
+    (True, 0)
     """
+    checked = [c.convergence for c in res.cases if c.convergence is not None]
+    worst = max((cv.max_relative_change for cv in checked), default=0.0)
     return {"name": res.name, "cases": [c.to_dict() for c in res.cases],
             "boundaries": [b.to_dict() for b in res.boundaries],
-            "skipped": [k.to_dict() for k in res.skipped], "n_failed": res.n_failed}
+            "skipped": [k.to_dict() for k in res.skipped], "n_failed": res.n_failed,
+            "convergence": None if not checked else {
+                "max_relative_change": finite_or_none(worst),
+                "n_not_converged": res.n_not_converged,
+                "converged": res.n_not_converged == 0}}
 
 
 def transient(*, config, out_dir=OUT_DIR, jobs: int = JOBS, plot: bool = True,
@@ -554,14 +589,7 @@ def transient_tables(s: dict):
     n_uns = sum(1 for p in pts if p.get("growth_rate") is None or p["growth_rate"] >= 0)
     notes = [f"{len(ax['tau'])} τ × {len(ax['gamma_scale'])} Γ scale × {len(ax['nu'])} ν = "
              f"{len(pts)} points; diverged: {n_div}; unstable (growth ≥ 0 or diverged): {n_uns}"]
-    cv = s.get("convergence")
-    if cv is None:
-        notes.append("convergence: not checked (--no-check)")
-    else:
-        worst = cv["max_relative_change"]
-        notes.append(f"convergence (each batch also run at twice its step): largest change "
-                     f"{'a verdict flip' if worst is None else f'{100 * worst:.2g} %'}; "
-                     f"{cv['n_not_converged']} point(s) NOT CONVERGED (> 1 %)")
+    notes.append(_convergence_note(s.get("convergence"), "batch", "point"))
     return [TableData(f"{s['name']}: transient metrics", cols, rows)], notes
 
 
@@ -571,15 +599,18 @@ def verify_tables(s: dict):
     First table, one row per simulated comparison: parameter (``nu`` or ``tau``), ν, the
     predicted boundary, the simulated value, the amplitude (multiple of ``x0``), run
     length [s], the predicted and the frozen-loop stability, the measured growth rate
-    [1/s] and the verdict.  Second table (only when the search ran): per boundary the
-    last stable and first unstable simulated value and their ratios to the prediction.
+    [1/s], the verdict, the step [s] and whether the comparison is converged (its run at
+    twice the step changes it by at most 1 %; ``NOT CONVERGED`` otherwise).  Second table
+    (only when the search ran): per boundary the last stable and first unstable simulated
+    value and their ratios to the prediction.  Headers and CSV names are those of the
+    declared variables (:func:`ocmsweep.io.declarations.verify_data`).
 
     Parameters
     ----------
     s : dict
         The summary of :func:`ocmsweep.workflows.simulate.verify_summary`: ``name``,
-        ``cases``, ``boundaries`` and ``skipped`` (each entry of ``skipped`` with ``nu``
-        and ``reason``).
+        ``cases``, ``boundaries``, ``skipped`` (each entry of ``skipped`` with ``nu``
+        and ``reason``) and ``convergence``.
 
     Returns
     -------
@@ -587,7 +618,8 @@ def verify_tables(s: dict):
         ``"NAME: simulation vs asymptotic prediction"`` and, if there are boundaries,
         ``"where the simulation becomes unstable"``.
     notes : list of str
-        ``"skipped tau at nu = V: REASON"`` per skipped delay check.
+        ``"skipped tau at nu = V: REASON"`` per skipped delay check, and the convergence
+        line (how many comparisons are not converged, or "not checked").
 
     Examples
     --------
@@ -599,43 +631,52 @@ def verify_tables(s: dict):
     ...     "verify": {"run": {"gamma_x": 1.0e4, "gamma_y": 1.0e4, "x0": [1.0], "t_final": 2.0},
     ...                "tau_at_nu": [1.0], "search": {"enabled": False}}})
     >>> tables, notes = verify_tables(verify(config=cfg, jobs=1).summary)
-    >>> [t.title for t in tables], notes
-    (['tiny: simulation vs asymptotic prediction'], [])
+    >>> [t.title for t in tables], notes[-1]
+    (['tiny: simulation vs asymptotic prediction'], 'convergence (each comparison also run at twice its step): largest change 1.3 %; 1 comparison(s) NOT CONVERGED (> 1 %)')
     >>> for row in tables[0].rows:
-    ...     print([c.fmt(v) for c, v in zip(tables[0].columns, row)])
-    ['tau', '1', '0.141325', '0.11306', '1', '2', 'stable', '-1.373', 'stable', 'agrees']
-    ['tau', '1', '0.141325', '0.176656', '1', '2', 'unstable', '0.7761', 'stable', 'agrees']
+    ...     print([c.fmt(v) for c, v in zip(tables[0].columns, row)][:10])
+    ['tau', '1', '0.141325', '0.11306', '1', '2', 'stable', '-1.374', 'stable', 'agrees']
+    ['tau', '1', '0.141325', '0.176656', '1', '2', 'unstable', '0.7775', 'stable', 'agrees']
+    >>> [row[-1]["converged"] for row in tables[0].rows]   # 1.25 t_d: ‖K‖ at 2 s moves 1.3 %
+    [True, False]
     """
+    from ..io.declarations import VERIFY_BOUNDARY_COLUMNS, VERIFY_COLUMNS
 
     st = lambda v: "—" if v is None else ("stable" if v else "unstable")  # noqa: E731
-    cols = [Column("parameter", "parameter", str), Column("ν", "nu", lambda v: f"{v:g}"),
-            Column("boundary", "boundary"), Column("value", "value"),
-            Column("amplitude", "amplitude", lambda v: f"{v:g}"),
-            Column("run [s]", "t_final", lambda v: f"{v:g}"),
-            Column("predicted", "predicted_stable", st),
-            Column("growth [1/s]", "growth_rate", lambda v: num_text(v, ".4g")),
-            Column("frozen", "frozen_stable", st), Column("verdict", "verdict", str)]
-    rows = [[c["parameter"], c["nu"], c["boundary"], c["value"], c["amplitude"], c["t_final"],
-             c["predicted_stable"], c["growth_rate"], c.get("frozen_stable"), c["verdict"]]
-            for c in s["cases"]]
+    g = lambda v: num_text(v, ".4g")  # noqa: E731
+    fmts = {"parameter": str, "nu": lambda v: f"{v:g}", "amplitude": lambda v: f"{v:g}",
+            "t_final": lambda v: f"{v:g}", "predicted_stable": st, "growth_rate": g,
+            "frozen_stable": st, "verdict": str, "dt": lambda v: num_text(v, ".4g")}
+    cols = [declared_column(k, fmts.get(k)) for k in VERIFY_COLUMNS]
+    cols.append(Column("converged", "convergence", convergence_text))
+    rows = [[c.get(k) for k in VERIFY_COLUMNS] + [c.get("convergence")] for c in s["cases"]]
     tables = [TableData(f"{s['name']}: simulation vs asymptotic prediction", cols, rows)]
     if s["boundaries"]:
-        bcols = [Column("parameter", "parameter", str),
-                 Column("ν", "nu", lambda v: "—" if v is None else f"{v:g}"),
-                 Column("predicted", "predicted"),
-                 Column("amplitude", "amplitude", lambda v: f"{v:g}"),
-                 Column("last stable", "simulated_last_stable"),
-                 Column("first unstable", "simulated_first_unstable",
-                        lambda v: "not found" if v is None else num_text(v)),
-                 Column("ratio lower", "ratio_lower", lambda v: num_text(v, ".4g")),
-                 Column("ratio upper", "ratio_upper",
-                        lambda v: "not found" if v is None else num_text(v, ".4g"))]
-        brows = [[b["parameter"], b.get("nu"), b["predicted"], b["amplitude"],
-                  b["simulated_last_stable"], b["simulated_first_unstable"], b["ratio_lower"],
-                  b["ratio_upper"]] for b in s["boundaries"]]
+        keys = {"boundary_parameter": "parameter", "boundary_nu": "nu",
+                "boundary_amplitude": "amplitude"}
+        not_found = lambda f: lambda v: "not found" if v is None else f(v)  # noqa: E731
+        bfmts = {"boundary_parameter": str,
+                 "boundary_nu": lambda v: "—" if v is None else f"{v:g}",
+                 "boundary_amplitude": lambda v: f"{v:g}",
+                 "simulated_first_unstable": not_found(num_text),
+                 "ratio_lower": g, "ratio_upper": not_found(g)}
+        bcols = [declared_column(k, bfmts.get(k)) for k in VERIFY_BOUNDARY_COLUMNS]
+        brows = [[b.get(keys.get(k, k)) for k in VERIFY_BOUNDARY_COLUMNS]
+                 for b in s["boundaries"]]
         tables.append(TableData("where the simulation becomes unstable", bcols, brows))
     notes = [f"skipped tau at nu = {sk['nu']:g}: {sk['reason']}" for sk in s["skipped"]]
+    notes.append(_convergence_note(s.get("convergence"), "comparison", "comparison"))
     return tables, notes
+
+
+def _convergence_note(cv, each: str, items: str) -> str:
+    """The table note of a summary's ``convergence`` block (``None``: not checked)."""
+    if cv is None:
+        return "convergence: not checked (--no-check)"
+    worst = cv["max_relative_change"]
+    return (f"convergence (each {each} also run at twice its step): largest change "
+            f"{'a verdict flip' if worst is None else f'{100 * worst:.2g} %'}; "
+            f"{cv['n_not_converged']} {items}(s) NOT CONVERGED (> 1 %)")
 
 
 
