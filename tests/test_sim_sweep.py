@@ -20,7 +20,8 @@ from ocmsweep.config.spec import parse_config
 from ocmsweep.errors import ConfigError, DesignError
 from ocmsweep.core.ocm import asymptotic_closed_loop
 from ocmsweep.config.simulation import SearchSpec
-from ocmsweep.sweeps.simulation import (_search, frozen_delay_margin, resolve_cases, run_cases,
+from ocmsweep.sweeps.simulation import (_point_changes, _search, frozen_delay_margin,
+                                        resolve_cases, run_cases,
                                 run_transient, run_verify)
 from ocmsweep.core.stability import spectral_abscissa
 
@@ -167,6 +168,72 @@ def test_verify_two_state_nu_agrees():
     for b in v.boundaries:              # Γ = 1e4: the simulated boundary brackets ~1.0–1.007×
         assert b.simulated_last_stable / b.predicted < 1.01
         assert b.simulated_first_unstable > b.predicted
+
+
+def test_verify_comparisons_carry_a_converged_step_check():
+    """Fig. 5 plant, Γ = 1e4, 15 s: both ν comparisons (0.8 and 1.25 × the critical ν
+    1.1767434) grow at the spectral abscissa of A_cl∞ (Eq. 18, computed here independently
+    from ``asymptotic_closed_loop``) to 5e-5 1/s, i.e. the integration resolves the loop, and
+    the half-step check agrees: each case reports the run at dt with dt_check = 2 dt and a
+    largest relative change below 1 %."""
+    cfg = _cfg(TWO, verify={"run": dict(FIG5, t_final=15.0), "search": {"enabled": False}})
+    v = run_verify(cfg, jobs=1)
+    assert len(v.cases) == 2 and v.n_not_converged == 0
+    for c in v.cases:
+        run = resolve_cases(_cfg(TWO, simulation={"cases": [dict(FIG5, name="a", nu=c.value)]}))[0]
+        cl = asymptotic_closed_loop(run.design, run.plant)
+        pred = float(spectral_abscissa(cl.reduced(2.0 / c.value)))
+        assert c.growth_rate == pytest.approx(pred, abs=5e-5)
+        cv = c.convergence
+        assert cv.dt == c.dt and cv.dt_check == pytest.approx(2 * c.dt, rel=1e-12)
+        assert cv.max_relative_change < 0.01 and cv.converged and c.converged
+        assert set(cv.changes) == {"growth_rate", "frozen_abscissa", "final_gain_norm",
+                                   "diverged", "stable"}
+        assert c.to_dict()["convergence"]["max_relative_change"] == cv.max_relative_change
+
+
+def test_verify_too_coarse_step_is_labelled_not_converged():
+    """Scalar Eqs. (19)-(20), ν = 1, Γ = 1e4, 2 s, τ = 1.25 t_d: with dt = 0.02 s (reported
+    at half of it) the final gain norm moves by more than 1 % against the run at twice the
+    step, and the label is right: a reference run at dt = 2.5e-4 s (the check itself agrees
+    there: it changes the norm by < 0.3 % against 5e-4 s) is more than 1 % away."""
+    run = {"gamma_x": 1e4, "gamma_y": 1e4, "x0": [1.0], "t_final": 2.0}
+    verify = {"tau_at_nu": [1.0], "search": {"enabled": False}}
+    coarse = run_verify(_cfg(SCALAR, verify=dict(verify, run=dict(run, dt=0.02))), jobs=1)
+    ref = run_verify(_cfg(SCALAR, verify=dict(verify, run=dict(run, dt=2.5e-4))), jobs=1)
+    c, r = coarse.cases[1], ref.cases[1]
+    assert c.factor == 1.25 and not c.converged and c.convergence.max_relative_change > 0.01
+    assert abs(c.final_gain_norm - r.final_gain_norm) / r.final_gain_norm > 0.01
+    assert r.convergence.changes["final_gain_norm"] < 0.003 and r.converged
+    assert coarse.n_not_converged >= 1 and c.verdict == r.verdict == "agrees"
+
+
+def test_verify_without_check_has_no_convergence():
+    cfg = _cfg(SCALAR, verify={"run": {"gamma_x": 1e4, "gamma_y": 1e4, "x0": [1.0],
+                                       "t_final": 1.0},
+                               "tau_at_nu": [1.0], "search": {"enabled": False}})
+    v = run_verify(cfg, jobs=1, check=False)
+    checked = run_verify(cfg, jobs=1)
+    assert all(c.convergence is None and c.converged is None for c in v.cases)
+    assert v.n_not_converged == 0 and [c.to_dict()["convergence"] for c in v.cases] == [None] * 2
+    # the checked run reports the half step: its dt is half the unchecked one
+    assert [c.dt for c in checked.cases] == pytest.approx([c.dt / 2 for c in v.cases], rel=1e-12)
+
+
+def test_point_changes_flags_verdict_flips():
+    """A flip of any verdict is an infinite change; points diverged in both runs compare
+    their verdicts only; metrics relative to their floor."""
+    a = {"diverged": np.array([False, True, False, False]),
+         "stable": np.array([True, False, True, False]),
+         "growth_rate": np.array([-1.0, 5.0, -1.0, 0.001])}
+    b = {"diverged": np.array([False, True, True, False]),
+         "stable": np.array([True, False, False, False]),
+         "growth_rate": np.array([-1.004, 9.0, 3.0, 0.002])}
+    changes = {}
+    out = _point_changes(a, b, (("growth_rate", 0.01),), ("diverged", "stable"), changes)
+    assert out[0] == pytest.approx(0.004 / 1.004) and out[1] == 0.0 and np.isinf(out[2])
+    assert out[3] == pytest.approx(0.1)                 # 0.001 / max(0.002, floor 0.01)
+    assert np.isinf(changes["stable"][2]) and changes["stable"][0] == 0.0
 
 
 def test_transient_grid_parallel_equals_serial():

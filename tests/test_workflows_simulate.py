@@ -200,6 +200,48 @@ def test_verify_cli_json(tmp_path):
         assert c["boundary"] == pytest.approx(0.1413245661, rel=1e-8)   # docs/delay_margins.md
 
 
+COARSE_VERIFY = {"name": "coarse", "model": {"A": [[1.0]], "B": [[-3.0]], "C": [[1.0]]},
+                 "verify": {"run": {"gamma_x": 1.0e4, "gamma_y": 1.0e4, "x0": [1.0],
+                                    "t_final": 2.0, "dt": 0.02},
+                            "tau_at_nu": [1.0], "search": {"enabled": False}}}
+
+
+def test_verify_cli_labels_a_too_coarse_step_not_converged(tmp_path):
+    """dt = 0.02 s on the scalar loop at 1.25 t_d: the final gain norm moves > 1 % against
+    twice the step (tests/test_sim_sweep.py checks against a fine reference that the label
+    is right).  The table, the JSON and the HDF5 file all say so."""
+    cfg = _write(tmp_path, COARSE_VERIFY)
+    res = runner.invoke(app, ["verify", str(cfg), "--out", str(tmp_path), "--jobs", "1",
+                              "--no-progress"], terminal_width=250)
+    assert res.exit_code == 0, res.output
+    assert "NOT CONVERGED" in res.stdout and "1 comparison(s) NOT CONVERGED" in res.stdout
+    out = json.loads(runner.invoke(app, ["verify", str(cfg), "--out", str(tmp_path / "j"),
+                                         "--jobs", "1", "--json"]).stdout)
+    cv = [c["convergence"] for c in out["cases"]]
+    assert cv[1]["converged"] is False and cv[1]["max_relative_change"] > 0.01
+    assert all(c["dt_check"] == pytest.approx(2 * c["dt"]) for c in cv)
+    assert out["convergence"]["n_not_converged"] >= 1 and out["convergence"]["converged"] is False
+    with h5py.File(tmp_path / "coarse_verify.h5") as f:
+        meanings = str(f["convergence_status"].attrs["flag_meanings"]).split()
+        assert meanings[int(f["convergence_status"][1])] == "not_converged"
+
+
+def test_verify_cli_no_check(tmp_path):
+    cfg = _write(tmp_path, COARSE_VERIFY)
+    res = runner.invoke(app, ["verify", str(cfg), "--out", str(tmp_path), "--jobs", "1",
+                              "--json", "--no-check"])
+    assert res.exit_code == 0, res.output
+    out = json.loads(res.stdout)
+    assert out["convergence"] is None and [c["convergence"] for c in out["cases"]] == [None] * 2
+    with h5py.File(tmp_path / "coarse_verify.h5") as f:
+        meanings = str(f["convergence_status"].attrs["flag_meanings"]).split()
+        assert {meanings[int(v)] for v in f["convergence_status"][()]} == {"not_checked"}
+        assert np.all(np.isnan(f["dt_check"][()]))
+    table = runner.invoke(app, ["verify", str(cfg), "--out", str(tmp_path / "t"), "--jobs", "1",
+                                "--no-check", "--no-progress"], terminal_width=250)
+    assert "not checked" in table.stdout and "NOT CONVERGED" not in table.stdout
+
+
 def test_transient_resume_and_chunking(tmp_path):
     """transient is chunked, resumable, and the same numbers whatever the chunking."""
     import json as _json
