@@ -362,6 +362,10 @@ def test_verify_variables_are_the_summary_and_the_table(model):
     for j, b in enumerate(s["boundaries"]):
         assert ds["predicted"].values[j] == b["predicted"]
         assert bool(ds["first_unstable_found"].values[j]) == (b["ratio_upper"] is not None)
+        cv = b["convergence"]
+        assert ds["boundary_dt_check"].values[j] == cv["dt_check"]
+        assert meaning("boundary_convergence_status", j) == ("converged" if cv["converged"]
+                                                             else "not_converged")
     assert [meaning("skipped_status", k) for k in range(ds.sizes["skipped"])] == \
         [k["status"] for k in s["skipped"]] == ["unstable_at_zero"]
     tables, _ = verify_tables(s)

@@ -1074,12 +1074,31 @@ VERIFY_CASE_FLOATS = {
 }
 
 
+#: The step check of a searched bracket (``boundary_<name>``): name -> (units, long_name,
+#: description).
+VERIFY_BOUNDARY_CHECK = {
+    "dt": ("s", "bracket time step", "step of the checked end's reported run (NaN: not "
+                                     "checked)"),
+    "dt_check": ("s", "bracket check step", "step of its check run, 2 dt (NaN: not checked)"),
+    "max_relative_change": ("1", "bracket max relative change",
+                            "largest relative change at the checked end with the larger change "
+                            "(inf: a verdict changed, NaN: not checked)"),
+}
+
+
 def _verify_code(flags, meaning) -> int:
     return next(v for v, m in flags if m == meaning)
 
 
 def _verify_meaning(flags, code) -> str:
     return next(m for v, m in flags if v == int(code))
+
+
+def _step_changes(convs) -> np.ndarray:
+    """``(len(convs), len(VERIFY_CHECKED))``: each check's change per checked metric."""
+    return np.array([[np.nan if cv is None else cv.changes.get(k, np.nan)
+                      for k in VERIFY_CHECKED] for cv in convs],
+                    dtype=float).reshape(len(convs), len(VERIFY_CHECKED))
 
 
 def _convergence_code(cv) -> int:
@@ -1124,13 +1143,14 @@ def verify_data(r) -> ResultData:
     """
     coords, data = [], []
     cases, bounds, skips = r.cases, r.boundaries, r.skipped
+    if cases or bounds:
+        coords.append(Variable("checked", ("checked",), np.array(VERIFY_CHECKED, dtype=object),
+                               "1", "checked metric",
+                               "metric or verdict compared under step refinement"))
     if cases:
         dims = ("comparison",)
-        coords += [Variable("comparison", dims, np.arange(len(cases)), "1", "comparison",
-                            "index of a simulated comparison"),
-                   Variable("checked", ("checked",), np.array(VERIFY_CHECKED, dtype=object),
-                            "1", "checked metric",
-                            "metric or verdict compared under step refinement")]
+        coords.append(Variable("comparison", dims, np.arange(len(cases)), "1", "comparison",
+                               "index of a simulated comparison"))
 
         def num(v):
             return np.nan if v is None else float(v)
@@ -1172,10 +1192,8 @@ def verify_data(r) -> ResultData:
                   "dt_check: converged (max_relative_change <= 0.01), not_converged, "
                   "verdict_changed (diverged or measured_stable flips), not_checked",
                   VERIFY_CONVERGENCE),
-            Variable("step_changes", ("comparison", "checked"),
-                     np.array([[np.nan if cv is None else cv.changes.get(k, np.nan)
-                                for k in VERIFY_CHECKED] for cv in conv], dtype=float)
-                     .reshape(len(cases), len(VERIFY_CHECKED)), "1", "step change",
+            Variable("step_changes", ("comparison", "checked"), _step_changes(conv), "1",
+                     "step change",
                      "relative change of each checked metric against the run at dt_check "
                      "(verdicts: 0 or inf; NaN: not checked)"),
         ]
@@ -1224,6 +1242,22 @@ def verify_data(r) -> ResultData:
                   [_verify_code(VERIFY_SIDE, b.unstable_side) for b in bounds],
                   "unstable side", "side of the boundary predicted unstable", VERIFY_SIDE),
         ]
+        bconv = [b.convergence for b in bounds]
+        data += [
+            Variable(f"boundary_{k}", dims,
+                     np.array([np.nan if cv is None else getattr(cv, k) for cv in bconv],
+                              dtype=float), units, long_name, text)
+            for k, (units, long_name, text) in VERIFY_BOUNDARY_CHECK.items()]
+        data += [
+            _flag("boundary_convergence_status", dims, [_convergence_code(cv) for cv in bconv],
+                  "bracket convergence", "the simulated ends of the bracket, each at its step "
+                  "and at half of it (the end with the larger change): converged, "
+                  "not_converged, verdict_changed (the bracket does not hold), not_checked",
+                  VERIFY_CONVERGENCE),
+            Variable("boundary_step_changes", ("search", "checked"), _step_changes(bconv),
+                     "1", "bracket step change",
+                     "relative change of each checked metric at that end (NaN: not checked)"),
+        ]
     if skips:
         dims = ("skipped",)
         coords.append(Variable("skipped", dims, np.arange(len(skips)), "1", "skipped point",
@@ -1241,6 +1275,17 @@ def verify_data(r) -> ResultData:
              "n_failed": int(r.n_failed), "n_not_converged": int(r.n_not_converged)}
     d = ResultData("verify", tuple(coords), tuple(data), attrs)
     return _labelled(d, VERIFY_COLUMNS + VERIFY_BOUNDARY_COLUMNS)
+
+
+def _convergence_from(d, i, prefix, status, changes, checked):
+    from ..core.convergence import CONVERGENCE_RTOL, Convergence
+    if _verify_meaning(VERIFY_CONVERGENCE, d[status][i]) == "not_checked":
+        return None
+    mrc = float(d[f"{prefix}max_relative_change"][i])
+    return Convergence(dt=float(d[f"{prefix}dt"][i]), dt_check=float(d[f"{prefix}dt_check"][i]),
+                       max_relative_change=mrc,
+                       changes={k: float(v) for k, v in zip(checked, np.asarray(d[changes])[i])},
+                       converged=bool(mrc <= CONVERGENCE_RTOL))
 
 
 def verify_from_data(d: ResultData):
@@ -1266,9 +1311,9 @@ def verify_from_data(d: ResultData):
     >>> verify_from_data(verify_data(r)) == r
     True
     """
-    from ..core.convergence import CONVERGENCE_RTOL, Convergence
     from ..sweeps.simulation import VerifyBoundary, VerifyCase, VerifyResult, VerifySkip
     a = d.attrs
+    checked = [str(x) for x in d["checked"]] if "checked" in d else []
 
     def opt(x):
         x = float(x)
@@ -1276,20 +1321,11 @@ def verify_from_data(d: ResultData):
 
     cases = []
     if "comparison" in d:
-        n = d["comparison"].size
-        checked = [str(x) for x in d["checked"]]
-        for i in range(n):
+        for i in range(d["comparison"].size):
             get = {k: float(d[k][i]) for k in VERIFY_CASE_FLOATS}
             par = _verify_meaning(VERIFY_PARAMETER, d["parameter"][i])
             frozen = int(d["frozen_stable"][i])
-            conv = None
-            if _verify_meaning(VERIFY_CONVERGENCE, d["convergence_status"][i]) != "not_checked":
-                mrc = get["max_relative_change"]
-                conv = Convergence(dt=get["dt"], dt_check=get["dt_check"],
-                                   max_relative_change=mrc,
-                                   changes={k: float(v) for k, v in
-                                            zip(checked, np.asarray(d["step_changes"])[i])},
-                                   converged=bool(mrc <= CONVERGENCE_RTOL))
+            conv = _convergence_from(d, i, "", "convergence_status", "step_changes", checked)
             nu_case = par == "nu"
             cases.append(VerifyCase(
                 parameter=par, value=get["value"],
@@ -1321,7 +1357,9 @@ def verify_from_data(d: ResultData):
                 ratio_lower=float(d["ratio_lower"][i]),
                 ratio_upper=float(d["ratio_upper"][i]) if found else None,
                 unstable_side=_verify_meaning(VERIFY_SIDE, d["unstable_side"][i]),
-                nu=None if par == "nu" else float(d["boundary_nu"][i])))
+                nu=None if par == "nu" else float(d["boundary_nu"][i]),
+                convergence=_convergence_from(d, i, "boundary_", "boundary_convergence_status",
+                                              "boundary_step_changes", checked)))
     skips = []
     if "skipped" in d:
         for i in range(d["skipped"].size):

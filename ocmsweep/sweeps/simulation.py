@@ -894,6 +894,10 @@ class VerifyBoundary:
     unstable_side : {"above", "below"}
     nu : float or None
         τ boundaries: the ν of the delay margin.
+    convergence : Convergence or None
+        The simulated ends of the bracket (last stable, first unstable) each run at their
+        step and at half of it: the end with the larger change (inf: its verdict flips, the
+        bracket does not hold under refinement); ``None`` when not checked.
     """
 
     parameter: str
@@ -906,6 +910,12 @@ class VerifyBoundary:
     ratio_upper: Optional[float]
     unstable_side: str
     nu: Optional[float] = None
+    convergence: Optional[Convergence] = None
+
+    @property
+    def converged(self) -> Optional[bool]:
+        """Whether the step check of the bracket passed (``None``: not checked)."""
+        return None if self.convergence is None else bool(self.convergence.converged)
 
     def to_dict(self) -> dict:
         """The JSON form (``nu`` only for τ boundaries)."""
@@ -914,6 +924,7 @@ class VerifyBoundary:
                                             "ratio_lower", "ratio_upper", "unstable_side")}
         if self.nu is not None:
             d["nu"] = self.nu
+        d["convergence"] = None if self.convergence is None else self.convergence.to_dict()
         return d
 
 
@@ -975,8 +986,9 @@ class VerifyResult:
 
     @property
     def n_not_converged(self) -> int:
-        """Comparisons whose step check changed them by more than 1 % (or flipped)."""
-        return sum(c.converged is False for c in self.cases)
+        """Comparisons and searched boundaries whose step check changed them by more than
+        1 % (or flipped a verdict)."""
+        return sum(c.converged is False for c in self.cases + self.boundaries)
 
 
 def _verdict(predicted_stable: bool, measured_stable: bool) -> str:
@@ -1014,7 +1026,9 @@ def run_verify(cfg: Config, *, base_dir=None, jobs: int = JOBS,
     check : bool
         Run every comparison also at half its step and report that run; each case's
         ``convergence`` compares the two (growth rate, the measured verdict, frozen
-        abscissa, final gain norm; docs/simulation.md).  The search is not rerun.
+        abscissa, final gain norm; docs/simulation.md).  The search itself runs at the
+        step; the simulated ends of each bracket are run again with the check
+        (:attr:`VerifyBoundary.convergence`).
 
     Returns
     -------
@@ -1113,8 +1127,14 @@ def run_verify(cfg: Config, *, base_dir=None, jobs: int = JOBS,
                 return [[stable_of(mm, i * amps.size + a) for a in range(amps.size)]
                         for i in range(len(factors))]
 
+            def check_nu(f, a):
+                v = np.array([nu_c * (f if up else 1.0 / f)])
+                mm = evaluate_point(nu_task, {"nu_x": v, "nu_y": v, "x0": amps[a] * x0[None, :]})
+                return _step_of(mm, 0)["convergence"]
+
             for a_i, br in enumerate(_search(eval_nu, lim, vs.search, amps.size)):
-                bounds.append(_bound_entry("nu", nu_c, None, amps[a_i], t_final, br, up))
+                conv = _bracket_convergence(check_nu, br, a_i) if check else None
+                bounds.append(_bound_entry("nu", nu_c, None, amps[a_i], t_final, br, up, conv))
         if progress:
             progress(b_i + 1, crit.size + len(vs.tau_at_nu))
 
@@ -1162,12 +1182,27 @@ def run_verify(cfg: Config, *, base_dir=None, jobs: int = JOBS,
                 outs_ = _tau_points(search, [f * td for f in factors], amps, x0, backend)
                 return [[stable_of(mm, a) for a in range(amps.size)] for mm in outs_]
 
+            def check_tau(f, a):
+                mm = _tau_points(task, [f * td], amps[a:a + 1], x0, backend)[0]
+                return _step_of(mm, 0)["convergence"]
+
             for a_i, br in enumerate(_search(eval_tau, vs.search.max_factor, vs.search, amps.size)):
-                bounds.append(_bound_entry("tau", td, nu_d, amps[a_i], t_final, br, True))
+                conv = _bracket_convergence(check_tau, br, a_i) if check else None
+                bounds.append(_bound_entry("tau", td, nu_d, amps[a_i], t_final, br, True, conv))
         if progress:
             progress(crit.size + k + 1, crit.size + len(vs.tau_at_nu))
     return VerifyResult(name=cfg.name, config_yaml=config_to_yaml(cfg), cases=cases,
                         boundaries=bounds, skipped=skipped, tolerance=tol)
+
+
+def _bracket_convergence(check, bracket, a_i) -> Optional[Convergence]:
+    """The step check of the simulated ends of a search bracket (the last stable and the
+    first unstable factor, where simulated): the one with the larger change."""
+    lo, hi = bracket
+    convs = [check(f, a_i) for f in (lo, hi) if f is not None]
+    if not convs or any(c is None for c in convs):
+        return None
+    return max(convs, key=lambda c: c.max_relative_change)
 
 
 def _step_of(m: dict, j: int) -> dict:
@@ -1249,7 +1284,7 @@ def _search(evaluate, max_factor, spec, n_amp):
              float(hi[a]) if found[a] else None) for a in range(n_amp)]
 
 
-def _bound_entry(parameter, predicted, nu, amp, t_final, bracket, up):
+def _bound_entry(parameter, predicted, nu, amp, t_final, bracket, up, convergence=None):
     lo, hi = bracket
     sign = 1.0 if up else -1.0
     f_lo = 1.0 if lo is None else lo
@@ -1258,7 +1293,8 @@ def _bound_entry(parameter, predicted, nu, amp, t_final, bracket, up):
         t_final=float(t_final), simulated_last_stable=float(predicted * f_lo ** sign),
         simulated_first_unstable=None if hi is None else float(predicted * hi ** sign),
         ratio_lower=float(f_lo), ratio_upper=None if hi is None else float(hi),
-        unstable_side="above" if up else "below", nu=None if nu is None else float(nu))
+        unstable_side="above" if up else "below", nu=None if nu is None else float(nu),
+        convergence=convergence)
 
 
 # ---- transient ------------------------------------------------------------------------------

@@ -272,8 +272,8 @@ def verify_summary(res: VerifyResult) -> dict:
         :class:`~ocmsweep.sweeps.simulation.VerifyCase` (each with its ``dt`` and
         ``convergence``), :class:`~ocmsweep.sweeps.simulation.VerifyBoundary` and
         :class:`~ocmsweep.sweeps.simulation.VerifySkip`; ``n_failed`` (cases predicted
-        stable that were not); ``convergence`` (``max_relative_change`` over the cases,
-        ``n_not_converged``, ``converged``) or ``None`` when no case was checked.
+        stable that were not); ``convergence`` (``max_relative_change`` over the cases and
+        boundaries, ``n_not_converged``, ``converged``) or ``None`` when none was checked.
 
     Examples
     --------
@@ -292,7 +292,7 @@ def verify_summary(res: VerifyResult) -> dict:
     >>> c["convergence"]["dt_check"] == 2 * c["dt"], s["convergence"]["n_not_converged"]
     (True, 0)
     """
-    checked = [c.convergence for c in res.cases if c.convergence is not None]
+    checked = [c.convergence for c in res.cases + res.boundaries if c.convergence is not None]
     worst = max((cv.max_relative_change for cv in checked), default=0.0)
     return {"name": res.name, "cases": [c.to_dict() for c in res.cases],
             "boundaries": [b.to_dict() for b in res.boundaries],
@@ -602,8 +602,9 @@ def verify_tables(s: dict):
     [1/s], the verdict, the step [s] and whether the comparison is converged (its run at
     twice the step changes it by at most 1 %; ``NOT CONVERGED`` otherwise).  Second table
     (only when the search ran): per boundary the last stable and first unstable simulated
-    value and their ratios to the prediction.  Headers and CSV names are those of the
-    declared variables (:func:`ocmsweep.io.declarations.verify_data`).
+    value, their ratios to the prediction and whether the bracket holds at half the step.
+    Headers and CSV names are those of the declared variables
+    (:func:`ocmsweep.io.declarations.verify_data`).
 
     Parameters
     ----------
@@ -661,8 +662,9 @@ def verify_tables(s: dict):
                  "simulated_first_unstable": not_found(num_text),
                  "ratio_lower": g, "ratio_upper": not_found(g)}
         bcols = [declared_column(k, bfmts.get(k)) for k in VERIFY_BOUNDARY_COLUMNS]
+        bcols.append(Column("converged", "convergence", convergence_text))
         brows = [[b.get(keys.get(k, k)) for k in VERIFY_BOUNDARY_COLUMNS]
-                 for b in s["boundaries"]]
+                 + [b.get("convergence")] for b in s["boundaries"]]
         tables.append(TableData("where the simulation becomes unstable", bcols, brows))
     notes = [f"skipped tau at nu = {sk['nu']:g}: {sk['reason']}" for sk in s["skipped"]]
     notes.append(_convergence_note(s.get("convergence"), "comparison", "comparison"))
