@@ -168,6 +168,9 @@ def test_verify_two_state_nu_agrees():
     for b in v.boundaries:              # Γ = 1e4: the simulated boundary brackets ~1.0–1.007×
         assert b.simulated_last_stable / b.predicted < 1.01
         assert b.simulated_first_unstable > b.predicted
+        # the bracket's simulated end (first unstable) is unstable at half the step too
+        assert b.convergence.changes["stable"] == 0.0 and b.converged
+        assert b.convergence.dt_check == pytest.approx(2 * b.convergence.dt, rel=1e-12)
 
 
 def test_verify_comparisons_carry_a_converged_step_check():
