@@ -1256,7 +1256,8 @@ def verify_data(r) -> ResultData:
                   VERIFY_CONVERGENCE),
             Variable("boundary_step_changes", ("search", "checked"), _step_changes(bconv),
                      "1", "bracket step change",
-                     "relative change of each checked metric at that end (NaN: not checked)"),
+                     "relative change of each checked metric at that end (NaN: not checked; "
+                     "a bracket checks its verdicts and growth rate only)"),
         ]
     if skips:
         dims = ("skipped",)

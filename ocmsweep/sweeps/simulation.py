@@ -731,6 +731,10 @@ VERIFY_FLOORS = (("growth_rate", 0.01), ("frozen_abscissa", 0.01), ("final_gain_
 #: Verdicts of a verify run that must not change under step refinement.
 VERIFY_VERDICTS = ("diverged", "stable")
 
+#: What a searched bracket rests on, compared at its simulated ends: the verdicts and the
+#: growth rate they come from (the ends' gains and frozen loops are not reported).
+BRACKET_CHECKED = ("growth_rate",) + VERIFY_VERDICTS
+
 
 def frozen_delay_margin(design: OcmDesign, plant: LinearModel, K_x, K_y, *,
                         method: str = "auto") -> Optional[float]:
@@ -896,8 +900,9 @@ class VerifyBoundary:
         τ boundaries: the ν of the delay margin.
     convergence : Convergence or None
         The simulated ends of the bracket (last stable, first unstable) each run at their
-        step and at half of it: the end with the larger change (inf: its verdict flips, the
-        bracket does not hold under refinement); ``None`` when not checked.
+        step and at half of it: the end with the larger change of its verdicts and growth
+        rate (inf: its verdict flips, the bracket does not hold under refinement); ``None``
+        when not checked.
     """
 
     parameter: str
@@ -1197,12 +1202,18 @@ def run_verify(cfg: Config, *, base_dir=None, jobs: int = JOBS,
 
 def _bracket_convergence(check, bracket, a_i) -> Optional[Convergence]:
     """The step check of the simulated ends of a search bracket (the last stable and the
-    first unstable factor, where simulated): the one with the larger change."""
+    first unstable factor, where simulated) on what the bracket rests on: the verdicts and
+    the growth rate (:data:`BRACKET_CHECKED`); the end with the larger change."""
     lo, hi = bracket
     convs = [check(f, a_i) for f in (lo, hi) if f is not None]
     if not convs or any(c is None for c in convs):
         return None
-    return max(convs, key=lambda c: c.max_relative_change)
+    convs = [dataclasses.replace(c, changes={k: c.changes[k] for k in BRACKET_CHECKED},
+                                 max_relative_change=max(c.changes[k] for k in BRACKET_CHECKED))
+             for c in convs]
+    worst = max(convs, key=lambda c: c.max_relative_change)
+    return dataclasses.replace(worst, converged=bool(worst.max_relative_change
+                                                     <= CONVERGENCE_RTOL))
 
 
 def _step_of(m: dict, j: int) -> dict:
