@@ -7,7 +7,7 @@ from ..config.spec import ConfigLoader, parse_config
 from ..errors import ConfigError
 from ..io.results_file import read_result
 from .results import (DelayStudy, FlutterStudy, LyapunovStudy, RegionStudy, SimulationCases,
-                      SimulationStudy, TransientStudy)
+                      SimulationStudy, TransientStudy, VerifyStudy)
 from .suppression import SuppressionStudy
 from .tune import TuneStudy
 
@@ -15,13 +15,13 @@ __all__ = ["open"]
 
 _STUDIES = {"region": RegionStudy, "delay_margin": DelayStudy, "flutter": FlutterStudy,
             "transient": TransientStudy, "flutter_suppression": SuppressionStudy,
-            "tune": TuneStudy}
+            "tune": TuneStudy, "verify": VerifyStudy}
 
 
 def open(path):                          # noqa: A001  (ocm.open, like xarray.open_dataset)
     """The study (``RegionStudy``, ``DelayStudy``, ``FlutterStudy``, ``SimulationStudy``,
-    ``TransientStudy``, ``LyapunovStudy``, ``SuppressionStudy``, ``TuneStudy``) stored in a
-    result file that ``save()`` or the CLI wrote.
+    ``TransientStudy``, ``LyapunovStudy``, ``SuppressionStudy``, ``TuneStudy``,
+    ``VerifyStudy``) stored in a result file that ``save()`` or the CLI wrote.
 
     The file is read with h5py only (numbers and UTF-8 text; nothing is unpickled or
     evaluated), every dataset's size is bounded before it is read and the stored config is
@@ -32,8 +32,8 @@ def open(path):                          # noqa: A001  (ocm.open, like xarray.op
     ----------
     path : str or Path
         An HDF5 result file (``region``, ``delay-margin``, ``flutter``, ``transient``,
-        ``flutter-suppression`` (either file), ``tune``, ``simulate``; a ``simulate`` file
-        with several cases gives a :class:`SimulationCases`).
+        ``flutter-suppression`` (either file), ``tune``, ``verify``, ``simulate``; a
+        ``simulate`` file with several cases gives a :class:`SimulationCases`).
 
     Returns
     -------

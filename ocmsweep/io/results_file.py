@@ -14,7 +14,7 @@ from pathlib import Path
 
 from ..errors import ConfigError
 from .declarations import (case_from_data, delay_from_data, flutter_from_data, region_from_data,
-                           transient_from_data)
+                           transient_from_data, verify_from_data)
 from .declarations_tune import tune_from_data
 from .variables import MAX_READ_ELEMENTS, read_data
 
@@ -22,7 +22,7 @@ __all__ = ["StoredResult", "read_result", "READABLE_KINDS", "MAX_CASES"]
 
 #: Result kinds :func:`read_result` rebuilds.
 READABLE_KINDS = ("region", "delay_margin", "flutter", "simulation", "transient",
-                  "flutter_suppression", "tune")
+                  "flutter_suppression", "tune", "verify")
 
 #: Largest number of simulation cases read from one file.
 MAX_CASES = 10_000
@@ -36,14 +36,14 @@ class StoredResult:
     ----------
     kind : str
         ``region``, ``delay_margin``, ``flutter``, ``simulation``, ``transient``,
-        ``flutter_suppression`` or ``tune``.
+        ``flutter_suppression``, ``tune`` or ``verify``.
     name : str
         The study's name.
     config_yaml : str
         The resolved config the file was computed from.
     result : object
         ``RegionResult``, ``DelayResult``, a flutter result, ``TransientResult``,
-        ``SuppressionResult``, ``TuneResult``, or for ``simulation`` a dict
+        ``SuppressionResult``, ``TuneResult``, ``VerifyResult``, or for ``simulation`` a dict
         case name → ``SimulationResult`` (file order).
     study : str
         The file's ``study`` attribute (``lyapunov``: a Lyapunov study), else ``""``.
@@ -123,6 +123,8 @@ def read_result(path, *, max_elements: int = MAX_READ_ELEMENTS) -> StoredResult:
                 result = suppression_from_data(data)
             elif kind == "tune":
                 result = tune_from_data(data)
+            elif kind == "verify":
+                result = verify_from_data(data)
             else:
                 cases = f["cases"]
                 if len(cases) > MAX_CASES:
