@@ -541,6 +541,8 @@ def test_summary_rows_are_the_declared_values(saved):
     if name.startswith("tune"):
         pytest.skip("read off io/declarations_tune.py: "
                     "test_tune_table_columns_are_declared_variables_with_the_files_values")
+    if name == "verify":
+        pytest.skip("test_verify_variables_are_the_summary_and_the_table")
     with xr.open_dataset(path, engine="h5netcdf") as ds:
         ds = ds.load()
     rows, dims, keys = _summary_rows(name, study, ds)
@@ -595,6 +597,8 @@ def test_every_table_column_is_a_declared_variable(saved):
         pytest.skip("test_suppression_tables_are_the_declared_variables")
     if name.startswith("tune"):
         pytest.skip("test_tune_table_columns_are_declared_variables_with_the_files_values")
+    if name == "verify":
+        pytest.skip("test_verify_variables_are_the_summary_and_the_table")
     table, axes = _tables(name, study)
     with xr.open_dataset(path, engine="h5netcdf") as ds:
         for c in table.columns:
