@@ -155,7 +155,8 @@ def _sim_case(tmp_path, **defaults):
     ({"t_final": 1e12}, [], "simulation.cases.0.t_final", ["integration steps",
                                                          "resources.max_simulation_steps (1e+07)"]),
     ({"t_final": 1e5}, [], "simulation.cases.2.t_final", ["integration steps"]),
-    ({"dt": 1e-12}, [], "simulation.cases.0.dt", ["step 1e-12 s", "3e+13 integration steps"]),
+    ({"dt": 1e-12}, [], "simulation.cases.0.dt", ["step 5e-13 s at half the step",
+                                                   "6e+13 integration steps"]),
     ({"tau": 1e6}, [], "simulation.cases.0.tau", ["delay buffer", "resources.max_delay_buffer"]),
     # cases 0-2 are baseline runs (Γ = 0): the first adaptive case, 3 (MRAC), is refused
     ({}, ["--gamma-scale", "1e300"], "simulation.cases.3.t_final", ["time scale",
@@ -168,6 +169,19 @@ def test_simulation_sizes_are_refused(tmp_path, setting, extra, key, words):
     _one_line_error(res, key, *words)
     assert time.time() - t0 < 30
     assert not (tmp_path / "out").exists()
+
+
+def test_the_half_step_check_is_in_the_budget(tmp_path):
+    """A run that fits at its step but not at half of it (its convergence check) is refused
+    unless the check is off: the limit is 1.5 t_final / dt steps."""
+    cfg = load_config(_sim_case(tmp_path, dt=1e-3))
+    run = resolve_cases(cfg)[0]
+    n = round(float(run.kwargs["t_final"]) / 1e-3)                 # steps at dt
+    limits = cfg.resources.model_copy(update={"max_simulation_steps": 3 * n // 2})
+    assert check_run(run, limits)["n_steps"] <= limits.max_simulation_steps
+    with pytest.raises(ConfigError, match="half the step") as err:
+        check_run(run, limits, check=True)
+    assert err.value.key == "simulation.cases.0.dt"
 
 
 @pytest.mark.parametrize("change, key, words", [

@@ -318,7 +318,7 @@ def simulate(model, *, plant=None, perturbation: Optional[dict] = None, nu=None,
         raise ConfigError("simulate(config) needs a simulation section with exactly one case "
                           "(use ocmsweep simulate for several)", key="simulation.cases")
     runs = resolve_cases(cfg)
-    check_cases(runs, cfg.resources)                # the CLI's limits, before allocating
+    check_cases(runs, cfg.resources, check=True)    # the CLI's limits, before allocating
     return SimulationStudy(config=cfg, run=runs[0], result=run_cases(runs)[0])
 
 

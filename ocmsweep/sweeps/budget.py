@@ -26,7 +26,7 @@ __all__ = ["check_run", "check_cases", "check_transient", "check_verify", "check
 
 
 def check_run(run, limits: Resources, *, batch: int = 1, tau: float | None = None,
-              gamma_scale: float | None = None) -> dict:
+              gamma_scale: float | None = None, check: bool = False) -> dict:
     """Refuse a resolved run (:class:`~ocmsweep.sweeps.simulation.ResolvedRun`) too big for
     ``limits``; return the estimate.
 
@@ -40,6 +40,9 @@ def check_run(run, limits: Resources, *, batch: int = 1, tau: float | None = Non
         Members integrated together.
     tau, gamma_scale : float, optional
         Largest delay [s] / Γ factor of the batch (default: the run's own).
+    check : bool
+        The run is repeated at half its step (its convergence check): that run, with twice
+        the steps and history, is the one bounded.
 
     Raises
     ------
@@ -80,28 +83,33 @@ def check_run(run, limits: Resources, *, batch: int = 1, tau: float | None = Non
         step = min(float(kw.get("step_safety", 1.0)) / ts if ts > 0 else math.inf,
                    t_final / 100.0)
         why = f" (from the loop's time scale {ts:.3g} rad/s: Γ, gamma_scale, ν, x0)"
+    step_key = "t_final" if why else "dt"
+    if check:
+        step /= 2
+        why += " at half the step (the convergence check; --no-check skips it)"
     est = simulation_estimate(t_final=t_final, step=step, tau=tau, batch=batch,
                               n_state=run.plant.n_states + 2 * n, n_gain=n_gain, n_inputs=m,
                               record_every=int(kw.get("record_every", 1)),
                               command_channels=q)
-    check_simulation(est, limits, key=run.key, batch=batch, why=why,
-                     step_key="t_final" if why else "dt")
+    check_simulation(est, limits, key=run.key, batch=batch, why=why, step_key=step_key)
     return est
 
 
-def check_cases(runs: list, limits: Resources) -> None:
+def check_cases(runs: list, limits: Resources, *, check: bool = False) -> None:
     """:func:`check_run` for every ``simulation`` case.
 
     Parameters
     ----------
     runs : list of ResolvedRun
     limits : Resources
+    check : bool
+        With the half-step convergence check (:func:`check_run`).
     """
     for run in runs:
-        check_run(run, limits)
+        check_run(run, limits, check=check)
 
 
-def check_transient(cfg, *, base_dir=None) -> None:
+def check_transient(cfg, *, base_dir=None, check: bool = False) -> None:
     """Budget of a ``transient`` map: one batch member at the largest τ and Γ scale.
 
     Parameters
@@ -111,6 +119,8 @@ def check_transient(cfg, *, base_dir=None) -> None:
         :func:`~ocmsweep.config.limits.check_config_size` first).
     base_dir : Path, optional
         Directory of the config (command files).
+    check : bool
+        With the half-step convergence check (:func:`check_run`).
     """
     from .simulation import resolve_run
     tr = cfg.transient
@@ -118,10 +128,11 @@ def check_transient(cfg, *, base_dir=None) -> None:
         return
     merged = merge_runs(cfg.simulation.defaults if cfg.simulation else None, tr.run)
     run = resolve_run(cfg, merged, name="transient", key="transient.run", base_dir=base_dir)
-    check_run(run, cfg.resources, tau=_axis_max(tr.tau), gamma_scale=_axis_max(tr.gamma_scale))
+    check_run(run, cfg.resources, tau=_axis_max(tr.tau), gamma_scale=_axis_max(tr.gamma_scale),
+              check=check)
 
 
-def check_verify(cfg, *, base_dir=None) -> None:
+def check_verify(cfg, *, base_dir=None, check: bool = False) -> None:
     """Budget of ``verify``: the verify run, with every amplitude × factor in one batch.
 
     Parameters
@@ -129,6 +140,8 @@ def check_verify(cfg, *, base_dir=None) -> None:
     cfg : Config
     base_dir : Path, optional
         Directory of the config (command files).
+    check : bool
+        With the half-step convergence check (:func:`check_run`).
     """
     from .simulation import resolve_run
     vs = cfg.verify
@@ -141,7 +154,7 @@ def check_verify(cfg, *, base_dir=None) -> None:
     x0 = run.kwargs.get("x0")
     if x0 is not None and amp != 1.0:
         run = dataclasses.replace(run, kwargs=dict(run.kwargs, x0=np.asarray(x0, float) * amp))
-    check_run(run, cfg.resources, batch=batch)
+    check_run(run, cfg.resources, batch=batch, check=check)
 
 
 def check_fixed_steps(*, t_final: float, dt: float, n_runs: int = 1, limits: Resources,

@@ -682,7 +682,7 @@ def _verify(cfg, problem, best, mode, tn, base_dir) -> TuneVerification:
     merged.pop("perturbation", None)
     merged["perturbation"] = Perturbation(**best.worst_delta)
     run = resolve_run(cfg, merged, name="tune_check", key="tune.check", base_dir=base_dir)
-    check_run(run, cfg.resources)
+    check_run(run, cfg.resources, check=True)      # run_cases checks at half the step
     res = run_cases([run])[0]
     u = _unit_of(problem.box, best.worst_delta)
     alpha = problem.abscissa(u, best.s)

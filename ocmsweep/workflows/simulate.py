@@ -158,7 +158,7 @@ def simulate_cases(*, config, out_dir=OUT_DIR, nu: Optional[float] = None,
     """
     cfg, base = _load(config)
     runs = resolve_cases(cfg, nu=nu, tau=tau, gamma_scale=gamma_scale, base_dir=base)
-    check_cases(runs, cfg.resources)                # steps and memory bounded before running
+    check_cases(runs, cfg.resources, check=check)   # steps and memory bounded before running
     if write:
         check_targets([Path(out_dir) / f"{cfg.name}_sim.h5"]
                       + ([Path(out_dir) / f"{cfg.name}_{r.name}.png" for r in runs]
@@ -243,7 +243,7 @@ def verify(*, config, jobs: int = JOBS,
     [(0.8, True, True, 'agrees'), (1.25, False, False, 'agrees')]
     """
     cfg, base = _load(config)
-    check_verify(cfg, base_dir=base)             # steps and memory bounded before running
+    check_verify(cfg, base_dir=base, check=check)  # steps and memory bounded before running
     targets = ([] if out_dir is None else
                [Path(out_dir) / f"{cfg.name}_verify.json", Path(out_dir) / f"{cfg.name}_verify.h5"])
     check_targets(targets)
@@ -380,7 +380,7 @@ def transient(*, config, out_dir=OUT_DIR, jobs: int = JOBS, plot: bool = True,
     """
     cfg, base = _load(config)
     check_config_size(cfg, "transient")          # grid, then steps and memory, bounded first
-    check_transient(cfg, base_dir=base)
+    check_transient(cfg, base_dir=base, check=check)
     be = make_backend(backend, jobs, scheduler, chunk_size)
     if not write:
         res = run_transient(cfg, base_dir=base, backend=be, progress=progress, check=check)
