@@ -107,3 +107,21 @@ def _check_the_three_runs(s, out):
     assert c["max_flap_command_deg"] < 35                            # inside the ±35° bound
     pngs = [p for p in s["files"] if p.endswith(".png")]
     assert len(pngs) >= 4 and all((out / p.split("/")[-1]).stat().st_size > 10_000 for p in pngs)
+
+
+def test_transient_map_best_is_the_lowest_converged_cell():
+    """``best``: the lowest RMS among converged cells, as a ratio to run (b)'s RMS (computed
+    here by hand); a zero reference RMS (a run ending before the doublet) gives NaN, no
+    warning."""
+    import warnings
+    from dataclasses import replace
+    from ocmsweep.suppression.runs import TransientMap
+    rms = np.array([[0.004, 0.002], [np.nan, 0.003]])
+    tm = TransientMap(gamma_scale=np.array([0.1, 1.0]), nu_x=np.array([35.0, 350.0]),
+                      accel_rms=rms, diverged=np.zeros((2, 2), bool), reference_rms=0.005,
+                      converged=np.array([[True, False], [False, True]]))
+    assert tm.best == (1.0, 350.0, 0.003 / 0.005)         # 0.002 is not converged
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        g, nu, ratio = replace(tm, reference_rms=0.0).best
+    assert (g, nu) == (1.0, 350.0) and np.isnan(ratio)

@@ -196,13 +196,15 @@ class TransientMap:
     @property
     def best(self) -> tuple[float, float, float]:
         """``(gamma_scale, nu_x, accel_rms / reference_rms)`` of the lowest RMS among the
-        converged cells (all cells when none was checked)."""
+        converged cells (all cells when none was checked); the ratio is NaN when the
+        reference RMS is 0 (a run that ends before the doublet)."""
         rms = np.where(np.isnan(self.accel_rms), np.inf, self.accel_rms)
         if self.converged is not None and self.converged.any():
             rms = np.where(self.converged, rms, np.inf)      # only converged cells count
         i, j = np.unravel_index(int(np.argmin(rms)), rms.shape)
+        ref = float(self.reference_rms)
         return (float(self.gamma_scale[i]), float(self.nu_x[j]),
-                float(self.accel_rms[i, j] / self.reference_rms))
+                float(self.accel_rms[i, j]) / ref if ref > 0 else float("nan"))
 
 
 def case_gamma_x(plant: S.AsePlant, settings: RunSettings) -> np.ndarray:
