@@ -38,7 +38,7 @@ from .declarations import (AXIS_LABELS, BOUND_LABELS, common_attrs, delay_data, 
 __all__ = ["atomic_path", "check_targets", "config_hash", "ensure_out_dir", "package_versions",
            "remove_stale_temps", "write_region", "write_delay", "write_flutter",
            "write_common_attrs", "write_scale", "write_variable",
-           "write_result_data", "BOUND_LABELS"]
+           "write_result_data", "write_declared", "BOUND_LABELS"]
 
 _TEMP_NAME = re.compile(r"\.(?P<stem>.*)\.tmp-(?P<pid>[0-9]{1,10})-[0-9a-f]{8}(?P<suffix>.*)")
 _PACKAGES = ("ocmsweep", "numpy", "scipy", "control", "h5py", "joblib", "pydantic")
@@ -376,15 +376,7 @@ def write_region(result: RegionResult, path, *, summary: dict | None = None,
     [[1.6996, inf]] [1.17674]
     region {"n": 1}
     """
-    path = Path(path)
-    with atomic_path(path) as tmp:
-        with h5py.File(tmp, "w") as f:
-            write_result_data(f, region_data(result))
-            if summary is not None:
-                f.attrs["summary_json"] = json.dumps(summary, allow_nan=False)
-            if extra is not None:
-                extra(f)
-    return path
+    return write_declared(region_data(result), path, summary=summary, extra=extra)
 
 
 def write_delay(result: DelayResult, path, *, summary: dict | None = None) -> Path:
@@ -438,13 +430,7 @@ def write_delay(result: DelayResult, path, *, summary: dict | None = None) -> Pa
     [0, 0, 0, 0, 1, 1, 1] finite unstable_at_zero delay_independent
     [True, True, True, True, False, False, False]
     """
-    path = Path(path)
-    with atomic_path(path) as tmp:
-        with h5py.File(tmp, "w") as f:
-            write_result_data(f, delay_data(result))
-            if summary is not None:
-                f.attrs["summary_json"] = json.dumps(summary, allow_nan=False)
-    return path
+    return write_declared(delay_data(result), path, summary=summary)
 
 
 def write_flutter(result, path, *, summary: dict | None = None) -> Path:
@@ -499,13 +485,7 @@ def write_flutter(result, path, *, summary: dict | None = None) -> Path:
     ['density', 'divergence_found', 'divergence_speed', 'flutter_found', 'flutter_omega', 'flutter_speed', 'growth_rate', 'speed'] [-87.0, -37.0, 13.0, 63.0] m/s
     137.0 nan
     """
-    path = Path(path)
-    with atomic_path(path) as tmp:
-        with h5py.File(tmp, "w") as f:
-            write_result_data(f, flutter_data(result))
-            if summary is not None:
-                f.attrs["summary_json"] = json.dumps(summary, allow_nan=False)
-    return path
+    return write_declared(flutter_data(result), path, summary=summary)
 
 
 def write_common_attrs(f, kind: str, name: str, config_yaml: str) -> None:
@@ -561,6 +541,38 @@ def write_result_data(f, data) -> None:
     """
     write_common_attrs(f, data.kind, data.attrs["name"], data.attrs["config_yaml"])
     data.write(f)
+
+
+def write_declared(data, path, *, summary: dict | None = None, extra=None) -> Path:
+    """Write one declared result to ``path`` atomically (a temporary file renamed into place).
+
+    Parameters
+    ----------
+    data : ResultData
+        The declared result (:mod:`ocmsweep.io.declarations`), written by
+        :func:`write_result_data`.
+    path : str or Path
+        Target ``.h5`` file (see :func:`atomic_path`).
+    summary : dict, optional
+        The command's JSON summary, stored as the attribute ``summary_json`` (strict JSON:
+        NaN or ±∞ raise ``ValueError`` and nothing is written).
+    extra : callable, optional
+        ``extra(f)`` adds to the open file before it is renamed into place.
+
+    Returns
+    -------
+    Path
+        ``path``.
+    """
+    path = Path(path)
+    with atomic_path(path) as tmp:
+        with h5py.File(tmp, "w") as f:
+            write_result_data(f, data)
+            if summary is not None:
+                f.attrs["summary_json"] = json.dumps(summary, allow_nan=False)
+            if extra is not None:
+                extra(f)
+    return path
 
 
 def write_scale(f, name: str, values, units: str, long_name: str, *,

@@ -24,7 +24,7 @@ from pathlib import Path
 import h5py
 
 from .declarations import case_data, simulation_data, transient_data, verify_data
-from .hdf5 import atomic_path, write_result_data
+from .hdf5 import atomic_path, write_declared, write_result_data
 from ..sweeps.simulation import ResolvedRun, TransientResult, VerifyResult
 from ..core.simulate import SimulationResult
 
@@ -165,7 +165,7 @@ def write_transient(result: TransientResult, path, *, summary: dict | None = Non
     (1, 2, 2) ['/tau', '/gamma_scale', '/nu'] s
     [[[0, 0], [0, 0]]]
     """
-    return _write_data(transient_data(result), path, summary)
+    return write_declared(transient_data(result), path, summary=summary)
 
 
 def write_verify(result: VerifyResult, path, *, summary: dict | None = None) -> Path:
@@ -212,15 +212,4 @@ def write_verify(result: VerifyResult, path, *, summary: dict | None = None) -> 
     ...         print(f["verdict"][()].tolist(), str(f["verdict"].attrs["flag_meanings"]))
     [0, 0] agrees conservative failed
     """
-    return _write_data(verify_data(result), path, summary)
-
-
-def _write_data(data, path, summary) -> Path:
-    """Write one declared result (and ``summary_json``) to ``path`` atomically."""
-    path = Path(path)
-    with atomic_path(path) as tmp:
-        with h5py.File(tmp, "w") as f:
-            write_result_data(f, data)
-            if summary is not None:
-                f.attrs["summary_json"] = json.dumps(summary, allow_nan=False)
-    return path
+    return write_declared(verify_data(result), path, summary=summary)

@@ -657,17 +657,9 @@ def write_suppression(result: SuppressionResult, path, *, summary: dict | None =
     ...     print(str(f.attrs["kind"]), f["stable"][()].tolist())
     flutter_suppression [0, 1]
     """
-    import h5py
+    from .hdf5 import write_declared
 
-    from .hdf5 import atomic_path, write_result_data
-
-    path = Path(path)
-    with atomic_path(path) as tmp:
-        with h5py.File(tmp, "w") as f:
-            write_result_data(f, suppression_data(result))
-            if summary is not None:
-                f.attrs["summary_json"] = json.dumps(summary, allow_nan=False)
-    return path
+    return write_declared(suppression_data(result), path, summary=summary)
 
 
 # A hand-made analysis (numbers of configs/gtm_suppression.yaml, rounded; two nu_x points):

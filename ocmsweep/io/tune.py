@@ -10,14 +10,11 @@ renamed.  ``xarray.open_dataset`` opens it at its root; ``ocm.open`` gives back 
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
-
-import h5py
 
 from ..sweeps.tune import TuneResult
 from .declarations_tune import tune_data
-from .hdf5 import atomic_path, write_result_data
+from .hdf5 import write_declared
 
 __all__ = ["write_tune"]
 
@@ -78,10 +75,4 @@ def write_tune(result: TuneResult, path, *, summary: dict | None = None) -> Path
     [1, 1, 0] s
     [0.1, 0.0, -0.05, 0.0] tune
     """
-    path = Path(path)
-    with atomic_path(path) as tmp:
-        with h5py.File(tmp, "w") as f:
-            write_result_data(f, tune_data(result))
-            if summary is not None:
-                f.attrs["summary_json"] = json.dumps(summary, allow_nan=False)
-    return path
+    return write_declared(tune_data(result), path, summary=summary)
